@@ -1,0 +1,2 @@
+//! Benchmarks (filled in by the performance work).
+fn main() {}

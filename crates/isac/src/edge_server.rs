@@ -1,0 +1,495 @@
+//! The edge server: Algorithm 1 as one loop over range reports, with the paper's methods as
+//! strategies over that loop.
+//!
+//! The edge server knows the AP positions, K and its solvers; it never sees the target. Each
+//! sensing iteration is: plan (which subnetworks sense, with how many RBs) → the world senses
+//! ([`RangeSource`]) → reports → WLS estimate (P2) → next plan. A [`Method`] differs from
+//! another only in how it plans ([`Planning`]), where its WLS starts ([`Method::warm_start`])
+//! and how it combines the intermediate estimates ([`Fusion`]).
+
+use crate::error::{Error, Result};
+use crate::estimation::{Estimate, Observation, StopReason, WlsEstimator};
+use crate::geometry::Point;
+use crate::params::StartKind;
+use crate::report::{RangeReport, RangeSource, SensingPlan};
+use crate::selection::{Candidates, Selection, Selector, random_subset_attempts};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+/// How the subnetworks of each iteration are chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Planning {
+    /// Algorithm 1: a random S^(0), then the WGDOP argmin (P1.1) at the current estimate;
+    /// stop when the chosen subset repeats.
+    Wgdop,
+    /// A new uniformly random subset every iteration, for all J_max iterations (Benchmarks 2, 3).
+    RandomEachIteration,
+    /// One random subset sensed once with all J_max·ρ RBs in one occasion (Benchmark 1).
+    SingleShot,
+}
+
+/// How the final estimate is formed from the intermediate ones.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fusion {
+    /// The last estimate (Algorithm 1).
+    Last,
+    /// The mean of all intermediate estimates (Benchmarks 2, 3).
+    MeanOfIterations,
+}
+
+/// A localisation method: the proposed algorithm or a benchmark (Section IV).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Method {
+    /// Name used in tables and plots.
+    pub label: String,
+    /// Subset planning.
+    pub planning: Planning,
+    /// Combination of intermediate estimates.
+    pub fusion: Fusion,
+    /// Start the WLS only from the previous intermediate estimate (Benchmark 3); the first
+    /// iteration uses the estimator's default.
+    pub warm_start: bool,
+    /// ρ/K, RBs per sensing subnetwork per iteration (ρ = K: 1; ρ = 2K: 2).
+    pub rbs_per_ap: u32,
+}
+
+impl Method {
+    /// The proposed method (Algorithm 1) with ρ = `rbs_per_ap`·K.
+    pub fn proposed(rbs_per_ap: u32) -> Self {
+        let label = match rbs_per_ap {
+            1 => "Proposed (rho = K)".to_string(),
+            r => format!("Proposed (rho = {r}K)"),
+        };
+        Method { label, planning: Planning::Wgdop, fusion: Fusion::Last, warm_start: false, rbs_per_ap }
+    }
+
+    /// Benchmark 1: one random subset, one iteration with J_max·ρ RBs.
+    pub fn benchmark1() -> Self {
+        Method {
+            label: "Benchmark 1".into(),
+            planning: Planning::SingleShot,
+            fusion: Fusion::Last,
+            warm_start: false,
+            rbs_per_ap: 1,
+        }
+    }
+
+    /// Benchmark 2: a random subset every iteration, ρ = K, mean of the intermediate estimates.
+    pub fn benchmark2() -> Self {
+        Method {
+            label: "Benchmark 2".into(),
+            planning: Planning::RandomEachIteration,
+            fusion: Fusion::MeanOfIterations,
+            warm_start: false,
+            rbs_per_ap: 1,
+        }
+    }
+
+    /// Benchmark 3: Benchmark 2 with the WLS started from the previous intermediate estimate.
+    pub fn benchmark3() -> Self {
+        Method { label: "Benchmark 3".into(), warm_start: true, ..Method::benchmark2() }
+    }
+
+    /// The five curves of Fig. 3.
+    pub fn paper_fig3() -> Vec<Method> {
+        vec![
+            Method::proposed(1),
+            Method::proposed(2),
+            Method::benchmark1(),
+            Method::benchmark2(),
+            Method::benchmark3(),
+        ]
+    }
+
+    /// RBs given to each sensing subnetwork in each sensing occasion.
+    pub fn rbs_per_occasion(&self, j_max: u32) -> u32 {
+        match self.planning {
+            Planning::SingleShot => self.rbs_per_ap.saturating_mul(j_max),
+            _ => self.rbs_per_ap,
+        }
+    }
+
+    /// Sensing occasions the method may use.
+    pub fn max_occasions(&self, j_max: u32) -> u32 {
+        match self.planning {
+            Planning::SingleShot => 1,
+            _ => j_max,
+        }
+    }
+
+    /// Whether a run with budget J_max, truncated after J iterations, is identical to a run
+    /// with budget J (true unless J_max changes the sensing itself, as in Benchmark 1).
+    pub fn truncation_exact(&self) -> bool {
+        self.planning != Planning::SingleShot
+    }
+
+    /// Checks the method against K and the resource grid.
+    pub fn validate(&self, k: usize, rbs_available: u64) -> Result<()> {
+        if self.rbs_per_ap == 0 {
+            return Err(Error::invalid("method.rbs_per_ap", 0, "must be >= 1"));
+        }
+        let rho = k as u64 * self.rbs_per_ap as u64;
+        if rho > rbs_available {
+            return Err(Error::invalid(
+                "method.rbs_per_ap",
+                self.rbs_per_ap,
+                format!(
+                    "rho = K * rbs_per_ap = {rho} RBs exceed the {rbs_available} RBs of one sensing period"
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Counts of degenerate events in one run (handled, never hidden).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Diagnostics {
+    /// Range reports whose RSS estimate was noise-dominated (P̂ ≤ 0) and floored.
+    pub floored_reports: u32,
+    /// Gauss-Newton starts that ended on a singular HᵀWH.
+    pub singular_starts: u32,
+    /// WLS solutions whose winning start did not converge within I_max.
+    pub wls_not_converged: u32,
+    /// Selections with no feasible subset (the run stopped there).
+    pub no_feasible_subset: u32,
+    /// Random subsets redrawn because their APs were collinear.
+    pub collinear_redraws: u32,
+}
+
+impl Diagnostics {
+    /// Adds another run's counts.
+    pub fn add(&mut self, o: &Diagnostics) {
+        self.floored_reports += o.floored_reports;
+        self.singular_starts += o.singular_starts;
+        self.wls_not_converged += o.wls_not_converged;
+        self.no_feasible_subset += o.no_feasible_subset;
+        self.collinear_redraws += o.collinear_redraws;
+    }
+}
+
+/// What the edge server knows after one sensing iteration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    /// S^(j), the subnetworks that sensed in this iteration.
+    pub subset: Vec<usize>,
+    /// The iteration's WLS estimate, m.
+    pub estimate: Point,
+    /// The method's final estimate if it stopped here (fusion of estimates 1..=j), m.
+    pub fused: Point,
+    /// Degenerate events of this iteration (including drawing its subset).
+    pub diagnostics: Diagnostics,
+}
+
+/// Everything about one iteration, for pictures and debugging (recorded on request).
+#[derive(Debug, Clone, PartialEq)]
+pub struct IterationTrace {
+    /// The plan that was sensed.
+    pub plan: SensingPlan,
+    /// The reports received.
+    pub reports: Vec<RangeReport>,
+    /// The WLS solution.
+    pub estimate: Estimate,
+    /// The next subset chosen by WGDOP, if the method selects.
+    pub selection: Option<Selection>,
+}
+
+/// How a run of a method ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// q̂*, the final estimate, m.
+    pub estimate: Point,
+    /// Sensing iterations used.
+    pub iterations: u32,
+    /// Iteration at which the chosen subset repeated (Algorithm 1's convergence).
+    pub converged_at: Option<u32>,
+    /// First iteration at which the WGDOP choice returned to the subset of two iterations
+    /// before (a two-subset cycle).
+    pub cycled_at: Option<u32>,
+    /// One entry per iteration.
+    pub steps: Vec<Step>,
+    /// Degenerate events, summed over the steps.
+    pub diagnostics: Diagnostics,
+    /// Full per-iteration record (empty unless requested).
+    pub trace: Vec<IterationTrace>,
+}
+
+impl Outcome {
+    /// The outcome this run would have had with budget `j` ≤ J_max (exact when
+    /// [`Method::truncation_exact`] holds).
+    pub fn truncated(&self, j: u32) -> Outcome {
+        let used = self.iterations.min(j);
+        let mut diagnostics = Diagnostics::default();
+        for s in &self.steps[..used as usize] {
+            diagnostics.add(&s.diagnostics);
+        }
+        Outcome {
+            estimate: self.steps.get(used.saturating_sub(1) as usize).map_or(self.estimate, |s| s.fused),
+            iterations: used,
+            converged_at: self.converged_at.filter(|&c| c <= j),
+            cycled_at: self.cycled_at.filter(|&c| c <= j),
+            steps: self.steps[..used as usize].to_vec(),
+            diagnostics,
+            trace: Vec::new(),
+        }
+    }
+}
+
+/// The edge server: selection (P1.1) and fusion (P2) over range reports.
+pub struct EdgeServer<'a> {
+    /// s_n, the AP positions, m.
+    pub aps: &'a [Point],
+    /// K.
+    pub k: usize,
+    /// Solver of P1.1.
+    pub selector: &'a dyn Selector,
+    /// Full-rank tolerance of eq. (13) (also used for the AP-collinearity test of random subsets).
+    pub full_rank_tol: f64,
+    /// Solver of P2.
+    pub estimator: &'a WlsEstimator,
+}
+
+/// Reusable buffers of one run.
+#[derive(Default)]
+struct Scratch {
+    reports: Vec<RangeReport>,
+    observations: Vec<Observation>,
+    candidates: Candidates,
+}
+
+impl EdgeServer<'_> {
+    /// P1.1 at `estimate`: the WGDOP-optimal K-subset.
+    pub fn select(&self, estimate: Point) -> Result<Selection> {
+        self.selector.select(&Candidates::at(self.aps, estimate), self.k, self.full_rank_tol)
+    }
+
+    /// P2 for a set of reports.
+    pub fn localize(&self, reports: &[RangeReport], previous: Option<Point>) -> Result<Estimate> {
+        self.estimator.estimate(self.aps, reports, previous)
+    }
+
+    /// Runs `method` with budget `j_max` against `world`; `rng` draws the random subsets.
+    /// With `record`, every iteration's plan, reports, estimate and selection are kept.
+    pub fn run<W: RangeSource, R: Rng>(
+        &self,
+        method: &Method,
+        j_max: u32,
+        world: &mut W,
+        rng: &mut R,
+        record: bool,
+    ) -> Result<Outcome> {
+        let mut pending = Diagnostics::default();
+        let mut scratch = Scratch::default();
+        let occasions = method.max_occasions(j_max);
+        let mut plan = SensingPlan {
+            subset: self.random_subset(rng, &mut pending)?,
+            rbs_per_ap: method.rbs_per_occasion(j_max),
+        };
+        let mut before: Option<Vec<usize>> = None;
+        let mut previous: Option<Point> = None;
+        let mut sum = Point::default();
+        let mut out = Outcome {
+            estimate: Point::default(),
+            iterations: 0,
+            converged_at: None,
+            cycled_at: None,
+            steps: Vec::with_capacity(occasions as usize),
+            diagnostics: Diagnostics::default(),
+            trace: Vec::new(),
+        };
+        for j in 1..=occasions {
+            let subset = plan.subset.clone();
+            let sensed = record.then(|| plan.clone());
+            let mut diag = std::mem::take(&mut pending);
+            scratch.reports.clear();
+            world.sense(&plan, &mut scratch.reports);
+            diag.floored_reports += scratch.reports.iter().filter(|r| r.floored).count() as u32;
+            WlsEstimator::observations(self.aps, &scratch.reports, &mut scratch.observations)?;
+            let start = if method.warm_start && previous.is_some() {
+                StartKind::Previous
+            } else {
+                self.estimator.params.start
+            };
+            let est = self.estimator.estimate_observations(&scratch.observations, start, previous)?;
+            diag.singular_starts += est.singular_starts;
+            if est.best.stop != StopReason::Converged {
+                diag.wls_not_converged += 1;
+            }
+            previous = Some(est.position);
+            sum = sum + est.position;
+            let fused = match method.fusion {
+                Fusion::Last => est.position,
+                Fusion::MeanOfIterations => sum * (1.0 / j as f64),
+            };
+            out.iterations = j;
+
+            let mut selection = None;
+            let mut stop = false;
+            match method.planning {
+                Planning::Wgdop => {
+                    scratch.candidates.update(self.aps, est.position);
+                    match self.selector.select(&scratch.candidates, self.k, self.full_rank_tol) {
+                        Ok(sel) => {
+                            if sel.subset == plan.subset {
+                                out.converged_at = Some(j);
+                                stop = true;
+                            } else {
+                                if out.cycled_at.is_none() && before.as_ref() == Some(&sel.subset) {
+                                    out.cycled_at = Some(j);
+                                }
+                                before = Some(std::mem::replace(&mut plan.subset, sel.subset.clone()));
+                            }
+                            selection = Some(sel);
+                        }
+                        Err(Error::NoFeasibleSubset(_)) => {
+                            diag.no_feasible_subset += 1;
+                            stop = true;
+                        }
+                        Err(e) => return Err(e),
+                    }
+                }
+                Planning::RandomEachIteration if j < occasions => {
+                    before =
+                        Some(std::mem::replace(&mut plan.subset, self.random_subset(rng, &mut pending)?));
+                }
+                Planning::RandomEachIteration | Planning::SingleShot => {}
+            }
+            out.diagnostics.add(&diag);
+            out.steps.push(Step { subset, estimate: est.position, fused, diagnostics: diag });
+            if let Some(plan) = sensed {
+                out.trace.push(IterationTrace {
+                    plan,
+                    reports: scratch.reports.clone(),
+                    estimate: est,
+                    selection,
+                });
+            }
+            if stop {
+                break;
+            }
+        }
+        out.estimate = out.steps.last().map_or(Point::default(), |s| s.fused);
+        Ok(out)
+    }
+
+    fn random_subset<R: Rng>(&self, rng: &mut R, diag: &mut Diagnostics) -> Result<Vec<usize>> {
+        let (subset, attempts) = random_subset_attempts(self.aps, self.k, self.full_rank_tol, rng)?;
+        diag.collinear_redraws += attempts - 1;
+        Ok(subset)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Area;
+    use crate::params::EstimatorParams;
+    use crate::selection::{BranchAndBound, Exhaustive};
+    use rand::SeedableRng;
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    /// Exact ranges to a fixed target: a world without noise.
+    struct NoiseFree {
+        aps: Vec<Point>,
+        target: Point,
+        plans: Vec<SensingPlan>,
+    }
+
+    impl RangeSource for NoiseFree {
+        fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<RangeReport>) {
+            self.plans.push(plan.clone());
+            for &n in &plan.subset {
+                out.push(RangeReport {
+                    ap: n,
+                    range_m: self.aps[n].distance(self.target),
+                    samples: 168,
+                    floored: false,
+                });
+            }
+        }
+    }
+
+    fn grid_aps() -> Vec<Point> {
+        (0..16)
+            .map(|i| Point::new(20.0 + 50.0 * (i % 4) as f64, 15.0 + 55.0 * (i / 4) as f64 + (i % 3) as f64))
+            .collect()
+    }
+
+    #[test]
+    fn noise_free_algorithm1_converges_on_the_target() {
+        let aps = grid_aps();
+        let target = Point::new(83.0, 121.0);
+        let estimator = WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0));
+        for selector in [&BranchAndBound as &dyn Selector, &Exhaustive] {
+            let server =
+                EdgeServer { aps: &aps, k: 3, selector, full_rank_tol: 1e-12, estimator: &estimator };
+            let mut world = NoiseFree { aps: aps.clone(), target, plans: vec![] };
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+            let out = server.run(&Method::proposed(1), 10, &mut world, &mut rng, true).unwrap();
+            assert!(out.estimate.distance(target) < 1e-6);
+            // iteration 1 senses the random subset, iteration 2 the WGDOP choice, which repeats
+            assert_eq!(out.converged_at, Some(2));
+            assert_eq!(out.iterations, 2);
+            assert_eq!(world.plans.len(), 2);
+            assert_eq!(world.plans[1].subset, server.select(target).unwrap().subset);
+            assert_eq!(out.trace.len(), 2);
+            assert_eq!(out.trace[0].plan, world.plans[0]);
+            assert_eq!(out.trace[1].plan, world.plans[1]);
+        }
+    }
+
+    #[test]
+    fn benchmarks_use_their_budgets() {
+        let aps = grid_aps();
+        let target = Point::new(150.0, 40.0);
+        let estimator = WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0));
+        let server = EdgeServer {
+            aps: &aps,
+            k: 3,
+            selector: &BranchAndBound,
+            full_rank_tol: 1e-12,
+            estimator: &estimator,
+        };
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
+
+        let mut world = NoiseFree { aps: aps.clone(), target, plans: vec![] };
+        let b1 = server.run(&Method::benchmark1(), 7, &mut world, &mut rng, false).unwrap();
+        assert_eq!((b1.iterations, world.plans.len(), world.plans[0].rbs_per_ap), (1, 1, 7));
+
+        for method in [Method::benchmark2(), Method::benchmark3()] {
+            let mut world = NoiseFree { aps: aps.clone(), target, plans: vec![] };
+            let out = server.run(&method, 6, &mut world, &mut rng, false).unwrap();
+            assert_eq!(out.iterations, 6);
+            assert!(world.plans.iter().all(|p| p.rbs_per_ap == 1 && p.subset.len() == 3));
+            let mean = Point::centroid(out.steps.iter().map(|s| s.estimate)).unwrap();
+            assert!(out.estimate.distance(mean) < 1e-12);
+            assert!(out.estimate.distance(target) < 1e-6);
+        }
+    }
+
+    #[test]
+    fn truncation_matches_a_shorter_budget() {
+        let aps = grid_aps();
+        let target = Point::new(47.0, 160.0);
+        let estimator = WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0));
+        let server = EdgeServer {
+            aps: &aps,
+            k: 3,
+            selector: &BranchAndBound,
+            full_rank_tol: 1e-12,
+            estimator: &estimator,
+        };
+        let method = Method::benchmark2();
+        let run = |j| {
+            let mut world = NoiseFree { aps: aps.clone(), target, plans: vec![] };
+            server.run(&method, j, &mut world, &mut Xoshiro256PlusPlus::seed_from_u64(3), false).unwrap()
+        };
+        let long = run(8);
+        for j in 1..=8 {
+            assert_eq!(long.truncated(j), run(j));
+        }
+    }
+}

@@ -1,0 +1,377 @@
+//! Gauss-Newton weighted least squares (P2, eqs. 14-17).
+//!
+//! P2 minimises `Σ_n (‖q − s_n‖ − d̂_n)² / CRLB~_n` over the target position, with
+//! `CRLB~_n` of the Appendix's form evaluated at the measured range d̂_n, so the weights are
+//! `w_n ∝ R_n / d̂_n⁶` (normalised by the largest). Gauss-Newton iterates
+//! `Δq = (HᵀWH)⁻¹ HᵀW e` (eq. 16) with the residuals `e_n = d̂_n − ‖q − s_n‖` (eq. 15) and
+//! the rows `(q − s_n)/‖q − s_n‖` (eq. 11) until `‖Δq‖ ≤ ε` or I_max iterations (eq. 17).
+//!
+//! With K = 3 ranges the cost has local minima (mirror solutions); Gauss-Newton from one
+//! arbitrary point lands in a wrong one in 20-45 % of trials even without noise (MODEL.md).
+//! The default, [`StartKind::MultiStart`], is the global minimiser: Gauss-Newton from the
+//! linearised LS solution, the previous estimate, the centroid of the sensing APs and a g × g
+//! grid over the area; the lowest cost wins. Estimates are clipped to the area.
+
+use crate::error::{Error, Result};
+use crate::geometry::{Area, Point, Sym2};
+use crate::params::{EstimatorParams, StartKind};
+use crate::report::RangeReport;
+
+/// Ranges below this are floored in the Gauss-Newton Jacobian (MODEL.md).
+pub const MIN_JACOBIAN_RANGE_M: f64 = 1e-12;
+
+/// A start that wanders farther than this many area diagonals from the area's centre is
+/// abandoned: its clipped end point cannot beat the starts that stay.
+const ESCAPE_DIAGONALS: f64 = 10.0;
+
+/// One weighted range observation of P2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    /// s_n, m.
+    pub anchor: Point,
+    /// d̂_n, m.
+    pub range: f64,
+    /// Relative weight 1/CRLB~_n (largest = 1).
+    pub weight: f64,
+}
+
+/// How one Gauss-Newton run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    /// ‖Δq‖ ≤ ε.
+    Converged,
+    /// I_max iterations without convergence.
+    MaxIterations,
+    /// HᵀWH became singular (all rows parallel at the iterate).
+    Singular,
+    /// The iterate left the neighbourhood of the area.
+    Escaped,
+}
+
+/// The result of one Gauss-Newton run from one start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Run {
+    /// End point (clipped to the area when clipping is on), m.
+    pub position: Point,
+    /// WLS cost at `position` (relative weights).
+    pub cost: f64,
+    /// Why the run stopped.
+    pub stop: StopReason,
+    /// Gauss-Newton iterations performed.
+    pub iterations: u32,
+}
+
+/// The solution of P2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// q̂, m.
+    pub position: Point,
+    /// The winning run.
+    pub best: Run,
+    /// Starts tried.
+    pub starts: u32,
+    /// Starts that ended on a singular step.
+    pub singular_starts: u32,
+}
+
+/// The Gauss-Newton WLS estimator of the edge server.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WlsEstimator {
+    /// Solver settings.
+    pub params: EstimatorParams,
+    /// The deployment area (starts grid and clipping).
+    pub area: Area,
+}
+
+impl WlsEstimator {
+    /// An estimator over `area`.
+    pub fn new(params: EstimatorParams, area: Area) -> Self {
+        WlsEstimator { params, area }
+    }
+
+    /// Weighted observations from range reports (eq. 14's weights `∝ R_n / d̂_n⁶`).
+    pub fn observations(aps: &[Point], reports: &[RangeReport], out: &mut Vec<Observation>) -> Result<()> {
+        out.clear();
+        for r in reports {
+            let Some(&anchor) = aps.get(r.ap) else {
+                return Err(Error::InvalidReport(format!(
+                    "report names subnetwork {} but only {} are known",
+                    r.ap,
+                    aps.len()
+                )));
+            };
+            if !(r.range_m.is_finite() && r.range_m > 0.0) {
+                return Err(Error::InvalidReport(format!(
+                    "subnetwork {}: range {} m is not a finite positive number",
+                    r.ap, r.range_m
+                )));
+            }
+            if r.samples == 0 {
+                return Err(Error::InvalidReport(format!("subnetwork {}: zero samples", r.ap)));
+            }
+            out.push(Observation { anchor, range: r.range_m, weight: r.samples as f64 / r.range_m.powi(6) });
+        }
+        normalise_weights(out);
+        Ok(())
+    }
+
+    /// Solves P2 for `reports` from subnetworks at `aps`; `previous` is the last estimate.
+    pub fn estimate(
+        &self,
+        aps: &[Point],
+        reports: &[RangeReport],
+        previous: Option<Point>,
+    ) -> Result<Estimate> {
+        let mut obs = Vec::with_capacity(reports.len());
+        Self::observations(aps, reports, &mut obs)?;
+        self.estimate_observations(&obs, self.params.start, previous)
+    }
+
+    /// Solves P2 for weighted observations with the given start policy.
+    pub fn estimate_observations(
+        &self,
+        obs: &[Observation],
+        start: StartKind,
+        previous: Option<Point>,
+    ) -> Result<Estimate> {
+        if obs.len() < 2 {
+            return Err(Error::InvalidReport(format!(
+                "{} range report(s): at least 2 are needed for a position (3 for a unique one)",
+                obs.len()
+            )));
+        }
+        let centroid = Point::centroid(obs.iter().map(|o| o.anchor)).unwrap_or(self.area.centre());
+        let mut tracker = Best::default();
+        match (start, previous) {
+            (StartKind::AreaCentre, _) => tracker.offer(self.run(obs, self.area.centre())),
+            (StartKind::Centroid, _) => tracker.offer(self.run(obs, centroid)),
+            (StartKind::LinearLs, _) => {
+                tracker.offer(self.run(obs, linearised_ls(obs).unwrap_or(centroid)));
+            }
+            (StartKind::Previous, Some(p)) => tracker.offer(self.run(obs, p)),
+            (StartKind::MultiStart | StartKind::Previous, previous) => {
+                if let Some(p) = linearised_ls(obs) {
+                    tracker.offer(self.run(obs, p));
+                }
+                if let Some(p) = previous {
+                    tracker.offer(self.run(obs, p));
+                }
+                tracker.offer(self.run(obs, centroid));
+                for p in self.area.grid(self.params.grid) {
+                    tracker.offer(self.run(obs, p));
+                }
+            }
+        }
+        tracker.finish()
+    }
+
+    /// One Gauss-Newton run (eqs. 15-17) from `start`.
+    ///
+    /// With [`EstimatorParams::clip_to_area`] every iterate is projected on the area; with
+    /// [`EstimatorParams::line_search`] a step that raises the cost is halved (up to
+    /// [`MAX_HALVINGS`] times; a point where no halving descends is stationary and counts as
+    /// converged). Convergence is ‖q^(i+1) − q^(i)‖ ≤ ε (eq. 17's criterion).
+    pub fn run(&self, obs: &[Observation], start: Point) -> Run {
+        let p = &self.params;
+        let project = |q: Point| if p.clip_to_area { self.area.clamp(q) } else { q };
+        let centre = self.area.centre();
+        let escape = ESCAPE_DIAGONALS * self.area.width.hypot(self.area.height);
+        let mut q = project(start);
+        let mut cost = wls_cost(obs, q);
+        let mut stop = StopReason::MaxIterations;
+        let mut iterations = 0;
+        'outer: while iterations < p.max_iterations {
+            iterations += 1;
+            let Some(step) = gauss_newton_step(obs, q, p.singular_rel_tol) else {
+                stop = StopReason::Singular;
+                break;
+            };
+            let mut scale = 1.0;
+            let (next, next_cost) = loop {
+                let candidate = project(q + step * scale);
+                if !candidate.is_finite() || candidate.distance(centre) > escape {
+                    stop = StopReason::Escaped;
+                    break 'outer;
+                }
+                let c = wls_cost(obs, candidate);
+                if !p.line_search || c <= cost {
+                    break (candidate, c);
+                }
+                scale *= 0.5;
+                if scale < 0.5f64.powi(MAX_HALVINGS) {
+                    stop = StopReason::Converged;
+                    break 'outer;
+                }
+            };
+            let moved = next.distance(q);
+            q = next;
+            cost = next_cost;
+            if moved <= p.tolerance_m {
+                stop = StopReason::Converged;
+                break;
+            }
+        }
+        Run { position: project(q), cost, stop, iterations }
+    }
+}
+
+/// Step halvings tried by the line search before a point is declared stationary.
+pub const MAX_HALVINGS: i32 = 20;
+
+/// The lowest-cost run seen so far (first one wins ties).
+#[derive(Default)]
+struct Best {
+    best: Option<Run>,
+    starts: u32,
+    singular: u32,
+}
+
+impl Best {
+    fn offer(&mut self, run: Run) {
+        self.starts += 1;
+        if run.stop == StopReason::Singular {
+            self.singular += 1;
+        }
+        if self.best.is_none_or(|b| run.cost < b.cost) {
+            self.best = Some(run);
+        }
+    }
+
+    fn finish(self) -> Result<Estimate> {
+        let best = self.best.ok_or_else(|| Error::SingularGeometry("no Gauss-Newton start".into()))?;
+        Ok(Estimate { position: best.position, best, starts: self.starts, singular_starts: self.singular })
+    }
+}
+
+fn normalise_weights(obs: &mut [Observation]) {
+    let max = obs.iter().map(|o| o.weight).fold(0.0, f64::max);
+    if max > 0.0 && max.is_finite() {
+        for o in obs.iter_mut() {
+            o.weight /= max;
+        }
+    } else {
+        // every weight under- or overflowed: fall back to equal weights
+        for o in obs.iter_mut() {
+            o.weight = 1.0;
+        }
+    }
+}
+
+/// Eq. (16): the Gauss-Newton step at `q`, or `None` when HᵀWH is singular
+/// (det ≤ tol · a₁₁ a₂₂, a relative threshold).
+pub fn gauss_newton_step(obs: &[Observation], q: Point, tol: f64) -> Option<Point> {
+    let mut a = Sym2::default();
+    let mut b = Point::default();
+    for o in obs {
+        let v = q - o.anchor;
+        let r = v.norm().max(MIN_JACOBIAN_RANGE_M);
+        let u = v * (1.0 / r);
+        a.add_rank_one(o.weight, u);
+        b = b + u * (o.weight * (o.range - r));
+    }
+    let det = a.det();
+    (det > tol * a.xx * a.yy && det > 0.0).then(|| a.solve_with_det(b, det))
+}
+
+/// The P2 cost Σ w_n (‖q − s_n‖ − d̂_n)².
+pub fn wls_cost(obs: &[Observation], q: Point) -> f64 {
+    obs.iter().map(|o| o.weight * (q.distance(o.anchor) - o.range).powi(2)).sum()
+}
+
+/// Linearised LS: subtracting the equation of the most reliable anchor r from the others,
+/// `2 (s_i − s_r)ᵀ q = d̂_r² − d̂_i² + ‖s_i‖² − ‖s_r‖²`, solved in the weighted LS sense.
+pub fn linearised_ls(obs: &[Observation]) -> Option<Point> {
+    let r = obs.iter().enumerate().max_by(|a, b| a.1.weight.total_cmp(&b.1.weight))?.0;
+    let reference = obs[r];
+    let mut a = Sym2::default();
+    let mut b = Point::default();
+    for (i, o) in obs.iter().enumerate() {
+        if i == r {
+            continue;
+        }
+        let g = (o.anchor - reference.anchor) * 2.0;
+        let rhs = reference.range.powi(2) - o.range.powi(2) + o.anchor.norm_sq() - reference.anchor.norm_sq();
+        a.add_rank_one(o.weight, g);
+        b = b + g * (o.weight * rhs);
+    }
+    let det = a.det();
+    let q = (det > 1e-12 * a.xx * a.yy && det > 0.0).then(|| a.solve_with_det(b, det))?;
+    q.is_finite().then_some(q)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn exact_reports(aps: &[Point], target: Point) -> Vec<RangeReport> {
+        aps.iter()
+            .enumerate()
+            .map(|(ap, &s)| RangeReport { ap, range_m: s.distance(target), samples: 168, floored: false })
+            .collect()
+    }
+
+    fn estimator() -> WlsEstimator {
+        WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0))
+    }
+
+    #[test]
+    fn noise_free_multistart_recovers_the_target() {
+        let aps = [Point::new(20.0, 30.0), Point::new(150.0, 60.0), Point::new(90.0, 180.0)];
+        let target = Point::new(101.3, 77.7);
+        let e = estimator().estimate(&aps, &exact_reports(&aps, target), None).unwrap();
+        assert!(e.position.distance(target) < 1e-6, "{:?}", e.position);
+        assert_eq!(e.best.stop, StopReason::Converged);
+        assert_eq!(e.starts, 1 + 1 + 25);
+    }
+
+    #[test]
+    fn linearised_ls_is_exact_without_noise() {
+        let aps =
+            [Point::new(0.0, 0.0), Point::new(100.0, 0.0), Point::new(0.0, 100.0), Point::new(70.0, 90.0)];
+        let target = Point::new(33.0, 44.0);
+        let mut obs = Vec::new();
+        WlsEstimator::observations(&aps, &exact_reports(&aps, target), &mut obs).unwrap();
+        let q = linearised_ls(&obs).unwrap();
+        assert!(q.distance(target) < 1e-9);
+    }
+
+    #[test]
+    fn single_start_can_land_in_a_mirror() {
+        // APs nearly on a line: the mirror image of the target across it fits the ranges
+        // almost as well; from a start on the mirror side GN converges there.
+        let aps = [Point::new(0.0, 100.0), Point::new(100.0, 101.0), Point::new(200.0, 100.0)];
+        let target = Point::new(120.0, 150.0);
+        let reports = exact_reports(&aps, target);
+        let mut p = EstimatorParams { start: StartKind::Previous, ..Default::default() };
+        p.clip_to_area = false;
+        let e = WlsEstimator::new(p, Area::new(200.0, 200.0));
+        let mirror = e.estimate(&aps, &reports, Some(Point::new(120.0, 40.0))).unwrap();
+        assert!(mirror.position.y < 100.0, "{:?}", mirror.position);
+        let global = estimator().estimate(&aps, &reports, Some(Point::new(120.0, 40.0))).unwrap();
+        assert!(global.position.distance(target) < 1e-6);
+    }
+
+    #[test]
+    fn bad_reports_are_rejected() {
+        let aps = [Point::new(0.0, 0.0), Point::new(1.0, 0.0), Point::new(0.0, 1.0)];
+        let mut r = exact_reports(&aps, Point::new(3.0, 3.0));
+        r[1].range_m = f64::NAN;
+        assert!(matches!(estimator().estimate(&aps, &r, None), Err(Error::InvalidReport(_))));
+        r[1].range_m = 1.0;
+        r[2].ap = 7;
+        assert!(matches!(estimator().estimate(&aps, &r, None), Err(Error::InvalidReport(_))));
+        assert!(estimator().estimate(&aps, &r[..1], None).is_err());
+    }
+
+    #[test]
+    fn collinear_anchors_through_the_iterate_are_singular() {
+        let obs: Vec<Observation> = [0.0, 10.0, 20.0]
+            .iter()
+            .map(|&x| Observation { anchor: Point::new(x, 0.0), range: 5.0, weight: 1.0 })
+            .collect();
+        assert_eq!(gauss_newton_step(&obs, Point::new(50.0, 0.0), 1e-14), None);
+        let run = estimator().run(&obs, Point::new(50.0, 0.0));
+        assert_eq!(run.stop, StopReason::Singular);
+        assert!(run.position.is_finite() && run.cost.is_finite());
+    }
+}

@@ -1,0 +1,54 @@
+//! # isac — cooperative localization with ISAC-empowered in-X subnetworks
+//!
+//! A library implementation of *"Toward ISAC-empowered subnetworks: Cooperative localization
+//! and iterative node selection"* (Nozari, Leyva-Mayorga, Saggese, Berardinelli). N
+//! subnetworks (APs) are dropped in an area with one target. In every sensing iteration an
+//! edge server picks K of them; each estimates its range to the target from the received
+//! signal strength of its echo (eqs. 2-5) and reports it; the edge server fuses the ranges by
+//! Gauss-Newton weighted least squares (P2, eqs. 14-17) and picks the next subset by
+//! minimising the weighted GDOP at the new estimate (P1.1, eqs. 10-13), until the subset
+//! repeats or the J_max iterations of the frame (eq. 1) are used up (Algorithm 1).
+//!
+//! The code keeps the paper's two sides apart:
+//! - the **world** — [`deployment`], [`channel`], [`sensing`] — holds the ground truth and
+//!   produces [`report::RangeReport`]s;
+//! - the **edge server** — [`selection`], [`estimation`], [`edge_server`] — sees only AP
+//!   positions, system parameters and reports, so the same code runs on real measurements.
+//!
+//! [`montecarlo`] wires both into trials and statistics; [`frame`] computes the
+//! communication side (throughput loss, sum-rate). [`params::Scenario::default()`] is the
+//! paper's configuration (with the choices of `MODEL.md` where the paper is ambiguous).
+//!
+//! ```
+//! use isac::edge_server::Method;
+//! use isac::montecarlo::{run_point, PointSpec, RunConfig};
+//! use isac::params::Scenario;
+//!
+//! // Fig. 3 at J_max = 3: the proposed method under AWGN, 200 trials.
+//! let mut scenario = Scenario::default();
+//! scenario.frame.j_max = Some(3);
+//! let spec = PointSpec::new(scenario, vec![Method::proposed(1)]);
+//! let cfg = RunConfig { seed: 1, stream: 0, trials: 0..200 };
+//! let result = run_point(&spec, &cfg, &|_| {}).unwrap();
+//! let summary = &result.summaries(&spec)[0];
+//! assert!(summary.error.median < 0.05); // a few centimetres
+//! ```
+
+#![deny(missing_docs)]
+
+pub mod bounds;
+pub mod channel;
+pub mod deployment;
+pub mod edge_server;
+pub mod error;
+pub mod estimation;
+pub mod frame;
+pub mod geometry;
+pub mod montecarlo;
+pub mod params;
+pub mod report;
+pub mod selection;
+pub mod sensing;
+pub mod units;
+
+pub use error::{Error, Result};

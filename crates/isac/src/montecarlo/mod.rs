@@ -1,0 +1,351 @@
+//! The Monte Carlo engine: trials → per-trial metrics → statistics.
+//!
+//! A **trial** is one random deployment run through every method of a point; a **point** is
+//! many trials of one configuration. Trials run in parallel (rayon) in fixed-size chunks;
+//! each trial's random streams come from (seed, stream, trial) only ([`seeding`]), and
+//! per-trial results are kept in trial order, so a point's results are bit-identical for any
+//! thread count and can be split into trial ranges (shards) and concatenated.
+//!
+//! By default every point of an experiment uses stream 0: trial t sees the same deployment
+//! at every point and in every method (common random numbers), so differences between
+//! curves are not masked by deployment noise. Each method's world and edge server streams
+//! start afresh from the trial's key, so methods that do the same thing (all of them at
+//! J_max = 1) give the same numbers.
+
+pub mod seeding;
+pub mod stats;
+
+use crate::bounds::position_error_bound;
+use crate::deployment::{Deployment, drop_users};
+use crate::edge_server::{Diagnostics, EdgeServer, Method, Outcome};
+use crate::error::{Error, Result};
+use crate::estimation::WlsEstimator;
+use crate::frame::{downlink_sum_rate, rbs_per_iteration, throughput_loss};
+use crate::params::Scenario;
+use crate::selection::selector;
+use crate::sensing::{Sensor, SimulatedWorld};
+use rayon::prelude::*;
+use seeding::{Purpose, trial_rng};
+use serde::{Deserialize, Serialize};
+use stats::{IterationHistogram, Summary};
+use std::ops::Range;
+
+/// Trials per parallel work unit. Results do not depend on it.
+pub const CHUNK_TRIALS: u64 = 256;
+
+/// What to simulate at one point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointSpec {
+    /// The configuration.
+    pub scenario: Scenario,
+    /// The methods compared (each trial runs all of them on the same deployment).
+    pub methods: Vec<Method>,
+    /// The budgets J_max to report. Methods whose truncation is exact run once with the
+    /// largest budget and are truncated (identical to separate runs); the others run per
+    /// budget. Empty means the scenario's own J_max.
+    pub j_values: Vec<u32>,
+    /// Also draw users and compute the DL sum-rate of eqs. (6)-(7) per trial.
+    pub sum_rate: bool,
+    /// Also compute the position error bound of the final subset at the true target.
+    pub peb: bool,
+}
+
+impl PointSpec {
+    /// A point of `scenario` for `methods` at the scenario's J_max.
+    pub fn new(scenario: Scenario, methods: Vec<Method>) -> Self {
+        PointSpec { scenario, methods, j_values: Vec::new(), sum_rate: false, peb: false }
+    }
+
+    /// The budgets reported, resolved.
+    pub fn budgets(&self) -> Result<Vec<u32>> {
+        if self.j_values.is_empty() {
+            return Ok(vec![self.scenario.frame.j_max()?]);
+        }
+        if let Some(&bad) = self.j_values.iter().find(|&&j| j == 0) {
+            return Err(Error::invalid("frame.j_max", bad, "must be >= 1"));
+        }
+        Ok(self.j_values.clone())
+    }
+
+    /// Checks the scenario, the methods and the budgets.
+    pub fn validate(&self) -> Result<()> {
+        self.scenario.validate()?;
+        if self.methods.is_empty() {
+            return Err(Error::invalid("methods", "[]", "at least one method is needed"));
+        }
+        let f = &self.scenario.frame;
+        let available = f.slots_per_iteration as u64 * f.n_rb as u64;
+        for m in &self.methods {
+            m.validate(self.scenario.selection.k, available)?;
+        }
+        self.budgets().map(|_| ())
+    }
+}
+
+/// Which trials to run, under which seed.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RunConfig {
+    /// Master seed.
+    pub seed: u64,
+    /// Point stream (0 for common random numbers across points).
+    pub stream: u64,
+    /// Trial indices to run.
+    pub trials: Range<u64>,
+}
+
+/// Per-trial results of one method at one budget, in trial order.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Cell {
+    /// ‖q̂* − q‖, m.
+    pub errors: Vec<f64>,
+    /// Sensing iterations used.
+    pub iterations: Vec<u16>,
+    /// Iteration of convergence, 0 when the run did not converge.
+    pub converged_at: Vec<u16>,
+    /// A two-subset cycle occurred.
+    pub cycled: Vec<bool>,
+    /// Position error bound of the last sensed subset at the true target, m (when requested;
+    /// 0 when the subset's geometry is singular).
+    pub peb: Vec<f64>,
+    /// Degenerate events, summed over the trials.
+    pub diagnostics: Diagnostics,
+}
+
+impl Cell {
+    fn push(&mut self, o: &Outcome, error: f64, peb: Option<f64>) {
+        self.errors.push(error);
+        self.iterations.push(o.iterations.min(u16::MAX as u32) as u16);
+        self.converged_at.push(o.converged_at.map_or(0, |c| c.min(u16::MAX as u32) as u16));
+        self.cycled.push(o.cycled_at.is_some());
+        if let Some(p) = peb {
+            self.peb.push(p);
+        }
+        self.diagnostics.add(&o.diagnostics);
+    }
+
+    fn append(&mut self, mut other: Cell) {
+        self.errors.append(&mut other.errors);
+        self.iterations.append(&mut other.iterations);
+        self.converged_at.append(&mut other.converged_at);
+        self.cycled.append(&mut other.cycled);
+        self.peb.append(&mut other.peb);
+        self.diagnostics.add(&other.diagnostics);
+    }
+}
+
+/// Per-trial results of one point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PointResult {
+    /// Budgets, in the order of `cells`' outer index.
+    pub j_values: Vec<u32>,
+    /// Method labels, in the order of `cells`' inner index.
+    pub methods: Vec<String>,
+    /// `cells[j_index * methods.len() + method_index]`.
+    pub cells: Vec<Cell>,
+    /// DL sum-rate R_0 per trial, bit/s (empty unless requested).
+    pub sum_rate: Vec<f64>,
+    /// The trials these results cover.
+    pub trials: Range<u64>,
+}
+
+impl PointResult {
+    fn empty(j_values: Vec<u32>, methods: Vec<String>, trials: Range<u64>) -> Self {
+        let cells = vec![Cell::default(); j_values.len() * methods.len()];
+        PointResult { j_values, methods, cells, sum_rate: Vec::new(), trials }
+    }
+
+    /// The cell of budget index `j` and method index `m`.
+    pub fn cell(&self, j: usize, m: usize) -> &Cell {
+        &self.cells[j * self.methods.len() + m]
+    }
+
+    /// Appends the results of the trials that follow these (shards are merged in order).
+    pub fn append(&mut self, other: PointResult) -> Result<()> {
+        if other.j_values != self.j_values || other.methods != self.methods {
+            return Err(Error::Incompatible("the parts have different budgets or methods".into()));
+        }
+        if other.trials.start != self.trials.end {
+            return Err(Error::Incompatible(format!(
+                "trials {:?} do not continue trials {:?}",
+                other.trials, self.trials
+            )));
+        }
+        for (a, b) in self.cells.iter_mut().zip(other.cells) {
+            a.append(b);
+        }
+        self.sum_rate.extend(other.sum_rate);
+        self.trials.end = other.trials.end;
+        Ok(())
+    }
+}
+
+/// Everything shared by the trials of a point.
+struct PointContext<'a> {
+    spec: &'a PointSpec,
+    budgets: Vec<u32>,
+    sensor: Sensor,
+    estimator: WlsEstimator,
+    seed: u64,
+    stream: u64,
+}
+
+impl PointContext<'_> {
+    fn run_trial(&self, trial: u64, out: &mut PointResult) -> Result<()> {
+        let s = &self.spec.scenario;
+        let key = |purpose| trial_rng(self.seed, self.stream, trial, purpose);
+        let deployment = Deployment::random(&s.deployment, &mut key(Purpose::Deployment));
+        let server = EdgeServer {
+            aps: &deployment.aps,
+            k: s.selection.k,
+            selector: selector(s.selection.selector),
+            full_rank_tol: s.selection.full_rank_rel_tol,
+            estimator: &self.estimator,
+        };
+        let n_methods = self.spec.methods.len();
+        let j_top = self.budgets.iter().copied().max().unwrap_or(1);
+        for (mi, method) in self.spec.methods.iter().enumerate() {
+            let run = |j| {
+                let mut world = SimulatedWorld {
+                    deployment: &deployment,
+                    sensor: &self.sensor,
+                    rng: key(Purpose::World),
+                };
+                server.run(method, j, &mut world, &mut key(Purpose::Server), false)
+            };
+            let long = if method.truncation_exact() { Some(run(j_top)?) } else { None };
+            for (ji, &j) in self.budgets.iter().enumerate() {
+                let outcome = match &long {
+                    Some(o) if j == j_top => o.clone(),
+                    Some(o) => o.truncated(j),
+                    None => run(j)?,
+                };
+                let peb = self.spec.peb.then(|| self.peb(&deployment, &outcome, method, j));
+                let error = outcome.estimate.distance(deployment.target);
+                out.cells[ji * n_methods + mi].push(&outcome, error, peb);
+            }
+        }
+        if self.spec.sum_rate {
+            let users = drop_users(&deployment.aps, &s.deployment, &mut key(Purpose::Users));
+            out.sum_rate.push(downlink_sum_rate(&deployment.aps, &users, &s.radio));
+        }
+        Ok(())
+    }
+
+    /// PEB of the last subset the run sensed, at the true target, with its samples.
+    fn peb(&self, d: &Deployment, o: &Outcome, method: &Method, j: u32) -> f64 {
+        let Some(last) = o.steps.last() else { return 0.0 };
+        let aps: Vec<_> = last.subset.iter().map(|&n| d.aps[n]).collect();
+        let samples =
+            self.sensor.antennas as u64 * self.sensor.res_per_rb as u64 * method.rbs_per_occasion(j) as u64;
+        position_error_bound(&self.sensor.link, &aps, d.target, samples).unwrap_or(0.0)
+    }
+}
+
+/// Runs the trials `cfg.trials` of a point; `progress` is told how many trials finished.
+pub fn run_point(spec: &PointSpec, cfg: &RunConfig, progress: &(dyn Fn(u64) + Sync)) -> Result<PointResult> {
+    spec.validate()?;
+    let budgets = spec.budgets()?;
+    let ctx = PointContext {
+        spec,
+        budgets: budgets.clone(),
+        sensor: Sensor::new(&spec.scenario),
+        estimator: WlsEstimator::new(spec.scenario.estimator.clone(), spec.scenario.deployment.area()),
+        seed: cfg.seed,
+        stream: cfg.stream,
+    };
+    let labels: Vec<String> = spec.methods.iter().map(|m| m.label.clone()).collect();
+    let chunks: Vec<Range<u64>> = (cfg.trials.start..cfg.trials.end)
+        .step_by(CHUNK_TRIALS as usize)
+        .map(|a| a..(a + CHUNK_TRIALS).min(cfg.trials.end))
+        .collect();
+    let parts: Vec<Result<PointResult>> = chunks
+        .into_par_iter()
+        .map(|range| {
+            let mut part = PointResult::empty(budgets.clone(), labels.clone(), range.clone());
+            for t in range.clone() {
+                ctx.run_trial(t, &mut part)?;
+            }
+            progress(range.end - range.start);
+            Ok(part)
+        })
+        .collect();
+    let mut result = PointResult::empty(budgets, labels, cfg.trials.start..cfg.trials.start);
+    for part in parts {
+        result.append(part?)?;
+    }
+    Ok(result)
+}
+
+/// Statistics of one method at one budget.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CellSummary {
+    /// J_max.
+    pub j_max: u32,
+    /// Method label.
+    pub method: String,
+    /// Localisation error ‖q̂* − q‖, m.
+    pub error: Summary,
+    /// Mean sensing iterations used.
+    pub iterations_mean: f64,
+    /// Iterations to convergence.
+    pub iterations: IterationHistogram,
+    /// Fraction of trials that converged within the budget.
+    pub converged_fraction: f64,
+    /// Fraction of trials with a two-subset cycle.
+    pub cycled_fraction: f64,
+    /// Throughput loss with the whole budget reserved: J_max·ρ/(F·N_RB) (Fig. 5a).
+    pub loss_reserved: f64,
+    /// Mean throughput loss if unused iterations' RBs are released after convergence.
+    pub loss_released_mean: f64,
+    /// Mean position error bound of the last subset at the true target, m (0 if not computed).
+    pub peb_mean: f64,
+    /// Degenerate events.
+    pub diagnostics: Diagnostics,
+}
+
+impl CellSummary {
+    /// Summarises a cell for a method with `rbs_per_ap` at budget `j_max`.
+    pub fn of(cell: &Cell, scenario: &Scenario, method: &Method, j_max: u32) -> Self {
+        let n = cell.errors.len().max(1) as f64;
+        let rho = rbs_per_iteration(scenario.selection.k, method.rbs_per_ap);
+        let reserved_iters = j_max;
+        // Benchmark 1 spends J_max·ρ RBs in its one occasion: the same budget.
+        let used_rbs = |iters: u16| match method.planning {
+            crate::edge_server::Planning::SingleShot => j_max,
+            _ => iters as u32,
+        };
+        let released: f64 =
+            cell.iterations.iter().map(|&i| throughput_loss(&scenario.frame, rho, used_rbs(i))).sum::<f64>()
+                / n;
+        CellSummary {
+            j_max,
+            method: method.label.clone(),
+            error: Summary::of(&cell.errors),
+            iterations_mean: cell.iterations.iter().map(|&i| i as f64).sum::<f64>() / n,
+            iterations: IterationHistogram::of(&cell.converged_at, j_max),
+            converged_fraction: cell.converged_at.iter().filter(|&&c| c > 0).count() as f64 / n,
+            cycled_fraction: cell.cycled.iter().filter(|&&c| c).count() as f64 / n,
+            loss_reserved: throughput_loss(&scenario.frame, rho, reserved_iters),
+            loss_released_mean: released,
+            peb_mean: if cell.peb.is_empty() {
+                0.0
+            } else {
+                cell.peb.iter().sum::<f64>() / cell.peb.len() as f64
+            },
+            diagnostics: cell.diagnostics,
+        }
+    }
+}
+
+impl PointResult {
+    /// Summaries of every (budget, method) cell, budget-major.
+    pub fn summaries(&self, spec: &PointSpec) -> Vec<CellSummary> {
+        let mut out = Vec::with_capacity(self.cells.len());
+        for (ji, &j) in self.j_values.iter().enumerate() {
+            for (mi, m) in spec.methods.iter().enumerate() {
+                out.push(CellSummary::of(self.cell(ji, mi), &spec.scenario, m, j));
+            }
+        }
+        out
+    }
+}

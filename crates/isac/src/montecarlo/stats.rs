@@ -1,0 +1,208 @@
+//! Statistics of per-trial samples: mean with 90 % CI, median (with its order-statistic CI),
+//! percentiles and the CDF of iterations to convergence.
+//!
+//! Samples are kept per trial in trial order; every statistic is computed by one sequential
+//! pass over them, so the result is bit-identical however the trials were scheduled.
+
+use serde::{Deserialize, Serialize};
+
+/// z quantile of the two-sided 90 % normal interval.
+pub const Z90: f64 = 1.644_853_626_951_472_2;
+
+/// Summary statistics of a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Sample size.
+    pub n: u64,
+    /// Sample mean.
+    pub mean: f64,
+    /// Sample standard deviation (n − 1).
+    pub std: f64,
+    /// Lower end of the 90 % CI of the mean (normal approximation).
+    pub ci90_lo: f64,
+    /// Upper end of the 90 % CI of the mean.
+    pub ci90_hi: f64,
+    /// Median.
+    pub median: f64,
+    /// Lower end of the distribution-free 90 % CI of the median (order statistics).
+    pub median_ci90_lo: f64,
+    /// Upper end of the 90 % CI of the median.
+    pub median_ci90_hi: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Smallest value.
+    pub min: f64,
+    /// Largest value.
+    pub max: f64,
+}
+
+impl Summary {
+    /// Summarises `xs` (finite values). An empty sample gives all zeros with n = 0.
+    pub fn of(xs: &[f64]) -> Summary {
+        let n = xs.len();
+        if n == 0 {
+            return Summary {
+                n: 0,
+                mean: 0.0,
+                std: 0.0,
+                ci90_lo: 0.0,
+                ci90_hi: 0.0,
+                median: 0.0,
+                median_ci90_lo: 0.0,
+                median_ci90_hi: 0.0,
+                p90: 0.0,
+                p99: 0.0,
+                min: 0.0,
+                max: 0.0,
+            };
+        }
+        let mean = xs.iter().sum::<f64>() / n as f64;
+        let var =
+            if n > 1 { xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64 } else { 0.0 };
+        let std = var.sqrt();
+        let half = Z90 * std / (n as f64).sqrt();
+        let mut sorted = xs.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let (lo, hi) = median_ci_ranks(n);
+        Summary {
+            n: n as u64,
+            mean,
+            std,
+            ci90_lo: mean - half,
+            ci90_hi: mean + half,
+            median: quantile_sorted(&sorted, 0.5),
+            median_ci90_lo: sorted[lo],
+            median_ci90_hi: sorted[hi],
+            p90: quantile_sorted(&sorted, 0.9),
+            p99: quantile_sorted(&sorted, 0.99),
+            min: sorted[0],
+            max: sorted[n - 1],
+        }
+    }
+
+    /// Whether `value` lies in the 90 % CI of the mean.
+    pub fn ci_contains(&self, value: f64) -> bool {
+        (self.ci90_lo..=self.ci90_hi).contains(&value)
+    }
+}
+
+/// Quantile `p` of sorted data, linear interpolation between order statistics (type 7).
+pub fn quantile_sorted(sorted: &[f64], p: f64) -> f64 {
+    let n = sorted.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let h = (n - 1) as f64 * p.clamp(0.0, 1.0);
+    let i = h.floor() as usize;
+    let frac = h - i as f64;
+    if i + 1 < n { sorted[i] + frac * (sorted[i + 1] - sorted[i]) } else { sorted[n - 1] }
+}
+
+/// 0-based ranks bracketing the median with ≥ 90 % coverage (normal approximation of the
+/// binomial, clamped to the sample).
+fn median_ci_ranks(n: usize) -> (usize, usize) {
+    let centre = n as f64 / 2.0;
+    let half = Z90 * (n as f64).sqrt() / 2.0;
+    let lo = (centre - half).floor().max(1.0) as usize - 1;
+    let hi = ((centre + half).ceil() as usize).clamp(1, n) - 1;
+    (lo.min(n - 1), hi)
+}
+
+/// Histogram of the sensing iterations a method used, split by convergence.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct IterationHistogram {
+    /// `converged[j-1]`: trials that converged after exactly j iterations.
+    pub converged: Vec<u64>,
+    /// Trials that did not converge within the budget.
+    pub not_converged: u64,
+}
+
+impl IterationHistogram {
+    /// Builds the histogram from per-trial convergence iterations (0 = did not converge).
+    pub fn of(converged_at: &[u16], j_max: u32) -> Self {
+        let mut h = IterationHistogram { converged: vec![0; j_max as usize], not_converged: 0 };
+        for &c in converged_at {
+            match (c as usize).checked_sub(1).and_then(|i| h.converged.get_mut(i)) {
+                Some(slot) => *slot += 1,
+                None => h.not_converged += 1,
+            }
+        }
+        h
+    }
+
+    /// Trials counted.
+    pub fn total(&self) -> u64 {
+        self.converged.iter().sum::<u64>() + self.not_converged
+    }
+
+    /// CDF of iterations to convergence: `P(converged within j)`, j = 1..=J_max. Trials that
+    /// never converged keep the CDF below 1 at J_max.
+    pub fn cdf(&self) -> Vec<f64> {
+        let total = self.total().max(1) as f64;
+        let mut acc = 0;
+        self.converged
+            .iter()
+            .map(|c| {
+                acc += c;
+                acc as f64 / total
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn summary_of_a_known_sample() {
+        let xs: Vec<f64> = (1..=101).map(f64::from).collect();
+        let s = Summary::of(&xs);
+        assert_eq!(s.mean, 51.0);
+        assert_eq!(s.median, 51.0);
+        assert_eq!((s.min, s.max), (1.0, 101.0));
+        assert_eq!(s.p90, 91.0);
+        assert_eq!(s.p99, 100.0);
+        let std = (xs.iter().map(|x| (x - 51.0_f64).powi(2)).sum::<f64>() / 100.0).sqrt();
+        assert!((s.std - std).abs() < 1e-12);
+        assert!((s.ci90_hi - s.mean - Z90 * std / 101f64.sqrt()).abs() < 1e-12);
+        assert!(s.median_ci90_lo < 51.0 && s.median_ci90_hi > 51.0);
+        assert!(s.ci_contains(51.0) && !s.ci_contains(60.0));
+        let one = Summary::of(&[3.0]);
+        assert_eq!(
+            (one.mean, one.median, one.std, one.median_ci90_lo, one.median_ci90_hi),
+            (3.0, 3.0, 0.0, 3.0, 3.0)
+        );
+    }
+
+    #[test]
+    fn median_ci_covers_ninety_percent() {
+        // exact binomial coverage of ranks (lo, hi) for n = 1000
+        let n = 1000usize;
+        let (lo, hi) = median_ci_ranks(n);
+        // P(lo < #below ≤ hi) = Σ_{k=lo+1}^{hi} C(n,k)/2^n, by the recursion C(n,k) = C(n,k−1)(n−k+1)/k
+        let mut p = 0.5f64.powi(n as i32);
+        let mut coverage = 0.0;
+        for k in 1..=hi {
+            p *= (n - k + 1) as f64 / k as f64;
+            if k > lo {
+                coverage += p;
+            }
+        }
+        assert!((0.89..0.93).contains(&coverage), "{coverage}");
+    }
+
+    #[test]
+    fn iteration_cdf() {
+        let h = IterationHistogram::of(&[2, 2, 3, 0, 10], 10);
+        assert_eq!(h.converged[1], 2);
+        assert_eq!(h.not_converged, 1);
+        let cdf = h.cdf();
+        assert_eq!(cdf[0], 0.0);
+        assert_eq!(cdf[1], 0.4);
+        assert_eq!(cdf[2], 0.6);
+        assert_eq!(cdf[9], 0.8);
+    }
+}

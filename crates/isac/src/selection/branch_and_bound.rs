@@ -1,0 +1,180 @@
+//! Exact branch-and-bound solver of P1.1.
+//!
+//! Candidates are visited in order of decreasing weight (ties by index). At a partial subset
+//! with information matrix A (eigenvalues μ₁ ≥ μ₂) and r members still to add from positions
+//! ≥ q, every completion adds a PSD matrix of trace at most W = the r largest remaining
+//! weights. By Weyl's inequality the eigenvalues of the completion are μ_i + x_i with x ≥ 0,
+//! Σx = W, so
+//!
+//! `tr(A_full⁻¹) ≥ min_{x ≥ 0, Σx = W} Σ 1/(μ_i + x_i)` (water-filling),
+//!
+//! which is `4/(tr A + W)` when `W ≥ μ₁ − μ₂` and `1/μ₁ + 1/(μ₂ + W)` otherwise. W shrinks as
+//! q grows, so once the bound exceeds the best WGDOP² found, no later position can help and
+//! the loop stops. Weights fall off as d⁻⁶, so almost every branch is cut.
+//!
+//! Only a prefix of the sorted order is materialised; the rest is bounded by the last weight
+//! of the prefix, and the prefix grows (×4) only when that bound cannot rule the tail out.
+//! Leaves are scored with [`SubsetScore::of`] in ascending index order and ties are broken
+//! lexicographically, exactly as [`super::Exhaustive`] does, so both return the same subset
+//! with a bit-identical value.
+
+use super::{Candidates, Selection, Selector, SubsetScore, check_k, no_feasible};
+use crate::error::Result;
+use crate::geometry::{Point, Sym2};
+use std::cmp::Ordering;
+
+/// The exact branch-and-bound selector (the default).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct BranchAndBound;
+
+/// Pruning keeps branches whose bound is within this relative margin of the incumbent, so
+/// rounding in the bound can never cut an optimal (or tied) subset.
+const PRUNE_MARGIN: f64 = 1e-9;
+
+/// A partial subset: its matrix and its score (with the Cauchy–Binet determinant).
+#[derive(Clone, Copy, Default)]
+struct Partial {
+    matrix: Sym2,
+    score: SubsetScore,
+}
+
+impl Partial {
+    /// Lower bound of tr(A⁻¹) over all completions adding trace ≤ `w`.
+    fn bound(&self, w: f64) -> f64 {
+        let tr = self.score.trace;
+        let mu1 = self.matrix.max_eigenvalue();
+        let mu2 = if mu1 > 0.0 { (self.score.det / mu1).max(0.0) } else { 0.0 };
+        if w >= mu1 - mu2 { 4.0 / (tr + w) } else { 1.0 / mu1 + 1.0 / (mu2 + w) }
+    }
+}
+
+enum Outcome {
+    Done,
+    NeedLongerPrefix,
+}
+
+struct Search<'a> {
+    c: &'a Candidates,
+    k: usize,
+    tol: f64,
+    /// Candidate indices by decreasing weight (the materialised prefix).
+    order: &'a [usize],
+    /// Weights along `order`, and its prefix sums (`prefix[t] = Σ_{s<t} weight[s]`).
+    prefix: Vec<f64>,
+    /// Upper bound of every weight outside the prefix.
+    tail_weight: f64,
+    chosen_idx: Vec<usize>,
+    leaf: Vec<usize>,
+    best: f64,
+    best_subset: Vec<usize>,
+}
+
+impl Search<'_> {
+    /// Upper bound of the total weight of `r` candidates taken from positions ≥ `q`.
+    fn max_weight_from(&self, q: usize, r: usize) -> f64 {
+        let len = self.order.len();
+        let end = (q + r).min(len);
+        let inside = if q < len { self.prefix[end] - self.prefix[q] } else { 0.0 };
+        inside + (q + r - end.max(q)) as f64 * self.tail_weight
+    }
+
+    fn descend(&mut self, start: usize, partial: Partial) -> Outcome {
+        let n = self.c.len();
+        let depth = self.chosen_idx.len();
+        let remaining = self.k - depth;
+        for q in start..=(n - remaining) {
+            let lb = partial.bound(self.max_weight_from(q, remaining));
+            if lb > self.best * (1.0 + PRUNE_MARGIN) {
+                break;
+            }
+            if q >= self.order.len() {
+                return Outcome::NeedLongerPrefix;
+            }
+            let idx = self.order[q];
+            if remaining == 1 {
+                self.evaluate_leaf(idx);
+                continue;
+            }
+            let mut next = partial;
+            next.score = partial.score.push(self.c, &self.chosen_idx, idx);
+            next.matrix.add_rank_one(self.c.w[idx], Point::new(self.c.ux[idx], self.c.uy[idx]));
+            self.chosen_idx.push(idx);
+            let outcome = self.descend(q + 1, next);
+            self.chosen_idx.pop();
+            if let Outcome::NeedLongerPrefix = outcome {
+                return outcome;
+            }
+        }
+        Outcome::Done
+    }
+
+    /// Scores a complete subset exactly as the exhaustive selector does.
+    fn evaluate_leaf(&mut self, last: usize) {
+        self.leaf.clear();
+        self.leaf.extend_from_slice(&self.chosen_idx);
+        self.leaf.push(last);
+        self.leaf.sort_unstable();
+        let s = SubsetScore::of(self.c, &self.leaf);
+        if !s.feasible(self.tol) {
+            return;
+        }
+        let v = s.wgdop_sq();
+        let better = match v.partial_cmp(&self.best) {
+            Some(Ordering::Less) => true,
+            Some(Ordering::Equal) => self.leaf < self.best_subset,
+            _ => false,
+        };
+        if better {
+            self.best = v;
+            self.best_subset.clone_from(&self.leaf);
+        }
+    }
+}
+
+/// Sorts `order` by decreasing weight, ties by ascending index.
+fn by_weight(c: &Candidates) -> impl Fn(&usize, &usize) -> Ordering + '_ {
+    move |&a, &b| c.w[b].total_cmp(&c.w[a]).then(a.cmp(&b))
+}
+
+impl Selector for BranchAndBound {
+    fn select(&self, c: &Candidates, k: usize, tol: f64) -> Result<Selection> {
+        check_k(c, k)?;
+        let n = c.len();
+        let mut all: Vec<usize> = (0..n).collect();
+        let mut len = n.min((8 * k).max(32));
+        loop {
+            let cmp = by_weight(c);
+            if len < n {
+                all.select_nth_unstable_by(len - 1, &cmp);
+            }
+            all[..len].sort_unstable_by(&cmp);
+            let order = &all[..len];
+            let mut prefix = Vec::with_capacity(len + 1);
+            prefix.push(0.0);
+            for &i in order {
+                let last = prefix[prefix.len() - 1];
+                prefix.push(last + c.w[i]);
+            }
+            let tail_weight = if len < n { c.w[order[len - 1]] } else { 0.0 };
+            let mut search = Search {
+                c,
+                k,
+                tol,
+                order,
+                prefix,
+                tail_weight,
+                chosen_idx: Vec::with_capacity(k),
+                leaf: Vec::with_capacity(k),
+                best: f64::INFINITY,
+                best_subset: Vec::new(),
+            };
+            match search.descend(0, Partial::default()) {
+                Outcome::Done if search.best_subset.is_empty() => return Err(no_feasible(n, k)),
+                Outcome::Done => {
+                    return Ok(Selection { subset: search.best_subset, wgdop_sq_rel: search.best });
+                }
+                Outcome::NeedLongerPrefix => len = n.min(len * 4),
+            }
+        }
+    }
+}

@@ -1,0 +1,266 @@
+//! Subset selection: P1.1 (eqs. 10-13), the WGDOP criterion and its exact solvers.
+//!
+//! For an estimate q̂, subnetwork n contributes the rank-one term `w_n u_n u_nᵀ` to `Hᵀ W H`,
+//! with the unit row `u_n = (q̂ − s_n)/‖q̂ − s_n‖` of eq. (11) and the weight
+//! `w_n = 1/eCRLB_n ∝ ‖q̂ − s_n‖⁻⁶` of eq. (12). P1.1 minimises
+//! `WGDOP(S)² = tr((Hᵀ W H)⁻¹) = tr / det` over the K-subsets that satisfy the full-rank
+//! constraint (eq. 13).
+//!
+//! The determinant is computed in the cancellation-free Cauchy–Binet form
+//! `det = Σ_{i<j} w_i w_j (u_i × u_j)²`, so it is accurate even when the weights span many
+//! orders of magnitude (they do: d⁻⁶). A subset is feasible when
+//! `det > tol · Σ_{i<j} w_i w_j`, i.e. the weighted mean of sin² of its pair angles exceeds
+//! `tol` (a relative tolerance: exactly collinear subsets are infeasible, MODEL.md).
+//!
+//! [`Exhaustive`] enumerates all C(N, K) subsets (the paper's method, the reference);
+//! [`BranchAndBound`] returns the same subset without enumerating. Both evaluate a subset with
+//! [`SubsetScore::of`], in ascending index order, so their WGDOP values are bit-identical and
+//! ties go to the lexicographically smallest subset in both.
+
+mod branch_and_bound;
+mod exhaustive;
+mod random;
+
+pub use branch_and_bound::BranchAndBound;
+pub use exhaustive::Exhaustive;
+pub use random::{random_subset, random_subset_attempts};
+
+use crate::error::{Error, Result};
+use crate::geometry::Point;
+use crate::params::{LinkBudget, SelectorKind};
+
+/// Ranges below this are treated as zero: the node carries no direction information.
+pub const MIN_RANGE_M: f64 = 1e-9;
+
+/// The per-subnetwork terms of `Hᵀ W H` at one estimate (eqs. 11-12), with relative weights.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Candidates {
+    /// Relative weights `w_n = (d_min / d_n)⁶ ∈ [0, 1]` (0 when d_n < [`MIN_RANGE_M`]).
+    pub w: Vec<f64>,
+    /// x components of the unit rows u_n.
+    pub ux: Vec<f64>,
+    /// y components of the unit rows u_n.
+    pub uy: Vec<f64>,
+    /// d_min⁶, m⁶: converts relative WGDOP² to physical units (see [`Candidates::wgdop_m`]).
+    pub reference_d6: f64,
+}
+
+impl Candidates {
+    /// The terms for anchors `aps` at the estimate `estimate` (d̃_n = ‖q̂ − s_n‖).
+    pub fn at(aps: &[Point], estimate: Point) -> Self {
+        let mut c = Candidates::default();
+        c.update(aps, estimate);
+        c
+    }
+
+    /// Recomputes the terms in place (no allocation once the buffers have grown).
+    pub fn update(&mut self, aps: &[Point], estimate: Point) {
+        self.w.clear();
+        self.ux.clear();
+        self.uy.clear();
+        let mut d2_min = f64::INFINITY;
+        for &s in aps {
+            let v = estimate - s;
+            let d2 = v.norm_sq();
+            if d2 >= MIN_RANGE_M * MIN_RANGE_M {
+                let d = d2.sqrt();
+                self.ux.push(v.x / d);
+                self.uy.push(v.y / d);
+                self.w.push(d2);
+                d2_min = d2_min.min(d2);
+            } else {
+                self.ux.push(0.0);
+                self.uy.push(0.0);
+                self.w.push(f64::INFINITY);
+            }
+        }
+        for w in &mut self.w {
+            *w = if w.is_finite() { (d2_min / *w).powi(3) } else { 0.0 };
+        }
+        self.reference_d6 = if d2_min.is_finite() { d2_min.powi(3) } else { 0.0 };
+    }
+
+    /// N, the number of candidates.
+    pub fn len(&self) -> usize {
+        self.w.len()
+    }
+
+    /// No candidates.
+    pub fn is_empty(&self) -> bool {
+        self.w.is_empty()
+    }
+
+    /// `u_i × u_j`.
+    #[inline]
+    pub fn cross(&self, i: usize, j: usize) -> f64 {
+        self.ux[i] * self.uy[j] - self.uy[i] * self.ux[j]
+    }
+
+    /// Physical WGDOP, m, of a subset with relative score `wgdop_sq_rel`, when every sensing
+    /// AP uses `samples` observations: eCRLB_n = κ d_n⁶ with κ = σ² / (4 C R) (eq. 20).
+    pub fn wgdop_m(&self, wgdop_sq_rel: f64, link: &LinkBudget, samples: u64) -> f64 {
+        let kappa = link.noise_w / (4.0 * link.radar_constant * samples as f64);
+        (kappa * self.reference_d6 * wgdop_sq_rel).sqrt()
+    }
+}
+
+/// `tr`, `det` (Cauchy–Binet) and `Σ_{i<j} w_i w_j` of a (partial) subset's `Hᵀ W H`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SubsetScore {
+    /// tr(Hᵀ W H) = Σ w_i.
+    pub trace: f64,
+    /// det(Hᵀ W H) = Σ_{i<j} w_i w_j (u_i × u_j)².
+    pub det: f64,
+    /// Σ_{i<j} w_i w_j, the determinant if every pair were orthogonal.
+    pub pairs: f64,
+}
+
+impl SubsetScore {
+    /// Adds candidate `n` to a score that holds the candidates `previous` (in that order).
+    #[inline]
+    pub fn push(&self, c: &Candidates, previous: &[usize], n: usize) -> SubsetScore {
+        let mut s = 0.0;
+        for &p in previous {
+            let x = c.cross(p, n);
+            s += c.w[p] * x * x;
+        }
+        let w = c.w[n];
+        SubsetScore { trace: self.trace + w, det: self.det + w * s, pairs: self.pairs + w * self.trace }
+    }
+
+    /// The score of `subset`, accumulated in the order given (selectors pass ascending order).
+    pub fn of(c: &Candidates, subset: &[usize]) -> SubsetScore {
+        let mut score = SubsetScore::default();
+        for (i, &n) in subset.iter().enumerate() {
+            score = score.push(c, &subset[..i], n);
+        }
+        score
+    }
+
+    /// The full-rank constraint of eq. (13), with relative tolerance `tol`.
+    #[inline]
+    pub fn feasible(&self, tol: f64) -> bool {
+        self.det > tol * self.pairs
+    }
+
+    /// WGDOP² = tr((HᵀWH)⁻¹) = tr/det, in relative units.
+    #[inline]
+    pub fn wgdop_sq(&self) -> f64 {
+        self.trace / self.det
+    }
+}
+
+/// The outcome of P1.1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Selection {
+    /// S*, sorted ascending.
+    pub subset: Vec<usize>,
+    /// WGDOP(S*)² in the relative units of [`Candidates`].
+    pub wgdop_sq_rel: f64,
+}
+
+/// A solver of P1.1.
+pub trait Selector: Send + Sync {
+    /// The feasible K-subset of minimum WGDOP (ties: lexicographically smallest), or
+    /// [`Error::NoFeasibleSubset`].
+    fn select(&self, candidates: &Candidates, k: usize, tol: f64) -> Result<Selection>;
+}
+
+/// The selector named by the parameters.
+pub fn selector(kind: SelectorKind) -> &'static dyn Selector {
+    match kind {
+        SelectorKind::BranchAndBound => &BranchAndBound,
+        SelectorKind::Exhaustive => &Exhaustive,
+    }
+}
+
+pub(crate) fn check_k(c: &Candidates, k: usize) -> Result<()> {
+    if k == 0 || k > c.len() {
+        return Err(Error::invalid("selection.k", k, format!("must lie in 1..={}", c.len())));
+    }
+    Ok(())
+}
+
+pub(crate) fn no_feasible(n: usize, k: usize) -> Error {
+    Error::NoFeasibleSubset(format!(
+        "none of the C({n}, {k}) subsets has full rank at this estimate (all directions collinear)"
+    ))
+}
+
+/// C(n, k) as a float (exact up to 2⁵³).
+pub fn binomial(n: u64, k: u64) -> f64 {
+    if k > n {
+        return 0.0;
+    }
+    let k = k.min(n - k);
+    (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bounds::crlb_range_paper;
+    use crate::params::RadioParams;
+
+    fn on_circle(r: f64, degrees: &[f64]) -> Vec<Point> {
+        degrees
+            .iter()
+            .map(|a| {
+                let t = a.to_radians();
+                Point::new(r * t.cos(), r * t.sin())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn wgdop_of_a_known_geometry() {
+        // three APs at 120° and equal range d: HᵀWH = (3/2) w I, WGDOP = sqrt(4/(3w)), w = 1/eCRLB.
+        let link = RadioParams::default().link_budget();
+        let d = 60.0;
+        let aps = on_circle(d, &[90.0, 210.0, 330.0]);
+        let c = Candidates::at(&aps, Point::default());
+        let score = SubsetScore::of(&c, &[0, 1, 2]);
+        assert!((score.det - 0.75 * 3.0).abs() < 1e-12, "{score:?}"); // 3 pairs · sin²120°
+        let wgdop = c.wgdop_m(score.wgdop_sq(), &link, 168);
+        let expected = (4.0 * crlb_range_paper(&link, d, 168) / 3.0).sqrt();
+        assert!((wgdop / expected - 1.0).abs() < 1e-12, "{wgdop} vs {expected}");
+    }
+
+    #[test]
+    fn wgdop_of_two_orthogonal_anchors_by_hand() {
+        // anchors at range 10 (east) and 20 (north): w = (1, 1/64), A = diag(1, 1/64) → tr A⁻¹ = 65.
+        let aps = [Point::new(-10.0, 0.0), Point::new(0.0, -20.0)];
+        let c = Candidates::at(&aps, Point::default());
+        let score = SubsetScore::of(&c, &[0, 1]);
+        assert!((score.wgdop_sq() - 65.0).abs() < 1e-12);
+        assert!(score.feasible(1e-12));
+    }
+
+    #[test]
+    fn collinear_subsets_are_infeasible() {
+        let aps = [Point::new(1.0, 0.0), Point::new(2.0, 0.0), Point::new(7.0, 0.0)];
+        let c = Candidates::at(&aps, Point::new(30.0, 0.0));
+        assert!(!SubsetScore::of(&c, &[0, 1, 2]).feasible(1e-12));
+        for s in [&Exhaustive as &dyn Selector, &BranchAndBound] {
+            assert!(matches!(s.select(&c, 3, 1e-12), Err(Error::NoFeasibleSubset(_))));
+        }
+    }
+
+    #[test]
+    fn estimate_on_an_anchor_gives_no_nan() {
+        let aps = [Point::new(0.0, 0.0), Point::new(10.0, 0.0), Point::new(0.0, 10.0), Point::new(7.0, 7.0)];
+        let c = Candidates::at(&aps, Point::new(0.0, 0.0));
+        assert_eq!(c.w[0], 0.0);
+        let a = Exhaustive.select(&c, 3, 1e-12).unwrap();
+        let b = BranchAndBound.select(&c, 3, 1e-12).unwrap();
+        assert_eq!(a, b);
+        assert!(a.wgdop_sq_rel.is_finite());
+    }
+
+    #[test]
+    fn binomials() {
+        assert_eq!(binomial(40, 3), 9880.0);
+        assert_eq!(binomial(40, 4), 91390.0);
+        assert_eq!(binomial(3, 4), 0.0);
+    }
+}
