@@ -230,6 +230,25 @@ mod tests {
     }
 
     #[test]
+    fn range_variance_attains_the_complex_noise_crlb_at_high_snr() {
+        // MODEL.md errata 1: Var(d̂) → d²σ²/(8a²R), half of eq. (20), at high SNR.
+        for (d, m) in [(30.0, 1u32), (45.0, 4)] {
+            let s = sensor(FadingKind::Awgn, m, Sampler::Exact);
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(31);
+            let n = 40_000;
+            let samples = m as u64 * 168;
+            let ds: Vec<f64> = (0..n).map(|_| s.measure(0, d, 168, &mut rng).range_m).collect();
+            let mean = ds.iter().sum::<f64>() / n as f64;
+            let var = ds.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+            let bound = crate::bounds::crlb_range_complex(&s.link, d, samples);
+            // the sample variance has relative std sqrt(2/n) = 0.7 %; the 1/SNR² term adds < 0.1 %
+            assert!((var / bound - 1.0).abs() < 0.04, "d = {d}, M = {m}: var/CRLB = {}", var / bound);
+            let paper = crate::bounds::crlb_range_paper(&s.link, d, samples);
+            assert!(var < 0.6 * paper, "the estimator beats the real-noise bound of eq. (20)");
+        }
+    }
+
+    #[test]
     fn noise_dominated_estimates_are_floored_and_counted() {
         let s = sensor(FadingKind::Rayleigh, 1, Sampler::Exact);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);

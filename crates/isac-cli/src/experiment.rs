@@ -1,0 +1,509 @@
+//! Experiment files (TOML): a base scenario, methods, sweeps, plots and the paper's quotes.
+//!
+//! ```toml
+//! [experiment]
+//! name = "fig3"
+//! trials = 100000
+//! seed = 1
+//!
+//! [scenario]                  # overrides of the paper's defaults; empty = the paper
+//! channel.fading = "awgn"
+//!
+//! [[method]]
+//! preset = "proposed"         # proposed | benchmark1 | benchmark2 | benchmark3 | custom
+//! rbs_per_ap = 2
+//!
+//! [[sweep]]
+//! parameter = "frame.j_max"
+//! values = [1, 2, 3]          # or: range = { start = 1, stop = 10, step = 1 }
+//! ```
+//!
+//! Several sweeps form a grid (the first one varies slowest).
+
+use anyhow::{Context, Result, bail};
+use isac::edge_server::{Fusion, Method, Planning};
+use isac::params::Scenario;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// The parsed file, before resolution.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentFile {
+    /// Name, trials, seed.
+    pub experiment: Meta,
+    /// Overrides of [`Scenario::default()`].
+    #[serde(default)]
+    pub scenario: toml::Table,
+    /// Methods compared at every point (default: the proposed method with ρ = K).
+    #[serde(default, rename = "method")]
+    pub methods: Vec<MethodEntry>,
+    /// Swept parameters (a grid).
+    #[serde(default)]
+    pub sweep: Vec<SweepEntry>,
+    /// Plots to draw.
+    #[serde(default, rename = "plot")]
+    pub plots: Vec<PlotEntry>,
+    /// Numbers the paper quotes, compared in `report.md`.
+    #[serde(default)]
+    pub paper: Vec<PaperQuote>,
+}
+
+/// `[experiment]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Meta {
+    /// Output file stem.
+    pub name: String,
+    /// Human title.
+    #[serde(default)]
+    pub title: String,
+    /// Monte Carlo trials per point (the paper: 10⁵).
+    #[serde(default = "default_trials")]
+    pub trials: u64,
+    /// Master seed.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Give every point its own random streams instead of common random numbers.
+    #[serde(default)]
+    pub independent_points: bool,
+    /// Compute the DL sum-rate (eqs. 6-8) per trial.
+    #[serde(default)]
+    pub sum_rate: bool,
+    /// Compute the position error bound of the final subset per trial.
+    #[serde(default)]
+    pub peb: bool,
+}
+
+fn default_trials() -> u64 {
+    100_000
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+/// The named methods of the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Preset {
+    /// Algorithm 1.
+    Proposed,
+    /// Benchmark 1.
+    Benchmark1,
+    /// Benchmark 2.
+    Benchmark2,
+    /// Benchmark 3.
+    Benchmark3,
+    /// Everything given explicitly.
+    Custom,
+}
+
+/// `[[method]]`: a preset, optionally with its parts overridden.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MethodEntry {
+    /// Starting point.
+    pub preset: Preset,
+    /// Label in tables and plots.
+    pub label: Option<String>,
+    /// ρ/K.
+    pub rbs_per_ap: Option<u32>,
+    /// Planning override.
+    pub planning: Option<Planning>,
+    /// Fusion override.
+    pub fusion: Option<Fusion>,
+    /// Warm-start override.
+    pub warm_start: Option<bool>,
+}
+
+impl MethodEntry {
+    /// The library method.
+    pub fn resolve(&self) -> Result<Method> {
+        let rbs = self.rbs_per_ap.unwrap_or(1);
+        let mut m = match self.preset {
+            Preset::Proposed => Method::proposed(rbs),
+            Preset::Benchmark1 => Method::benchmark1(),
+            Preset::Benchmark2 => Method::benchmark2(),
+            Preset::Benchmark3 => Method::benchmark3(),
+            Preset::Custom => {
+                let (Some(planning), Some(fusion)) = (self.planning, self.fusion) else {
+                    bail!("a method with preset = \"custom\" needs `planning` and `fusion`");
+                };
+                Method {
+                    label: self.label.clone().unwrap_or_else(|| "Custom".into()),
+                    planning,
+                    fusion,
+                    warm_start: self.warm_start.unwrap_or(false),
+                    rbs_per_ap: rbs,
+                }
+            }
+        };
+        m.rbs_per_ap = rbs;
+        if let Some(p) = self.planning {
+            m.planning = p;
+        }
+        if let Some(f) = self.fusion {
+            m.fusion = f;
+        }
+        if let Some(w) = self.warm_start {
+            m.warm_start = w;
+        }
+        if let Some(l) = &self.label {
+            m.label = l.clone();
+        }
+        Ok(m)
+    }
+}
+
+/// `[[sweep]]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepEntry {
+    /// Dotted path of a scenario parameter, e.g. `channel.antennas`.
+    pub parameter: String,
+    /// Explicit values.
+    pub values: Option<Vec<toml::Value>>,
+    /// Or a numeric range.
+    pub range: Option<RangeSpec>,
+}
+
+/// `range = { start, stop, step }` (stop included when hit).
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RangeSpec {
+    /// First value.
+    pub start: f64,
+    /// Last value (inclusive).
+    pub stop: f64,
+    /// Increment (> 0).
+    pub step: f64,
+}
+
+impl SweepEntry {
+    fn values(&self) -> Result<Vec<toml::Value>> {
+        match (&self.values, &self.range) {
+            (Some(v), None) if !v.is_empty() => Ok(v.clone()),
+            (None, Some(r)) => {
+                if !(r.step.is_finite() && r.step > 0.0 && r.start.is_finite() && r.stop >= r.start) {
+                    bail!("sweep of `{}`: range needs finite start <= stop and step > 0", self.parameter);
+                }
+                let n = ((r.stop - r.start) / r.step * (1.0 + 1e-12)).floor() as u64 + 1;
+                if n > 100_000 {
+                    bail!("sweep of `{}`: {n} values is too many", self.parameter);
+                }
+                let integral = [r.start, r.stop, r.step].iter().all(|x| x.fract() == 0.0);
+                Ok((0..n)
+                    .map(|i| {
+                        let x = r.start + i as f64 * r.step;
+                        if integral { toml::Value::Integer(x as i64) } else { toml::Value::Float(x) }
+                    })
+                    .collect())
+            }
+            _ => bail!(
+                "sweep of `{}` needs exactly one of a non-empty `values` list or a `range`",
+                self.parameter
+            ),
+        }
+    }
+}
+
+/// What a plot shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlotKind {
+    /// Metrics against the swept parameter `x`.
+    Line,
+    /// CDF of the iterations to convergence, one curve per series.
+    IterationsCdf,
+}
+
+/// `[[plot]]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlotEntry {
+    /// Output file stem.
+    pub name: String,
+    /// Kind of plot.
+    pub kind: PlotKind,
+    /// Swept parameter on the x axis (line plots).
+    pub x: Option<String>,
+    /// Metrics on the y axis (line plots): see [`crate::output::METRICS`].
+    #[serde(default = "default_metrics")]
+    pub y: Vec<String>,
+    /// Only the points whose parameters take these values.
+    #[serde(default)]
+    pub filter: BTreeMap<String, toml::Value>,
+    /// Logarithmic x axis.
+    #[serde(default)]
+    pub log_x: bool,
+    /// Logarithmic y axis.
+    #[serde(default)]
+    pub log_y: bool,
+    /// Title.
+    #[serde(default)]
+    pub title: String,
+    /// x label.
+    #[serde(default)]
+    pub x_label: String,
+    /// y label.
+    #[serde(default)]
+    pub y_label: String,
+    /// Factor applied to y values (100 plots fractions as percent).
+    #[serde(default = "unit_scale")]
+    pub y_scale: f64,
+}
+
+fn unit_scale() -> f64 {
+    1.0
+}
+
+fn default_metrics() -> Vec<String> {
+    vec!["error_mean".into()]
+}
+
+/// How a quoted number is compared.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Relation {
+    /// "approx. value".
+    Approx,
+    /// "below value".
+    Below,
+    /// "above value" (or above every compared cell).
+    Above,
+    /// `1 − ours/versus` is approx. `value` (a relative reduction).
+    Reduction,
+    /// `1 − ours/min(versus)` is at least `value`.
+    ReductionAtLeast,
+}
+
+/// `[[paper]]`: one number of the paper's text.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PaperQuote {
+    /// The claim, in words.
+    pub quote: String,
+    /// Method label(s) the claim is about (all methods when absent).
+    #[serde(default)]
+    pub method: Vec<String>,
+    /// Parameter values selecting the points (a list means every listed value).
+    #[serde(default)]
+    pub at: BTreeMap<String, toml::Value>,
+    /// Metric compared (see [`crate::output::METRICS`]).
+    #[serde(default = "default_metric")]
+    pub metric: String,
+    /// Comparison.
+    pub relation: Relation,
+    /// The paper's number.
+    pub value: f64,
+    /// For reductions: the cells compared against (overrides of `method` and `at`).
+    #[serde(default)]
+    pub versus_method: Vec<String>,
+    /// For reductions: parameter overrides of the compared cells.
+    #[serde(default)]
+    pub versus_at: BTreeMap<String, toml::Value>,
+}
+
+fn default_metric() -> String {
+    "error_mean".into()
+}
+
+/// One simulated configuration of a sweep.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Point {
+    /// Index in the sweep grid.
+    pub index: usize,
+    /// (parameter, value) of every sweep, in sweep order.
+    pub values: Vec<(String, toml::Value)>,
+    /// The resolved scenario.
+    pub scenario: Scenario,
+    /// Its J_max.
+    pub j_max: u32,
+}
+
+impl Point {
+    /// The value of swept parameter `name`, if it is swept.
+    pub fn value(&self, name: &str) -> Option<&toml::Value> {
+        self.values.iter().find(|(p, _)| p == name).map(|(_, v)| v)
+    }
+}
+
+/// A resolved experiment.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    /// The file.
+    pub file: ExperimentFile,
+    /// The file's text (recorded in the provenance sidecar).
+    pub source: String,
+    /// The base scenario (paper defaults + overrides).
+    pub base: Scenario,
+    /// The methods.
+    pub methods: Vec<Method>,
+    /// The grid.
+    pub points: Vec<Point>,
+}
+
+/// Sets `path` (dotted) in `table` to `value`, creating intermediate tables.
+pub fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) -> Result<()> {
+    let mut parts = path.split('.').peekable();
+    let mut current = table;
+    while let Some(part) = parts.next() {
+        if part.is_empty() {
+            bail!("parameter path `{path}` has an empty component");
+        }
+        if parts.peek().is_none() {
+            current.insert(part.to_string(), value);
+            return Ok(());
+        }
+        let entry = current.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        current = match entry {
+            toml::Value::Table(t) => t,
+            _ => bail!("parameter path `{path}`: `{part}` is a value, not a section"),
+        };
+    }
+    Ok(())
+}
+
+/// Merges `overrides` into `base` recursively.
+fn merge(base: &mut toml::Table, overrides: &toml::Table) {
+    for (k, v) in overrides {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+/// The scenario given by `overrides` of the paper's defaults.
+pub fn scenario_from(overrides: &toml::Table) -> Result<Scenario> {
+    let mut table = toml::Table::try_from(Scenario::default()).context("serialising the defaults")?;
+    merge(&mut table, overrides);
+    let scenario: Scenario = toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| anyhow::anyhow!("{}", e.message()))
+        .context("in [scenario]")?;
+    Ok(scenario)
+}
+
+impl Experiment {
+    /// Parses and resolves an experiment file; every point is validated.
+    pub fn parse(source: &str, origin: &str) -> Result<Experiment> {
+        let file: ExperimentFile = toml::from_str(source).with_context(|| format!("reading {origin}"))?;
+        Experiment::resolve(file, source.to_string())
+    }
+
+    /// Resolves a parsed file.
+    pub fn resolve(file: ExperimentFile, source: String) -> Result<Experiment> {
+        if file.experiment.trials == 0 {
+            bail!("invalid parameter `experiment.trials` = 0: must be >= 1");
+        }
+        let base = scenario_from(&file.scenario)?;
+        let methods = if file.methods.is_empty() {
+            vec![Method::proposed(1)]
+        } else {
+            file.methods.iter().map(MethodEntry::resolve).collect::<Result<Vec<_>>>()?
+        };
+        let mut labels: Vec<&str> = methods.iter().map(|m| m.label.as_str()).collect();
+        labels.sort_unstable();
+        if let Some(w) = labels.windows(2).find(|w| w[0] == w[1]) {
+            bail!("two methods are labelled \"{}\"; give them distinct `label`s", w[0]);
+        }
+        let axes: Vec<(String, Vec<toml::Value>)> =
+            file.sweep.iter().map(|s| Ok((s.parameter.clone(), s.values()?))).collect::<Result<_>>()?;
+        let mut points = Vec::new();
+        let total: usize = axes.iter().map(|(_, v)| v.len()).product();
+        for index in 0..total {
+            let mut rest = index;
+            let mut values = Vec::with_capacity(axes.len());
+            for (name, vals) in axes.iter().rev() {
+                values.push((name.clone(), vals[rest % vals.len()].clone()));
+                rest /= vals.len();
+            }
+            values.reverse();
+            let mut overrides = file.scenario.clone();
+            for (name, v) in &values {
+                set_path(&mut overrides, name, v.clone())?;
+            }
+            let describe = || values.iter().map(|(n, v)| format!("{n} = {v}")).collect::<Vec<_>>().join(", ");
+            let scenario =
+                scenario_from(&overrides).with_context(|| format!("at sweep point {}", describe()))?;
+            let spec = isac::montecarlo::PointSpec::new(scenario.clone(), methods.clone());
+            spec.validate().with_context(|| format!("at sweep point {}", describe()))?;
+            let j_max = scenario.frame.j_max()?;
+            points.push(Point { index, values, scenario, j_max });
+        }
+        Ok(Experiment { file, source, base, methods, points })
+    }
+
+    /// Name of the experiment.
+    pub fn name(&self) -> &str {
+        &self.file.experiment.name
+    }
+
+    /// Names of the swept parameters.
+    pub fn swept(&self) -> Vec<String> {
+        self.file.sweep.iter().map(|s| s.parameter.clone()).collect()
+    }
+}
+
+/// Whether two TOML values denote the same parameter value (integers equal floats).
+pub fn same_value(a: &toml::Value, b: &toml::Value) -> bool {
+    match (a, b) {
+        (toml::Value::Integer(x), toml::Value::Float(y))
+        | (toml::Value::Float(y), toml::Value::Integer(x)) => (*x as f64) == *y,
+        _ => a == b,
+    }
+}
+
+/// Whether a point matches a filter (`value` or a list of accepted values per parameter).
+pub fn matches(point: &Point, filter: &BTreeMap<String, toml::Value>) -> bool {
+    filter.iter().all(|(name, wanted)| {
+        let Some(v) = point.value(name) else { return false };
+        match wanted {
+            toml::Value::Array(options) => options.iter().any(|o| same_value(o, v)),
+            w => same_value(w, v),
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_sweeps_expand_in_order() {
+        let src = r#"
+            [experiment]
+            name = "t"
+            trials = 10
+            [[sweep]]
+            parameter = "channel.fading"
+            values = ["rayleigh", "rician"]
+            [[sweep]]
+            parameter = "channel.antennas"
+            range = { start = 1, stop = 3, step = 1 }
+        "#;
+        let e = Experiment::parse(src, "test").unwrap();
+        assert_eq!(e.points.len(), 6);
+        assert_eq!(e.points[4].scenario.channel.antennas, 2);
+        assert_eq!(e.points[4].scenario.channel.fading, isac::params::FadingKind::Rician);
+        assert_eq!(e.points[0].j_max, 10);
+    }
+
+    #[test]
+    fn errors_name_the_parameter() {
+        let bad = |body: &str| {
+            let src = format!("[experiment]\nname = \"t\"\n{body}");
+            format!("{:#}", Experiment::parse(&src, "test").unwrap_err())
+        };
+        assert!(bad("[scenario]\nchannel.antenas = 3").contains("antenas"));
+        assert!(bad("[scenario]\nselection.k = 2").contains("selection.k"));
+        assert!(
+            bad("[[sweep]]\nparameter = \"channel.antennas\"\nvalues = [1, 0]").contains("channel.antennas")
+        );
+        assert!(bad("[[sweep]]\nparameter = \"frame.j_max\"\nvalues = []").contains("frame.j_max"));
+    }
+}

@@ -1,0 +1,276 @@
+//! Tidy CSV tables, JSON provenance sidecars and atomic file writes.
+
+use crate::experiment::Experiment;
+use crate::runner::PointOutcome;
+use anyhow::{Context, Result};
+use isac::montecarlo::CellSummary;
+use serde_json::json;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Metrics that plots and paper quotes can name.
+pub const METRICS: &[&str] = &[
+    "error_mean",
+    "error_median",
+    "error_p90",
+    "error_p99",
+    "iterations_mean",
+    "converged_fraction",
+    "cycled_fraction",
+    "loss_reserved",
+    "loss_released",
+    "sum_rate",
+    "effective_sum_rate",
+    "peb_mean",
+];
+
+/// A value with an optional 90 % interval.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Value {
+    /// The estimate.
+    pub value: f64,
+    /// Its 90 % interval, when it has one.
+    pub ci: Option<(f64, f64)>,
+}
+
+impl Value {
+    fn exact(value: f64) -> Self {
+        Value { value, ci: None }
+    }
+}
+
+/// Metric `name` of one method at one point.
+pub fn metric(o: &PointOutcome, c: &CellSummary, name: &str) -> Option<Value> {
+    let e = &c.error;
+    Some(match name {
+        "error_mean" => Value { value: e.mean, ci: Some((e.ci90_lo, e.ci90_hi)) },
+        "error_median" => Value { value: e.median, ci: Some((e.median_ci90_lo, e.median_ci90_hi)) },
+        "error_p90" => Value::exact(e.p90),
+        "error_p99" => Value::exact(e.p99),
+        "iterations_mean" => Value::exact(c.iterations_mean),
+        "converged_fraction" => Value::exact(c.converged_fraction),
+        "cycled_fraction" => Value::exact(c.cycled_fraction),
+        "loss_reserved" => Value::exact(c.loss_reserved),
+        "loss_released" => Value::exact(c.loss_released_mean),
+        "sum_rate" => {
+            let s = o.sum_rate.as_ref()?;
+            Value { value: s.mean, ci: Some((s.ci90_lo, s.ci90_hi)) }
+        }
+        "effective_sum_rate" => Value::exact(o.sum_rate.as_ref()?.mean * (1.0 - c.loss_reserved)),
+        "peb_mean" if c.peb_mean > 0.0 => Value::exact(c.peb_mean),
+        _ => return None,
+    })
+}
+
+/// A swept value as CSV/label text (strings without quotes).
+pub fn value_text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() }
+}
+
+/// Writes `contents` to `path` atomically (temporary file in the same directory, then rename).
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    std::fs::write(&tmp, contents).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    Ok(())
+}
+
+/// The columns of the per-point table, after the swept parameters.
+const STAT_COLUMNS: &[&str] = &[
+    "j_max",
+    "method",
+    "trials",
+    "error_mean_m",
+    "error_ci90_lo_m",
+    "error_ci90_hi_m",
+    "error_std_m",
+    "error_median_m",
+    "error_median_ci90_lo_m",
+    "error_median_ci90_hi_m",
+    "error_p90_m",
+    "error_p99_m",
+    "error_max_m",
+    "iterations_mean",
+    "converged_fraction",
+    "cycled_fraction",
+    "loss_reserved",
+    "loss_released_mean",
+    "sum_rate_mean_bps",
+    "sum_rate_ci90_lo_bps",
+    "sum_rate_ci90_hi_bps",
+    "effective_sum_rate_bps",
+    "peb_mean_m",
+    "floored_reports",
+    "singular_starts",
+    "wls_not_converged",
+    "no_feasible_subset",
+    "collinear_redraws",
+];
+
+/// One row per point × method with every statistic.
+pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
+    let swept = exp.swept();
+    let mut out = String::new();
+    let header: Vec<&str> = ["point"]
+        .into_iter()
+        .chain(swept.iter().map(String::as_str))
+        .chain(STAT_COLUMNS.iter().copied())
+        .collect();
+    out.push_str(&header.join(","));
+    out.push('\n');
+    for o in outcomes {
+        for c in &o.cells {
+            let mut row: Vec<String> = vec![o.point.index.to_string()];
+            row.extend(o.point.values.iter().map(|(_, v)| csv_field(&value_text(v))));
+            let e = &c.error;
+            let (sr, sr_lo, sr_hi, sr_eff) = match &o.sum_rate {
+                Some(s) => (
+                    s.mean.to_string(),
+                    s.ci90_lo.to_string(),
+                    s.ci90_hi.to_string(),
+                    (s.mean * (1.0 - c.loss_reserved)).to_string(),
+                ),
+                None => Default::default(),
+            };
+            let d = &c.diagnostics;
+            row.extend([
+                c.j_max.to_string(),
+                csv_field(&c.method),
+                e.n.to_string(),
+                e.mean.to_string(),
+                e.ci90_lo.to_string(),
+                e.ci90_hi.to_string(),
+                e.std.to_string(),
+                e.median.to_string(),
+                e.median_ci90_lo.to_string(),
+                e.median_ci90_hi.to_string(),
+                e.p90.to_string(),
+                e.p99.to_string(),
+                e.max.to_string(),
+                c.iterations_mean.to_string(),
+                c.converged_fraction.to_string(),
+                c.cycled_fraction.to_string(),
+                c.loss_reserved.to_string(),
+                c.loss_released_mean.to_string(),
+                sr,
+                sr_lo,
+                sr_hi,
+                sr_eff,
+                if c.peb_mean > 0.0 { c.peb_mean.to_string() } else { String::new() },
+                d.floored_reports.to_string(),
+                d.singular_starts.to_string(),
+                d.wls_not_converged.to_string(),
+                d.no_feasible_subset.to_string(),
+                d.collinear_redraws.to_string(),
+            ]);
+            out.push_str(&row.join(","));
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// The CDF of iterations to convergence, one row per point × method × iteration count.
+pub fn iterations_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
+    let swept = exp.swept();
+    let mut out = String::new();
+    let header: Vec<&str> = ["point"]
+        .into_iter()
+        .chain(swept.iter().map(String::as_str))
+        .chain(["j_max", "method", "trials", "iterations", "converged", "cdf", "not_converged"])
+        .collect();
+    out.push_str(&header.join(","));
+    out.push('\n');
+    for o in outcomes {
+        for c in &o.cells {
+            let cdf = c.iterations.cdf();
+            for (j, (&count, p)) in c.iterations.converged.iter().zip(cdf).enumerate() {
+                let mut row: Vec<String> = vec![o.point.index.to_string()];
+                row.extend(o.point.values.iter().map(|(_, v)| csv_field(&value_text(v))));
+                row.extend([
+                    c.j_max.to_string(),
+                    csv_field(&c.method),
+                    c.error.n.to_string(),
+                    (j + 1).to_string(),
+                    count.to_string(),
+                    p.to_string(),
+                    c.iterations.not_converged.to_string(),
+                ]);
+                let _ = writeln!(out, "{}", row.join(","));
+            }
+        }
+    }
+    out
+}
+
+/// Provenance of one output: configuration, seed, trials, version, timing.
+pub struct Provenance<'a> {
+    /// The experiment.
+    pub exp: &'a Experiment,
+    /// Trials per point.
+    pub trials: u64,
+    /// Seed.
+    pub seed: u64,
+    /// Worker threads.
+    pub threads: usize,
+    /// Wall time of the experiment, s.
+    pub elapsed_s: f64,
+    /// The command line.
+    pub command: Vec<String>,
+}
+
+/// The JSON sidecar of one plot/table.
+pub fn sidecar(
+    p: &Provenance<'_>,
+    output: &str,
+    plot: Option<&crate::experiment::PlotEntry>,
+) -> Result<String> {
+    let exp = p.exp;
+    let points: Vec<_> = exp
+        .points
+        .iter()
+        .map(|pt| {
+            json!({
+                "index": pt.index,
+                "values": pt.values.iter().map(|(n, v)| (n.clone(), toml_to_json(v))).collect::<serde_json::Map<_, _>>(),
+                "j_max": pt.j_max,
+                "scenario": pt.scenario,
+            })
+        })
+        .collect();
+    let doc = json!({
+        "output": output,
+        "tool": "isac",
+        "version": env!("CARGO_PKG_VERSION"),
+        "experiment": exp.file.experiment,
+        "seed": p.seed,
+        "trials_per_point": p.trials,
+        "threads": p.threads,
+        "elapsed_s": p.elapsed_s,
+        "command": p.command,
+        "base_scenario": exp.base,
+        "methods": exp.methods,
+        "sweep": exp.file.sweep,
+        "plot": plot,
+        "points": points,
+        "config_source": exp.source,
+        "random_streams": "xoshiro256++ per (seed, stream, trial, purpose); stream 0 = common random numbers across points",
+    });
+    Ok(serde_json::to_string_pretty(&doc)?)
+}
+
+/// A TOML value as JSON.
+pub fn toml_to_json(v: &toml::Value) -> serde_json::Value {
+    serde_json::to_value(v).unwrap_or(serde_json::Value::Null)
+}

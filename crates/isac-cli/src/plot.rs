@@ -1,0 +1,379 @@
+//! SVG and PNG plots in the paper's layout, rendered with an embedded font (no system fonts).
+
+use crate::experiment::{Experiment, PlotEntry, PlotKind, matches};
+use crate::output::{metric, value_text, write_atomic};
+use crate::runner::PointOutcome;
+use anyhow::{Result, anyhow, bail};
+use plotters::coord::Shift;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+/// One point of a curve: (x, y, optional 90 % interval of y).
+pub type XY = (f64, f64, Option<(f64, f64)>);
+
+/// One curve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Legend text.
+    pub label: String,
+    /// Its points.
+    pub points: Vec<XY>,
+}
+
+/// A plot, independent of the backend.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Figure {
+    /// Title.
+    pub title: String,
+    /// x label.
+    pub x_label: String,
+    /// y label.
+    pub y_label: String,
+    /// Logarithmic x.
+    pub log_x: bool,
+    /// Logarithmic y.
+    pub log_y: bool,
+    /// Step curves (CDFs).
+    pub steps: bool,
+    /// Factor applied to every y value (e.g. 100 for percent).
+    pub y_scale: f64,
+    /// Curves.
+    pub series: Vec<Series>,
+}
+
+const SIZE: (u32, u32) = (1100, 620);
+/// Width of the legend column right of the chart, px.
+const LEGEND_WIDTH: u32 = 250;
+const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+/// Registers the embedded DejaVu Sans as "sans-serif" (once per process).
+pub fn register_fonts() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The embedded font is a valid TTF; a failure would only leave text unrendered.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// Short legend text for a swept parameter's value.
+pub fn param_label(name: &str, v: &toml::Value) -> String {
+    let text = value_text(v);
+    match name {
+        "channel.fading" => match text.as_str() {
+            "awgn" => "AWGN".into(),
+            "rayleigh" => "Rayleigh".into(),
+            "rician" => "Rician".into(),
+            _ => text,
+        },
+        "selection.k" => format!("K = {text}"),
+        "channel.antennas" => format!("M = {text}"),
+        "frame.feedback_ms" => format!("T_L = {text} ms"),
+        "frame.j_max" => format!("J_max = {text}"),
+        _ => format!("{} = {text}", name.rsplit('.').next().unwrap_or(name)),
+    }
+}
+
+fn metric_label(name: &str) -> &str {
+    match name {
+        "error_mean" => "mean error",
+        "error_median" => "median error",
+        "loss_reserved" => "reserved",
+        "loss_released" => "released after convergence",
+        "peb_mean" => "PEB",
+        other => other,
+    }
+}
+
+fn numeric(v: &toml::Value) -> Option<f64> {
+    match v {
+        toml::Value::Integer(i) => Some(*i as f64),
+        toml::Value::Float(f) => Some(*f),
+        _ => None,
+    }
+}
+
+/// The series key of a cell: its method and the swept values other than `x` that vary.
+fn series_label(
+    exp: &Experiment,
+    o: &PointOutcome,
+    method: &str,
+    x: Option<&str>,
+    varying: &[String],
+) -> String {
+    let mut parts = Vec::new();
+    if exp.methods.len() > 1 {
+        parts.push(method.to_string());
+    }
+    for (name, v) in &o.point.values {
+        if Some(name.as_str()) != x && varying.contains(name) {
+            parts.push(param_label(name, v));
+        }
+    }
+    if parts.is_empty() { method.to_string() } else { parts.join(", ") }
+}
+
+/// Swept parameters that take more than one value among `outcomes`.
+fn varying(exp: &Experiment, outcomes: &[&PointOutcome]) -> Vec<String> {
+    exp.swept()
+        .into_iter()
+        .filter(|name| {
+            let mut seen: Vec<&toml::Value> = Vec::new();
+            for o in outcomes {
+                if let Some(v) = o.point.value(name).filter(|v| !seen.contains(v)) {
+                    seen.push(v);
+                }
+            }
+            seen.len() > 1
+        })
+        .collect()
+}
+
+/// The outcomes a plot shows.
+pub fn selected<'a>(plot: &PlotEntry, outcomes: &'a [PointOutcome]) -> Vec<&'a PointOutcome> {
+    outcomes.iter().filter(|o| matches(&o.point, &plot.filter)).collect()
+}
+
+/// Builds the figure of `plot` from the outcomes.
+pub fn figure(exp: &Experiment, plot: &PlotEntry, outcomes: &[PointOutcome]) -> Result<Figure> {
+    let shown = selected(plot, outcomes);
+    if shown.is_empty() {
+        bail!("plot `{}`: its filter selects no point", plot.name);
+    }
+    let vary = varying(exp, &shown);
+    let mut series: Vec<Series> = Vec::new();
+    let mut push = |label: String, p: XY| match series.iter_mut().find(|s| s.label == label) {
+        Some(s) => s.points.push(p),
+        None => series.push(Series { label, points: vec![p] }),
+    };
+    match plot.kind {
+        PlotKind::Line => {
+            let x =
+                plot.x.as_deref().ok_or_else(|| anyhow!("plot `{}`: a line plot needs `x`", plot.name))?;
+            if !exp.swept().iter().any(|s| s == x) {
+                bail!("plot `{}`: x = `{x}` is not a swept parameter", plot.name);
+            }
+            for name in &plot.y {
+                if !crate::output::METRICS.contains(&name.as_str()) {
+                    bail!(
+                        "plot `{}`: unknown metric `{name}` (one of {:?})",
+                        plot.name,
+                        crate::output::METRICS
+                    );
+                }
+            }
+            for o in &shown {
+                let Some(xv) = o.point.value(x).and_then(numeric) else {
+                    bail!("plot `{}`: x = `{x}` must be numeric", plot.name);
+                };
+                for c in &o.cells {
+                    for name in &plot.y {
+                        let Some(v) = metric(o, c, name) else { continue };
+                        let mut label = series_label(exp, o, &c.method, Some(x), &vary);
+                        if plot.y.len() > 1 {
+                            label = format!("{label} ({})", metric_label(name));
+                        }
+                        push(label, (xv, v.value, v.ci));
+                    }
+                }
+            }
+        }
+        PlotKind::IterationsCdf => {
+            for o in &shown {
+                for c in &o.cells {
+                    let label = series_label(exp, o, &c.method, None, &vary);
+                    for (j, p) in c.iterations.cdf().into_iter().enumerate() {
+                        push(label.clone(), ((j + 1) as f64, p, None));
+                    }
+                }
+            }
+        }
+    }
+    for s in &mut series {
+        s.points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for p in &mut s.points {
+            p.1 *= plot.y_scale;
+            p.2 = p.2.map(|(lo, hi)| (lo * plot.y_scale, hi * plot.y_scale));
+        }
+    }
+    Ok(Figure {
+        title: plot.title.clone(),
+        x_label: plot.x_label.clone(),
+        y_label: plot.y_label.clone(),
+        log_x: plot.log_x,
+        log_y: plot.log_y,
+        steps: plot.kind == PlotKind::IterationsCdf,
+        y_scale: plot.y_scale,
+        series,
+    })
+}
+
+fn ranges(fig: &Figure) -> ((f64, f64), (f64, f64)) {
+    let xs = fig.series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
+    let (mut x0, mut x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let ys = fig.series.iter().flat_map(|s| {
+        s.points.iter().flat_map(|&(_, y, ci)| {
+            let (lo, hi) = ci.unwrap_or((y, y));
+            [y, lo, hi]
+        })
+    });
+    let ys: Vec<f64> = ys.filter(|y| y.is_finite() && (!fig.log_y || *y > 0.0)).collect();
+    let (mut y0, mut y1) =
+        ys.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &y| (a.min(y), b.max(y)));
+    if !(x0.is_finite() && x1.is_finite()) {
+        (x0, x1) = (0.0, 1.0);
+    }
+    if x1 <= x0 {
+        x1 = x0 + 1.0;
+    }
+    if !(y0.is_finite() && y1.is_finite()) {
+        (y0, y1) = (if fig.log_y { 1e-3 } else { 0.0 }, 1.0);
+    }
+    if fig.log_y {
+        (y0, y1) = (y0 / 1.6, y1 * 1.6);
+    } else {
+        let pad = 0.06 * (y1 - y0).max(1e-12);
+        (y0, y1) = ((y0 - pad).min(0.0f64.max(y0 - pad)), y1 + pad);
+        if fig.steps {
+            (y0, y1) = (0.0, 1.02);
+        }
+    }
+    if fig.log_x {
+        (x0, x1) = (x0 / 1.2, x1 * 1.2);
+    } else {
+        let pad = 0.04 * (x1 - x0);
+        (x0, x1) = (x0 - pad, x1 + pad);
+    }
+    ((x0, x1), (y0, y1))
+}
+
+fn colour(i: usize) -> RGBColor {
+    const C: [RGBColor; 10] = [
+        RGBColor(0, 114, 189),
+        RGBColor(217, 83, 25),
+        RGBColor(237, 177, 32),
+        RGBColor(126, 47, 142),
+        RGBColor(119, 172, 48),
+        RGBColor(77, 190, 238),
+        RGBColor(162, 20, 47),
+        RGBColor(0, 0, 0),
+        RGBColor(128, 128, 128),
+        RGBColor(255, 0, 255),
+    ];
+    C[i % C.len()]
+}
+
+fn draw_chart<DB, X, Y>(root: &DrawingArea<DB, Shift>, fig: &Figure, x: X, y: Y, floor: f64) -> Result<()>
+where
+    DB: DrawingBackend,
+    X: AsRangedCoord<Value = f64>,
+    Y: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
+    Y::CoordDescType: ValueFormatter<f64>,
+{
+    let err = |e: String| anyhow!("drawing the plot: {e}");
+    root.fill(&WHITE).map_err(|e| err(format!("{e:?}")))?;
+    let (plot_area, legend_area) = root.split_horizontally(SIZE.0 - LEGEND_WIDTH);
+    let mut chart = ChartBuilder::on(&plot_area)
+        .caption(&fig.title, ("sans-serif", 20))
+        .margin(16)
+        .x_label_area_size(46)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x, y)
+        .map_err(|e| err(format!("{e:?}")))?;
+    chart
+        .configure_mesh()
+        .x_desc(fig.x_label.as_str())
+        .y_desc(fig.y_label.as_str())
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .x_label_formatter(&|x| tick(*x))
+        .y_label_formatter(&|y| tick(*y))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| err(format!("{e:?}")))?;
+    for (i, s) in fig.series.iter().enumerate() {
+        let c = colour(i);
+        let mut line: Vec<(f64, f64)> = Vec::new();
+        for (k, &(x, y, _)) in s.points.iter().enumerate() {
+            if fig.steps && k > 0 {
+                line.push((x, s.points[k - 1].1.max(floor)));
+            }
+            line.push((x, y.max(floor)));
+        }
+        chart.draw_series(LineSeries::new(line, c.stroke_width(2))).map_err(|e| err(format!("{e:?}")))?;
+        chart
+            .draw_series(s.points.iter().map(|&(x, y, _)| Circle::new((x, y.max(floor)), 3, c.filled())))
+            .map_err(|e| err(format!("{e:?}")))?;
+        let bars = s.points.iter().filter_map(|&(x, y, ci)| {
+            ci.map(|(lo, hi)| {
+                ErrorBar::new_vertical(x, lo.max(floor), y.max(floor), hi.max(floor), c.stroke_width(1), 8)
+            })
+        });
+        chart.draw_series(bars).map_err(|e| err(format!("{e:?}")))?;
+        let row = 60 + 22 * i as i32;
+        legend_area
+            .draw(&PathElement::new(vec![(4, row), (30, row)], c.stroke_width(3)))
+            .map_err(|e| err(format!("{e:?}")))?;
+        legend_area
+            .draw(&Text::new(s.label.clone(), (38, row - 8), ("sans-serif", 14).into_font()))
+            .map_err(|e| err(format!("{e:?}")))?;
+    }
+    if fig.series.iter().any(|s| s.points.iter().any(|p| p.2.is_some())) {
+        let row = 60 + 22 * fig.series.len() as i32 + 10;
+        legend_area
+            .draw(&Text::new("bars: 90 % CI of the mean", (4, row), ("sans-serif", 12).into_font()))
+            .map_err(|e| err(format!("{e:?}")))?;
+    }
+    root.present().map_err(|e| err(format!("{e:?}")))?;
+    Ok(())
+}
+
+/// Axis tick text: integers without decimals, other values with up to 4 significant digits.
+fn tick(v: f64) -> String {
+    if v != 0.0 && (v.abs() >= 1e5 || v.abs() < 1e-3) {
+        return format!("{v:.1e}");
+    }
+    if (v - v.round()).abs() < 1e-9 * v.abs().max(1.0) {
+        return format!("{}", v.round());
+    }
+    let digits = (3 - v.abs().log10().floor() as i32).clamp(0, 8) as usize;
+    let s = format!("{v:.digits$}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+fn draw_any<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &Figure) -> Result<()> {
+    let ((x0, x1), (y0, y1)) = ranges(fig);
+    let floor = if fig.log_y { y0 } else { f64::NEG_INFINITY };
+    match (fig.log_x, fig.log_y) {
+        (false, false) => draw_chart(root, fig, x0..x1, y0..y1, floor),
+        (true, false) => draw_chart(root, fig, (x0..x1).log_scale().base(2.0), y0..y1, floor),
+        (false, true) => draw_chart(root, fig, x0..x1, (y0..y1).log_scale(), floor),
+        (true, true) => draw_chart(root, fig, (x0..x1).log_scale().base(2.0), (y0..y1).log_scale(), floor),
+    }
+}
+
+/// The figure as SVG text.
+pub fn svg(fig: &Figure) -> Result<String> {
+    register_fonts();
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, SIZE).into_drawing_area();
+        draw_any(&root, fig)?;
+    }
+    Ok(buf)
+}
+
+/// Writes the figure as `<stem>.svg` and `<stem>.png`.
+pub fn write(fig: &Figure, dir: &Path, stem: &str) -> Result<()> {
+    write_atomic(&dir.join(format!("{stem}.svg")), svg(fig)?.as_bytes())?;
+    let png = dir.join(format!("{stem}.png"));
+    let tmp = dir.join(format!(".tmp{}.{stem}.png", std::process::id()));
+    {
+        let root = BitMapBackend::new(&tmp, SIZE).into_drawing_area();
+        draw_any(&root, fig)?;
+    }
+    std::fs::rename(&tmp, &png).map_err(|e| anyhow!("renaming {}: {e}", tmp.display()))?;
+    Ok(())
+}

@@ -1,0 +1,325 @@
+//! `report.md`: every number the paper quotes beside the reproduced one, with its CI.
+
+use crate::experiment::{Experiment, PaperQuote, Relation, matches, same_value};
+use crate::output::{Value, metric};
+use crate::plot::param_label;
+use crate::runner::PointOutcome;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+/// Verdict of one comparison.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// The paper's value lies in our 90 % CI (or the claim holds with the CI).
+    WithinCi,
+    /// Within ±30 % of the paper's value (or the claim holds for the estimate only).
+    Within30,
+    /// Outside ±30 % (or the claim fails).
+    Outside,
+}
+
+impl Verdict {
+    fn text(self, relation: Relation) -> &'static str {
+        match (relation, self) {
+            (Relation::Approx | Relation::Reduction, Verdict::WithinCi) => "paper value inside our 90 % CI",
+            (Relation::Approx | Relation::Reduction, Verdict::Within30) => "within ±30 %",
+            (Relation::Approx | Relation::Reduction, Verdict::Outside) => "**outside ±30 %**",
+            (_, Verdict::WithinCi) => "holds (whole CI)",
+            (_, Verdict::Within30) => "holds (estimate; CI overlaps)",
+            (_, Verdict::Outside) => "**does not hold**",
+        }
+    }
+}
+
+/// One row of the report.
+#[derive(Debug, Clone)]
+pub struct Row {
+    /// The claim.
+    pub quote: String,
+    /// Where (parameters and method).
+    pub at: String,
+    /// The paper's number, formatted with its relation.
+    pub paper: String,
+    /// Ours, formatted with its CI.
+    pub ours: String,
+    /// ours / paper (approximate claims).
+    pub ratio: Option<f64>,
+    /// The verdict.
+    pub verdict: Verdict,
+    /// The relation.
+    pub relation: Relation,
+}
+
+fn is_fraction(metric: &str, relation: Relation) -> bool {
+    metric.starts_with("loss") || matches!(relation, Relation::Reduction | Relation::ReductionAtLeast)
+}
+
+fn fmt_number(x: f64, fraction: bool) -> String {
+    if fraction {
+        return format!("{:.3} %", 100.0 * x);
+    }
+    let a = x.abs();
+    if a >= 100.0 {
+        format!("{x:.1}")
+    } else if a >= 1.0 {
+        format!("{x:.3}")
+    } else {
+        format!("{x:.4}")
+    }
+}
+
+fn fmt_value(v: &Value, fraction: bool) -> String {
+    match v.ci {
+        Some((lo, hi)) => format!(
+            "{} [{}, {}]",
+            fmt_number(v.value, fraction),
+            fmt_number(lo, fraction),
+            fmt_number(hi, fraction)
+        ),
+        None => fmt_number(v.value, fraction),
+    }
+}
+
+fn approx_verdict(ours: &Value, paper: f64) -> Verdict {
+    if ours.ci.is_some_and(|(lo, hi)| (lo..=hi).contains(&paper)) {
+        Verdict::WithinCi
+    } else if ((ours.value / paper) - 1.0).abs() <= 0.3 {
+        Verdict::Within30
+    } else {
+        Verdict::Outside
+    }
+}
+
+fn where_text(o: &PointOutcome, method: &str) -> String {
+    let mut parts: Vec<String> = o.point.values.iter().map(|(n, v)| param_label(n, v)).collect();
+    parts.push(method.to_string());
+    parts.join(", ")
+}
+
+/// The cell that `quote.versus_*` compares `o`/`method` against.
+fn versus<'a>(
+    outcomes: &'a [PointOutcome],
+    o: &PointOutcome,
+    method: &str,
+    quote: &PaperQuote,
+) -> Vec<(&'a PointOutcome, &'a isac::montecarlo::CellSummary)> {
+    let wanted: BTreeMap<String, toml::Value> = o
+        .point
+        .values
+        .iter()
+        .map(|(n, v)| (n.clone(), quote.versus_at.get(n).cloned().unwrap_or_else(|| v.clone())))
+        .collect();
+    let methods: Vec<&str> = if quote.versus_method.is_empty() {
+        vec![method]
+    } else {
+        quote.versus_method.iter().map(String::as_str).collect()
+    };
+    outcomes
+        .iter()
+        .filter(|p| p.point.values.iter().all(|(n, v)| wanted.get(n).is_some_and(|w| same_value(w, v))))
+        .flat_map(|p| p.cells.iter().filter(|c| methods.contains(&c.method.as_str())).map(move |c| (p, c)))
+        .collect()
+}
+
+/// The rows of one experiment's quotes. A bound (<, >, ≥) over several points is reported
+/// once per method, at its worst point.
+pub fn rows(exp: &Experiment, outcomes: &[PointOutcome]) -> Vec<Row> {
+    let mut all = Vec::new();
+    for q in &exp.file.paper {
+        let rows = quote_rows(q, outcomes);
+        if matches!(q.relation, Relation::Approx | Relation::Reduction) {
+            all.extend(rows.into_iter().map(|(r, _, _)| r));
+            continue;
+        }
+        let mut methods: Vec<String> = Vec::new();
+        for (_, m, _) in &rows {
+            if !methods.contains(m) {
+                methods.push(m.clone());
+            }
+        }
+        for m in methods {
+            let of_method: Vec<&(Row, String, f64)> = rows.iter().filter(|(_, rm, _)| *rm == m).collect();
+            let n = of_method.len();
+            // worst = closest to violating: largest for "<", smallest for ">" and "≥"
+            let worst = of_method.into_iter().max_by(|a, b| {
+                let key = |x: f64| if q.relation == Relation::Below { x } else { -x };
+                key(a.2).total_cmp(&key(b.2))
+            });
+            if let Some((row, _, _)) = worst {
+                let mut row = row.clone();
+                if n > 1 {
+                    row.at = format!("worst of {n} points: {}", row.at);
+                }
+                all.push(row);
+            }
+        }
+    }
+    all
+}
+
+/// Every matching cell of one quote: (row, method, compared value).
+fn quote_rows(q: &PaperQuote, outcomes: &[PointOutcome]) -> Vec<(Row, String, f64)> {
+    let mut rows = Vec::new();
+    {
+        let fraction = is_fraction(&q.metric, q.relation);
+        for o in outcomes.iter().filter(|o| matches(&o.point, &q.at)) {
+            for c in o.cells.iter().filter(|c| q.method.is_empty() || q.method.contains(&c.method)) {
+                let Some(ours) = metric(o, c, &q.metric) else { continue };
+                let at = where_text(o, &c.method);
+                let row = |paper: String, ours: String, ratio, verdict| Row {
+                    quote: q.quote.clone(),
+                    at: at.clone(),
+                    paper,
+                    ours,
+                    ratio,
+                    verdict,
+                    relation: q.relation,
+                };
+                match q.relation {
+                    Relation::Approx => rows.push((
+                        row(
+                            format!("≈ {}", fmt_number(q.value, fraction)),
+                            fmt_value(&ours, fraction),
+                            Some(ours.value / q.value),
+                            approx_verdict(&ours, q.value),
+                        ),
+                        c.method.clone(),
+                        ours.value,
+                    )),
+                    Relation::Below | Relation::Above => {
+                        let below = q.relation == Relation::Below;
+                        let (lo, hi) = ours.ci.unwrap_or((ours.value, ours.value));
+                        let holds = if below { ours.value < q.value } else { ours.value > q.value };
+                        let holds_ci = if below { hi < q.value } else { lo > q.value };
+                        let verdict = match (holds_ci, holds) {
+                            (true, _) => Verdict::WithinCi,
+                            (false, true) => Verdict::Within30,
+                            _ => Verdict::Outside,
+                        };
+                        let sym = if below { "<" } else { ">" };
+                        let r = row(
+                            format!("{sym} {}", fmt_number(q.value, fraction)),
+                            fmt_value(&ours, fraction),
+                            None,
+                            verdict,
+                        );
+                        rows.push((r, c.method.clone(), ours.value));
+                    }
+                    Relation::Reduction | Relation::ReductionAtLeast => {
+                        let refs: Vec<f64> = versus(outcomes, o, &c.method, q)
+                            .iter()
+                            .filter_map(|(p, vc)| metric(p, vc, &q.metric))
+                            .map(|v| v.value)
+                            .collect();
+                        let Some(reference) = refs.iter().copied().reduce(f64::min) else { continue };
+                        let reduction = Value { value: 1.0 - ours.value / reference, ci: None };
+                        let ours_text = format!(
+                            "{} ({} vs {})",
+                            fmt_number(reduction.value, true),
+                            fmt_number(ours.value, metric_is_fraction(&q.metric)),
+                            fmt_number(reference, metric_is_fraction(&q.metric))
+                        );
+                        let r = if q.relation == Relation::Reduction {
+                            row(
+                                format!("≈ {}", fmt_number(q.value, true)),
+                                ours_text,
+                                Some(reduction.value / q.value),
+                                approx_verdict(&reduction, q.value),
+                            )
+                        } else {
+                            let verdict =
+                                if reduction.value >= q.value { Verdict::WithinCi } else { Verdict::Outside };
+                            row(format!("≥ {}", fmt_number(q.value, true)), ours_text, None, verdict)
+                        };
+                        rows.push((r, c.method.clone(), reduction.value));
+                    }
+                }
+            }
+        }
+    }
+    rows
+}
+
+fn metric_is_fraction(metric: &str) -> bool {
+    metric.starts_with("loss")
+}
+
+/// One experiment's section of the report.
+pub struct Section<'a> {
+    /// The experiment.
+    pub exp: &'a Experiment,
+    /// Its results.
+    pub outcomes: &'a [PointOutcome],
+    /// Its wall time, s.
+    pub elapsed_s: f64,
+}
+
+/// The whole `report.md`.
+pub fn markdown(sections: &[Section<'_>], trials: &str, seed: &str, threads: usize, command: &str) -> String {
+    let mut md = String::new();
+    let _ = writeln!(md, "# Paper vs. reproduction\n");
+    let _ = writeln!(
+        md,
+        "Generated by `{command}` (isac {}), {trials} trials per point, seed {seed}, {threads} thread(s).\n",
+        env!("CARGO_PKG_VERSION")
+    );
+    let _ = writeln!(
+        md,
+        "Every number quoted in Section IV of the paper, beside ours: the mean with its 90 % confidence \
+         interval (normal approximation). The error distribution is heavy-tailed (a few mirror-solution \
+         trials dominate the mean), so means move by ±10-30 % between seeds at 10⁴ trials; the CSV files \
+         next to this report also give medians and percentiles. Verdicts: an approximate number is \
+         *inside our CI*, *within ±30 %* or **outside**; a bound (<, >, ≥) *holds* for the whole CI, for \
+         the estimate only, or **does not hold**.\n"
+    );
+    let mut all: Vec<Row> = Vec::new();
+    for s in sections {
+        let rows = rows(s.exp, s.outcomes);
+        if rows.is_empty() {
+            continue;
+        }
+        let title =
+            if s.exp.file.experiment.title.is_empty() { s.exp.name() } else { &s.exp.file.experiment.title };
+        let _ = writeln!(md, "## {} ({:.1} s)\n", title, s.elapsed_s);
+        let _ = writeln!(md, "| Claim | Point | Paper | Ours (mean [90 % CI]) | Ours / paper | Verdict |");
+        let _ = writeln!(md, "|---|---|---|---|---|---|");
+        for r in &rows {
+            let ratio = r.ratio.map_or(String::new(), |x| format!("{x:.2}"));
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | {} |",
+                r.quote,
+                r.at,
+                r.paper,
+                r.ours,
+                ratio,
+                r.verdict.text(r.relation)
+            );
+        }
+        md.push('\n');
+        all.extend(rows);
+    }
+    let approx: Vec<&Row> =
+        all.iter().filter(|r| matches!(r.relation, Relation::Approx | Relation::Reduction)).collect();
+    let claims: Vec<&Row> =
+        all.iter().filter(|r| !matches!(r.relation, Relation::Approx | Relation::Reduction)).collect();
+    let count = |rows: &[&Row], v: Verdict| rows.iter().filter(|r| r.verdict == v).count();
+    let _ = writeln!(md, "## Summary\n");
+    let _ = writeln!(
+        md,
+        "- Approximate numbers: {} in all; paper value inside our 90 % CI: {}; within ±30 %: {}; outside ±30 %: {}.",
+        approx.len(),
+        count(&approx, Verdict::WithinCi),
+        count(&approx, Verdict::Within30),
+        count(&approx, Verdict::Outside)
+    );
+    let _ = writeln!(
+        md,
+        "- Bounds and qualitative claims: {} in all; hold for the whole CI: {}; for the estimate only: {}; do not hold: {}.",
+        claims.len(),
+        count(&claims, Verdict::WithinCi),
+        count(&claims, Verdict::Within30),
+        count(&claims, Verdict::Outside)
+    );
+    md
+}

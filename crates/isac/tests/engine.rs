@@ -1,0 +1,155 @@
+//! Integration tests of the Monte Carlo engine: reproducibility, exact reuse of trajectories,
+//! and regressions against the paper's claims at reduced trial counts.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
+
+use isac::edge_server::Method;
+use isac::montecarlo::{CellSummary, PointResult, PointSpec, RunConfig, run_point};
+use isac::params::{FadingKind, Scenario};
+
+fn run(spec: &PointSpec, seed: u64, trials: std::ops::Range<u64>) -> PointResult {
+    run_point(spec, &RunConfig { seed, stream: 0, trials }, &|_| {}).unwrap()
+}
+
+fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(f)
+}
+
+fn bits(r: &PointResult) -> Vec<u64> {
+    r.cells
+        .iter()
+        .flat_map(|c| c.errors.iter().chain(&c.peb).map(|x| x.to_bits()))
+        .chain(r.sum_rate.iter().map(|x| x.to_bits()))
+        .collect()
+}
+
+mod reproducibility {
+    use super::*;
+
+    fn spec() -> PointSpec {
+        let mut s = Scenario::default();
+        s.channel.fading = FadingKind::Rician;
+        s.channel.antennas = 2;
+        let mut spec = PointSpec::new(s, Method::paper_fig3());
+        spec.j_values = vec![1, 3, 10];
+        spec.sum_rate = true;
+        spec.peb = true;
+        spec
+    }
+
+    #[test]
+    fn one_and_two_threads_give_bit_identical_results() {
+        let spec = spec();
+        let one = in_pool(1, || run(&spec, 42, 0..600));
+        let two = in_pool(2, || run(&spec, 42, 0..600));
+        assert_eq!(bits(&one), bits(&two));
+        assert_eq!(one, two);
+        // and a different seed gives different numbers
+        assert_ne!(bits(&one), bits(&in_pool(2, || run(&spec, 43, 0..600))));
+    }
+
+    #[test]
+    fn shards_concatenate_to_the_whole_run() {
+        let spec = spec();
+        let whole = run(&spec, 7, 0..500);
+        let mut merged = run(&spec, 7, 0..123);
+        merged.append(run(&spec, 7, 123..400)).unwrap();
+        merged.append(run(&spec, 7, 400..500)).unwrap();
+        assert_eq!(bits(&whole), bits(&merged));
+        assert_eq!(whole, merged);
+        // parts must be contiguous
+        assert!(run(&spec, 7, 0..10).append(run(&spec, 7, 20..30)).is_err());
+    }
+}
+
+mod trajectory_reuse {
+    use super::*;
+
+    /// A sweep over J_max served by one trajectory per trial equals separate runs per J_max.
+    #[test]
+    fn jmax_sweep_equals_separate_runs() {
+        for (seed, fading) in [(1, FadingKind::Awgn), (2, FadingKind::Rayleigh), (3, FadingKind::Rician)] {
+            let mut s = Scenario::default();
+            s.channel.fading = fading;
+            let mut sweep = PointSpec::new(s.clone(), Method::paper_fig3());
+            sweep.j_values = (1..=6).collect();
+            let together = run(&sweep, seed, 0..150);
+            for (ji, &j) in sweep.j_values.iter().enumerate() {
+                let mut single = PointSpec::new(s.clone(), Method::paper_fig3());
+                single.scenario.frame.j_max = Some(j);
+                let alone = run(&single, seed, 0..150);
+                for m in 0..sweep.methods.len() {
+                    assert_eq!(
+                        together.cell(ji, m),
+                        alone.cell(0, m),
+                        "seed {seed}, J_max = {j}, method {m}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+mod paper_claims {
+    use super::*;
+
+    fn fig3(trials: u64, j_values: Vec<u32>) -> Vec<CellSummary> {
+        let mut spec = PointSpec::new(Scenario::default(), Method::paper_fig3());
+        spec.j_values = j_values;
+        run(&spec, 2025, 0..trials).summaries(&spec)
+    }
+
+    #[test]
+    fn proposed_reaches_centimetres_within_three_iterations() {
+        // Section IV: "for J_max = 3, ... around 6.7 cm and 6.1 cm"; MODEL.md: median ≈ 1 cm.
+        for c in fig3(3000, vec![3, 5, 10]).iter().filter(|c| c.method.starts_with("Proposed")) {
+            assert!(c.error.median < 0.02, "{} at J_max = {}: median {}", c.method, c.j_max, c.error.median);
+            assert!(c.error.mean < 0.3, "{} at J_max = {}: mean {}", c.method, c.j_max, c.error.mean);
+            assert!(c.converged_fraction > 0.95, "{}: converged {}", c.method, c.converged_fraction);
+        }
+    }
+
+    #[test]
+    fn benchmarks_stay_above_one_metre() {
+        // Section IV: "none of them achieve errors below 1 m"
+        for c in fig3(3000, vec![1, 2, 3, 4, 5]).iter().filter(|c| c.method.starts_with("Benchmark")) {
+            assert!(c.error.mean > 1.0, "{} at J_max = {}: mean {}", c.method, c.j_max, c.error.mean);
+        }
+    }
+
+    #[test]
+    fn all_methods_coincide_at_one_iteration() {
+        // With J_max = 1 no method has optimised anything yet: proposed (rho = K) and the three
+        // benchmarks sense the same random subset with the same RBs.
+        let cells = fig3(300, vec![1]);
+        let reference = &cells[0].error;
+        for c in cells.iter().filter(|c| c.method != "Proposed (rho = 2K)") {
+            assert_eq!(c.error.mean.to_bits(), reference.mean.to_bits(), "{}", c.method);
+        }
+        assert!(cells[1].error.mean < reference.mean, "twice the RBs must help");
+    }
+
+    #[test]
+    fn fading_errors_are_near_the_paper() {
+        // Fig. 4a: Rayleigh 3.5 / 1.2 m and Rician 1.5 / 0.6 m at M = 8 / 64. The tolerance is
+        // 35 % of the paper's value plus twice our CI half-width (MODEL.md: ~27 % above on average).
+        for (fading, m, paper) in [
+            (FadingKind::Rayleigh, 8, 3.5),
+            (FadingKind::Rayleigh, 64, 1.2),
+            (FadingKind::Rician, 8, 1.5),
+            (FadingKind::Rician, 64, 0.6),
+        ] {
+            let mut s = Scenario::default();
+            s.channel.fading = fading;
+            s.channel.antennas = m;
+            let spec = PointSpec::new(s, vec![Method::proposed(1)]);
+            let c = &run(&spec, 11, 0..2000).summaries(&spec)[0];
+            let half_ci = (c.error.ci90_hi - c.error.ci90_lo) / 2.0;
+            assert!(
+                (c.error.mean - paper).abs() < 0.35 * paper + 2.0 * half_ci,
+                "{fading:?} M = {m}: {} vs paper {paper}",
+                c.error.mean
+            );
+        }
+    }
+}
