@@ -141,26 +141,22 @@ impl WlsEstimator {
             )));
         }
         let centroid = Point::centroid(obs.iter().map(|o| o.anchor)).unwrap_or(self.area.centre());
-        let mut tracker = Best::default();
+        let mut starts = Vec::with_capacity(3 + (self.params.grid as usize).pow(2));
         match (start, previous) {
-            (StartKind::AreaCentre, _) => tracker.offer(self.run(obs, self.area.centre())),
-            (StartKind::Centroid, _) => tracker.offer(self.run(obs, centroid)),
-            (StartKind::LinearLs, _) => {
-                tracker.offer(self.run(obs, linearised_ls(obs).unwrap_or(centroid)));
-            }
-            (StartKind::Previous, Some(p)) => tracker.offer(self.run(obs, p)),
+            (StartKind::AreaCentre, _) => starts.push(self.area.centre()),
+            (StartKind::Centroid, _) => starts.push(centroid),
+            (StartKind::LinearLs, _) => starts.push(linearised_ls(obs).unwrap_or(centroid)),
+            (StartKind::Previous, Some(p)) => starts.push(p),
             (StartKind::MultiStart | StartKind::Previous, previous) => {
-                if let Some(p) = linearised_ls(obs) {
-                    tracker.offer(self.run(obs, p));
-                }
-                if let Some(p) = previous {
-                    tracker.offer(self.run(obs, p));
-                }
-                tracker.offer(self.run(obs, centroid));
-                for p in self.area.grid(self.params.grid) {
-                    tracker.offer(self.run(obs, p));
-                }
+                starts.extend(linearised_ls(obs));
+                starts.extend(previous);
+                starts.push(centroid);
+                starts.extend(self.area.grid(self.params.grid));
             }
+        }
+        let mut tracker = Best::default();
+        for run in self.run_all(obs, &starts) {
+            tracker.offer(run);
         }
         tracker.finish()
     }
@@ -172,46 +168,215 @@ impl WlsEstimator {
     /// [`MAX_HALVINGS`] times; a point where no halving descends is stationary and counts as
     /// converged). Convergence is ‖q^(i+1) − q^(i)‖ ≤ ε (eq. 17's criterion).
     pub fn run(&self, obs: &[Observation], start: Point) -> Run {
-        let p = &self.params;
-        let project = |q: Point| if p.clip_to_area { self.area.clamp(q) } else { q };
-        let centre = self.area.centre();
-        let escape = ESCAPE_DIAGONALS * self.area.width.hypot(self.area.height);
-        let mut q = project(start);
-        let mut cost = wls_cost(obs, q);
-        let mut stop = StopReason::MaxIterations;
-        let mut iterations = 0;
-        'outer: while iterations < p.max_iterations {
-            iterations += 1;
-            let Some(step) = gauss_newton_step(obs, q, p.singular_rel_tol) else {
-                stop = StopReason::Singular;
-                break;
-            };
-            let mut scale = 1.0;
-            let (next, next_cost) = loop {
-                let candidate = project(q + step * scale);
-                if !candidate.is_finite() || candidate.distance(centre) > escape {
-                    stop = StopReason::Escaped;
-                    break 'outer;
+        self.run_all(obs, &[start])[0]
+    }
+
+    /// Gauss-Newton runs from every start, in start order.
+    ///
+    /// The runs are independent; [`LANES`] of them advance together so that their
+    /// latency-bound square roots and divisions overlap. Each run performs exactly the
+    /// arithmetic of a run on its own, so the results do not depend on the interleaving.
+    pub fn run_all(&self, obs: &[Observation], starts: &[Point]) -> Vec<Run> {
+        let placeholder = Run { position: Point::default(), cost: f64::INFINITY, stop: StopReason::Singular, iterations: 0 };
+        let mut out = vec![placeholder; starts.len()];
+        let mut lanes = [Lane::IDLE; LANES];
+        let mut next = 0;
+        loop {
+            for lane in lanes.iter_mut().filter(|l| l.phase == Phase::Idle) {
+                if next < starts.len() {
+                    *lane = Lane::starting(next, self.project(starts[next]));
+                    next += 1;
                 }
-                let c = wls_cost(obs, candidate);
-                if !p.line_search || c <= cost {
-                    break (candidate, c);
+            }
+            if lanes.iter().all(|l| l.phase == Phase::Idle) {
+                return out;
+            }
+            let lins = Linearisation::at_lanes(obs, &lanes.map(|l| l.point));
+            for (lane, lin) in lanes.iter_mut().zip(lins) {
+                if lane.phase != Phase::Idle {
+                    if let Some(run) = self.advance(lane, lin) {
+                        out[lane.index] = run;
+                        lane.phase = Phase::Idle;
+                    }
                 }
-                scale *= 0.5;
-                if scale < 0.5f64.powi(MAX_HALVINGS) {
-                    stop = StopReason::Converged;
-                    break 'outer;
-                }
-            };
-            let moved = next.distance(q);
-            q = next;
-            cost = next_cost;
-            if moved <= p.tolerance_m {
-                stop = StopReason::Converged;
-                break;
             }
         }
-        Run { position: project(q), cost, stop, iterations }
+    }
+
+    fn project(&self, q: Point) -> Point {
+        if self.params.clip_to_area { self.area.clamp(q) } else { q }
+    }
+
+    /// One step of a lane's state machine, given the linearisation at its pending point;
+    /// returns the run when it has ended.
+    fn advance(&self, lane: &mut Lane, lin: Linearisation) -> Option<Run> {
+        let p = &self.params;
+        match lane.phase {
+            Phase::Idle => return None,
+            Phase::Start => {
+                lane.q = lane.point;
+                lane.here = lin;
+            }
+            Phase::Trial => {
+                if p.line_search && lin.cost > lane.here.cost {
+                    lane.scale *= 0.5;
+                    if lane.scale < 0.5f64.powi(MAX_HALVINGS) {
+                        return Some(lane.finish(self, StopReason::Converged));
+                    }
+                    return self.propose(lane);
+                }
+                let moved = lane.point.distance(lane.q);
+                lane.q = lane.point;
+                lane.here = lin;
+                if moved <= p.tolerance_m {
+                    return Some(lane.finish(self, StopReason::Converged));
+                }
+            }
+        }
+        if lane.iterations >= p.max_iterations {
+            return Some(lane.finish(self, StopReason::MaxIterations));
+        }
+        lane.iterations += 1;
+        let Some(step) = lane.here.step(p.singular_rel_tol) else {
+            return Some(lane.finish(self, StopReason::Singular));
+        };
+        lane.step = step;
+        lane.scale = 1.0;
+        self.propose(lane)
+    }
+
+    /// Sets the lane's pending point to q + scale·step (projected); `Some` if it escaped.
+    fn propose(&self, lane: &mut Lane) -> Option<Run> {
+        let candidate = self.project(lane.q + lane.step * lane.scale);
+        let escape = ESCAPE_DIAGONALS * Point::new(self.area.width, self.area.height).norm();
+        if !candidate.is_finite() || (!self.params.clip_to_area && candidate.distance(self.area.centre()) > escape) {
+            return Some(lane.finish(self, StopReason::Escaped));
+        }
+        lane.point = candidate;
+        lane.phase = Phase::Trial;
+        None
+    }
+}
+
+/// Gauss-Newton runs advanced together by [`WlsEstimator::run_all`].
+pub const LANES: usize = 4;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    /// No run.
+    Idle,
+    /// `point` is the (projected) start.
+    Start,
+    /// `point` is a trial step from `q`.
+    Trial,
+}
+
+/// The state of one Gauss-Newton run.
+#[derive(Debug, Clone, Copy)]
+struct Lane {
+    index: usize,
+    phase: Phase,
+    /// Where the next linearisation is wanted.
+    point: Point,
+    /// The current iterate and its linearisation.
+    q: Point,
+    here: Linearisation,
+    step: Point,
+    scale: f64,
+    iterations: u32,
+}
+
+impl Lane {
+    const IDLE: Lane = Lane {
+        index: 0,
+        phase: Phase::Idle,
+        point: Point::new(0.0, 0.0),
+        q: Point::new(0.0, 0.0),
+        here: Linearisation::ZERO,
+        step: Point::new(0.0, 0.0),
+        scale: 1.0,
+        iterations: 0,
+    };
+
+    fn starting(index: usize, point: Point) -> Lane {
+        Lane { index, phase: Phase::Start, point, ..Lane::IDLE }
+    }
+
+    fn finish(&self, est: &WlsEstimator, stop: StopReason) -> Run {
+        Run { position: est.project(self.q), cost: self.here.cost, stop, iterations: self.iterations }
+    }
+}
+
+/// The WLS cost and the normal equations of eq. (16) at one point, from one pass over the
+/// observations (the line search needs the cost where the next step needs the Jacobian).
+#[derive(Debug, Clone, Copy)]
+struct Linearisation {
+    /// Σ w_n (‖q − s_n‖ − d̂_n)².
+    cost: f64,
+    /// HᵀWH.
+    a: Sym2,
+    /// HᵀW e.
+    b: Point,
+}
+
+impl Linearisation {
+    const ZERO: Linearisation = Linearisation { cost: 0.0, a: Sym2 { xx: 0.0, xy: 0.0, yy: 0.0 }, b: Point::new(0.0, 0.0) };
+
+    /// [`Linearisation::at`] for [`LANES`] points at once, with the same arithmetic per point
+    /// (laid out lane-wise so that the compiler can vectorise across lanes).
+    #[inline]
+    fn at_lanes(obs: &[Observation], q: &[Point; LANES]) -> [Linearisation; LANES] {
+        let qx: [f64; LANES] = std::array::from_fn(|l| q[l].x);
+        let qy: [f64; LANES] = std::array::from_fn(|l| q[l].y);
+        let mut cost = [0.0; LANES];
+        let (mut xx, mut xy, mut yy) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+        let (mut bx, mut by) = ([0.0; LANES], [0.0; LANES]);
+        for o in obs {
+            let w = o.weight;
+            for l in 0..LANES {
+                let vx = qx[l] - o.anchor.x;
+                let vy = qy[l] - o.anchor.y;
+                let d = (vx * vx + vy * vy).sqrt();
+                let e = d - o.range;
+                cost[l] += w * (e * e);
+                let r = d.max(MIN_JACOBIAN_RANGE_M);
+                let inv = 1.0 / r;
+                let (ux, uy) = (vx * inv, vy * inv);
+                xx[l] += w * ux * ux;
+                xy[l] += w * ux * uy;
+                yy[l] += w * uy * uy;
+                let f = w * (o.range - r);
+                bx[l] += ux * f;
+                by[l] += uy * f;
+            }
+        }
+        std::array::from_fn(|l| Linearisation {
+            cost: cost[l],
+            a: Sym2 { xx: xx[l], xy: xy[l], yy: yy[l] },
+            b: Point::new(bx[l], by[l]),
+        })
+    }
+
+    #[inline]
+    fn at(obs: &[Observation], q: Point) -> Self {
+        let mut lin = Linearisation { cost: 0.0, a: Sym2::default(), b: Point::default() };
+        for o in obs {
+            let v = q - o.anchor;
+            let d = v.norm();
+            lin.cost += o.weight * (d - o.range).powi(2);
+            let r = d.max(MIN_JACOBIAN_RANGE_M);
+            let u = v * (1.0 / r);
+            lin.a.add_rank_one(o.weight, u);
+            lin.b = lin.b + u * (o.weight * (o.range - r));
+        }
+        lin
+    }
+
+    /// Eq. (16), or `None` when HᵀWH is singular (det ≤ tol · a₁₁ a₂₂).
+    #[inline]
+    fn step(&self, tol: f64) -> Option<Point> {
+        let det = self.a.det();
+        (det > tol * self.a.xx * self.a.yy && det > 0.0).then(|| self.a.solve_with_det(self.b, det))
     }
 }
 
@@ -260,17 +425,7 @@ fn normalise_weights(obs: &mut [Observation]) {
 /// Eq. (16): the Gauss-Newton step at `q`, or `None` when HᵀWH is singular
 /// (det ≤ tol · a₁₁ a₂₂, a relative threshold).
 pub fn gauss_newton_step(obs: &[Observation], q: Point, tol: f64) -> Option<Point> {
-    let mut a = Sym2::default();
-    let mut b = Point::default();
-    for o in obs {
-        let v = q - o.anchor;
-        let r = v.norm().max(MIN_JACOBIAN_RANGE_M);
-        let u = v * (1.0 / r);
-        a.add_rank_one(o.weight, u);
-        b = b + u * (o.weight * (o.range - r));
-    }
-    let det = a.det();
-    (det > tol * a.xx * a.yy && det > 0.0).then(|| a.solve_with_det(b, det))
+    Linearisation::at(obs, q).step(tol)
 }
 
 /// The P2 cost Σ w_n (‖q − s_n‖ − d̂_n)².

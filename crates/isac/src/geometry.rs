@@ -18,9 +18,10 @@ impl Point {
         Point { x, y }
     }
 
-    /// Euclidean norm, m.
+    /// Euclidean norm, m. (`sqrt(x² + y²)`: plane coordinates here are far from overflow, and
+    /// `hypot` costs several times more.)
     pub fn norm(self) -> f64 {
-        self.x.hypot(self.y)
+        self.norm_sq().sqrt()
     }
 
     /// Squared Euclidean norm, m².
