@@ -259,7 +259,7 @@ impl WlsEstimator {
 }
 
 /// Gauss-Newton runs advanced together by [`WlsEstimator::run_all`].
-pub const LANES: usize = 4;
+pub const LANES: usize = 2;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Phase {
