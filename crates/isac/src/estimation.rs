@@ -177,7 +177,12 @@ impl WlsEstimator {
     /// latency-bound square roots and divisions overlap. Each run performs exactly the
     /// arithmetic of a run on its own, so the results do not depend on the interleaving.
     pub fn run_all(&self, obs: &[Observation], starts: &[Point]) -> Vec<Run> {
-        let placeholder = Run { position: Point::default(), cost: f64::INFINITY, stop: StopReason::Singular, iterations: 0 };
+        let placeholder = Run {
+            position: Point::default(),
+            cost: f64::INFINITY,
+            stop: StopReason::Singular,
+            iterations: 0,
+        };
         let mut out = vec![placeholder; starts.len()];
         let mut lanes = [Lane::IDLE; LANES];
         let mut next = 0;
@@ -249,7 +254,9 @@ impl WlsEstimator {
     fn propose(&self, lane: &mut Lane) -> Option<Run> {
         let candidate = self.project(lane.q + lane.step * lane.scale);
         let escape = ESCAPE_DIAGONALS * Point::new(self.area.width, self.area.height).norm();
-        if !candidate.is_finite() || (!self.params.clip_to_area && candidate.distance(self.area.centre()) > escape) {
+        if !candidate.is_finite()
+            || (!self.params.clip_to_area && candidate.distance(self.area.centre()) > escape)
+        {
             return Some(lane.finish(self, StopReason::Escaped));
         }
         lane.point = candidate;
@@ -320,7 +327,8 @@ struct Linearisation {
 }
 
 impl Linearisation {
-    const ZERO: Linearisation = Linearisation { cost: 0.0, a: Sym2 { xx: 0.0, xy: 0.0, yy: 0.0 }, b: Point::new(0.0, 0.0) };
+    const ZERO: Linearisation =
+        Linearisation { cost: 0.0, a: Sym2 { xx: 0.0, xy: 0.0, yy: 0.0 }, b: Point::new(0.0, 0.0) };
 
     /// [`Linearisation::at`] for [`LANES`] points at once, with the same arithmetic per point
     /// (laid out lane-wise so that the compiler can vectorise across lanes).

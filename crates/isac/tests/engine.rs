@@ -62,6 +62,30 @@ mod reproducibility {
     }
 }
 
+mod selectors {
+    use super::*;
+    use isac::params::SelectorKind;
+
+    /// Whole Monte Carlo points are bit-identical with either P1.1 solver (same subsets, same
+    /// tie-breaking), here for K = 3 and K = 4 under fading, where many iterations select.
+    #[test]
+    fn exhaustive_and_branch_and_bound_give_identical_points() {
+        for k in [3, 4] {
+            let mut s = Scenario::default();
+            s.channel.fading = FadingKind::Rayleigh;
+            s.selection.k = k;
+            let mut exact = PointSpec::new(s.clone(), vec![Method::proposed(1)]);
+            exact.j_values = vec![2, 5, 10];
+            let mut reference = exact.clone();
+            reference.scenario.selection.selector = SelectorKind::Exhaustive;
+            let a = run(&exact, 9, 0..200);
+            let b = run(&reference, 9, 0..200);
+            assert_eq!(bits(&a), bits(&b), "K = {k}");
+            assert_eq!(a, b, "K = {k}");
+        }
+    }
+}
+
 mod trajectory_reuse {
     use super::*;
 

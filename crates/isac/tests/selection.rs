@@ -1,0 +1,134 @@
+//! The branch-and-bound selector returns exactly what exhaustive search returns (P1.1).
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
+
+use isac::Error;
+use isac::geometry::Point;
+use isac::selection::{BranchAndBound, Candidates, Exhaustive, Selector, SubsetScore, binomial};
+use proptest::prelude::*;
+
+const TOL: f64 = 1e-12;
+
+/// A deployment with some exact duplicates and some nearly collinear points.
+fn deployment() -> impl Strategy<Value = (Vec<Point>, Point, usize)> {
+    (3usize..=5, 5usize..=60)
+        .prop_flat_map(|(k, n)| {
+            let n = n.max(k);
+            (
+                proptest::collection::vec((0.0..200.0f64, 0.0..200.0f64, 0u8..10), n),
+                (0.0..200.0f64, 0.0..200.0f64),
+                Just(k),
+                0usize..n,
+            )
+        })
+        .prop_map(|(raw, (qx, qy), k, on_ap)| {
+            let mut aps: Vec<Point> = Vec::with_capacity(raw.len());
+            for (i, &(x, y, kind)) in raw.iter().enumerate() {
+                let p = match kind {
+                    // an exact duplicate of an earlier AP
+                    0 if i > 0 => aps[(x as usize) % i],
+                    // on the line y = 50 + x/4, perturbed by at most 1e-9 m
+                    1 | 2 => Point::new(x, 50.0 + x / 4.0 + (y - 100.0) * 1e-11),
+                    _ => Point::new(x, y),
+                };
+                aps.push(p);
+            }
+            // sometimes the estimate sits exactly on an AP
+            let q = if on_ap % 7 == 0 { aps[on_ap] } else { Point::new(qx, qy) };
+            (aps, q, k)
+        })
+}
+
+fn valid(c: &Candidates, subset: &[usize], k: usize) -> bool {
+    subset.len() == k
+        && subset.windows(2).all(|w| w[0] < w[1])
+        && subset.iter().all(|&i| i < c.len())
+        && SubsetScore::of(c, subset).feasible(TOL)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+    #[test]
+    fn branch_and_bound_equals_exhaustive((aps, q, k) in deployment()) {
+        prop_assume!(binomial(aps.len() as u64, k as u64) <= 6e6);
+        let c = Candidates::at(&aps, q);
+        match (Exhaustive.select(&c, k, TOL), BranchAndBound.select(&c, k, TOL)) {
+            (Ok(a), Ok(b)) => {
+                prop_assert!(valid(&c, &a.subset, k));
+                prop_assert_eq!(&a.subset, &b.subset);
+                prop_assert_eq!(a.wgdop_sq_rel.to_bits(), b.wgdop_sq_rel.to_bits());
+                prop_assert_eq!(SubsetScore::of(&c, &a.subset).wgdop_sq().to_bits(), a.wgdop_sq_rel.to_bits());
+            }
+            (Err(Error::NoFeasibleSubset(_)), Err(Error::NoFeasibleSubset(_))) => {}
+            (a, b) => prop_assert!(false, "exhaustive {:?} vs branch-and-bound {:?}", a, b),
+        }
+    }
+}
+
+#[test]
+fn optimum_beats_every_other_subset_on_a_small_case() {
+    // brute force by hand for N = 7, K = 3: the selection has the minimum score of all 35
+    let aps: Vec<Point> = (0..7).map(|i| Point::new(30.0 * i as f64, 17.0 * ((i * i) % 5) as f64)).collect();
+    let c = Candidates::at(&aps, Point::new(80.0, 40.0));
+    let best = BranchAndBound.select(&c, 3, TOL).unwrap();
+    for a in 0..7 {
+        for b in a + 1..7 {
+            for d in b + 1..7 {
+                let s = SubsetScore::of(&c, &[a, b, d]);
+                if s.feasible(TOL) {
+                    assert!(s.wgdop_sq() >= best.wgdop_sq_rel);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn ties_go_to_the_lexicographically_smallest_subset() {
+    // a regular hexagon around the estimate: many subsets share the optimal value
+    let aps: Vec<Point> = (0..6)
+        .map(|i| {
+            let t = i as f64 * std::f64::consts::TAU / 6.0;
+            Point::new(100.0 + 20.0 * t.cos(), 100.0 + 20.0 * t.sin())
+        })
+        .collect();
+    let c = Candidates::at(&aps, Point::new(100.0, 100.0));
+    let a = Exhaustive.select(&c, 3, TOL).unwrap();
+    let b = BranchAndBound.select(&c, 3, TOL).unwrap();
+    assert_eq!(a, b);
+    // directions are sign-free, so {0°, 60°, 300°} is as isotropic as {0°, 120°, 240°}: both
+    // give HᵀWH = (3/2) w I. The answer is the first subset, in lexicographic order, that
+    // attains the minimum computed value.
+    let mut first = None;
+    for i in 0..6 {
+        for j in i + 1..6 {
+            for k in j + 1..6 {
+                let v = SubsetScore::of(&c, &[i, j, k]).wgdop_sq();
+                if first.as_ref().is_none_or(|(best, _): &(f64, Vec<usize>)| v < *best) {
+                    first = Some((v, vec![i, j, k]));
+                }
+            }
+        }
+    }
+    assert_eq!(Some(a.subset), first.map(|f| f.1));
+    let isotropic = SubsetScore::of(&c, &[0, 2, 4]).wgdop_sq();
+    assert!((a.wgdop_sq_rel / isotropic - 1.0).abs() < 1e-14);
+}
+
+#[test]
+fn large_deployments_are_handled_without_enumeration() {
+    let mut state = 12345u64;
+    let mut uniform = || {
+        state = isac::montecarlo::seeding::mix64(state);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let aps: Vec<Point> = (0..10_000).map(|_| Point::new(200.0 * uniform(), 200.0 * uniform())).collect();
+    let c = Candidates::at(&aps, Point::new(100.0, 100.0));
+    let s = BranchAndBound.select(&c, 4, TOL).unwrap();
+    assert!(valid(&c, &s.subset, 4));
+    // the optimum uses near APs: all four within the 30 closest to the estimate
+    let mut by_distance: Vec<usize> = (0..aps.len()).collect();
+    by_distance.sort_by(|&a, &b| c.w[b].total_cmp(&c.w[a]));
+    assert!(s.subset.iter().all(|i| by_distance[..30].contains(i)));
+}
