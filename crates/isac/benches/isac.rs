@@ -1,2 +1,124 @@
-//! Benchmarks (filled in by the performance work).
-fn main() {}
+//! Benchmarks: `cargo bench -p isac` (divan). Compare rows within one run: the exhaustive
+//! selector is the baseline of the branch-and-bound one, the per-RE sampler the baseline of the
+//! exact one.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // benchmarks fail by panicking
+#![allow(missing_docs)] // divan generates the items
+
+use divan::Bencher;
+use isac::edge_server::Method;
+use isac::geometry::Point;
+use isac::montecarlo::{PointRunner, PointSpec};
+use isac::params::{FadingKind, Sampler, Scenario};
+use isac::selection::{BranchAndBound, Candidates, Exhaustive, Selector};
+use isac::sensing::Sensor;
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+fn main() {
+    divan::main();
+}
+
+const TOL: f64 = 1e-12;
+
+/// 64 random deployments of `n` APs in the paper's area, each with a random estimate.
+fn deployments(n: usize) -> Vec<(Vec<Point>, Point)> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(n as u64);
+    let mut point = move || Point::new(200.0 * rng.random::<f64>(), 200.0 * rng.random::<f64>());
+    (0..64).map(|_| ((0..n).map(|_| point()).collect(), point())).collect()
+}
+
+mod selection {
+    use super::*;
+
+    const EXACT: &[(usize, usize)] = &[(40, 3), (40, 4), (200, 3), (1000, 4), (10_000, 4)];
+    const ENUMERABLE: &[(usize, usize)] = &[(40, 3), (40, 4), (200, 3)];
+
+    /// P1.1 at an estimate, including the weights and directions of all N candidates.
+    #[divan::bench(args = EXACT)]
+    fn branch_and_bound(bencher: Bencher, &(n, k): &(usize, usize)) {
+        let cases = deployments(n);
+        let mut c = Candidates::default();
+        let mut i = 0;
+        bencher.bench_local(|| {
+            i = (i + 1) % cases.len();
+            c.update(&cases[i].0, cases[i].1);
+            BranchAndBound.select(&c, k, TOL).unwrap()
+        });
+    }
+
+    /// The baseline: the paper's exhaustive search over all C(N, K) subsets.
+    #[divan::bench(args = ENUMERABLE, sample_count = 20)]
+    fn exhaustive(bencher: Bencher, &(n, k): &(usize, usize)) {
+        let cases = deployments(n);
+        let mut c = Candidates::default();
+        let mut i = 0;
+        bencher.bench_local(|| {
+            i = (i + 1) % cases.len();
+            c.update(&cases[i].0, cases[i].1);
+            Exhaustive.select(&c, k, TOL).unwrap()
+        });
+    }
+}
+
+mod trial {
+    use super::*;
+
+    fn spec(fading: FadingKind, antennas: u32, k: usize) -> PointSpec {
+        let mut s = Scenario::default();
+        s.channel.fading = fading;
+        s.channel.antennas = antennas;
+        s.selection.k = k;
+        s.frame.j_max = Some(3);
+        PointSpec::new(s, vec![Method::proposed(1)])
+    }
+
+    fn bench_trials(bencher: Bencher, spec: &PointSpec) {
+        let runner = PointRunner::new(spec, 1, 0).unwrap();
+        let mut t = 0;
+        bencher.bench_local(|| {
+            t += 1;
+            runner.run_trials(t..t + 1).unwrap()
+        });
+    }
+
+    /// One trial of the proposed method (J_max = 3, multi-start WLS), AWGN, M = 1.
+    #[divan::bench(args = [3, 4])]
+    fn proposed_awgn_m1(bencher: Bencher, k: usize) {
+        bench_trials(bencher, &spec(FadingKind::Awgn, 1, k));
+    }
+
+    /// One trial of the proposed method (J_max = 3), Rayleigh, M = 64.
+    #[divan::bench]
+    fn proposed_rayleigh_m64(bencher: Bencher) {
+        bench_trials(bencher, &spec(FadingKind::Rayleigh, 64, 3));
+    }
+}
+
+mod sensing {
+    use super::*;
+
+    fn sensor(sampler: Sampler, antennas: u32) -> Sensor {
+        let mut s = Scenario::default();
+        s.channel.fading = FadingKind::Rayleigh;
+        s.channel.antennas = antennas;
+        s.sensing.sampler = sampler;
+        Sensor::new(&s)
+    }
+
+    /// One AP's range report (ρ/K = 1 RB: 168 REs per antenna), exact O(1) sampler.
+    #[divan::bench(args = [1, 64])]
+    fn exact(bencher: Bencher, antennas: u32) {
+        let s = sensor(Sampler::Exact, antennas);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        bencher.bench_local(|| s.measure(0, 120.0, 168, &mut rng));
+    }
+
+    /// The baseline: every antenna's α and every RE's noise drawn, O(M·R).
+    #[divan::bench(args = [1, 64])]
+    fn per_re(bencher: Bencher, antennas: u32) {
+        let s = sensor(Sampler::PerRe, antennas);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        bencher.bench_local(|| s.measure(0, 120.0, 168, &mut rng));
+    }
+}

@@ -179,17 +179,41 @@ impl PointResult {
     }
 }
 
-/// Everything shared by the trials of a point.
-struct PointContext<'a> {
+/// Everything shared by the trials of a point: validated once, then used by every trial.
+pub struct PointRunner<'a> {
     spec: &'a PointSpec,
     budgets: Vec<u32>,
+    labels: Vec<String>,
     sensor: Sensor,
     estimator: WlsEstimator,
     seed: u64,
     stream: u64,
 }
 
-impl PointContext<'_> {
+impl<'a> PointRunner<'a> {
+    /// Validates `spec` and prepares its trials under `seed` and point stream `stream`.
+    pub fn new(spec: &'a PointSpec, seed: u64, stream: u64) -> Result<Self> {
+        spec.validate()?;
+        Ok(PointRunner {
+            spec,
+            budgets: spec.budgets()?,
+            labels: spec.methods.iter().map(|m| m.label.clone()).collect(),
+            sensor: Sensor::new(&spec.scenario),
+            estimator: WlsEstimator::new(spec.scenario.estimator.clone(), spec.scenario.deployment.area()),
+            seed,
+            stream,
+        })
+    }
+
+    /// Runs the trials `range` sequentially, in order.
+    pub fn run_trials(&self, range: Range<u64>) -> Result<PointResult> {
+        let mut part = PointResult::empty(self.budgets.clone(), self.labels.clone(), range.clone());
+        for t in range {
+            self.run_trial(t, &mut part)?;
+        }
+        Ok(part)
+    }
+
     fn run_trial(&self, trial: u64, out: &mut PointResult) -> Result<()> {
         let s = &self.spec.scenario;
         let key = |purpose| trial_rng(self.seed, self.stream, trial, purpose);
@@ -243,17 +267,7 @@ impl PointContext<'_> {
 
 /// Runs the trials `cfg.trials` of a point; `progress` is told how many trials finished.
 pub fn run_point(spec: &PointSpec, cfg: &RunConfig, progress: &(dyn Fn(u64) + Sync)) -> Result<PointResult> {
-    spec.validate()?;
-    let budgets = spec.budgets()?;
-    let ctx = PointContext {
-        spec,
-        budgets: budgets.clone(),
-        sensor: Sensor::new(&spec.scenario),
-        estimator: WlsEstimator::new(spec.scenario.estimator.clone(), spec.scenario.deployment.area()),
-        seed: cfg.seed,
-        stream: cfg.stream,
-    };
-    let labels: Vec<String> = spec.methods.iter().map(|m| m.label.clone()).collect();
+    let runner = PointRunner::new(spec, cfg.seed, cfg.stream)?;
     let chunks: Vec<Range<u64>> = (cfg.trials.start..cfg.trials.end)
         .step_by(CHUNK_TRIALS as usize)
         .map(|a| a..(a + CHUNK_TRIALS).min(cfg.trials.end))
@@ -261,15 +275,13 @@ pub fn run_point(spec: &PointSpec, cfg: &RunConfig, progress: &(dyn Fn(u64) + Sy
     let parts: Vec<Result<PointResult>> = chunks
         .into_par_iter()
         .map(|range| {
-            let mut part = PointResult::empty(budgets.clone(), labels.clone(), range.clone());
-            for t in range.clone() {
-                ctx.run_trial(t, &mut part)?;
-            }
+            let part = runner.run_trials(range.clone());
             progress(range.end - range.start);
-            Ok(part)
+            part
         })
         .collect();
-    let mut result = PointResult::empty(budgets, labels, cfg.trials.start..cfg.trials.start);
+    let mut result =
+        PointResult::empty(runner.budgets.clone(), runner.labels.clone(), cfg.trials.start..cfg.trials.start);
     for part in parts {
         result.append(part?)?;
     }

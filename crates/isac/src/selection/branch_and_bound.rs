@@ -131,27 +131,57 @@ impl Search<'_> {
     }
 }
 
-/// Sorts `order` by decreasing weight, ties by ascending index.
-fn by_weight(c: &Candidates) -> impl Fn(&usize, &usize) -> Ordering + '_ {
-    move |&a, &b| c.w[b].total_cmp(&c.w[a]).then(a.cmp(&b))
+/// `a` before `b` in the search order: decreasing weight, ties by ascending index.
+#[inline]
+fn before(c: &Candidates, a: usize, b: usize) -> bool {
+    match c.w[a].total_cmp(&c.w[b]) {
+        Ordering::Greater => true,
+        Ordering::Less => false,
+        Ordering::Equal => a < b,
+    }
+}
+
+/// The first `len` candidates of the search order, in order. For large N, one pass keeps a
+/// sorted top list (almost every candidate is rejected by one comparison with its last
+/// element); for small N, a selection and a sort.
+fn leading(c: &Candidates, len: usize, out: &mut Vec<usize>) {
+    out.clear();
+    let n = c.len();
+    if n <= 16 * len {
+        out.extend(0..n);
+        let cmp = |&a: &usize, &b: &usize| c.w[b].total_cmp(&c.w[a]).then(a.cmp(&b));
+        if len < n {
+            out.select_nth_unstable_by(len - 1, cmp);
+            out.truncate(len);
+        }
+        out.sort_unstable_by(cmp);
+        return;
+    }
+    for i in 0..n {
+        if out.len() == len {
+            match out.last() {
+                Some(&last) if before(c, i, last) => {
+                    out.pop();
+                }
+                _ => continue,
+            }
+        }
+        let at = out.partition_point(|&j| before(c, j, i));
+        out.insert(at, i);
+    }
 }
 
 impl Selector for BranchAndBound {
     fn select(&self, c: &Candidates, k: usize, tol: f64) -> Result<Selection> {
         check_k(c, k)?;
         let n = c.len();
-        let mut all: Vec<usize> = (0..n).collect();
         let mut len = n.min((8 * k).max(32));
+        let mut order = Vec::with_capacity(len);
         loop {
-            let cmp = by_weight(c);
-            if len < n {
-                all.select_nth_unstable_by(len - 1, &cmp);
-            }
-            all[..len].sort_unstable_by(&cmp);
-            let order = &all[..len];
+            leading(c, len, &mut order);
             let mut prefix = Vec::with_capacity(len + 1);
             prefix.push(0.0);
-            for &i in order {
+            for &i in &order {
                 let last = prefix[prefix.len() - 1];
                 prefix.push(last + c.w[i]);
             }
@@ -160,7 +190,7 @@ impl Selector for BranchAndBound {
                 c,
                 k,
                 tol,
-                order,
+                order: &order,
                 prefix,
                 tail_weight,
                 chosen_idx: Vec::with_capacity(k),

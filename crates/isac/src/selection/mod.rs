@@ -63,9 +63,9 @@ impl Candidates {
             let v = estimate - s;
             let d2 = v.norm_sq();
             if d2 >= MIN_RANGE_M * MIN_RANGE_M {
-                let d = d2.sqrt();
-                self.ux.push(v.x / d);
-                self.uy.push(v.y / d);
+                let inv = 1.0 / d2.sqrt();
+                self.ux.push(v.x * inv);
+                self.uy.push(v.y * inv);
                 self.w.push(d2);
                 d2_min = d2_min.min(d2);
             } else {
