@@ -198,11 +198,10 @@ impl WlsEstimator {
             }
             let lins = Linearisation::at_lanes(obs, &lanes.map(|l| l.point));
             for (lane, lin) in lanes.iter_mut().zip(lins) {
-                if lane.phase != Phase::Idle {
-                    if let Some(run) = self.advance(lane, lin) {
-                        out[lane.index] = run;
-                        lane.phase = Phase::Idle;
-                    }
+                // an idle lane does not advance
+                if let Some(run) = self.advance(lane, lin) {
+                    out[lane.index] = run;
+                    lane.phase = Phase::Idle;
                 }
             }
         }
