@@ -2,6 +2,7 @@
 //!
 //! Exit codes: 0 success, 2 bad input (arguments, configuration, reports), 1 internal error.
 
+mod bench_select;
 mod experiment;
 mod output;
 mod plot;
@@ -41,6 +42,24 @@ enum Command {
         file: PathBuf,
         #[command(flatten)]
         run: RunArgs,
+    },
+    /// Time the P1.1 selectors (branch-and-bound vs. exhaustive) on random deployments.
+    BenchSelect {
+        /// N, number of APs.
+        #[arg(long, default_value_t = 40)]
+        n: usize,
+        /// K, subset size.
+        #[arg(long, default_value_t = 3)]
+        k: usize,
+        /// Random deployments to time.
+        #[arg(long, default_value_t = 1000)]
+        trials: usize,
+        /// Seed of the deployments.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Side of the square area, m.
+        #[arg(long, default_value_t = 200.0)]
+        side: f64,
     },
 }
 
@@ -138,6 +157,7 @@ fn dispatch(cli: Cli) -> Result<()> {
                 .collect::<Result<_>>()?;
             execute(jobs, &run, true)
         }
+        Command::BenchSelect { n, k, trials, seed, side } => bench_select::run(n, k, trials, seed, side).map_err(bad_input),
         Command::Run { file, run } => {
             let source = std::fs::read_to_string(&file)
                 .with_context(|| format!("reading {}", file.display()))
