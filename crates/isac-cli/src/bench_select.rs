@@ -17,7 +17,11 @@ fn stats(mut t: Vec<f64>) -> (f64, f64) {
     (t[t.len() / 2], mean)
 }
 
-fn time(selector: &dyn Selector, cases: &[(Vec<Point>, Point)], k: usize) -> Result<(Vec<f64>, Vec<Selection>)> {
+fn time(
+    selector: &dyn Selector,
+    cases: &[(Vec<Point>, Point)],
+    k: usize,
+) -> Result<(Vec<f64>, Vec<Selection>)> {
     let mut c = Candidates::default();
     let mut times = Vec::with_capacity(cases.len());
     let mut picks = Vec::with_capacity(cases.len());
@@ -61,7 +65,9 @@ pub fn run(n: usize, k: usize, trials: usize, seed: u64, side: f64) -> Result<()
     );
     let runs = ((EXHAUSTIVE_BUDGET / subsets).floor() as usize).min(trials);
     if runs == 0 {
-        println!("  exhaustive: skipped ({subsets:.3e} subsets per selection is beyond the {EXHAUSTIVE_BUDGET:.0e} budget)");
+        println!(
+            "  exhaustive: skipped ({subsets:.3e} subsets per selection is beyond the {EXHAUSTIVE_BUDGET:.0e} budget)"
+        );
         return Ok(());
     }
     let (ex_times, ex_picks) = time(&Exhaustive, &cases[..runs], k)?;

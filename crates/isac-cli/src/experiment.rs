@@ -377,13 +377,98 @@ fn merge(base: &mut toml::Table, overrides: &toml::Table) {
     }
 }
 
+/// Every scenario parameter, as a table of defaults (optional ones filled in).
+fn schema() -> toml::Table {
+    let mut full = Scenario::default();
+    full.frame.budget_ms = Some(full.frame.frame_ms);
+    full.frame.j_max = Some(10);
+    toml::Table::try_from(full).unwrap_or_default()
+}
+
+/// The valid name closest to `wrong`, if it is close enough to be a likely typo.
+pub fn nearest<'a>(wrong: &str, valid: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    valid
+        .into_iter()
+        .map(|v| (strsim::jaro_winkler(wrong, v), v))
+        .filter(|(score, _)| *score > 0.8)
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, v)| v)
+}
+
+fn unknown_key_error(path: &str, key: &str, level: &toml::Table) -> anyhow::Error {
+    let valid: Vec<&str> = level.keys().map(String::as_str).collect();
+    let full = if path.is_empty() { key.to_string() } else { format!("{path}.{key}") };
+    let prefix = if path.is_empty() { String::new() } else { format!("{path}.") };
+    match nearest(key, valid.iter().copied()) {
+        Some(v) => anyhow::anyhow!("unknown parameter `{full}`: did you mean `{prefix}{v}`?"),
+        None => anyhow::anyhow!("unknown parameter `{full}`: valid here are {}", valid.join(", ")),
+    }
+}
+
+/// Checks that every key of `user` names a scenario parameter (or section), recursively.
+fn check_keys(user: &toml::Table, schema: &toml::Table, path: &str) -> Result<()> {
+    for (key, value) in user {
+        let Some(expected) = schema.get(key) else {
+            return Err(unknown_key_error(path, key, schema));
+        };
+        let here = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
+        match (value, expected) {
+            (toml::Value::Table(u), toml::Value::Table(s)) => check_keys(u, s, &here)?,
+            (toml::Value::Table(_), _) => bail!("parameter `{here}` is a value, not a section"),
+            (_, toml::Value::Table(s)) => {
+                bail!(
+                    "`{here}` is a section; give one of its parameters: {}",
+                    s.keys().cloned().collect::<Vec<_>>().join(", ")
+                )
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// Checks that a dotted path names a scenario parameter (a leaf).
+pub fn check_parameter_path(path: &str) -> Result<()> {
+    let schema = schema();
+    let mut level = &schema;
+    let mut walked = String::new();
+    for part in path.split('.') {
+        let Some(v) = level.get(part) else {
+            return Err(unknown_key_error(&walked, part, level));
+        };
+        walked = if walked.is_empty() { part.to_string() } else { format!("{walked}.{part}") };
+        match v {
+            toml::Value::Table(t) => level = t,
+            _ if walked == path => return Ok(()),
+            _ => bail!("parameter path `{path}`: `{walked}` is a value, not a section"),
+        }
+    }
+    bail!("`{path}` is a section, not a parameter")
+}
+
+/// Adds a "did you mean" to serde's `unknown field` messages of the experiment file.
+fn with_suggestion(message: &str) -> String {
+    let Some(rest) =
+        message.split("unknown field `").nth(1).or_else(|| message.split("unknown variant `").nth(1))
+    else {
+        return message.to_string();
+    };
+    let Some((wrong, rest)) = rest.split_once('`') else { return message.to_string() };
+    let valid: Vec<&str> = rest.split('`').skip(1).step_by(2).collect();
+    match nearest(wrong, valid) {
+        Some(v) => format!("{message}\ndid you mean `{v}`?"),
+        None => message.to_string(),
+    }
+}
+
 /// The scenario given by `overrides` of the paper's defaults.
 pub fn scenario_from(overrides: &toml::Table) -> Result<Scenario> {
+    check_keys(overrides, &schema(), "")?;
     let mut table = toml::Table::try_from(Scenario::default()).context("serialising the defaults")?;
     merge(&mut table, overrides);
     let scenario: Scenario = toml::Value::Table(table)
         .try_into()
-        .map_err(|e: toml::de::Error| anyhow::anyhow!("{}", e.message()))
+        .map_err(|e: toml::de::Error| anyhow::anyhow!("{}", with_suggestion(e.message())))
         .context("in [scenario]")?;
     Ok(scenario)
 }
@@ -391,7 +476,9 @@ pub fn scenario_from(overrides: &toml::Table) -> Result<Scenario> {
 impl Experiment {
     /// Parses and resolves an experiment file; every point is validated.
     pub fn parse(source: &str, origin: &str) -> Result<Experiment> {
-        let file: ExperimentFile = toml::from_str(source).with_context(|| format!("reading {origin}"))?;
+        let file: ExperimentFile = toml::from_str(source)
+            .map_err(|e| anyhow::anyhow!("{}", with_suggestion(&e.to_string())))
+            .with_context(|| format!("reading {origin}"))?;
         Experiment::resolve(file, source.to_string())
     }
 
@@ -410,6 +497,32 @@ impl Experiment {
         labels.sort_unstable();
         if let Some(w) = labels.windows(2).find(|w| w[0] == w[1]) {
             bail!("two methods are labelled \"{}\"; give them distinct `label`s", w[0]);
+        }
+        for s in &file.sweep {
+            check_parameter_path(&s.parameter).with_context(|| format!("in [[sweep]] `{}`", s.parameter))?;
+        }
+        let swept: Vec<&str> = file.sweep.iter().map(|s| s.parameter.as_str()).collect();
+        let must_be_swept = |name: &str, place: &str| -> Result<()> {
+            if swept.contains(&name) {
+                return Ok(());
+            }
+            let hint = nearest(name, swept.iter().copied())
+                .map(|v| format!("; did you mean `{v}`?"))
+                .unwrap_or_default();
+            bail!("{place}: `{name}` is not a swept parameter (swept: {}){hint}", swept.join(", "))
+        };
+        for p in &file.plots {
+            if let Some(x) = &p.x {
+                must_be_swept(x, &format!("plot `{}`", p.name))?;
+            }
+            for k in p.filter.keys() {
+                must_be_swept(k, &format!("plot `{}` filter", p.name))?;
+            }
+        }
+        for q in &file.paper {
+            for k in q.at.keys().chain(q.versus_at.keys()) {
+                must_be_swept(k, &format!("paper quote \"{}\"", q.quote))?;
+            }
         }
         let axes: Vec<(String, Vec<toml::Value>)> =
             file.sweep.iter().map(|s| Ok((s.parameter.clone(), s.values()?))).collect::<Result<_>>()?;
@@ -499,7 +612,19 @@ mod tests {
             let src = format!("[experiment]\nname = \"t\"\n{body}");
             format!("{:#}", Experiment::parse(&src, "test").unwrap_err())
         };
-        assert!(bad("[scenario]\nchannel.antenas = 3").contains("antenas"));
+        assert!(bad("[scenario]\nchannel.antenas = 3").contains("did you mean `channel.antennas`?"));
+        assert!(bad("[scenario]\nchanel.antennas = 3").contains("did you mean `channel`?"));
+        assert!(bad("trails = 3").contains("did you mean `trials`?"));
+        assert!(bad("[[methods]]\npreset = \"proposed\"").contains("did you mean `method`?"));
+        assert!(bad("[scenario]\nchannel.fading = \"rayleig\"").contains("did you mean `rayleigh`?"));
+        assert!(
+            bad("[[sweep]]\nparameter = \"channel.antenas\"\nvalues = [1]")
+                .contains("did you mean `channel.antennas`?")
+        );
+        assert!(bad("[[sweep]]\nparameter = \"channel\"\nvalues = [1]").contains("is a section"));
+        assert!(
+            bad("[[method]]\npreset = \"proposed\"\nrbs_per_app = 2").contains("did you mean `rbs_per_ap`?")
+        );
         assert!(bad("[scenario]\nselection.k = 2").contains("selection.k"));
         assert!(
             bad("[[sweep]]\nparameter = \"channel.antennas\"\nvalues = [1, 0]").contains("channel.antennas")

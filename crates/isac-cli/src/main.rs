@@ -1,15 +1,16 @@
-//! `isac`: reproduce the paper's figures and run scenario files.
+//! `isac`: reproduce the paper's figures, run experiment files, shard and merge them.
 //!
 //! Exit codes: 0 success, 2 bad input (arguments, configuration, reports), 1 internal error.
 
 mod bench_select;
 mod experiment;
 mod output;
+mod parts;
 mod plot;
 mod report;
 mod runner;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result, anyhow, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use experiment::{Experiment, PlotEntry, PlotKind};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -42,6 +43,15 @@ enum Command {
         file: PathBuf,
         #[command(flatten)]
         run: RunArgs,
+    },
+    /// Combine the part files of a sharded run into the outputs of an unsharded one.
+    Merge {
+        /// Part files written by `--shard I/N` runs (all N of them).
+        #[arg(required = true)]
+        parts: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
     },
     /// Time the P1.1 selectors (branch-and-bound vs. exhaustive) on random deployments.
     BenchSelect {
@@ -77,6 +87,26 @@ struct RunArgs {
     /// Output directory.
     #[arg(long, default_value = "results")]
     out: PathBuf,
+    /// Compute only shard I of N (0-based) of every point's trials and write a part file;
+    /// `isac merge` combines the N parts.
+    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+    shard: Option<(u64, u64)>,
+    /// Reuse the checkpoints an interrupted run left in the output directory.
+    #[arg(long)]
+    resume: bool,
+    /// Testing aid: stop (as if interrupted) after computing this many point groups.
+    #[arg(long, hide = true)]
+    stop_after_groups: Option<usize>,
+}
+
+fn parse_shard(s: &str) -> std::result::Result<(u64, u64), String> {
+    let (i, n) = s.split_once('/').ok_or_else(|| format!("`{s}`: expected I/N, e.g. 0/4"))?;
+    let i: u64 = i.trim().parse().map_err(|_| format!("`{s}`: I is not a number"))?;
+    let n: u64 = n.trim().parse().map_err(|_| format!("`{s}`: N is not a number"))?;
+    if n == 0 || i >= n {
+        return Err(format!("`{s}`: need 0 <= I < N"));
+    }
+    Ok((i, n))
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -143,27 +173,38 @@ fn main() {
     }
 }
 
+/// One experiment to run, and which of its plots to produce (all when `None`).
+struct Job {
+    exp: Experiment,
+    plots: Option<Vec<String>>,
+}
+
 fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Reproduce { target, run } => {
-            let jobs: Vec<(Experiment, Option<&str>)> = target
+            let jobs = target
                 .jobs()
                 .into_iter()
                 .map(|(name, plot)| {
                     let source =
                         CONFIGS.iter().find(|(n, _)| *n == name).map(|(_, s)| *s).unwrap_or_default();
-                    Ok((Experiment::parse(source, &format!("configs/{name}.toml")).map_err(bad_input)?, plot))
+                    let exp =
+                        Experiment::parse(source, &format!("configs/{name}.toml")).map_err(bad_input)?;
+                    Ok(Job { exp, plots: plot.map(|p| vec![p.to_string()]) })
                 })
-                .collect::<Result<_>>()?;
+                .collect::<Result<Vec<_>>>()?;
             execute(jobs, &run, true)
         }
-        Command::BenchSelect { n, k, trials, seed, side } => bench_select::run(n, k, trials, seed, side).map_err(bad_input),
         Command::Run { file, run } => {
             let source = std::fs::read_to_string(&file)
                 .with_context(|| format!("reading {}", file.display()))
                 .map_err(bad_input)?;
             let exp = Experiment::parse(&source, &file.display().to_string()).map_err(bad_input)?;
-            execute(vec![(exp, None)], &run, false)
+            execute(vec![Job { exp, plots: None }], &run, false)
+        }
+        Command::Merge { parts, out } => merge(&parts, &out),
+        Command::BenchSelect { n, k, trials, seed, side } => {
+            bench_select::run(n, k, trials, seed, side).map_err(bad_input)
         }
     }
 }
@@ -183,14 +224,30 @@ fn progress_bar(total: u64) -> ProgressBar {
     bar
 }
 
-fn execute(jobs: Vec<(Experiment, Option<&str>)>, args: &RunArgs, always_report: bool) -> Result<()> {
+fn checkpoint_path(dir: &Path, header: &parts::Header, group: usize) -> PathBuf {
+    dir.join(".isac-checkpoints").join(format!(
+        "{}-{}-seed{}-trials{}-shard{}of{}-group{group}.part",
+        header.experiment, header.config_hash, header.seed, header.trials, header.shard, header.shards
+    ))
+}
+
+/// Loads a checkpoint if it belongs to exactly this run and group.
+fn load_checkpoint(
+    path: &Path,
+    header: &parts::Header,
+    group: usize,
+) -> Option<isac::montecarlo::PointResult> {
+    let (h, mut results) = parts::read(path).ok()?;
+    let ours = h.compatible(header).is_ok() && h.trial_range == header.trial_range && h.groups == [group];
+    ours.then(|| results.pop()).flatten()
+}
+
+fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
     if args.trials == Some(0) {
-        return Err(bad_input(anyhow::anyhow!("invalid argument --trials 0: at least one trial is needed")));
+        return Err(bad_input(anyhow!("invalid argument --trials 0: at least one trial is needed")));
     }
     if args.threads == Some(0) {
-        return Err(bad_input(anyhow::anyhow!(
-            "invalid argument --threads 0: at least one thread is needed"
-        )));
+        return Err(bad_input(anyhow!("invalid argument --threads 0: at least one thread is needed")));
     }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or(0)).build()?;
     let threads = pool.current_num_threads();
@@ -198,62 +255,108 @@ fn execute(jobs: Vec<(Experiment, Option<&str>)>, args: &RunArgs, always_report:
         .with_context(|| format!("creating {}", args.out.display()))
         .map_err(bad_input)?;
     let command: Vec<String> = std::env::args().collect();
+    let shard = args.shard.unwrap_or((0, 1));
+    let trials_of = |e: &Experiment| args.trials.unwrap_or(e.file.experiment.trials);
     let total: u64 = jobs
         .iter()
-        .map(|(e, _)| runner::work_units(e, args.trials.unwrap_or(e.file.experiment.trials)))
+        .map(|j| {
+            let range = parts::shard_range(trials_of(&j.exp), shard.0, shard.1);
+            runner::groups(&j.exp).len() as u64 * (range.end - range.start)
+        })
         .sum();
     let bar = progress_bar(total);
     let mut sections = Vec::new();
-    let mut seeds = Vec::new();
-    let mut trial_counts = Vec::new();
-    for (exp, only) in &jobs {
-        let trials = args.trials.unwrap_or(exp.file.experiment.trials);
+    let mut computed_groups = 0usize;
+    for job in &jobs {
+        let exp = &job.exp;
+        let trials = trials_of(exp);
         let seed = args.seed.unwrap_or(exp.file.experiment.seed);
+        let mut header = parts::Header::new(exp, job.plots.clone(), seed, trials, shard);
         bar.set_message(exp.name().to_string());
         let started = Instant::now();
-        let outcomes = pool.install(|| runner::run(exp, trials, seed, &|n| bar.inc(n)))?;
+        let groups = runner::groups(exp);
+        let mut results = Vec::with_capacity(groups.len());
+        let mut resumed = 0;
+        for (k, group) in groups.iter().enumerate() {
+            let ckpt = checkpoint_path(&args.out, &header, k);
+            if let Some(r) = args.resume.then(|| load_checkpoint(&ckpt, &header, k)).flatten() {
+                bar.inc(r.trials.end - r.trials.start);
+                results.push(r);
+                resumed += 1;
+                continue;
+            }
+            let r =
+                pool.install(|| runner::compute(group, header.trial_range.clone(), seed, &|n| bar.inc(n)))?;
+            parts::write(
+                &ckpt,
+                &parts::Header { groups: vec![k], ..header.clone() },
+                std::slice::from_ref(&r),
+            )?;
+            results.push(r);
+            computed_groups += 1;
+            if args.stop_after_groups == Some(computed_groups) {
+                bar.finish_and_clear();
+                bail!(
+                    "stopped after computing {computed_groups} point group(s) (--stop-after-groups); rerun with --resume"
+                );
+            }
+        }
         let elapsed_s = started.elapsed().as_secs_f64();
-        let prov = Provenance { exp, trials, seed, threads, elapsed_s, command: command.clone() };
-        let plots: Vec<&PlotEntry> =
-            exp.file.plots.iter().filter(|p| only.is_none_or(|o| o == p.name)).collect();
-        if let (Some(o), true) = (only, plots.is_empty()) {
-            bail!("experiment `{}` has no plot named `{o}`", exp.name());
-        }
         let mut written = Vec::new();
-        for plot in &plots {
-            written.extend(write_plot(&args.out, &prov, plot, &outcomes)?);
+        if shard.1 > 1 {
+            header.groups = (0..groups.len()).collect();
+            let path = args.out.join(format!("{}.part-{}-of-{}", exp.name(), shard.0, shard.1));
+            parts::write(&path, &header, &results)?;
+            written.push(path);
+        } else {
+            let outcomes = runner::summarise(exp, &groups, &results);
+            let prov = Provenance { exp, trials, seed, threads, elapsed_s, command: command.clone() };
+            written = produce(&args.out, &prov, job.plots.as_deref(), &outcomes)?;
+            sections.push((exp, outcomes, elapsed_s, seed, trials));
         }
-        if plots.is_empty() {
-            let rows: Vec<_> = outcomes.iter().collect();
-            let csv = args.out.join(format!("{}.csv", exp.name()));
-            write_atomic(&csv, output::points_csv(exp, &rows).as_bytes())?;
-            let json = args.out.join(format!("{}.json", exp.name()));
-            write_atomic(&json, output::sidecar(&prov, exp.name(), None)?.as_bytes())?;
-            written.extend([csv, json]);
+        for k in 0..groups.len() {
+            let _ = std::fs::remove_file(checkpoint_path(&args.out, &header, k));
         }
         bar.suspend(|| {
-            println!("{}: {} points x {} trials in {:.1} s", exp.name(), exp.points.len(), trials, elapsed_s);
+            let resumed = if resumed > 0 {
+                format!(" ({resumed} of {} groups from checkpoints)", groups.len())
+            } else {
+                String::new()
+            };
+            let range = &header.trial_range;
+            let what = if shard.1 > 1 {
+                format!("trials {}..{} of {trials}", range.start, range.end)
+            } else {
+                format!("{trials} trials")
+            };
+            println!("{}: {} points x {what} in {elapsed_s:.1} s{resumed}", exp.name(), exp.points.len());
             for w in &written {
                 println!("  wrote {}", w.display());
             }
         });
-        seeds.push(seed.to_string());
-        trial_counts.push(trials.to_string());
-        sections.push((exp, outcomes, elapsed_s));
     }
     bar.finish_and_clear();
-    let has_quotes = jobs.iter().any(|(e, _)| !e.file.paper.is_empty());
-    if always_report || has_quotes {
-        let secs: Vec<report::Section<'_>> = sections
-            .iter()
-            .map(|(exp, outcomes, t)| report::Section { exp, outcomes, elapsed_s: *t })
-            .collect();
-        let md =
-            report::markdown(&secs, &unique(&trial_counts), &unique(&seeds), threads, &command.join(" "));
-        let path = args.out.join("report.md");
-        write_atomic(&path, md.as_bytes())?;
-        println!("  wrote {}", path.display());
+    let _ = std::fs::remove_dir(args.out.join(".isac-checkpoints"));
+    let has_quotes = jobs.iter().any(|j| !j.exp.file.paper.is_empty());
+    if shard.1 == 1 && (always_report || has_quotes) {
+        write_report(&args.out, &sections, threads, &command)?;
     }
+    Ok(())
+}
+
+type Section<'a> = (&'a Experiment, Vec<runner::PointOutcome>, f64, u64, u64);
+
+fn write_report(out: &Path, sections: &[Section<'_>], threads: usize, command: &[String]) -> Result<()> {
+    let secs: Vec<report::Section<'_>> = sections
+        .iter()
+        .map(|(exp, outcomes, t, _, _)| report::Section { exp, outcomes, elapsed_s: *t })
+        .collect();
+    let trials: Vec<String> = sections.iter().map(|s| s.4.to_string()).collect();
+    let seeds: Vec<String> = sections.iter().map(|s| s.3.to_string()).collect();
+    let md = report::markdown(&secs, &unique(&trials), &unique(&seeds), threads, &command.join(" "));
+    let path = out.join("report.md");
+    write_atomic(&path, md.as_bytes())?;
+    println!("  wrote {}", path.display());
     Ok(())
 }
 
@@ -263,28 +366,132 @@ fn unique(values: &[String]) -> String {
     v.join("/")
 }
 
-fn write_plot(
+/// Writes every output of one experiment: per-plot CSV/JSON/SVG/PNG, or, for an experiment
+/// without plots, its table, sidecar and one plot per metric.
+fn produce(
     dir: &Path,
     prov: &Provenance<'_>,
-    plot: &PlotEntry,
+    only: Option<&[String]>,
     outcomes: &[runner::PointOutcome],
 ) -> Result<Vec<PathBuf>> {
     let exp = prov.exp;
-    let shown = plot::selected(plot, outcomes);
-    let csv = match plot.kind {
-        PlotKind::Line => output::points_csv(exp, &shown),
-        PlotKind::IterationsCdf => output::iterations_csv(exp, &shown),
-    };
-    let fig = plot::figure(exp, plot, outcomes).map_err(bad_input)?;
-    let csv_path = dir.join(format!("{}.csv", plot.name));
-    write_atomic(&csv_path, csv.as_bytes())?;
-    let json_path = dir.join(format!("{}.json", plot.name));
-    write_atomic(&json_path, output::sidecar(prov, &plot.name, Some(plot))?.as_bytes())?;
-    plot::write(&fig, dir, &plot.name)?;
-    Ok(vec![
-        csv_path,
-        json_path,
-        dir.join(format!("{}.svg", plot.name)),
-        dir.join(format!("{}.png", plot.name)),
-    ])
+    let mut written = Vec::new();
+    if exp.file.plots.is_empty() {
+        let rows: Vec<_> = outcomes.iter().collect();
+        let csv = dir.join(format!("{}.csv", exp.name()));
+        write_atomic(&csv, output::points_csv(exp, &rows).as_bytes())?;
+        let json = dir.join(format!("{}.json", exp.name()));
+        write_atomic(&json, output::sidecar(prov, exp.name(), None)?.as_bytes())?;
+        written.extend([csv, json]);
+        for plot in plot::default_plots(exp, outcomes) {
+            let fig = plot::figure(exp, &plot, outcomes).map_err(bad_input)?;
+            plot::write(&fig, dir, &plot.name)?;
+            written.extend([dir.join(format!("{}.svg", plot.name)), dir.join(format!("{}.png", plot.name))]);
+        }
+        return Ok(written);
+    }
+    let plots: Vec<&PlotEntry> =
+        exp.file.plots.iter().filter(|p| only.is_none_or(|o| o.contains(&p.name))).collect();
+    if let Some(o) = only.filter(|o| o.len() != plots.len()) {
+        bail!("experiment `{}` lacks some of the plots {o:?}", exp.name());
+    }
+    for plot in plots {
+        let shown = plot::selected(plot, outcomes);
+        let csv = match plot.kind {
+            PlotKind::Line => output::points_csv(exp, &shown),
+            PlotKind::IterationsCdf => output::iterations_csv(exp, &shown),
+        };
+        let fig = plot::figure(exp, plot, outcomes).map_err(bad_input)?;
+        let csv_path = dir.join(format!("{}.csv", plot.name));
+        write_atomic(&csv_path, csv.as_bytes())?;
+        let json_path = dir.join(format!("{}.json", plot.name));
+        write_atomic(&json_path, output::sidecar(prov, &plot.name, Some(plot))?.as_bytes())?;
+        plot::write(&fig, dir, &plot.name)?;
+        written.extend([
+            csv_path,
+            json_path,
+            dir.join(format!("{}.svg", plot.name)),
+            dir.join(format!("{}.png", plot.name)),
+        ]);
+    }
+    Ok(written)
+}
+
+/// A part file's header and results.
+type Part = (parts::Header, Vec<isac::montecarlo::PointResult>);
+
+/// `isac merge`: checks that the parts belong together and cover every shard once, then
+/// writes the outputs the unsharded run would have written.
+fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
+    let started = Instant::now();
+    let mut by_experiment: Vec<(parts::Header, Vec<Part>)> = Vec::new();
+    for p in paths {
+        let (h, r) = parts::read(p).map_err(bad_input)?;
+        match by_experiment.iter_mut().find(|(first, _)| first.experiment == h.experiment) {
+            Some((first, list)) => {
+                first.compatible(&h).map_err(|e| {
+                    bad_input(anyhow!("{} does not belong with the other parts: {e}", p.display()))
+                })?;
+                list.push((h, r));
+            }
+            None => by_experiment.push((h.clone(), vec![(h, r)])),
+        }
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display())).map_err(bad_input)?;
+    let command: Vec<String> = std::env::args().collect();
+    let mut sections = Vec::new();
+    let mut keep = Vec::new();
+    for (first, mut list) in by_experiment {
+        list.sort_by_key(|(h, _)| h.shard);
+        let shards: Vec<u64> = list.iter().map(|(h, _)| h.shard).collect();
+        if shards != (0..first.shards).collect::<Vec<_>>() {
+            return Err(bad_input(anyhow!(
+                "experiment `{}`: need each of the {} shards exactly once, got shards {shards:?}",
+                first.experiment,
+                first.shards
+            )));
+        }
+        let exp = Experiment::parse(&first.source, &format!("the parts of `{}`", first.experiment))
+            .map_err(bad_input)?;
+        if parts::config_hash(&exp) != first.config_hash {
+            return Err(bad_input(anyhow!(
+                "the parts of `{}` were written by a different isac version",
+                first.experiment
+            )));
+        }
+        let groups = runner::groups(&exp);
+        let mut merged: Vec<Option<isac::montecarlo::PointResult>> = vec![None; groups.len()];
+        for (h, results) in list {
+            if h.groups != (0..groups.len()).collect::<Vec<_>>() {
+                return Err(bad_input(anyhow!("shard {} of `{}` is incomplete", h.shard, h.experiment)));
+            }
+            for (slot, r) in merged.iter_mut().zip(results) {
+                match slot {
+                    Some(acc) => acc.append(r).map_err(|e| bad_input(e.into()))?,
+                    None => *slot = Some(r),
+                }
+            }
+        }
+        let results: Vec<_> = merged.into_iter().flatten().collect();
+        let outcomes = runner::summarise(&exp, &groups, &results);
+        keep.push((exp, outcomes, first.seed, first.trials, first.plots.clone()));
+    }
+    for (exp, outcomes, seed, trials, plots) in &keep {
+        let prov = Provenance {
+            exp,
+            trials: *trials,
+            seed: *seed,
+            threads: 0,
+            elapsed_s: started.elapsed().as_secs_f64(),
+            command: command.clone(),
+        };
+        for w in produce(out, &prov, plots.as_deref(), outcomes)? {
+            println!("  wrote {}", w.display());
+        }
+        sections.push((exp, outcomes.clone(), prov.elapsed_s, *seed, *trials));
+    }
+    if keep.iter().any(|(e, ..)| !e.file.paper.is_empty()) {
+        write_report(out, &sections, 0, &command)?;
+    }
+    Ok(())
 }

@@ -130,6 +130,53 @@ fn varying(exp: &Experiment, outcomes: &[&PointOutcome]) -> Vec<String> {
         .collect()
 }
 
+/// The plots of an experiment file that names none: every metric against the first numeric
+/// swept parameter (the other swept parameters and the methods make the series).
+pub fn default_plots(exp: &Experiment, outcomes: &[PointOutcome]) -> Vec<PlotEntry> {
+    let Some(x) = exp
+        .swept()
+        .into_iter()
+        .find(|name| outcomes.iter().all(|o| o.point.value(name).and_then(numeric).is_some()))
+    else {
+        return Vec::new();
+    };
+    let has = |name: &str| outcomes.iter().any(|o| o.cells.iter().any(|c| metric(o, c, name).is_some()));
+    let mut plots = vec![
+        ("error_mean", vec!["error_mean"], true, "average localization error (m)"),
+        ("error_median", vec!["error_median"], true, "median localization error (m)"),
+        ("iterations", vec!["iterations_mean"], false, "mean sensing iterations"),
+        ("converged", vec!["converged_fraction"], false, "fraction of trials converged"),
+        (
+            "throughput_loss",
+            vec!["loss_reserved", "loss_released"],
+            false,
+            "throughput loss (fraction of RBs)",
+        ),
+    ];
+    if has("sum_rate") {
+        plots.push(("sum_rate", vec!["sum_rate"], false, "DL sum-rate R_0 (bit/s)"));
+    }
+    if has("peb_mean") {
+        plots.push(("peb", vec!["error_mean", "peb_mean"], true, "error and position error bound (m)"));
+    }
+    plots
+        .into_iter()
+        .map(|(stem, y, log_y, y_label)| PlotEntry {
+            name: format!("{}_{stem}", exp.name()),
+            kind: PlotKind::Line,
+            x: Some(x.clone()),
+            y: y.into_iter().map(String::from).collect(),
+            filter: Default::default(),
+            log_x: false,
+            log_y,
+            title: format!("{}: {y_label}", exp.name()),
+            x_label: x.clone(),
+            y_label: y_label.into(),
+            y_scale: 1.0,
+        })
+        .collect()
+}
+
 /// The outcomes a plot shows.
 pub fn selected<'a>(plot: &PlotEntry, outcomes: &'a [PointOutcome]) -> Vec<&'a PointOutcome> {
     outcomes.iter().filter(|o| matches(&o.point, &plot.filter)).collect()

@@ -1,11 +1,12 @@
 //! Runs an experiment: groups the points that differ only in J_max (their trajectories are
-//! shared, exactly), runs each group through the Monte Carlo engine and summarises.
+//! shared, exactly), runs each group through the Monte Carlo engine, and summarises.
 
 use crate::experiment::{Experiment, Point};
 use anyhow::Result;
 use isac::montecarlo::stats::Summary;
 use isac::montecarlo::{CellSummary, PointResult, PointSpec, RunConfig, run_point};
 use isac::params::{FrameParams, Scenario};
+use std::ops::Range;
 
 /// The results of one point.
 #[derive(Debug, Clone)]
@@ -19,10 +20,13 @@ pub struct PointOutcome {
 }
 
 /// A set of points simulated together.
-struct Group {
-    spec: PointSpec,
-    stream: u64,
-    members: Vec<usize>,
+pub struct Group {
+    /// What the engine runs (all budgets of the members).
+    pub spec: PointSpec,
+    /// Random stream of the group.
+    pub stream: u64,
+    /// Indices of the member points.
+    pub members: Vec<usize>,
 }
 
 /// The scenario with every parameter that acts only through J_max (eq. 1) neutralised.
@@ -36,7 +40,8 @@ fn trajectory_key(s: &Scenario) -> Scenario {
     key
 }
 
-fn groups(exp: &Experiment) -> Vec<Group> {
+/// The point groups of an experiment, in a fixed order.
+pub fn groups(exp: &Experiment) -> Vec<Group> {
     let meta = &exp.file.experiment;
     let mut groups: Vec<(Scenario, Group)> = Vec::new();
     for (i, p) in exp.points.iter().enumerate() {
@@ -63,25 +68,23 @@ fn groups(exp: &Experiment) -> Vec<Group> {
     groups.into_iter().map(|(_, g)| g).collect()
 }
 
-/// Number of trial evaluations the progress bar counts (one per trial per group).
-pub fn work_units(exp: &Experiment, trials: u64) -> u64 {
-    groups(exp).len() as u64 * trials
-}
-
-/// Runs every point of `exp` with `trials` trials under `seed`.
-pub fn run(
-    exp: &Experiment,
-    trials: u64,
+/// Runs trials `trials` of one group.
+pub fn compute(
+    group: &Group,
+    trials: Range<u64>,
     seed: u64,
     progress: &(dyn Fn(u64) + Sync),
-) -> Result<Vec<PointOutcome>> {
+) -> Result<PointResult> {
+    Ok(run_point(&group.spec, &RunConfig { seed, stream: group.stream, trials }, progress)?)
+}
+
+/// The per-point summaries from every group's (complete) results.
+pub fn summarise(exp: &Experiment, groups: &[Group], results: &[PointResult]) -> Vec<PointOutcome> {
     let mut outcomes: Vec<Option<PointOutcome>> = vec![None; exp.points.len()];
-    for group in groups(exp) {
-        let cfg = RunConfig { seed, stream: group.stream, trials: 0..trials };
-        let result: PointResult = run_point(&group.spec, &cfg, progress)?;
+    let n_methods = exp.methods.len();
+    for (group, result) in groups.iter().zip(results) {
         let summaries = result.summaries(&group.spec);
         let sum_rate = (!result.sum_rate.is_empty()).then(|| Summary::of(&result.sum_rate));
-        let n_methods = exp.methods.len();
         for &i in &group.members {
             let point = &exp.points[i];
             let ji = result.j_values.iter().position(|&j| j == point.j_max).unwrap_or(0);
@@ -89,5 +92,5 @@ pub fn run(
             outcomes[i] = Some(PointOutcome { point: point.clone(), cells, sum_rate });
         }
     }
-    Ok(outcomes.into_iter().flatten().collect())
+    outcomes.into_iter().flatten().collect()
 }
