@@ -4,11 +4,13 @@
 
 mod bench_select;
 mod experiment;
+mod localize;
 mod output;
 mod parts;
 mod plot;
 mod report;
 mod runner;
+mod trace;
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -49,6 +51,40 @@ enum Command {
         /// Part files written by `--shard I/N` runs (all N of them).
         #[arg(required = true)]
         parts: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+    },
+    /// Localize a target from measured range or RSS reports (JSON or CSV): the WLS estimate,
+    /// its error ellipse, the per-AP residuals and the next WGDOP-optimal subset.
+    Localize {
+        /// The reports (`.json`, or `.csv` with the header ap,x,y,range_m,rss_dbm,samples).
+        reports: PathBuf,
+        /// K of the next subset (default: the file's, else 3).
+        #[arg(long)]
+        k: Option<usize>,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Draw one trial: APs, target, chosen subsets, range annuli and the estimates.
+    Trace {
+        /// Master seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Trial index.
+        #[arg(long, default_value_t = 0)]
+        trial: u64,
+        /// Experiment file whose scenario and methods to use (default: the paper's AWGN
+        /// setting with J_max = 10 and the proposed method).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Sweep point of the experiment (index into its grid).
+        #[arg(long, default_value_t = 0)]
+        point: usize,
+        /// Method label (default: the experiment's first method).
+        #[arg(long)]
+        method: Option<String>,
         /// Output directory.
         #[arg(long, default_value = "results")]
         out: PathBuf,
@@ -203,6 +239,33 @@ fn dispatch(cli: Cli) -> Result<()> {
             execute(vec![Job { exp, plots: None }], &run, false)
         }
         Command::Merge { parts, out } => merge(&parts, &out),
+        Command::Trace { seed, trial, config, point, method, out } => {
+            let exp = match &config {
+                Some(f) => {
+                    let source = std::fs::read_to_string(f)
+                        .with_context(|| format!("reading {}", f.display()))
+                        .map_err(bad_input)?;
+                    Experiment::parse(&source, &f.display().to_string()).map_err(bad_input)?
+                }
+                None => Experiment::parse(trace::DEFAULT_CONFIG, "the default trace configuration")?,
+            };
+            std::fs::create_dir_all(&out)
+                .with_context(|| format!("creating {}", out.display()))
+                .map_err(bad_input)?;
+            for w in trace::trace(&exp, point, method.as_deref(), seed, trial, &out).map_err(bad_input)? {
+                println!("  wrote {}", w.display());
+            }
+            Ok(())
+        }
+        Command::Localize { reports, k, json } => {
+            let l = localize::localize(&reports, k).map_err(bad_input)?;
+            if json {
+                println!("{}", localize::to_json(&l)?);
+            } else {
+                print!("{}", localize::text(&l));
+            }
+            Ok(())
+        }
         Command::BenchSelect { n, k, trials, seed, side } => {
             bench_select::run(n, k, trials, seed, side).map_err(bad_input)
         }

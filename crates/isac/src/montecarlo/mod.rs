@@ -214,28 +214,59 @@ impl<'a> PointRunner<'a> {
         Ok(part)
     }
 
-    fn run_trial(&self, trial: u64, out: &mut PointResult) -> Result<()> {
+    fn key(&self, trial: u64, purpose: Purpose) -> seeding::TrialRng {
+        trial_rng(self.seed, self.stream, trial, purpose)
+    }
+
+    fn deployment(&self, trial: u64) -> Deployment {
+        Deployment::random(&self.spec.scenario.deployment, &mut self.key(trial, Purpose::Deployment))
+    }
+
+    fn server<'s>(&'s self, deployment: &'s Deployment) -> EdgeServer<'s> {
         let s = &self.spec.scenario;
-        let key = |purpose| trial_rng(self.seed, self.stream, trial, purpose);
-        let deployment = Deployment::random(&s.deployment, &mut key(Purpose::Deployment));
-        let server = EdgeServer {
+        EdgeServer {
             aps: &deployment.aps,
             k: s.selection.k,
             selector: selector(s.selection.selector),
             full_rank_tol: s.selection.full_rank_rel_tol,
             estimator: &self.estimator,
-        };
+        }
+    }
+
+    /// One method's run in trial `trial` with budget `j_max`, exactly as the Monte Carlo trial
+    /// runs it; with `record`, every iteration is kept.
+    fn run_method(
+        &self,
+        trial: u64,
+        deployment: &Deployment,
+        method: &Method,
+        j_max: u32,
+        record: bool,
+    ) -> Result<Outcome> {
+        let mut world =
+            SimulatedWorld { deployment, sensor: &self.sensor, rng: self.key(trial, Purpose::World) };
+        self.server(deployment).run(method, j_max, &mut world, &mut self.key(trial, Purpose::Server), record)
+    }
+
+    /// The deployment of trial `trial` and the recorded run of method `method` (an index into
+    /// the spec's methods) with the largest budget: the trial as the Monte Carlo engine saw it.
+    pub fn trace(&self, trial: u64, method: usize) -> Result<(Deployment, Outcome)> {
+        let m = self.spec.methods.get(method).ok_or_else(|| {
+            Error::invalid("method", method, format!("must be < {}", self.spec.methods.len()))
+        })?;
+        let deployment = self.deployment(trial);
+        let j_top = self.budgets.iter().copied().max().unwrap_or(1);
+        let outcome = self.run_method(trial, &deployment, m, j_top, true)?;
+        Ok((deployment, outcome))
+    }
+
+    fn run_trial(&self, trial: u64, out: &mut PointResult) -> Result<()> {
+        let s = &self.spec.scenario;
+        let deployment = self.deployment(trial);
         let n_methods = self.spec.methods.len();
         let j_top = self.budgets.iter().copied().max().unwrap_or(1);
         for (mi, method) in self.spec.methods.iter().enumerate() {
-            let run = |j| {
-                let mut world = SimulatedWorld {
-                    deployment: &deployment,
-                    sensor: &self.sensor,
-                    rng: key(Purpose::World),
-                };
-                server.run(method, j, &mut world, &mut key(Purpose::Server), false)
-            };
+            let run = |j| self.run_method(trial, &deployment, method, j, false);
             let long = if method.truncation_exact() { Some(run(j_top)?) } else { None };
             for (ji, &j) in self.budgets.iter().enumerate() {
                 let outcome = match &long {
@@ -249,7 +280,7 @@ impl<'a> PointRunner<'a> {
             }
         }
         if self.spec.sum_rate {
-            let users = drop_users(&deployment.aps, &s.deployment, &mut key(Purpose::Users));
+            let users = drop_users(&deployment.aps, &s.deployment, &mut self.key(trial, Purpose::Users));
             out.sum_rate.push(downlink_sum_rate(&deployment.aps, &users, &s.radio));
         }
         Ok(())
