@@ -366,7 +366,7 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
         }
         let elapsed_s = started.elapsed().as_secs_f64();
         let mut written = Vec::new();
-        if shard.1 > 1 {
+        if args.shard.is_some() {
             header.groups = (0..groups.len()).collect();
             let path = args.out.join(format!("{}.part-{}-of-{}", exp.name(), shard.0, shard.1));
             parts::write(&path, &header, &results)?;
@@ -387,7 +387,7 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
                 String::new()
             };
             let range = &header.trial_range;
-            let what = if shard.1 > 1 {
+            let what = if args.shard.is_some() {
                 format!("trials {}..{} of {trials}", range.start, range.end)
             } else {
                 format!("{trials} trials")
@@ -401,7 +401,7 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
     bar.finish_and_clear();
     let _ = std::fs::remove_dir(args.out.join(".isac-checkpoints"));
     let has_quotes = jobs.iter().any(|j| !j.exp.file.paper.is_empty());
-    if shard.1 == 1 && (always_report || has_quotes) {
+    if args.shard.is_none() && (always_report || has_quotes) {
         write_report(&args.out, &sections, threads, &command)?;
     }
     Ok(())

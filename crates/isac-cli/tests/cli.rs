@@ -145,3 +145,289 @@ mod bad_input {
         assert_eq!(out.status.code(), Some(2));
     }
 }
+
+mod readme {
+    use super::*;
+
+    /// The shell blocks of the README, run as a new user would (with small trial counts):
+    /// `cargo run --release -- ARGS` becomes the built binary, other cargo commands are skipped.
+    #[test]
+    fn every_shell_block_of_the_readme_runs() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+        let dir = temp_dir("readme");
+        for sub in ["configs", "examples"] {
+            std::fs::create_dir_all(dir.join(sub)).unwrap();
+            for entry in std::fs::read_dir(root.join(sub)).unwrap() {
+                let path = entry.unwrap().path();
+                std::fs::copy(&path, dir.join(sub).join(path.file_name().unwrap())).unwrap();
+            }
+        }
+        let shim = r#"
+set -euo pipefail
+small() {
+  local args=() have=0
+  while [ $# -gt 0 ]; do
+    if [ "$1" = "--trials" ]; then args+=("--trials" "24"); shift 2; have=1; else args+=("$1"); shift; fi
+  done
+  case "${args[0]}" in run|reproduce|bench-select) [ $have = 1 ] || args+=("--trials" "24");; esac
+  "$ISAC" "${args[@]}"
+}
+cargo() {
+  if [ "${1:-} ${2:-} ${3:-}" = "run --release --" ]; then shift 3; small "$@"; else echo "(skipped: cargo $*)"; fi
+}
+"#;
+        let mut blocks = 0;
+        let mut rest = readme.as_str();
+        while let Some(start) = rest.find("```sh\n") {
+            let body = &rest[start + 6..];
+            let end = body.find("```").unwrap();
+            let script = format!("{shim}\n{}", &body[..end]);
+            let out = Command::new("bash")
+                .arg("-c")
+                .arg(&script)
+                .current_dir(&dir)
+                .env("ISAC", env!("CARGO_BIN_EXE_isac"))
+                .output()
+                .unwrap();
+            assert!(
+                out.status.success(),
+                "README block failed:\n{}\n--- stderr:\n{}",
+                &body[..end],
+                stderr(&out)
+            );
+            blocks += 1;
+            rest = &body[end + 3..];
+        }
+        assert!(blocks >= 8, "only {blocks} shell blocks found");
+        for file in [
+            "results/fig3.csv",
+            "results/merged/fig3.csv",
+            "results/dense/dense.csv",
+            "results/trace-seed3-trial5.svg",
+        ] {
+            assert!(dir.join(file).exists(), "{file} was not written");
+        }
+    }
+}
+
+mod experiments {
+    use super::*;
+
+    fn run_dense(dir: &Path, extra: &[&str]) -> Output {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/dense.toml");
+        let mut args = vec!["run", file.to_str().unwrap(), "--trials", "60", "--out", dir.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        isac(&args)
+    }
+
+    #[test]
+    fn a_two_parameter_grid_sweep_gives_every_point_and_default_plots() {
+        let dir = temp_dir("grid");
+        let out = run_dense(&dir, &[]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let csv = read(&dir, "dense.csv");
+        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        assert_eq!(&header[..3], &["point", "selection.k", "frame.feedback_ms"]);
+        let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
+        assert_eq!(rows.len(), 3 * 4 * 2, "K x T_L x methods");
+        // the grid in order: K = 3 with T_L = 0..3, then K = 4, ...; J_max follows T_L (eq. 1)
+        assert_eq!((rows[0][1], rows[0][2], rows[0][3]), ("3", "0", "10"));
+        assert_eq!((rows[7][1], rows[7][2], rows[7][3]), ("3", "3", "2"));
+        assert_eq!((rows[8][1], rows[8][2]), ("4", "0"));
+        for stem in [
+            "dense_error_mean",
+            "dense_error_median",
+            "dense_iterations",
+            "dense_converged",
+            "dense_throughput_loss",
+        ] {
+            let svg = read(&dir, &format!("{stem}.svg"));
+            roxmltree::Document::parse(&svg).unwrap_or_else(|e| panic!("{stem}.svg: {e}"));
+            assert!(dir.join(format!("{stem}.png")).exists());
+        }
+    }
+
+    #[test]
+    fn shards_merge_into_the_unsharded_results() {
+        let whole = temp_dir("whole");
+        assert!(run_dense(&whole, &[]).status.success());
+        for n in 1..=3u32 {
+            let parts = temp_dir(&format!("parts{n}"));
+            let mut files = Vec::new();
+            for i in 0..n {
+                let shard = format!("{i}/{n}");
+                let out = run_dense(&parts, &["--shard", &shard]);
+                assert!(out.status.success(), "{}", stderr(&out));
+                files.push(parts.join(format!("dense.part-{i}-of-{n}")));
+            }
+            let merged = temp_dir(&format!("merged{n}"));
+            let mut args = vec!["merge".to_string()];
+            args.extend(files.iter().rev().map(|f| f.to_str().unwrap().to_string()));
+            args.extend(["--out".to_string(), merged.to_str().unwrap().to_string()]);
+            let out = isac(&args.iter().map(String::as_str).collect::<Vec<_>>());
+            assert!(out.status.success(), "{}", stderr(&out));
+            assert_eq!(read(&whole, "dense.csv"), read(&merged, "dense.csv"), "{n} shards");
+        }
+    }
+
+    #[test]
+    fn merge_refuses_parts_that_do_not_belong_together() {
+        let a = temp_dir("mixa");
+        let b = temp_dir("mixb");
+        assert!(run_dense(&a, &["--shard", "0/2"]).status.success());
+        assert!(run_dense(&a, &["--shard", "1/2"]).status.success());
+        assert!(run_dense(&b, &["--shard", "1/2", "--seed", "99"]).status.success());
+        let part = |d: &Path, i: u32| d.join(format!("dense.part-{i}-of-2")).to_str().unwrap().to_string();
+        let out_dir = temp_dir("mixout");
+        let merge = |files: &[String]| {
+            let mut args: Vec<&str> = vec!["merge"];
+            args.extend(files.iter().map(String::as_str));
+            args.extend(["--out", out_dir.to_str().unwrap()]);
+            isac(&args)
+        };
+        let out = merge(&[part(&a, 0), part(&b, 1)]);
+        assert_eq!(out.status.code(), Some(2));
+        assert!(stderr(&out).contains("the seed differs"), "{}", stderr(&out));
+        let out = merge(&[part(&a, 0)]);
+        assert_eq!(out.status.code(), Some(2));
+        assert!(stderr(&out).contains("exactly once"), "{}", stderr(&out));
+        let out = merge(&[part(&a, 0), part(&a, 0), part(&a, 1)]);
+        assert_eq!(out.status.code(), Some(2));
+        let garbage = out_dir.join("garbage.part");
+        std::fs::write(&garbage, "not a part").unwrap();
+        let out = merge(&[garbage.to_str().unwrap().to_string()]);
+        assert_eq!(out.status.code(), Some(2));
+        assert!(stderr(&out).contains("not an isac part file"), "{}", stderr(&out));
+    }
+
+    #[test]
+    fn an_interrupted_run_resumes_with_only_the_missing_groups() {
+        let whole = temp_dir("resume-whole");
+        assert!(run_dense(&whole, &[]).status.success());
+        let dir = temp_dir("resume");
+        let out = run_dense(&dir, &["--stop-after-groups", "2"]);
+        assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+        assert!(stderr(&out).contains("--resume"));
+        let checkpoints = std::fs::read_dir(dir.join(".isac-checkpoints")).unwrap().count();
+        assert_eq!(checkpoints, 2);
+        assert!(!dir.join("dense.csv").exists());
+        let out = run_dense(&dir, &["--resume"]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(stdout.contains("(2 of 3 groups from checkpoints)"), "{stdout}");
+        assert_eq!(read(&whole, "dense.csv"), read(&dir, "dense.csv"));
+        assert!(!dir.join(".isac-checkpoints").exists(), "checkpoints are removed after success");
+    }
+}
+
+mod edge_server_on_reports {
+    use super::*;
+
+    fn example(name: &str) -> String {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples").join(name).to_str().unwrap().to_string()
+    }
+
+    #[test]
+    fn localize_recovers_the_hand_made_target() {
+        // examples/reports.*: exact ranges (one given as RSS) from a target at (70, 60) m
+        for file in ["reports.json", "reports.csv"] {
+            let out = isac(&["localize", &example(file), "--json"]);
+            assert!(out.status.success(), "{}", stderr(&out));
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+            let (x, y) = (v["estimate"]["x"].as_f64().unwrap(), v["estimate"]["y"].as_f64().unwrap());
+            assert!((x - 70.0).abs() < 1e-4 && (y - 60.0).abs() < 1e-4, "{file}: ({x}, {y})");
+            let residuals = v["residuals"].as_array().unwrap();
+            assert_eq!(residuals.len(), 4);
+            assert!(residuals.iter().all(|r| r["residual_m"].as_f64().unwrap().abs() < 1e-4));
+            assert_eq!(v["next_subset"].as_array().unwrap().len(), 3);
+            let e = &v["ellipse"];
+            assert!(e["major_m"].as_f64().unwrap() >= e["minor_m"].as_f64().unwrap());
+            assert!(e["minor_m"].as_f64().unwrap() > 0.0);
+        }
+        let text = isac(&["localize", &example("reports.json")]);
+        assert!(String::from_utf8_lossy(&text.stdout).contains("estimate: (70.0000, 60.0000) m"));
+    }
+
+    #[test]
+    fn malformed_reports_name_the_line_or_field() {
+        let dir = temp_dir("badreports");
+        let csv = std::fs::read_to_string(example("reports.csv")).unwrap();
+        let cases = [
+            ("a.csv", csv.replacen(",168", ",many", 1), "line 2, field `samples`"),
+            ("b.csv", csv.replacen("10,10", "10,ten", 1), "line 2, field `y`"),
+            ("c.csv", csv.replacen("ap,x,y", "ap,x,z", 1), "line 1: the header"),
+            (
+                "d.json",
+                std::fs::read_to_string(example("reports.json")).unwrap().replacen(
+                    "\"ap\": 2",
+                    "\"ap\": 9",
+                    1,
+                ),
+                "reports[2].ap = 9",
+            ),
+            ("e.json", "{\"aps\": [}".to_string(), "line 1 column"),
+            (
+                "f.json",
+                std::fs::read_to_string(example("reports.json")).unwrap().replacen(
+                    "\"samples\": 168",
+                    "\"samples\": 0",
+                    1,
+                ),
+                "reports[0].samples = 0",
+            ),
+        ];
+        for (name, body, needle) in cases {
+            let f = dir.join(name);
+            std::fs::write(&f, body).unwrap();
+            let out = isac(&["localize", f.to_str().unwrap()]);
+            assert_eq!(out.status.code(), Some(2), "{name}: {}", stderr(&out));
+            assert!(stderr(&out).contains(needle), "{name}: `{needle}` not in {}", stderr(&out));
+        }
+    }
+
+    #[test]
+    fn trace_draws_every_selected_ap() {
+        let dir = temp_dir("trace");
+        let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/fig4.toml");
+        let out = isac(&[
+            "trace",
+            "--seed",
+            "3",
+            "--trial",
+            "5",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let svg = read(&dir, "trace-seed3-trial5.svg");
+        let doc = roxmltree::Document::parse(&svg).unwrap();
+        let texts: Vec<String> = doc
+            .descendants()
+            .filter(|n| n.has_tag_name("text"))
+            .filter_map(|n| n.text())
+            .map(|t| t.trim().to_string())
+            .collect();
+        let json: serde_json::Value = serde_json::from_str(&read(&dir, "trace-seed3-trial5.json")).unwrap();
+        let iterations = json["iterations"].as_array().unwrap();
+        assert!(!iterations.is_empty());
+        for it in iterations {
+            for ap in it["subset"].as_array().unwrap() {
+                let label = format!("AP {}", ap.as_u64().unwrap());
+                assert!(texts.iter().any(|t| t == &label), "{label} is not drawn");
+            }
+        }
+        assert!(std::fs::read(dir.join("trace-seed3-trial5.png")).unwrap().starts_with(b"\x89PNG"));
+    }
+
+    #[test]
+    fn bench_select_agrees_and_reports_a_speed_up() {
+        let out = isac(&["bench-select", "--n", "30", "--k", "3", "--trials", "20"]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(stdout.contains("identical selections: 20 of 20"), "{stdout}");
+        assert!(stdout.contains("speed-up"));
+    }
+}

@@ -52,3 +52,8 @@ pub mod sensing;
 pub mod units;
 
 pub use error::{Error, Result};
+
+/// The Rust examples of the README, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeDoctests;

@@ -51,7 +51,7 @@ impl Sensor {
         }
     }
 
-    /// Σ_{m,r} |y_m[r]|² over M antennas and `res` REs at true range `d_m`.
+    /// `Σ_{m,r} |y_m[r]|²` over M antennas and `res` REs at true range `d_m`.
     pub fn received_energy<R: Rng + ?Sized>(&self, d_m: f64, res: u64, rng: &mut R) -> f64 {
         let amplitude = self.link.echo_power_w(d_m).sqrt();
         match self.sampler {

@@ -7,7 +7,7 @@ use crate::error::Result;
 ///
 /// The partial scores of the first K − 1 members are hoisted out of the innermost loop, and
 /// the pair terms `w_p (u_p × u_n)²` of the Cauchy–Binet determinant are tabulated once per
-/// call (for N ≤ [`PAIR_TABLE_MAX_N`]), so the innermost loop does K − 1 additions, one
+/// call (for N ≤ `PAIR_TABLE_MAX_N` = 1024), so the innermost loop does K − 1 additions, one
 /// division and one comparison per subset, with no allocation. The arithmetic is exactly that
 /// of [`SubsetScore::of`], so the values are bit-identical to the branch-and-bound selector's.
 #[derive(Debug, Clone, Copy, Default)]
