@@ -67,14 +67,14 @@ mod reproduce {
 
     #[test]
     fn thread_count_does_not_change_any_number() {
-        let one = temp_dir("t1");
-        let two = temp_dir("t2");
-        for (dir, threads) in [(&one, "1"), (&two, "2")] {
+        let dirs: Vec<(PathBuf, &str)> =
+            ["1", "2", "4"].iter().map(|t| (temp_dir(&format!("threads{t}")), *t)).collect();
+        for (dir, threads) in &dirs {
             let out = isac(&[
                 "reproduce",
-                "fig3",
+                "all",
                 "--trials",
-                "150",
+                "120",
                 "--threads",
                 threads,
                 "--out",
@@ -82,7 +82,51 @@ mod reproduce {
             ]);
             assert!(out.status.success(), "{}", stderr(&out));
         }
-        assert_eq!(read(&one, "fig3.csv"), read(&two, "fig3.csv"));
+        for stem in ["fig3", "fig4a", "fig4b", "fig5a", "fig5b"] {
+            let one = read(&dirs[0].0, &format!("{stem}.csv"));
+            for (dir, threads) in &dirs[1..] {
+                assert_eq!(one, read(dir, &format!("{stem}.csv")), "{stem}.csv with {threads} threads");
+            }
+        }
+    }
+
+    /// Every number in every output file is finite (JSON writes non-finite floats as null,
+    /// so nulls are allowed only where a parameter is optional).
+    #[test]
+    fn no_output_file_holds_a_non_finite_number() {
+        let dir = temp_dir("finite");
+        let out = isac(&["reproduce", "all", "--trials", "150", "--out", dir.to_str().unwrap()]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        fn nulls_ok(v: &serde_json::Value, key: &str) -> bool {
+            match v {
+                serde_json::Value::Null => {
+                    ["budget_ms", "j_max", "values", "range", "plot", "label", "x"].contains(&key)
+                }
+                serde_json::Value::Number(n) => n.as_f64().is_some_and(f64::is_finite),
+                serde_json::Value::Array(a) => a.iter().all(|x| nulls_ok(x, key)),
+                serde_json::Value::Object(o) => o.iter().all(|(k, x)| nulls_ok(x, k)),
+                _ => true,
+            }
+        }
+        let mut files = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            let ext = path.extension().and_then(|e| e.to_str()).unwrap_or_default().to_string();
+            if !["csv", "json", "md", "svg"].contains(&ext.as_str()) {
+                continue;
+            }
+            files += 1;
+            let text = std::fs::read_to_string(&path).unwrap();
+            let bad = text
+                .split(|c: char| !c.is_ascii_alphanumeric())
+                .find(|t| ["nan", "inf", "infinity"].contains(&t.to_ascii_lowercase().as_str()));
+            assert_eq!(bad, None, "{} contains `{}`", path.display(), bad.unwrap_or_default());
+            if ext == "json" {
+                let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+                assert!(nulls_ok(&v, ""), "{} has a null number", path.display());
+            }
+        }
+        assert!(files >= 16, "{files} files scanned");
     }
 
     #[test]

@@ -11,6 +11,10 @@ use crate::params::{LinkBudget, Sampler, Scenario};
 use crate::report::{RangeReport, RangeSource, SensingPlan};
 use rand::Rng;
 
+/// Ranges below this are sensed as if the target were this far (the radar equation has no
+/// near field; a target exactly on an AP would otherwise return an infinite echo), m.
+pub const MIN_SENSING_RANGE_M: f64 = 1e-3;
+
 /// One RSS estimate, eq. (4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RssEstimate {
@@ -51,22 +55,43 @@ impl Sensor {
         }
     }
 
+    /// Echo amplitude a at range `d_m` (eq. 3), with the range floored at
+    /// [`MIN_SENSING_RANGE_M`] so that a target on top of an AP gives a large finite echo.
+    pub fn amplitude(&self, d_m: f64) -> f64 {
+        self.link.echo_power_w(d_m.max(MIN_SENSING_RANGE_M)).sqrt()
+    }
+
     /// `Σ_{m,r} |y_m[r]|²` over M antennas and `res` REs at true range `d_m`.
     pub fn received_energy<R: Rng + ?Sized>(&self, d_m: f64, res: u64, rng: &mut R) -> f64 {
-        let amplitude = self.link.echo_power_w(d_m).sqrt();
+        let amplitude = self.amplitude(d_m);
         match self.sampler {
-            Sampler::Exact => self.energy_exact(amplitude, res, rng),
-            Sampler::PerRe => self.energy_per_re(amplitude, res, rng),
+            Sampler::Exact => {
+                let gain = self.fading.sample_gain_sum(self.antennas, rng);
+                self.energy_given_gain(amplitude, res, gain, rng)
+            }
+            Sampler::PerRe => {
+                let mut energy = 0.0;
+                for _ in 0..self.antennas {
+                    let alpha = self.fading.sample(rng);
+                    energy += self.energy_per_re_given(amplitude, alpha, res, rng);
+                }
+                energy
+            }
         }
     }
 
-    /// Exact in distribution, O(1): rotating the M·R-dimensional sample vector so that its
-    /// mean a·(α_1 1_R, …, α_M 1_R) lies on the first axis gives
-    /// `Σ|y|² = |a √R ‖α‖ + w|² + σ² · Gamma(M R − 1, 1)` with w ~ CN(0, σ²); ‖α‖² is drawn by
-    /// [`Fading::sample_gain_sum`].
-    fn energy_exact<R: Rng + ?Sized>(&self, amplitude: f64, res: u64, rng: &mut R) -> f64 {
+    /// The exact sampler given the fading gain ‖α‖² = Σ_m |α_m|², O(1): rotating the
+    /// M·R-dimensional sample vector so that its mean a·(α_1 1_R, …, α_M 1_R) lies on the first
+    /// axis gives `Σ|y|² = |a √R ‖α‖ + w|² + σ² · Gamma(M R − 1, 1)` with w ~ CN(0, σ²).
+    /// ([`Fading::sample_gain_sum`] draws ‖α‖² exactly.)
+    pub fn energy_given_gain<R: Rng + ?Sized>(
+        &self,
+        amplitude: f64,
+        res: u64,
+        gain: f64,
+        rng: &mut R,
+    ) -> f64 {
         let sigma2 = self.link.noise_w;
-        let gain = self.fading.sample_gain_sum(self.antennas, rng);
         let mean = amplitude * (res as f64 * gain).sqrt();
         let w = complex_gaussian(sigma2, rng);
         let along_mean = Complex::new(mean + w.re, w.im).norm_sq();
@@ -74,16 +99,19 @@ impl Sensor {
         along_mean + sigma2 * gamma_unit(samples - 1.0, rng)
     }
 
-    /// Reference: one α per antenna, one noise draw per RE, O(M·R).
-    fn energy_per_re<R: Rng + ?Sized>(&self, amplitude: f64, res: u64, rng: &mut R) -> f64 {
+    /// The reference sampler for one antenna with fading `alpha`: one noise draw per RE, O(R).
+    pub fn energy_per_re_given<R: Rng + ?Sized>(
+        &self,
+        amplitude: f64,
+        alpha: Complex,
+        res: u64,
+        rng: &mut R,
+    ) -> f64 {
+        let signal = Complex::new(amplitude * alpha.re, amplitude * alpha.im);
         let mut energy = 0.0;
-        for _ in 0..self.antennas {
-            let alpha = self.fading.sample(rng);
-            let signal = Complex::new(amplitude * alpha.re, amplitude * alpha.im);
-            for _ in 0..res {
-                let z = complex_gaussian(self.link.noise_w, rng);
-                energy += Complex::new(signal.re + z.re, signal.im + z.im).norm_sq();
-            }
+        for _ in 0..res {
+            let z = complex_gaussian(self.link.noise_w, rng);
+            energy += Complex::new(signal.re + z.re, signal.im + z.im).norm_sq();
         }
         energy
     }

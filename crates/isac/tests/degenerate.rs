@@ -1,0 +1,187 @@
+//! Degenerate and extreme inputs: duplicate APs, collinear APs, the target on an AP or outside
+//! the area, N = K, extreme powers and distances. The library returns a typed error or finite
+//! numbers; it never panics and never produces NaN or infinity.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
+
+use isac::Error;
+use isac::deployment::Deployment;
+use isac::edge_server::{EdgeServer, Method};
+use isac::estimation::WlsEstimator;
+use isac::geometry::Point;
+use isac::montecarlo::{PointSpec, RunConfig, run_point};
+use isac::params::{FadingKind, Scenario};
+use isac::selection::{Candidates, selector};
+use isac::sensing::{Sensor, SimulatedWorld};
+use proptest::prelude::*;
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// Builds a deployment with the requested pathologies.
+fn deployment(raw: &[(f64, f64, u8)], target: (f64, f64), target_kind: u8) -> Deployment {
+    let mut aps: Vec<Point> = Vec::new();
+    for (i, &(x, y, kind)) in raw.iter().enumerate() {
+        aps.push(match kind {
+            0 if i > 0 => aps[i / 2],                      // exact duplicate
+            1 => Point::new(x, 0.5 * x + 20.0),            // on a line
+            2 => Point::new(x * 1e-6, y * 1e-6),           // piled up near the origin
+            3 => Point::new(x * 1e3 - 1e5, y * 1e3 - 1e5), // far outside the area
+            _ => Point::new(x, y),
+        });
+    }
+    let target = match target_kind {
+        0 => aps[0],                                                // on top of an AP
+        1 => Point::new(target.0 * 10.0 + 500.0, target.1 - 900.0), // outside the area
+        _ => Point::new(target.0, target.1),
+    };
+    Deployment { aps, target }
+}
+
+fn check_run(
+    scenario: &Scenario,
+    d: &Deployment,
+    method: &Method,
+    j_max: u32,
+    seed: u64,
+) -> Result<(), TestCaseError> {
+    let sensor = Sensor::new(scenario);
+    let estimator = WlsEstimator::new(scenario.estimator.clone(), scenario.deployment.area());
+    let server = EdgeServer {
+        aps: &d.aps,
+        k: scenario.selection.k.min(d.aps.len()),
+        selector: selector(scenario.selection.selector),
+        full_rank_tol: scenario.selection.full_rank_rel_tol,
+        estimator: &estimator,
+    };
+    let mut world =
+        SimulatedWorld { deployment: d, sensor: &sensor, rng: Xoshiro256PlusPlus::seed_from_u64(seed) };
+    match server.run(method, j_max, &mut world, &mut Xoshiro256PlusPlus::seed_from_u64(seed + 1), true) {
+        Ok(o) => {
+            prop_assert!(o.estimate.is_finite(), "non-finite estimate {:?}", o.estimate);
+            for it in &o.trace {
+                prop_assert!(it.reports.iter().all(|r| r.range_m.is_finite() && r.range_m > 0.0));
+                prop_assert!(it.estimate.position.is_finite() && it.estimate.best.cost.is_finite());
+                if let Some(s) = &it.selection {
+                    prop_assert!(s.wgdop_sq_rel.is_finite() && s.wgdop_sq_rel > 0.0);
+                }
+            }
+        }
+        Err(Error::NoFeasibleSubset(_) | Error::SingularGeometry(_)) => {}
+        Err(e) => prop_assert!(false, "unexpected error {e:?}"),
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+
+    #[test]
+    fn degenerate_geometry_gives_typed_errors_or_finite_numbers(
+        raw in proptest::collection::vec((0.0..200.0f64, 0.0..200.0f64, 0u8..8), 3..12),
+        target in (0.0..200.0f64, 0.0..200.0f64),
+        target_kind in 0u8..4,
+        fading in 0u8..3,
+        power in prop_oneof![Just(23.0), Just(-250.0), Just(200.0), -60.0..60.0f64],
+        method in 0usize..4,
+        seed in any::<u64>(),
+    ) {
+        let d = deployment(&raw, target, target_kind);
+        let mut s = Scenario::default();
+        s.radio.tx_power_dbm = power;
+        s.channel.fading = [FadingKind::Awgn, FadingKind::Rayleigh, FadingKind::Rician][fading as usize];
+        s.channel.antennas = 2;
+        s.deployment.n_aps = d.aps.len();
+        s.selection.k = 3;
+        let methods = [Method::proposed(1), Method::benchmark1(), Method::benchmark2(), Method::benchmark3()];
+        check_run(&s, &d, &methods[method], 4, seed)?;
+    }
+
+    #[test]
+    fn selection_never_returns_nan(
+        raw in proptest::collection::vec((0.0..200.0f64, 0.0..200.0f64, 0u8..8), 3..30),
+        target in (0.0..200.0f64, 0.0..200.0f64),
+        target_kind in 0u8..4,
+    ) {
+        let d = deployment(&raw, target, target_kind);
+        let c = Candidates::at(&d.aps, d.target);
+        prop_assert!(c.w.iter().chain(&c.ux).chain(&c.uy).all(|x| x.is_finite()));
+        for k in 3..=d.aps.len().min(5) {
+            match selector(isac::params::SelectorKind::BranchAndBound).select(&c, k, 1e-12) {
+                Ok(s) => prop_assert!(s.wgdop_sq_rel.is_finite() && s.subset.len() == k),
+                Err(Error::NoFeasibleSubset(_)) => {}
+                Err(e) => prop_assert!(false, "unexpected error {e:?}"),
+            }
+        }
+    }
+}
+
+#[test]
+fn all_aps_collinear_is_a_typed_error() {
+    let aps: Vec<Point> = (0..6).map(|i| Point::new(10.0 * i as f64, 5.0 * i as f64)).collect();
+    let d = Deployment { aps, target: Point::new(100.0, 10.0) };
+    let s = Scenario::default();
+    let sensor = Sensor::new(&s);
+    let estimator = WlsEstimator::new(s.estimator.clone(), s.deployment.area());
+    let server = EdgeServer {
+        aps: &d.aps,
+        k: 3,
+        selector: selector(s.selection.selector),
+        full_rank_tol: 1e-12,
+        estimator: &estimator,
+    };
+    let mut world =
+        SimulatedWorld { deployment: &d, sensor: &sensor, rng: Xoshiro256PlusPlus::seed_from_u64(1) };
+    let r = server.run(&Method::proposed(1), 5, &mut world, &mut Xoshiro256PlusPlus::seed_from_u64(2), false);
+    assert!(matches!(r, Err(Error::NoFeasibleSubset(_))), "{r:?}");
+}
+
+#[test]
+fn target_on_an_ap_is_sensed_as_a_near_target() {
+    let s = Scenario::default();
+    let sensor = Sensor::new(&s);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+    let r = sensor.measure(0, 0.0, 168, &mut rng);
+    assert!(r.range_m.is_finite() && r.range_m > 0.0 && r.range_m < 0.01, "{r:?}");
+}
+
+#[test]
+fn n_equal_to_k_and_extreme_scenarios_run_end_to_end() {
+    let cases: Vec<Box<dyn Fn(&mut Scenario)>> = vec![
+        Box::new(|s| {
+            s.deployment.n_aps = 3;
+            s.selection.k = 3;
+        }),
+        Box::new(|s| s.radio.tx_power_dbm = -100.0), // noise everywhere: every echo floored
+        Box::new(|s| s.radio.tx_power_dbm = 120.0),
+        Box::new(|s| {
+            s.deployment.area_width_m = 1e5;
+            s.deployment.area_height_m = 1e5;
+        }),
+        Box::new(|s| {
+            s.deployment.area_width_m = 0.01;
+            s.deployment.area_height_m = 0.01;
+        }),
+        Box::new(|s| {
+            s.channel.fading = FadingKind::Rayleigh;
+            s.channel.antennas = 1024;
+        }),
+    ];
+    for (i, mutate) in cases.iter().enumerate() {
+        let mut s = Scenario::default();
+        mutate(&mut s);
+        let mut spec = PointSpec::new(s, Method::paper_fig3());
+        spec.j_values = vec![1, 3];
+        spec.sum_rate = true;
+        spec.peb = true;
+        let r = run_point(&spec, &RunConfig { seed: 1, stream: 0, trials: 0..60 }, &|_| {}).unwrap();
+        for c in r.summaries(&spec) {
+            let e = &c.error;
+            for x in
+                [e.mean, e.std, e.median, e.p99, e.max, e.ci90_lo, e.ci90_hi, c.iterations_mean, c.peb_mean]
+            {
+                assert!(x.is_finite(), "case {i}: {} has a non-finite statistic: {c:?}", c.method);
+            }
+        }
+        assert!(r.sum_rate.iter().all(|x| x.is_finite()), "case {i}");
+    }
+}
