@@ -146,25 +146,26 @@ fn target_on_an_ap_is_sensed_as_a_near_target() {
 
 #[test]
 fn n_equal_to_k_and_extreme_scenarios_run_end_to_end() {
-    let cases: Vec<Box<dyn Fn(&mut Scenario)>> = vec![
-        Box::new(|s| {
+    type Mutation = fn(&mut Scenario);
+    let cases: Vec<Mutation> = vec![
+        |s| {
             s.deployment.n_aps = 3;
             s.selection.k = 3;
-        }),
-        Box::new(|s| s.radio.tx_power_dbm = -100.0), // noise everywhere: every echo floored
-        Box::new(|s| s.radio.tx_power_dbm = 120.0),
-        Box::new(|s| {
+        },
+        |s| s.radio.tx_power_dbm = -100.0, // noise everywhere: every echo floored
+        |s| s.radio.tx_power_dbm = 120.0,
+        |s| {
             s.deployment.area_width_m = 1e5;
             s.deployment.area_height_m = 1e5;
-        }),
-        Box::new(|s| {
+        },
+        |s| {
             s.deployment.area_width_m = 0.01;
             s.deployment.area_height_m = 0.01;
-        }),
-        Box::new(|s| {
+        },
+        |s| {
             s.channel.fading = FadingKind::Rayleigh;
             s.channel.antennas = 1024;
-        }),
+        },
     ];
     for (i, mutate) in cases.iter().enumerate() {
         let mut s = Scenario::default();
