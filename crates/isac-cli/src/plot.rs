@@ -20,6 +20,10 @@ pub struct Series {
     pub label: String,
     /// Its points.
     pub points: Vec<XY>,
+    /// Palette index: the metrics of one series share a colour.
+    pub colour: usize,
+    /// Drawn dashed (the second and later metrics of a plot).
+    pub dashed: bool,
 }
 
 /// A plot, independent of the backend.
@@ -190,9 +194,19 @@ pub fn figure(exp: &Experiment, plot: &PlotEntry, outcomes: &[PointOutcome]) -> 
     }
     let vary = varying(exp, &shown);
     let mut series: Vec<Series> = Vec::new();
-    let mut push = |label: String, p: XY| match series.iter_mut().find(|s| s.label == label) {
+    let mut bases: Vec<String> = Vec::new();
+    let mut push = |base: String, metric: usize, label: String, p: XY| match series
+        .iter_mut()
+        .find(|s| s.label == label)
+    {
         Some(s) => s.points.push(p),
-        None => series.push(Series { label, points: vec![p] }),
+        None => {
+            let colour = bases.iter().position(|b| *b == base).unwrap_or_else(|| {
+                bases.push(base.clone());
+                bases.len() - 1
+            });
+            series.push(Series { label, points: vec![p], colour, dashed: metric > 0 });
+        }
     };
     match plot.kind {
         PlotKind::Line => {
@@ -215,13 +229,15 @@ pub fn figure(exp: &Experiment, plot: &PlotEntry, outcomes: &[PointOutcome]) -> 
                     bail!("plot `{}`: x = `{x}` must be numeric", plot.name);
                 };
                 for c in &o.cells {
-                    for name in &plot.y {
+                    for (k, name) in plot.y.iter().enumerate() {
                         let Some(v) = metric(o, c, name) else { continue };
-                        let mut label = series_label(exp, o, &c.method, Some(x), &vary);
-                        if plot.y.len() > 1 {
-                            label = format!("{label} ({})", metric_label(name));
-                        }
-                        push(label, (xv, v.value, v.ci));
+                        let base = series_label(exp, o, &c.method, Some(x), &vary);
+                        let label = if plot.y.len() > 1 {
+                            format!("{base} ({})", metric_label(name))
+                        } else {
+                            base.clone()
+                        };
+                        push(base, k, label, (xv, v.value, v.ci));
                     }
                 }
             }
@@ -231,7 +247,7 @@ pub fn figure(exp: &Experiment, plot: &PlotEntry, outcomes: &[PointOutcome]) -> 
                 for c in &o.cells {
                     let label = series_label(exp, o, &c.method, None, &vary);
                     for (j, p) in c.iterations.cdf().into_iter().enumerate() {
-                        push(label.clone(), ((j + 1) as f64, p, None));
+                        push(label.clone(), 0, label.clone(), ((j + 1) as f64, p, None));
                     }
                 }
             }
@@ -341,7 +357,7 @@ where
         .draw()
         .map_err(|e| err(format!("{e:?}")))?;
     for (i, s) in fig.series.iter().enumerate() {
-        let c = colour(i);
+        let c = colour(s.colour);
         let mut line: Vec<(f64, f64)> = Vec::new();
         for (k, &(x, y, _)) in s.points.iter().enumerate() {
             if fig.steps && k > 0 {
@@ -349,7 +365,13 @@ where
             }
             line.push((x, y.max(floor)));
         }
-        chart.draw_series(LineSeries::new(line, c.stroke_width(2))).map_err(|e| err(format!("{e:?}")))?;
+        if s.dashed {
+            chart
+                .draw_series(DashedLineSeries::new(line, 8, 5, c.stroke_width(2)))
+                .map_err(|e| err(format!("{e:?}")))?;
+        } else {
+            chart.draw_series(LineSeries::new(line, c.stroke_width(2))).map_err(|e| err(format!("{e:?}")))?;
+        }
         chart
             .draw_series(s.points.iter().map(|&(x, y, _)| Circle::new((x, y.max(floor)), 3, c.filled())))
             .map_err(|e| err(format!("{e:?}")))?;
@@ -360,9 +382,20 @@ where
         });
         chart.draw_series(bars).map_err(|e| err(format!("{e:?}")))?;
         let row = 60 + 22 * i as i32;
-        legend_area
-            .draw(&PathElement::new(vec![(4, row), (30, row)], c.stroke_width(3)))
-            .map_err(|e| err(format!("{e:?}")))?;
+        if s.dashed {
+            legend_area
+                .draw(&plotters::element::DashedPathElement::new(
+                    vec![(4, row), (30, row)].into_iter(),
+                    6,
+                    4,
+                    c.stroke_width(3),
+                ))
+                .map_err(|e| err(format!("{e:?}")))?;
+        } else {
+            legend_area
+                .draw(&PathElement::new(vec![(4, row), (30, row)], c.stroke_width(3)))
+                .map_err(|e| err(format!("{e:?}")))?;
+        }
         legend_area
             .draw(&Text::new(s.label.clone(), (38, row - 8), ("sans-serif", 14).into_font()))
             .map_err(|e| err(format!("{e:?}")))?;
