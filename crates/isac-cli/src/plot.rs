@@ -385,7 +385,7 @@ where
         if s.dashed {
             legend_area
                 .draw(&plotters::element::DashedPathElement::new(
-                    vec![(4, row), (30, row)].into_iter(),
+                    vec![(4, row), (30, row)],
                     6,
                     4,
                     c.stroke_width(3),
