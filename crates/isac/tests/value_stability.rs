@@ -1,0 +1,63 @@
+//! Value stability: numbers pinned for fixed seeds. They change only when the model or the
+//! random streams change — and such a change is recorded as value-breaking in CHANGELOG.md.
+//! If one of these fails after a change you meant to make, update the pins *and* the
+//! CHANGELOG; if you did not mean to change results, the change has a bug.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
+
+use isac::edge_server::Method;
+use isac::montecarlo::seeding::{Purpose, trial_rng};
+use isac::montecarlo::{PointRunner, PointSpec, RunConfig, run_point};
+use isac::params::{FadingKind, Scenario};
+use rand::Rng;
+
+fn awgn_j3() -> PointSpec {
+    let mut s = Scenario::default();
+    s.frame.j_max = Some(3);
+    PointSpec::new(s, vec![Method::proposed(1)])
+}
+
+#[test]
+fn the_random_streams_are_pinned() {
+    // xoshiro256++ seeded by SplitMix64 mixing of (seed, stream, trial, purpose)
+    let first = |seed, stream, trial, purpose| trial_rng(seed, stream, trial, purpose).next_u64();
+    assert_eq!(first(1, 0, 0, Purpose::Deployment), 0x994d11f430d81f11);
+    assert_eq!(first(1, 0, 0, Purpose::Users), 0xbba62077daeb3c49);
+    assert_eq!(first(1, 0, 0, Purpose::World), 0x0c52bfe4bd4d001d);
+    assert_eq!(first(1, 0, 0, Purpose::Server), 0xf1bf9c85b7a75d36);
+    assert_eq!(first(2, 3, 5, Purpose::World), 0xef1a2dc2e1eca6ef);
+}
+
+#[test]
+fn one_trial_is_pinned() {
+    // seed 1, trial 0, the paper's AWGN setting with J_max = 3, the proposed method
+    let spec = awgn_j3();
+    let (d, o) = PointRunner::new(&spec, 1, 0).unwrap().trace(0, 0).unwrap();
+    assert_eq!(d.target.x.to_bits(), 0x4052b71b9a65de29, "target x = {}", d.target.x); // 74.86105976055173 m
+    assert_eq!(d.target.y.to_bits(), 0x4050814774463285, "target y = {}", d.target.y); // 66.0199862180253 m
+    assert_eq!(d.aps[0].x.to_bits(), 0x405df10d81b18a35, "AP 0 x = {}", d.aps[0].x); // 119.76644937837484 m
+    assert_eq!(o.trace[0].plan.subset, vec![8, 9, 35]);
+    let r = o.trace[0].reports[0].range_m;
+    assert_eq!(r.to_bits(), 0x4050bfe990c50c23, "first range = {r}"); // 66.99863070719634 m
+    assert_eq!(o.estimate.x.to_bits(), 0x4052b682d8543500, "estimate x = {}", o.estimate.x); // 74.8517361471495 m
+    assert_eq!(o.estimate.y.to_bits(), 0x40508415ce7b9d2e, "estimate y = {}", o.estimate.y); // 66.06383096763304 m
+}
+
+#[test]
+fn one_point_is_pinned() {
+    let spec = awgn_j3();
+    let r = run_point(&spec, &RunConfig { seed: 1, stream: 0, trials: 0..500 }, &|_| {}).unwrap();
+    let c = &r.summaries(&spec)[0];
+    assert_eq!(c.error.mean.to_bits(), 0x3f946f44720b6ad8, "mean = {}", c.error.mean); // 0.019955701313714908 m
+    assert_eq!(c.error.median.to_bits(), 0x3f835a633fafb1e8, "median = {}", c.error.median); // 0.009449744587947742 m
+
+    let mut s = Scenario::default();
+    s.frame.j_max = Some(3);
+    s.channel.fading = FadingKind::Rayleigh;
+    s.channel.antennas = 4;
+    let spec = PointSpec::new(s, vec![Method::proposed(1), Method::benchmark1()]);
+    let r = run_point(&spec, &RunConfig { seed: 7, stream: 0, trials: 0..300 }, &|_| {}).unwrap();
+    let cells = r.summaries(&spec);
+    assert_eq!(cells[0].error.mean.to_bits(), 0x40211005676990aa, "proposed = {}", cells[0].error.mean); // 8.531291228901257 m
+    assert_eq!(cells[1].error.mean.to_bits(), 0x403989f450c9dce0, "benchmark 1 = {}", cells[1].error.mean); // 25.538884209902676 m
+}
