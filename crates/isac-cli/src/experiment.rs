@@ -344,6 +344,9 @@ pub struct Experiment {
     pub points: Vec<Point>,
 }
 
+/// Largest number of points of one experiment's grid.
+pub const MAX_POINTS: usize = 100_000;
+
 /// Sets `path` (dotted) in `table` to `value`, creating intermediate tables.
 pub fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) -> Result<()> {
     let mut parts = path.split('.').peekable();
@@ -527,7 +530,11 @@ impl Experiment {
         let axes: Vec<(String, Vec<toml::Value>)> =
             file.sweep.iter().map(|s| Ok((s.parameter.clone(), s.values()?))).collect::<Result<_>>()?;
         let mut points = Vec::new();
-        let total: usize = axes.iter().map(|(_, v)| v.len()).product();
+        let total =
+            axes.iter().try_fold(1usize, |acc, (_, v)| acc.checked_mul(v.len())).unwrap_or(usize::MAX);
+        if total > MAX_POINTS {
+            bail!("the sweeps make {total} points, more than {MAX_POINTS}: split the experiment");
+        }
         for index in 0..total {
             let mut rest = index;
             let mut values = Vec::with_capacity(axes.len());

@@ -153,15 +153,14 @@ fn parse_csv(text: &str) -> Result<Input> {
     Ok(Input { aps, reports, k: None, previous_estimate: None, scenario: toml::Table::new() })
 }
 
-fn read_input(path: &Path) -> Result<Input> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let is_csv = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
-    if is_csv {
-        parse_csv(&text).with_context(|| format!("in {}", path.display()))
-    } else {
-        serde_json::from_str(&text).with_context(|| format!("in {}", path.display()))
-    }
+fn parse(text: &str, csv: bool) -> Result<Input> {
+    if csv { parse_csv(text) } else { Ok(serde_json::from_str(text)?) }
 }
+
+/// Shortest range a report may give, m.
+pub const MIN_RANGE_M: f64 = 1e-6;
+/// Longest range a report may give, m.
+pub const MAX_RANGE_M: f64 = 1e9;
 
 /// Converts the reports to ranges and checks them against the APs.
 fn reports(input: &Input, s: &Scenario) -> Result<Vec<RangeReport>> {
@@ -178,11 +177,22 @@ fn reports(input: &Input, s: &Scenario) -> Result<Vec<RangeReport>> {
         if r.samples == 0 {
             bail!("{} = 0: must be >= 1", at("samples"));
         }
+        let plausible = |d: f64| (MIN_RANGE_M..=MAX_RANGE_M).contains(&d);
         let range_m = match (r.range_m, r.rss_dbm) {
-            (Some(d), None) if d.is_finite() && d > 0.0 => d,
-            (Some(d), None) => bail!("{} = {d}: must be a finite number > 0", at("range_m")),
-            (None, Some(p)) if p.is_finite() => link.range_from_power(dbm_to_watts(p)),
-            (None, Some(p)) => bail!("{} = {p}: must be finite", at("rss_dbm")),
+            (Some(d), None) if plausible(d) => d,
+            (Some(d), None) => {
+                bail!("{} = {d}: must lie in [{MIN_RANGE_M:e}, {MAX_RANGE_M:e}] m", at("range_m"))
+            }
+            (None, Some(p)) => {
+                let d = link.range_from_power(dbm_to_watts(p));
+                if !plausible(d) {
+                    bail!(
+                        "{} = {p}: gives a range of {d:e} m by eq. (5), outside [{MIN_RANGE_M:e}, {MAX_RANGE_M:e}] m",
+                        at("rss_dbm")
+                    );
+                }
+                d
+            }
             (Some(_), Some(_)) => bail!("reports[{i}]: give `range_m` or `rss_dbm`, not both"),
             (None, None) => bail!("reports[{i}]: needs `range_m` or `rss_dbm`"),
         };
@@ -201,14 +211,25 @@ fn ellipse(cov: &Sym2) -> Ellipse {
     }
 }
 
-/// Localizes the reports of `path` with the scenario overrides of `config` (if any).
+/// Localizes the reports in the file `path` (CSV when it ends in `.csv`, JSON otherwise);
+/// `k` overrides the file's subset size.
 pub fn localize(path: &Path, k: Option<usize>) -> Result<Localization> {
-    let input = read_input(path)?;
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let csv = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+    localize_text(&text, csv, k).with_context(|| format!("in {}", path.display()))
+}
+
+/// Localizes the reports in `text` (CSV or JSON).
+pub fn localize_text(text: &str, csv: bool, k: Option<usize>) -> Result<Localization> {
+    let input = parse(text, csv)?;
     let scenario = scenario_from(&input.scenario).context("in `scenario`")?;
     for (i, p) in input.aps.iter().enumerate() {
-        if !p.is_finite() {
-            bail!("aps[{i}] = ({}, {}): coordinates must be finite", p.x, p.y);
+        if !(p.is_finite() && p.x.abs() <= MAX_RANGE_M && p.y.abs() <= MAX_RANGE_M) {
+            bail!("aps[{i}] = ({}, {}): coordinates must be finite and within ±{MAX_RANGE_M:e} m", p.x, p.y);
         }
+    }
+    if let Some(p) = input.previous_estimate.filter(|p| !p.is_finite()) {
+        bail!("previous_estimate = ({}, {}): coordinates must be finite", p.x, p.y);
     }
     let k = k.or(input.k).unwrap_or(scenario.selection.k);
     if k < 3 || k > input.aps.len() {

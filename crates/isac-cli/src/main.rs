@@ -2,15 +2,7 @@
 //!
 //! Exit codes: 0 success, 2 bad input (arguments, configuration, reports), 1 internal error.
 
-mod bench_select;
-mod experiment;
-mod localize;
-mod output;
-mod parts;
-mod plot;
-mod report;
-mod runner;
-mod trace;
+use isac_cli::{bench_select, experiment, localize, output, parts, plot, report, runner, trace};
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Parser, Subcommand, ValueEnum};

@@ -35,6 +35,9 @@ pub enum Error {
     /// Per-trial results that cannot be merged (different configurations or seeds).
     #[error("cannot merge results: {0}")]
     Incompatible(String),
+    /// A computation exceeded its work limit (e.g. a subset search over many exact ties).
+    #[error("work limit exceeded: {0}")]
+    LimitExceeded(String),
 }
 
 impl Error {
@@ -85,6 +88,15 @@ pub(crate) mod check {
             Ok(())
         } else {
             Err(Error::invalid(name, x, "must lie strictly between 0 and 1"))
+        }
+    }
+
+    /// Integer `x` in `min..=max`.
+    pub fn within(name: &str, x: u64, min: u64, max: u64) -> Result<()> {
+        if (min..=max).contains(&x) {
+            Ok(())
+        } else {
+            Err(Error::invalid(name, x, format!("must lie in {min}..={max}")))
         }
     }
 

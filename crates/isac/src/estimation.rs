@@ -111,7 +111,7 @@ impl WlsEstimator {
             }
             out.push(Observation { anchor, range: r.range_m, weight: r.samples as f64 / r.range_m.powi(6) });
         }
-        normalise_weights(out);
+        normalise_weights(out, reports);
         Ok(())
     }
 
@@ -415,17 +415,21 @@ impl Best {
     }
 }
 
-fn normalise_weights(obs: &mut [Observation]) {
+/// Divides the weights `R_n / d̂_n⁶` by the largest. When that largest over- or underflows
+/// (ranges far from metres), the same relative weights are computed as ratios,
+/// `(R_n / R_max) · (d̂_min / d̂_n)⁶`, which cannot overflow.
+fn normalise_weights(obs: &mut [Observation], reports: &[RangeReport]) {
     let max = obs.iter().map(|o| o.weight).fold(0.0, f64::max);
     if max > 0.0 && max.is_finite() {
         for o in obs.iter_mut() {
             o.weight /= max;
         }
-    } else {
-        // every weight under- or overflowed: fall back to equal weights
-        for o in obs.iter_mut() {
-            o.weight = 1.0;
-        }
+        return;
+    }
+    let d_min = obs.iter().map(|o| o.range).fold(f64::INFINITY, f64::min);
+    let s_max = reports.iter().map(|r| r.samples).max().unwrap_or(1) as f64;
+    for (o, r) in obs.iter_mut().zip(reports) {
+        o.weight = (r.samples as f64 / s_max) * (d_min / o.range).powi(6);
     }
 }
 

@@ -485,8 +485,8 @@ impl Scenario {
         }
 
         let e = &self.estimator;
-        check::at_least("estimator.grid", e.grid as u64, 1)?;
-        check::at_least("estimator.max_iterations", e.max_iterations as u64, 1)?;
+        check::within("estimator.grid", e.grid as u64, 1, 64)?;
+        check::within("estimator.max_iterations", e.max_iterations as u64, 1, 100_000)?;
         check::positive("estimator.tolerance_m", e.tolerance_m)?;
         check::unit_open("estimator.singular_rel_tol", e.singular_rel_tol)?;
         Ok(())

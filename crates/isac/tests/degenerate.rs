@@ -4,6 +4,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
 
+mod common;
+
 use isac::Error;
 use isac::deployment::Deployment;
 use isac::edge_server::{EdgeServer, Method};
@@ -73,7 +75,7 @@ fn check_run(
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+    #![proptest_config(common::proptest_config(400))]
 
     #[test]
     fn degenerate_geometry_gives_typed_errors_or_finite_numbers(

@@ -2,6 +2,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
 
+mod common;
+
 use isac::Error;
 use isac::geometry::Point;
 use isac::selection::{BranchAndBound, Candidates, Exhaustive, Selector, SubsetScore, binomial};
@@ -47,7 +49,7 @@ fn valid(c: &Candidates, subset: &[usize], k: usize) -> bool {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+    #![proptest_config(common::proptest_config(600))]
 
     #[test]
     fn branch_and_bound_equals_exhaustive((aps, q, k) in deployment()) {
@@ -64,6 +66,22 @@ proptest! {
             (a, b) => prop_assert!(false, "exhaustive {:?} vs branch-and-bound {:?}", a, b),
         }
     }
+}
+
+/// Found by the property test: weights spanning 10⁶² (the estimate 1 nm from two APs) made
+/// prefix sums of the weights absorb the small ones, so the bound pruned an optimal branch.
+#[test]
+fn weights_spanning_sixty_orders_of_magnitude_are_bounded_correctly() {
+    let mut aps = vec![Point::new(0.0, 0.0); 39];
+    aps[18] = Point::new(19.015388673531618, 54.75384716738291);
+    aps[30] = Point::new(0.0, 49.999999999);
+    aps[35] = Point::new(0.0, 50.000000000565315);
+    aps[36] = Point::new(0.0, 94.13637355460922);
+    aps[38] = Point::new(0.0, 49.99999999933543);
+    let c = Candidates::at(&aps, Point::new(0.0, 50.000000000565315));
+    let a = Exhaustive.select(&c, 5, TOL).unwrap();
+    assert_eq!(a, BranchAndBound.select(&c, 5, TOL).unwrap());
+    assert_eq!(a.subset, vec![0, 1, 2, 18, 30]);
 }
 
 #[test]

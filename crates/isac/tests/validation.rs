@@ -6,6 +6,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
 
+mod common;
+
 use isac::bounds::{crlb_range_complex, position_error_bound};
 use isac::channel::{Complex, Fading};
 use isac::deployment::Deployment;
@@ -285,7 +287,7 @@ mod estimator_exactness {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+        #![proptest_config(common::proptest_config(2000))]
 
         /// Without noise the multi-start WLS recovers the target of any non-degenerate 3-AP
         /// geometry (smallest angle ≥ 2°, target ≥ 1 m from every AP) to 1e-6 m.

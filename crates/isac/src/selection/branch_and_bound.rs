@@ -27,6 +27,11 @@ use std::cmp::Ordering;
 #[derive(Debug, Clone, Copy, Default)]
 pub struct BranchAndBound;
 
+/// Search nodes visited before the selector gives up with [`crate::Error::LimitExceeded`]. Random
+/// deployments need hundreds; only contrived inputs with massive exact ties (every AP at the
+/// same distance, K large) come near it.
+pub const MAX_NODES: u64 = 200_000_000;
+
 /// Pruning keeps branches whose bound is within this relative margin of the incumbent, so
 /// rounding in the bound can never cut an optimal (or tied) subset.
 const PRUNE_MARGIN: f64 = 1e-9;
@@ -51,6 +56,7 @@ impl Partial {
 enum Outcome {
     Done,
     NeedLongerPrefix,
+    TooManyNodes,
 }
 
 struct Search<'a> {
@@ -59,22 +65,25 @@ struct Search<'a> {
     tol: f64,
     /// Candidate indices by decreasing weight (the materialised prefix).
     order: &'a [usize],
-    /// Weights along `order`, and its prefix sums (`prefix[t] = Σ_{s<t} weight[s]`).
-    prefix: Vec<f64>,
+    /// Weights along `order` (decreasing).
+    weights: Vec<f64>,
     /// Upper bound of every weight outside the prefix.
     tail_weight: f64,
     chosen_idx: Vec<usize>,
     leaf: Vec<usize>,
     best: f64,
     best_subset: Vec<usize>,
+    nodes: u64,
 }
 
 impl Search<'_> {
-    /// Upper bound of the total weight of `r` candidates taken from positions ≥ `q`.
+    /// Upper bound of the total weight of `r` candidates taken from positions ≥ `q`: the sum
+    /// of the next `r` weights, added directly (prefix sums would absorb weights smaller than
+    /// 1e-16 of the largest, and the d⁻⁶ weights span far more than that).
     fn max_weight_from(&self, q: usize, r: usize) -> f64 {
-        let len = self.order.len();
+        let len = self.weights.len();
         let end = (q + r).min(len);
-        let inside = if q < len { self.prefix[end] - self.prefix[q] } else { 0.0 };
+        let inside: f64 = self.weights.get(q..end).map_or(0.0, |w| w.iter().sum());
         inside + (q + r - end.max(q)) as f64 * self.tail_weight
     }
 
@@ -83,6 +92,10 @@ impl Search<'_> {
         let depth = self.chosen_idx.len();
         let remaining = self.k - depth;
         for q in start..=(n - remaining) {
+            self.nodes += 1;
+            if self.nodes > MAX_NODES {
+                return Outcome::TooManyNodes;
+            }
             let lb = partial.bound(self.max_weight_from(q, remaining));
             if lb > self.best * (1.0 + PRUNE_MARGIN) {
                 break;
@@ -101,7 +114,7 @@ impl Search<'_> {
             self.chosen_idx.push(idx);
             let outcome = self.descend(q + 1, next);
             self.chosen_idx.pop();
-            if let Outcome::NeedLongerPrefix = outcome {
+            if !matches!(outcome, Outcome::Done) {
                 return outcome;
             }
         }
@@ -179,24 +192,20 @@ impl Selector for BranchAndBound {
         let mut order = Vec::with_capacity(len);
         loop {
             leading(c, len, &mut order);
-            let mut prefix = Vec::with_capacity(len + 1);
-            prefix.push(0.0);
-            for &i in &order {
-                let last = prefix[prefix.len() - 1];
-                prefix.push(last + c.w[i]);
-            }
+            let weights: Vec<f64> = order.iter().map(|&i| c.w[i]).collect();
             let tail_weight = if len < n { c.w[order[len - 1]] } else { 0.0 };
             let mut search = Search {
                 c,
                 k,
                 tol,
                 order: &order,
-                prefix,
+                weights,
                 tail_weight,
                 chosen_idx: Vec::with_capacity(k),
                 leaf: Vec::with_capacity(k),
                 best: f64::INFINITY,
                 best_subset: Vec::new(),
+                nodes: 0,
             };
             match search.descend(0, Partial::default()) {
                 Outcome::Done if search.best_subset.is_empty() => return Err(no_feasible(n, k)),
@@ -204,6 +213,11 @@ impl Selector for BranchAndBound {
                     return Ok(Selection { subset: search.best_subset, wgdop_sq_rel: search.best });
                 }
                 Outcome::NeedLongerPrefix => len = n.min(len * 4),
+                Outcome::TooManyNodes => {
+                    return Err(crate::Error::LimitExceeded(format!(
+                        "the subset search visited {MAX_NODES} nodes (N = {n}, K = {k}): the weights tie massively"
+                    )));
+                }
             }
         }
     }
