@@ -547,11 +547,16 @@ impl Experiment {
             for (name, v) in &values {
                 set_path(&mut overrides, name, v.clone())?;
             }
-            let describe = || values.iter().map(|(n, v)| format!("{n} = {v}")).collect::<Vec<_>>().join(", ");
-            let scenario =
-                scenario_from(&overrides).with_context(|| format!("at sweep point {}", describe()))?;
+            let describe = || {
+                if values.is_empty() {
+                    return "in [scenario]".to_string();
+                }
+                let at: Vec<String> = values.iter().map(|(n, v)| format!("{n} = {v}")).collect();
+                format!("at sweep point {}", at.join(", "))
+            };
+            let scenario = scenario_from(&overrides).with_context(describe)?;
             let spec = isac::montecarlo::PointSpec::new(scenario.clone(), methods.clone());
-            spec.validate().with_context(|| format!("at sweep point {}", describe()))?;
+            spec.validate().with_context(describe)?;
             let j_max = scenario.frame.j_max()?;
             points.push(Point { index, values, scenario, j_max });
         }

@@ -311,7 +311,8 @@ fn ranges(fig: &Figure) -> ((f64, f64), (f64, f64)) {
     ((x0, x1), (y0, y1))
 }
 
-fn colour(i: usize) -> RGBColor {
+/// Colour `i` of the palette shared by every plot (it repeats after ten).
+pub fn colour(i: usize) -> RGBColor {
     const C: [RGBColor; 10] = [
         RGBColor(0, 114, 189),
         RGBColor(217, 83, 25),

@@ -3,6 +3,7 @@
 
 use crate::experiment::Experiment;
 use crate::output::write_atomic;
+use crate::plot::colour;
 use anyhow::{Result, anyhow, bail};
 use isac::bounds::crlb_range_paper;
 use isac::deployment::Deployment;
@@ -33,18 +34,6 @@ struct Drawn {
     /// (AP position, d̂, σ) per report.
     rings: Vec<(usize, Point, f64, f64)>,
     estimate: Point,
-}
-
-fn colour(j: usize) -> RGBColor {
-    const C: [RGBColor; 6] = [
-        RGBColor(0, 114, 189),
-        RGBColor(217, 83, 25),
-        RGBColor(119, 172, 48),
-        RGBColor(126, 47, 142),
-        RGBColor(237, 177, 32),
-        RGBColor(77, 190, 238),
-    ];
-    C[j % C.len()]
 }
 
 /// The part of the circle (centre `c`, radius `r`) near the window centred at `w_c` with

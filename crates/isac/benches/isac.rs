@@ -34,30 +34,27 @@ mod selection {
     const EXACT: &[(usize, usize)] = &[(40, 3), (40, 4), (200, 3), (1000, 4), (10_000, 4)];
     const ENUMERABLE: &[(usize, usize)] = &[(40, 3), (40, 4), (200, 3)];
 
-    /// P1.1 at an estimate, including the weights and directions of all N candidates.
-    #[divan::bench(args = EXACT)]
-    fn branch_and_bound(bencher: Bencher, &(n, k): &(usize, usize)) {
+    fn bench_selector(bencher: Bencher, selector: &dyn Selector, n: usize, k: usize) {
         let cases = deployments(n);
         let mut c = Candidates::default();
         let mut i = 0;
         bencher.bench_local(|| {
             i = (i + 1) % cases.len();
             c.update(&cases[i].0, cases[i].1);
-            BranchAndBound.select(&c, k, TOL).unwrap()
+            selector.select(&c, k, TOL).unwrap()
         });
+    }
+
+    /// P1.1 at an estimate, including the weights and directions of all N candidates.
+    #[divan::bench(args = EXACT)]
+    fn branch_and_bound(bencher: Bencher, &(n, k): &(usize, usize)) {
+        bench_selector(bencher, &BranchAndBound, n, k);
     }
 
     /// The baseline: the paper's exhaustive search over all C(N, K) subsets.
     #[divan::bench(args = ENUMERABLE, sample_count = 20)]
     fn exhaustive(bencher: Bencher, &(n, k): &(usize, usize)) {
-        let cases = deployments(n);
-        let mut c = Candidates::default();
-        let mut i = 0;
-        bencher.bench_local(|| {
-            i = (i + 1) % cases.len();
-            c.update(&cases[i].0, cases[i].1);
-            Exhaustive.select(&c, k, TOL).unwrap()
-        });
+        bench_selector(bencher, &Exhaustive, n, k);
     }
 }
 

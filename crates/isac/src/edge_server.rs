@@ -260,6 +260,44 @@ struct Scratch {
     candidates: Candidates,
 }
 
+/// The edge server's state during one run of a method.
+struct RunState {
+    /// The plan of the next sensing occasion.
+    plan: SensingPlan,
+    /// The subset sensed before the current one (two-subset cycles).
+    before: Option<Vec<usize>>,
+    /// The last WLS estimate.
+    previous: Option<Point>,
+    /// Sum of the estimates so far (mean fusion).
+    sum: Point,
+    /// Degenerate events to charge to the next iteration (drawing its subset).
+    pending: Diagnostics,
+    scratch: Scratch,
+    out: Outcome,
+}
+
+impl RunState {
+    fn new(occasions: u32) -> Self {
+        RunState {
+            plan: SensingPlan { subset: Vec::new(), rbs_per_ap: 0 },
+            before: None,
+            previous: None,
+            sum: Point::default(),
+            pending: Diagnostics::default(),
+            scratch: Scratch::default(),
+            out: Outcome {
+                estimate: Point::default(),
+                iterations: 0,
+                converged_at: None,
+                cycled_at: None,
+                steps: Vec::with_capacity(occasions as usize),
+                diagnostics: Diagnostics::default(),
+                trace: Vec::new(),
+            },
+        }
+    }
+}
+
 impl EdgeServer<'_> {
     /// P1.1 at `estimate`: the WGDOP-optimal K-subset.
     pub fn select(&self, estimate: Point) -> Result<Selection> {
@@ -281,98 +319,100 @@ impl EdgeServer<'_> {
         rng: &mut R,
         record: bool,
     ) -> Result<Outcome> {
-        let mut pending = Diagnostics::default();
-        let mut scratch = Scratch::default();
         let occasions = method.max_occasions(j_max);
-        let mut plan = SensingPlan {
-            subset: self.random_subset(rng, &mut pending)?,
+        let mut run = RunState::new(occasions);
+        run.plan = SensingPlan {
+            subset: self.random_subset(rng, &mut run.pending)?,
             rbs_per_ap: method.rbs_per_occasion(j_max),
         };
-        let mut before: Option<Vec<usize>> = None;
-        let mut previous: Option<Point> = None;
-        let mut sum = Point::default();
-        let mut out = Outcome {
-            estimate: Point::default(),
-            iterations: 0,
-            converged_at: None,
-            cycled_at: None,
-            steps: Vec::with_capacity(occasions as usize),
-            diagnostics: Diagnostics::default(),
-            trace: Vec::new(),
-        };
         for j in 1..=occasions {
-            let subset = plan.subset.clone();
-            let sensed = record.then(|| plan.clone());
-            let mut diag = std::mem::take(&mut pending);
-            scratch.reports.clear();
-            world.sense(&plan, &mut scratch.reports);
-            diag.floored_reports += scratch.reports.iter().filter(|r| r.floored).count() as u32;
-            WlsEstimator::observations(self.aps, &scratch.reports, &mut scratch.observations)?;
-            let start = if method.warm_start && previous.is_some() {
-                StartKind::Previous
-            } else {
-                self.estimator.params.start
-            };
-            let est = self.estimator.estimate_observations(&scratch.observations, start, previous)?;
-            diag.singular_starts += est.singular_starts;
-            if est.best.stop != StopReason::Converged {
-                diag.wls_not_converged += 1;
-            }
-            previous = Some(est.position);
-            sum = sum + est.position;
+            let sensed = record.then(|| run.plan.clone());
+            let mut diag = std::mem::take(&mut run.pending);
+            let est = self.sense_and_estimate(method, world, &mut run, &mut diag)?;
+            run.previous = Some(est.position);
+            run.sum = run.sum + est.position;
             let fused = match method.fusion {
                 Fusion::Last => est.position,
-                Fusion::MeanOfIterations => sum * (1.0 / j as f64),
+                Fusion::MeanOfIterations => run.sum * (1.0 / j as f64),
             };
-            out.iterations = j;
-
-            let mut selection = None;
-            let mut stop = false;
-            match method.planning {
-                Planning::Wgdop => {
-                    scratch.candidates.update(self.aps, est.position);
-                    match self.selector.select(&scratch.candidates, self.k, self.full_rank_tol) {
-                        Ok(sel) => {
-                            if sel.subset == plan.subset {
-                                out.converged_at = Some(j);
-                                stop = true;
-                            } else {
-                                if out.cycled_at.is_none() && before.as_ref() == Some(&sel.subset) {
-                                    out.cycled_at = Some(j);
-                                }
-                                before = Some(std::mem::replace(&mut plan.subset, sel.subset.clone()));
-                            }
-                            selection = Some(sel);
-                        }
-                        Err(Error::NoFeasibleSubset(_)) => {
-                            diag.no_feasible_subset += 1;
-                            stop = true;
-                        }
-                        Err(e) => return Err(e),
-                    }
-                }
+            run.out.iterations = j;
+            let subset = run.plan.subset.clone();
+            let (selection, stop) = match method.planning {
+                Planning::Wgdop => self.next_by_wgdop(&mut run, est.position, j, &mut diag)?,
                 Planning::RandomEachIteration if j < occasions => {
-                    before =
-                        Some(std::mem::replace(&mut plan.subset, self.random_subset(rng, &mut pending)?));
+                    let next = self.random_subset(rng, &mut run.pending)?;
+                    run.before = Some(std::mem::replace(&mut run.plan.subset, next));
+                    (None, false)
                 }
-                Planning::RandomEachIteration | Planning::SingleShot => {}
-            }
-            out.diagnostics.add(&diag);
-            out.steps.push(Step { subset, estimate: est.position, fused, diagnostics: diag });
+                Planning::RandomEachIteration | Planning::SingleShot => (None, false),
+            };
+            run.out.diagnostics.add(&diag);
+            run.out.steps.push(Step { subset, estimate: est.position, fused, diagnostics: diag });
             if let Some(plan) = sensed {
-                out.trace.push(IterationTrace {
-                    plan,
-                    reports: scratch.reports.clone(),
-                    estimate: est,
-                    selection,
-                });
+                let reports = run.scratch.reports.clone();
+                run.out.trace.push(IterationTrace { plan, reports, estimate: est, selection });
             }
             if stop {
                 break;
             }
         }
-        out.estimate = out.steps.last().map_or(Point::default(), |s| s.fused);
-        Ok(out)
+        run.out.estimate = run.out.steps.last().map_or(Point::default(), |s| s.fused);
+        Ok(run.out)
+    }
+
+    /// One sensing occasion of the current plan and its WLS solution (P2).
+    fn sense_and_estimate<W: RangeSource>(
+        &self,
+        method: &Method,
+        world: &mut W,
+        run: &mut RunState,
+        diag: &mut Diagnostics,
+    ) -> Result<Estimate> {
+        let scratch = &mut run.scratch;
+        scratch.reports.clear();
+        world.sense(&run.plan, &mut scratch.reports);
+        diag.floored_reports += scratch.reports.iter().filter(|r| r.floored).count() as u32;
+        WlsEstimator::observations(self.aps, &scratch.reports, &mut scratch.observations)?;
+        let start = if method.warm_start && run.previous.is_some() {
+            StartKind::Previous
+        } else {
+            self.estimator.params.start
+        };
+        let est = self.estimator.estimate_observations(&scratch.observations, start, run.previous)?;
+        diag.singular_starts += est.singular_starts;
+        if est.best.stop != StopReason::Converged {
+            diag.wls_not_converged += 1;
+        }
+        Ok(est)
+    }
+
+    /// Algorithm 1's next subset: the WGDOP argmin at `estimate`. Returns the selection and
+    /// whether the run stops (the subset repeated, or none is feasible).
+    fn next_by_wgdop(
+        &self,
+        run: &mut RunState,
+        estimate: Point,
+        j: u32,
+        diag: &mut Diagnostics,
+    ) -> Result<(Option<Selection>, bool)> {
+        run.scratch.candidates.update(self.aps, estimate);
+        let sel = match self.selector.select(&run.scratch.candidates, self.k, self.full_rank_tol) {
+            Ok(sel) => sel,
+            Err(Error::NoFeasibleSubset(_)) => {
+                diag.no_feasible_subset += 1;
+                return Ok((None, true));
+            }
+            Err(e) => return Err(e),
+        };
+        if sel.subset == run.plan.subset {
+            run.out.converged_at = Some(j);
+            return Ok((Some(sel), true));
+        }
+        if run.out.cycled_at.is_none() && run.before.as_ref() == Some(&sel.subset) {
+            run.out.cycled_at = Some(j);
+        }
+        run.before = Some(std::mem::replace(&mut run.plan.subset, sel.subset.clone()));
+        Ok((Some(sel), false))
     }
 
     fn random_subset<R: Rng>(&self, rng: &mut R, diag: &mut Diagnostics) -> Result<Vec<usize>> {

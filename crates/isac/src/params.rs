@@ -252,13 +252,21 @@ impl FrameParams {
         self.budget_ms.unwrap_or(self.frame_ms)
     }
 
-    /// J_max: given directly, or eq. (1), ⌊T_c / (T_s + T_L)⌋. Zero is an error.
+    /// J_max: given directly, or eq. (1), ⌊T_c / (T_s + T_L)⌋. Zero is an error, and so is
+    /// more than [`MAX_ITERATIONS`].
     pub fn j_max(&self) -> Result<u32> {
         if let Some(j) = self.j_max {
-            check::at_least("frame.j_max", j as u64, 1)?;
+            check::within("frame.j_max", j as u64, 1, MAX_ITERATIONS as u64)?;
             return Ok(j);
         }
         let j = crate::frame::max_iterations(self.budget(), self.sensing_ms, self.feedback_ms);
+        if j > MAX_ITERATIONS {
+            return Err(Error::invalid(
+                "frame.budget_ms",
+                self.budget(),
+                format!("gives J_max = {j} sensing iterations, more than {MAX_ITERATIONS}"),
+            ));
+        }
         if j == 0 {
             return Err(Error::invalid(
                 "frame.budget_ms",
@@ -408,10 +416,10 @@ impl Scenario {
     /// Checks every parameter; the error names the first offending one.
     pub fn validate(&self) -> Result<()> {
         let d = &self.deployment;
-        check::at_least("deployment.n_aps", d.n_aps as u64, 1)?;
+        check::within("deployment.n_aps", d.n_aps as u64, 1, MAX_APS)?;
         check::positive("deployment.area_width_m", d.area_width_m)?;
         check::positive("deployment.area_height_m", d.area_height_m)?;
-        check::at_least("deployment.users_per_ap", d.users_per_ap as u64, 1)?;
+        check::within("deployment.users_per_ap", d.users_per_ap as u64, 1, 10_000)?;
         check::non_negative("deployment.user_radius_min_m", d.user_radius_min_m)?;
         check::positive("deployment.user_radius_max_m", d.user_radius_max_m)?;
         if d.user_radius_max_m < d.user_radius_min_m {
@@ -443,7 +451,7 @@ impl Scenario {
 
         let c = &self.channel;
         check::non_negative("channel.rician_k", c.rician_k)?;
-        check::at_least("channel.antennas", c.antennas as u64, 1)?;
+        check::within("channel.antennas", c.antennas as u64, 1, 1_000_000)?;
 
         self.frame.validate()?;
         let grid_bw = self.frame.n_rb as f64 * self.frame.subcarriers_per_rb as f64 * r.subcarrier_spacing_hz;
@@ -492,6 +500,12 @@ impl Scenario {
         Ok(())
     }
 }
+
+/// Largest J_max accepted.
+pub const MAX_ITERATIONS: u32 = 100_000;
+
+/// Largest N accepted.
+pub const MAX_APS: u64 = 1_000_000;
 
 /// Largest number of subsets the exhaustive selector accepts.
 pub const EXHAUSTIVE_LIMIT: f64 = 1e10;
