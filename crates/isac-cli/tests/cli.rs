@@ -411,6 +411,12 @@ mod edge_server_on_reports {
                 "reports[2].ap = 9",
             ),
             ("e.json", "{\"aps\": [}".to_string(), "line 1 column"),
+            // found by fuzzing: a finite but absurd range gave an infinite sigma
+            (
+                "g.csv",
+                csv.replacen("110.45361", "1777777777777777777777777777777710.45361", 1),
+                "must lie in [1e-6, 1e9] m",
+            ),
             (
                 "f.json",
                 std::fs::read_to_string(example("reports.json")).unwrap().replacen(
