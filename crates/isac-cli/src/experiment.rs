@@ -449,8 +449,8 @@ pub fn check_parameter_path(path: &str) -> Result<()> {
     bail!("`{path}` is a section, not a parameter")
 }
 
-/// Adds a "did you mean" to serde's `unknown field` messages of the experiment file.
-fn with_suggestion(message: &str) -> String {
+/// Adds a "did you mean" to serde's `unknown field` and `unknown variant` messages.
+pub fn with_suggestion(message: &str) -> String {
     let Some(rest) =
         message.split("unknown field `").nth(1).or_else(|| message.split("unknown variant `").nth(1))
     else {
@@ -512,6 +512,9 @@ impl Experiment {
             let hint = nearest(name, swept.iter().copied())
                 .map(|v| format!("; did you mean `{v}`?"))
                 .unwrap_or_default();
+            if swept.is_empty() {
+                bail!("{place}: `{name}` is not a swept parameter (this file sweeps nothing)");
+            }
             bail!("{place}: `{name}` is not a swept parameter (swept: {}){hint}", swept.join(", "))
         };
         for p in &file.plots {

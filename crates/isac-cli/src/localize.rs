@@ -72,6 +72,8 @@ pub struct Localization {
     pub next_subset: Vec<usize>,
     /// Its WGDOP, m.
     pub next_wgdop_m: f64,
+    /// Things the user should know (e.g. an ambiguous geometry).
+    pub warnings: Vec<String>,
 }
 
 /// A 1-σ error ellipse.
@@ -154,7 +156,12 @@ fn parse_csv(text: &str) -> Result<Input> {
 }
 
 fn parse(text: &str, csv: bool) -> Result<Input> {
-    if csv { parse_csv(text) } else { Ok(serde_json::from_str(text)?) }
+    if csv {
+        parse_csv(text)
+    } else {
+        serde_json::from_str(text)
+            .map_err(|e| anyhow!("{}", crate::experiment::with_suggestion(&e.to_string())))
+    }
 }
 
 /// Shortest range a report may give, m.
@@ -269,6 +276,17 @@ pub fn localize_text(text: &str, csv: bool, k: Option<usize>) -> Result<Localiza
     }
     let det = fim.det();
     let cov = (det > 1e-12 * fim.trace().powi(2)).then(|| fim.inverse_with_det(det));
+    let mut warnings = Vec::new();
+    let reporting: Vec<usize> = (0..reports.len()).collect();
+    let anchors: Vec<Point> = reports.iter().map(|r| input.aps[r.ap]).collect();
+    if !isac::selection::spans_plane(&anchors, &reporting, scenario.selection.full_rank_rel_tol) {
+        warnings.push(
+            "the reporting APs are collinear: the position is ambiguous (its mirror image across their line fits as well)".into(),
+        );
+    }
+    if cov.is_none() {
+        warnings.push("the Fisher information is singular at the estimate: no covariance".into());
+    }
     let selection = server.select(q)?;
     let samples = reports.iter().map(|r| r.samples).max().unwrap_or(1);
     let next_wgdop_m = Candidates::at(&input.aps, q).wgdop_m(selection.wgdop_sq_rel, &link, samples);
@@ -284,7 +302,13 @@ pub fn localize_text(text: &str, csv: bool, k: Option<usize>) -> Result<Localiza
         residuals,
         next_subset: selection.subset,
         next_wgdop_m,
+        warnings,
     })
+}
+
+/// A length with four decimals, or in scientific notation below a millimetre.
+fn length(x: f64) -> String {
+    if x != 0.0 && x.abs() < 1e-3 { format!("{x:.3e}") } else { format!("{x:.4}") }
 }
 
 /// Human-readable text of a localization.
@@ -300,8 +324,10 @@ pub fn text(l: &Localization) -> String {
                 c[0][0], c[0][1], c[1][0], c[1][1]
             );
             s += &format!(
-                "1-sigma error ellipse: {:.4} m x {:.4} m, major axis at {:.1} deg from x\n",
-                e.major_m, e.minor_m, e.angle_deg
+                "1-sigma error ellipse: {} m x {} m, major axis at {:.1} deg from x\n",
+                length(e.major_m),
+                length(e.minor_m),
+                e.angle_deg
             );
         }
         _ => s += "covariance: singular geometry (the directions to the APs are parallel)\n",
@@ -322,6 +348,9 @@ pub fn text(l: &Localization) -> String {
         "next subset (WGDOP-optimal at the estimate): {:?}, WGDOP {:.4} m\n",
         l.next_subset, l.next_wgdop_m
     );
+    for w in &l.warnings {
+        s += &format!("warning: {w}\n");
+    }
     s
 }
 

@@ -394,6 +394,23 @@ mod edge_server_on_reports {
     }
 
     #[test]
+    fn collinear_reporting_aps_are_flagged_as_ambiguous() {
+        let dir = temp_dir("collinear");
+        let f = dir.join("c.json");
+        let body = r#"{"aps": [{"x": 0, "y": 0}, {"x": 50, "y": 0}, {"x": 100, "y": 0}, {"x": 50, "y": 80}],
+            "reports": [{"ap": 0, "range_m": 58.31, "samples": 168}, {"ap": 1, "range_m": 30.0, "samples": 168},
+                        {"ap": 2, "range_m": 58.31, "samples": 168}]}"#;
+        std::fs::write(&f, body).unwrap();
+        let out = isac(&["localize", f.to_str().unwrap(), "--json"]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let warnings = v["warnings"].as_array().unwrap();
+        assert!(warnings.iter().any(|w| w.as_str().unwrap().contains("collinear")), "{warnings:?}");
+        // the estimate is one of the two mirror images (50, ±30)
+        assert!((v["estimate"]["y"].as_f64().unwrap().abs() - 30.0).abs() < 0.05);
+    }
+
+    #[test]
     fn malformed_reports_name_the_line_or_field() {
         let dir = temp_dir("badreports");
         let csv = std::fs::read_to_string(example("reports.csv")).unwrap();

@@ -23,7 +23,7 @@ mod random;
 
 pub use branch_and_bound::BranchAndBound;
 pub use exhaustive::Exhaustive;
-pub use random::{random_subset, random_subset_attempts};
+pub use random::{random_subset, random_subset_attempts, spans_plane};
 
 use crate::error::{Error, Result};
 use crate::geometry::Point;
