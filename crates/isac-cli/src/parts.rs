@@ -7,11 +7,11 @@
 //! so merged statistics are bit-identical to those of an unsharded run.
 
 use crate::experiment::Experiment;
-use crate::output::write_atomic;
 use anyhow::{Context, Result, bail};
 use isac::montecarlo::PointResult;
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
+use std::io::Write;
 use std::path::Path;
 
 /// Format tag of the header.
@@ -77,12 +77,22 @@ pub fn shard_range(trials: u64, i: u64, n: u64) -> Range<u64> {
     at(i)..at(i + 1)
 }
 
-/// Writes a part file atomically.
+/// Writes a part file atomically (a temporary file in the same directory, then a rename),
+/// streaming the results so that they are not copied in memory.
 pub fn write(path: &Path, header: &Header, results: &[PointResult]) -> Result<()> {
-    let mut bytes = serde_json::to_vec(header)?;
-    bytes.push(b'\n');
-    bytes.extend(postcard::to_stdvec(results).context("encoding the results")?);
-    write_atomic(path, &bytes)
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    let file = std::fs::File::create(&tmp).with_context(|| format!("writing {}", tmp.display()))?;
+    let mut out = std::io::BufWriter::new(file);
+    serde_json::to_writer(&mut out, header)?;
+    out.write_all(b"\n")?;
+    let mut out = postcard::to_io(results, out).context("encoding the results")?;
+    out.flush()?;
+    drop(out);
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    Ok(())
 }
 
 /// Reads a part file.
