@@ -10,8 +10,8 @@ use crate::experiment::Experiment;
 use anyhow::{Context, Result, bail};
 use isac::montecarlo::PointResult;
 use serde::{Deserialize, Serialize};
-use std::ops::Range;
 use std::io::Write;
+use std::ops::Range;
 use std::path::Path;
 
 /// Format tag of the header.
@@ -91,7 +91,8 @@ pub fn write(path: &Path, header: &Header, results: &[PointResult]) -> Result<()
     let mut out = postcard::to_io(results, out).context("encoding the results")?;
     out.flush()?;
     drop(out);
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
     Ok(())
 }
 
