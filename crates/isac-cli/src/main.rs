@@ -440,8 +440,7 @@ fn produce(
         written.extend([csv, json]);
         for plot in plot::default_plots(exp, outcomes) {
             let fig = plot::figure(exp, &plot, outcomes).map_err(bad_input)?;
-            plot::write(&fig, dir, &plot.name)?;
-            written.extend([dir.join(format!("{}.svg", plot.name)), dir.join(format!("{}.png", plot.name))]);
+            written.extend(plot::write(&fig, dir, &plot.name)?);
         }
         return Ok(written);
     }
@@ -461,13 +460,8 @@ fn produce(
         write_atomic(&csv_path, csv.as_bytes())?;
         let json_path = dir.join(format!("{}.json", plot.name));
         write_atomic(&json_path, output::sidecar(prov, &plot.name, Some(plot))?.as_bytes())?;
-        plot::write(&fig, dir, &plot.name)?;
-        written.extend([
-            csv_path,
-            json_path,
-            dir.join(format!("{}.svg", plot.name)),
-            dir.join(format!("{}.png", plot.name)),
-        ]);
+        written.extend([csv_path, json_path]);
+        written.extend(plot::write(&fig, dir, &plot.name)?);
     }
     Ok(written)
 }

@@ -3,6 +3,7 @@
 use crate::experiment::Experiment;
 use crate::runner::PointOutcome;
 use anyhow::{Context, Result};
+use isac::frame::effective_sum_rate;
 use isac::montecarlo::CellSummary;
 use serde_json::json;
 use std::fmt::Write as _;
@@ -56,7 +57,7 @@ pub fn metric(o: &PointOutcome, c: &CellSummary, name: &str) -> Option<Value> {
             let s = o.sum_rate.as_ref()?;
             Value { value: s.mean, ci: Some((s.ci90_lo, s.ci90_hi)) }
         }
-        "effective_sum_rate" => Value::exact(o.sum_rate.as_ref()?.mean * (1.0 - c.loss_reserved)),
+        "effective_sum_rate" => Value::exact(effective_sum_rate(o.sum_rate.as_ref()?.mean, c.loss_reserved)),
         "peb_mean" if c.peb_mean > 0.0 => Value::exact(c.peb_mean),
         _ => return None,
     })
@@ -74,16 +75,26 @@ fn csv_field(s: &str) -> String {
     if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() }
 }
 
-/// Writes `contents` to `path` atomically (temporary file in the same directory, then rename).
-pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
+/// Writes `path` atomically: `write` fills a temporary file in the same directory (named
+/// `.tmp<pid>.<name>`, so that its extension is the target's), which is then renamed over
+/// `path`. A reader never sees a half-written file.
+pub fn write_atomic_with(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    std::fs::write(&tmp, contents).with_context(|| format!("writing {}", tmp.display()))?;
+    let tmp = dir.join(format!(".tmp{}.{name}", std::process::id()));
+    if let Err(e) = write(&tmp) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e.context(format!("writing {}", tmp.display())));
+    }
     std::fs::rename(&tmp, path)
         .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
     Ok(())
+}
+
+/// Writes `contents` to `path` atomically (see [`write_atomic_with`]).
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
+    write_atomic_with(path, |tmp| Ok(std::fs::write(tmp, contents)?))
 }
 
 /// The columns of the per-point table, after the swept parameters.
@@ -118,28 +129,37 @@ const STAT_COLUMNS: &[&str] = &[
     "collinear_redraws",
 ];
 
-/// One row per point × method with every statistic.
-pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
+/// The header line of a table: the point index, the swept parameters, then `columns`.
+fn header_line(exp: &Experiment, columns: &[&str]) -> String {
     let swept = exp.swept();
-    let mut out = String::new();
     let header: Vec<&str> = ["point"]
         .into_iter()
         .chain(swept.iter().map(String::as_str))
-        .chain(STAT_COLUMNS.iter().copied())
+        .chain(columns.iter().copied())
         .collect();
-    out.push_str(&header.join(","));
-    out.push('\n');
+    format!("{}\n", header.join(","))
+}
+
+/// The first fields of a point's rows: its index and its swept values.
+fn point_fields(o: &PointOutcome) -> Vec<String> {
+    let mut row = vec![o.point.index.to_string()];
+    row.extend(o.point.values.iter().map(|(_, v)| csv_field(&value_text(v))));
+    row
+}
+
+/// One row per point × method with every statistic.
+pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
+    let mut out = header_line(exp, STAT_COLUMNS);
     for o in outcomes {
         for c in &o.cells {
-            let mut row: Vec<String> = vec![o.point.index.to_string()];
-            row.extend(o.point.values.iter().map(|(_, v)| csv_field(&value_text(v))));
+            let mut row = point_fields(o);
             let e = &c.error;
             let (sr, sr_lo, sr_hi, sr_eff) = match &o.sum_rate {
                 Some(s) => (
                     s.mean.to_string(),
                     s.ci90_lo.to_string(),
                     s.ci90_hi.to_string(),
-                    (s.mean * (1.0 - c.loss_reserved)).to_string(),
+                    effective_sum_rate(s.mean, c.loss_reserved).to_string(),
                 ),
                 None => Default::default(),
             };
@@ -183,21 +203,13 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
 
 /// The CDF of iterations to convergence, one row per point × method × iteration count.
 pub fn iterations_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
-    let swept = exp.swept();
-    let mut out = String::new();
-    let header: Vec<&str> = ["point"]
-        .into_iter()
-        .chain(swept.iter().map(String::as_str))
-        .chain(["j_max", "method", "trials", "iterations", "converged", "cdf", "not_converged"])
-        .collect();
-    out.push_str(&header.join(","));
-    out.push('\n');
+    let columns = ["j_max", "method", "trials", "iterations", "converged", "cdf", "not_converged"];
+    let mut out = header_line(exp, &columns);
     for o in outcomes {
         for c in &o.cells {
             let cdf = c.iterations.cdf();
             for (j, (&count, p)) in c.iterations.converged.iter().zip(cdf).enumerate() {
-                let mut row: Vec<String> = vec![o.point.index.to_string()];
-                row.extend(o.point.values.iter().map(|(_, v)| csv_field(&value_text(v))));
+                let mut row = point_fields(o);
                 row.extend([
                     c.j_max.to_string(),
                     csv_field(&c.method),

@@ -7,6 +7,7 @@
 //! so merged statistics are bit-identical to those of an unsharded run.
 
 use crate::experiment::Experiment;
+use crate::output::write_atomic_with;
 use anyhow::{Context, Result, bail};
 use isac::montecarlo::PointResult;
 use serde::{Deserialize, Serialize};
@@ -77,23 +78,15 @@ pub fn shard_range(trials: u64, i: u64, n: u64) -> Range<u64> {
     at(i)..at(i + 1)
 }
 
-/// Writes a part file atomically (a temporary file in the same directory, then a rename),
-/// streaming the results so that they are not copied in memory.
+/// Writes a part file atomically, streaming the results so that they are not copied in memory.
 pub fn write(path: &Path, header: &Header, results: &[PointResult]) -> Result<()> {
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let file = std::fs::File::create(&tmp).with_context(|| format!("writing {}", tmp.display()))?;
-    let mut out = std::io::BufWriter::new(file);
-    serde_json::to_writer(&mut out, header)?;
-    out.write_all(b"\n")?;
-    let mut out = postcard::to_io(results, out).context("encoding the results")?;
-    out.flush()?;
-    drop(out);
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-    Ok(())
+    write_atomic_with(path, |tmp| {
+        let mut out = std::io::BufWriter::new(std::fs::File::create(tmp)?);
+        serde_json::to_writer(&mut out, header)?;
+        out.write_all(b"\n")?;
+        postcard::to_io(results, out).context("encoding the results")?.flush()?;
+        Ok(())
+    })
 }
 
 /// Reads a part file.

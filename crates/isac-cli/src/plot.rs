@@ -1,7 +1,7 @@
 //! SVG and PNG plots in the paper's layout, rendered with an embedded font (no system fonts).
 
 use crate::experiment::{Experiment, PlotEntry, PlotKind, matches};
-use crate::output::{metric, value_text, write_atomic};
+use crate::output::{metric, value_text, write_atomic, write_atomic_with};
 use crate::runner::PointOutcome;
 use anyhow::{Result, anyhow, bail};
 use plotters::coord::Shift;
@@ -446,15 +446,11 @@ pub fn svg(fig: &Figure) -> Result<String> {
     Ok(buf)
 }
 
-/// Writes the figure as `<stem>.svg` and `<stem>.png`.
-pub fn write(fig: &Figure, dir: &Path, stem: &str) -> Result<()> {
-    write_atomic(&dir.join(format!("{stem}.svg")), svg(fig)?.as_bytes())?;
-    let png = dir.join(format!("{stem}.png"));
-    let tmp = dir.join(format!(".tmp{}.{stem}.png", std::process::id()));
-    {
-        let root = BitMapBackend::new(&tmp, SIZE).into_drawing_area();
-        draw_any(&root, fig)?;
-    }
-    std::fs::rename(&tmp, &png).map_err(|e| anyhow!("renaming {}: {e}", tmp.display()))?;
-    Ok(())
+/// Writes the figure as `<stem>.svg` and `<stem>.png` in `dir`; returns both paths.
+pub fn write(fig: &Figure, dir: &Path, stem: &str) -> Result<Vec<std::path::PathBuf>> {
+    let svg_path = dir.join(format!("{stem}.svg"));
+    write_atomic(&svg_path, svg(fig)?.as_bytes())?;
+    let png_path = dir.join(format!("{stem}.png"));
+    write_atomic_with(&png_path, |tmp| draw_any(&BitMapBackend::new(tmp, SIZE).into_drawing_area(), fig))?;
+    Ok(vec![svg_path, png_path])
 }

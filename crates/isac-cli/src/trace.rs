@@ -2,7 +2,7 @@
 //! the range annuli d̂ ± √CRLB~ of every iteration and the estimates moving to the target.
 
 use crate::experiment::Experiment;
-use crate::output::write_atomic;
+use crate::output::{write_atomic, write_atomic_with};
 use crate::plot::colour;
 use anyhow::{Result, anyhow, bail};
 use isac::bounds::crlb_range_paper;
@@ -260,12 +260,9 @@ pub fn trace(
     let svg_path = dir.join(format!("{stem}.svg"));
     write_atomic(&svg_path, svg.as_bytes())?;
     let png_path = dir.join(format!("{stem}.png"));
-    let tmp = dir.join(format!(".tmp{}.{stem}.png", std::process::id()));
-    {
-        let root = BitMapBackend::new(&tmp, SIZE).into_drawing_area();
-        draw(&root, &title, &d, &its, area, &legend)?;
-    }
-    std::fs::rename(&tmp, &png_path)?;
+    write_atomic_with(&png_path, |tmp| {
+        draw(&BitMapBackend::new(tmp, SIZE).into_drawing_area(), &title, &d, &its, area, &legend)
+    })?;
     let doc = json!({
         "seed": seed, "trial": trial, "method": m, "scenario": s,
         "aps": d.aps, "target": d.target,
