@@ -367,7 +367,7 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
             let outcomes = runner::summarise(exp, &groups, &results);
             let prov = Provenance { exp, trials, seed, threads, elapsed_s, command: command.clone() };
             written = produce(&args.out, &prov, job.plots.as_deref(), &outcomes)?;
-            sections.push((exp, outcomes, elapsed_s, seed, trials));
+            sections.push(report::Section { exp, outcomes, elapsed_s, seed, trials });
         }
         for k in 0..groups.len() {
             let _ = std::fs::remove_file(checkpoint_path(&args.out, &header, k));
@@ -399,26 +399,16 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
     Ok(())
 }
 
-type Section<'a> = (&'a Experiment, Vec<runner::PointOutcome>, f64, u64, u64);
-
-fn write_report(out: &Path, sections: &[Section<'_>], threads: usize, command: &[String]) -> Result<()> {
-    let secs: Vec<report::Section<'_>> = sections
-        .iter()
-        .map(|(exp, outcomes, t, _, _)| report::Section { exp, outcomes, elapsed_s: *t })
-        .collect();
-    let trials: Vec<String> = sections.iter().map(|s| s.4.to_string()).collect();
-    let seeds: Vec<String> = sections.iter().map(|s| s.3.to_string()).collect();
-    let md = report::markdown(&secs, &unique(&trials), &unique(&seeds), threads, &command.join(" "));
+fn write_report(
+    out: &Path,
+    sections: &[report::Section<'_>],
+    threads: usize,
+    command: &[String],
+) -> Result<()> {
     let path = out.join("report.md");
-    write_atomic(&path, md.as_bytes())?;
+    write_atomic(&path, report::markdown(sections, threads, &command.join(" ")).as_bytes())?;
     println!("  wrote {}", path.display());
     Ok(())
-}
-
-fn unique(values: &[String]) -> String {
-    let mut v = values.to_vec();
-    v.dedup();
-    v.join("/")
 }
 
 /// Writes every output of one experiment: per-plot CSV/JSON/SVG/PNG, or, for an experiment
@@ -488,8 +478,7 @@ fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display())).map_err(bad_input)?;
     let command: Vec<String> = std::env::args().collect();
-    let mut sections = Vec::new();
-    let mut keep = Vec::new();
+    let mut merged_experiments = Vec::new();
     for (first, mut list) in by_experiment {
         list.sort_by_key(|(h, _)| h.shard);
         let shards: Vec<u64> = list.iter().map(|(h, _)| h.shard).collect();
@@ -523,23 +512,33 @@ fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
         }
         let results: Vec<_> = merged.into_iter().flatten().collect();
         let outcomes = runner::summarise(&exp, &groups, &results);
-        keep.push((exp, outcomes, first.seed, first.trials, first.plots.clone()));
+        merged_experiments.push((exp, outcomes, first));
     }
-    for (exp, outcomes, seed, trials, plots) in &keep {
+    for (exp, outcomes, first) in &merged_experiments {
+        let elapsed_s = started.elapsed().as_secs_f64();
         let prov = Provenance {
             exp,
-            trials: *trials,
-            seed: *seed,
+            trials: first.trials,
+            seed: first.seed,
             threads: 0,
-            elapsed_s: started.elapsed().as_secs_f64(),
+            elapsed_s,
             command: command.clone(),
         };
-        for w in produce(out, &prov, plots.as_deref(), outcomes)? {
+        for w in produce(out, &prov, first.plots.as_deref(), outcomes)? {
             println!("  wrote {}", w.display());
         }
-        sections.push((exp, outcomes.clone(), prov.elapsed_s, *seed, *trials));
     }
-    if keep.iter().any(|(e, ..)| !e.file.paper.is_empty()) {
+    if merged_experiments.iter().any(|(e, ..)| !e.file.paper.is_empty()) {
+        let sections: Vec<report::Section<'_>> = merged_experiments
+            .iter()
+            .map(|(exp, outcomes, first)| report::Section {
+                exp,
+                outcomes: outcomes.clone(),
+                elapsed_s: started.elapsed().as_secs_f64(),
+                seed: first.seed,
+                trials: first.trials,
+            })
+            .collect();
         write_report(out, &sections, 0, &command)?;
     }
     Ok(())

@@ -50,8 +50,14 @@ pub struct Row {
     pub relation: Relation,
 }
 
+/// Whether a metric is a fraction (printed in percent).
+fn metric_is_fraction(metric: &str) -> bool {
+    metric.starts_with("loss")
+}
+
+/// Whether a quote's numbers are fractions: a fraction metric, or a relative reduction.
 fn is_fraction(metric: &str, relation: Relation) -> bool {
-    metric.starts_with("loss") || matches!(relation, Relation::Reduction | Relation::ReductionAtLeast)
+    metric_is_fraction(metric) || matches!(relation, Relation::Reduction | Relation::ReductionAtLeast)
 }
 
 fn fmt_number(x: f64, fraction: bool) -> String {
@@ -240,22 +246,35 @@ fn quote_rows(q: &PaperQuote, outcomes: &[PointOutcome]) -> Vec<(Row, String, f6
     rows
 }
 
-fn metric_is_fraction(metric: &str) -> bool {
-    metric.starts_with("loss")
-}
-
-/// One experiment's section of the report.
+/// One experiment's section of the report: its results and how they were run.
 pub struct Section<'a> {
     /// The experiment.
     pub exp: &'a Experiment,
     /// Its results.
-    pub outcomes: &'a [PointOutcome],
+    pub outcomes: Vec<PointOutcome>,
     /// Its wall time, s.
     pub elapsed_s: f64,
+    /// The seed it ran with.
+    pub seed: u64,
+    /// Trials per point.
+    pub trials: u64,
+}
+
+/// The distinct values of `values`, in order, joined by `/`.
+fn distinct(values: impl Iterator<Item = u64>) -> String {
+    let mut v: Vec<u64> = Vec::new();
+    for x in values {
+        if !v.contains(&x) {
+            v.push(x);
+        }
+    }
+    v.iter().map(u64::to_string).collect::<Vec<_>>().join("/")
 }
 
 /// The whole `report.md`.
-pub fn markdown(sections: &[Section<'_>], trials: &str, seed: &str, threads: usize, command: &str) -> String {
+pub fn markdown(sections: &[Section<'_>], threads: usize, command: &str) -> String {
+    let trials = distinct(sections.iter().map(|s| s.trials));
+    let seed = distinct(sections.iter().map(|s| s.seed));
     let mut md = String::new();
     let _ = writeln!(md, "# Paper vs. reproduction\n");
     let _ = writeln!(
@@ -274,7 +293,7 @@ pub fn markdown(sections: &[Section<'_>], trials: &str, seed: &str, threads: usi
     );
     let mut all: Vec<Row> = Vec::new();
     for s in sections {
-        let rows = rows(s.exp, s.outcomes);
+        let rows = rows(s.exp, &s.outcomes);
         if rows.is_empty() {
             continue;
         }
