@@ -19,7 +19,7 @@
 
 use crate::experiment::scenario_from;
 use anyhow::{Context, Result, anyhow, bail};
-use isac::bounds::crlb_range_complex;
+use isac::bounds::{crlb_range_complex, invertible, range_fisher_information};
 use isac::edge_server::EdgeServer;
 use isac::estimation::WlsEstimator;
 use isac::geometry::{Point, Sym2};
@@ -209,13 +209,8 @@ fn reports(input: &Input, s: &Scenario) -> Result<Vec<RangeReport>> {
 }
 
 fn ellipse(cov: &Sym2) -> Ellipse {
-    let half_tr = 0.5 * cov.trace();
-    let r = (0.5 * (cov.xx - cov.yy)).hypot(cov.xy);
-    Ellipse {
-        major_m: (half_tr + r).max(0.0).sqrt(),
-        minor_m: (half_tr - r).max(0.0).sqrt(),
-        angle_deg: 0.5 * (2.0 * cov.xy).atan2(cov.xx - cov.yy).to_degrees(),
-    }
+    let (major, minor, angle) = cov.eigen();
+    Ellipse { major_m: major.max(0.0).sqrt(), minor_m: minor.max(0.0).sqrt(), angle_deg: angle.to_degrees() }
 }
 
 /// Localizes the reports in the file `path` (CSV when it ends in `.csv`, JSON otherwise);
@@ -257,25 +252,24 @@ pub fn localize_text(text: &str, csv: bool, k: Option<usize>) -> Result<Localiza
     let est = server.localize(&reports, input.previous_estimate)?;
     let q = est.position;
     let link = scenario.radio.link_budget();
-    let mut fim = Sym2::default();
-    let mut residuals = Vec::with_capacity(reports.len());
-    for r in &reports {
-        let s = input.aps[r.ap];
-        let fitted = q.distance(s);
-        let var = crlb_range_complex(&link, r.range_m, r.samples);
-        if fitted > 1e-9 {
-            fim.add_rank_one(1.0 / var, (q - s) * (1.0 / fitted));
-        }
-        residuals.push(Residual {
-            ap: r.ap,
-            range_m: r.range_m,
-            fitted_m: fitted,
-            residual_m: r.range_m - fitted,
-            sigma_m: var.sqrt(),
-        });
-    }
-    let det = fim.det();
-    let cov = (det > 1e-12 * fim.trace().powi(2)).then(|| fim.inverse_with_det(det));
+    let variances: Vec<f64> =
+        reports.iter().map(|r| crlb_range_complex(&link, r.range_m, r.samples)).collect();
+    let fim = range_fisher_information(q, reports.iter().zip(&variances).map(|(r, &v)| (input.aps[r.ap], v)));
+    let cov = invertible(&fim).map(|det| fim.inverse_with_det(det));
+    let residuals: Vec<Residual> = reports
+        .iter()
+        .zip(&variances)
+        .map(|(r, var)| {
+            let fitted = q.distance(input.aps[r.ap]);
+            Residual {
+                ap: r.ap,
+                range_m: r.range_m,
+                fitted_m: fitted,
+                residual_m: r.range_m - fitted,
+                sigma_m: var.sqrt(),
+            }
+        })
+        .collect();
     let mut warnings = Vec::new();
     let reporting: Vec<usize> = (0..reports.len()).collect();
     let anchors: Vec<Point> = reports.iter().map(|r| input.aps[r.ap]).collect();

@@ -34,20 +34,39 @@ pub fn range_std_delta_method(link: &LinkBudget, d_m: f64, samples: u64) -> f64 
     d_m / (4.0 * (samples as f64).sqrt()) * (2.0 / snr + 1.0 / (snr * snr)).sqrt()
 }
 
-/// Position error bound √tr(J⁻¹) at the true target, with the Fisher information
-/// `J = Σ_n u_n u_nᵀ / CRLB_n` of independent range measurements (complex-noise bound) —
-/// the WGDOP of eq. (10) evaluated with true distances. `None` when J is singular.
-pub fn position_error_bound(link: &LinkBudget, aps: &[Point], target: Point, samples: u64) -> Option<f64> {
+/// Fisher information of independent range measurements about a position `q`:
+/// `J = Σ_n u_n u_nᵀ / var_n` with `u_n = (q − s_n)/‖q − s_n‖` (the `HᵀWH` of eq. 10 with
+/// `W = diag(1/var_n)`), for `(s_n, var_n)` pairs. Anchors within 1 nm of `q` have no direction
+/// and are skipped.
+pub fn range_fisher_information(q: Point, anchors: impl IntoIterator<Item = (Point, f64)>) -> Sym2 {
     let mut fim = Sym2::default();
-    for &s in aps {
-        let d = target.distance(s);
-        if d < 1e-9 {
-            return None;
+    for (s, var) in anchors {
+        let d = q.distance(s);
+        if d > 1e-9 {
+            fim.add_rank_one(1.0 / var, (q - s) * (1.0 / d));
         }
-        fim.add_rank_one(1.0 / crlb_range_complex(link, d, samples), (target - s) * (1.0 / d));
     }
+    fim
+}
+
+/// The determinant of an information matrix, when it is invertible (det > 1e-12 · tr²).
+pub fn invertible(fim: &Sym2) -> Option<f64> {
     let det = fim.det();
-    (det > 1e-12 * fim.trace().powi(2)).then(|| (fim.trace() / det).sqrt())
+    (det > 1e-12 * fim.trace().powi(2)).then_some(det)
+}
+
+/// Position error bound √tr(J⁻¹) at the true target with the complex-noise range bounds —
+/// the WGDOP of eq. (10) evaluated with true distances. `None` when J is singular or the
+/// target sits on an AP.
+pub fn position_error_bound(link: &LinkBudget, aps: &[Point], target: Point, samples: u64) -> Option<f64> {
+    if aps.iter().any(|s| target.distance(*s) < 1e-9) {
+        return None;
+    }
+    let fim = range_fisher_information(
+        target,
+        aps.iter().map(|&s| (s, crlb_range_complex(link, target.distance(s), samples))),
+    );
+    invertible(&fim).map(|det| (fim.trace() / det).sqrt())
 }
 
 #[cfg(test)]

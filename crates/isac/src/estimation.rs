@@ -252,10 +252,12 @@ impl WlsEstimator {
     /// Sets the lane's pending point to q + scale·step (projected); `Some` if it escaped.
     fn propose(&self, lane: &mut Lane) -> Option<Run> {
         let candidate = self.project(lane.q + lane.step * lane.scale);
-        let escape = ESCAPE_DIAGONALS * Point::new(self.area.width, self.area.height).norm();
-        if !candidate.is_finite()
-            || (!self.params.clip_to_area && candidate.distance(self.area.centre()) > escape)
-        {
+        // projected iterates stay in the area; only unprojected ones can escape
+        let escaped = || {
+            let escape = ESCAPE_DIAGONALS * Point::new(self.area.width, self.area.height).norm();
+            candidate.distance(self.area.centre()) > escape
+        };
+        if !candidate.is_finite() || (!self.params.clip_to_area && escaped()) {
             return Some(lane.finish(self, StopReason::Escaped));
         }
         lane.point = candidate;

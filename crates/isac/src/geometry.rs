@@ -156,11 +156,22 @@ impl Sym2 {
         self.xx * self.yy - self.xy * self.xy
     }
 
-    /// Largest eigenvalue.
+    /// Half the trace and the radius of the eigenvalues around it: λ = half ± radius.
+    fn eigen_centre_radius(&self) -> (f64, f64) {
+        (0.5 * self.trace(), (0.5 * (self.xx - self.yy)).hypot(self.xy))
+    }
+
+    /// Largest eigenvalue (cheap: in the branch-and-bound's inner loop).
     pub fn max_eigenvalue(&self) -> f64 {
-        let half_tr = 0.5 * self.trace();
-        let half_diff = 0.5 * (self.xx - self.yy);
-        half_tr + half_diff.hypot(self.xy)
+        let (half, radius) = self.eigen_centre_radius();
+        half + radius
+    }
+
+    /// Eigenvalues (largest, smallest) and the angle of the first eigenvector from the x axis,
+    /// radians.
+    pub fn eigen(&self) -> (f64, f64, f64) {
+        let (half, radius) = self.eigen_centre_radius();
+        (half + radius, half - radius, 0.5 * (2.0 * self.xy).atan2(self.xx - self.yy))
     }
 
     /// Solves `self · x = b` given the determinant `det` (computed by the caller).

@@ -351,15 +351,17 @@ impl CellSummary {
     pub fn of(cell: &Cell, scenario: &Scenario, method: &Method, j_max: u32) -> Self {
         let n = cell.errors.len().max(1) as f64;
         let rho = rbs_per_iteration(scenario.selection.k, method.rbs_per_ap);
-        let reserved_iters = j_max;
-        // Benchmark 1 spends J_max·ρ RBs in its one occasion: the same budget.
-        let used_rbs = |iters: u16| match method.planning {
+        // RBs used, in iterations' worth of ρ: Benchmark 1 spends J_max·ρ in its one occasion
+        let used_iterations = |iters: u16| match method.planning {
             crate::edge_server::Planning::SingleShot => j_max,
             _ => iters as u32,
         };
-        let released: f64 =
-            cell.iterations.iter().map(|&i| throughput_loss(&scenario.frame, rho, used_rbs(i))).sum::<f64>()
-                / n;
+        let released: f64 = cell
+            .iterations
+            .iter()
+            .map(|&i| throughput_loss(&scenario.frame, rho, used_iterations(i)))
+            .sum::<f64>()
+            / n;
         CellSummary {
             j_max,
             method: method.label.clone(),
@@ -368,7 +370,7 @@ impl CellSummary {
             iterations: IterationHistogram::of(&cell.converged_at, j_max),
             converged_fraction: cell.converged_at.iter().filter(|&&c| c > 0).count() as f64 / n,
             cycled_fraction: cell.cycled.iter().filter(|&&c| c).count() as f64 / n,
-            loss_reserved: throughput_loss(&scenario.frame, rho, reserved_iters),
+            loss_reserved: throughput_loss(&scenario.frame, rho, j_max),
             loss_released_mean: released,
             peb_mean: if cell.peb.is_empty() {
                 0.0
