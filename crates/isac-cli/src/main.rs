@@ -330,32 +330,8 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
         bar.set_message(exp.name().to_string());
         let started = Instant::now();
         let groups = runner::groups(exp);
-        let mut results = Vec::with_capacity(groups.len());
-        let mut resumed = 0;
-        for (k, group) in groups.iter().enumerate() {
-            let ckpt = checkpoint_path(&args.out, &header, k);
-            if let Some(r) = args.resume.then(|| load_checkpoint(&ckpt, &header, k)).flatten() {
-                bar.inc(r.trials.end - r.trials.start);
-                results.push(r);
-                resumed += 1;
-                continue;
-            }
-            let r =
-                pool.install(|| runner::compute(group, header.trial_range.clone(), seed, &|n| bar.inc(n)))?;
-            parts::write(
-                &ckpt,
-                &parts::Header { groups: vec![k], ..header.clone() },
-                std::slice::from_ref(&r),
-            )?;
-            results.push(r);
-            computed_groups += 1;
-            if args.stop_after_groups == Some(computed_groups) {
-                bar.finish_and_clear();
-                bail!(
-                    "stopped after computing {computed_groups} point group(s) (--stop-after-groups); rerun with --resume"
-                );
-            }
-        }
+        let (results, resumed) = compute_groups(&groups, &header, args, &pool, &bar, &mut computed_groups)
+            .inspect_err(|_| bar.finish_and_clear())?;
         let elapsed_s = started.elapsed().as_secs_f64();
         let mut written = Vec::new();
         if args.shard.is_some() {
@@ -397,6 +373,40 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
         write_report(&args.out, &sections, threads, &command)?;
     }
     Ok(())
+}
+
+/// Every group of one experiment: loaded from its checkpoint when resuming and it has one,
+/// else computed (and checkpointed). Returns the results and how many were resumed.
+fn compute_groups(
+    groups: &[runner::Group],
+    header: &parts::Header,
+    args: &RunArgs,
+    pool: &rayon::ThreadPool,
+    bar: &ProgressBar,
+    computed: &mut usize,
+) -> Result<(Vec<isac::montecarlo::PointResult>, usize)> {
+    let mut results = Vec::with_capacity(groups.len());
+    let mut resumed = 0;
+    for (k, group) in groups.iter().enumerate() {
+        let ckpt = checkpoint_path(&args.out, header, k);
+        if let Some(r) = args.resume.then(|| load_checkpoint(&ckpt, header, k)).flatten() {
+            bar.inc(r.trials.end - r.trials.start);
+            results.push(r);
+            resumed += 1;
+            continue;
+        }
+        let r = pool
+            .install(|| runner::compute(group, header.trial_range.clone(), header.seed, &|n| bar.inc(n)))?;
+        parts::write(&ckpt, &parts::Header { groups: vec![k], ..header.clone() }, std::slice::from_ref(&r))?;
+        results.push(r);
+        *computed += 1;
+        if args.stop_after_groups == Some(*computed) {
+            bail!(
+                "stopped after computing {computed} point group(s) (--stop-after-groups); rerun with --resume"
+            );
+        }
+    }
+    Ok((results, resumed))
 }
 
 fn write_report(
