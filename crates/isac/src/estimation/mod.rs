@@ -17,6 +17,8 @@ use crate::geometry::{Area, Point, Sym2};
 use crate::params::{EstimatorParams, StartKind};
 use crate::report::RangeReport;
 
+mod lockstep;
+
 /// Ranges below this are floored in the Gauss-Newton Jacobian (MODEL.md).
 pub const MIN_JACOBIAN_RANGE_M: f64 = 1e-12;
 
@@ -168,150 +170,24 @@ impl WlsEstimator {
     /// [`MAX_HALVINGS`] times; a point where no halving descends is stationary and counts as
     /// converged). Convergence is ‖q^(i+1) − q^(i)‖ ≤ ε (eq. 17's criterion).
     pub fn run(&self, obs: &[Observation], start: Point) -> Run {
-        self.run_all(obs, &[start])[0]
+        lockstep::reference::run(&self.settings(), obs, self.project(start))
     }
 
-    /// Gauss-Newton runs from every start, in start order.
-    ///
-    /// The runs are independent; [`LANES`] of them advance together so that their
-    /// latency-bound square roots and divisions overlap. Each run performs exactly the
-    /// arithmetic of a run on its own, so the results do not depend on the interleaving.
+    /// Gauss-Newton runs from every start, in start order: the runs of [`WlsEstimator::run`]
+    /// from each start, bit for bit, computed [`lockstep::BLOCK`] at a time in lock-step.
     pub fn run_all(&self, obs: &[Observation], starts: &[Point]) -> Vec<Run> {
-        let placeholder = Run {
-            position: Point::default(),
-            cost: f64::INFINITY,
-            stop: StopReason::Singular,
-            iterations: 0,
-        };
-        let mut out = vec![placeholder; starts.len()];
-        let mut lanes = [Lane::IDLE; LANES];
-        let mut next = 0;
-        loop {
-            for lane in lanes.iter_mut().filter(|l| l.phase == Phase::Idle) {
-                if next < starts.len() {
-                    *lane = Lane::starting(next, self.project(starts[next]));
-                    next += 1;
-                }
-            }
-            if lanes.iter().all(|l| l.phase == Phase::Idle) {
-                return out;
-            }
-            let lins = Linearisation::at_lanes(obs, &lanes.map(|l| l.point));
-            for (lane, lin) in lanes.iter_mut().zip(lins) {
-                // an idle lane does not advance
-                if let Some(run) = self.advance(lane, lin) {
-                    out[lane.index] = run;
-                    lane.phase = Phase::Idle;
-                }
-            }
-        }
+        let projected: Vec<Point> = starts.iter().map(|&p| self.project(p)).collect();
+        let mut out = Vec::with_capacity(starts.len());
+        lockstep::run_all(&self.settings(), obs, &projected, &mut out);
+        out
+    }
+
+    fn settings(&self) -> lockstep::Settings {
+        lockstep::Settings::new(&self.params, self.area, ESCAPE_DIAGONALS)
     }
 
     fn project(&self, q: Point) -> Point {
         if self.params.clip_to_area { self.area.clamp(q) } else { q }
-    }
-
-    /// One step of a lane's state machine, given the linearisation at its pending point;
-    /// returns the run when it has ended.
-    fn advance(&self, lane: &mut Lane, lin: Linearisation) -> Option<Run> {
-        let p = &self.params;
-        match lane.phase {
-            Phase::Idle => return None,
-            Phase::Start => {
-                lane.q = lane.point;
-                lane.here = lin;
-            }
-            Phase::Trial => {
-                if p.line_search && lin.cost > lane.here.cost {
-                    lane.scale *= 0.5;
-                    if lane.scale < 0.5f64.powi(MAX_HALVINGS) {
-                        return Some(lane.finish(self, StopReason::Converged));
-                    }
-                    return self.propose(lane);
-                }
-                let moved = lane.point.distance(lane.q);
-                lane.q = lane.point;
-                lane.here = lin;
-                if moved <= p.tolerance_m {
-                    return Some(lane.finish(self, StopReason::Converged));
-                }
-            }
-        }
-        if lane.iterations >= p.max_iterations {
-            return Some(lane.finish(self, StopReason::MaxIterations));
-        }
-        lane.iterations += 1;
-        let Some(step) = lane.here.step(p.singular_rel_tol) else {
-            return Some(lane.finish(self, StopReason::Singular));
-        };
-        lane.step = step;
-        lane.scale = 1.0;
-        self.propose(lane)
-    }
-
-    /// Sets the lane's pending point to q + scale·step (projected); `Some` if it escaped.
-    fn propose(&self, lane: &mut Lane) -> Option<Run> {
-        let candidate = self.project(lane.q + lane.step * lane.scale);
-        // projected iterates stay in the area; only unprojected ones can escape
-        let escaped = || {
-            let escape = ESCAPE_DIAGONALS * Point::new(self.area.width, self.area.height).norm();
-            candidate.distance(self.area.centre()) > escape
-        };
-        if !candidate.is_finite() || (!self.params.clip_to_area && escaped()) {
-            return Some(lane.finish(self, StopReason::Escaped));
-        }
-        lane.point = candidate;
-        lane.phase = Phase::Trial;
-        None
-    }
-}
-
-/// Gauss-Newton runs advanced together by [`WlsEstimator::run_all`].
-pub const LANES: usize = 2;
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Phase {
-    /// No run.
-    Idle,
-    /// `point` is the (projected) start.
-    Start,
-    /// `point` is a trial step from `q`.
-    Trial,
-}
-
-/// The state of one Gauss-Newton run.
-#[derive(Debug, Clone, Copy)]
-struct Lane {
-    index: usize,
-    phase: Phase,
-    /// Where the next linearisation is wanted.
-    point: Point,
-    /// The current iterate and its linearisation.
-    q: Point,
-    here: Linearisation,
-    step: Point,
-    scale: f64,
-    iterations: u32,
-}
-
-impl Lane {
-    const IDLE: Lane = Lane {
-        index: 0,
-        phase: Phase::Idle,
-        point: Point::new(0.0, 0.0),
-        q: Point::new(0.0, 0.0),
-        here: Linearisation::ZERO,
-        step: Point::new(0.0, 0.0),
-        scale: 1.0,
-        iterations: 0,
-    };
-
-    fn starting(index: usize, point: Point) -> Lane {
-        Lane { index, phase: Phase::Start, point, ..Lane::IDLE }
-    }
-
-    fn finish(&self, est: &WlsEstimator, stop: StopReason) -> Run {
-        Run { position: est.project(self.q), cost: self.here.cost, stop, iterations: self.iterations }
     }
 }
 
@@ -328,44 +204,6 @@ struct Linearisation {
 }
 
 impl Linearisation {
-    const ZERO: Linearisation =
-        Linearisation { cost: 0.0, a: Sym2 { xx: 0.0, xy: 0.0, yy: 0.0 }, b: Point::new(0.0, 0.0) };
-
-    /// [`Linearisation::at`] for [`LANES`] points at once, with the same arithmetic per point
-    /// (laid out lane-wise so that the compiler can vectorise across lanes).
-    #[inline]
-    fn at_lanes(obs: &[Observation], q: &[Point; LANES]) -> [Linearisation; LANES] {
-        let qx: [f64; LANES] = std::array::from_fn(|l| q[l].x);
-        let qy: [f64; LANES] = std::array::from_fn(|l| q[l].y);
-        let mut cost = [0.0; LANES];
-        let (mut xx, mut xy, mut yy) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
-        let (mut bx, mut by) = ([0.0; LANES], [0.0; LANES]);
-        for o in obs {
-            let w = o.weight;
-            for l in 0..LANES {
-                let vx = qx[l] - o.anchor.x;
-                let vy = qy[l] - o.anchor.y;
-                let d = (vx * vx + vy * vy).sqrt();
-                let e = d - o.range;
-                cost[l] += w * (e * e);
-                let r = d.max(MIN_JACOBIAN_RANGE_M);
-                let inv = 1.0 / r;
-                let (ux, uy) = (vx * inv, vy * inv);
-                xx[l] += w * ux * ux;
-                xy[l] += w * ux * uy;
-                yy[l] += w * uy * uy;
-                let f = w * (o.range - r);
-                bx[l] += ux * f;
-                by[l] += uy * f;
-            }
-        }
-        std::array::from_fn(|l| Linearisation {
-            cost: cost[l],
-            a: Sym2 { xx: xx[l], xy: xy[l], yy: yy[l] },
-            b: Point::new(bx[l], by[l]),
-        })
-    }
-
     #[inline]
     fn at(obs: &[Observation], q: Point) -> Self {
         let mut lin = Linearisation { cost: 0.0, a: Sym2::default(), b: Point::default() };

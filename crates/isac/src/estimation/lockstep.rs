@@ -1,0 +1,556 @@
+//! Every Gauss-Newton start of one P2 solve advanced in lock-step.
+//!
+//! The starts of the multi-start estimator are independent runs of eqs. (15)-(17) with the
+//! line search and projection of [`super::WlsEstimator::run`]. Laid out as structure of
+//! arrays, one round advances every run by one evaluation, so the square roots and
+//! divisions that bound a single run's latency are issued for [`WIDTH`] runs at once and
+//! vectorise. Every run performs exactly the IEEE operations of a run on its own, in the
+//! same order, so the result is bit-identical to [`reference::run`] whatever the batching
+//! or the instruction set (no fused multiply-add, no reordered sums).
+
+use super::{Linearisation, MAX_HALVINGS, Observation, Run, StopReason};
+use crate::geometry::{Area, Point};
+use crate::params::EstimatorParams;
+
+/// Runs per vector chunk.
+pub const WIDTH: usize = 4;
+/// Chunks per block.
+const CHUNKS: usize = 8;
+/// Runs advanced together; further starts take the place of finished runs.
+pub const BLOCK: usize = WIDTH * CHUNKS;
+
+type Lanes = [[f64; WIDTH]; CHUNKS];
+
+/// How a run left the last round (0: still running).
+/// (Lane state is kept as `f64`, flags and counts included, so that a round is one vector
+/// width throughout; counts up to 2⁵³ are exact.)
+const RUNNING: f64 = 0.0;
+const CONVERGED: f64 = 1.0;
+const MAX_ITERATIONS: f64 = 2.0;
+const SINGULAR: f64 = 3.0;
+const ESCAPED: f64 = 4.0;
+
+/// The estimator settings as the inner loop reads them.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Settings {
+    tolerance: f64,
+    singular_rel_tol: f64,
+    max_iterations: u32,
+    line_search: bool,
+    clip: bool,
+    width: f64,
+    height: f64,
+    centre: Point,
+    escape_radius: f64,
+    min_scale: f64,
+    /// The squared distances whose rounded square root is ≤ `tolerance`, resp. ≤
+    /// `escape_radius`, are those ≤ these thresholds ([`sqrt_le_threshold`]).
+    tolerance_sq: f64,
+    escape_radius_sq: f64,
+}
+
+impl Settings {
+    pub(super) fn new(p: &EstimatorParams, area: Area, escape_diagonals: f64) -> Self {
+        let escape_radius = escape_diagonals * Point::new(area.width, area.height).norm();
+        Settings {
+            tolerance: p.tolerance_m,
+            singular_rel_tol: p.singular_rel_tol,
+            max_iterations: p.max_iterations,
+            line_search: p.line_search,
+            clip: p.clip_to_area,
+            width: area.width,
+            height: area.height,
+            centre: area.centre(),
+            escape_radius,
+            min_scale: 0.5f64.powi(MAX_HALVINGS),
+            tolerance_sq: sqrt_le_threshold(p.tolerance_m),
+            escape_radius_sq: sqrt_le_threshold(escape_radius),
+        }
+    }
+
+    /// [`Area::clamp`] when clipping is on (the same comparisons as `f64::clamp`, whose
+    /// bounds assertion would keep the round from vectorising).
+    #[inline(always)]
+    fn project(&self, x: f64, y: f64) -> (f64, f64) {
+        let clamp = |v: f64, hi: f64, nan: f64| {
+            let v = if v.is_nan() { nan } else { v };
+            let v = if v < 0.0 { 0.0 } else { v };
+            if v > hi { hi } else { v }
+        };
+        let (cx, cy) = (clamp(x, self.width, self.centre.x), clamp(y, self.height, self.centre.y));
+        if self.clip { (cx, cy) } else { (x, y) }
+    }
+
+    fn project_point(&self, q: Point) -> Point {
+        let (x, y) = self.project(q.x, q.y);
+        Point::new(x, y)
+    }
+}
+
+/// The largest `x` with `fl(√x) ≤ t` (t ≥ 0 finite): since the correctly rounded square
+/// root is monotone, `x ≤ threshold` ⟺ `fl(√x) ≤ t` for every `x` (NaN fails both), so a
+/// distance test needs no square root and gives the same answer bit for bit.
+pub(super) fn sqrt_le_threshold(t: f64) -> f64 {
+    if !(t.is_finite() && t >= 0.0) {
+        return t;
+    }
+    let mut x = t * t;
+    while x.sqrt() <= t && x < f64::INFINITY {
+        x = x.next_up();
+    }
+    while x.sqrt() > t {
+        x = x.next_down();
+    }
+    x
+}
+
+/// The state of up to [`BLOCK`] runs; lanes `0..active` are running.
+struct Block {
+    active: usize,
+    /// Which start each lane runs.
+    index: [usize; BLOCK],
+    /// Whether `p` is a trial step from `q` (else it is the run's start).
+    trial: Lanes,
+    iterations: Lanes,
+    outcome: Lanes,
+    /// Where the next linearisation is wanted.
+    px: Lanes,
+    py: Lanes,
+    /// The current iterate and its cost.
+    qx: Lanes,
+    qy: Lanes,
+    cost_q: Lanes,
+    /// The Gauss-Newton step from q and the line-search scale on it.
+    sx: Lanes,
+    sy: Lanes,
+    scale: Lanes,
+}
+
+const fn at(lane: usize) -> (usize, usize) {
+    (lane / WIDTH, lane % WIDTH)
+}
+
+impl Block {
+    fn new() -> Self {
+        Block {
+            active: 0,
+            index: [0; BLOCK],
+            trial: [[0.0; WIDTH]; CHUNKS],
+            iterations: [[0.0; WIDTH]; CHUNKS],
+            outcome: [[RUNNING; WIDTH]; CHUNKS],
+            px: [[0.0; WIDTH]; CHUNKS],
+            py: [[0.0; WIDTH]; CHUNKS],
+            qx: [[0.0; WIDTH]; CHUNKS],
+            qy: [[0.0; WIDTH]; CHUNKS],
+            cost_q: [[0.0; WIDTH]; CHUNKS],
+            sx: [[0.0; WIDTH]; CHUNKS],
+            sy: [[0.0; WIDTH]; CHUNKS],
+            scale: [[1.0; WIDTH]; CHUNKS],
+        }
+    }
+
+    /// Lane `lane` starts run `index` at the (projected) point `p`.
+    fn start(&mut self, lane: usize, index: usize, p: Point) {
+        let (c, l) = at(lane);
+        self.index[lane] = index;
+        self.trial[c][l] = 0.0;
+        self.iterations[c][l] = 0.0;
+        self.outcome[c][l] = RUNNING;
+        self.px[c][l] = p.x;
+        self.py[c][l] = p.y;
+    }
+
+    /// Moves the run in lane `from` to lane `to`.
+    fn relocate(&mut self, from: usize, to: usize) {
+        let ((fc, fl), (tc, tl)) = (at(from), at(to));
+        self.index[to] = self.index[from];
+        for lanes in [
+            &mut self.trial,
+            &mut self.iterations,
+            &mut self.outcome,
+            &mut self.px,
+            &mut self.py,
+            &mut self.qx,
+            &mut self.qy,
+            &mut self.cost_q,
+            &mut self.sx,
+            &mut self.sy,
+            &mut self.scale,
+        ] {
+            lanes[tc][tl] = lanes[fc][fl];
+        }
+    }
+
+    /// The run that ended in lane `lane`.
+    fn finished(&self, lane: usize, s: &Settings) -> Run {
+        let (c, l) = at(lane);
+        let outcome = self.outcome[c][l];
+        let stop = if outcome == CONVERGED {
+            StopReason::Converged
+        } else if outcome == MAX_ITERATIONS {
+            StopReason::MaxIterations
+        } else if outcome == SINGULAR {
+            StopReason::Singular
+        } else {
+            StopReason::Escaped
+        };
+        Run {
+            position: s.project_point(Point::new(self.qx[c][l], self.qy[c][l])),
+            cost: self.cost_q[c][l],
+            stop,
+            iterations: self.iterations[c][l] as u32,
+        }
+    }
+}
+
+/// Gauss-Newton runs from every start (already projected when clipping is on), in start
+/// order: the same runs as [`reference::run`] from each start.
+///
+/// On x86-64 CPUs with AVX2 the rounds run in 256-bit registers; the results are the same
+/// bits either way (IEEE operations are exact per lane whatever the register width).
+pub(super) fn run_all(s: &Settings, obs: &[Observation], starts: &[Point], out: &mut Vec<Run>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        return run_all_avx2(s, obs, starts, out);
+    }
+    run_all_portable(s, obs, starts, out)
+}
+
+/// [`run_all_portable`] compiled for AVX2.
+///
+/// The one `unsafe` of the library, for a measured reason: the default x86-64 target has
+/// only SSE2 (two lanes), and one trial of the proposed method runs about 1.9 times faster
+/// with the rounds in AVX2 registers (`cargo bench -p isac -- trial`, and the ratio
+/// `lockstep_avx2 / lockstep_portable` in the `estimation` benchmarks).
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+fn run_all_avx2(s: &Settings, obs: &[Observation], starts: &[Point], out: &mut Vec<Run>) {
+    #[target_feature(enable = "avx2")]
+    fn compiled_for_avx2(s: &Settings, obs: &[Observation], starts: &[Point], out: &mut Vec<Run>) {
+        run_all_portable(s, obs, starts, out)
+    }
+    debug_assert!(std::arch::is_x86_feature_detected!("avx2"));
+    // SAFETY: calling a `target_feature` function requires the CPU to have that feature;
+    // the only caller, `run_all`, checks `is_x86_feature_detected!("avx2")` first.
+    unsafe { compiled_for_avx2(s, obs, starts, out) }
+}
+
+/// [`run_all`] for any CPU (inlined into the AVX2 build as well).
+#[inline(always)]
+pub(super) fn run_all_portable(s: &Settings, obs: &[Observation], starts: &[Point], out: &mut Vec<Run>) {
+    out.clear();
+    out.resize(
+        starts.len(),
+        Run { position: Point::default(), cost: 0.0, stop: StopReason::Singular, iterations: 0 },
+    );
+    let mut block = Block::new();
+    let mut next = 0;
+    while next < starts.len() && block.active < BLOCK {
+        block.start(block.active, next, starts[next]);
+        block.active += 1;
+        next += 1;
+    }
+    while block.active > 0 {
+        for c in 0..block.active.div_ceil(WIDTH) {
+            advance_chunk(s, obs, &mut block, c);
+        }
+        retire_finished(s, &mut block, starts, &mut next, out);
+    }
+}
+
+/// Records the runs that ended and gives their lanes to further starts (or to the last
+/// running lane, keeping lanes `0..active` contiguous).
+fn retire_finished(s: &Settings, block: &mut Block, starts: &[Point], next: &mut usize, out: &mut [Run]) {
+    let mut lane = 0;
+    while lane < block.active {
+        let (c, l) = at(lane);
+        if block.outcome[c][l] == RUNNING {
+            lane += 1;
+            continue;
+        }
+        out[block.index[lane]] = block.finished(lane, s);
+        if *next < starts.len() {
+            block.start(lane, *next, starts[*next]);
+            *next += 1;
+            lane += 1;
+        } else {
+            block.active -= 1;
+            block.relocate(block.active, lane);
+        }
+    }
+}
+
+/// One round for the [`WIDTH`] lanes of chunk `c`: the linearisation at each lane's pending
+/// point, then the step of [`super::WlsEstimator::run`]'s state machine. Every quantity is
+/// computed for every lane and the outcome selected (`&`/`|`, not `&&`/`||`), so that the
+/// round vectorises; the values a lane keeps are those of its own branch.
+#[inline(always)]
+fn advance_chunk(s: &Settings, obs: &[Observation], b: &mut Block, c: usize) {
+    let lin = linearise(obs, &b.px[c], &b.py[c]);
+    let max_iterations = f64::from(s.max_iterations);
+    for l in 0..WIDTH {
+        let (px, py) = (b.px[c][l], b.py[c][l]);
+        let (qx, qy) = (b.qx[c][l], b.qy[c][l]);
+        let trial = b.trial[c][l] != 0.0;
+        let it = b.iterations[c][l];
+        let cost = lin.cost[l];
+        // a trial step that raised the cost is halved; a start or any other trial is taken
+        let reject = trial & s.line_search & (cost > b.cost_q[c][l]);
+        let halved = b.scale[c][l] * 0.5;
+        let stationary = reject & (halved < s.min_scale);
+        let (dx, dy) = (px - qx, py - qy);
+        let converged = !reject & trial & (dx * dx + dy * dy <= s.tolerance_sq);
+        let exhausted = !reject & !converged & (it >= max_iterations);
+        let stepping = !reject & !converged & !exhausted;
+        let (axx, axy, ayy) = (lin.xx[l], lin.xy[l], lin.yy[l]);
+        let det = axx * ayy - axy * axy;
+        let singular = stepping & !((det > s.singular_rel_tol * axx * ayy) & (det > 0.0));
+        let (bx, by) = (lin.bx[l], lin.by[l]);
+        let nsx = if reject { b.sx[c][l] } else { (ayy * bx - axy * by) / det };
+        let nsy = if reject { b.sy[c][l] } else { (axx * by - axy * bx) / det };
+        let scale = if reject { halved } else { 1.0 };
+        let nqx = if reject { qx } else { px };
+        let nqy = if reject { qy } else { py };
+        let (cx, cy) = s.project(nqx + nsx * scale, nqy + nsy * scale);
+        let ended = stationary | converged | exhausted | singular;
+        let (ex, ey) = (cx - s.centre.x, cy - s.centre.y);
+        let far = ex * ex + ey * ey > s.escape_radius_sq;
+        let escaped = !ended & (!(cx.is_finite() & cy.is_finite()) | (!s.clip & far));
+        b.outcome[c][l] = if stationary | converged {
+            CONVERGED
+        } else if exhausted {
+            MAX_ITERATIONS
+        } else if singular {
+            SINGULAR
+        } else if escaped {
+            ESCAPED
+        } else {
+            RUNNING
+        };
+        b.iterations[c][l] = if stepping { it + 1.0 } else { it };
+        b.qx[c][l] = nqx;
+        b.qy[c][l] = nqy;
+        b.cost_q[c][l] = if reject { b.cost_q[c][l] } else { cost };
+        b.sx[c][l] = nsx;
+        b.sy[c][l] = nsy;
+        b.scale[c][l] = scale;
+        b.px[c][l] = cx;
+        b.py[c][l] = cy;
+        b.trial[c][l] = 1.0;
+    }
+}
+
+/// [`Linearisation::at`] at [`WIDTH`] points, lane-wise.
+struct ChunkLinearisation {
+    cost: [f64; WIDTH],
+    xx: [f64; WIDTH],
+    xy: [f64; WIDTH],
+    yy: [f64; WIDTH],
+    bx: [f64; WIDTH],
+    by: [f64; WIDTH],
+}
+
+#[inline(always)]
+fn linearise(obs: &[Observation], qx: &[f64; WIDTH], qy: &[f64; WIDTH]) -> ChunkLinearisation {
+    let mut lin = ChunkLinearisation {
+        cost: [0.0; WIDTH],
+        xx: [0.0; WIDTH],
+        xy: [0.0; WIDTH],
+        yy: [0.0; WIDTH],
+        bx: [0.0; WIDTH],
+        by: [0.0; WIDTH],
+    };
+    for o in obs {
+        let w = o.weight;
+        for l in 0..WIDTH {
+            let vx = qx[l] - o.anchor.x;
+            let vy = qy[l] - o.anchor.y;
+            let d = (vx * vx + vy * vy).sqrt();
+            let e = d - o.range;
+            lin.cost[l] += w * (e * e);
+            let r = d.max(super::MIN_JACOBIAN_RANGE_M);
+            let inv = 1.0 / r;
+            let (ux, uy) = (vx * inv, vy * inv);
+            lin.xx[l] += w * ux * ux;
+            lin.xy[l] += w * ux * uy;
+            lin.yy[l] += w * uy * uy;
+            let f = w * (o.range - r);
+            lin.bx[l] += ux * f;
+            lin.by[l] += uy * f;
+        }
+    }
+    lin
+}
+
+/// One run on its own, written as the plain loop of eqs. (15)-(17): the definition that
+/// [`run_all`] must reproduce bit for bit.
+pub(super) mod reference {
+    use super::*;
+
+    /// Gauss-Newton from `start` (already projected when clipping is on).
+    pub fn run(s: &Settings, obs: &[Observation], start: Point) -> Run {
+        let mut q = start;
+        let mut here = Linearisation::at(obs, q);
+        let mut iterations = 0;
+        let end = |q: Point, here: &Linearisation, stop, iterations| Run {
+            position: s.project_point(q),
+            cost: here.cost,
+            stop,
+            iterations,
+        };
+        loop {
+            if iterations >= s.max_iterations {
+                return end(q, &here, StopReason::MaxIterations, iterations);
+            }
+            iterations += 1;
+            let Some(step) = here.step(s.singular_rel_tol) else {
+                return end(q, &here, StopReason::Singular, iterations);
+            };
+            let mut scale = 1.0;
+            loop {
+                let candidate = s.project_point(q + step * scale);
+                let escaped = !s.clip && candidate.distance(s.centre) > s.escape_radius;
+                if !candidate.is_finite() || escaped {
+                    return end(q, &here, StopReason::Escaped, iterations);
+                }
+                let lin = Linearisation::at(obs, candidate);
+                if s.line_search && lin.cost > here.cost {
+                    scale *= 0.5;
+                    if scale < s.min_scale {
+                        return end(q, &here, StopReason::Converged, iterations);
+                    }
+                    continue;
+                }
+                let moved = candidate.distance(q);
+                (q, here) = (candidate, lin);
+                if moved <= s.tolerance {
+                    return end(q, &here, StopReason::Converged, iterations);
+                }
+                break;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use proptest::test_runner::{Config, FileFailurePersistence, RngSeed};
+
+    fn config() -> Config {
+        Config {
+            cases: 3000,
+            rng_seed: RngSeed::Fixed(20261213),
+            failure_persistence: Some(Box::new(FileFailurePersistence::Off)),
+            ..Config::default()
+        }
+    }
+
+    fn coordinate() -> impl Strategy<Value = f64> {
+        prop_oneof![4 => -50.0..250.0f64, 1 => Just(0.0), 1 => Just(100.0), 1 => Just(200.0)]
+    }
+
+    fn point() -> impl Strategy<Value = Point> {
+        (coordinate(), coordinate()).prop_map(|(x, y)| Point::new(x, y))
+    }
+
+    /// Observations of a target from 2-6 anchors (duplicates and collinear sets included),
+    /// with noise from none to far beyond the ranges.
+    fn observations() -> impl Strategy<Value = Vec<Observation>> {
+        (
+            prop::collection::vec((point(), -3.0..3.0f64, -12.0..0.0f64), 2..7),
+            point(),
+            0.0..2.5f64,
+            any::<bool>(),
+        )
+            .prop_map(|(anchors, target, noise_exp, collinear)| {
+                let noise = 10f64.powf(noise_exp) - 1.0;
+                anchors
+                    .iter()
+                    .map(|&(a, z, w)| {
+                        let anchor = if collinear { Point::new(a.x, 50.0) } else { a };
+                        let range = (anchor.distance(target) + noise * z).abs().max(1e-6);
+                        Observation { anchor, range, weight: 10f64.powf(w) }
+                    })
+                    .collect()
+            })
+    }
+
+    fn settings() -> impl Strategy<Value = Settings> {
+        (any::<bool>(), any::<bool>(), 1..60u32, -9.0..-2.0f64).prop_map(
+            |(clip, line_search, max_it, tol)| {
+                let p = EstimatorParams {
+                    clip_to_area: clip,
+                    line_search,
+                    max_iterations: max_it,
+                    tolerance_m: 10f64.powf(tol),
+                    ..EstimatorParams::default()
+                };
+                Settings::new(&p, Area::new(200.0, 200.0), 10.0)
+            },
+        )
+    }
+
+    fn same_bits(a: &Run, b: &Run) -> bool {
+        a.position.x.to_bits() == b.position.x.to_bits()
+            && a.position.y.to_bits() == b.position.y.to_bits()
+            && a.cost.to_bits() == b.cost.to_bits()
+            && a.stop == b.stop
+            && a.iterations == b.iterations
+    }
+
+    proptest! {
+        #![proptest_config(config())]
+
+        /// The lock-step runs (portable and, where the CPU has it, AVX2) are the reference runs
+        /// bit for bit, whatever the number of starts (one block, several, refills).
+        #[test]
+        fn lockstep_runs_are_the_reference_runs(
+            obs in observations(),
+            s in settings(),
+            starts in prop::collection::vec(point(), 1..80),
+        ) {
+            let starts: Vec<Point> = starts.iter().map(|&q| s.project_point(q)).collect();
+            let expected: Vec<Run> = starts.iter().map(|&q| reference::run(&s, &obs, q)).collect();
+            let mut got = Vec::new();
+            run_all_portable(&s, &obs, &starts, &mut got);
+            for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
+                prop_assert!(same_bits(g, e), "portable, start {i} {:?}: {g:?} vs {e:?}", starts[i]);
+            }
+            prop_assert_eq!(got.len(), expected.len());
+            run_all(&s, &obs, &starts, &mut got);
+            for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
+                prop_assert!(same_bits(g, e), "dispatched, start {i} {:?}: {g:?} vs {e:?}", starts[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn every_stop_reason_is_reached_by_the_generated_cases() {
+        // the property above is only as strong as the paths it visits
+        use proptest::strategy::ValueTree;
+        let mut runner = proptest::test_runner::TestRunner::new(config());
+        let mut seen = std::collections::HashSet::new();
+        let mut halted = 0;
+        for _ in 0..3000 {
+            let obs = observations().new_tree(&mut runner).unwrap().current();
+            let s = settings().new_tree(&mut runner).unwrap().current();
+            let start = s.project_point(point().new_tree(&mut runner).unwrap().current());
+            let run = reference::run(&s, &obs, start);
+            seen.insert(format!("{:?}", run.stop));
+            halted += usize::from(run.stop == StopReason::Converged && run.iterations > 1);
+        }
+        assert_eq!(seen.len(), 4, "{seen:?}");
+        assert!(halted > 100);
+    }
+
+    #[test]
+    fn sqrt_thresholds_are_exact() {
+        for t in [1e-6, 1e-3, 0.1, 1.0, 2000.0 * std::f64::consts::SQRT_2, 1e150, 0.0, 5e-324] {
+            let x = sqrt_le_threshold(t);
+            assert!(x.sqrt() <= t, "{t}");
+            assert!(x.next_up().sqrt() > t, "{t}");
+        }
+    }
+}
