@@ -322,15 +322,25 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
     let bar = progress_bar(total);
     let mut sections = Vec::new();
     let mut computed_groups = 0usize;
-    for job in &jobs {
+    let all_groups: Vec<Vec<runner::Group>> = jobs.iter().map(|j| runner::groups(&j.exp)).collect();
+    let seed_of = |e: &Experiment| args.seed.unwrap_or(e.file.experiment.seed);
+    let plan: Vec<_> = jobs
+        .iter()
+        .zip(&all_groups)
+        .map(|(j, g)| {
+            (g.as_slice(), seed_of(&j.exp), parts::shard_range(trials_of(&j.exp), shard.0, shard.1))
+        })
+        .collect();
+    let mut sharing = runner::Sharing::plan(&plan);
+    for (e, (job, groups)) in jobs.iter().zip(&all_groups).enumerate() {
         let exp = &job.exp;
         let trials = trials_of(exp);
-        let seed = args.seed.unwrap_or(exp.file.experiment.seed);
+        let seed = seed_of(exp);
         let mut header = parts::Header::new(exp, job.plots.clone(), seed, trials, shard);
         bar.set_message(exp.name().to_string());
         let started = Instant::now();
-        let groups = runner::groups(exp);
-        let (results, resumed) = compute_groups(&groups, &header, args, &pool, &bar, &mut computed_groups)
+        let mut run = GroupRun { sharing: &mut sharing, experiment: e, args, pool: &pool, bar: &bar };
+        let (results, resumed, shared) = compute_groups(groups, &header, &mut run, &mut computed_groups)
             .inspect_err(|_| bar.finish_and_clear())?;
         let elapsed_s = started.elapsed().as_secs_f64();
         let mut written = Vec::new();
@@ -340,7 +350,7 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
             parts::write(&path, &header, &results)?;
             written.push(path);
         } else {
-            let outcomes = runner::summarise(exp, &groups, &results);
+            let outcomes = runner::summarise(exp, groups, &results);
             let prov = Provenance { exp, trials, seed, threads, elapsed_s, command: command.clone() };
             written = produce(&args.out, &prov, job.plots.as_deref(), &outcomes)?;
             sections.push(report::Section { exp, outcomes, elapsed_s, seed, trials });
@@ -354,13 +364,22 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
             } else {
                 String::new()
             };
+            let shared = if shared > 0 {
+                format!(" ({shared} of {} groups computed with an earlier experiment's)", groups.len())
+            } else {
+                String::new()
+            };
             let range = &header.trial_range;
             let what = if args.shard.is_some() {
                 format!("trials {}..{} of {trials}", range.start, range.end)
             } else {
                 format!("{trials} trials")
             };
-            println!("{}: {} points x {what} in {elapsed_s:.1} s{resumed}", exp.name(), exp.points.len());
+            println!(
+                "{}: {} points x {what} in {elapsed_s:.1} s{resumed}{shared}",
+                exp.name(),
+                exp.points.len()
+            );
             for w in &written {
                 println!("  wrote {}", w.display());
             }
@@ -375,18 +394,27 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
     Ok(())
 }
 
+/// What computing the groups of one experiment needs.
+struct GroupRun<'a> {
+    sharing: &'a mut runner::Sharing,
+    experiment: usize,
+    args: &'a RunArgs,
+    pool: &'a rayon::ThreadPool,
+    bar: &'a ProgressBar,
+}
+
 /// Every group of one experiment: loaded from its checkpoint when resuming and it has one,
-/// else computed (and checkpointed). Returns the results and how many were resumed.
+/// else computed, or taken from an earlier experiment's computation (and checkpointed).
+/// Returns the results, how many were resumed and how many shared.
 fn compute_groups(
     groups: &[runner::Group],
     header: &parts::Header,
-    args: &RunArgs,
-    pool: &rayon::ThreadPool,
-    bar: &ProgressBar,
+    run: &mut GroupRun<'_>,
     computed: &mut usize,
-) -> Result<(Vec<isac::montecarlo::PointResult>, usize)> {
+) -> Result<(Vec<isac::montecarlo::PointResult>, usize, usize)> {
     let mut results = Vec::with_capacity(groups.len());
-    let mut resumed = 0;
+    let (mut resumed, mut shared) = (0, 0);
+    let (args, bar) = (run.args, run.bar);
     for (k, group) in groups.iter().enumerate() {
         let ckpt = checkpoint_path(&args.out, header, k);
         if let Some(r) = args.resume.then(|| load_checkpoint(&ckpt, header, k)).flatten() {
@@ -395,10 +423,18 @@ fn compute_groups(
             resumed += 1;
             continue;
         }
-        let r = pool
-            .install(|| runner::compute(group, header.trial_range.clone(), header.seed, &|n| bar.inc(n)))?;
+        let range = header.trial_range.clone();
+        let pool = run.pool;
+        let (r, was_shared) = run.sharing.results((run.experiment, k), group, |spec| {
+            pool.install(|| runner::compute(spec, group.stream, range.clone(), header.seed, &|n| bar.inc(n)))
+        })?;
         parts::write(&ckpt, &parts::Header { groups: vec![k], ..header.clone() }, std::slice::from_ref(&r))?;
         results.push(r);
+        if was_shared {
+            bar.inc(range.end - range.start);
+            shared += 1;
+            continue;
+        }
         *computed += 1;
         if args.stop_after_groups == Some(*computed) {
             bail!(
@@ -406,7 +442,7 @@ fn compute_groups(
             );
         }
     }
-    Ok((results, resumed))
+    Ok((results, resumed, shared))
 }
 
 fn write_report(

@@ -1,11 +1,15 @@
 //! Runs an experiment: groups the points that differ only in J_max (their trajectories are
-//! shared, exactly), runs each group through the Monte Carlo engine, and summarises.
+//! shared, exactly), runs each group through the Monte Carlo engine, and summarises. Groups
+//! of different experiments that run the same trajectories (`isac reproduce all`: Fig. 5's
+//! K = 3 curves are Fig. 3's and Fig. 4's) are computed once ([`Sharing`]).
 
 use crate::experiment::{Experiment, Point};
 use anyhow::Result;
+use isac::edge_server::Method;
 use isac::montecarlo::stats::Summary;
 use isac::montecarlo::{CellSummary, PointResult, PointSpec, RunConfig, run_point};
 use isac::params::{FrameParams, Scenario};
+use std::collections::HashMap;
 use std::ops::Range;
 
 /// The results of one point.
@@ -68,14 +72,15 @@ pub fn groups(exp: &Experiment) -> Vec<Group> {
     groups.into_iter().map(|(_, g)| g).collect()
 }
 
-/// Runs trials `trials` of one group.
+/// Runs trials `trials` of `spec` (a group's, or its widened one) in the group's stream.
 pub fn compute(
-    group: &Group,
+    spec: &PointSpec,
+    stream: u64,
     trials: Range<u64>,
     seed: u64,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<PointResult> {
-    Ok(run_point(&group.spec, &RunConfig { seed, stream: group.stream, trials }, progress)?)
+    Ok(run_point(spec, &RunConfig { seed, stream, trials }, progress)?)
 }
 
 /// The per-point summaries from every group's (complete) results.
@@ -93,4 +98,222 @@ pub fn summarise(exp: &Experiment, groups: &[Group], results: &[PointResult]) ->
         }
     }
     outcomes.into_iter().flatten().collect()
+}
+
+/// What fixes a group's per-trial results, whatever methods, budgets and extras it asks
+/// for: every (trial, method, budget) draws its random numbers from (seed, stream, trial,
+/// purpose) alone, so two groups with the same identity compute the same cells.
+#[derive(PartialEq)]
+struct Identity {
+    trajectories: Scenario,
+    seed: u64,
+    stream: u64,
+    trials: Range<u64>,
+}
+
+/// Whether two methods compute the same thing (they may be labelled differently).
+fn same_computation(a: &Method, b: &Method) -> bool {
+    Method { label: String::new(), ..a.clone() } == Method { label: String::new(), ..b.clone() }
+}
+
+/// One group of one experiment of the invocation: (experiment index, group index).
+pub type GroupId = (usize, usize);
+
+/// Groups computed once for several experiments of one invocation.
+///
+/// The first group with a given [`Identity`] hosts the later ones: it computes its spec
+/// widened by their methods, budgets, PEB and sum-rate, keeps the result until its last
+/// guest has taken its part, and gives each its cells ([`restrict`]) — the cells a separate
+/// computation gives, bit for bit (asserted by the tests). A guest whose host was resumed
+/// from a checkpoint (so never computed here) computes itself.
+#[derive(Default)]
+pub struct Sharing {
+    host: HashMap<GroupId, GroupId>,
+    widened: HashMap<GroupId, PointSpec>,
+    guests_left: HashMap<GroupId, usize>,
+    cache: HashMap<GroupId, PointResult>,
+}
+
+impl Sharing {
+    /// Plans the sharing for experiments given as (groups, seed, trial range), in run order.
+    pub fn plan(experiments: &[(&[Group], u64, Range<u64>)]) -> Sharing {
+        let mut sharing = Sharing::default();
+        let mut hosts: Vec<(Identity, GroupId)> = Vec::new();
+        for (e, (groups, seed, trials)) in experiments.iter().enumerate() {
+            for (g, group) in groups.iter().enumerate() {
+                let identity = Identity {
+                    trajectories: trajectory_key(&group.spec.scenario),
+                    seed: *seed,
+                    stream: group.stream,
+                    trials: trials.clone(),
+                };
+                let Some(&(_, host)) = hosts.iter().find(|(i, _)| *i == identity) else {
+                    hosts.push((identity, (e, g)));
+                    continue;
+                };
+                let spec = sharing.widened.entry(host).or_insert_with(|| {
+                    let (he, hg) = host;
+                    experiments[he].0[hg].spec.clone()
+                });
+                widen(spec, &group.spec);
+                sharing.host.insert((e, g), host);
+                *sharing.guests_left.entry(host).or_default() += 1;
+            }
+        }
+        sharing
+    }
+
+    /// Groups that take their results from an earlier one.
+    pub fn guests(&self) -> usize {
+        self.host.len()
+    }
+
+    /// The results of group `id`: its part of its host's results when the host has been
+    /// computed, else computed by `compute` (with the widened spec when `id` hosts others).
+    /// The flag tells whether the results were shared.
+    pub fn results(
+        &mut self,
+        id: GroupId,
+        group: &Group,
+        compute: impl FnOnce(&PointSpec) -> Result<PointResult>,
+    ) -> Result<(PointResult, bool)> {
+        if let Some(&host) = self.host.get(&id) {
+            if let (Some(full), Some(spec)) = (self.cache.get(&host), self.widened.get(&host)) {
+                let mine = restrict(full, spec, &group.spec)?;
+                let left = self.guests_left.entry(host).or_default();
+                *left = left.saturating_sub(1);
+                if *left == 0 {
+                    self.cache.remove(&host);
+                }
+                return Ok((mine, true));
+            }
+            return Ok((compute(&group.spec)?, false));
+        }
+        let Some(spec) = self.widened.get(&id) else {
+            return Ok((compute(&group.spec)?, false));
+        };
+        let full = compute(spec)?;
+        let mine = restrict(&full, spec, &group.spec)?;
+        self.cache.insert(id, full);
+        Ok((mine, false))
+    }
+}
+
+/// Adds `guest`'s methods, budgets and extras to `host`.
+fn widen(host: &mut PointSpec, guest: &PointSpec) {
+    for m in &guest.methods {
+        if !host.methods.iter().any(|h| same_computation(h, m)) {
+            host.methods.push(m.clone());
+        }
+    }
+    for &j in &guest.j_values {
+        if !host.j_values.contains(&j) {
+            host.j_values.push(j);
+        }
+    }
+    host.peb |= guest.peb;
+    host.sum_rate |= guest.sum_rate;
+}
+
+/// The results `wanted` would have computed, taken from `full`, computed for `computed`
+/// (which covers `wanted`: same trajectories, a superset of methods, budgets and extras).
+pub fn restrict(full: &PointResult, computed: &PointSpec, wanted: &PointSpec) -> Result<PointResult> {
+    let missing = || anyhow::anyhow!("internal error: shared results do not cover a group");
+    let mut cells = Vec::with_capacity(wanted.j_values.len() * wanted.methods.len());
+    for j in &wanted.j_values {
+        let ji = full.j_values.iter().position(|h| h == j).ok_or_else(missing)?;
+        for m in &wanted.methods {
+            let mi = computed.methods.iter().position(|h| same_computation(h, m)).ok_or_else(missing)?;
+            let mut cell = full.cell(ji, mi).clone();
+            if !wanted.peb {
+                cell.peb.clear();
+            }
+            cells.push(cell);
+        }
+    }
+    Ok(PointResult {
+        j_values: wanted.j_values.clone(),
+        methods: wanted.methods.iter().map(|m| m.label.clone()).collect(),
+        cells,
+        sum_rate: if wanted.sum_rate { full.sum_rate.clone() } else { Vec::new() },
+        trials: full.trials.clone(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn experiment(source: &str) -> Experiment {
+        Experiment::parse(source, "test").unwrap()
+    }
+
+    fn direct(group: &Group, seed: u64, trials: Range<u64>) -> PointResult {
+        compute(&group.spec, group.stream, trials, seed, &|_| {}).unwrap()
+    }
+
+    /// A host widened by a guest's methods, budgets and extras gives both the results of
+    /// their own computations, bit for bit.
+    #[test]
+    fn shared_results_are_those_of_separate_computations() {
+        let host = experiment(
+            r#"
+            [experiment]
+            name = "host"
+            peb = true
+            [[method]]
+            preset = "proposed"
+            [[method]]
+            preset = "benchmark1"
+            [[sweep]]
+            parameter = "frame.j_max"
+            values = [1, 3]
+            "#,
+        );
+        let guest = experiment(
+            r#"
+            [experiment]
+            name = "guest"
+            sum_rate = true
+            [scenario]
+            frame.feedback_ms = 0.0
+            [[method]]
+            preset = "proposed"
+            rbs_per_ap = 2
+            [[method]]
+            preset = "proposed"
+            label = "renamed"
+            [[sweep]]
+            parameter = "frame.feedback_ms"
+            values = [0.0, 3.0]
+            "#,
+        );
+        let (hg, gg) = (groups(&host), groups(&guest));
+        assert_eq!((hg.len(), gg.len()), (1, 1));
+        let trials = 40..110;
+        let mut sharing = Sharing::plan(&[(&hg, 7, trials.clone()), (&gg, 7, trials.clone())]);
+        assert_eq!(sharing.guests(), 1);
+        let widened = |spec: &PointSpec| {
+            assert_eq!(spec.methods.len(), 3, "proposed, benchmark 1, proposed with 2 RBs");
+            assert!(spec.peb && spec.sum_rate);
+            compute(spec, 0, trials.clone(), 7, &|_| {})
+        };
+        let (h, shared) = sharing.results((0, 0), &hg[0], widened).unwrap();
+        assert!(!shared);
+        assert_eq!(h, direct(&hg[0], 7, trials.clone()));
+        let (g, shared) = sharing.results((1, 0), &gg[0], |_| panic!("the guest is served")).unwrap();
+        assert!(shared);
+        assert_eq!(g, direct(&gg[0], 7, trials.clone()));
+        assert_eq!(g.methods, ["Proposed (rho = 2K)", "renamed"]);
+        assert!(g.cells.iter().all(|c| c.peb.is_empty()) && g.sum_rate.len() == 70);
+    }
+
+    #[test]
+    fn other_seeds_or_trials_are_not_shared() {
+        let e = experiment("[experiment]\nname = \"a\"\n[[method]]\npreset = \"proposed\"\n");
+        let g = groups(&e);
+        assert_eq!(Sharing::plan(&[(&g, 1, 0..10), (&g, 2, 0..10)]).guests(), 0);
+        assert_eq!(Sharing::plan(&[(&g, 1, 0..10), (&g, 1, 0..20)]).guests(), 0);
+        assert_eq!(Sharing::plan(&[(&g, 1, 0..10), (&g, 1, 0..10)]).guests(), 1);
+    }
 }

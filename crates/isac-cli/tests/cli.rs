@@ -90,6 +90,26 @@ mod reproduce {
         }
     }
 
+    /// `reproduce all` computes Fig. 5's K = 3 groups with Fig. 3's and Fig. 4's; every
+    /// figure is byte for byte what its own run gives.
+    #[test]
+    fn shared_groups_give_the_figures_of_separate_runs() {
+        let all = temp_dir("shared-all");
+        let out = isac(&["reproduce", "all", "--trials", "160", "--out", all.to_str().unwrap()]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let says = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(says.contains("fig5: 36 points x 160 trials in"), "{says}");
+        assert!(says.contains("(3 of 6 groups computed with an earlier experiment's)"), "{says}");
+        for figure in ["fig3", "fig4a", "fig4b", "fig5a", "fig5b"] {
+            let alone = temp_dir(&format!("shared-{figure}"));
+            let out = isac(&["reproduce", figure, "--trials", "160", "--out", alone.to_str().unwrap()]);
+            assert!(out.status.success(), "{}", stderr(&out));
+            assert!(!String::from_utf8_lossy(&out.stdout).contains("earlier experiment"));
+            let csv = format!("{figure}.csv");
+            assert_eq!(read(&all, &csv), read(&alone, &csv), "{csv}");
+        }
+    }
+
     /// Every number in every output file is finite (JSON writes non-finite floats as null,
     /// so nulls are allowed only where a parameter is optional).
     #[test]
