@@ -188,7 +188,7 @@ impl Selector for BranchAndBound {
     fn select(&self, c: &Candidates, k: usize, tol: f64) -> Result<Selection> {
         check_k(c, k)?;
         let n = c.len();
-        let mut len = n.min((8 * k).max(32));
+        let mut len = n.min((2 * k + 2).max(8));
         let mut order = Vec::with_capacity(len);
         loop {
             leading(c, len, &mut order);
