@@ -54,24 +54,45 @@ pub fn downlink_sum_rate(aps: &[Point], users: &[Vec<Point>], radio: &RadioParam
     }
     let b = radio.bandwidth_hz / u_max as f64;
     let noise = noise_power_watts(radio.noise_psd_dbm_per_hz, b, radio.noise_figure_db);
-    let p = radio.tx_power_w();
+    let (signal, interference) = received_powers(aps, users, radio.tx_power_w(), radio.wavelength_m);
     let mut rate = 0.0;
-    for (n, own_users) in users.iter().enumerate() {
-        for &u in own_users {
-            let mut signal = 0.0;
-            let mut interference = 0.0;
-            for (j, &ap) in aps.iter().enumerate() {
-                let rx = p * free_space_gain(radio.wavelength_m, ap.distance(u).max(1e-3));
-                if j == n {
-                    signal = rx;
-                } else {
-                    interference += rx;
-                }
-            }
-            rate += b * (signal / (noise + interference)).ln_1p() / std::f64::consts::LN_2;
-        }
+    for (s, i) in signal.iter().zip(&interference) {
+        rate += b * (s / (noise + i)).ln_1p() / std::f64::consts::LN_2;
     }
     rate
+}
+
+/// Every user's received signal power and interference (the other APs' powers, summed in
+/// AP order), in the order of `users` flattened. The loop runs over APs and, inside, over
+/// all users at once, so that it vectorises ([`crate::simd`]) while each user's sum keeps
+/// the AP order of the plain double loop (the same bits).
+fn received_powers(aps: &[Point], users: &[Vec<Point>], p: f64, wavelength_m: f64) -> (Vec<f64>, Vec<f64>) {
+    let (mut ux, mut uy, mut owner) = (Vec::new(), Vec::new(), Vec::new());
+    for (n, own) in users.iter().enumerate() {
+        for u in own {
+            ux.push(u.x);
+            uy.push(u.y);
+            owner.push(n);
+        }
+    }
+    let mut signal = vec![0.0; ux.len()];
+    let mut interference = vec![0.0; ux.len()];
+    crate::simd::dispatch(
+        #[inline(always)]
+        || {
+            for (j, ap) in aps.iter().enumerate() {
+                let rows = signal.iter_mut().zip(interference.iter_mut()).zip(ux.iter().zip(&uy)).zip(&owner);
+                for (((s, i), (&x, &y)), &n) in rows {
+                    let (dx, dy) = (ap.x - x, ap.y - y);
+                    let rx = p * free_space_gain(wavelength_m, (dx * dx + dy * dy).sqrt().max(1e-3));
+                    let own = n == j;
+                    *s = if own { rx } else { *s };
+                    *i = if own { *i } else { *i + rx };
+                }
+            }
+        },
+    );
+    (signal, interference)
 }
 
 #[cfg(test)]
@@ -95,6 +116,50 @@ mod tests {
         assert!((throughput_loss(&f, k3, 1) - 0.002_830_188_679_245_283).abs() < 1e-15);
         assert!((throughput_loss(&f, k4, 10) - 0.037_735_849_056_603_77).abs() < 1e-15);
         assert!((throughput_loss(&f, k4, 1) - 0.003_773_584_905_660_377).abs() < 1e-15);
+    }
+
+    /// Eqs. (6)-(7) as the plain double loop over users and APs.
+    fn reference_sum_rate(aps: &[Point], users: &[Vec<Point>], radio: &RadioParams) -> f64 {
+        let u_max = users.iter().map(Vec::len).max().unwrap_or(0);
+        let b = radio.bandwidth_hz / u_max as f64;
+        let noise = noise_power_watts(radio.noise_psd_dbm_per_hz, b, radio.noise_figure_db);
+        let p = radio.tx_power_w();
+        let mut rate = 0.0;
+        for (n, own_users) in users.iter().enumerate() {
+            for &u in own_users {
+                let (mut signal, mut interference) = (0.0, 0.0);
+                for (j, &ap) in aps.iter().enumerate() {
+                    let rx = p * free_space_gain(radio.wavelength_m, ap.distance(u).max(1e-3));
+                    if j == n {
+                        signal = rx;
+                    } else {
+                        interference += rx;
+                    }
+                }
+                rate += b * (signal / (noise + interference)).ln_1p() / std::f64::consts::LN_2;
+            }
+        }
+        rate
+    }
+
+    #[test]
+    fn vectorised_sum_rate_is_the_double_loop_bit_for_bit() {
+        use crate::deployment::{Deployment, drop_users};
+        use crate::params::DeploymentParams;
+        use rand::SeedableRng;
+        let radio = RadioParams::default();
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+        for (n_aps, users_per_ap) in [(1, 1), (2, 3), (40, 5), (7, 1), (13, 9)] {
+            for _ in 0..20 {
+                let p = DeploymentParams { n_aps, users_per_ap, ..DeploymentParams::default() };
+                let d = Deployment::random(&p, &mut rng);
+                let mut users = drop_users(&d.aps, &p, &mut rng);
+                users[0][0] = d.aps[0]; // a user on its AP: the 1 mm floor
+                let (got, want) =
+                    (downlink_sum_rate(&d.aps, &users, &radio), reference_sum_rate(&d.aps, &users, &radio));
+                assert_eq!(got.to_bits(), want.to_bits(), "N = {n_aps}, U = {users_per_ap}");
+            }
+        }
     }
 
     #[test]

@@ -18,6 +18,7 @@ pub const WIDTH: usize = 4;
 const CHUNKS: usize = 8;
 /// Runs advanced together; further starts take the place of finished runs.
 pub const BLOCK: usize = WIDTH * CHUNKS;
+const _: () = assert!(BLOCK <= 64, "a block's ended lanes are a u64 bit set");
 
 type Lanes = [[f64; WIDTH]; CHUNKS];
 
@@ -206,38 +207,22 @@ impl Block {
 /// Gauss-Newton runs from every start (already projected when clipping is on), in start
 /// order: the same runs as [`reference::run`] from each start.
 ///
-/// On x86-64 CPUs with AVX2 the rounds run in 256-bit registers; the results are the same
-/// bits either way (IEEE operations are exact per lane whatever the register width).
+/// On x86-64 CPUs with AVX2 the rounds run in 256-bit registers ([`crate::simd`]); the
+/// results are the same bits either way.
 pub(super) fn run_all(s: &Settings, obs: &[Observation], starts: &[Point], out: &mut Vec<Run>) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        return run_all_avx2(s, obs, starts, out);
-    }
-    run_all_portable(s, obs, starts, out)
-}
-
-/// [`run_all_portable`] compiled for AVX2.
-///
-/// The one `unsafe` of the library, for a measured reason: the default x86-64 target has
-/// only SSE2 (two lanes), and one trial of the proposed method runs about 1.9 times faster
-/// with the rounds in AVX2 registers (`cargo bench -p isac -- trial`, and the ratio
-/// `lockstep_avx2 / lockstep_portable` in the `estimation` benchmarks).
-#[cfg(target_arch = "x86_64")]
-#[allow(unsafe_code)]
-fn run_all_avx2(s: &Settings, obs: &[Observation], starts: &[Point], out: &mut Vec<Run>) {
-    #[target_feature(enable = "avx2")]
-    fn compiled_for_avx2(s: &Settings, obs: &[Observation], starts: &[Point], out: &mut Vec<Run>) {
-        run_all_portable(s, obs, starts, out)
-    }
-    debug_assert!(std::arch::is_x86_feature_detected!("avx2"));
-    // SAFETY: calling a `target_feature` function requires the CPU to have that feature;
-    // the only caller, `run_all`, checks `is_x86_feature_detected!("avx2")` first.
-    unsafe { compiled_for_avx2(s, obs, starts, out) }
+    crate::simd::dispatch(
+        #[inline(always)]
+        || run_all_portable(s, obs, starts, out),
+    )
 }
 
 /// [`run_all`] for any CPU (inlined into the AVX2 build as well).
 #[inline(always)]
 pub(super) fn run_all_portable(s: &Settings, obs: &[Observation], starts: &[Point], out: &mut Vec<Run>) {
+    // a local copy: the compiler then knows that no store to the block changes a setting
+    // (through the dispatch closure's captures it cannot), which the rounds need to vectorise
+    let settings = *s;
+    let s = &settings;
     out.clear();
     out.resize(
         starts.len(),
@@ -251,28 +236,35 @@ pub(super) fn run_all_portable(s: &Settings, obs: &[Observation], starts: &[Poin
         next += 1;
     }
     while block.active > 0 {
+        let mut ended: u64 = 0;
         for c in 0..block.active.div_ceil(WIDTH) {
-            advance_chunk(s, obs, &mut block, c);
+            ended |= advance_chunk(s, obs, &mut block, c) << (c * WIDTH);
         }
-        retire_finished(s, &mut block, starts, &mut next, out);
+        if ended != 0 {
+            retire_finished(s, &mut block, ended, starts, &mut next, out);
+        }
     }
 }
 
-/// Records the runs that ended and gives their lanes to further starts (or to the last
-/// running lane, keeping lanes `0..active` contiguous).
-fn retire_finished(s: &Settings, block: &mut Block, starts: &[Point], next: &mut usize, out: &mut [Run]) {
-    let mut lane = 0;
-    while lane < block.active {
-        let (c, l) = at(lane);
-        if block.outcome[c][l] == RUNNING {
-            lane += 1;
-            continue;
-        }
+/// Records the runs that ended (the lanes set in `ended`) and gives their lanes to further
+/// starts or, when none is left, to the last running lane, so that lanes `0..active` stay
+/// the running ones. Lanes are retired from the highest down, so a lane moved down has
+/// already been looked at.
+fn retire_finished(
+    s: &Settings,
+    block: &mut Block,
+    mut ended: u64,
+    starts: &[Point],
+    next: &mut usize,
+    out: &mut [Run],
+) {
+    while ended != 0 {
+        let lane = 63 - ended.leading_zeros() as usize;
+        ended &= !(1 << lane);
         out[block.index[lane]] = block.finished(lane, s);
         if *next < starts.len() {
             block.start(lane, *next, starts[*next]);
             *next += 1;
-            lane += 1;
         } else {
             block.active -= 1;
             block.relocate(block.active, lane);
@@ -283,11 +275,14 @@ fn retire_finished(s: &Settings, block: &mut Block, starts: &[Point], next: &mut
 /// One round for the [`WIDTH`] lanes of chunk `c`: the linearisation at each lane's pending
 /// point, then the step of [`super::WlsEstimator::run`]'s state machine. Every quantity is
 /// computed for every lane and the outcome selected (`&`/`|`, not `&&`/`||`), so that the
-/// round vectorises; the values a lane keeps are those of its own branch.
+/// round vectorises; the values a lane keeps are those of its own branch. Returns the lanes
+/// (bit l for lane l of the chunk) below `active` whose run ended.
 #[inline(always)]
-fn advance_chunk(s: &Settings, obs: &[Observation], b: &mut Block, c: usize) {
+fn advance_chunk(s: &Settings, obs: &[Observation], b: &mut Block, c: usize) -> u64 {
     let lin = linearise(obs, &b.px[c], &b.py[c]);
     let max_iterations = f64::from(s.max_iterations);
+    let live = b.active - c * WIDTH;
+    let mut ended_lanes = 0;
     for l in 0..WIDTH {
         let (px, py) = (b.px[c][l], b.py[c][l]);
         let (qx, qy) = (b.qx[c][l], b.qy[c][l]);
@@ -337,7 +332,9 @@ fn advance_chunk(s: &Settings, obs: &[Observation], b: &mut Block, c: usize) {
         b.px[c][l] = cx;
         b.py[c][l] = cy;
         b.trial[c][l] = 1.0;
+        ended_lanes |= u64::from((ended | escaped) & (l < live)) << l;
     }
+    ended_lanes
 }
 
 /// [`Linearisation::at`] at [`WIDTH`] points, lane-wise.
