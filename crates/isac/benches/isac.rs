@@ -61,7 +61,7 @@ mod selection {
 mod trial {
     use super::*;
 
-    fn spec(fading: FadingKind, antennas: u32, k: usize) -> PointSpec {
+    pub fn spec(fading: FadingKind, antennas: u32, k: usize) -> PointSpec {
         let mut s = Scenario::default();
         s.channel.fading = fading;
         s.channel.antennas = antennas;
@@ -70,7 +70,7 @@ mod trial {
         PointSpec::new(s, vec![Method::proposed(1)])
     }
 
-    fn bench_trials(bencher: Bencher, spec: &PointSpec) {
+    pub fn bench_trials(bencher: Bencher, spec: &PointSpec) {
         let runner = PointRunner::new(spec, 1, 0).unwrap();
         let mut t = 0;
         bencher.bench_local(|| {
@@ -89,6 +89,28 @@ mod trial {
     #[divan::bench]
     fn proposed_rayleigh_m64(bencher: Bencher) {
         bench_trials(bencher, &spec(FadingKind::Rayleigh, 64, 3));
+    }
+}
+
+/// The same trial (proposed, AWGN, M = 1, K = 3, J_max = 3) with the AVX2 paths forbidden
+/// and allowed (`isac::simd`): identical results, the ratio is what the one `unsafe` buys.
+mod simd {
+    use super::*;
+
+    fn bench_wide(bencher: Bencher, wide: bool) {
+        isac::simd::set_wide_registers(wide);
+        trial::bench_trials(bencher, &trial::spec(FadingKind::Awgn, 1, 3));
+        isac::simd::set_wide_registers(true);
+    }
+
+    #[divan::bench]
+    fn portable(bencher: Bencher) {
+        bench_wide(bencher, false);
+    }
+
+    #[divan::bench]
+    fn dispatched(bencher: Bencher) {
+        bench_wide(bencher, true);
     }
 }
 

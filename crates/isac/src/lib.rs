@@ -49,7 +49,7 @@ pub mod params;
 pub mod report;
 pub mod selection;
 pub mod sensing;
-mod simd;
+pub mod simd;
 pub mod units;
 
 pub use error::{Error, Result};

@@ -6,12 +6,32 @@
 //! fused multiply-add, no reassociated sums), so the results are the same bits either way;
 //! the property tests of the callers compare both paths.
 
-/// Runs `f`, compiled for AVX2 when this CPU has it (`f` must be `#[inline(always)]`-able:
+use std::sync::atomic::{AtomicBool, Ordering};
+
+static WIDE: AtomicBool = AtomicBool::new(true);
+
+/// Allows (the default) or forbids the AVX2 code paths, process-wide. The results are the
+/// same either way; this exists to measure the difference (`cargo bench -p isac -- simd`) and
+/// to check the claim on your own CPU.
+pub fn set_wide_registers(allowed: bool) {
+    WIDE.store(allowed, Ordering::Relaxed);
+}
+
+/// Whether the AVX2 code paths run: allowed and supported by this CPU.
+pub fn wide_registers() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if WIDE.load(Ordering::Relaxed) {
+        return std::arch::is_x86_feature_detected!("avx2");
+    }
+    false
+}
+
+/// Runs `f`, compiled for AVX2 when [`wide_registers`] (`f` must be `#[inline(always)]`:
 /// its body is inlined into the AVX2 function).
 #[inline(always)]
 pub(crate) fn dispatch<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if wide_registers() {
         return avx2::run(f);
     }
     f()
@@ -20,10 +40,9 @@ pub(crate) fn dispatch<R>(f: impl FnOnce() -> R) -> R {
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
 mod avx2 {
-    /// The library's one `unsafe`, for a measured reason: one trial of the proposed method
-    /// runs 1.9 times faster with the Gauss-Newton rounds in AVX2 registers, and the Fig. 5
-    /// sum-rate N·U·N path-loss terms 2.3 times faster (`cargo bench -p isac`: the rows
-    /// `portable` and `dispatched` of `simd`).
+    /// The library's one `unsafe`, for a measured reason: a trial of the proposed method
+    /// runs about twice as fast with the Gauss-Newton rounds in AVX2 registers as in the
+    /// default target's SSE2 (`cargo bench -p isac -- simd` compares both in one run).
     #[inline(always)]
     pub(super) fn run<R>(f: impl FnOnce() -> R) -> R {
         #[target_feature(enable = "avx2")]
@@ -32,7 +51,8 @@ mod avx2 {
         }
         debug_assert!(std::arch::is_x86_feature_detected!("avx2"));
         // SAFETY: a `target_feature` function may only run on a CPU with that feature; the
-        // only caller, `dispatch`, checks `is_x86_feature_detected!("avx2")` first.
+        // only caller, `dispatch`, checks `is_x86_feature_detected!("avx2")` first (in
+        // `wide_registers`).
         unsafe { compiled_for_avx2(f) }
     }
 }

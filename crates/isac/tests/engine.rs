@@ -48,6 +48,24 @@ mod reproducibility {
         assert_ne!(bits(&one), bits(&in_pool(2, || run(&spec, 43, 0..600))));
     }
 
+    /// The AVX2 paths (`isac::simd`) change no bit: whole points, every method, with the
+    /// sum-rate and the PEB, under fading and without. (On a CPU without AVX2 both runs take
+    /// the portable path.)
+    #[test]
+    fn wide_registers_do_not_change_any_number() {
+        let mut awgn = spec();
+        awgn.scenario.channel.fading = FadingKind::Awgn;
+        awgn.scenario.channel.antennas = 1;
+        for spec in [spec(), awgn] {
+            isac::simd::set_wide_registers(false);
+            let portable = run(&spec, 11, 0..400);
+            isac::simd::set_wide_registers(true);
+            let wide = run(&spec, 11, 0..400);
+            assert_eq!(bits(&portable), bits(&wide));
+            assert_eq!(portable, wide);
+        }
+    }
+
     #[test]
     fn shards_concatenate_to_the_whole_run() {
         let spec = spec();
