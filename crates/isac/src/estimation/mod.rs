@@ -11,6 +11,9 @@
 //! The default, [`StartKind::MultiStart`], is the global minimiser: Gauss-Newton from the
 //! linearised LS solution, the previous estimate, the centroid of the sensing APs and a g × g
 //! grid over the area; the lowest cost wins. Estimates are clipped to the area.
+//!
+//! All starts of a solve run in lock-step (`lockstep.rs`): the same runs, bit for bit, as the
+//! plain loop of [`WlsEstimator::run`], vectorised across starts.
 
 use crate::error::{Error, Result};
 use crate::geometry::{Area, Point, Sym2};
@@ -174,7 +177,7 @@ impl WlsEstimator {
     }
 
     /// Gauss-Newton runs from every start, in start order: the runs of [`WlsEstimator::run`]
-    /// from each start, bit for bit, computed [`lockstep::BLOCK`] at a time in lock-step.
+    /// from each start, bit for bit, computed 32 at a time in lock-step (module `lockstep`).
     pub fn run_all(&self, obs: &[Observation], starts: &[Point]) -> Vec<Run> {
         let projected: Vec<Point> = starts.iter().map(|&p| self.project(p)).collect();
         let mut out = Vec::with_capacity(starts.len());
