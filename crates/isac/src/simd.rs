@@ -1,6 +1,6 @@
 //! Wider registers for the vectorised inner loops, where the CPU has them.
 //!
-//! The default x86-64 target guarantees SSE2 only (two `f64` lanes). [`dispatch`] runs a
+//! The default x86-64 target guarantees SSE2 only (two `f64` lanes). The crate's `dispatch` runs a
 //! closure compiled for AVX2 (four lanes) when the CPU has it. The loops it is used on do
 //! the same IEEE operations in the same order per lane whatever the register width (no
 //! fused multiply-add, no reassociated sums), so the results are the same bits either way;
