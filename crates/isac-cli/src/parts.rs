@@ -21,7 +21,7 @@ const FORMAT: &str = "isac-part-1";
 /// What a part file holds.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Header {
-    /// [`FORMAT`].
+    /// `FORMAT`.
     pub format: String,
     /// Crate version that wrote it.
     pub version: String,
