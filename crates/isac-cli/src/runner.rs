@@ -121,9 +121,9 @@ pub type GroupId = (usize, usize);
 
 /// Groups computed once for several experiments of one invocation.
 ///
-/// The first group with a given identity (scenario up to J_max, seed, stream, trials) hosts the later ones: it computes its spec
-/// widened by their methods, budgets, PEB and sum-rate, keeps the result until its last
-/// guest has taken its part, and gives each its cells ([`restrict`]) — the cells a separate
+/// The first group with a given identity (scenario up to J_max, seed, stream, trials) hosts
+/// the later ones: it computes its spec widened by their methods, budgets, PEB and sum-rate,
+/// keeps the result until its last guest has taken its part, and gives each its cells ([`restrict`]) — the cells a separate
 /// computation gives, bit for bit (asserted by the tests). A guest whose host was resumed
 /// from a checkpoint (so never computed here) computes itself.
 #[derive(Default)]
