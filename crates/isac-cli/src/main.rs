@@ -312,17 +312,18 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
     let command: Vec<String> = std::env::args().collect();
     let shard = args.shard.unwrap_or((0, 1));
     let trials_of = |e: &Experiment| args.trials.unwrap_or(e.file.experiment.trials);
+    let all_groups: Vec<Vec<runner::Group>> = jobs.iter().map(|j| runner::groups(&j.exp)).collect();
     let total: u64 = jobs
         .iter()
-        .map(|j| {
+        .zip(&all_groups)
+        .map(|(j, g)| {
             let range = parts::shard_range(trials_of(&j.exp), shard.0, shard.1);
-            runner::groups(&j.exp).len() as u64 * (range.end - range.start)
+            g.len() as u64 * (range.end - range.start)
         })
         .sum();
     let bar = progress_bar(total);
     let mut sections = Vec::new();
     let mut computed_groups = 0usize;
-    let all_groups: Vec<Vec<runner::Group>> = jobs.iter().map(|j| runner::groups(&j.exp)).collect();
     let seed_of = |e: &Experiment| args.seed.unwrap_or(e.file.experiment.seed);
     let plan: Vec<_> = jobs
         .iter()
