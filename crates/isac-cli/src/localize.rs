@@ -250,7 +250,7 @@ pub fn localize_text(text: &str, csv: bool, k: Option<usize>) -> Result<Localiza
         estimator: &estimator,
     };
     let est = server.localize(&reports, input.previous_estimate)?;
-    let q = est.position;
+    let q = est.position();
     let link = scenario.radio.link_budget();
     let variances: Vec<f64> =
         reports.iter().map(|r| crlb_range_complex(&link, r.range_m, r.samples)).collect();
@@ -281,9 +281,10 @@ pub fn localize_text(text: &str, csv: bool, k: Option<usize>) -> Result<Localiza
     if cov.is_none() {
         warnings.push("the Fisher information is singular at the estimate: no covariance".into());
     }
-    let selection = server.select(q)?;
+    let candidates = Candidates::at(&input.aps, q);
+    let selection = server.selector.select(&candidates, k, server.full_rank_tol)?;
     let samples = reports.iter().map(|r| r.samples).max().unwrap_or(1);
-    let next_wgdop_m = Candidates::at(&input.aps, q).wgdop_m(selection.wgdop_sq_rel, &link, samples);
+    let next_wgdop_m = candidates.wgdop_m(selection.wgdop_sq_rel, &link, samples);
     Ok(Localization {
         estimate: q,
         cost: est.best.cost,

@@ -222,7 +222,7 @@ pub fn trace(
                 .iter()
                 .map(|r| (r.ap, d.aps[r.ap], r.range_m, crlb_range_paper(&link, r.range_m, r.samples).sqrt()))
                 .collect(),
-            estimate: it.estimate.position,
+            estimate: it.estimate.position(),
         })
         .collect();
     let m = &exp.methods[mi];
@@ -268,7 +268,7 @@ pub fn trace(
         "aps": d.aps, "target": d.target,
         "iterations": outcome.trace.iter().map(|it| json!({
             "subset": it.plan.subset, "rbs_per_ap": it.plan.rbs_per_ap, "reports": it.reports,
-            "estimate": it.estimate.position, "error_m": it.estimate.position.distance(d.target),
+            "estimate": it.estimate.position(), "error_m": it.estimate.position().distance(d.target),
             "next_subset": it.selection.as_ref().map(|s| &s.subset),
         })).collect::<Vec<_>>(),
         "final_estimate": outcome.estimate, "final_error_m": outcome.estimate.distance(d.target),

@@ -329,16 +329,16 @@ impl EdgeServer<'_> {
             let sensed = record.then(|| run.plan.clone());
             let mut diag = std::mem::take(&mut run.pending);
             let est = self.sense_and_estimate(method, world, &mut run, &mut diag)?;
-            run.previous = Some(est.position);
-            run.sum = run.sum + est.position;
+            run.previous = Some(est.position());
+            run.sum = run.sum + est.position();
             let fused = match method.fusion {
-                Fusion::Last => est.position,
+                Fusion::Last => est.position(),
                 Fusion::MeanOfIterations => run.sum * (1.0 / j as f64),
             };
             run.out.iterations = j;
             let subset = run.plan.subset.clone();
             let (selection, stop) = match method.planning {
-                Planning::Wgdop => self.next_by_wgdop(&mut run, est.position, j, &mut diag)?,
+                Planning::Wgdop => self.next_by_wgdop(&mut run, est.position(), j, &mut diag)?,
                 Planning::RandomEachIteration if j < occasions => {
                     let next = self.random_subset(rng, &mut run.pending)?;
                     run.before = Some(std::mem::replace(&mut run.plan.subset, next));
@@ -347,7 +347,7 @@ impl EdgeServer<'_> {
                 Planning::RandomEachIteration | Planning::SingleShot => (None, false),
             };
             run.out.diagnostics.add(&diag);
-            run.out.steps.push(Step { subset, estimate: est.position, fused, diagnostics: diag });
+            run.out.steps.push(Step { subset, estimate: est.position(), fused, diagnostics: diag });
             if let Some(plan) = sensed {
                 let reports = run.scratch.reports.clone();
                 run.out.trace.push(IterationTrace { plan, reports, estimate: est, selection });

@@ -62,7 +62,7 @@ fn check_run(
             prop_assert!(o.estimate.is_finite(), "non-finite estimate {:?}", o.estimate);
             for it in &o.trace {
                 prop_assert!(it.reports.iter().all(|r| r.range_m.is_finite() && r.range_m > 0.0));
-                prop_assert!(it.estimate.position.is_finite() && it.estimate.best.cost.is_finite());
+                prop_assert!(it.estimate.position().is_finite() && it.estimate.best.cost.is_finite());
                 if let Some(s) = &it.selection {
                     prop_assert!(s.wgdop_sq_rel.is_finite() && s.wgdop_sq_rel > 0.0);
                 }

@@ -254,7 +254,7 @@ mod position_error_bound_check {
             let reports: Vec<RangeReport> =
                 (0..3).map(|i| s.measure(i, deployment.range(i), 168, &mut r)).collect();
             let e = est.estimate(&aps, &reports, None).unwrap();
-            sq += e.position.distance(target).powi(2);
+            sq += e.position().distance(target).powi(2);
         }
         let rmse = (sq / n as f64).sqrt();
         let peb = position_error_bound(&s.link, &aps, target, 168).unwrap();
@@ -299,7 +299,7 @@ mod estimator_exactness {
             prop_assume!(aps.iter().all(|s| s.distance(target) >= 1.0));
             let est = WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0));
             let e = est.estimate(&aps, &exact_reports(&aps, target), None).unwrap();
-            prop_assert!(e.position.distance(target) < 1e-6, "{:?} vs {:?}", e.position, target);
+            prop_assert!(e.position().distance(target) < 1e-6, "{:?} vs {:?}", e.position(), target);
         }
     }
 
@@ -328,7 +328,7 @@ mod estimator_exactness {
                 let est =
                     WlsEstimator::new(EstimatorParams { start, ..Default::default() }, s.deployment.area());
                 let e = est.estimate(&aps, &reports, Some(random_point)).unwrap();
-                if e.position.distance(d.target) > 1.0 {
+                if e.position().distance(d.target) > 1.0 {
                     misses[k] += 1;
                 }
             }

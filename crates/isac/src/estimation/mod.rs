@@ -69,14 +69,19 @@ pub struct Run {
 /// The solution of P2.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
-    /// q̂, m.
-    pub position: Point,
-    /// The winning run.
+    /// The winning run (the lowest cost; its end point is q̂).
     pub best: Run,
     /// Starts tried.
     pub starts: u32,
     /// Starts that ended on a singular step.
     pub singular_starts: u32,
+}
+
+impl Estimate {
+    /// q̂, m: the end point of the winning run.
+    pub fn position(&self) -> Point {
+        self.best.position
+    }
 }
 
 /// The Gauss-Newton WLS estimator of the edge server.
@@ -254,7 +259,7 @@ impl Best {
 
     fn finish(self) -> Result<Estimate> {
         let best = self.best.ok_or_else(|| Error::SingularGeometry("no Gauss-Newton start".into()))?;
-        Ok(Estimate { position: best.position, best, starts: self.starts, singular_starts: self.singular })
+        Ok(Estimate { best, starts: self.starts, singular_starts: self.singular })
     }
 }
 
@@ -328,7 +333,7 @@ mod tests {
         let aps = [Point::new(20.0, 30.0), Point::new(150.0, 60.0), Point::new(90.0, 180.0)];
         let target = Point::new(101.3, 77.7);
         let e = estimator().estimate(&aps, &exact_reports(&aps, target), None).unwrap();
-        assert!(e.position.distance(target) < 1e-6, "{:?}", e.position);
+        assert!(e.position().distance(target) < 1e-6, "{:?}", e.position());
         assert_eq!(e.best.stop, StopReason::Converged);
         assert_eq!(e.starts, 1 + 1 + 25);
     }
@@ -355,9 +360,9 @@ mod tests {
         p.clip_to_area = false;
         let e = WlsEstimator::new(p, Area::new(200.0, 200.0));
         let mirror = e.estimate(&aps, &reports, Some(Point::new(120.0, 40.0))).unwrap();
-        assert!(mirror.position.y < 100.0, "{:?}", mirror.position);
+        assert!(mirror.position().y < 100.0, "{:?}", mirror.position());
         let global = estimator().estimate(&aps, &reports, Some(Point::new(120.0, 40.0))).unwrap();
-        assert!(global.position.distance(target) < 1e-6);
+        assert!(global.position().distance(target) < 1e-6);
     }
 
     #[test]
