@@ -82,7 +82,8 @@ impl Settings {
         if self.clip { (cx, cy) } else { (x, y) }
     }
 
-    fn project_point(&self, q: Point) -> Point {
+    /// The projection of a point (the starts' and the runs' end points).
+    pub(super) fn project_point(&self, q: Point) -> Point {
         let (x, y) = self.project(q.x, q.y);
         Point::new(x, y)
     }

@@ -165,7 +165,7 @@ impl WlsEstimator {
             }
         }
         let mut tracker = Best::default();
-        for run in self.run_all(obs, &starts) {
+        for run in self.run_from(obs, starts) {
             tracker.offer(run);
         }
         tracker.finish()
@@ -178,24 +178,29 @@ impl WlsEstimator {
     /// [`MAX_HALVINGS`] times; a point where no halving descends is stationary and counts as
     /// converged). Convergence is ‖q^(i+1) − q^(i)‖ ≤ ε (eq. 17's criterion).
     pub fn run(&self, obs: &[Observation], start: Point) -> Run {
-        lockstep::reference::run(&self.settings(), obs, self.project(start))
+        let s = self.settings();
+        lockstep::reference::run(&s, obs, s.project_point(start))
     }
 
     /// Gauss-Newton runs from every start, in start order: the runs of [`WlsEstimator::run`]
     /// from each start, bit for bit, computed 32 at a time in lock-step (module `lockstep`).
     pub fn run_all(&self, obs: &[Observation], starts: &[Point]) -> Vec<Run> {
-        let projected: Vec<Point> = starts.iter().map(|&p| self.project(p)).collect();
+        self.run_from(obs, starts.to_vec())
+    }
+
+    /// [`WlsEstimator::run_all`], projecting the starts in place.
+    fn run_from(&self, obs: &[Observation], mut starts: Vec<Point>) -> Vec<Run> {
+        let s = self.settings();
+        for p in &mut starts {
+            *p = s.project_point(*p);
+        }
         let mut out = Vec::with_capacity(starts.len());
-        lockstep::run_all(&self.settings(), obs, &projected, &mut out);
+        lockstep::run_all(&s, obs, &starts, &mut out);
         out
     }
 
     fn settings(&self) -> lockstep::Settings {
         lockstep::Settings::new(&self.params, self.area, ESCAPE_DIAGONALS)
-    }
-
-    fn project(&self, q: Point) -> Point {
-        if self.params.clip_to_area { self.area.clamp(q) } else { q }
     }
 }
 
