@@ -347,21 +347,13 @@ pub struct CellSummary {
 }
 
 impl CellSummary {
-    /// Summarises a cell for a method with `rbs_per_ap` at budget `j_max`.
+    /// Summarises a cell of `method` at budget `j_max`.
     pub fn of(cell: &Cell, scenario: &Scenario, method: &Method, j_max: u32) -> Self {
         let n = cell.errors.len().max(1) as f64;
-        let rho = rbs_per_iteration(scenario.selection.k, method.rbs_per_ap);
-        // RBs used, in iterations' worth of ρ: Benchmark 1 spends J_max·ρ in its one occasion
-        let used_iterations = |iters: u16| match method.planning {
-            crate::edge_server::Planning::SingleShot => j_max,
-            _ => iters as u32,
-        };
-        let released: f64 = cell
-            .iterations
-            .iter()
-            .map(|&i| throughput_loss(&scenario.frame, rho, used_iterations(i)))
-            .sum::<f64>()
-            / n;
+        // RBs per sensing occasion (Benchmark 1 spends J_max·ρ in its one occasion)
+        let rbs = rbs_per_iteration(scenario.selection.k, method.rbs_per_occasion(j_max));
+        let released: f64 =
+            cell.iterations.iter().map(|&i| throughput_loss(&scenario.frame, rbs, i as u32)).sum::<f64>() / n;
         CellSummary {
             j_max,
             method: method.label.clone(),
@@ -370,7 +362,7 @@ impl CellSummary {
             iterations: IterationHistogram::of(&cell.converged_at, j_max),
             converged_fraction: cell.converged_at.iter().filter(|&&c| c > 0).count() as f64 / n,
             cycled_fraction: cell.cycled.iter().filter(|&&c| c).count() as f64 / n,
-            loss_reserved: throughput_loss(&scenario.frame, rho, j_max),
+            loss_reserved: throughput_loss(&scenario.frame, rbs, method.max_occasions(j_max)),
             loss_released_mean: released,
             peb_mean: if cell.peb.is_empty() {
                 0.0
