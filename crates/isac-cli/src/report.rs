@@ -322,23 +322,28 @@ pub fn markdown(sections: &[Section<'_>], threads: usize, command: &str) -> Stri
         all.iter().filter(|r| matches!(r.relation, Relation::Approx | Relation::Reduction)).collect();
     let claims: Vec<&Row> =
         all.iter().filter(|r| !matches!(r.relation, Relation::Approx | Relation::Reduction)).collect();
-    let count = |rows: &[&Row], v: Verdict| rows.iter().filter(|r| r.verdict == v).count();
     let _ = writeln!(md, "## Summary\n");
-    let _ = writeln!(
-        md,
-        "- Approximate numbers: {} in all; paper value inside our 90 % CI: {}; within ±30 %: {}; outside ±30 %: {}.",
-        approx.len(),
-        count(&approx, Verdict::WithinCi),
-        count(&approx, Verdict::Within30),
-        count(&approx, Verdict::Outside)
+    let mut tally = |rows: &[&Row], what: &str, verdicts: [&str; 3]| {
+        let count = |v: Verdict| rows.iter().filter(|r| r.verdict == v).count();
+        let [ci, near, off] = verdicts;
+        let _ = writeln!(
+            md,
+            "- {what}: {} in all; {ci}: {}; {near}: {}; {off}: {}.",
+            rows.len(),
+            count(Verdict::WithinCi),
+            count(Verdict::Within30),
+            count(Verdict::Outside)
+        );
+    };
+    tally(
+        &approx,
+        "Approximate numbers",
+        ["paper value inside our 90 % CI", "within ±30 %", "outside ±30 %"],
     );
-    let _ = writeln!(
-        md,
-        "- Bounds and qualitative claims: {} in all; hold for the whole CI: {}; for the estimate only: {}; do not hold: {}.",
-        claims.len(),
-        count(&claims, Verdict::WithinCi),
-        count(&claims, Verdict::Within30),
-        count(&claims, Verdict::Outside)
+    tally(
+        &claims,
+        "Bounds and qualitative claims",
+        ["hold for the whole CI", "for the estimate only", "do not hold"],
     );
     md
 }
