@@ -92,25 +92,33 @@ mod trial {
     }
 }
 
-/// The same trial (proposed, AWGN, M = 1, K = 3, J_max = 3) with the AVX2 paths forbidden
-/// and allowed (`isac::simd`): identical results, the ratio is what the one `unsafe` buys.
+/// The same trials (proposed, M = 1, K = 3, J_max = 3; AWGN and Rayleigh) with the registers
+/// capped at the baseline (SSE2), AVX2 and AVX-512 (`isac::simd`; a CPU without one runs the
+/// next narrower): identical results, the ratios are what the two `unsafe` calls buy.
 mod simd {
     use super::*;
+    use isac::simd::{Registers, set_register_limit};
 
-    fn bench_wide(bencher: Bencher, wide: bool) {
-        isac::simd::set_wide_registers(wide);
-        trial::bench_trials(bencher, &trial::spec(FadingKind::Awgn, 1, 3));
-        isac::simd::set_wide_registers(true);
+    const LIMITS: [&str; 3] = ["baseline", "avx2", "avx512"];
+
+    fn bench_capped(bencher: Bencher, limit: &str, fading: FadingKind) {
+        set_register_limit(match limit {
+            "baseline" => Registers::Baseline,
+            "avx2" => Registers::Avx2,
+            _ => Registers::Avx512,
+        });
+        trial::bench_trials(bencher, &trial::spec(fading, 1, 3));
+        set_register_limit(Registers::Avx512);
     }
 
-    #[divan::bench]
-    fn portable(bencher: Bencher) {
-        bench_wide(bencher, false);
+    #[divan::bench(args = LIMITS)]
+    fn awgn(bencher: Bencher, limit: &str) {
+        bench_capped(bencher, limit, FadingKind::Awgn);
     }
 
-    #[divan::bench]
-    fn dispatched(bencher: Bencher) {
-        bench_wide(bencher, true);
+    #[divan::bench(args = LIMITS)]
+    fn rayleigh(bencher: Bencher, limit: &str) {
+        bench_capped(bencher, limit, FadingKind::Rayleigh);
     }
 }
 

@@ -1,58 +1,126 @@
 //! Wider registers for the vectorised inner loops, where the CPU has them.
 //!
-//! The default x86-64 target guarantees SSE2 only (two `f64` lanes). The crate's `dispatch` runs a
-//! closure compiled for AVX2 (four lanes) when the CPU has it. The loops it is used on do
-//! the same IEEE operations in the same order per lane whatever the register width (no
-//! fused multiply-add, no reassociated sums), so the results are the same bits either way;
-//! the property tests of the callers compare both paths.
+//! The default x86-64 target guarantees SSE2 only (two `f64` lanes). The crate's `dispatch`
+//! runs a closure compiled for AVX2 (four lanes) or AVX-512 (eight lanes) when the CPU has
+//! them. The loops it is used on do the same IEEE operations in the same order per lane
+//! whatever the register width (no fused multiply-add, no reassociated sums), so the results
+//! are the same bits either way; the property tests of the callers compare every path.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicU8, Ordering};
 
-static WIDE: AtomicBool = AtomicBool::new(true);
+/// The vector registers the inner loops may run in, narrowest first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Registers {
+    /// The default target's: SSE2 on x86-64 (two `f64` lanes), whatever other architectures
+    /// guarantee.
+    Baseline,
+    /// AVX2 (four `f64` lanes).
+    Avx2,
+    /// AVX-512 F, VL, DQ and BW (eight `f64` lanes).
+    Avx512,
+}
 
-/// Allows (the default) or forbids the AVX2 code paths, process-wide. The results are the
-/// same either way; this exists to measure the difference (`cargo bench -p isac -- simd`) and
-/// to check the claim on your own CPU.
+static LIMIT: AtomicU8 = AtomicU8::new(Registers::Avx512 as u8);
+
+/// Caps the registers the inner loops use, process-wide (the default allows the widest). The
+/// results are the same whatever the cap; this exists to measure the difference (`cargo bench
+/// -p isac -- simd`) and to check that claim on your own CPU.
+pub fn set_register_limit(limit: Registers) {
+    LIMIT.store(limit as u8, Ordering::Relaxed);
+}
+
+/// [`set_register_limit`] to the widest registers (`true`, the default) or to the baseline.
 pub fn set_wide_registers(allowed: bool) {
-    WIDE.store(allowed, Ordering::Relaxed);
+    set_register_limit(if allowed { Registers::Avx512 } else { Registers::Baseline });
 }
 
-/// Whether the AVX2 code paths run: allowed and supported by this CPU.
-pub fn wide_registers() -> bool {
+/// The registers the inner loops run in: the widest this CPU has, within the limit.
+pub fn registers() -> Registers {
+    let limit = LIMIT.load(Ordering::Relaxed);
+    let allowed = |r: Registers| r as u8 <= limit;
     #[cfg(target_arch = "x86_64")]
-    if WIDE.load(Ordering::Relaxed) {
-        return std::arch::is_x86_feature_detected!("avx2");
+    {
+        use std::arch::is_x86_feature_detected as has;
+        let avx2 = has!("avx2");
+        let avx512 = avx2 && has!("avx512f") && has!("avx512vl") && has!("avx512dq") && has!("avx512bw");
+        if avx512 && allowed(Registers::Avx512) {
+            return Registers::Avx512;
+        }
+        if avx2 && allowed(Registers::Avx2) {
+            return Registers::Avx2;
+        }
     }
-    false
+    let _ = allowed;
+    Registers::Baseline
 }
 
-/// Runs `f`, compiled for AVX2 when [`wide_registers`] (`f` must be `#[inline(always)]`:
-/// its body is inlined into the AVX2 function).
+/// Whether the inner loops run in wider registers than the baseline's.
+pub fn wide_registers() -> bool {
+    registers() > Registers::Baseline
+}
+
+/// Runs `f`, compiled for the [`registers`] in use (`f` must be `#[inline(always)]`: its body
+/// is inlined into the function compiled for them).
 #[inline(always)]
 pub(crate) fn dispatch<R>(f: impl FnOnce() -> R) -> R {
-    #[cfg(target_arch = "x86_64")]
-    if wide_registers() {
-        return avx2::run(f);
+    match registers() {
+        #[cfg(target_arch = "x86_64")]
+        Registers::Avx512 => x86::avx512(f),
+        #[cfg(target_arch = "x86_64")]
+        Registers::Avx2 => x86::avx2(f),
+        _ => f(),
     }
-    f()
+}
+
+/// [`dispatch`] for loops laid out for a register width: `eight(arg)` (written for chunks of
+/// 8 lanes) runs in AVX-512 registers, `four(arg)` (chunks of 4 lanes) in all others.
+#[inline(always)]
+pub(crate) fn dispatch_by_width<A, R>(arg: A, four: impl FnOnce(A) -> R, eight: impl FnOnce(A) -> R) -> R {
+    match registers() {
+        #[cfg(target_arch = "x86_64")]
+        Registers::Avx512 => x86::avx512(
+            #[inline(always)]
+            || eight(arg),
+        ),
+        #[cfg(target_arch = "x86_64")]
+        Registers::Avx2 => x86::avx2(
+            #[inline(always)]
+            || four(arg),
+        ),
+        _ => four(arg),
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
-mod avx2 {
-    /// The library's one `unsafe`, for a measured reason: a trial of the proposed method
-    /// runs about twice as fast with the Gauss-Newton rounds in AVX2 registers as in the
-    /// default target's SSE2 (`cargo bench -p isac -- simd` compares both in one run).
+mod x86 {
+    //! The library's two `unsafe` calls, for a measured reason: a trial of the proposed method
+    //! (AWGN, M = 1) runs about twice as fast with the Gauss-Newton rounds in AVX2 registers
+    //! as in the default target's SSE2, and the fading points of Fig. 4 about 1.3 times faster
+    //! again in AVX-512 registers (`cargo bench -p isac -- simd` compares them in one run).
+
     #[inline(always)]
-    pub(super) fn run<R>(f: impl FnOnce() -> R) -> R {
+    pub(super) fn avx2<R>(f: impl FnOnce() -> R) -> R {
         #[target_feature(enable = "avx2")]
         fn compiled_for_avx2<R>(f: impl FnOnce() -> R) -> R {
             f()
         }
         debug_assert!(std::arch::is_x86_feature_detected!("avx2"));
-        // SAFETY: a `target_feature` function may only run on a CPU with that feature; the
-        // only caller, `dispatch`, checks `is_x86_feature_detected!("avx2")` first (in
-        // `wide_registers`).
+        // SAFETY: a `target_feature` function may only run on a CPU with those features; the
+        // only callers, `dispatch` and `dispatch_by_width`, take this path only when
+        // `registers` found AVX2 with `is_x86_feature_detected!`.
         unsafe { compiled_for_avx2(f) }
+    }
+
+    #[inline(always)]
+    pub(super) fn avx512<R>(f: impl FnOnce() -> R) -> R {
+        #[target_feature(enable = "avx2,avx512f,avx512vl,avx512dq,avx512bw")]
+        fn compiled_for_avx512<R>(f: impl FnOnce() -> R) -> R {
+            f()
+        }
+        debug_assert!(std::arch::is_x86_feature_detected!("avx512bw"));
+        // SAFETY: as for `avx2`: `registers` found every one of these features (AVX2,
+        // AVX-512 F, VL, DQ and BW) with `is_x86_feature_detected!` before this path is taken.
+        unsafe { compiled_for_avx512(f) }
     }
 }

@@ -48,21 +48,24 @@ mod reproducibility {
         assert_ne!(bits(&one), bits(&in_pool(2, || run(&spec, 43, 0..600))));
     }
 
-    /// The AVX2 paths (`isac::simd`) change no bit: whole points, every method, with the
-    /// sum-rate and the PEB, under fading and without. (On a CPU without AVX2 both runs take
-    /// the portable path.)
+    /// The AVX2 and AVX-512 paths (`isac::simd`) change no bit: whole points, every method,
+    /// with the sum-rate and the PEB, under fading and without. (A CPU without them runs the
+    /// next narrower path, down to the baseline.)
     #[test]
     fn wide_registers_do_not_change_any_number() {
+        use isac::simd::{Registers, set_register_limit};
         let mut awgn = spec();
         awgn.scenario.channel.fading = FadingKind::Awgn;
         awgn.scenario.channel.antennas = 1;
         for spec in [spec(), awgn] {
-            isac::simd::set_wide_registers(false);
+            set_register_limit(Registers::Baseline);
             let portable = run(&spec, 11, 0..400);
-            isac::simd::set_wide_registers(true);
-            let wide = run(&spec, 11, 0..400);
-            assert_eq!(bits(&portable), bits(&wide));
-            assert_eq!(portable, wide);
+            for limit in [Registers::Avx2, Registers::Avx512] {
+                set_register_limit(limit);
+                let wide = run(&spec, 11, 0..400);
+                assert_eq!(bits(&portable), bits(&wide), "{limit:?}");
+                assert_eq!(portable, wide, "{limit:?}");
+            }
         }
     }
 

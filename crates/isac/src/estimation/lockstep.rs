@@ -3,8 +3,8 @@
 //! The starts of the multi-start estimator are independent runs of eqs. (15)-(17) with the
 //! line search and projection of [`super::WlsEstimator::run`]. Laid out as structure of
 //! arrays, one round advances every run by one evaluation, so the square roots and
-//! divisions that bound a single run's latency are issued for [`WIDTH`] runs at once and
-//! vectorise. Every run performs exactly the IEEE operations of a run on its own, in the
+//! divisions that bound a single run's latency are issued for a vector's width of runs at
+//! once (4 in AVX2 registers, 8 in AVX-512's) and vectorise. Every run performs exactly the IEEE operations of a run on its own, in the
 //! same order, so the result is bit-identical to [`reference::run`] whatever the batching
 //! or the instruction set (no fused multiply-add, no reordered sums).
 
@@ -12,15 +12,12 @@ use super::{Linearisation, MAX_HALVINGS, Observation, Run, StopReason};
 use crate::geometry::{Area, Point};
 use crate::params::EstimatorParams;
 
-/// Runs per vector chunk.
-pub const WIDTH: usize = 4;
-/// Chunks per block.
-const CHUNKS: usize = 8;
-/// Runs advanced together; further starts take the place of finished runs.
-pub const BLOCK: usize = WIDTH * CHUNKS;
+/// Runs advanced together; further starts take the place of finished runs. A block is `C`
+/// chunks of `W` lanes (`W · C = BLOCK`), one chunk per vector register.
+pub const BLOCK: usize = 32;
 const _: () = assert!(BLOCK <= 64, "a block's ended lanes are a u64 bit set");
 
-type Lanes = [[f64; WIDTH]; CHUNKS];
+type Lanes<const W: usize, const C: usize> = [[f64; W]; C];
 
 /// How a run left the last round (0: still running).
 /// (Lane state is kept as `f64`, flags and counts included, so that a round is one vector
@@ -106,54 +103,57 @@ pub(super) fn sqrt_le_threshold(t: f64) -> f64 {
     x
 }
 
-/// The state of up to [`BLOCK`] runs; lanes `0..active` are running.
-struct Block {
+/// The state of up to [`BLOCK`] runs, `C` chunks of `W` lanes; lanes `0..active` are running.
+struct Block<const W: usize, const C: usize> {
     active: usize,
     /// Which start each lane runs.
     index: [usize; BLOCK],
     /// Whether `p` is a trial step from `q` (else it is the run's start).
-    trial: Lanes,
-    iterations: Lanes,
-    outcome: Lanes,
+    trial: Lanes<W, C>,
+    iterations: Lanes<W, C>,
+    outcome: Lanes<W, C>,
     /// Where the next linearisation is wanted.
-    px: Lanes,
-    py: Lanes,
+    px: Lanes<W, C>,
+    py: Lanes<W, C>,
     /// The current iterate and its cost.
-    qx: Lanes,
-    qy: Lanes,
-    cost_q: Lanes,
+    qx: Lanes<W, C>,
+    qy: Lanes<W, C>,
+    cost_q: Lanes<W, C>,
     /// The Gauss-Newton step from q and the line-search scale on it.
-    sx: Lanes,
-    sy: Lanes,
-    scale: Lanes,
+    sx: Lanes<W, C>,
+    sy: Lanes<W, C>,
+    scale: Lanes<W, C>,
 }
 
-const fn at(lane: usize) -> (usize, usize) {
-    (lane / WIDTH, lane % WIDTH)
-}
+impl<const W: usize, const C: usize> Block<W, C> {
+    const SHAPE: () = assert!(W * C == BLOCK, "a block is BLOCK lanes");
 
-impl Block {
+    const fn at(lane: usize) -> (usize, usize) {
+        (lane / W, lane % W)
+    }
+
     fn new() -> Self {
+        let () = Self::SHAPE;
         Block {
             active: 0,
             index: [0; BLOCK],
-            trial: [[0.0; WIDTH]; CHUNKS],
-            iterations: [[0.0; WIDTH]; CHUNKS],
-            outcome: [[RUNNING; WIDTH]; CHUNKS],
-            px: [[0.0; WIDTH]; CHUNKS],
-            py: [[0.0; WIDTH]; CHUNKS],
-            qx: [[0.0; WIDTH]; CHUNKS],
-            qy: [[0.0; WIDTH]; CHUNKS],
-            cost_q: [[0.0; WIDTH]; CHUNKS],
-            sx: [[0.0; WIDTH]; CHUNKS],
-            sy: [[0.0; WIDTH]; CHUNKS],
-            scale: [[1.0; WIDTH]; CHUNKS],
+            trial: [[0.0; W]; C],
+            iterations: [[0.0; W]; C],
+            outcome: [[RUNNING; W]; C],
+            px: [[0.0; W]; C],
+            py: [[0.0; W]; C],
+            qx: [[0.0; W]; C],
+            qy: [[0.0; W]; C],
+            cost_q: [[0.0; W]; C],
+            sx: [[0.0; W]; C],
+            sy: [[0.0; W]; C],
+            scale: [[1.0; W]; C],
         }
     }
 
     /// Lane `lane` starts run `index` at the (projected) point `p`.
     fn start(&mut self, lane: usize, index: usize, p: Point) {
-        let (c, l) = at(lane);
+        let (c, l) = Self::at(lane);
         self.index[lane] = index;
         self.trial[c][l] = 0.0;
         self.iterations[c][l] = 0.0;
@@ -164,7 +164,7 @@ impl Block {
 
     /// Moves the run in lane `from` to lane `to`.
     fn relocate(&mut self, from: usize, to: usize) {
-        let ((fc, fl), (tc, tl)) = (at(from), at(to));
+        let ((fc, fl), (tc, tl)) = (Self::at(from), Self::at(to));
         self.index[to] = self.index[from];
         for lanes in [
             &mut self.trial,
@@ -185,7 +185,7 @@ impl Block {
 
     /// The run that ended in lane `lane`.
     fn finished(&self, lane: usize, s: &Settings) -> Run {
-        let (c, l) = at(lane);
+        let (c, l) = Self::at(lane);
         let outcome = self.outcome[c][l];
         let stop = if outcome == CONVERGED {
             StopReason::Converged
@@ -208,18 +208,27 @@ impl Block {
 /// Gauss-Newton runs from every start (already projected when clipping is on), in start
 /// order: the same runs as [`reference::run`] from each start.
 ///
-/// On x86-64 CPUs with AVX2 the rounds run in 256-bit registers ([`crate::simd`]); the
-/// results are the same bits either way.
+/// On x86-64 CPUs with AVX2 the rounds run in 256-bit registers, 4 lanes to a chunk, and
+/// with AVX-512 in 512-bit registers, 8 lanes to a chunk ([`crate::simd`]); the results are
+/// the same bits either way.
 pub(super) fn run_all(s: &Settings, obs: &[Observation], starts: &[Point], out: &mut Vec<Run>) {
-    crate::simd::dispatch(
+    crate::simd::dispatch_by_width(
+        out,
         #[inline(always)]
-        || run_all_portable(s, obs, starts, out),
+        |out| run_chunked::<4, 8>(s, obs, starts, out),
+        #[inline(always)]
+        |out| run_chunked::<8, 4>(s, obs, starts, out),
     )
 }
 
-/// [`run_all`] for any CPU (inlined into the AVX2 build as well).
+/// [`run_all`] with chunks of `W` lanes, for any CPU (inlined into the dispatched builds).
 #[inline(always)]
-pub(super) fn run_all_portable(s: &Settings, obs: &[Observation], starts: &[Point], out: &mut Vec<Run>) {
+pub(super) fn run_chunked<const W: usize, const C: usize>(
+    s: &Settings,
+    obs: &[Observation],
+    starts: &[Point],
+    out: &mut Vec<Run>,
+) {
     // a local copy: the compiler then knows that no store to the block changes a setting
     // (through the dispatch closure's captures it cannot), which the rounds need to vectorise
     let settings = *s;
@@ -229,7 +238,7 @@ pub(super) fn run_all_portable(s: &Settings, obs: &[Observation], starts: &[Poin
         starts.len(),
         Run { position: Point::default(), cost: 0.0, stop: StopReason::Singular, iterations: 0 },
     );
-    let mut block = Block::new();
+    let mut block = Block::<W, C>::new();
     let mut next = 0;
     while next < starts.len() && block.active < BLOCK {
         block.start(block.active, next, starts[next]);
@@ -238,8 +247,8 @@ pub(super) fn run_all_portable(s: &Settings, obs: &[Observation], starts: &[Poin
     }
     while block.active > 0 {
         let mut ended: u64 = 0;
-        for c in 0..block.active.div_ceil(WIDTH) {
-            ended |= advance_chunk(s, obs, &mut block, c) << (c * WIDTH);
+        for c in 0..block.active.div_ceil(W) {
+            ended |= advance_chunk(s, obs, &mut block, c) << (c * W);
         }
         if ended != 0 {
             retire_finished(s, &mut block, ended, starts, &mut next, out);
@@ -251,9 +260,9 @@ pub(super) fn run_all_portable(s: &Settings, obs: &[Observation], starts: &[Poin
 /// starts or, when none is left, to the last running lane, so that lanes `0..active` stay
 /// the running ones. Lanes are retired from the highest down, so a lane moved down has
 /// already been looked at.
-fn retire_finished(
+fn retire_finished<const W: usize, const C: usize>(
     s: &Settings,
-    block: &mut Block,
+    block: &mut Block<W, C>,
     mut ended: u64,
     starts: &[Point],
     next: &mut usize,
@@ -273,18 +282,23 @@ fn retire_finished(
     }
 }
 
-/// One round for the [`WIDTH`] lanes of chunk `c`: the linearisation at each lane's pending
+/// One round for the `W` lanes of chunk `c`: the linearisation at each lane's pending
 /// point, then the step of [`super::WlsEstimator::run`]'s state machine. Every quantity is
 /// computed for every lane and the outcome selected (`&`/`|`, not `&&`/`||`), so that the
 /// round vectorises; the values a lane keeps are those of its own branch. Returns the lanes
 /// (bit l for lane l of the chunk) below `active` whose run ended.
 #[inline(always)]
-fn advance_chunk(s: &Settings, obs: &[Observation], b: &mut Block, c: usize) -> u64 {
+fn advance_chunk<const W: usize, const C: usize>(
+    s: &Settings,
+    obs: &[Observation],
+    b: &mut Block<W, C>,
+    c: usize,
+) -> u64 {
     let lin = linearise(obs, &b.px[c], &b.py[c]);
     let max_iterations = f64::from(s.max_iterations);
-    let live = b.active - c * WIDTH;
+    let live = b.active - c * W;
     let mut ended_lanes = 0;
-    for l in 0..WIDTH {
+    for l in 0..W {
         let (px, py) = (b.px[c][l], b.py[c][l]);
         let (qx, qy) = (b.qx[c][l], b.qy[c][l]);
         let trial = b.trial[c][l] != 0.0;
@@ -338,29 +352,29 @@ fn advance_chunk(s: &Settings, obs: &[Observation], b: &mut Block, c: usize) -> 
     ended_lanes
 }
 
-/// [`Linearisation::at`] at [`WIDTH`] points, lane-wise.
-struct ChunkLinearisation {
-    cost: [f64; WIDTH],
-    xx: [f64; WIDTH],
-    xy: [f64; WIDTH],
-    yy: [f64; WIDTH],
-    bx: [f64; WIDTH],
-    by: [f64; WIDTH],
+/// [`Linearisation::at`] at `W` points, lane-wise.
+struct ChunkLinearisation<const W: usize> {
+    cost: [f64; W],
+    xx: [f64; W],
+    xy: [f64; W],
+    yy: [f64; W],
+    bx: [f64; W],
+    by: [f64; W],
 }
 
 #[inline(always)]
-fn linearise(obs: &[Observation], qx: &[f64; WIDTH], qy: &[f64; WIDTH]) -> ChunkLinearisation {
+fn linearise<const W: usize>(obs: &[Observation], qx: &[f64; W], qy: &[f64; W]) -> ChunkLinearisation<W> {
     let mut lin = ChunkLinearisation {
-        cost: [0.0; WIDTH],
-        xx: [0.0; WIDTH],
-        xy: [0.0; WIDTH],
-        yy: [0.0; WIDTH],
-        bx: [0.0; WIDTH],
-        by: [0.0; WIDTH],
+        cost: [0.0; W],
+        xx: [0.0; W],
+        xy: [0.0; W],
+        yy: [0.0; W],
+        bx: [0.0; W],
+        by: [0.0; W],
     };
     for o in obs {
         let w = o.weight;
-        for l in 0..WIDTH {
+        for l in 0..W {
             let vx = qx[l] - o.anchor.x;
             let vy = qy[l] - o.anchor.y;
             let d = (vx * vx + vy * vy).sqrt();
@@ -433,6 +447,7 @@ pub(super) mod reference {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::simd::Registers;
     use proptest::prelude::*;
     use proptest::test_runner::{Config, FileFailurePersistence, RngSeed};
 
@@ -490,6 +505,8 @@ mod tests {
         )
     }
 
+    type Chunked = fn(&Settings, &[Observation], &[Point], &mut Vec<Run>);
+
     fn same_bits(a: &Run, b: &Run) -> bool {
         a.position.x.to_bits() == b.position.x.to_bits()
             && a.position.y.to_bits() == b.position.y.to_bits()
@@ -501,8 +518,9 @@ mod tests {
     proptest! {
         #![proptest_config(config())]
 
-        /// The lock-step runs (portable and, where the CPU has it, AVX2) are the reference runs
-        /// bit for bit, whatever the number of starts (one block, several, refills).
+        /// The lock-step runs (portable with 4 and with 8 lanes to a chunk, and dispatched to the
+        /// widest registers the CPU has) are the reference runs bit for bit, whatever the number
+        /// of starts (one block, several, refills).
         #[test]
         fn lockstep_runs_are_the_reference_runs(
             obs in observations(),
@@ -512,14 +530,20 @@ mod tests {
             let starts: Vec<Point> = starts.iter().map(|&q| s.project_point(q)).collect();
             let expected: Vec<Run> = starts.iter().map(|&q| reference::run(&s, &obs, q)).collect();
             let mut got = Vec::new();
-            run_all_portable(&s, &obs, &starts, &mut got);
-            for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
-                prop_assert!(same_bits(g, e), "portable, start {i} {:?}: {g:?} vs {e:?}", starts[i]);
+            for (w, run) in [(4, run_chunked::<4, 8> as Chunked), (8, run_chunked::<8, 4>)] {
+                run(&s, &obs, &starts, &mut got);
+                for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
+                    prop_assert!(same_bits(g, e), "portable W={w}, start {i} {:?}: {g:?} vs {e:?}", starts[i]);
+                }
+                prop_assert_eq!(got.len(), expected.len());
             }
-            prop_assert_eq!(got.len(), expected.len());
-            run_all(&s, &obs, &starts, &mut got);
-            for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
-                prop_assert!(same_bits(g, e), "dispatched, start {i} {:?}: {g:?} vs {e:?}", starts[i]);
+            for limit in [Registers::Avx2, Registers::Avx512] {
+                crate::simd::set_register_limit(limit);
+                run_all(&s, &obs, &starts, &mut got);
+                crate::simd::set_register_limit(Registers::Avx512);
+                for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
+                    prop_assert!(same_bits(g, e), "dispatched ({limit:?}), start {i} {:?}: {g:?} vs {e:?}", starts[i]);
+                }
             }
         }
     }
