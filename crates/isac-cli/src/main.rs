@@ -20,6 +20,31 @@ use std::time::Instant;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// The widest vector registers the inner loops may use (default: the widest this CPU has).
+    /// Results do not depend on it; it exists to measure the difference.
+    #[arg(long, global = true, value_enum, default_value_t = RegisterLimit::Avx512)]
+    registers: RegisterLimit,
+}
+
+/// `--registers`: a cap on [`isac::simd::Registers`].
+#[derive(Clone, Copy, ValueEnum)]
+enum RegisterLimit {
+    /// AVX-512 where the CPU has it, else the next narrower.
+    Avx512,
+    /// AVX2 where the CPU has it, else the baseline.
+    Avx2,
+    /// The default target's (SSE2 on x86-64).
+    Baseline,
+}
+
+impl From<RegisterLimit> for isac::simd::Registers {
+    fn from(limit: RegisterLimit) -> Self {
+        match limit {
+            RegisterLimit::Avx512 => isac::simd::Registers::Avx512,
+            RegisterLimit::Avx2 => isac::simd::Registers::Avx2,
+            RegisterLimit::Baseline => isac::simd::Registers::Baseline,
+        }
+    }
 }
 
 #[derive(Subcommand)]
@@ -192,6 +217,7 @@ fn exit_code(e: &anyhow::Error) -> i32 {
 
 fn main() {
     let cli = Cli::parse();
+    isac::simd::set_register_limit(cli.registers.into());
     if let Err(e) = dispatch(cli) {
         eprintln!("error: {e}");
         for cause in e.chain().skip(1) {

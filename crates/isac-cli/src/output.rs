@@ -269,6 +269,7 @@ pub fn sidecar(
         "seed": p.seed,
         "trials_per_point": p.trials,
         "threads": p.threads,
+        "registers": format!("{:?}", isac::simd::registers()),
         "elapsed_s": p.elapsed_s,
         "command": p.command,
         "base_scenario": exp.base,

@@ -90,6 +90,36 @@ mod reproduce {
         }
     }
 
+    /// `--registers` caps the vector registers (`isac::simd`): the same numbers, and the JSON
+    /// sidecar records which ran.
+    #[test]
+    fn register_width_does_not_change_any_number() {
+        let runs: Vec<(PathBuf, &str)> = ["baseline", "avx2", "avx512"]
+            .iter()
+            .map(|r| (temp_dir(&format!("registers-{r}")), *r))
+            .collect();
+        for (dir, registers) in &runs {
+            let out = isac(&[
+                "reproduce",
+                "fig4a",
+                "--trials",
+                "150",
+                "--registers",
+                registers,
+                "--out",
+                dir.to_str().unwrap(),
+            ]);
+            assert!(out.status.success(), "{}", stderr(&out));
+        }
+        let first = read(&runs[0].0, "fig4a.csv");
+        assert!(read(&runs[0].0, "fig4a.json").contains("\"registers\": \"Baseline\""));
+        for (dir, registers) in &runs[1..] {
+            assert_eq!(first, read(dir, "fig4a.csv"), "--registers {registers}");
+        }
+        let out = isac(&["reproduce", "fig4a", "--registers", "avx1024"]);
+        assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    }
+
     /// `reproduce all` computes Fig. 5's K = 3 groups with Fig. 3's and Fig. 4's; every
     /// figure is byte for byte what its own run gives.
     #[test]
