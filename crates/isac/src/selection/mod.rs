@@ -53,30 +53,35 @@ impl Candidates {
         c
     }
 
-    /// Recomputes the terms in place (no allocation once the buffers have grown).
+    /// Recomputes the terms in place (no allocation once the buffers have grown). The
+    /// loops are branch-free so that they vectorise (`crate::simd`); each term is the same
+    /// IEEE expression as in a plain loop, and the minimum is exact in any order.
     pub fn update(&mut self, aps: &[Point], estimate: Point) {
-        self.w.clear();
-        self.ux.clear();
-        self.uy.clear();
-        let mut d2_min = f64::INFINITY;
-        for &s in aps {
-            let v = estimate - s;
-            let d2 = v.norm_sq();
-            if d2 >= MIN_RANGE_M * MIN_RANGE_M {
-                let inv = 1.0 / d2.sqrt();
-                self.ux.push(v.x * inv);
-                self.uy.push(v.y * inv);
-                self.w.push(d2);
-                d2_min = d2_min.min(d2);
-            } else {
-                self.ux.push(0.0);
-                self.uy.push(0.0);
-                self.w.push(f64::INFINITY);
-            }
-        }
-        for w in &mut self.w {
-            *w = if w.is_finite() { (d2_min / *w).powi(3) } else { 0.0 };
-        }
+        let n = aps.len();
+        self.w.resize(n, 0.0);
+        self.ux.resize(n, 0.0);
+        self.uy.resize(n, 0.0);
+        let (w, ux, uy) = (&mut self.w[..], &mut self.ux[..], &mut self.uy[..]);
+        let d2_min = crate::simd::dispatch(
+            #[inline(always)]
+            || {
+                for (((s, w), ux), uy) in aps.iter().zip(&mut *w).zip(ux).zip(uy) {
+                    let v = estimate - *s;
+                    let d2 = v.norm_sq();
+                    // nearer than MIN_RANGE_M (or NaN): no direction and no weight
+                    let far = d2 >= MIN_RANGE_M * MIN_RANGE_M;
+                    let inv = 1.0 / d2.sqrt();
+                    *ux = if far { v.x * inv } else { 0.0 };
+                    *uy = if far { v.y * inv } else { 0.0 };
+                    *w = if far { d2 } else { f64::INFINITY };
+                }
+                let d2_min = min_of(w);
+                for w in w.iter_mut() {
+                    *w = if w.is_finite() { (d2_min / *w).powi(3) } else { 0.0 };
+                }
+                d2_min
+            },
+        );
         self.reference_d6 = if d2_min.is_finite() { d2_min.powi(3) } else { 0.0 };
     }
 
@@ -102,6 +107,21 @@ impl Candidates {
         let kappa = link.noise_w / (4.0 * link.radar_constant * samples as f64);
         (kappa * self.reference_d6 * wgdop_sq_rel).sqrt()
     }
+}
+
+/// The smallest of `xs` (+∞ when empty; no NaN expected), with eight independent running
+/// minima so that the loop vectorises: the minimum does not depend on the order.
+#[inline(always)]
+fn min_of(xs: &[f64]) -> f64 {
+    let mut lanes = [f64::INFINITY; 8];
+    let chunks = xs.chunks_exact(8);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        for (m, &x) in lanes.iter_mut().zip(chunk) {
+            *m = m.min(x);
+        }
+    }
+    lanes.iter().chain(rest).fold(f64::INFINITY, |m, &x| m.min(x))
 }
 
 /// `tr`, `det` (Cauchy–Binet) and `Σ_{i<j} w_i w_j` of a (partial) subset's `Hᵀ W H`.
@@ -201,6 +221,65 @@ mod tests {
     use super::*;
     use crate::bounds::crlb_range_paper;
     use crate::params::RadioParams;
+    use proptest::prelude::*;
+
+    /// The terms as a plain loop computes them: the definition `Candidates::update` keeps.
+    fn plain_terms(aps: &[Point], estimate: Point) -> Candidates {
+        let mut c = Candidates::default();
+        let mut d2_min = f64::INFINITY;
+        for &s in aps {
+            let v = estimate - s;
+            let d2 = v.norm_sq();
+            if d2 >= MIN_RANGE_M * MIN_RANGE_M {
+                let inv = 1.0 / d2.sqrt();
+                c.ux.push(v.x * inv);
+                c.uy.push(v.y * inv);
+                c.w.push(d2);
+                d2_min = d2_min.min(d2);
+            } else {
+                c.ux.push(0.0);
+                c.uy.push(0.0);
+                c.w.push(f64::INFINITY);
+            }
+        }
+        for w in &mut c.w {
+            *w = if w.is_finite() { (d2_min / *w).powi(3) } else { 0.0 };
+        }
+        c.reference_d6 = if d2_min.is_finite() { d2_min.powi(3) } else { 0.0 };
+        c
+    }
+
+    fn bits(xs: &[f64]) -> Vec<u64> {
+        xs.iter().map(|x| x.to_bits()).collect()
+    }
+
+    proptest! {
+        /// The vectorised terms are the plain loop's, bit for bit, with APs on the estimate
+        /// (no weight) and reused buffers of another length.
+        #[test]
+        fn candidate_terms_are_the_plain_loops(
+            aps in prop::collection::vec((-1e3..1e3f64, -1e3..1e3f64, 0..4u8), 0..70),
+            estimate in (-1e3..1e3f64, -1e3..1e3f64),
+            reused in 0..90usize,
+        ) {
+            let estimate = Point::new(estimate.0, estimate.1);
+            let aps: Vec<Point> = aps
+                .iter()
+                .map(|&(x, y, kind)| match kind {
+                    0 => estimate,
+                    1 => Point::new(estimate.x + 1e-10, estimate.y),
+                    _ => Point::new(x, y),
+                })
+                .collect();
+            let expected = plain_terms(&aps, estimate);
+            let mut got = Candidates::at(&vec![Point::new(1.0, 2.0); reused], Point::new(0.0, 0.0));
+            got.update(&aps, estimate);
+            prop_assert_eq!(bits(&got.w), bits(&expected.w));
+            prop_assert_eq!(bits(&got.ux), bits(&expected.ux));
+            prop_assert_eq!(bits(&got.uy), bits(&expected.uy));
+            prop_assert_eq!(got.reference_d6.to_bits(), expected.reference_d6.to_bits());
+        }
+    }
 
     fn on_circle(r: f64, degrees: &[f64]) -> Vec<Point> {
         degrees
