@@ -154,6 +154,16 @@ fn before(c: &Candidates, a: usize, b: usize) -> bool {
     }
 }
 
+/// An integer whose ascending order is the search order of [`before`]: decreasing weight in
+/// `f64::total_cmp`'s order (high 64 bits), then ascending index (low 64 bits).
+#[inline]
+fn search_key(w: f64, index: usize) -> u128 {
+    let bits = w.to_bits();
+    // total_cmp's order as unsigned integers: negatives reversed below the positives
+    let total = if bits >> 63 == 1 { !bits } else { bits | (1 << 63) };
+    (u128::from(!total) << 64) | index as u128
+}
+
 /// The first `len` candidates of the search order, in order. For large N, one pass keeps a
 /// sorted top list (almost every candidate is rejected by one comparison with its last
 /// element); for small N, a selection and a sort.
@@ -161,13 +171,14 @@ fn leading(c: &Candidates, len: usize, out: &mut Vec<usize>) {
     out.clear();
     let n = c.len();
     if n <= 16 * len {
-        out.extend(0..n);
-        let cmp = |&a: &usize, &b: &usize| c.w[b].total_cmp(&c.w[a]).then(a.cmp(&b));
+        // the order as one integer key per candidate: no comparator indirection
+        let mut keys: Vec<u128> = c.w.iter().enumerate().map(|(i, &w)| search_key(w, i)).collect();
         if len < n {
-            out.select_nth_unstable_by(len - 1, cmp);
-            out.truncate(len);
+            keys.select_nth_unstable(len - 1);
+            keys.truncate(len);
         }
-        out.sort_unstable_by(cmp);
+        keys.sort_unstable();
+        out.extend(keys.iter().map(|&k| k as u64 as usize));
         return;
     }
     for i in 0..n {
@@ -219,6 +230,40 @@ impl Selector for BranchAndBound {
                     )));
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn weight() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            4 => 0.0..1.0f64,
+            2 => (0..4u8).prop_map(|i| f64::from(i) * 0.25), // ties
+            1 => any::<f64>(), // negative, infinite, NaN: any order must be total_cmp's
+            1 => Just(-0.0),
+        ]
+    }
+
+    proptest! {
+        /// Both ways of taking the leading candidates (the keyed selection for small N, the
+        /// streamed top list for large N) give the first `len` of the full sort by `before`.
+        #[test]
+        fn leading_candidates_follow_the_search_order(
+            w in prop::collection::vec(weight(), 1..90),
+            len_seed in any::<prop::sample::Index>(),
+        ) {
+            let n = w.len();
+            let len = 1 + len_seed.index(n);
+            let c = Candidates { ux: vec![0.0; n], uy: vec![0.0; n], w, reference_d6: 1.0 };
+            let mut all: Vec<usize> = (0..n).collect();
+            all.sort_by(|&a, &b| if before(&c, a, b) { Ordering::Less } else if before(&c, b, a) { Ordering::Greater } else { Ordering::Equal });
+            let mut got = Vec::new();
+            leading(&c, len, &mut got);
+            prop_assert_eq!(&got[..], &all[..len]);
         }
     }
 }
