@@ -54,6 +54,9 @@ pub mod units;
 
 pub use error::{Error, Result};
 
+#[cfg(test)]
+mod test_support;
+
 /// The Rust examples of the README, compiled and run as doctests.
 #[cfg(doctest)]
 #[doc = include_str!("../../../README.md")]

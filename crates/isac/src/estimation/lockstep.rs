@@ -4,9 +4,10 @@
 //! line search and projection of [`super::WlsEstimator::run`]. Laid out as structure of
 //! arrays, one round advances every run by one evaluation, so the square roots and
 //! divisions that bound a single run's latency are issued for a vector's width of runs at
-//! once (4 in AVX2 registers, 8 in AVX-512's) and vectorise. Every run performs exactly the IEEE operations of a run on its own, in the
-//! same order, so the result is bit-identical to [`reference::run`] whatever the batching
-//! or the instruction set (no fused multiply-add, no reordered sums).
+//! once (4 in AVX2 registers, 8 in AVX-512's) and vectorise. Every run performs exactly the
+//! IEEE operations of a run on its own, in the same order, so the result is bit-identical to
+//! [`reference::run`] whatever the batching or the instruction set (no fused multiply-add,
+//! no reordered sums).
 
 use super::{Linearisation, MAX_HALVINGS, Observation, Run, StopReason};
 use crate::geometry::{Area, Point};
@@ -449,15 +450,10 @@ mod tests {
     use super::*;
     use crate::simd::Registers;
     use proptest::prelude::*;
-    use proptest::test_runner::{Config, FileFailurePersistence, RngSeed};
+    use proptest::test_runner::Config;
 
     fn config() -> Config {
-        Config {
-            cases: 3000,
-            rng_seed: RngSeed::Fixed(20261213),
-            failure_persistence: Some(Box::new(FileFailurePersistence::Off)),
-            ..Config::default()
-        }
+        crate::test_support::proptest_config(3000)
     }
 
     fn coordinate() -> impl Strategy<Value = f64> {

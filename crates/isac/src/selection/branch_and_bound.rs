@@ -249,6 +249,8 @@ mod tests {
     }
 
     proptest! {
+        #![proptest_config(crate::test_support::proptest_config(512))]
+
         /// Both ways of taking the leading candidates (the keyed selection for small N, the
         /// streamed top list for large N) give the first `len` of the full sort by `before`.
         #[test]

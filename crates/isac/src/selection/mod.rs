@@ -254,6 +254,8 @@ mod tests {
     }
 
     proptest! {
+        #![proptest_config(crate::test_support::proptest_config(512))]
+
         /// The vectorised terms are the plain loop's, bit for bit, with APs on the estimate
         /// (no weight) and reused buffers of another length.
         #[test]
