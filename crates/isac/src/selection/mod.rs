@@ -221,6 +221,7 @@ mod tests {
     use super::*;
     use crate::bounds::crlb_range_paper;
     use crate::params::RadioParams;
+    use crate::simd::Registers;
     use proptest::prelude::*;
 
     /// The terms as a plain loop computes them: the definition `Candidates::update` keeps.
@@ -256,8 +257,8 @@ mod tests {
     proptest! {
         #![proptest_config(crate::test_support::proptest_config(512))]
 
-        /// The vectorised terms are the plain loop's, bit for bit, with APs on the estimate
-        /// (no weight) and reused buffers of another length.
+        /// The vectorised terms are the plain loop's, bit for bit, in every register width,
+        /// with APs on the estimate (no weight) and reused buffers of another length.
         #[test]
         fn candidate_terms_are_the_plain_loops(
             aps in prop::collection::vec((-1e3..1e3f64, -1e3..1e3f64, 0..4u8), 0..70),
@@ -274,12 +275,16 @@ mod tests {
                 })
                 .collect();
             let expected = plain_terms(&aps, estimate);
-            let mut got = Candidates::at(&vec![Point::new(1.0, 2.0); reused], Point::new(0.0, 0.0));
-            got.update(&aps, estimate);
-            prop_assert_eq!(bits(&got.w), bits(&expected.w));
-            prop_assert_eq!(bits(&got.ux), bits(&expected.ux));
-            prop_assert_eq!(bits(&got.uy), bits(&expected.uy));
-            prop_assert_eq!(got.reference_d6.to_bits(), expected.reference_d6.to_bits());
+            for limit in [Registers::Baseline, Registers::Avx2, Registers::Avx512] {
+                crate::simd::set_register_limit(limit);
+                let mut got = Candidates::at(&vec![Point::new(1.0, 2.0); reused], Point::new(0.0, 0.0));
+                got.update(&aps, estimate);
+                crate::simd::set_register_limit(Registers::Avx512);
+                prop_assert_eq!(bits(&got.w), bits(&expected.w), "{:?}", limit);
+                prop_assert_eq!(bits(&got.ux), bits(&expected.ux), "{:?}", limit);
+                prop_assert_eq!(bits(&got.uy), bits(&expected.uy), "{:?}", limit);
+                prop_assert_eq!(got.reference_d6.to_bits(), expected.reference_d6.to_bits());
+            }
         }
     }
 
