@@ -378,7 +378,9 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
             written.push(path);
         } else {
             let outcomes = runner::summarise(exp, groups, &results);
-            let prov = Provenance { exp, trials, seed, threads, elapsed_s, command: command.clone() };
+            let registers = Some(isac::simd::registers());
+            let prov =
+                Provenance { exp, trials, seed, threads, registers, elapsed_s, command: command.clone() };
             written = produce(&args.out, &prov, job.plots.as_deref(), &outcomes)?;
             sections.push(report::Section { exp, outcomes, elapsed_s, seed, trials });
         }
@@ -594,6 +596,7 @@ fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
             trials: first.trials,
             seed: first.seed,
             threads: 0,
+            registers: None,
             elapsed_s,
             command: command.clone(),
         };

@@ -236,6 +236,9 @@ pub struct Provenance<'a> {
     pub seed: u64,
     /// Worker threads.
     pub threads: usize,
+    /// The vector registers the computation ran in (`None` when it is not known here, as in
+    /// `merge`).
+    pub registers: Option<isac::simd::Registers>,
     /// Wall time of the experiment, s.
     pub elapsed_s: f64,
     /// The command line.
@@ -269,7 +272,7 @@ pub fn sidecar(
         "seed": p.seed,
         "trials_per_point": p.trials,
         "threads": p.threads,
-        "registers": format!("{:?}", isac::simd::registers()),
+        "registers": p.registers.map(|r| format!("{r:?}")),
         "elapsed_s": p.elapsed_s,
         "command": p.command,
         "base_scenario": exp.base,

@@ -362,6 +362,8 @@ mod experiments {
             let out = isac(&args.iter().map(String::as_str).collect::<Vec<_>>());
             assert!(out.status.success(), "{}", stderr(&out));
             assert_eq!(read(&whole, "dense.csv"), read(&merged, "dense.csv"), "{n} shards");
+            // the shards' registers are not known to merge
+            assert!(read(&merged, "dense.json").contains("\"registers\": null"), "{n} shards");
         }
     }
 
