@@ -22,29 +22,15 @@ struct Cli {
     command: Command,
     /// The widest vector registers the inner loops may use (default: the widest this CPU has).
     /// Results do not depend on it; it exists to measure the difference.
-    #[arg(long, global = true, value_enum, default_value_t = RegisterLimit::Avx512)]
-    registers: RegisterLimit,
+    #[arg(long, global = true, default_value = "avx512", value_parser = registers_parser())]
+    registers: isac::simd::Registers,
 }
 
-/// `--registers`: a cap on [`isac::simd::Registers`].
-#[derive(Clone, Copy, ValueEnum)]
-enum RegisterLimit {
-    /// AVX-512 where the CPU has it, else the next narrower.
-    Avx512,
-    /// AVX2 where the CPU has it, else the baseline.
-    Avx2,
-    /// The default target's (SSE2 on x86-64).
-    Baseline,
-}
-
-impl From<RegisterLimit> for isac::simd::Registers {
-    fn from(limit: RegisterLimit) -> Self {
-        match limit {
-            RegisterLimit::Avx512 => isac::simd::Registers::Avx512,
-            RegisterLimit::Avx2 => isac::simd::Registers::Avx2,
-            RegisterLimit::Baseline => isac::simd::Registers::Baseline,
-        }
-    }
+/// `--registers`: the names of [`isac::simd::Registers`], offered in the help and completions.
+fn registers_parser() -> impl clap::builder::TypedValueParser<Value = isac::simd::Registers> {
+    use clap::builder::{PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(isac::simd::Registers::ALL.map(isac::simd::Registers::name))
+        .try_map(|name| name.parse::<isac::simd::Registers>())
 }
 
 #[derive(Subcommand)]
@@ -217,7 +203,7 @@ fn exit_code(e: &anyhow::Error) -> i32 {
 
 fn main() {
     let cli = Cli::parse();
-    isac::simd::set_register_limit(cli.registers.into());
+    isac::simd::set_register_limit(cli.registers);
     if let Err(e) = dispatch(cli) {
         eprintln!("error: {e}");
         for cause in e.chain().skip(1) {

@@ -99,25 +99,19 @@ mod simd {
     use super::*;
     use isac::simd::{Registers, set_register_limit};
 
-    const LIMITS: [&str; 3] = ["baseline", "avx2", "avx512"];
-
-    fn bench_capped(bencher: Bencher, limit: &str, fading: FadingKind) {
-        set_register_limit(match limit {
-            "baseline" => Registers::Baseline,
-            "avx2" => Registers::Avx2,
-            _ => Registers::Avx512,
-        });
+    fn bench_capped(bencher: Bencher, limit: Registers, fading: FadingKind) {
+        set_register_limit(limit);
         trial::bench_trials(bencher, &trial::spec(fading, 1, 3));
         set_register_limit(Registers::Avx512);
     }
 
-    #[divan::bench(args = LIMITS)]
-    fn awgn(bencher: Bencher, limit: &str) {
+    #[divan::bench(args = Registers::ALL)]
+    fn awgn(bencher: Bencher, limit: Registers) {
         bench_capped(bencher, limit, FadingKind::Awgn);
     }
 
-    #[divan::bench(args = LIMITS)]
-    fn rayleigh(bencher: Bencher, limit: &str) {
+    #[divan::bench(args = Registers::ALL)]
+    fn rayleigh(bencher: Bencher, limit: Registers) {
         bench_capped(bencher, limit, FadingKind::Rayleigh);
     }
 }

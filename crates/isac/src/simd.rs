@@ -20,6 +20,50 @@ pub enum Registers {
     Avx512,
 }
 
+impl Registers {
+    /// Every kind, narrowest first.
+    pub const ALL: [Registers; 3] = [Registers::Baseline, Registers::Avx2, Registers::Avx512];
+
+    /// The name `FromStr` reads: `baseline`, `avx2` or `avx512`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Registers::Baseline => "baseline",
+            Registers::Avx2 => "avx2",
+            Registers::Avx512 => "avx512",
+        }
+    }
+
+    /// The widest registers this CPU has.
+    fn widest_supported() -> Registers {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx2") {
+                let avx512 = has!("avx512f") && has!("avx512vl") && has!("avx512dq") && has!("avx512bw");
+                return if avx512 { Registers::Avx512 } else { Registers::Avx2 };
+            }
+        }
+        Registers::Baseline
+    }
+}
+
+impl std::fmt::Display for Registers {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Registers {
+    type Err = crate::Error;
+
+    fn from_str(s: &str) -> crate::Result<Self> {
+        Registers::ALL
+            .into_iter()
+            .find(|r| r.name() == s)
+            .ok_or_else(|| crate::Error::invalid("registers", s, "must be baseline, avx2 or avx512"))
+    }
+}
+
 static LIMIT: AtomicU8 = AtomicU8::new(Registers::Avx512 as u8);
 
 /// Caps the registers the inner loops use, process-wide (the default allows the widest). The
@@ -29,34 +73,10 @@ pub fn set_register_limit(limit: Registers) {
     LIMIT.store(limit as u8, Ordering::Relaxed);
 }
 
-/// [`set_register_limit`] to the widest registers (`true`, the default) or to the baseline.
-pub fn set_wide_registers(allowed: bool) {
-    set_register_limit(if allowed { Registers::Avx512 } else { Registers::Baseline });
-}
-
 /// The registers the inner loops run in: the widest this CPU has, within the limit.
 pub fn registers() -> Registers {
-    let limit = LIMIT.load(Ordering::Relaxed);
-    let allowed = |r: Registers| r as u8 <= limit;
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::is_x86_feature_detected as has;
-        let avx2 = has!("avx2");
-        let avx512 = avx2 && has!("avx512f") && has!("avx512vl") && has!("avx512dq") && has!("avx512bw");
-        if avx512 && allowed(Registers::Avx512) {
-            return Registers::Avx512;
-        }
-        if avx2 && allowed(Registers::Avx2) {
-            return Registers::Avx2;
-        }
-    }
-    let _ = allowed;
-    Registers::Baseline
-}
-
-/// Whether the inner loops run in wider registers than the baseline's.
-pub fn wide_registers() -> bool {
-    registers() > Registers::Baseline
+    let limit = Registers::ALL[usize::from(LIMIT.load(Ordering::Relaxed))];
+    Registers::widest_supported().min(limit)
 }
 
 /// Runs `f`, compiled for the [`registers`] in use (`f` must be `#[inline(always)]`: its body
@@ -122,5 +142,20 @@ mod x86 {
         // SAFETY: as for `avx2`: `registers` found every one of these features (AVX2,
         // AVX-512 F, VL, DQ and BW) with `is_x86_feature_detected!` before this path is taken.
         unsafe { compiled_for_avx512(f) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn register_names_parse_back() {
+        for r in Registers::ALL {
+            assert_eq!(r.name().parse::<Registers>(), Ok(r));
+            assert_eq!(r.to_string(), r.name());
+        }
+        let err = "avx1024".parse::<Registers>().unwrap_err();
+        assert!(err.is_bad_input() && err.to_string().contains("`registers` = avx1024"), "{err}");
     }
 }
