@@ -65,57 +65,53 @@ mod reproduce {
         assert!(report.contains("0.377 %"), "K = 4 loss at T_L = 5 is 0.377 %");
     }
 
-    #[test]
-    fn thread_count_does_not_change_any_number() {
-        let dirs: Vec<(PathBuf, &str)> =
-            ["1", "2", "4"].iter().map(|t| (temp_dir(&format!("threads{t}")), *t)).collect();
-        for (dir, threads) in &dirs {
+    /// Runs `reproduce <target> --trials <trials> --<flag> <value>` for each value, asserts that
+    /// every run succeeds and that each of `stems`' CSV files is the same in all of them, and
+    /// returns the output directories.
+    fn same_csvs_for_each(
+        target: &str,
+        trials: &str,
+        flag: &str,
+        values: &[&str],
+        stems: &[&str],
+    ) -> Vec<PathBuf> {
+        let dirs: Vec<PathBuf> = values.iter().map(|v| temp_dir(&format!("{flag}-{v}"))).collect();
+        for (dir, value) in dirs.iter().zip(values) {
+            let flag = format!("--{flag}");
             let out = isac(&[
                 "reproduce",
-                "all",
+                target,
                 "--trials",
-                "120",
-                "--threads",
-                threads,
+                trials,
+                &flag,
+                value,
                 "--out",
                 dir.to_str().unwrap(),
             ]);
             assert!(out.status.success(), "{}", stderr(&out));
         }
-        for stem in ["fig3", "fig4a", "fig4b", "fig5a", "fig5b"] {
-            let one = read(&dirs[0].0, &format!("{stem}.csv"));
-            for (dir, threads) in &dirs[1..] {
-                assert_eq!(one, read(dir, &format!("{stem}.csv")), "{stem}.csv with {threads} threads");
+        for stem in stems {
+            let first = read(&dirs[0], &format!("{stem}.csv"));
+            for (dir, value) in dirs.iter().zip(values).skip(1) {
+                assert_eq!(first, read(dir, &format!("{stem}.csv")), "{stem}.csv with --{flag} {value}");
             }
         }
+        dirs
+    }
+
+    #[test]
+    fn thread_count_does_not_change_any_number() {
+        let figures = ["fig3", "fig4a", "fig4b", "fig5a", "fig5b"];
+        same_csvs_for_each("all", "120", "threads", &["1", "2", "4"], &figures);
     }
 
     /// `--registers` caps the vector registers (`isac::simd`): the same numbers, and the JSON
     /// sidecar records which ran.
     #[test]
     fn register_width_does_not_change_any_number() {
-        let runs: Vec<(PathBuf, &str)> = ["baseline", "avx2", "avx512"]
-            .iter()
-            .map(|r| (temp_dir(&format!("registers-{r}")), *r))
-            .collect();
-        for (dir, registers) in &runs {
-            let out = isac(&[
-                "reproduce",
-                "fig4a",
-                "--trials",
-                "150",
-                "--registers",
-                registers,
-                "--out",
-                dir.to_str().unwrap(),
-            ]);
-            assert!(out.status.success(), "{}", stderr(&out));
-        }
-        let first = read(&runs[0].0, "fig4a.csv");
-        assert!(read(&runs[0].0, "fig4a.json").contains("\"registers\": \"Baseline\""));
-        for (dir, registers) in &runs[1..] {
-            assert_eq!(first, read(dir, "fig4a.csv"), "--registers {registers}");
-        }
+        let dirs =
+            same_csvs_for_each("fig4a", "150", "registers", &["baseline", "avx2", "avx512"], &["fig4a"]);
+        assert!(read(&dirs[0], "fig4a.json").contains("\"registers\": \"Baseline\""));
         let out = isac(&["reproduce", "fig4a", "--registers", "avx1024"]);
         assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     }
