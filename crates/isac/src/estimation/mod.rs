@@ -292,9 +292,9 @@ pub fn gauss_newton_step(obs: &[Observation], q: Point, tol: f64) -> Option<Poin
     Linearisation::at(obs, q).step(tol)
 }
 
-/// The P2 cost Σ w_n (‖q − s_n‖ − d̂_n)².
+/// The P2 cost Σ w_n (‖q − s_n‖ − d̂_n)², as the estimator computes it ([`Run::cost`]).
 pub fn wls_cost(obs: &[Observation], q: Point) -> f64 {
-    obs.iter().map(|o| o.weight * (q.distance(o.anchor) - o.range).powi(2)).sum()
+    Linearisation::at(obs, q).cost
 }
 
 /// Linearised LS: subtracting the equation of the most reliable anchor r from the others,
@@ -380,6 +380,18 @@ mod tests {
         r[2].ap = 7;
         assert!(matches!(estimator().estimate(&aps, &r, None), Err(Error::InvalidReport(_))));
         assert!(estimator().estimate(&aps, &r[..1], None).is_err());
+    }
+
+    #[test]
+    fn the_cost_of_a_run_is_the_p2_cost_at_its_end() {
+        let aps = [Point::new(20.0, 30.0), Point::new(150.0, 60.0), Point::new(90.0, 180.0)];
+        let mut reports = exact_reports(&aps, Point::new(101.3, 77.7));
+        reports[0].range_m += 3.0;
+        let mut obs = Vec::new();
+        WlsEstimator::observations(&aps, &reports, &mut obs).unwrap();
+        let run = estimator().run(&obs, Point::new(10.0, 190.0));
+        assert_eq!(wls_cost(&obs, run.position).to_bits(), run.cost.to_bits());
+        assert!(run.cost > 0.0);
     }
 
     #[test]
