@@ -11,6 +11,7 @@
 //! runs the same trials with that `estimator.grid` and counts the trials whose error changed.
 
 use isac::edge_server::Method;
+use isac::montecarlo::stats::Summary;
 use isac::montecarlo::{PointResult, PointRunner, PointSpec};
 use isac::params::{FadingKind, Scenario};
 use std::time::Instant;
@@ -63,9 +64,9 @@ fn run(trials: u64, k: usize, fading: FadingKind, grid: u32) -> isac::Result<(Ve
 }
 
 fn summary(errors: &[f64]) -> String {
-    let mean = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
-    let mut sorted = errors.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let median = sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN);
-    format!("mean error {mean:.6} m, median {median:.6} m")
+    let s = Summary::of(errors);
+    format!(
+        "mean error {:.6} m [90 % CI {:.6}, {:.6}], median {:.6} m",
+        s.mean, s.ci90_lo, s.ci90_hi, s.median
+    )
 }
