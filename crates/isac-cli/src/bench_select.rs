@@ -11,10 +11,9 @@ use std::time::Instant;
 const EXHAUSTIVE_BUDGET: f64 = 2e9;
 
 /// Median and mean of per-call times, s.
-fn stats(mut t: Vec<f64>) -> (f64, f64) {
-    t.sort_by(f64::total_cmp);
-    let mean = t.iter().sum::<f64>() / t.len() as f64;
-    (t[t.len() / 2], mean)
+fn stats(t: &[f64]) -> (f64, f64) {
+    let s = isac::montecarlo::stats::Summary::of(t);
+    (s.median, s.mean)
 }
 
 fn time(
@@ -56,7 +55,7 @@ pub fn run(n: usize, k: usize, trials: usize, seed: u64, side: f64) -> Result<()
     let subsets = binomial(n as u64, k as u64);
     println!("N = {n}, K = {k}: C(N, K) = {subsets:.4e} subsets, {trials} random deployments (seed {seed})");
     let (bb_times, bb_picks) = time(&BranchAndBound, &cases, k)?;
-    let (bb_median, bb_mean) = stats(bb_times);
+    let (bb_median, bb_mean) = stats(&bb_times);
     println!(
         "  branch-and-bound: median {:.3} us, mean {:.3} us per selection ({:.3e} subsets/s equivalent)",
         bb_median * 1e6,
@@ -71,7 +70,7 @@ pub fn run(n: usize, k: usize, trials: usize, seed: u64, side: f64) -> Result<()
         return Ok(());
     }
     let (ex_times, ex_picks) = time(&Exhaustive, &cases[..runs], k)?;
-    let (ex_median, ex_mean) = stats(ex_times);
+    let (ex_median, ex_mean) = stats(&ex_times);
     let same = ex_picks.iter().zip(&bb_picks).filter(|(a, b)| a == b).count();
     println!(
         "  exhaustive:       median {:.3} us, mean {:.3} us per selection ({:.3e} subsets/s) on {runs} deployments",

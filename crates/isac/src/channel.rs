@@ -122,15 +122,15 @@ impl Fading {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::montecarlo::stats::Summary;
     use rand::SeedableRng;
     use rand_xoshiro::Xoshiro256PlusPlus;
 
     /// Sample mean of `f` over `n` draws, with its standard error.
     fn moment(n: usize, mut f: impl FnMut() -> f64) -> (f64, f64) {
         let xs: Vec<f64> = (0..n).map(|_| f()).collect();
-        let mean = xs.iter().sum::<f64>() / n as f64;
-        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-        (mean, (var / n as f64).sqrt())
+        let s = Summary::of(&xs);
+        (s.mean, s.std / (n as f64).sqrt())
     }
 
     #[test]
@@ -162,11 +162,8 @@ mod tests {
                 let fast: Vec<f64> = (0..n).map(|_| fading.sample_gain_sum(m, &mut rng)).collect();
                 let slow: Vec<f64> =
                     (0..n).map(|_| (0..m).map(|_| fading.sample(&mut rng).norm_sq()).sum()).collect();
-                let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-                let var = |v: &[f64]| {
-                    let mu = mean(v);
-                    v.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / (v.len() - 1) as f64
-                };
+                let mean = |v: &[f64]| Summary::of(v).mean;
+                let var = |v: &[f64]| Summary::of(v).std.powi(2);
                 let fourth = match fading {
                     Fading::Rayleigh => 2.0,
                     _ => (k * k + 4.0 * k + 2.0) / ((k + 1.0) * (k + 1.0)),

@@ -163,6 +163,7 @@ impl<R: Rng> RangeSource for SimulatedWorld<'_, R> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::montecarlo::stats::Summary;
     use crate::params::FadingKind;
     use rand::SeedableRng;
     use rand_xoshiro::Xoshiro256PlusPlus;
@@ -250,8 +251,8 @@ mod tests {
         let sigma2 = s.link.noise_w;
         let n = 100_000;
         let xs: Vec<f64> = (0..n).map(|_| s.received_energy(d, 168, &mut rng) / 168.0 - sigma2).collect();
-        let mean = xs.iter().sum::<f64>() / n as f64;
-        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+        let Summary { mean, std, .. } = Summary::of(&xs);
+        let var = std * std;
         let true_var = (2.0 * a2 * sigma2 + sigma2 * sigma2) / 168.0;
         assert!((mean - a2).abs() < 5.0 * (true_var / n as f64).sqrt());
         assert!((var / true_var - 1.0).abs() < 0.02, "{}", var / true_var);
@@ -266,8 +267,7 @@ mod tests {
             let n = 40_000;
             let samples = m as u64 * 168;
             let ds: Vec<f64> = (0..n).map(|_| s.measure(0, d, 168, &mut rng).range_m).collect();
-            let mean = ds.iter().sum::<f64>() / n as f64;
-            let var = ds.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+            let var = Summary::of(&ds).std.powi(2);
             let bound = crate::bounds::crlb_range_complex(&s.link, d, samples);
             // the sample variance has relative std sqrt(2/n) = 0.7 %; the 1/SNR² term adds < 0.1 %
             assert!((var / bound - 1.0).abs() < 0.04, "d = {d}, M = {m}: var/CRLB = {}", var / bound);
