@@ -8,6 +8,10 @@
 //! IEEE operations of a run on its own, in the same order, so the result is bit-identical to
 //! [`reference::run`] whatever the batching or the instruction set (no fused multiply-add,
 //! no reordered sums).
+//!
+//! At the end of a solve a few runs are often left halving their line-search steps for tens
+//! of rounds, one evaluation per round; there [`halving_round`] spends the idle lanes on the
+//! halvings that those runs would try next, which changes the number of rounds, not the runs.
 
 use super::{Linearisation, MAX_HALVINGS, Observation, Run, StopReason};
 use crate::geometry::{Area, Point};
@@ -127,7 +131,8 @@ struct Block<const W: usize, const C: usize> {
 }
 
 impl<const W: usize, const C: usize> Block<W, C> {
-    const SHAPE: () = assert!(W * C == BLOCK, "a block is BLOCK lanes");
+    const SHAPE: () =
+        assert!(W * C == BLOCK && W <= HALVINGS.len(), "a block is BLOCK lanes, ≤ 8 to a chunk");
 
     const fn at(lane: usize) -> (usize, usize) {
         (lane / W, lane % W)
@@ -167,7 +172,14 @@ impl<const W: usize, const C: usize> Block<W, C> {
     fn relocate(&mut self, from: usize, to: usize) {
         let ((fc, fl), (tc, tl)) = (Self::at(from), Self::at(to));
         self.index[to] = self.index[from];
-        for lanes in [
+        for lanes in self.state() {
+            lanes[tc][tl] = lanes[fc][fl];
+        }
+    }
+
+    /// Every per-lane state array.
+    fn state(&mut self) -> [&mut Lanes<W, C>; 11] {
+        [
             &mut self.trial,
             &mut self.iterations,
             &mut self.outcome,
@@ -179,9 +191,7 @@ impl<const W: usize, const C: usize> Block<W, C> {
             &mut self.sx,
             &mut self.sy,
             &mut self.scale,
-        ] {
-            lanes[tc][tl] = lanes[fc][fl];
-        }
+        ]
     }
 
     /// The run that ended in lane `lane`.
@@ -247,14 +257,120 @@ pub(super) fn run_chunked<const W: usize, const C: usize>(
         next += 1;
     }
     while block.active > 0 {
-        let mut ended: u64 = 0;
-        for c in 0..block.active.div_ceil(W) {
-            ended |= advance_chunk(s, obs, &mut block, c) << (c * W);
-        }
+        #[cfg(test)]
+        tests::count(|c| c.rounds += 1);
+        let ended = if s.line_search && block.active < W {
+            halving_round(s, obs, &mut block)
+        } else {
+            let mut ended: u64 = 0;
+            for c in 0..block.active.div_ceil(W) {
+                ended |= advance_chunk(s, obs, &mut block, c).0 << (c * W);
+            }
+            ended & lanes_below(block.active)
+        };
         if ended != 0 {
             retire_finished(s, &mut block, ended, starts, &mut next, out);
         }
     }
+}
+
+/// The bit set of lanes `0..n`.
+const fn lanes_below(n: usize) -> u64 {
+    if n >= 64 { u64::MAX } else { (1 << n) - 1 }
+}
+
+/// A round in the tail of a solve, when the `n < W` runs left all sit in chunk 0: its idle
+/// lanes try ahead the halvings of the line search.
+///
+/// A rejected trial keeps q, its cost and the step and halves the scale, so the points that
+/// a run will try next if its trials go on being rejected are known before the round. Lane
+/// `l ≥ n` becomes a copy of run `l mod n` that is `⌊l / n⌋` halvings further on; after the
+/// round each run takes on the state of its first copy (itself included) that did not end in
+/// a rejection followed by a further halving, or of its deepest copy. A copy performs exactly
+/// the operations that its run would perform in the later rounds, so every run is the same
+/// bit for bit; it needs fewer rounds. (One or two runs are often left halving for tens of
+/// rounds at the end of a solve, each round then waiting on the square roots and divisions of
+/// a single evaluation.)
+#[inline(always)]
+fn halving_round<const W: usize, const C: usize>(
+    s: &Settings,
+    obs: &[Observation],
+    b: &mut Block<W, C>,
+) -> u64 {
+    macro_rules! with_runs {
+        ($n:expr, $f:ident ( $($arg:expr),* )) => {
+            match $n {
+                1 => $f::<W, C, 1>($($arg),*),
+                2 => $f::<W, C, 2>($($arg),*),
+                3 => $f::<W, C, 3>($($arg),*),
+                4 => $f::<W, C, 4>($($arg),*),
+                5 => $f::<W, C, 5>($($arg),*),
+                6 => $f::<W, C, 6>($($arg),*),
+                _ => $f::<W, C, 7>($($arg),*),
+            }
+        };
+    }
+    let n = b.active;
+    with_runs!(n, seed_halvings(s, b));
+    let (ended, continued) = advance_chunk(s, obs, b, 0);
+    with_runs!(n, adopt_halvings(b, ended, continued))
+}
+
+/// 0.5^d, exactly.
+const HALVINGS: [f64; 8] = [1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625, 0.0078125];
+
+/// Lanes `N..W` of chunk 0 become the copies of [`halving_round`]: lane `l` copies lane
+/// `l mod N` with the scale multiplied by `0.5^⌊l / N⌋` (exact, as repeated halving is) and
+/// the trial point at that scale, computed as a rejected trial computes it.
+#[inline(always)]
+fn seed_halvings<const W: usize, const C: usize, const N: usize>(s: &Settings, b: &mut Block<W, C>) {
+    let spread = |v: [f64; W]| -> [f64; W] { std::array::from_fn(|l| v[l % N]) };
+    for lanes in [
+        &mut b.trial,
+        &mut b.iterations,
+        &mut b.outcome,
+        &mut b.qx,
+        &mut b.qy,
+        &mut b.cost_q,
+        &mut b.sx,
+        &mut b.sy,
+    ] {
+        lanes[0] = spread(lanes[0]);
+    }
+    let scale = spread(b.scale[0]);
+    let (px, py) = (b.px[0], b.py[0]);
+    for l in 0..W {
+        let depth_scale = scale[l] * HALVINGS[l / N];
+        let (x, y) = trial_point(s, b.qx[0][l], b.qy[0][l], b.sx[0][l], b.sy[0][l], depth_scale);
+        b.scale[0][l] = depth_scale;
+        b.px[0][l] = if l < N { px[l] } else { x };
+        b.py[0][l] = if l < N { py[l] } else { y };
+    }
+}
+
+/// Gives each run `r < N` the state of its copy `r + d·N` for the first depth d whose trial
+/// did not continue (`continued`: rejected, with a further halving to try), or of its deepest
+/// copy, and returns the runs' `ended` bits taken from the copies they adopted.
+#[inline(always)]
+fn adopt_halvings<const W: usize, const C: usize, const N: usize>(
+    b: &mut Block<W, C>,
+    ended: u64,
+    continued: u64,
+) -> u64 {
+    let mut runs_ended = ended & lanes_below(N);
+    for run in 0..N {
+        let mut lane = run;
+        while continued >> lane & 1 == 1 && lane + N < W {
+            lane += N;
+        }
+        if lane != run {
+            for lanes in b.state() {
+                lanes[0][run] = lanes[0][lane];
+            }
+            runs_ended |= (ended >> lane & 1) << run;
+        }
+    }
+    runs_ended
 }
 
 /// Records the runs that ended (the lanes set in `ended`) and gives their lanes to further
@@ -287,18 +403,18 @@ fn retire_finished<const W: usize, const C: usize>(
 /// point, then the step of [`super::WlsEstimator::run`]'s state machine. Every quantity is
 /// computed for every lane and the outcome selected (`&`/`|`, not `&&`/`||`), so that the
 /// round vectorises; the values a lane keeps are those of its own branch. Returns the lanes
-/// (bit l for lane l of the chunk) below `active` whose run ended.
+/// (bit l for lane l of the chunk, idle lanes included) whose run ended, and those whose trial
+/// was rejected with a further halving to try.
 #[inline(always)]
 fn advance_chunk<const W: usize, const C: usize>(
     s: &Settings,
     obs: &[Observation],
     b: &mut Block<W, C>,
     c: usize,
-) -> u64 {
+) -> (u64, u64) {
     let lin = linearise(obs, &b.px[c], &b.py[c]);
     let max_iterations = f64::from(s.max_iterations);
-    let live = b.active - c * W;
-    let mut ended_lanes = 0;
+    let (mut ended_lanes, mut continued_lanes) = (0, 0);
     for l in 0..W {
         let (px, py) = (b.px[c][l], b.py[c][l]);
         let (qx, qy) = (b.qx[c][l], b.qy[c][l]);
@@ -322,7 +438,7 @@ fn advance_chunk<const W: usize, const C: usize>(
         let scale = if reject { halved } else { 1.0 };
         let nqx = if reject { qx } else { px };
         let nqy = if reject { qy } else { py };
-        let (cx, cy) = s.project(nqx + nsx * scale, nqy + nsy * scale);
+        let (cx, cy) = trial_point(s, nqx, nqy, nsx, nsy, scale);
         let ended = stationary | converged | exhausted | singular;
         let (ex, ey) = (cx - s.centre.x, cy - s.centre.y);
         let far = ex * ex + ey * ey > s.escape_radius_sq;
@@ -348,9 +464,16 @@ fn advance_chunk<const W: usize, const C: usize>(
         b.px[c][l] = cx;
         b.py[c][l] = cy;
         b.trial[c][l] = 1.0;
-        ended_lanes |= u64::from((ended | escaped) & (l < live)) << l;
+        ended_lanes |= u64::from(ended | escaped) << l;
+        continued_lanes |= u64::from(reject & !(ended | escaped)) << l;
     }
-    ended_lanes
+    (ended_lanes, continued_lanes)
+}
+
+/// The trial point `q + scale · Δq`, projected: a round's and a copy's alike.
+#[inline(always)]
+fn trial_point(s: &Settings, qx: f64, qy: f64, sx: f64, sy: f64, scale: f64) -> (f64, f64) {
+    s.project(qx + sx * scale, qy + sy * scale)
 }
 
 /// [`Linearisation::at`] at `W` points, lane-wise.
@@ -402,8 +525,13 @@ pub(super) mod reference {
 
     /// Gauss-Newton from `start` (already projected when clipping is on).
     pub fn run(s: &Settings, obs: &[Observation], start: Point) -> Run {
+        let linearise = |q| {
+            #[cfg(test)]
+            super::tests::count(|c| c.evaluations += 1);
+            Linearisation::at(obs, q)
+        };
         let mut q = start;
-        let mut here = Linearisation::at(obs, q);
+        let mut here = linearise(q);
         let mut iterations = 0;
         let end = |q: Point, here: &Linearisation, stop, iterations| Run {
             position: s.project_point(q),
@@ -426,7 +554,7 @@ pub(super) mod reference {
                 if !candidate.is_finite() || escaped {
                     return end(q, &here, StopReason::Escaped, iterations);
                 }
-                let lin = Linearisation::at(obs, candidate);
+                let lin = linearise(candidate);
                 if s.line_search && lin.cost > here.cost {
                     scale *= 0.5;
                     if scale < s.min_scale {
@@ -503,6 +631,31 @@ mod tests {
 
     type Chunked = fn(&Settings, &[Observation], &[Point], &mut Vec<Run>);
 
+    /// Rounds of the lock-step loop and evaluations of the reference runs on this thread.
+    #[derive(Clone, Copy, Default)]
+    pub(super) struct Counts {
+        pub rounds: u64,
+        pub evaluations: u64,
+    }
+
+    thread_local! {
+        static COUNTS: std::cell::Cell<Counts> = const { std::cell::Cell::new(Counts { rounds: 0, evaluations: 0 }) };
+    }
+
+    pub(super) fn count(f: impl FnOnce(&mut Counts)) {
+        COUNTS.with(|c| {
+            let mut counts = c.get();
+            f(&mut counts);
+            c.set(counts);
+        });
+    }
+
+    fn counted(f: impl FnOnce()) -> Counts {
+        COUNTS.with(|c| c.set(Counts::default()));
+        f();
+        COUNTS.with(|c| c.get())
+    }
+
     fn same_bits(a: &Run, b: &Run) -> bool {
         a.position.x.to_bits() == b.position.x.to_bits()
             && a.position.y.to_bits() == b.position.y.to_bits()
@@ -542,6 +695,27 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn tail_rounds_try_the_halvings_ahead() {
+        // one start per solve: every round is a tail round, and without the copies of
+        // `halving_round` a run would need one round per evaluation
+        use proptest::strategy::ValueTree;
+        let mut runner = proptest::test_runner::TestRunner::new(config());
+        let s = Settings::new(&EstimatorParams::default(), Area::new(200.0, 200.0), 10.0);
+        let (mut rounds, mut evaluations) = (0, 0);
+        let mut got = Vec::new();
+        for _ in 0..1000 {
+            let obs = observations().new_tree(&mut runner).unwrap().current();
+            let start = s.project_point(point().new_tree(&mut runner).unwrap().current());
+            let mut expected = None;
+            evaluations += counted(|| expected = Some(reference::run(&s, &obs, start))).evaluations;
+            rounds += counted(|| run_all(&s, &obs, &[start], &mut got)).rounds;
+            assert!(same_bits(&got[0], &expected.unwrap()), "{obs:?} from {start:?}");
+        }
+        // (about 27 % here; 58 % when the copies below the first are wasted, 100 % without them)
+        assert!(rounds * 10 < evaluations * 4, "{rounds} rounds for {evaluations} evaluations");
     }
 
     #[test]
