@@ -116,6 +116,51 @@ mod simd {
     }
 }
 
+/// One multi-start P2 solve (eqs. 14-17: the linearised LS solution, the centroid and the 5 × 5
+/// grid, lock-step Gauss-Newton) per observation set, over the same 256 sets in every sample:
+/// the range reports of a random K-subset of a random deployment, AWGN, M = 1.
+mod estimation {
+    use super::*;
+    use isac::deployment::Deployment;
+    use isac::estimation::{Observation, WlsEstimator};
+    use isac::params::StartKind;
+    use isac::report::{RangeSource, SensingPlan};
+    use isac::selection::random_subset;
+    use isac::sensing::SimulatedWorld;
+
+    fn observation_sets(s: &Scenario, k: usize) -> Vec<Vec<Observation>> {
+        let sensor = Sensor::new(s);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(k as u64);
+        (0..256)
+            .map(|_| {
+                let d = Deployment::random(&s.deployment, &mut rng);
+                let subset = random_subset(&d.aps, k, TOL, &mut rng).unwrap();
+                let mut world = SimulatedWorld { deployment: &d, sensor: &sensor, rng: &mut rng };
+                let mut reports = Vec::new();
+                world.sense(&SensingPlan { subset, rbs_per_ap: 1 }, &mut reports);
+                let mut obs = Vec::new();
+                WlsEstimator::observations(&d.aps, &reports, &mut obs).unwrap();
+                obs
+            })
+            .collect()
+    }
+
+    /// 256 solves per iteration (divide the time by 256).
+    #[divan::bench(args = [3, 4])]
+    fn multistart_256_solves(bencher: Bencher, k: usize) {
+        let s = Scenario::default();
+        let sets = observation_sets(&s, k);
+        let estimator = WlsEstimator::new(s.estimator.clone(), s.deployment.area());
+        bencher.bench_local(|| {
+            sets.iter()
+                .map(|obs| {
+                    estimator.estimate_observations(obs, StartKind::MultiStart, None).unwrap().position().x
+                })
+                .sum::<f64>()
+        });
+    }
+}
+
 mod sensing {
     use super::*;
 
