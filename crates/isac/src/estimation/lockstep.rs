@@ -297,6 +297,7 @@ fn halving_round<const W: usize, const C: usize>(
     obs: &[Observation],
     b: &mut Block<W, C>,
 ) -> u64 {
+    // `$f::<W, C, n>` with the run count n (1 ≤ n < W ≤ 8) as a constant
     macro_rules! with_runs {
         ($n:expr, $f:ident ( $($arg:expr),* )) => {
             match $n {
@@ -321,20 +322,13 @@ const HALVINGS: [f64; 8] = [1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625, 0.
 
 /// Lanes `N..W` of chunk 0 become the copies of [`halving_round`]: lane `l` copies lane
 /// `l mod N` with the scale multiplied by `0.5^⌊l / N⌋` (exact, as repeated halving is) and
-/// the trial point at that scale, computed as a rejected trial computes it.
+/// the trial point at that scale, computed as a rejected trial computes it. (The outcome is
+/// not copied: a round writes it without reading it.)
 #[inline(always)]
 fn seed_halvings<const W: usize, const C: usize, const N: usize>(s: &Settings, b: &mut Block<W, C>) {
     let spread = |v: [f64; W]| -> [f64; W] { std::array::from_fn(|l| v[l % N]) };
-    for lanes in [
-        &mut b.trial,
-        &mut b.iterations,
-        &mut b.outcome,
-        &mut b.qx,
-        &mut b.qy,
-        &mut b.cost_q,
-        &mut b.sx,
-        &mut b.sy,
-    ] {
+    for lanes in [&mut b.trial, &mut b.iterations, &mut b.qx, &mut b.qy, &mut b.cost_q, &mut b.sx, &mut b.sy]
+    {
         lanes[0] = spread(lanes[0]);
     }
     let scale = spread(b.scale[0]);
@@ -367,6 +361,7 @@ fn adopt_halvings<const W: usize, const C: usize, const N: usize>(
             for lanes in b.state() {
                 lanes[0][run] = lanes[0][lane];
             }
+            // the run's own trial continued, so its own bit is clear
             runs_ended |= (ended >> lane & 1) << run;
         }
     }
