@@ -61,6 +61,10 @@ mod selection {
 mod trial {
     use super::*;
 
+    /// Consecutive trials timed as one sample (trials differ a lot: one sample each would make
+    /// a noisy median); the times shown are per trial.
+    pub const TRIALS_PER_SAMPLE: u32 = 64;
+
     pub fn spec(fading: FadingKind, antennas: u32, k: usize) -> PointSpec {
         let mut s = Scenario::default();
         s.channel.fading = fading;
@@ -80,13 +84,13 @@ mod trial {
     }
 
     /// One trial of the proposed method (J_max = 3, multi-start WLS), AWGN, M = 1.
-    #[divan::bench(args = [3, 4])]
+    #[divan::bench(args = [3, 4], sample_size = TRIALS_PER_SAMPLE)]
     fn proposed_awgn_m1(bencher: Bencher, k: usize) {
         bench_trials(bencher, &spec(FadingKind::Awgn, 1, k));
     }
 
     /// One trial of the proposed method (J_max = 3), Rayleigh, M = 64.
-    #[divan::bench]
+    #[divan::bench(sample_size = TRIALS_PER_SAMPLE)]
     fn proposed_rayleigh_m64(bencher: Bencher) {
         bench_trials(bencher, &spec(FadingKind::Rayleigh, 64, 3));
     }
@@ -105,12 +109,12 @@ mod simd {
         set_register_limit(Registers::Avx512);
     }
 
-    #[divan::bench(args = Registers::ALL)]
+    #[divan::bench(args = Registers::ALL, sample_size = trial::TRIALS_PER_SAMPLE)]
     fn awgn(bencher: Bencher, limit: Registers) {
         bench_capped(bencher, limit, FadingKind::Awgn);
     }
 
-    #[divan::bench(args = Registers::ALL)]
+    #[divan::bench(args = Registers::ALL, sample_size = trial::TRIALS_PER_SAMPLE)]
     fn rayleigh(bencher: Bencher, limit: Registers) {
         bench_capped(bencher, limit, FadingKind::Rayleigh);
     }
