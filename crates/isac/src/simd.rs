@@ -83,13 +83,13 @@ pub fn registers() -> Registers {
 /// is inlined into the function compiled for them).
 #[inline(always)]
 pub(crate) fn dispatch<R>(f: impl FnOnce() -> R) -> R {
-    match registers() {
-        #[cfg(target_arch = "x86_64")]
-        Registers::Avx512 => x86::avx512(f),
-        #[cfg(target_arch = "x86_64")]
-        Registers::Avx2 => x86::avx2(f),
-        _ => f(),
-    }
+    dispatch_by_width(
+        f,
+        #[inline(always)]
+        |f| f(),
+        #[inline(always)]
+        |f| f(),
+    )
 }
 
 /// [`dispatch`] for loops laid out for a register width: `eight(arg)` (written for chunks of
