@@ -275,7 +275,7 @@ mod tests {
                 })
                 .collect();
             let expected = plain_terms(&aps, estimate);
-            for limit in [Registers::Baseline, Registers::Avx2, Registers::Avx512] {
+            for limit in Registers::ALL {
                 crate::simd::set_register_limit(limit);
                 let mut got = Candidates::at(&vec![Point::new(1.0, 2.0); reused], Point::new(0.0, 0.0));
                 got.update(&aps, estimate);
