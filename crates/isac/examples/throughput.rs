@@ -21,12 +21,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let arg = |i: usize, default: &str| args.get(i).cloned().unwrap_or_else(|| default.to_string());
     let trials: u64 = arg(0, "40000").parse()?;
     let k: usize = arg(1, "3").parse()?;
-    let fading = match arg(2, "awgn").as_str() {
-        "awgn" => FadingKind::Awgn,
-        "rayleigh" => FadingKind::Rayleigh,
-        "rician" => FadingKind::Rician,
-        other => return Err(format!("fading must be awgn, rayleigh or rician, not {other:?}").into()),
-    };
+    let name = arg(2, "awgn");
+    let fading = [FadingKind::Awgn, FadingKind::Rayleigh, FadingKind::Rician]
+        .into_iter()
+        .find(|f| f.name() == name)
+        .ok_or_else(|| format!("fading must be awgn, rayleigh or rician, not {name:?}"))?;
     let grid: u32 = arg(3, "5").parse()?;
     let other: Option<u32> = args.get(4).map(|g| g.parse()).transpose()?;
 
