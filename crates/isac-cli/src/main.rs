@@ -575,6 +575,7 @@ fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
         let outcomes = runner::summarise(&exp, &groups, &results);
         merged_experiments.push((exp, outcomes, first));
     }
+    let mut sections = Vec::with_capacity(merged_experiments.len());
     for (exp, outcomes, first) in &merged_experiments {
         let elapsed_s = started.elapsed().as_secs_f64();
         let prov = Provenance {
@@ -589,18 +590,10 @@ fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
         for w in produce(out, &prov, first.plots.as_deref(), outcomes)? {
             println!("  wrote {}", w.display());
         }
+        let (seed, trials) = (first.seed, first.trials);
+        sections.push(report::Section { exp, outcomes: outcomes.clone(), elapsed_s, seed, trials });
     }
-    if merged_experiments.iter().any(|(e, ..)| !e.file.paper.is_empty()) {
-        let sections: Vec<report::Section<'_>> = merged_experiments
-            .iter()
-            .map(|(exp, outcomes, first)| report::Section {
-                exp,
-                outcomes: outcomes.clone(),
-                elapsed_s: started.elapsed().as_secs_f64(),
-                seed: first.seed,
-                trials: first.trials,
-            })
-            .collect();
+    if sections.iter().any(|s| !s.exp.file.paper.is_empty()) {
         write_report(out, &sections, 0, &command)?;
     }
     Ok(())
