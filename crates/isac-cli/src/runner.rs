@@ -123,9 +123,10 @@ pub type GroupId = (usize, usize);
 ///
 /// The first group with a given identity (scenario up to J_max, seed, stream, trials) hosts
 /// the later ones: it computes its spec widened by their methods, budgets, PEB and sum-rate,
-/// keeps the result until its last guest has taken its part, and gives each its cells ([`restrict`]) — the cells a separate
-/// computation gives, bit for bit (asserted by the tests). A guest whose host was resumed
-/// from a checkpoint (so never computed here) computes itself.
+/// keeps the result until its last guest has taken its part, and gives each its cells
+/// ([`restrict`]): the cells a separate computation gives, bit for bit (asserted by the
+/// tests). A guest whose host was resumed from a checkpoint (so never computed here)
+/// computes itself.
 #[derive(Default)]
 pub struct Sharing {
     host: HashMap<GroupId, GroupId>,
@@ -164,7 +165,8 @@ impl Sharing {
     }
 
     /// Groups that take their results from an earlier one.
-    pub fn guests(&self) -> usize {
+    #[cfg(test)]
+    fn guests(&self) -> usize {
         self.host.len()
     }
 
