@@ -126,7 +126,7 @@ mod simd {
 mod estimation {
     use super::*;
     use isac::deployment::Deployment;
-    use isac::estimation::{Observation, WlsEstimator};
+    use isac::estimation::{Observation, Problem, WlsEstimator};
     use isac::params::StartKind;
     use isac::report::{RangeSource, SensingPlan};
     use isac::selection::random_subset;
@@ -161,6 +161,20 @@ mod estimation {
                     estimator.estimate_observations(obs, StartKind::MultiStart, None).unwrap().position().x
                 })
                 .sum::<f64>()
+        });
+    }
+
+    /// The same 256 solves as one batch (`estimate_batch`, as the Monte Carlo engine solves the
+    /// problems of 64 trials at a time): the same estimates, fuller lock-step rounds.
+    #[divan::bench(args = [3, 4])]
+    fn multistart_256_solves_batched(bencher: Bencher, k: usize) {
+        let s = Scenario::default();
+        let sets = observation_sets(&s, k);
+        let estimator = WlsEstimator::new(s.estimator.clone(), s.deployment.area());
+        let problems: Vec<Problem> =
+            sets.iter().map(|obs| Problem { obs, start: StartKind::MultiStart, previous: None }).collect();
+        bencher.bench_local(|| {
+            estimator.estimate_batch(&problems).into_iter().map(|e| e.unwrap().position().x).sum::<f64>()
         });
     }
 }

@@ -1,4 +1,4 @@
-//! Every Gauss-Newton start of one P2 solve advanced in lock-step.
+//! Every Gauss-Newton start of one P2 solve, or of a batch of solves, advanced in lock-step.
 //!
 //! The starts of the multi-start estimator are independent runs of eqs. (15)-(17) with the
 //! line search and projection of [`super::WlsEstimator::run`]. Laid out as structure of
@@ -12,6 +12,12 @@
 //! At the end of a solve a few runs are often left halving their line-search steps for tens
 //! of rounds, one evaluation per round; there [`halving_round`] spends the idle lanes on the
 //! halvings that those runs would try next, which changes the number of rounds, not the runs.
+//!
+//! A batch ([`run_batch`]: the solves of many trials, [`super::WlsEstimator::estimate_batch`])
+//! puts the runs of many solves through one block: the lanes freed by one solve's runs take
+//! the next solve's, so the rounds stay full until the batch ends instead of thinning out at
+//! the end of every solve. Each lane then carries its own run's observations ([`PerLane`])
+//! instead of sharing those of the one solve ([`Shared`]); the arithmetic is the same.
 
 use super::{Linearisation, MAX_HALVINGS, Observation, Run, StopReason};
 use crate::geometry::{Area, Point};
@@ -108,11 +114,126 @@ pub(super) fn sqrt_le_threshold(t: f64) -> f64 {
     x
 }
 
+/// One P2 solve of a batch: its observations and its starts (already projected when
+/// clipping is on).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Solve<'a> {
+    pub obs: &'a [Observation],
+    pub starts: &'a [Point],
+}
+
+/// Where the lanes of a block find the observations of their runs: shared by every lane when
+/// the block runs one solve ([`Shared`]), each lane its own in a batch of solves ([`PerLane`]).
+trait LaneObservations<const W: usize, const C: usize> {
+    /// The number of observations of every run.
+    fn len(&self) -> usize;
+    /// Observation `k` of the lanes of chunk `c`: anchor x, anchor y, range and weight.
+    fn chunk(&self, k: usize, c: usize) -> [[f64; W]; 4];
+    /// Lane `lane` takes on the observations `obs` of its new run.
+    fn set(&mut self, lane: usize, obs: &[Observation]);
+    /// Lane `to` takes on the observations of lane `from`.
+    fn relocate(&mut self, from: (usize, usize), to: (usize, usize));
+    /// Lane `l` of chunk 0 takes on the observations of lane `l mod N` ([`seed_halvings`]).
+    fn spread<const N: usize>(&mut self);
+}
+
+/// The observations of the one solve that a block runs.
+struct Shared<'a>(&'a [Observation]);
+
+impl<const W: usize, const C: usize> LaneObservations<W, C> for Shared<'_> {
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    #[inline(always)]
+    fn chunk(&self, k: usize, _: usize) -> [[f64; W]; 4] {
+        let o = &self.0[k];
+        [[o.anchor.x; W], [o.anchor.y; W], [o.range; W], [o.weight; W]]
+    }
+
+    fn set(&mut self, _: usize, _: &[Observation]) {}
+
+    fn relocate(&mut self, _: (usize, usize), _: (usize, usize)) {}
+
+    fn spread<const N: usize>(&mut self) {}
+}
+
+/// The observations of each lane's run in a batch of solves (as many for every solve), lane-wise:
+/// per observation, anchor x, anchor y, range and weight.
+struct PerLane<const W: usize, const C: usize>(Vec<[Lanes<W, C>; 4]>);
+
+impl<const W: usize, const C: usize> PerLane<W, C> {
+    fn new(observations: usize) -> Self {
+        PerLane(vec![[[[0.0; W]; C]; 4]; observations])
+    }
+}
+
+impl<const W: usize, const C: usize> LaneObservations<W, C> for PerLane<W, C> {
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    #[inline(always)]
+    fn chunk(&self, k: usize, c: usize) -> [[f64; W]; 4] {
+        let [x, y, r, w] = &self.0[k];
+        [x[c], y[c], r[c], w[c]]
+    }
+
+    fn set(&mut self, lane: usize, obs: &[Observation]) {
+        let (c, l) = (lane / W, lane % W);
+        for ([x, y, r, w], o) in self.0.iter_mut().zip(obs) {
+            (x[c][l], y[c][l], r[c][l], w[c][l]) = (o.anchor.x, o.anchor.y, o.range, o.weight);
+        }
+    }
+
+    fn relocate(&mut self, (fc, fl): (usize, usize), (tc, tl): (usize, usize)) {
+        for lanes in self.0.iter_mut().flatten() {
+            lanes[tc][tl] = lanes[fc][fl];
+        }
+    }
+
+    #[inline(always)]
+    fn spread<const N: usize>(&mut self) {
+        for lanes in self.0.iter_mut().flatten() {
+            lanes[0] = std::array::from_fn(|l| lanes[0][l % N]);
+        }
+    }
+}
+
+/// The runs of a batch of solves in order: solve by solve, start by start.
+struct Queue<'a> {
+    solves: &'a [Solve<'a>],
+    solve: usize,
+    start: usize,
+    index: usize,
+}
+
+impl<'a> Queue<'a> {
+    fn new(solves: &'a [Solve<'a>]) -> Self {
+        Queue { solves, solve: 0, start: 0, index: 0 }
+    }
+
+    /// The next run: its index in the batch, its start and its solve's observations.
+    fn pop(&mut self) -> Option<(usize, Point, &'a [Observation])> {
+        while let Some(solve) = self.solves.get(self.solve) {
+            if let Some(&p) = solve.starts.get(self.start) {
+                self.start += 1;
+                self.index += 1;
+                return Some((self.index - 1, p, solve.obs));
+            }
+            (self.solve, self.start) = (self.solve + 1, 0);
+        }
+        None
+    }
+}
+
 /// The state of up to [`BLOCK`] runs, `C` chunks of `W` lanes; lanes `0..active` are running.
-struct Block<const W: usize, const C: usize> {
+struct Block<const W: usize, const C: usize, O> {
     active: usize,
-    /// Which start each lane runs.
+    /// Which run of the batch each lane runs.
     index: [usize; BLOCK],
+    /// The observations of each lane's run.
+    obs: O,
     /// Whether `p` is a trial step from `q` (else it is the run's start).
     trial: Lanes<W, C>,
     iterations: Lanes<W, C>,
@@ -130,7 +251,7 @@ struct Block<const W: usize, const C: usize> {
     scale: Lanes<W, C>,
 }
 
-impl<const W: usize, const C: usize> Block<W, C> {
+impl<const W: usize, const C: usize, O: LaneObservations<W, C>> Block<W, C, O> {
     const SHAPE: () =
         assert!(W * C == BLOCK && W <= HALVINGS.len(), "a block is BLOCK lanes, ≤ 8 to a chunk");
 
@@ -138,11 +259,12 @@ impl<const W: usize, const C: usize> Block<W, C> {
         (lane / W, lane % W)
     }
 
-    fn new() -> Self {
+    fn new(obs: O) -> Self {
         let () = Self::SHAPE;
         Block {
             active: 0,
             index: [0; BLOCK],
+            obs,
             trial: [[0.0; W]; C],
             iterations: [[0.0; W]; C],
             outcome: [[RUNNING; W]; C],
@@ -157,10 +279,11 @@ impl<const W: usize, const C: usize> Block<W, C> {
         }
     }
 
-    /// Lane `lane` starts run `index` at the (projected) point `p`.
-    fn start(&mut self, lane: usize, index: usize, p: Point) {
+    /// Lane `lane` starts run `index` at the (projected) point `p`, with observations `obs`.
+    fn start(&mut self, lane: usize, (index, p, obs): (usize, Point, &[Observation])) {
         let (c, l) = Self::at(lane);
         self.index[lane] = index;
+        self.obs.set(lane, obs);
         self.trial[c][l] = 0.0;
         self.iterations[c][l] = 0.0;
         self.outcome[c][l] = RUNNING;
@@ -175,6 +298,7 @@ impl<const W: usize, const C: usize> Block<W, C> {
         for lanes in self.state() {
             lanes[tc][tl] = lanes[fc][fl];
         }
+        self.obs.relocate((fc, fl), (tc, tl));
     }
 
     /// Every per-lane state array.
@@ -223,53 +347,73 @@ impl<const W: usize, const C: usize> Block<W, C> {
 /// with AVX-512 in 512-bit registers, 8 lanes to a chunk ([`crate::simd`]); the results are
 /// the same bits either way.
 pub(super) fn run_all(s: &Settings, obs: &[Observation], starts: &[Point], out: &mut Vec<Run>) {
+    let solves = [Solve { obs, starts }];
     crate::simd::dispatch_by_width(
         out,
         #[inline(always)]
-        |out| run_chunked::<4, 8>(s, obs, starts, out),
+        |out| run_chunked::<4, 8, _>(s, &solves, Shared(obs), out),
         #[inline(always)]
-        |out| run_chunked::<8, 4>(s, obs, starts, out),
+        |out| run_chunked::<8, 4, _>(s, &solves, Shared(obs), out),
     )
 }
 
-/// [`run_all`] with chunks of `W` lanes, for any CPU (inlined into the dispatched builds).
+/// The runs of every start of every solve, solve by solve in start order, advanced together:
+/// lanes freed by one solve's runs take the next solve's, so that the rounds stay full until
+/// the batch ends. Every solve must have as many observations.
+pub(super) fn run_batch(s: &Settings, solves: &[Solve], out: &mut Vec<Run>) {
+    let observations = solves.first().map_or(0, |solve| solve.obs.len());
+    crate::simd::dispatch_by_width(
+        out,
+        #[inline(always)]
+        |out| run_chunked::<4, 8, _>(s, solves, PerLane::new(observations), out),
+        #[inline(always)]
+        |out| run_chunked::<8, 4, _>(s, solves, PerLane::new(observations), out),
+    )
+}
+
+/// [`run_batch`] (or [`run_all`], with `obs` shared by all lanes) with chunks of `W` lanes,
+/// for any CPU (inlined into the dispatched builds).
 #[inline(always)]
-pub(super) fn run_chunked<const W: usize, const C: usize>(
+fn run_chunked<const W: usize, const C: usize, O: LaneObservations<W, C>>(
     s: &Settings,
-    obs: &[Observation],
-    starts: &[Point],
+    solves: &[Solve],
+    obs: O,
     out: &mut Vec<Run>,
 ) {
     // a local copy: the compiler then knows that no store to the block changes a setting
     // (through the dispatch closure's captures it cannot), which the rounds need to vectorise
     let settings = *s;
     let s = &settings;
+    assert!(
+        solves.iter().all(|solve| solve.obs.len() == obs.len()),
+        "a batch's solves have as many observations"
+    );
     out.clear();
     out.resize(
-        starts.len(),
+        solves.iter().map(|solve| solve.starts.len()).sum(),
         Run { position: Point::default(), cost: 0.0, stop: StopReason::Singular, iterations: 0 },
     );
-    let mut block = Block::<W, C>::new();
-    let mut next = 0;
-    while next < starts.len() && block.active < BLOCK {
-        block.start(block.active, next, starts[next]);
+    let mut block = Block::<W, C, O>::new(obs);
+    let mut queue = Queue::new(solves);
+    while block.active < BLOCK {
+        let Some(run) = queue.pop() else { break };
+        block.start(block.active, run);
         block.active += 1;
-        next += 1;
     }
     while block.active > 0 {
         #[cfg(test)]
         tests::count(|c| c.rounds += 1);
         let ended = if s.line_search && block.active < W {
-            halving_round(s, obs, &mut block)
+            halving_round(s, &mut block)
         } else {
             let mut ended: u64 = 0;
             for c in 0..block.active.div_ceil(W) {
-                ended |= advance_chunk(s, obs, &mut block, c).0 << (c * W);
+                ended |= advance_chunk(s, &mut block, c).0 << (c * W);
             }
             ended & lanes_below(block.active)
         };
         if ended != 0 {
-            retire_finished(s, &mut block, ended, starts, &mut next, out);
+            retire_finished(s, &mut block, ended, &mut queue, out);
         }
     }
 }
@@ -292,28 +436,27 @@ const fn lanes_below(n: usize) -> u64 {
 /// rounds at the end of a solve, each round then waiting on the square roots and divisions of
 /// a single evaluation.)
 #[inline(always)]
-fn halving_round<const W: usize, const C: usize>(
+fn halving_round<const W: usize, const C: usize, O: LaneObservations<W, C>>(
     s: &Settings,
-    obs: &[Observation],
-    b: &mut Block<W, C>,
+    b: &mut Block<W, C, O>,
 ) -> u64 {
-    // `$f::<W, C, n>` with the run count n (1 ≤ n < W ≤ 8) as a constant
+    // `$f::<W, C, n, _>` with the run count n (1 ≤ n < W ≤ 8) as a constant
     macro_rules! with_runs {
         ($n:expr, $f:ident ( $($arg:expr),* )) => {
             match $n {
-                1 => $f::<W, C, 1>($($arg),*),
-                2 => $f::<W, C, 2>($($arg),*),
-                3 => $f::<W, C, 3>($($arg),*),
-                4 => $f::<W, C, 4>($($arg),*),
-                5 => $f::<W, C, 5>($($arg),*),
-                6 => $f::<W, C, 6>($($arg),*),
-                _ => $f::<W, C, 7>($($arg),*),
+                1 => $f::<W, C, 1, _>($($arg),*),
+                2 => $f::<W, C, 2, _>($($arg),*),
+                3 => $f::<W, C, 3, _>($($arg),*),
+                4 => $f::<W, C, 4, _>($($arg),*),
+                5 => $f::<W, C, 5, _>($($arg),*),
+                6 => $f::<W, C, 6, _>($($arg),*),
+                _ => $f::<W, C, 7, _>($($arg),*),
             }
         };
     }
     let n = b.active;
     with_runs!(n, seed_halvings(s, b));
-    let (ended, continued) = advance_chunk(s, obs, b, 0);
+    let (ended, continued) = advance_chunk(s, b, 0);
     with_runs!(n, adopt_halvings(b, ended, continued))
 }
 
@@ -325,12 +468,16 @@ const HALVINGS: [f64; 8] = [1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625, 0.
 /// the trial point at that scale, computed as a rejected trial computes it. (The outcome is
 /// not copied: a round writes it without reading it.)
 #[inline(always)]
-fn seed_halvings<const W: usize, const C: usize, const N: usize>(s: &Settings, b: &mut Block<W, C>) {
+fn seed_halvings<const W: usize, const C: usize, const N: usize, O: LaneObservations<W, C>>(
+    s: &Settings,
+    b: &mut Block<W, C, O>,
+) {
     let spread = |v: [f64; W]| -> [f64; W] { std::array::from_fn(|l| v[l % N]) };
     for lanes in [&mut b.trial, &mut b.iterations, &mut b.qx, &mut b.qy, &mut b.cost_q, &mut b.sx, &mut b.sy]
     {
         lanes[0] = spread(lanes[0]);
     }
+    b.obs.spread::<N>();
     let scale = spread(b.scale[0]);
     let (px, py) = (b.px[0], b.py[0]);
     for l in 0..W {
@@ -346,8 +493,8 @@ fn seed_halvings<const W: usize, const C: usize, const N: usize>(s: &Settings, b
 /// did not continue (`continued`: rejected, with a further halving to try), or of its deepest
 /// copy, and returns the runs' `ended` bits taken from the copies they adopted.
 #[inline(always)]
-fn adopt_halvings<const W: usize, const C: usize, const N: usize>(
-    b: &mut Block<W, C>,
+fn adopt_halvings<const W: usize, const C: usize, const N: usize, O: LaneObservations<W, C>>(
+    b: &mut Block<W, C, O>,
     ended: u64,
     continued: u64,
 ) -> u64 {
@@ -372,21 +519,19 @@ fn adopt_halvings<const W: usize, const C: usize, const N: usize>(
 /// starts or, when none is left, to the last running lane, so that lanes `0..active` stay
 /// the running ones. Lanes are retired from the highest down, so a lane moved down has
 /// already been looked at.
-fn retire_finished<const W: usize, const C: usize>(
+fn retire_finished<const W: usize, const C: usize, O: LaneObservations<W, C>>(
     s: &Settings,
-    block: &mut Block<W, C>,
+    block: &mut Block<W, C, O>,
     mut ended: u64,
-    starts: &[Point],
-    next: &mut usize,
+    queue: &mut Queue,
     out: &mut [Run],
 ) {
     while ended != 0 {
         let lane = 63 - ended.leading_zeros() as usize;
         ended &= !(1 << lane);
         out[block.index[lane]] = block.finished(lane, s);
-        if *next < starts.len() {
-            block.start(lane, *next, starts[*next]);
-            *next += 1;
+        if let Some(run) = queue.pop() {
+            block.start(lane, run);
         } else {
             block.active -= 1;
             block.relocate(block.active, lane);
@@ -401,13 +546,12 @@ fn retire_finished<const W: usize, const C: usize>(
 /// (bit l for lane l of the chunk, idle lanes included) whose run ended, and those whose trial
 /// was rejected with a further halving to try.
 #[inline(always)]
-fn advance_chunk<const W: usize, const C: usize>(
+fn advance_chunk<const W: usize, const C: usize, O: LaneObservations<W, C>>(
     s: &Settings,
-    obs: &[Observation],
-    b: &mut Block<W, C>,
+    b: &mut Block<W, C, O>,
     c: usize,
 ) -> (u64, u64) {
-    let lin = linearise(obs, &b.px[c], &b.py[c]);
+    let lin = linearise(&b.obs, c, &b.px[c], &b.py[c]);
     let max_iterations = f64::from(s.max_iterations);
     let (mut ended_lanes, mut continued_lanes) = (0, 0);
     for l in 0..W {
@@ -482,7 +626,12 @@ struct ChunkLinearisation<const W: usize> {
 }
 
 #[inline(always)]
-fn linearise<const W: usize>(obs: &[Observation], qx: &[f64; W], qy: &[f64; W]) -> ChunkLinearisation<W> {
+fn linearise<const W: usize, const C: usize, O: LaneObservations<W, C>>(
+    obs: &O,
+    c: usize,
+    qx: &[f64; W],
+    qy: &[f64; W],
+) -> ChunkLinearisation<W> {
     let mut lin = ChunkLinearisation {
         cost: [0.0; W],
         xx: [0.0; W],
@@ -491,13 +640,14 @@ fn linearise<const W: usize>(obs: &[Observation], qx: &[f64; W], qy: &[f64; W]) 
         bx: [0.0; W],
         by: [0.0; W],
     };
-    for o in obs {
-        let w = o.weight;
+    for k in 0..obs.len() {
+        let [anchor_x, anchor_y, range, weight] = obs.chunk(k, c);
         for l in 0..W {
-            let vx = qx[l] - o.anchor.x;
-            let vy = qy[l] - o.anchor.y;
+            let w = weight[l];
+            let vx = qx[l] - anchor_x[l];
+            let vy = qy[l] - anchor_y[l];
             let d = (vx * vx + vy * vy).sqrt();
-            let e = d - o.range;
+            let e = d - range[l];
             lin.cost[l] += w * (e * e);
             let r = d.max(super::MIN_JACOBIAN_RANGE_M);
             let inv = 1.0 / r;
@@ -505,7 +655,7 @@ fn linearise<const W: usize>(obs: &[Observation], qx: &[f64; W], qy: &[f64; W]) 
             lin.xx[l] += w * ux * ux;
             lin.xy[l] += w * ux * uy;
             lin.yy[l] += w * uy * uy;
-            let f = w * (o.range - r);
+            let f = w * (range[l] - r);
             lin.bx[l] += ux * f;
             lin.by[l] += uy * f;
         }
@@ -624,7 +774,24 @@ mod tests {
         )
     }
 
-    type Chunked = fn(&Settings, &[Observation], &[Point], &mut Vec<Run>);
+    /// The portable lock-step at both chunk widths, with the observations shared by the lanes
+    /// of one solve and with each lane's own (as in a batch).
+    fn portable_runs(s: &Settings, solves: &[Solve]) -> Vec<(String, Vec<Run>)> {
+        let n = solves.first().map_or(0, |solve| solve.obs.len());
+        let mut all = Vec::new();
+        let mut run = |name: &str, f: &dyn Fn(&mut Vec<Run>)| {
+            let mut out = Vec::new();
+            f(&mut out);
+            all.push((name.to_string(), out));
+        };
+        if let [solve] = solves {
+            run("W=4, shared", &|out| run_chunked::<4, 8, _>(s, solves, Shared(solve.obs), out));
+            run("W=8, shared", &|out| run_chunked::<8, 4, _>(s, solves, Shared(solve.obs), out));
+        }
+        run("W=4, per lane", &|out| run_chunked::<4, 8, _>(s, solves, PerLane::new(n), out));
+        run("W=8, per lane", &|out| run_chunked::<8, 4, _>(s, solves, PerLane::new(n), out));
+        all
+    }
 
     /// Rounds of the lock-step loop and evaluations of the reference runs on this thread.
     #[derive(Clone, Copy, Default)]
@@ -674,10 +841,9 @@ mod tests {
             let starts: Vec<Point> = starts.iter().map(|&q| s.project_point(q)).collect();
             let expected: Vec<Run> = starts.iter().map(|&q| reference::run(&s, &obs, q)).collect();
             let mut got = Vec::new();
-            for (w, run) in [(4, run_chunked::<4, 8> as Chunked), (8, run_chunked::<8, 4>)] {
-                run(&s, &obs, &starts, &mut got);
+            for (name, got) in portable_runs(&s, &[Solve { obs: &obs, starts: &starts }]) {
                 for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
-                    prop_assert!(same_bits(g, e), "portable W={w}, start {i} {:?}: {g:?} vs {e:?}", starts[i]);
+                    prop_assert!(same_bits(g, e), "portable {name}, start {i} {:?}: {g:?} vs {e:?}", starts[i]);
                 }
                 prop_assert_eq!(got.len(), expected.len());
             }
@@ -687,6 +853,48 @@ mod tests {
                 crate::simd::set_register_limit(Registers::Avx512);
                 for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
                     prop_assert!(same_bits(g, e), "dispatched ({limit:?}), start {i} {:?}: {g:?} vs {e:?}", starts[i]);
+                }
+            }
+        }
+    }
+
+    /// Several solves: one observation set of 2-6 observations and a few starts each, with
+    /// the anchors and ranges of each solve its own.
+    fn batch() -> impl Strategy<Value = (Vec<Vec<Observation>>, Vec<Vec<Point>>)> {
+        (2..7usize, 1..9usize).prop_flat_map(|(n, solves)| {
+            let solve =
+                (observations(), prop::collection::vec(point(), 0..40)).prop_map(move |(obs, starts)| {
+                    // as many observations in every solve (repeated or cut)
+                    let obs: Vec<Observation> = (0..n).map(|k| obs[k % obs.len()]).collect();
+                    (obs, starts)
+                });
+            prop::collection::vec(solve, solves).prop_map(|v| v.into_iter().unzip())
+        })
+    }
+
+    proptest! {
+        #![proptest_config(crate::test_support::proptest_config(500))]
+
+        /// A batch of solves in one lock-step (runs of one solve taking the lanes that another's
+        /// runs left) gives every run of every solve bit for bit as the reference, in order.
+        #[test]
+        fn batched_runs_are_the_reference_runs((obs, starts) in batch(), s in settings()) {
+            let starts: Vec<Vec<Point>> =
+                starts.iter().map(|st| st.iter().map(|&q| s.project_point(q)).collect()).collect();
+            let expected: Vec<Run> = obs
+                .iter()
+                .zip(&starts)
+                .flat_map(|(o, st)| st.iter().map(|&q| reference::run(&s, o, q)))
+                .collect();
+            let solves: Vec<Solve> = obs.iter().zip(&starts).map(|(o, st)| Solve { obs: o, starts: st }).collect();
+            let mut runs = portable_runs(&s, &solves);
+            let mut dispatched = Vec::new();
+            run_batch(&s, &solves, &mut dispatched);
+            runs.push(("dispatched".into(), dispatched));
+            for (name, got) in runs {
+                prop_assert_eq!(got.len(), expected.len());
+                for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
+                    prop_assert!(same_bits(g, e), "{name}, run {i}: {g:?} vs {e:?}");
                 }
             }
         }

@@ -13,14 +13,19 @@
 //! grid over the area; the lowest cost wins. Estimates are clipped to the area.
 //!
 //! All starts of a solve run in lock-step (`lockstep.rs`): the same runs, bit for bit, as the
-//! plain loop of [`WlsEstimator::run`], vectorised across starts.
+//! plain loop of [`WlsEstimator::run`], vectorised across starts. The solves of many trials
+//! can share one lock-step batch ([`WlsEstimator::estimate_batch`]): the same estimates, with
+//! fuller rounds.
 
 use crate::error::{Error, Result};
 use crate::geometry::{Area, Point, Sym2};
 use crate::params::{EstimatorParams, StartKind};
 use crate::report::RangeReport;
+use std::ops::Range;
 
 mod lockstep;
+
+use lockstep::Solve;
 
 /// Ranges below this are floored in the Gauss-Newton Jacobian (MODEL.md).
 pub const MIN_JACOBIAN_RANGE_M: f64 = 1e-12;
@@ -84,6 +89,18 @@ impl Estimate {
     }
 }
 
+/// One P2 problem: weighted observations, the start policy and the previous estimate (the
+/// arguments of [`WlsEstimator::estimate_observations`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Problem<'a> {
+    /// The weighted range observations.
+    pub obs: &'a [Observation],
+    /// Where Gauss-Newton starts.
+    pub start: StartKind,
+    /// The previous estimate, if any.
+    pub previous: Option<Point>,
+}
+
 /// The Gauss-Newton WLS estimator of the edge server.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WlsEstimator {
@@ -144,6 +161,72 @@ impl WlsEstimator {
         start: StartKind,
         previous: Option<Point>,
     ) -> Result<Estimate> {
+        let mut starts = Vec::with_capacity(3 + (self.params.grid as usize).pow(2));
+        self.push_starts(obs, start, previous, &mut starts)?;
+        best_of(self.run_from(obs, starts))
+    }
+
+    /// [`WlsEstimator::estimate_observations`] for many problems at once, with the same
+    /// result for each, bit for bit: the Gauss-Newton runs of all of them share the rounds of
+    /// one lock-step batch (per number of observations), so that the rounds stay full.
+    pub fn estimate_batch(&self, problems: &[Problem]) -> Vec<Result<Estimate>> {
+        let s = self.settings();
+        // the projected starts of every problem, one after the other
+        let mut all_starts = Vec::with_capacity(problems.len() * (3 + (self.params.grid as usize).pow(2)));
+        let spans: Vec<Result<Range<usize>>> = problems
+            .iter()
+            .map(|p| {
+                let from = all_starts.len();
+                self.push_starts(p.obs, p.start, p.previous, &mut all_starts)?;
+                for q in &mut all_starts[from..] {
+                    *q = s.project_point(*q);
+                }
+                Ok(from..all_starts.len())
+            })
+            .collect();
+        // a problem without starts has no estimate, as in `estimate_observations`
+        let mut estimates: Vec<Result<Estimate>> =
+            spans.iter().map(|span| span.as_ref().map_err(Clone::clone).and_then(|_| best_of([]))).collect();
+        let mut sizes: Vec<usize> = problems.iter().map(|p| p.obs.len()).collect();
+        sizes.sort_unstable();
+        sizes.dedup();
+        let (mut members, mut solves, mut runs) = (Vec::new(), Vec::new(), Vec::new());
+        for size in sizes {
+            members.clear();
+            members.extend(
+                problems
+                    .iter()
+                    .zip(&spans)
+                    .enumerate()
+                    .filter(|(_, (p, _))| p.obs.len() == size)
+                    .filter_map(|(i, (_, span))| Some((i, span.as_ref().ok()?.clone()))),
+            );
+            solves.clear();
+            solves.extend(
+                members
+                    .iter()
+                    .map(|(i, span)| Solve { obs: problems[*i].obs, starts: &all_starts[span.clone()] }),
+            );
+            lockstep::run_batch(&s, &solves, &mut runs);
+            let mut rest = &runs[..];
+            for (i, span) in &members {
+                let (mine, others) = rest.split_at(span.len());
+                estimates[*i] = best_of(mine.iter().copied());
+                rest = others;
+            }
+        }
+        estimates
+    }
+
+    /// Appends the (unprojected) Gauss-Newton starts of a problem to `out`, in the order of
+    /// MODEL.md.
+    fn push_starts(
+        &self,
+        obs: &[Observation],
+        start: StartKind,
+        previous: Option<Point>,
+        starts: &mut Vec<Point>,
+    ) -> Result<()> {
         if obs.len() < 2 {
             return Err(Error::InvalidReport(format!(
                 "{} range report(s): at least 2 are needed for a position (3 for a unique one)",
@@ -151,7 +234,6 @@ impl WlsEstimator {
             )));
         }
         let centroid = Point::centroid(obs.iter().map(|o| o.anchor)).unwrap_or(self.area.centre());
-        let mut starts = Vec::with_capacity(3 + (self.params.grid as usize).pow(2));
         match (start, previous) {
             (StartKind::AreaCentre, _) => starts.push(self.area.centre()),
             (StartKind::Centroid, _) => starts.push(centroid),
@@ -164,11 +246,7 @@ impl WlsEstimator {
                 starts.extend(self.area.grid(self.params.grid));
             }
         }
-        let mut tracker = Best::default();
-        for run in self.run_from(obs, starts) {
-            tracker.offer(run);
-        }
-        tracker.finish()
+        Ok(())
     }
 
     /// One Gauss-Newton run (eqs. 15-17) from `start`.
@@ -242,6 +320,15 @@ impl Linearisation {
 
 /// Step halvings tried by the line search before a point is declared stationary.
 pub const MAX_HALVINGS: i32 = 20;
+
+/// The lowest-cost run of `runs`, the first one of equal lowest cost.
+fn best_of(runs: impl IntoIterator<Item = Run>) -> Result<Estimate> {
+    let mut tracker = Best::default();
+    for run in runs {
+        tracker.offer(run);
+    }
+    tracker.finish()
+}
 
 /// The lowest-cost run seen so far (first one wins ties).
 #[derive(Default)]
@@ -341,6 +428,52 @@ mod tests {
         assert!(e.position().distance(target) < 1e-6, "{:?}", e.position());
         assert_eq!(e.best.stop, StopReason::Converged);
         assert_eq!(e.starts, 1 + 1 + 25);
+    }
+
+    #[test]
+    fn a_batch_of_problems_is_solved_as_each_one_alone() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
+        let estimator = estimator();
+        // 2-5 observations (so several lock-step batches), noisy, every start policy, with and
+        // without a previous estimate, and problems that are errors
+        let sets: Vec<Vec<Observation>> = (0..120)
+            .map(|i| {
+                let target = Point::new(rng.random_range(0.0..200.0), rng.random_range(0.0..200.0));
+                (0..[2, 3, 3, 4, 5, 1, 0][i % 7])
+                    .map(|_| {
+                        let anchor = Point::new(rng.random_range(0.0..200.0), rng.random_range(0.0..200.0));
+                        let range = anchor.distance(target) + rng.random_range(-3.0..3.0f64);
+                        Observation {
+                            anchor,
+                            range: range.abs().max(1e-3),
+                            weight: rng.random_range(1e-3..1.0),
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let kinds = [StartKind::MultiStart, StartKind::Previous, StartKind::Centroid, StartKind::LinearLs];
+        let problems: Vec<Problem> = sets
+            .iter()
+            .enumerate()
+            .map(|(i, obs)| Problem {
+                obs,
+                start: kinds[i % kinds.len()],
+                previous: (i % 3 != 0).then(|| Point::new(10.0 * (i % 20) as f64, 150.0)),
+            })
+            .collect();
+        let batch = estimator.estimate_batch(&problems);
+        assert_eq!(batch.len(), problems.len());
+        for (p, got) in problems.iter().zip(&batch) {
+            let alone = estimator.estimate_observations(p.obs, p.start, p.previous);
+            assert_eq!(got, &alone, "{p:?}");
+            if let (Ok(a), Ok(b)) = (got, &alone) {
+                assert_eq!(a.position().x.to_bits(), b.position().x.to_bits());
+                assert_eq!(a.position().y.to_bits(), b.position().y.to_bits());
+            }
+        }
+        assert!(batch.iter().filter(|r| r.is_err()).count() >= 30);
     }
 
     #[test]
