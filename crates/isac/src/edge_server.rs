@@ -6,9 +6,14 @@
 //! ([`RangeSource`]) → reports → WLS estimate (P2) → next plan. A [`Method`] differs from
 //! another only in how it plans ([`Planning`]), where its WLS starts ([`Method::warm_start`])
 //! and how it combines the intermediate estimates ([`Fusion`]).
+//!
+//! [`EdgeServer::run`] is that loop against a [`RangeSource`]; a [`Session`] is the same run
+//! driven by its caller one sensing occasion at a time, which is how the Monte Carlo engine
+//! solves the P2 problems of many trials in one batch, and how reports that arrive one
+//! occasion at a time can be fed in.
 
 use crate::error::{Error, Result};
-use crate::estimation::{Estimate, Observation, StopReason, WlsEstimator};
+use crate::estimation::{Estimate, Observation, Problem, StopReason, WlsEstimator};
 use crate::geometry::Point;
 use crate::params::StartKind;
 use crate::report::{RangeReport, RangeSource, SensingPlan};
@@ -311,6 +316,8 @@ impl EdgeServer<'_> {
 
     /// Runs `method` with budget `j_max` against `world`; `rng` draws the random subsets.
     /// With `record`, every iteration's plan, reports, estimate and selection are kept.
+    ///
+    /// The plain loop over a [`Session`]: sense, solve P2, conclude the iteration.
     pub fn run<W: RangeSource, R: Rng>(
         &self,
         method: &Method,
@@ -319,71 +326,42 @@ impl EdgeServer<'_> {
         rng: &mut R,
         record: bool,
     ) -> Result<Outcome> {
+        let mut session = self.session(method, j_max, rng, record)?;
+        while let Some(problem) = session.observe(world)? {
+            let estimate =
+                self.estimator.estimate_observations(problem.obs, problem.start, problem.previous)?;
+            session.conclude(estimate, rng)?;
+        }
+        Ok(session.finish())
+    }
+
+    /// A run of `method` with budget `j_max` that its caller drives one sensing occasion at
+    /// a time; `rng` draws S^(0) now (and later random subsets, passed to
+    /// [`Session::conclude`]).
+    pub fn session<'s, R: Rng>(
+        &'s self,
+        method: &'s Method,
+        j_max: u32,
+        rng: &mut R,
+        record: bool,
+    ) -> Result<Session<'s>> {
         let occasions = method.max_occasions(j_max);
         let mut run = RunState::new(occasions);
         run.plan = SensingPlan {
             subset: self.random_subset(rng, &mut run.pending)?,
             rbs_per_ap: method.rbs_per_occasion(j_max),
         };
-        for j in 1..=occasions {
-            let sensed = record.then(|| run.plan.clone());
-            let mut diag = std::mem::take(&mut run.pending);
-            let est = self.sense_and_estimate(method, world, &mut run, &mut diag)?;
-            run.previous = Some(est.position());
-            run.sum = run.sum + est.position();
-            let fused = match method.fusion {
-                Fusion::Last => est.position(),
-                Fusion::MeanOfIterations => run.sum * (1.0 / j as f64),
-            };
-            run.out.iterations = j;
-            let subset = run.plan.subset.clone();
-            let (selection, stop) = match method.planning {
-                Planning::Wgdop => self.next_by_wgdop(&mut run, est.position(), j, &mut diag)?,
-                Planning::RandomEachIteration if j < occasions => {
-                    let next = self.random_subset(rng, &mut run.pending)?;
-                    run.before = Some(std::mem::replace(&mut run.plan.subset, next));
-                    (None, false)
-                }
-                Planning::RandomEachIteration | Planning::SingleShot => (None, false),
-            };
-            run.out.diagnostics.add(&diag);
-            run.out.steps.push(Step { subset, estimate: est.position(), fused, diagnostics: diag });
-            if let Some(plan) = sensed {
-                let reports = run.scratch.reports.clone();
-                run.out.trace.push(IterationTrace { plan, reports, estimate: est, selection });
-            }
-            if stop {
-                break;
-            }
-        }
-        run.out.estimate = run.out.steps.last().map_or(Point::default(), |s| s.fused);
-        Ok(run.out)
-    }
-
-    /// One sensing occasion of the current plan and its WLS solution (P2).
-    fn sense_and_estimate<W: RangeSource>(
-        &self,
-        method: &Method,
-        world: &mut W,
-        run: &mut RunState,
-        diag: &mut Diagnostics,
-    ) -> Result<Estimate> {
-        let scratch = &mut run.scratch;
-        scratch.reports.clear();
-        world.sense(&run.plan, &mut scratch.reports);
-        diag.floored_reports += scratch.reports.iter().filter(|r| r.floored).count() as u32;
-        WlsEstimator::observations(self.aps, &scratch.reports, &mut scratch.observations)?;
-        let start = if method.warm_start && run.previous.is_some() {
-            StartKind::Previous
-        } else {
-            self.estimator.params.start
-        };
-        let est = self.estimator.estimate_observations(&scratch.observations, start, run.previous)?;
-        diag.singular_starts += est.singular_starts;
-        if est.best.stop != StopReason::Converged {
-            diag.wls_not_converged += 1;
-        }
-        Ok(est)
+        Ok(Session {
+            server: self,
+            method,
+            occasions,
+            record,
+            sensed: None,
+            diag: Diagnostics::default(),
+            stopped: false,
+            awaiting_estimate: false,
+            run,
+        })
     }
 
     /// Algorithm 1's next subset: the WGDOP argmin at `estimate`. Returns the selection and
@@ -419,6 +397,158 @@ impl EdgeServer<'_> {
         let (subset, attempts) = random_subset_attempts(self.aps, self.k, self.full_rank_tol, rng)?;
         diag.collinear_redraws += attempts - 1;
         Ok(subset)
+    }
+}
+
+/// One run of a method, driven by its caller one sensing occasion at a time: the edge
+/// server's side of Algorithm 1, with the world and the P2 solve outside. Per occasion:
+/// [`Session::observe`] has the world carry out the plan and turns its reports into a P2
+/// [`Problem`]; the caller solves it ([`WlsEstimator::estimate_observations`], or many
+/// sessions' problems at once with [`WlsEstimator::estimate_batch`]: the same estimates);
+/// [`Session::conclude`] takes the estimate, fuses it and plans the next occasion.
+/// [`EdgeServer::run`] is this loop for one session.
+///
+/// ```
+/// use isac::edge_server::{EdgeServer, Method};
+/// use isac::estimation::WlsEstimator;
+/// use isac::geometry::{Area, Point};
+/// use isac::params::EstimatorParams;
+/// use isac::report::{RangeReport, RangeSource, SensingPlan};
+/// use isac::selection::BranchAndBound;
+/// use rand::SeedableRng;
+///
+/// /// Exact ranges to a target at (83, 121) m.
+/// struct Exact<'a>(&'a [Point]);
+/// impl RangeSource for Exact<'_> {
+///     fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<RangeReport>) {
+///         for &ap in &plan.subset {
+///             let range_m = self.0[ap].distance(Point::new(83.0, 121.0));
+///             out.push(RangeReport { ap, range_m, samples: 168, floored: false });
+///         }
+///     }
+/// }
+///
+/// let aps: Vec<Point> = (0..16)
+///     .map(|i| Point::new(20.0 + 50.0 * (i % 4) as f64, 15.0 + 55.0 * (i / 4) as f64 + (i % 3) as f64))
+///     .collect();
+/// let estimator = WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0));
+/// let server =
+///     EdgeServer { aps: &aps, k: 3, selector: &BranchAndBound, full_rank_tol: 1e-12, estimator: &estimator };
+/// let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+/// let method = Method::proposed(1);
+/// let mut session = server.session(&method, 10, &mut rng, false)?;
+/// let mut world = Exact(&aps);
+/// while let Some(problem) = session.observe(&mut world)? {
+///     let estimate = estimator.estimate_observations(problem.obs, problem.start, problem.previous)?;
+///     session.conclude(estimate, &mut rng)?;
+/// }
+/// let outcome = session.finish();
+/// assert!(outcome.estimate.distance(Point::new(83.0, 121.0)) < 1e-6);
+/// assert_eq!(outcome.converged_at, Some(2));
+/// # Ok::<(), isac::Error>(())
+/// ```
+pub struct Session<'s> {
+    server: &'s EdgeServer<'s>,
+    method: &'s Method,
+    occasions: u32,
+    record: bool,
+    /// The plan of the occasion being processed (recorded runs only).
+    sensed: Option<SensingPlan>,
+    /// Degenerate events of the occasion being processed.
+    diag: Diagnostics,
+    /// The run stopped before its budget (the subset repeated, or none was feasible).
+    stopped: bool,
+    /// The reports of the occasion being processed are in, its estimate not yet.
+    awaiting_estimate: bool,
+    run: RunState,
+}
+
+impl Session<'_> {
+    /// The plan of the next sensing occasion, or `None` when the run is over.
+    pub fn plan(&self) -> Option<&SensingPlan> {
+        (!self.stopped && self.run.out.iterations < self.occasions).then_some(&self.run.plan)
+    }
+
+    /// Has `world` carry out the next plan and returns the P2 problem of its reports, or
+    /// `None` (and senses nothing) when the run is over. Until [`Session::conclude`] takes its
+    /// estimate, it returns the same problem again without sensing.
+    pub fn observe<W: RangeSource>(&mut self, world: &mut W) -> Result<Option<Problem<'_>>> {
+        if self.plan().is_none() {
+            return Ok(None);
+        }
+        if !self.awaiting_estimate {
+            self.sense(world)?;
+            self.awaiting_estimate = true;
+        }
+        let start = if self.method.warm_start && self.run.previous.is_some() {
+            StartKind::Previous
+        } else {
+            self.server.estimator.params.start
+        };
+        Ok(Some(Problem { obs: &self.run.scratch.observations, start, previous: self.run.previous }))
+    }
+
+    /// Senses the current plan and turns the reports into observations.
+    fn sense<W: RangeSource>(&mut self, world: &mut W) -> Result<()> {
+        self.sensed = self.record.then(|| self.run.plan.clone());
+        self.diag = std::mem::take(&mut self.run.pending);
+        let scratch = &mut self.run.scratch;
+        scratch.reports.clear();
+        world.sense(&self.run.plan, &mut scratch.reports);
+        self.diag.floored_reports += scratch.reports.iter().filter(|r| r.floored).count() as u32;
+        WlsEstimator::observations(self.server.aps, &scratch.reports, &mut scratch.observations)
+    }
+
+    /// Takes the estimate of the problem that [`Session::observe`] returned: records the
+    /// iteration, fuses, and plans the next occasion (the WGDOP choice, or a random subset
+    /// drawn from `rng`) or stops.
+    pub fn conclude<R: Rng>(&mut self, est: Estimate, rng: &mut R) -> Result<()> {
+        if !self.awaiting_estimate {
+            return Err(Error::invalid(
+                "estimate",
+                "Session::conclude",
+                "must answer the problem of a Session::observe",
+            ));
+        }
+        self.awaiting_estimate = false;
+        let (server, method, run) = (self.server, self.method, &mut self.run);
+        let mut diag = std::mem::take(&mut self.diag);
+        diag.singular_starts += est.singular_starts;
+        if est.best.stop != StopReason::Converged {
+            diag.wls_not_converged += 1;
+        }
+        let j = run.out.iterations + 1;
+        run.previous = Some(est.position());
+        run.sum = run.sum + est.position();
+        let fused = match method.fusion {
+            Fusion::Last => est.position(),
+            Fusion::MeanOfIterations => run.sum * (1.0 / j as f64),
+        };
+        run.out.iterations = j;
+        let subset = run.plan.subset.clone();
+        let (selection, stop) = match method.planning {
+            Planning::Wgdop => server.next_by_wgdop(run, est.position(), j, &mut diag)?,
+            Planning::RandomEachIteration if j < self.occasions => {
+                let next = server.random_subset(rng, &mut run.pending)?;
+                run.before = Some(std::mem::replace(&mut run.plan.subset, next));
+                (None, false)
+            }
+            Planning::RandomEachIteration | Planning::SingleShot => (None, false),
+        };
+        run.out.diagnostics.add(&diag);
+        run.out.steps.push(Step { subset, estimate: est.position(), fused, diagnostics: diag });
+        if let Some(plan) = self.sensed.take() {
+            let reports = run.scratch.reports.clone();
+            run.out.trace.push(IterationTrace { plan, reports, estimate: est, selection });
+        }
+        self.stopped = stop;
+        Ok(())
+    }
+
+    /// The outcome of the run so far (of the whole run once [`Session::plan`] is `None`).
+    pub fn finish(mut self) -> Outcome {
+        self.run.out.estimate = self.run.out.steps.last().map_or(Point::default(), |s| s.fused);
+        self.run.out
     }
 }
 
@@ -479,6 +609,31 @@ mod tests {
             assert_eq!(out.trace[0].plan, world.plans[0]);
             assert_eq!(out.trace[1].plan, world.plans[1]);
         }
+    }
+
+    #[test]
+    fn a_session_senses_once_per_occasion_and_refuses_an_unasked_estimate() {
+        let aps = grid_aps();
+        let target = Point::new(83.0, 121.0);
+        let estimator = WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0));
+        let server = EdgeServer {
+            aps: &aps,
+            k: 3,
+            selector: &BranchAndBound,
+            full_rank_tol: 1e-12,
+            estimator: &estimator,
+        };
+        let method = Method::proposed(1);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let mut session = server.session(&method, 10, &mut rng, false).unwrap();
+        let mut world = NoiseFree { aps: aps.clone(), target, plans: vec![] };
+        let first = session.observe(&mut world).unwrap().unwrap().obs.to_vec();
+        let again = session.observe(&mut world).unwrap().unwrap();
+        assert_eq!((again.obs, world.plans.len()), (&first[..], 1));
+        let estimate = estimator.estimate_observations(again.obs, again.start, again.previous).unwrap();
+        session.conclude(estimate, &mut rng).unwrap();
+        assert!(matches!(session.conclude(estimate, &mut rng), Err(Error::InvalidParameter { .. })));
+        assert_eq!(session.plan().map(|p| p.subset.clone()), Some(server.select(target).unwrap().subset));
     }
 
     #[test]
