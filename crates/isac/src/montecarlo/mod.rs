@@ -17,7 +17,7 @@ pub mod stats;
 
 use crate::bounds::position_error_bound;
 use crate::deployment::{Deployment, drop_users};
-use crate::edge_server::{Diagnostics, EdgeServer, Method, Outcome};
+use crate::edge_server::{Diagnostics, EdgeServer, Method, Outcome, Session};
 use crate::error::{Error, Result};
 use crate::estimation::WlsEstimator;
 use crate::frame::{downlink_sum_rate, rbs_per_iteration, throughput_loss};
@@ -32,6 +32,10 @@ use std::ops::Range;
 
 /// Trials per parallel work unit. Results do not depend on it.
 pub const CHUNK_TRIALS: u64 = 256;
+
+/// Trials whose runs of a method advance together, so that their P2 solves share the rounds
+/// of one lock-step batch ([`WlsEstimator::estimate_batch`]). Results do not depend on it.
+pub const BATCH_TRIALS: usize = 64;
 
 /// What to simulate at one point.
 #[derive(Debug, Clone, PartialEq)]
@@ -205,11 +209,13 @@ impl<'a> PointRunner<'a> {
         })
     }
 
-    /// Runs the trials `range` sequentially, in order.
+    /// Runs the trials `range` on the calling thread, [`BATCH_TRIALS`] at a time, with the
+    /// results of each trial exactly those of the trial run on its own, kept in trial order.
     pub fn run_trials(&self, range: Range<u64>) -> Result<PointResult> {
         let mut part = PointResult::empty(self.budgets.clone(), self.labels.clone(), range.clone());
-        for t in range {
-            self.run_trial(t, &mut part)?;
+        let trials: Vec<u64> = range.collect();
+        for batch in trials.chunks(BATCH_TRIALS) {
+            self.run_batch(batch, &mut part)?;
         }
         Ok(part)
     }
@@ -260,30 +266,128 @@ impl<'a> PointRunner<'a> {
         Ok((deployment, outcome))
     }
 
-    fn run_trial(&self, trial: u64, out: &mut PointResult) -> Result<()> {
+    /// The trials `trials`, each as [`PointRunner::run_trial`] runs it: every method's runs
+    /// in all of them first (batched), then each trial's results in trial order, with the
+    /// first error that the trials run one by one would have met.
+    fn run_batch(&self, trials: &[u64], out: &mut PointResult) -> Result<()> {
         let s = &self.spec.scenario;
-        let deployment = self.deployment(trial);
+        let deployments: Vec<Deployment> = trials.iter().map(|&t| self.deployment(t)).collect();
         let n_methods = self.spec.methods.len();
-        let j_top = self.budgets.iter().copied().max().unwrap_or(1);
-        for (mi, method) in self.spec.methods.iter().enumerate() {
-            let run = |j| self.run_method(trial, &deployment, method, j, false);
-            let long = if method.truncation_exact() { Some(run(j_top)?) } else { None };
-            for (ji, &j) in self.budgets.iter().enumerate() {
-                let outcome = match &long {
-                    Some(o) if j == j_top => o.clone(),
-                    Some(o) => o.truncated(j),
-                    None => run(j)?,
-                };
-                let peb = self.spec.peb.then(|| self.peb(&deployment, &outcome, method, j));
-                let error = outcome.estimate.distance(deployment.target);
-                out.cells[ji * n_methods + mi].push(&outcome, error, peb);
+        let mut outcomes: Vec<Vec<Result<Vec<Outcome>>>> = self
+            .spec
+            .methods
+            .iter()
+            .map(|method| self.budget_outcomes(trials, &deployments, method))
+            .collect();
+        for (ti, (&trial, deployment)) in trials.iter().zip(&deployments).enumerate() {
+            for (mi, method) in self.spec.methods.iter().enumerate() {
+                let per_budget = std::mem::replace(&mut outcomes[mi][ti], Ok(Vec::new()))?;
+                for ((ji, &j), outcome) in self.budgets.iter().enumerate().zip(per_budget) {
+                    let peb = self.spec.peb.then(|| self.peb(deployment, &outcome, method, j));
+                    let error = outcome.estimate.distance(deployment.target);
+                    out.cells[ji * n_methods + mi].push(&outcome, error, peb);
+                }
+            }
+            if self.spec.sum_rate {
+                let users = drop_users(&deployment.aps, &s.deployment, &mut self.key(trial, Purpose::Users));
+                out.sum_rate.push(downlink_sum_rate(&deployment.aps, &users, &s.radio));
             }
         }
-        if self.spec.sum_rate {
-            let users = drop_users(&deployment.aps, &s.deployment, &mut self.key(trial, Purpose::Users));
-            out.sum_rate.push(downlink_sum_rate(&deployment.aps, &users, &s.radio));
-        }
         Ok(())
+    }
+
+    /// `method`'s outcome at every budget in each of the trials `trials`: truncations of the
+    /// run with the largest budget where that is exact ([`Method::truncation_exact`]), else
+    /// one run per budget (its error, if any, that of the smallest budget that fails).
+    fn budget_outcomes(
+        &self,
+        trials: &[u64],
+        deployments: &[Deployment],
+        method: &Method,
+    ) -> Vec<Result<Vec<Outcome>>> {
+        let j_top = self.budgets.iter().copied().max().unwrap_or(1);
+        if method.truncation_exact() {
+            let truncations = |long: Outcome| {
+                self.budgets
+                    .iter()
+                    .map(|&j| if j == j_top { long.clone() } else { long.truncated(j) })
+                    .collect()
+            };
+            return self
+                .run_methods(trials, deployments, method, j_top)
+                .into_iter()
+                .map(|r| r.map(truncations))
+                .collect();
+        }
+        let mut per_trial: Vec<Vec<Result<Outcome>>> = trials.iter().map(|_| Vec::new()).collect();
+        for &j in &self.budgets {
+            for (runs, run) in per_trial.iter_mut().zip(self.run_methods(trials, deployments, method, j)) {
+                runs.push(run);
+            }
+        }
+        per_trial.into_iter().map(|runs| runs.into_iter().collect()).collect()
+    }
+
+    /// `method`'s run with budget `j_max` in each of the trials `trials` (deployments
+    /// `deployments`), each exactly as [`PointRunner::run_method`] runs it: the sessions advance
+    /// together, one sensing occasion at a time, and their P2 problems are solved in one batch.
+    fn run_methods(
+        &self,
+        trials: &[u64],
+        deployments: &[Deployment],
+        method: &Method,
+        j_max: u32,
+    ) -> Vec<Result<Outcome>> {
+        let servers: Vec<EdgeServer> = deployments.iter().map(|d| self.server(d)).collect();
+        let mut worlds: Vec<SimulatedWorld<'_, seeding::TrialRng>> = trials
+            .iter()
+            .zip(deployments)
+            .map(|(&t, deployment)| SimulatedWorld {
+                deployment,
+                sensor: &self.sensor,
+                rng: self.key(t, Purpose::World),
+            })
+            .collect();
+        let mut rngs: Vec<seeding::TrialRng> = trials.iter().map(|&t| self.key(t, Purpose::Server)).collect();
+        let mut sessions: Vec<Result<Session>> = servers
+            .iter()
+            .zip(&mut rngs)
+            .map(|(server, rng)| server.session(method, j_max, rng, false))
+            .collect();
+        loop {
+            let mut owners = Vec::with_capacity(sessions.len());
+            let mut problems = Vec::with_capacity(sessions.len());
+            let mut failed = Vec::new();
+            for (i, (session, world)) in sessions.iter_mut().zip(&mut worlds).enumerate() {
+                let Ok(session) = session else { continue };
+                match session.observe(world) {
+                    Ok(Some(problem)) => {
+                        owners.push(i);
+                        problems.push(problem);
+                    }
+                    Ok(None) => {}
+                    Err(e) => failed.push((i, e)),
+                }
+            }
+            if problems.is_empty() && failed.is_empty() {
+                break;
+            }
+            let estimates = self.estimator.estimate_batch(&problems);
+            drop(problems);
+            for (i, e) in failed {
+                sessions[i] = Err(e);
+            }
+            for (i, estimate) in owners.into_iter().zip(estimates) {
+                let concluded = estimate.and_then(|e| match &mut sessions[i] {
+                    Ok(session) => session.conclude(e, &mut rngs[i]),
+                    Err(_) => Ok(()),
+                });
+                if let Err(e) = concluded {
+                    sessions[i] = Err(e);
+                }
+            }
+        }
+        sessions.into_iter().map(|session| session.map(Session::finish)).collect()
     }
 
     /// PEB of the last subset the run sensed, at the true target, with its samples.
@@ -384,5 +488,71 @@ impl PointResult {
             }
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::{FadingKind, StartKind};
+
+    /// One trial run on its own, method by method and budget by budget, with
+    /// [`EdgeServer::run`] and one P2 solve at a time: the definition that
+    /// [`PointRunner::run_trials`] must reproduce.
+    fn run_trial_alone(r: &PointRunner, trial: u64, out: &mut PointResult) -> Result<()> {
+        let deployment = r.deployment(trial);
+        let n_methods = r.spec.methods.len();
+        let j_top = r.budgets.iter().copied().max().unwrap_or(1);
+        for (mi, method) in r.spec.methods.iter().enumerate() {
+            let run = |j| r.run_method(trial, &deployment, method, j, false);
+            let long = if method.truncation_exact() { Some(run(j_top)?) } else { None };
+            for (ji, &j) in r.budgets.iter().enumerate() {
+                let outcome = match &long {
+                    Some(o) if j == j_top => o.clone(),
+                    Some(o) => o.truncated(j),
+                    None => run(j)?,
+                };
+                let peb = r.spec.peb.then(|| r.peb(&deployment, &outcome, method, j));
+                out.cells[ji * n_methods + mi].push(
+                    &outcome,
+                    deployment.target.distance(outcome.estimate),
+                    peb,
+                );
+            }
+        }
+        if r.spec.sum_rate {
+            let s = &r.spec.scenario;
+            let users = drop_users(&deployment.aps, &s.deployment, &mut r.key(trial, Purpose::Users));
+            out.sum_rate.push(downlink_sum_rate(&deployment.aps, &users, &s.radio));
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn batched_trials_are_the_trials_run_one_by_one() {
+        let mut rayleigh = Scenario::default();
+        rayleigh.channel.fading = FadingKind::Rayleigh;
+        rayleigh.channel.antennas = 2;
+        rayleigh.selection.k = 4;
+        let mut single_start = Scenario::default();
+        single_start.estimator.start = StartKind::Centroid;
+        for (scenario, j_values) in
+            [(Scenario::default(), vec![1, 2, 4]), (rayleigh, vec![3, 1]), (single_start, vec![2])]
+        {
+            let spec =
+                PointSpec { scenario, methods: Method::paper_fig3(), j_values, sum_rate: true, peb: true };
+            let runner = PointRunner::new(&spec, 11, 3).unwrap();
+            // more than two batches, the last one partial, and a range that does not start at 0
+            for range in [0..150, 37..101] {
+                let batched = runner.run_trials(range.clone()).unwrap();
+                let mut alone =
+                    PointResult::empty(runner.budgets.clone(), runner.labels.clone(), range.clone());
+                for t in range {
+                    run_trial_alone(&runner, t, &mut alone).unwrap();
+                }
+                assert_eq!(batched, alone);
+                assert!(batched.cells.iter().all(|c| !c.errors.is_empty()));
+            }
+        }
     }
 }
