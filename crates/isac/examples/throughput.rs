@@ -67,20 +67,8 @@ fn run(trials: u64, k: usize, fading: FadingKind, grid: u32) -> isac::Result<(Ve
 
 fn summary(errors: &[f64]) -> String {
     let s = Summary::of(errors);
-    let (lo, hi) = median_ci90(errors);
     format!(
-        "mean error {:.6} m [90 % CI {:.6}, {:.6}], median {:.6} m [90 % CI {lo:.6}, {hi:.6}]",
-        s.mean, s.ci90_lo, s.ci90_hi, s.median
+        "mean error {:.6} m [90 % CI {:.6}, {:.6}], median {:.6} m [90 % CI {:.6}, {:.6}]",
+        s.mean, s.ci90_lo, s.ci90_hi, s.median, s.median_ci90_lo, s.median_ci90_hi
     )
-}
-
-/// The median's 90 % confidence interval from the order statistics: the ranks n/2 ∓ 1.645 √n / 2
-/// of the sorted sample (the binomial interval, whatever the error distribution).
-fn median_ci90(errors: &[f64]) -> (f64, f64) {
-    let mut sorted = errors.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let n = sorted.len() as f64;
-    let spread = 1.6449 * n.sqrt() / 2.0;
-    let rank = |r: f64| sorted[(r.max(0.0) as usize).min(sorted.len().saturating_sub(1))];
-    (rank(n / 2.0 - spread), rank((n / 2.0 + spread).ceil()))
 }
