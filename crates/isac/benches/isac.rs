@@ -89,6 +89,19 @@ mod trial {
         bench_trials(bencher, &spec(FadingKind::Awgn, 1, k));
     }
 
+    /// 64 trials of the proposed method (AWGN, M = 1) in one call, as the Monte Carlo engine
+    /// runs them: one batch, whose P2 problems share the lock-step rounds (divide by 64).
+    #[divan::bench(args = [3, 4])]
+    fn proposed_awgn_m1_batch_of_64(bencher: Bencher, k: usize) {
+        let spec = spec(FadingKind::Awgn, 1, k);
+        let runner = PointRunner::new(&spec, 1, 0).unwrap();
+        let mut t = 0;
+        bencher.bench_local(|| {
+            t += 64;
+            runner.run_trials(t..t + 64).unwrap()
+        });
+    }
+
     /// One trial of the proposed method (J_max = 3), Rayleigh, M = 64.
     #[divan::bench(sample_size = TRIALS_PER_SAMPLE)]
     fn proposed_rayleigh_m64(bencher: Bencher) {

@@ -361,6 +361,10 @@ pub(super) fn run_all(s: &Settings, obs: &[Observation], starts: &[Point], out: 
 /// lanes freed by one solve's runs take the next solve's, so that the rounds stay full until
 /// the batch ends. Every solve must have as many observations.
 pub(super) fn run_batch(s: &Settings, solves: &[Solve], out: &mut Vec<Run>) {
+    if let [solve] = solves {
+        // the lanes share the one solve's observations
+        return run_all(s, solve.obs, solve.starts, out);
+    }
     let observations = solves.first().map_or(0, |solve| solve.obs.len());
     crate::simd::dispatch_by_width(
         out,
