@@ -167,12 +167,13 @@ fn search_key(w: f64, index: usize) -> u128 {
 /// The first `len` candidates of the search order, in order. For large N, one pass keeps a
 /// sorted top list (almost every candidate is rejected by one comparison with its last
 /// element); for small N, a selection and a sort.
-fn leading(c: &Candidates, len: usize, out: &mut Vec<usize>) {
+fn leading(c: &Candidates, len: usize, out: &mut Vec<usize>, keys: &mut Vec<u128>) {
     out.clear();
     let n = c.len();
     if n <= 16 * len {
         // the order as one integer key per candidate: no comparator indirection
-        let mut keys: Vec<u128> = c.w.iter().enumerate().map(|(i, &w)| search_key(w, i)).collect();
+        keys.clear();
+        keys.extend(c.w.iter().enumerate().map(|(i, &w)| search_key(w, i)));
         if len < n {
             keys.select_nth_unstable(len - 1);
             keys.truncate(len);
@@ -195,41 +196,70 @@ fn leading(c: &Candidates, len: usize, out: &mut Vec<usize>) {
     }
 }
 
+/// The buffers of a selection, kept by each thread from one call to the next, so that a
+/// selection allocates only the subset it returns.
+#[derive(Default)]
+struct Buffers {
+    order: Vec<usize>,
+    keys: Vec<u128>,
+    weights: Vec<f64>,
+    chosen_idx: Vec<usize>,
+    leaf: Vec<usize>,
+    best_subset: Vec<usize>,
+}
+
+thread_local! {
+    static BUFFERS: std::cell::RefCell<Buffers> = std::cell::RefCell::default();
+}
+
 impl Selector for BranchAndBound {
     fn select(&self, c: &Candidates, k: usize, tol: f64) -> Result<Selection> {
         check_k(c, k)?;
-        let n = c.len();
-        let mut len = n.min((2 * k + 2).max(8));
-        let mut order = Vec::with_capacity(len);
-        loop {
-            leading(c, len, &mut order);
-            let weights: Vec<f64> = order.iter().map(|&i| c.w[i]).collect();
-            let tail_weight = if len < n { c.w[order[len - 1]] } else { 0.0 };
-            let mut search = Search {
-                c,
-                k,
-                tol,
-                order: &order,
-                weights,
-                tail_weight,
-                chosen_idx: Vec::with_capacity(k),
-                leaf: Vec::with_capacity(k),
-                best: f64::INFINITY,
-                best_subset: Vec::new(),
-                nodes: 0,
-            };
-            match search.descend(0, Partial::default()) {
-                Outcome::Done if search.best_subset.is_empty() => return Err(no_feasible(n, k)),
-                Outcome::Done => {
-                    return Ok(Selection { subset: search.best_subset, wgdop_sq_rel: search.best });
-                }
-                Outcome::NeedLongerPrefix => len = n.min(len * 4),
-                Outcome::TooManyNodes => {
-                    return Err(crate::Error::LimitExceeded(format!(
-                        "the subset search visited {MAX_NODES} nodes (N = {n}, K = {k}): the weights tie massively"
-                    )));
-                }
+        BUFFERS.with_borrow_mut(|buffers| select_with(c, k, tol, buffers))
+    }
+}
+
+/// [`BranchAndBound::select`] in the buffers `b`.
+fn select_with(c: &Candidates, k: usize, tol: f64, b: &mut Buffers) -> Result<Selection> {
+    let n = c.len();
+    let mut len = n.min((2 * k + 2).max(8));
+    loop {
+        leading(c, len, &mut b.order, &mut b.keys);
+        b.weights.clear();
+        b.weights.extend(b.order.iter().map(|&i| c.w[i]));
+        let tail_weight = if len < n { c.w[b.order[len - 1]] } else { 0.0 };
+        for v in [&mut b.chosen_idx, &mut b.leaf, &mut b.best_subset] {
+            v.clear();
+        }
+        let mut search = Search {
+            c,
+            k,
+            tol,
+            order: &b.order,
+            weights: std::mem::take(&mut b.weights),
+            tail_weight,
+            chosen_idx: std::mem::take(&mut b.chosen_idx),
+            leaf: std::mem::take(&mut b.leaf),
+            best: f64::INFINITY,
+            best_subset: std::mem::take(&mut b.best_subset),
+            nodes: 0,
+        };
+        let outcome = search.descend(0, Partial::default());
+        let result = match outcome {
+            Outcome::Done if search.best_subset.is_empty() => Some(Err(no_feasible(n, k))),
+            Outcome::Done => {
+                Some(Ok(Selection { subset: search.best_subset.clone(), wgdop_sq_rel: search.best }))
             }
+            Outcome::NeedLongerPrefix => None,
+            Outcome::TooManyNodes => Some(Err(crate::Error::LimitExceeded(format!(
+                "the subset search visited {MAX_NODES} nodes (N = {n}, K = {k}): the weights tie massively"
+            )))),
+        };
+        (b.weights, b.chosen_idx, b.leaf, b.best_subset) =
+            (search.weights, search.chosen_idx, search.leaf, search.best_subset);
+        match result {
+            Some(result) => return result,
+            None => len = n.min(len * 4),
         }
     }
 }
@@ -264,7 +294,7 @@ mod tests {
             let mut all: Vec<usize> = (0..n).collect();
             all.sort_by(|&a, &b| if before(&c, a, b) { Ordering::Less } else if before(&c, b, a) { Ordering::Greater } else { Ordering::Equal });
             let mut got = Vec::new();
-            leading(&c, len, &mut got);
+            leading(&c, len, &mut got, &mut Vec::new());
             prop_assert_eq!(&got[..], &all[..len]);
         }
     }
