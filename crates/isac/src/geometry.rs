@@ -161,10 +161,14 @@ impl Sym2 {
         (0.5 * self.trace(), (0.5 * (self.xx - self.yy)).hypot(self.xy))
     }
 
-    /// Largest eigenvalue (cheap: in the branch-and-bound's inner loop).
+    /// Largest eigenvalue (cheap: in the branch-and-bound's inner loop). The radius is
+    /// `√(a² + b²)` (within 2 ulp) where the squares can neither overflow nor lose bits to
+    /// underflow, and `hypot` (within 1 ulp) elsewhere, which costs several times more.
     pub fn max_eigenvalue(&self) -> f64 {
-        let (half, radius) = self.eigen_centre_radius();
-        half + radius
+        let (a, b) = (0.5 * (self.xx - self.yy), self.xy);
+        let r2 = a * a + b * b;
+        let radius = if r2 > 1e-290 && r2 < 1e290 { r2.sqrt() } else { a.hypot(b) };
+        0.5 * self.trace() + radius
     }
 
     /// Eigenvalues (largest, smallest) and the angle of the first eigenvector from the x axis,
@@ -223,6 +227,12 @@ mod tests {
         m.add_rank_one(1.0, Point::new(0.0, 1.0));
         assert_eq!(m.det(), 2.0);
         assert_eq!(m.max_eigenvalue(), 2.0);
+        // outside the range where the squares are exact enough, hypot
+        for scale in [1e-200, 1e-150, 1.0, 1e150, 1e200] {
+            let big = Sym2 { xx: 3.0 * scale, xy: 2.0 * scale, yy: -scale };
+            let expected = scale * (1.0 + 8f64.sqrt());
+            assert!((big.max_eigenvalue() / expected - 1.0).abs() < 1e-15, "{scale:e}");
+        }
         let x = m.solve_with_det(Point::new(2.0, 1.0), m.det());
         assert_eq!(x, Point::new(1.0, 1.0));
     }
