@@ -582,6 +582,15 @@ mod tests {
         }
     }
 
+    fn estimator() -> WlsEstimator {
+        WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0))
+    }
+
+    /// The edge server over `aps` with K = 3 and the branch-and-bound selector.
+    fn server<'a>(aps: &'a [Point], estimator: &'a WlsEstimator) -> EdgeServer<'a> {
+        EdgeServer { aps, k: 3, selector: &BranchAndBound, full_rank_tol: 1e-12, estimator }
+    }
+
     fn grid_aps() -> Vec<Point> {
         (0..16)
             .map(|i| Point::new(20.0 + 50.0 * (i % 4) as f64, 15.0 + 55.0 * (i / 4) as f64 + (i % 3) as f64))
@@ -592,7 +601,7 @@ mod tests {
     fn noise_free_algorithm1_converges_on_the_target() {
         let aps = grid_aps();
         let target = Point::new(83.0, 121.0);
-        let estimator = WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0));
+        let estimator = estimator();
         for selector in [&BranchAndBound as &dyn Selector, &Exhaustive] {
             let server =
                 EdgeServer { aps: &aps, k: 3, selector, full_rank_tol: 1e-12, estimator: &estimator };
@@ -615,14 +624,8 @@ mod tests {
     fn a_session_senses_once_per_occasion_and_refuses_an_unasked_estimate() {
         let aps = grid_aps();
         let target = Point::new(83.0, 121.0);
-        let estimator = WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0));
-        let server = EdgeServer {
-            aps: &aps,
-            k: 3,
-            selector: &BranchAndBound,
-            full_rank_tol: 1e-12,
-            estimator: &estimator,
-        };
+        let estimator = estimator();
+        let server = server(&aps, &estimator);
         let method = Method::proposed(1);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
         let mut session = server.session(&method, 10, &mut rng, false).unwrap();
@@ -640,14 +643,8 @@ mod tests {
     fn benchmarks_use_their_budgets() {
         let aps = grid_aps();
         let target = Point::new(150.0, 40.0);
-        let estimator = WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0));
-        let server = EdgeServer {
-            aps: &aps,
-            k: 3,
-            selector: &BranchAndBound,
-            full_rank_tol: 1e-12,
-            estimator: &estimator,
-        };
+        let estimator = estimator();
+        let server = server(&aps, &estimator);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
 
         let mut world = NoiseFree { aps: aps.clone(), target, plans: vec![] };
@@ -669,14 +666,8 @@ mod tests {
     fn truncation_matches_a_shorter_budget() {
         let aps = grid_aps();
         let target = Point::new(47.0, 160.0);
-        let estimator = WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0));
-        let server = EdgeServer {
-            aps: &aps,
-            k: 3,
-            selector: &BranchAndBound,
-            full_rank_tol: 1e-12,
-            estimator: &estimator,
-        };
+        let estimator = estimator();
+        let server = server(&aps, &estimator);
         let method = Method::benchmark2();
         let run = |j| {
             let mut world = NoiseFree { aps: aps.clone(), target, plans: vec![] };
