@@ -266,9 +266,9 @@ impl<'a> PointRunner<'a> {
         Ok((deployment, outcome))
     }
 
-    /// The trials `trials`, each as [`PointRunner::run_trial`] runs it: every method's runs
-    /// in all of them first (batched), then each trial's results in trial order, with the
-    /// first error that the trials run one by one would have met.
+    /// The trials `trials`: every method's runs in all of them first (batched), then each
+    /// trial's results in trial order, with the first error that the trials run one by one
+    /// (method by method, budget by budget) would have met.
     fn run_batch(&self, trials: &[u64], out: &mut PointResult) -> Result<()> {
         let s = &self.spec.scenario;
         let deployments: Vec<Deployment> = trials.iter().map(|&t| self.deployment(t)).collect();
@@ -298,7 +298,8 @@ impl<'a> PointRunner<'a> {
 
     /// `method`'s outcome at every budget in each of the trials `trials`: truncations of the
     /// run with the largest budget where that is exact ([`Method::truncation_exact`]), else
-    /// one run per budget (its error, if any, that of the smallest budget that fails).
+    /// one run per budget (a trial's error, if any, that of its first failing budget in the
+    /// point's order).
     fn budget_outcomes(
         &self,
         trials: &[u64],
