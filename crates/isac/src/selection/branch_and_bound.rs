@@ -66,13 +66,13 @@ struct Search<'a> {
     /// Candidate indices by decreasing weight (the materialised prefix).
     order: &'a [usize],
     /// Weights along `order` (decreasing).
-    weights: Vec<f64>,
+    weights: &'a [f64],
     /// Upper bound of every weight outside the prefix.
     tail_weight: f64,
-    chosen_idx: Vec<usize>,
-    leaf: Vec<usize>,
+    chosen_idx: &'a mut Vec<usize>,
+    leaf: &'a mut Vec<usize>,
     best: f64,
-    best_subset: Vec<usize>,
+    best_subset: &'a mut Vec<usize>,
     nodes: u64,
 }
 
@@ -109,7 +109,7 @@ impl Search<'_> {
                 continue;
             }
             let mut next = partial;
-            next.score = partial.score.push(self.c, &self.chosen_idx, idx);
+            next.score = partial.score.push(self.c, self.chosen_idx, idx);
             next.matrix.add_rank_one(self.c.w[idx], Point::new(self.c.ux[idx], self.c.uy[idx]));
             self.chosen_idx.push(idx);
             let outcome = self.descend(q + 1, next);
@@ -124,22 +124,22 @@ impl Search<'_> {
     /// Scores a complete subset exactly as the exhaustive selector does.
     fn evaluate_leaf(&mut self, last: usize) {
         self.leaf.clear();
-        self.leaf.extend_from_slice(&self.chosen_idx);
+        self.leaf.extend_from_slice(self.chosen_idx);
         self.leaf.push(last);
         self.leaf.sort_unstable();
-        let s = SubsetScore::of(self.c, &self.leaf);
+        let s = SubsetScore::of(self.c, self.leaf);
         if !s.feasible(self.tol) {
             return;
         }
         let v = s.wgdop_sq();
         let better = match v.partial_cmp(&self.best) {
             Some(Ordering::Less) => true,
-            Some(Ordering::Equal) => self.leaf < self.best_subset,
+            Some(Ordering::Equal) => *self.leaf < *self.best_subset,
             _ => false,
         };
         if better {
             self.best = v;
-            self.best_subset.clone_from(&self.leaf);
+            self.best_subset.clone_from(self.leaf);
         }
     }
 }
@@ -236,30 +236,25 @@ fn select_with(c: &Candidates, k: usize, tol: f64, b: &mut Buffers) -> Result<Se
             k,
             tol,
             order: &b.order,
-            weights: std::mem::take(&mut b.weights),
+            weights: &b.weights,
             tail_weight,
-            chosen_idx: std::mem::take(&mut b.chosen_idx),
-            leaf: std::mem::take(&mut b.leaf),
+            chosen_idx: &mut b.chosen_idx,
+            leaf: &mut b.leaf,
             best: f64::INFINITY,
-            best_subset: std::mem::take(&mut b.best_subset),
+            best_subset: &mut b.best_subset,
             nodes: 0,
         };
-        let outcome = search.descend(0, Partial::default());
-        let result = match outcome {
-            Outcome::Done if search.best_subset.is_empty() => Some(Err(no_feasible(n, k))),
+        match search.descend(0, Partial::default()) {
+            Outcome::Done if search.best_subset.is_empty() => return Err(no_feasible(n, k)),
             Outcome::Done => {
-                Some(Ok(Selection { subset: search.best_subset.clone(), wgdop_sq_rel: search.best }))
+                return Ok(Selection { subset: search.best_subset.clone(), wgdop_sq_rel: search.best });
             }
-            Outcome::NeedLongerPrefix => None,
-            Outcome::TooManyNodes => Some(Err(crate::Error::LimitExceeded(format!(
-                "the subset search visited {MAX_NODES} nodes (N = {n}, K = {k}): the weights tie massively"
-            )))),
-        };
-        (b.weights, b.chosen_idx, b.leaf, b.best_subset) =
-            (search.weights, search.chosen_idx, search.leaf, search.best_subset);
-        match result {
-            Some(result) => return result,
-            None => len = n.min(len * 4),
+            Outcome::NeedLongerPrefix => len = n.min(len * 4),
+            Outcome::TooManyNodes => {
+                return Err(crate::Error::LimitExceeded(format!(
+                    "the subset search visited {MAX_NODES} nodes (N = {n}, K = {k}): the weights tie massively"
+                )));
+            }
         }
     }
 }
