@@ -158,14 +158,20 @@ impl Sym2 {
 
     /// Half the trace and the radius of the eigenvalues around it: λ = half ± radius.
     fn eigen_centre_radius(&self) -> (f64, f64) {
-        (0.5 * self.trace(), (0.5 * (self.xx - self.yy)).hypot(self.xy))
+        let (a, b) = self.radius_legs();
+        (0.5 * self.trace(), a.hypot(b))
+    }
+
+    /// The legs of the eigenvalues' radius: `radius = √(a² + b²)` with a = (xx − yy)/2, b = xy.
+    fn radius_legs(&self) -> (f64, f64) {
+        (0.5 * (self.xx - self.yy), self.xy)
     }
 
     /// Largest eigenvalue (cheap: in the branch-and-bound's inner loop). The radius is
     /// `√(a² + b²)` (within 2 ulp) where the squares can neither overflow nor lose bits to
     /// underflow, and `hypot` (within 1 ulp) elsewhere, which costs several times more.
     pub fn max_eigenvalue(&self) -> f64 {
-        let (a, b) = (0.5 * (self.xx - self.yy), self.xy);
+        let (a, b) = self.radius_legs();
         let r2 = a * a + b * b;
         let radius = if r2 > 1e-290 && r2 < 1e290 { r2.sqrt() } else { a.hypot(b) };
         0.5 * self.trace() + radius
