@@ -33,8 +33,13 @@ impl Registers {
         }
     }
 
-    /// The widest registers this CPU has.
+    /// The widest registers this CPU has (detected once).
     fn widest_supported() -> Registers {
+        static WIDEST: std::sync::OnceLock<Registers> = std::sync::OnceLock::new();
+        *WIDEST.get_or_init(Registers::detect_widest)
+    }
+
+    fn detect_widest() -> Registers {
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::is_x86_feature_detected as has;
