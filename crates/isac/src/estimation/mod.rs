@@ -161,9 +161,12 @@ impl WlsEstimator {
         start: StartKind,
         previous: Option<Point>,
     ) -> Result<Estimate> {
-        let mut starts = Vec::with_capacity(3 + (self.params.grid as usize).pow(2));
-        self.push_starts(obs, start, previous, &mut starts)?;
-        best_of(self.run_from(obs, starts))
+        let s = self.settings();
+        let mut starts = Vec::with_capacity(self.max_starts());
+        self.push_starts(&s, obs, start, previous, &mut starts)?;
+        let mut runs = Vec::with_capacity(starts.len());
+        lockstep::run_all(&s, obs, &starts, &mut runs);
+        best_of(runs)
     }
 
     /// [`WlsEstimator::estimate_observations`] for many problems at once, with the same
@@ -171,45 +174,34 @@ impl WlsEstimator {
     /// one lock-step batch (per number of observations), so that the rounds stay full.
     pub fn estimate_batch(&self, problems: &[Problem]) -> Vec<Result<Estimate>> {
         let s = self.settings();
-        // the projected starts of every problem, one after the other
-        let mut all_starts = Vec::with_capacity(problems.len() * (3 + (self.params.grid as usize).pow(2)));
+        // the starts of every problem, one after the other
+        let mut all_starts = Vec::with_capacity(problems.len() * self.max_starts());
         let spans: Vec<Result<Range<usize>>> = problems
             .iter()
             .map(|p| {
                 let from = all_starts.len();
-                self.push_starts(p.obs, p.start, p.previous, &mut all_starts)?;
-                for q in &mut all_starts[from..] {
-                    *q = s.project_point(*q);
-                }
+                self.push_starts(&s, p.obs, p.start, p.previous, &mut all_starts)?;
                 Ok(from..all_starts.len())
             })
             .collect();
         // a problem without starts has no estimate, as in `estimate_observations`
         let mut estimates: Vec<Result<Estimate>> =
             spans.iter().map(|span| span.as_ref().map_err(Clone::clone).and_then(|_| best_of([]))).collect();
-        let mut sizes: Vec<usize> = problems.iter().map(|p| p.obs.len()).collect();
-        sizes.sort_unstable();
-        sizes.dedup();
-        let (mut members, mut solves, mut runs) = (Vec::new(), Vec::new(), Vec::new());
-        for size in sizes {
-            members.clear();
-            members.extend(
-                problems
-                    .iter()
-                    .zip(&spans)
-                    .enumerate()
-                    .filter(|(_, (p, _))| p.obs.len() == size)
-                    .filter_map(|(i, (_, span))| Some((i, span.as_ref().ok()?.clone()))),
-            );
+        // one lock-step batch per number of observations
+        let mut solvable: Vec<(usize, Range<usize>)> =
+            spans.iter().enumerate().filter_map(|(i, span)| Some((i, span.as_ref().ok()?.clone()))).collect();
+        solvable.sort_by_key(|(i, _)| problems[*i].obs.len());
+        let (mut solves, mut runs) = (Vec::new(), Vec::new());
+        for group in solvable.chunk_by(|(a, _), (b, _)| problems[*a].obs.len() == problems[*b].obs.len()) {
             solves.clear();
             solves.extend(
-                members
+                group
                     .iter()
                     .map(|(i, span)| Solve { obs: problems[*i].obs, starts: &all_starts[span.clone()] }),
             );
             lockstep::run_batch(&s, &solves, &mut runs);
             let mut rest = &runs[..];
-            for (i, span) in &members {
+            for (i, span) in group {
                 let (mine, others) = rest.split_at(span.len());
                 estimates[*i] = best_of(mine.iter().copied());
                 rest = others;
@@ -218,10 +210,17 @@ impl WlsEstimator {
         estimates
     }
 
-    /// Appends the (unprojected) Gauss-Newton starts of a problem to `out`, in the order of
-    /// MODEL.md.
+    /// The most starts a problem has: the linearised LS solution, the previous estimate, the
+    /// centroid and the grid.
+    fn max_starts(&self) -> usize {
+        3 + (self.params.grid as usize).pow(2)
+    }
+
+    /// Appends the Gauss-Newton starts of a problem to `starts`, in the order of MODEL.md and
+    /// projected as `s` projects.
     fn push_starts(
         &self,
+        s: &lockstep::Settings,
         obs: &[Observation],
         start: StartKind,
         previous: Option<Point>,
@@ -234,6 +233,7 @@ impl WlsEstimator {
             )));
         }
         let centroid = Point::centroid(obs.iter().map(|o| o.anchor)).unwrap_or(self.area.centre());
+        let from = starts.len();
         match (start, previous) {
             (StartKind::AreaCentre, _) => starts.push(self.area.centre()),
             (StartKind::Centroid, _) => starts.push(centroid),
@@ -245,6 +245,9 @@ impl WlsEstimator {
                 starts.push(centroid);
                 starts.extend(self.area.grid(self.params.grid));
             }
+        }
+        for q in &mut starts[from..] {
+            *q = s.project_point(*q);
         }
         Ok(())
     }
@@ -263,17 +266,10 @@ impl WlsEstimator {
     /// Gauss-Newton runs from every start, in start order: the runs of [`WlsEstimator::run`]
     /// from each start, bit for bit, computed 32 at a time in lock-step (module `lockstep`).
     pub fn run_all(&self, obs: &[Observation], starts: &[Point]) -> Vec<Run> {
-        self.run_from(obs, starts.to_vec())
-    }
-
-    /// [`WlsEstimator::run_all`], projecting the starts in place.
-    fn run_from(&self, obs: &[Observation], mut starts: Vec<Point>) -> Vec<Run> {
         let s = self.settings();
-        for p in &mut starts {
-            *p = s.project_point(*p);
-        }
+        let projected: Vec<Point> = starts.iter().map(|&p| s.project_point(p)).collect();
         let mut out = Vec::with_capacity(starts.len());
-        lockstep::run_all(&s, obs, &starts, &mut out);
+        lockstep::run_all(&s, obs, &projected, &mut out);
         out
     }
 
