@@ -270,9 +270,7 @@ impl<'a> PointRunner<'a> {
     /// trial's results in trial order, with the first error that the trials run one by one
     /// (method by method, budget by budget) would have met.
     fn run_batch(&self, trials: &[u64], out: &mut PointResult) -> Result<()> {
-        let s = &self.spec.scenario;
         let deployments: Vec<Deployment> = trials.iter().map(|&t| self.deployment(t)).collect();
-        let n_methods = self.spec.methods.len();
         let mut outcomes: Vec<Vec<Result<Vec<Outcome>>>> = self
             .spec
             .methods
@@ -280,20 +278,37 @@ impl<'a> PointRunner<'a> {
             .map(|method| self.budget_outcomes(trials, &deployments, method))
             .collect();
         for (ti, (&trial, deployment)) in trials.iter().zip(&deployments).enumerate() {
-            for (mi, method) in self.spec.methods.iter().enumerate() {
-                let per_budget = std::mem::replace(&mut outcomes[mi][ti], Ok(Vec::new()))?;
-                for ((ji, &j), outcome) in self.budgets.iter().enumerate().zip(per_budget) {
-                    let peb = self.spec.peb.then(|| self.peb(deployment, &outcome, method, j));
-                    let error = outcome.estimate.distance(deployment.target);
-                    out.cells[ji * n_methods + mi].push(&outcome, error, peb);
-                }
-            }
-            if self.spec.sum_rate {
-                let users = drop_users(&deployment.aps, &s.deployment, &mut self.key(trial, Purpose::Users));
-                out.sum_rate.push(downlink_sum_rate(&deployment.aps, &users, &s.radio));
-            }
+            let per_method = outcomes
+                .iter_mut()
+                .map(|of_method| std::mem::replace(&mut of_method[ti], Ok(Vec::new())))
+                .collect::<Result<Vec<_>>>()?;
+            self.record_trial(trial, deployment, per_method, out);
         }
         Ok(())
+    }
+
+    /// Appends one trial's results: `per_method[m][j]` is method m's outcome at budget index
+    /// j; the PEB and the sum-rate are computed here when the spec asks for them.
+    fn record_trial(
+        &self,
+        trial: u64,
+        deployment: &Deployment,
+        per_method: Vec<Vec<Outcome>>,
+        out: &mut PointResult,
+    ) {
+        let n_methods = self.spec.methods.len();
+        for ((mi, method), per_budget) in self.spec.methods.iter().enumerate().zip(per_method) {
+            for ((ji, &j), outcome) in self.budgets.iter().enumerate().zip(per_budget) {
+                let peb = self.spec.peb.then(|| self.peb(deployment, &outcome, method, j));
+                let error = outcome.estimate.distance(deployment.target);
+                out.cells[ji * n_methods + mi].push(&outcome, error, peb);
+            }
+        }
+        if self.spec.sum_rate {
+            let s = &self.spec.scenario;
+            let users = drop_users(&deployment.aps, &s.deployment, &mut self.key(trial, Purpose::Users));
+            out.sum_rate.push(downlink_sum_rate(&deployment.aps, &users, &s.radio));
+        }
     }
 
     /// `method`'s outcome at every budget in each of the trials `trials`: truncations of the
@@ -502,30 +517,22 @@ mod tests {
     /// [`PointRunner::run_trials`] must reproduce.
     fn run_trial_alone(r: &PointRunner, trial: u64, out: &mut PointResult) -> Result<()> {
         let deployment = r.deployment(trial);
-        let n_methods = r.spec.methods.len();
         let j_top = r.budgets.iter().copied().max().unwrap_or(1);
-        for (mi, method) in r.spec.methods.iter().enumerate() {
+        let mut per_method = Vec::new();
+        for method in &r.spec.methods {
             let run = |j| r.run_method(trial, &deployment, method, j, false);
             let long = if method.truncation_exact() { Some(run(j_top)?) } else { None };
-            for (ji, &j) in r.budgets.iter().enumerate() {
-                let outcome = match &long {
+            let mut per_budget = Vec::new();
+            for &j in &r.budgets {
+                per_budget.push(match &long {
                     Some(o) if j == j_top => o.clone(),
                     Some(o) => o.truncated(j),
                     None => run(j)?,
-                };
-                let peb = r.spec.peb.then(|| r.peb(&deployment, &outcome, method, j));
-                out.cells[ji * n_methods + mi].push(
-                    &outcome,
-                    deployment.target.distance(outcome.estimate),
-                    peb,
-                );
+                });
             }
+            per_method.push(per_budget);
         }
-        if r.spec.sum_rate {
-            let s = &r.spec.scenario;
-            let users = drop_users(&deployment.aps, &s.deployment, &mut r.key(trial, Purpose::Users));
-            out.sum_rate.push(downlink_sum_rate(&deployment.aps, &users, &s.radio));
-        }
+        r.record_trial(trial, &deployment, per_method, out);
         Ok(())
     }
 
