@@ -74,38 +74,33 @@ mod trial {
         PointSpec::new(s, vec![Method::proposed(1)])
     }
 
-    pub fn bench_trials(bencher: Bencher, spec: &PointSpec) {
+    /// Times `per_call` consecutive trials per iteration (the next ones each time).
+    pub fn bench_trials(bencher: Bencher, spec: &PointSpec, per_call: u64) {
         let runner = PointRunner::new(spec, 1, 0).unwrap();
         let mut t = 0;
         bencher.bench_local(|| {
-            t += 1;
-            runner.run_trials(t..t + 1).unwrap()
+            t += per_call;
+            runner.run_trials(t..t + per_call).unwrap()
         });
     }
 
     /// One trial of the proposed method (J_max = 3, multi-start WLS), AWGN, M = 1.
     #[divan::bench(args = [3, 4], sample_size = TRIALS_PER_SAMPLE)]
     fn proposed_awgn_m1(bencher: Bencher, k: usize) {
-        bench_trials(bencher, &spec(FadingKind::Awgn, 1, k));
+        bench_trials(bencher, &spec(FadingKind::Awgn, 1, k), 1);
     }
 
     /// 64 trials of the proposed method (AWGN, M = 1) in one call, as the Monte Carlo engine
     /// runs them: one batch, whose P2 problems share the lock-step rounds (divide by 64).
     #[divan::bench(args = [3, 4])]
     fn proposed_awgn_m1_batch_of_64(bencher: Bencher, k: usize) {
-        let spec = spec(FadingKind::Awgn, 1, k);
-        let runner = PointRunner::new(&spec, 1, 0).unwrap();
-        let mut t = 0;
-        bencher.bench_local(|| {
-            t += 64;
-            runner.run_trials(t..t + 64).unwrap()
-        });
+        bench_trials(bencher, &spec(FadingKind::Awgn, 1, k), 64);
     }
 
     /// One trial of the proposed method (J_max = 3), Rayleigh, M = 64.
     #[divan::bench(sample_size = TRIALS_PER_SAMPLE)]
     fn proposed_rayleigh_m64(bencher: Bencher) {
-        bench_trials(bencher, &spec(FadingKind::Rayleigh, 64, 3));
+        bench_trials(bencher, &spec(FadingKind::Rayleigh, 64, 3), 1);
     }
 }
 
@@ -118,7 +113,7 @@ mod simd {
 
     fn bench_capped(bencher: Bencher, limit: Registers, fading: FadingKind) {
         set_register_limit(limit);
-        trial::bench_trials(bencher, &trial::spec(fading, 1, 3));
+        trial::bench_trials(bencher, &trial::spec(fading, 1, 3), 1);
         set_register_limit(Registers::Avx512);
     }
 
@@ -145,6 +140,13 @@ mod estimation {
     use isac::selection::random_subset;
     use isac::sensing::SimulatedWorld;
 
+    /// The estimator of the default scenario and 256 observation sets for K = `k`.
+    fn fixture(k: usize) -> (WlsEstimator, Vec<Vec<Observation>>) {
+        let s = Scenario::default();
+        let estimator = WlsEstimator::new(s.estimator.clone(), s.deployment.area());
+        (estimator, observation_sets(&s, k))
+    }
+
     fn observation_sets(s: &Scenario, k: usize) -> Vec<Vec<Observation>> {
         let sensor = Sensor::new(s);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(k as u64);
@@ -165,9 +167,7 @@ mod estimation {
     /// 256 solves per iteration (divide the time by 256).
     #[divan::bench(args = [3, 4])]
     fn multistart_256_solves(bencher: Bencher, k: usize) {
-        let s = Scenario::default();
-        let sets = observation_sets(&s, k);
-        let estimator = WlsEstimator::new(s.estimator.clone(), s.deployment.area());
+        let (estimator, sets) = fixture(k);
         bencher.bench_local(|| {
             sets.iter()
                 .map(|obs| {
@@ -181,9 +181,7 @@ mod estimation {
     /// problems of 64 trials at a time): the same estimates, fuller lock-step rounds.
     #[divan::bench(args = [3, 4])]
     fn multistart_256_solves_batched(bencher: Bencher, k: usize) {
-        let s = Scenario::default();
-        let sets = observation_sets(&s, k);
-        let estimator = WlsEstimator::new(s.estimator.clone(), s.deployment.area());
+        let (estimator, sets) = fixture(k);
         let problems: Vec<Problem> =
             sets.iter().map(|obs| Problem { obs, start: StartKind::MultiStart, previous: None }).collect();
         bencher.bench_local(|| {
