@@ -150,8 +150,7 @@ def gauss_newton(anchors, ranges, weights, starts):
         iterations = iterations + stepping
         trial = np.ones_like(trial)
         with np.errstate(invalid="ignore"):
-            px = np.clip(qx + sx * scale, 0.0, SIDE_M)
-            py = np.clip(qy + sy * scale, 0.0, SIDE_M)
+            px, py = project(qx + sx * scale), project(qy + sy * scale)
         ended = stationary | converged | exhausted | singular | ~(np.isfinite(px) & np.isfinite(py))
         if ended.any():
             done = live[ended]
@@ -217,7 +216,9 @@ class Wgdop:
 
     def __init__(self, n, k, chunk):
         self.subsets = np.array(list(itertools.combinations(range(n), k)))
-        self.pairs = list(itertools.combinations(range(k), 2))
+        # per member pair (i, j) of a subset, the flat index of its pair term in an n x n table
+        pairs = itertools.combinations(range(k), 2)
+        self.pair_terms = [self.subsets[:, i] * n + self.subsets[:, j] for i, j in pairs]
         self.chunk = chunk
 
     def select(self, aps, q):
@@ -239,8 +240,7 @@ class Wgdop:
             det = np.zeros((hi - lo, self.subsets.shape[0]))
             norm = np.zeros_like(det)
             trace = np.zeros_like(det)
-            for i, j in self.pairs:
-                flat = self.subsets[:, i] * n + self.subsets[:, j]
+            for flat in self.pair_terms:
                 det += np.take(det_terms[lo:hi], flat, axis=1)
                 norm += np.take(ww[lo:hi], flat, axis=1)
             for i in range(self.subsets.shape[1]):
