@@ -236,8 +236,8 @@ pub struct Provenance<'a> {
     pub seed: u64,
     /// Worker threads.
     pub threads: usize,
-    /// The vector registers the computation ran in (`None` when it is not known here, as in
-    /// `merge`).
+    /// The vector registers the computation ran in, written by the name `--registers` takes
+    /// (`None` when it is not known here, as in `merge`).
     pub registers: Option<isac::simd::Registers>,
     /// Wall time of the experiment, s.
     pub elapsed_s: f64,
@@ -272,7 +272,7 @@ pub fn sidecar(
         "seed": p.seed,
         "trials_per_point": p.trials,
         "threads": p.threads,
-        "registers": p.registers.map(|r| format!("{r:?}")),
+        "registers": p.registers.map(isac::simd::Registers::name),
         "elapsed_s": p.elapsed_s,
         "command": p.command,
         "base_scenario": exp.base,

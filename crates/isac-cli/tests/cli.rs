@@ -111,7 +111,7 @@ mod reproduce {
     fn register_width_does_not_change_any_number() {
         let dirs =
             same_csvs_for_each("fig4a", "150", "registers", &["baseline", "avx2", "avx512"], &["fig4a"]);
-        assert!(read(&dirs[0], "fig4a.json").contains("\"registers\": \"Baseline\""));
+        assert!(read(&dirs[0], "fig4a.json").contains("\"registers\": \"baseline\""));
         let out = isac(&["reproduce", "fig4a", "--registers", "avx1024"]);
         assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     }
