@@ -164,17 +164,18 @@ mod estimation {
             .collect()
     }
 
+    /// The multi-start P2 problem of each observation set (no previous estimate).
+    fn multistart(sets: &[Vec<Observation>]) -> Vec<Problem<'_>> {
+        sets.iter().map(|obs| Problem { obs, start: StartKind::MultiStart, previous: None }).collect()
+    }
+
     /// 256 solves per iteration (divide the time by 256).
     #[divan::bench(args = [3, 4])]
     fn multistart_256_solves(bencher: Bencher, k: usize) {
         let (estimator, sets) = fixture(k);
-        bencher.bench_local(|| {
-            sets.iter()
-                .map(|obs| {
-                    estimator.estimate_observations(obs, StartKind::MultiStart, None).unwrap().position().x
-                })
-                .sum::<f64>()
-        });
+        let problems = multistart(&sets);
+        bencher
+            .bench_local(|| problems.iter().map(|p| estimator.solve(p).unwrap().position().x).sum::<f64>());
     }
 
     /// The same 256 solves as one batch (`estimate_batch`, as the Monte Carlo engine solves the
@@ -182,8 +183,7 @@ mod estimation {
     #[divan::bench(args = [3, 4])]
     fn multistart_256_solves_batched(bencher: Bencher, k: usize) {
         let (estimator, sets) = fixture(k);
-        let problems: Vec<Problem> =
-            sets.iter().map(|obs| Problem { obs, start: StartKind::MultiStart, previous: None }).collect();
+        let problems = multistart(&sets);
         bencher.bench_local(|| {
             estimator.estimate_batch(&problems).into_iter().map(|e| e.unwrap().position().x).sum::<f64>()
         });

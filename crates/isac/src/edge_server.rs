@@ -328,8 +328,7 @@ impl EdgeServer<'_> {
     ) -> Result<Outcome> {
         let mut session = self.session(method, j_max, rng, record)?;
         while let Some(problem) = session.observe(world)? {
-            let estimate =
-                self.estimator.estimate_observations(problem.obs, problem.start, problem.previous)?;
+            let estimate = self.estimator.solve(&problem)?;
             session.conclude(estimate, rng)?;
         }
         Ok(session.finish())
@@ -403,7 +402,7 @@ impl EdgeServer<'_> {
 /// One run of a method, driven by its caller one sensing occasion at a time: the edge
 /// server's side of Algorithm 1, with the world and the P2 solve outside. Per occasion:
 /// [`Session::observe`] has the world carry out the plan and turns its reports into a P2
-/// [`Problem`]; the caller solves it ([`WlsEstimator::estimate_observations`], or many
+/// [`Problem`]; the caller solves it ([`WlsEstimator::solve`], or many
 /// sessions' problems at once with [`WlsEstimator::estimate_batch`]: the same estimates);
 /// [`Session::conclude`] takes the estimate, fuses it and plans the next occasion.
 /// [`EdgeServer::run`] is this loop for one session.
@@ -439,7 +438,7 @@ impl EdgeServer<'_> {
 /// let mut session = server.session(&method, 10, &mut rng, false)?;
 /// let mut world = Exact(&aps);
 /// while let Some(problem) = session.observe(&mut world)? {
-///     let estimate = estimator.estimate_observations(problem.obs, problem.start, problem.previous)?;
+///     let estimate = estimator.solve(&problem)?;
 ///     session.conclude(estimate, &mut rng)?;
 /// }
 /// let outcome = session.finish();
@@ -633,7 +632,7 @@ mod tests {
         let first = session.observe(&mut world).unwrap().unwrap().obs.to_vec();
         let again = session.observe(&mut world).unwrap().unwrap();
         assert_eq!((again.obs, world.plans.len()), (&first[..], 1));
-        let estimate = estimator.estimate_observations(again.obs, again.start, again.previous).unwrap();
+        let estimate = estimator.solve(&again).unwrap();
         session.conclude(estimate, &mut rng).unwrap();
         assert!(matches!(session.conclude(estimate, &mut rng), Err(Error::InvalidParameter { .. })));
         assert_eq!(session.plan().map(|p| p.subset.clone()), Some(server.select(target).unwrap().subset));

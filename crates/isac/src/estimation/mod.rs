@@ -89,8 +89,8 @@ impl Estimate {
     }
 }
 
-/// One P2 problem: weighted observations, the start policy and the previous estimate (the
-/// arguments of [`WlsEstimator::estimate_observations`]).
+/// One P2 problem: weighted observations, the start policy and the previous estimate
+/// ([`WlsEstimator::solve`]).
 #[derive(Debug, Clone, Copy)]
 pub struct Problem<'a> {
     /// The weighted range observations.
@@ -161,17 +161,22 @@ impl WlsEstimator {
         start: StartKind,
         previous: Option<Point>,
     ) -> Result<Estimate> {
+        self.solve(&Problem { obs, start, previous })
+    }
+
+    /// Solves one P2 problem (as [`WlsEstimator::estimate_observations`] does).
+    pub fn solve(&self, problem: &Problem) -> Result<Estimate> {
         let s = self.settings();
         let mut starts = Vec::with_capacity(self.max_starts());
-        self.push_starts(&s, obs, start, previous, &mut starts)?;
+        self.push_starts(&s, problem, &mut starts)?;
         let mut runs = Vec::with_capacity(starts.len());
-        lockstep::run_all(&s, obs, &starts, &mut runs);
+        lockstep::run_all(&s, problem.obs, &starts, &mut runs);
         best_of(runs)
     }
 
-    /// [`WlsEstimator::estimate_observations`] for many problems at once, with the same
-    /// result for each, bit for bit: the Gauss-Newton runs of all of them share the rounds of
-    /// one lock-step batch (per number of observations), so that the rounds stay full.
+    /// [`WlsEstimator::solve`] for many problems at once, with the same result for each, bit
+    /// for bit: the Gauss-Newton runs of all of them share the rounds of one lock-step batch
+    /// (per number of observations), so that the rounds stay full.
     pub fn estimate_batch(&self, problems: &[Problem]) -> Vec<Result<Estimate>> {
         let s = self.settings();
         // the starts of every problem, one after the other
@@ -180,11 +185,11 @@ impl WlsEstimator {
             .iter()
             .map(|p| {
                 let from = all_starts.len();
-                self.push_starts(&s, p.obs, p.start, p.previous, &mut all_starts)?;
+                self.push_starts(&s, p, &mut all_starts)?;
                 Ok(from..all_starts.len())
             })
             .collect();
-        // a problem without starts has no estimate, as in `estimate_observations`
+        // a problem without starts has no estimate, as in `solve`
         let mut estimates: Vec<Result<Estimate>> =
             spans.iter().map(|span| span.as_ref().map_err(Clone::clone).and_then(|_| best_of([]))).collect();
         // one lock-step batch per number of observations
@@ -218,14 +223,8 @@ impl WlsEstimator {
 
     /// Appends the Gauss-Newton starts of a problem to `starts`, in the order of MODEL.md and
     /// projected as `s` projects.
-    fn push_starts(
-        &self,
-        s: &lockstep::Settings,
-        obs: &[Observation],
-        start: StartKind,
-        previous: Option<Point>,
-        starts: &mut Vec<Point>,
-    ) -> Result<()> {
+    fn push_starts(&self, s: &lockstep::Settings, problem: &Problem, starts: &mut Vec<Point>) -> Result<()> {
+        let Problem { obs, start, previous } = *problem;
         if obs.len() < 2 {
             return Err(Error::InvalidReport(format!(
                 "{} range report(s): at least 2 are needed for a position (3 for a unique one)",
@@ -462,7 +461,7 @@ mod tests {
         let batch = estimator.estimate_batch(&problems);
         assert_eq!(batch.len(), problems.len());
         for (p, got) in problems.iter().zip(&batch) {
-            let alone = estimator.estimate_observations(p.obs, p.start, p.previous);
+            let alone = estimator.solve(p);
             assert_eq!(got, &alone, "{p:?}");
             if let (Ok(a), Ok(b)) = (got, &alone) {
                 assert_eq!(a.position().x.to_bits(), b.position().x.to_bits());
