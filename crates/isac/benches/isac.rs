@@ -109,12 +109,10 @@ mod trial {
 /// next narrower): identical results, the ratios are what the two `unsafe` calls buy.
 mod simd {
     use super::*;
-    use isac::simd::{Registers, set_register_limit};
+    use isac::simd::{Registers, with_register_limit};
 
     fn bench_capped(bencher: Bencher, limit: Registers, fading: FadingKind) {
-        set_register_limit(limit);
-        trial::bench_trials(bencher, &trial::spec(fading, 1, 3), 1);
-        set_register_limit(Registers::Avx512);
+        with_register_limit(limit, || trial::bench_trials(bencher, &trial::spec(fading, 1, 3), 1));
     }
 
     #[divan::bench(args = Registers::ALL, sample_size = trial::TRIALS_PER_SAMPLE)]

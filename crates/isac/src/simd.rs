@@ -78,6 +78,21 @@ pub fn set_register_limit(limit: Registers) {
     LIMIT.store(limit as u8, Ordering::Relaxed);
 }
 
+/// Runs `f` with the registers capped at `limit` ([`set_register_limit`]), then restores the
+/// cap that was in force before, also when `f` panics. The cap is process-wide: other
+/// threads run under it meanwhile (with the same results), and calls on several threads at
+/// once restore in the order they end.
+pub fn with_register_limit<R>(limit: Registers, f: impl FnOnce() -> R) -> R {
+    struct Restore(u8);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            LIMIT.store(self.0, Ordering::Relaxed);
+        }
+    }
+    let _restore = Restore(LIMIT.swap(limit as u8, Ordering::Relaxed));
+    f()
+}
+
 /// The registers the inner loops run in: the widest this CPU has, within the limit.
 pub fn registers() -> Registers {
     let limit = Registers::ALL[usize::from(LIMIT.load(Ordering::Relaxed))];

@@ -53,16 +53,14 @@ mod reproducibility {
     /// next narrower path, down to the baseline.)
     #[test]
     fn wide_registers_do_not_change_any_number() {
-        use isac::simd::{Registers, set_register_limit};
+        use isac::simd::{Registers, with_register_limit};
         let mut awgn = spec();
         awgn.scenario.channel.fading = FadingKind::Awgn;
         awgn.scenario.channel.antennas = 1;
         for spec in [spec(), awgn] {
-            set_register_limit(Registers::Baseline);
-            let portable = run(&spec, 11, 0..400);
+            let portable = with_register_limit(Registers::Baseline, || run(&spec, 11, 0..400));
             for limit in [Registers::Avx2, Registers::Avx512] {
-                set_register_limit(limit);
-                let wide = run(&spec, 11, 0..400);
+                let wide = with_register_limit(limit, || run(&spec, 11, 0..400));
                 assert_eq!(bits(&portable), bits(&wide), "{limit:?}");
                 assert_eq!(portable, wide, "{limit:?}");
             }

@@ -852,9 +852,7 @@ mod tests {
                 prop_assert_eq!(got.len(), expected.len());
             }
             for limit in [Registers::Avx2, Registers::Avx512] {
-                crate::simd::set_register_limit(limit);
-                run_all(&s, &obs, &starts, &mut got);
-                crate::simd::set_register_limit(Registers::Avx512);
+                crate::simd::with_register_limit(limit, || run_all(&s, &obs, &starts, &mut got));
                 for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
                     prop_assert!(same_bits(g, e), "dispatched ({limit:?}), start {i} {:?}: {g:?} vs {e:?}", starts[i]);
                 }

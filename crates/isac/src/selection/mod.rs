@@ -276,10 +276,8 @@ mod tests {
                 .collect();
             let expected = plain_terms(&aps, estimate);
             for limit in Registers::ALL {
-                crate::simd::set_register_limit(limit);
                 let mut got = Candidates::at(&vec![Point::new(1.0, 2.0); reused], Point::new(0.0, 0.0));
-                got.update(&aps, estimate);
-                crate::simd::set_register_limit(Registers::Avx512);
+                crate::simd::with_register_limit(limit, || got.update(&aps, estimate));
                 prop_assert_eq!(bits(&got.w), bits(&expected.w), "{:?}", limit);
                 prop_assert_eq!(bits(&got.ux), bits(&expected.ux), "{:?}", limit);
                 prop_assert_eq!(bits(&got.uy), bits(&expected.uy), "{:?}", limit);
