@@ -261,8 +261,7 @@ impl<'a> PointRunner<'a> {
             Error::invalid("method", method, format!("must be < {}", self.spec.methods.len()))
         })?;
         let deployment = self.deployment(trial);
-        let j_top = self.budgets.iter().copied().max().unwrap_or(1);
-        let outcome = self.run_method(trial, &deployment, m, j_top, true)?;
+        let outcome = self.run_method(trial, &deployment, m, self.top_budget(), true)?;
         Ok((deployment, outcome))
     }
 
@@ -321,18 +320,11 @@ impl<'a> PointRunner<'a> {
         deployments: &[Deployment],
         method: &Method,
     ) -> Vec<Result<Vec<Outcome>>> {
-        let j_top = self.budgets.iter().copied().max().unwrap_or(1);
         if method.truncation_exact() {
-            let truncations = |long: Outcome| {
-                self.budgets
-                    .iter()
-                    .map(|&j| if j == j_top { long.clone() } else { long.truncated(j) })
-                    .collect()
-            };
             return self
-                .run_methods(trials, deployments, method, j_top)
+                .run_methods(trials, deployments, method, self.top_budget())
                 .into_iter()
-                .map(|r| r.map(truncations))
+                .map(|r| r.map(|long| self.truncations(&long)))
                 .collect();
         }
         let mut per_trial: Vec<Vec<Result<Outcome>>> = trials.iter().map(|_| Vec::new()).collect();
@@ -342,6 +334,18 @@ impl<'a> PointRunner<'a> {
             }
         }
         per_trial.into_iter().map(|runs| runs.into_iter().collect()).collect()
+    }
+
+    /// The largest budget of the point.
+    fn top_budget(&self) -> u32 {
+        self.budgets.iter().copied().max().unwrap_or(1)
+    }
+
+    /// The outcome at every budget of the point, from the run `long` with the largest budget
+    /// (where truncating is exact, [`Method::truncation_exact`]).
+    fn truncations(&self, long: &Outcome) -> Vec<Outcome> {
+        let j_top = self.top_budget();
+        self.budgets.iter().map(|&j| if j == j_top { long.clone() } else { long.truncated(j) }).collect()
     }
 
     /// `method`'s run with budget `j_max` in each of the trials `trials` (deployments
@@ -394,11 +398,10 @@ impl<'a> PointRunner<'a> {
                 sessions[i] = Err(e);
             }
             for (i, estimate) in owners.into_iter().zip(estimates) {
-                let concluded = estimate.and_then(|e| match &mut sessions[i] {
-                    Ok(session) => session.conclude(e, &mut rngs[i]),
-                    Err(_) => Ok(()),
-                });
-                if let Err(e) = concluded {
+                // (an owner's session is one that returned a problem, so it is `Ok`)
+                if let Ok(session) = &mut sessions[i]
+                    && let Err(e) = estimate.and_then(|e| session.conclude(e, &mut rngs[i]))
+                {
                     sessions[i] = Err(e);
                 }
             }
@@ -517,20 +520,14 @@ mod tests {
     /// [`PointRunner::run_trials`] must reproduce.
     fn run_trial_alone(r: &PointRunner, trial: u64, out: &mut PointResult) -> Result<()> {
         let deployment = r.deployment(trial);
-        let j_top = r.budgets.iter().copied().max().unwrap_or(1);
         let mut per_method = Vec::new();
         for method in &r.spec.methods {
             let run = |j| r.run_method(trial, &deployment, method, j, false);
-            let long = if method.truncation_exact() { Some(run(j_top)?) } else { None };
-            let mut per_budget = Vec::new();
-            for &j in &r.budgets {
-                per_budget.push(match &long {
-                    Some(o) if j == j_top => o.clone(),
-                    Some(o) => o.truncated(j),
-                    None => run(j)?,
-                });
-            }
-            per_method.push(per_budget);
+            per_method.push(if method.truncation_exact() {
+                r.truncations(&run(r.top_budget())?)
+            } else {
+                r.budgets.iter().map(|&j| run(j)).collect::<Result<_>>()?
+            });
         }
         r.record_trial(trial, &deployment, per_method, out);
         Ok(())
