@@ -830,6 +830,17 @@ mod tests {
             && a.iterations == b.iterations
     }
 
+    /// Every named list of runs has the runs `expected`, bit for bit, in order.
+    fn all_same_bits(runs: Vec<(String, Vec<Run>)>, expected: &[Run]) -> Result<(), TestCaseError> {
+        for (name, got) in runs {
+            prop_assert_eq!(got.len(), expected.len(), "{}", name);
+            for (i, (g, e)) in got.iter().zip(expected).enumerate() {
+                prop_assert!(same_bits(g, e), "{name}, run {i}: {g:?} vs {e:?}");
+            }
+        }
+        Ok(())
+    }
+
     proptest! {
         #![proptest_config(config())]
 
@@ -844,19 +855,13 @@ mod tests {
         ) {
             let starts: Vec<Point> = starts.iter().map(|&q| s.project_point(q)).collect();
             let expected: Vec<Run> = starts.iter().map(|&q| reference::run(&s, &obs, q)).collect();
-            let mut got = Vec::new();
-            for (name, got) in portable_runs(&s, &[Solve { obs: &obs, starts: &starts }]) {
-                for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
-                    prop_assert!(same_bits(g, e), "portable {name}, start {i} {:?}: {g:?} vs {e:?}", starts[i]);
-                }
-                prop_assert_eq!(got.len(), expected.len());
-            }
+            let mut runs = portable_runs(&s, &[Solve { obs: &obs, starts: &starts }]);
             for limit in [Registers::Avx2, Registers::Avx512] {
+                let mut got = Vec::new();
                 crate::simd::with_register_limit(limit, || run_all(&s, &obs, &starts, &mut got));
-                for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
-                    prop_assert!(same_bits(g, e), "dispatched ({limit:?}), start {i} {:?}: {g:?} vs {e:?}", starts[i]);
-                }
+                runs.push((format!("dispatched ({limit:?})"), got));
             }
+            all_same_bits(runs, &expected)?;
         }
     }
 
@@ -893,12 +898,7 @@ mod tests {
             let mut dispatched = Vec::new();
             run_batch(&s, &solves, &mut dispatched);
             runs.push(("dispatched".into(), dispatched));
-            for (name, got) in runs {
-                prop_assert_eq!(got.len(), expected.len());
-                for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
-                    prop_assert!(same_bits(g, e), "{name}, run {i}: {g:?} vs {e:?}");
-                }
-            }
+            all_same_bits(runs, &expected)?;
         }
     }
 
