@@ -49,6 +49,9 @@ MIN_SCALE = 0.5**20
 SINGULAR_REL_TOL = 1e-14
 MIN_JACOBIAN_RANGE_M = 1e-12
 GRID = 5
+# The grid starts: the centres of GRID x GRID equal cells of the area.
+_CELLS = (np.arange(GRID) + 0.5) * (SIDE_M / GRID)
+GRID_STARTS = np.stack(np.meshgrid(_CELLS, _CELLS), axis=-1).reshape(-1, 2)
 # Selection: full-rank tolerance of eq. (13), direction guard.
 FULL_RANK_TOL = 1e-12
 MIN_RANGE_M = 1e-9
@@ -197,12 +200,10 @@ def estimate(anchors, ranges, samples, previous):
     lls, lls_ok = linearised_ls(anchors, ranges, weights)
     # start order as MODEL.md lists them; a missing LS solution is replaced by the centroid
     # (the same run twice: the winner does not change)
-    cells = (np.arange(GRID) + 0.5) * (SIDE_M / GRID)
-    grid = np.stack(np.meshgrid(cells, cells), axis=-1).reshape(-1, 2)
     starts = [np.where(lls_ok[:, None], lls, centroid)[:, None, :]]
     if previous is not None:
         starts.append(previous[:, None, :])
-    starts += [centroid[:, None, :], np.broadcast_to(grid, (b,) + grid.shape)]
+    starts += [centroid[:, None, :], np.broadcast_to(GRID_STARTS, (b,) + GRID_STARTS.shape)]
     starts = project(np.concatenate(starts, axis=1))
     s = starts.shape[1]
     rep = lambda x: np.repeat(x, s, axis=0)  # noqa: E731
