@@ -27,6 +27,7 @@ use isac::params::Scenario;
 use isac::report::RangeReport;
 use isac::selection::{Candidates, selector};
 use isac::units::dbm_to_watts;
+use isac::weights::WeightModel;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::path::Path;
@@ -203,7 +204,7 @@ fn reports(input: &Input, s: &Scenario) -> Result<Vec<RangeReport>> {
             (Some(_), Some(_)) => bail!("reports[{i}]: give `range_m` or `rss_dbm`, not both"),
             (None, None) => bail!("reports[{i}]: needs `range_m` or `rss_dbm`"),
         };
-        out.push(RangeReport { ap: r.ap, range_m, samples: r.samples, floored: false });
+        out.push(RangeReport::rss(r.ap, range_m, r.samples));
     }
     Ok(out)
 }
@@ -241,6 +242,13 @@ pub fn localize_text(text: &str, csv: bool, k: Option<usize>) -> Result<Localiza
     if reports.len() < 3 {
         bail!("{} report(s): at least 3 are needed for a position", reports.len());
     }
+    let weights = WeightModel::new(&scenario).context("in `scenario`")?;
+    if !weights.is_paper() {
+        bail!(
+            "localize takes RSS reports with the paper's weights: `scenario` must keep sensing.ranging = \"rss\", \
+             estimator.weights = \"paper\" and sensing.bias_correction = \"none\""
+        );
+    }
     let estimator = WlsEstimator::new(scenario.estimator.clone(), scenario.deployment.area());
     let server = EdgeServer {
         aps: &input.aps,
@@ -248,6 +256,7 @@ pub fn localize_text(text: &str, csv: bool, k: Option<usize>) -> Result<Localiza
         selector: selector(scenario.selection.selector),
         full_rank_tol: scenario.selection.full_rank_rel_tol,
         estimator: &estimator,
+        weights,
     };
     let est = server.localize(&reports, input.previous_estimate)?;
     let q = est.position();

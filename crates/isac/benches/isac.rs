@@ -152,9 +152,9 @@ mod estimation {
             .map(|_| {
                 let d = Deployment::random(&s.deployment, &mut rng);
                 let subset = random_subset(&d.aps, k, TOL, &mut rng).unwrap();
-                let mut world = SimulatedWorld { deployment: &d, sensor: &sensor, rng: &mut rng };
+                let mut world = SimulatedWorld::new(&d, &sensor, &mut rng);
                 let mut reports = Vec::new();
-                world.sense(&SensingPlan { subset, rbs_per_ap: 1 }, &mut reports);
+                world.sense(&SensingPlan { subset, rbs_per_ap: 1 }, &mut reports).unwrap();
                 let mut obs = Vec::new();
                 WlsEstimator::observations(&d.aps, &reports, &mut obs).unwrap();
                 obs

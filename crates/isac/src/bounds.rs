@@ -8,9 +8,16 @@
 //!
 //! The edge server uses eq. (20) evaluated at an estimated range (the eCRLB) for its weights;
 //! only ratios of weights matter there, so the factor 2 changes no result.
+//!
+//! Beyond the paper (BEYOND.md §3-4): the ToA bound of the per-subcarrier echo,
+//! `Var(d̂) ≥ c² σ² / (32π² Σ_m |b_m|² S_f)` with b_m = a·α_m and S_f the pilots' frequency
+//! spread (∝ d⁴), and the moments of the noise-free RSS range d̂ = d·G^(−1/4) under flat fading,
+//! G = (1/M) Σ_m |α_m|², that the fading-aware weights and the bias correction use.
 
 use crate::geometry::{Point, Sym2};
-use crate::params::LinkBudget;
+use crate::params::{FadingKind, LinkBudget, Ranging};
+use crate::units::SPEED_OF_LIGHT;
+use std::f64::consts::PI;
 
 /// Eq. (20): the paper's CRLB of the range at true range `d_m` with `samples` observations, m².
 pub fn crlb_range_paper(link: &LinkBudget, d_m: f64, samples: u64) -> f64 {
@@ -34,6 +41,107 @@ pub fn range_std_delta_method(link: &LinkBudget, d_m: f64, samples: u64) -> f64 
     d_m / (4.0 * (samples as f64).sqrt()) * (2.0 / snr + 1.0 / (snr * snr)).sqrt()
 }
 
+/// The ToA CRLB of the range (BEYOND.md §3), m², at true range `d_m` for an echo whose channel
+/// energy over the antennas is `antenna_gain_sum` = Σ_m |α_m|² (M under AWGN) and pilots of
+/// frequency spread `s_f` = Σ_k L_k (f_k − f̄)² (Hz²): `c² σ² / (32π² a² Σ|α_m|² S_f)` with
+/// a² = C/d⁴, so ∝ d⁴.
+pub fn crlb_range_toa(link: &LinkBudget, d_m: f64, antenna_gain_sum: f64, s_f: f64) -> f64 {
+    SPEED_OF_LIGHT.powi(2) * link.noise_w * d_m.powi(4)
+        / (32.0 * PI * PI * link.radar_constant * antenna_gain_sum * s_f)
+}
+
+/// [`crlb_range_toa`] at unit mean fading gain, in the terms of a report: `samples` = M·R and
+/// the pilots' RMS bandwidth β (S_f = β² R), m².
+pub fn crlb_range_toa_report(link: &LinkBudget, d_m: f64, samples: u64, rms_bandwidth_hz: f64) -> f64 {
+    crlb_range_toa(link, d_m, 1.0, samples as f64 * rms_bandwidth_hz * rms_bandwidth_hz)
+}
+
+/// The noise-only bound of a range by `ranging` at true range `d_m`, m²: the complex-noise RSS
+/// bound, the ToA bound at unit mean fading gain, or for hybrid ranging the bound of both
+/// measurements of the same pilots combined (1/(1/v_RSS + 1/v_ToA)).
+pub fn crlb_range(ranging: Ranging, link: &LinkBudget, d_m: f64, samples: u64, rms_bandwidth_hz: f64) -> f64 {
+    match ranging {
+        Ranging::Rss => crlb_range_complex(link, d_m, samples),
+        Ranging::Toa => crlb_range_toa_report(link, d_m, samples, rms_bandwidth_hz),
+        Ranging::Hybrid => {
+            let rss = crlb_range_complex(link, d_m, samples);
+            let toa = crlb_range_toa_report(link, d_m, samples, rms_bandwidth_hz);
+            1.0 / (1.0 / rss + 1.0 / toa)
+        }
+    }
+}
+
+/// ln Γ(x) for x > 0 (Lanczos, g = 7, 9 terms: relative error below 1e-14).
+pub fn ln_gamma(x: f64) -> f64 {
+    const G: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        // reflection: Γ(x) Γ(1 − x) = π / sin(πx)
+        return (PI / (PI * x).sin()).ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let t = x + 7.5;
+    let sum = G.iter().enumerate().skip(1).fold(G[0], |acc, (i, g)| acc + g / (x + i as f64));
+    0.5 * (2.0 * PI).ln() + (x + 0.5) * t.ln() - t + sum.ln()
+}
+
+/// E[G^(−s)] for G = (1/M) Σ_m |α_m|² over `antennas` independent unit-power fading draws
+/// (BEYOND.md §4), 0 < s < M; `None` for frequency-selective fading (and outside 0 < s < M).
+///
+/// AWGN: 1. Rayleigh: G ~ Gamma(M, 1/M), `E[G^(−s)] = Γ(M − s) M^s / Γ(M)`. Rician(κ): from the
+/// Laplace transform of S = Σ|α_m|², `E[e^(−tS)] = (1 + tσ²)^(−M) exp(−tMμ²/(1 + tσ²))` with
+/// μ² = κ/(κ+1), σ² = 1/(κ+1), through `E[S^(−s)] = (1/Γ(s)) ∫₀^∞ t^(s−1) E[e^(−tS)] dt`,
+/// integrated by the trapezoid rule in ln t (exponentially convergent here).
+pub fn fading_inverse_moment(fading: FadingKind, rician_k: f64, antennas: u32, s: f64) -> Option<f64> {
+    let m = f64::from(antennas);
+    if !(s > 0.0 && s < m) {
+        return None;
+    }
+    match fading {
+        FadingKind::Awgn => Some(1.0),
+        FadingKind::Tdl => None,
+        FadingKind::Rayleigh => Some((ln_gamma(m - s) - ln_gamma(m) + s * m.ln()).exp()),
+        FadingKind::Rician => {
+            let sigma2 = 1.0 / (rician_k + 1.0);
+            let mu2 = rician_k / (rician_k + 1.0);
+            let log_laplace = |t: f64| {
+                let d = 1.0 + t * sigma2;
+                -m * d.ln() - t * m * mu2 / d
+            };
+            // ∫ e^{s u} E[e^{−e^u S}] du over u = ln t: the integrand decays as e^{su} below
+            // and at least as e^{(s−M)u} above
+            let (lo, hi, step) = (-(40.0 / s).min(400.0), (40.0 / (m - s)).min(400.0), 0.01);
+            let steps = ((hi - lo) / step) as usize;
+            let mut sum = 0.0;
+            for i in 0..=steps {
+                let u = lo + i as f64 * step;
+                let w = if i == 0 || i == steps { 0.5 } else { 1.0 };
+                sum += w * (s * u + log_laplace(u.exp())).exp();
+            }
+            let e_s = sum * step / ln_gamma(s).exp();
+            Some(e_s * m.powf(s))
+        }
+    }
+}
+
+/// The noise-free fading error of RSS ranging: (E[d̂/d], Var(d̂/d)) = (E[G^(−1/4)],
+/// E[G^(−1/2)] − E[G^(−1/4)]²) for d̂ = d·G^(−1/4) (BEYOND.md §4); `None` for frequency-selective
+/// fading.
+pub fn rss_fading_moments(fading: FadingKind, rician_k: f64, antennas: u32) -> Option<(f64, f64)> {
+    let mean = fading_inverse_moment(fading, rician_k, antennas, 0.25)?;
+    let second = fading_inverse_moment(fading, rician_k, antennas, 0.5)?;
+    Some((mean, (second - mean * mean).max(0.0)))
+}
+
 /// Fisher information of independent range measurements about a position `q`:
 /// `J = Σ_n u_n u_nᵀ / var_n` with `u_n = (q − s_n)/‖q − s_n‖` (the `HᵀWH` of eq. 10 with
 /// `W = diag(1/var_n)`), for `(s_n, var_n)` pairs. Anchors within 1 nm of `q` have no direction
@@ -53,6 +161,17 @@ pub fn range_fisher_information(q: Point, anchors: impl IntoIterator<Item = (Poi
 pub fn invertible(fim: &Sym2) -> Option<f64> {
     let det = fim.det();
     (det > 1e-12 * fim.trace().powi(2)).then_some(det)
+}
+
+/// Position error bound √tr(J⁻¹) at the true target `target` for independent ranges from
+/// `aps` with variances `variance(d)` at the true ranges d, m. `None` when J is singular or the
+/// target sits on an AP.
+pub fn position_error_bound_with(aps: &[Point], target: Point, variance: impl Fn(f64) -> f64) -> Option<f64> {
+    if aps.iter().any(|s| target.distance(*s) < 1e-9) {
+        return None;
+    }
+    let fim = range_fisher_information(target, aps.iter().map(|&s| (s, variance(target.distance(s)))));
+    invertible(&fim).map(|det| (fim.trace() / det).sqrt())
 }
 
 /// Position error bound √tr(J⁻¹) at the true target with the complex-noise range bounds —
@@ -108,5 +227,68 @@ mod tests {
         // collinear anchors through the target: singular
         let line = [Point::new(-1.0, 0.0), Point::new(2.0, 0.0), Point::new(5.0, 0.0)];
         assert_eq!(position_error_bound(&link, &line, Point::new(10.0, 0.0), 168), None);
+        // the general form with the RSS bound is the same number
+        let general =
+            position_error_bound_with(&aps, Point::default(), |d| crlb_range_complex(&link, d, 168)).unwrap();
+        assert_eq!(general.to_bits(), peb.to_bits());
+    }
+
+    #[test]
+    fn toa_bound_of_beyond_md_section_3() {
+        // At 50 m, M = 1, one RB of REs: about 1.6 m (contiguous, β ≈ 52 kHz) vs 1.6 cm (comb
+        // L = 1 over 106 RBs, β ≈ 5.09 MHz).
+        use crate::params::{FrameParams, PilotKind};
+        use crate::pilots::PilotLayout;
+        let link = RadioParams::default().link_budget();
+        let f = FrameParams::default();
+        let contiguous = PilotLayout::new(PilotKind::Contiguous, 1, 1, &f, 15e3).unwrap();
+        let comb = PilotLayout::new(PilotKind::Comb, 1, 1, &f, 15e3).unwrap();
+        let std = |p: &PilotLayout| crlb_range_toa(&link, 50.0, 1.0, p.frequency_spread_hz2()).sqrt();
+        assert!((std(&contiguous) - 1.6).abs() < 0.05, "{}", std(&contiguous));
+        assert!((std(&comb) - 0.016).abs() < 0.0005, "{}", std(&comb));
+        // the report form, and ∝ d⁴
+        let r = crlb_range_toa_report(&link, 50.0, 168, comb.rms_bandwidth_hz());
+        assert!((r / std(&comb).powi(2) - 1.0).abs() < 1e-12);
+        assert!((crlb_range_toa_report(&link, 100.0, 168, comb.rms_bandwidth_hz()) / r - 16.0).abs() < 1e-9);
+        // hybrid: both informations add
+        let h = crlb_range(Ranging::Hybrid, &link, 50.0, 168, comb.rms_bandwidth_hz());
+        let sum = 1.0 / crlb_range_complex(&link, 50.0, 168) + 1.0 / r;
+        assert!((h * sum - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn gamma_function() {
+        // Γ(n) = (n − 1)!, Γ(1/2) = √π, Γ(3/4) = 1.2254167024651776
+        for (n, fact) in [(1.0, 1.0), (2.0, 1.0), (5.0, 24.0), (11.0, 3_628_800.0)] {
+            assert!((ln_gamma(n) - f64::ln(fact)).abs() < 1e-12, "{n}");
+        }
+        assert!((ln_gamma(0.5).exp() - PI.sqrt()).abs() < 1e-13);
+        assert!((ln_gamma(0.75).exp() - 1.225_416_702_465_177_6).abs() < 1e-13);
+        assert!((ln_gamma(0.25).exp() - 3.625_609_908_221_908).abs() < 1e-12);
+    }
+
+    #[test]
+    fn fading_moments_of_beyond_md_section_4() {
+        // M = 1 Rayleigh: E[d̂] = Γ(3/4) d = 1.225 d (a 22 % bias), std 0.52 d
+        let (mean, var) = rss_fading_moments(FadingKind::Rayleigh, 7.0, 1).unwrap();
+        assert!((mean - 1.2254).abs() < 1e-4 && (var.sqrt() - 0.520_39).abs() < 1e-5, "{mean} {var}");
+        // the Laplace-transform integral reproduces the Rayleigh closed form (κ = 0)
+        for m in [1u32, 2, 4, 16, 64] {
+            for s in [0.25, 0.5] {
+                let closed = fading_inverse_moment(FadingKind::Rayleigh, 0.0, m, s).unwrap();
+                let integral = fading_inverse_moment(FadingKind::Rician, 0.0, m, s).unwrap();
+                assert!((integral / closed - 1.0).abs() < 1e-10, "M = {m}, s = {s}: {integral} vs {closed}");
+            }
+        }
+        // Rician tends to AWGN as κ grows, and the moments shrink with M
+        let strong = rss_fading_moments(FadingKind::Rician, 1e6, 4).unwrap();
+        assert!((strong.0 - 1.0).abs() < 1e-5 && strong.1 < 1e-6, "{strong:?}");
+        let (m1, m16) = (
+            rss_fading_moments(FadingKind::Rician, 7.0, 1).unwrap(),
+            rss_fading_moments(FadingKind::Rician, 7.0, 16).unwrap(),
+        );
+        assert!(m1.0 > m16.0 && m1.1 > m16.1 && m16.0 > 1.0);
+        assert_eq!(rss_fading_moments(FadingKind::Awgn, 7.0, 3), Some((1.0, 0.0)));
+        assert_eq!(rss_fading_moments(FadingKind::Tdl, 7.0, 3), None);
     }
 }

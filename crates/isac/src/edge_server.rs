@@ -15,9 +15,10 @@
 use crate::error::{Error, Result};
 use crate::estimation::{Estimate, Observation, Problem, StopReason, WlsEstimator};
 use crate::geometry::Point;
-use crate::params::StartKind;
+use crate::params::{Fuse, StartKind};
 use crate::report::{RangeReport, RangeSource, SensingPlan};
 use crate::selection::{Candidates, Selection, Selector, random_subset_attempts};
+use crate::weights::WeightModel;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -163,6 +164,9 @@ pub struct Diagnostics {
     pub no_feasible_subset: u32,
     /// Random subsets redrawn because their APs were collinear.
     pub collinear_redraws: u32,
+    /// ToA ranges more than 5 √CRLB from the true range (BEYOND.md §3). Counted by the world,
+    /// which knows the truth (the Monte Carlo engine adds them; the edge server cannot).
+    pub toa_outliers: u32,
 }
 
 impl Diagnostics {
@@ -173,6 +177,7 @@ impl Diagnostics {
         self.wls_not_converged += o.wls_not_converged;
         self.no_feasible_subset += o.no_feasible_subset;
         self.collinear_redraws += o.collinear_redraws;
+        self.toa_outliers += o.toa_outliers;
     }
 }
 
@@ -255,12 +260,17 @@ pub struct EdgeServer<'a> {
     pub full_rank_tol: f64,
     /// Solver of P2.
     pub estimator: &'a WlsEstimator,
+    /// The variances behind the weights of P1.1 and P2 ([`WeightModel::paper`] is the paper's).
+    pub weights: WeightModel,
 }
 
 /// Reusable buffers of one run.
 #[derive(Default)]
 struct Scratch {
+    /// The reports of the latest occasion.
     reports: Vec<RangeReport>,
+    /// Every report of the run so far (fusion of all reports).
+    all_reports: Vec<RangeReport>,
     observations: Vec<Observation>,
     candidates: Candidates,
 }
@@ -304,14 +314,24 @@ impl RunState {
 }
 
 impl EdgeServer<'_> {
-    /// P1.1 at `estimate`: the WGDOP-optimal K-subset.
+    /// P1.1 at `estimate`: the WGDOP-optimal K-subset, with one RB of pilots per AP.
     pub fn select(&self, estimate: Point) -> Result<Selection> {
-        self.selector.select(&Candidates::at(self.aps, estimate), self.k, self.full_rank_tol)
+        self.select_with_rbs(estimate, 1)
+    }
+
+    /// P1.1 at `estimate` with `rbs_per_ap` planned RBs of pilots per AP (which the weights of
+    /// ToA and hybrid ranging depend on).
+    pub fn select_with_rbs(&self, estimate: Point, rbs_per_ap: u32) -> Result<Selection> {
+        let mut c = Candidates::default();
+        self.weights.candidates(self.aps, estimate, rbs_per_ap, &mut c)?;
+        self.selector.select(&c, self.k, self.full_rank_tol)
     }
 
     /// P2 for a set of reports.
     pub fn localize(&self, reports: &[RangeReport], previous: Option<Point>) -> Result<Estimate> {
-        self.estimator.estimate(self.aps, reports, previous)
+        let mut obs = Vec::with_capacity(reports.len());
+        self.weights.observations(self.aps, reports, &mut obs)?;
+        self.estimator.estimate_observations(&obs, self.estimator.params.start, previous)
     }
 
     /// Runs `method` with budget `j_max` against `world`; `rng` draws the random subsets.
@@ -372,7 +392,7 @@ impl EdgeServer<'_> {
         j: u32,
         diag: &mut Diagnostics,
     ) -> Result<(Option<Selection>, bool)> {
-        run.scratch.candidates.update(self.aps, estimate);
+        self.weights.candidates(self.aps, estimate, run.plan.rbs_per_ap, &mut run.scratch.candidates)?;
         let sel = match self.selector.select(&run.scratch.candidates, self.k, self.full_rank_tol) {
             Ok(sel) => sel,
             Err(Error::NoFeasibleSubset(_)) => {
@@ -414,16 +434,18 @@ impl EdgeServer<'_> {
 /// use isac::params::EstimatorParams;
 /// use isac::report::{RangeReport, RangeSource, SensingPlan};
 /// use isac::selection::BranchAndBound;
+/// use isac::weights::WeightModel;
 /// use rand::SeedableRng;
 ///
 /// /// Exact ranges to a target at (83, 121) m.
 /// struct Exact<'a>(&'a [Point]);
 /// impl RangeSource for Exact<'_> {
-///     fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<RangeReport>) {
+///     fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<RangeReport>) -> isac::Result<()> {
 ///         for &ap in &plan.subset {
 ///             let range_m = self.0[ap].distance(Point::new(83.0, 121.0));
-///             out.push(RangeReport { ap, range_m, samples: 168, floored: false });
+///             out.push(RangeReport::rss(ap, range_m, 168));
 ///         }
+///         Ok(())
 ///     }
 /// }
 ///
@@ -431,8 +453,14 @@ impl EdgeServer<'_> {
 ///     .map(|i| Point::new(20.0 + 50.0 * (i % 4) as f64, 15.0 + 55.0 * (i / 4) as f64 + (i % 3) as f64))
 ///     .collect();
 /// let estimator = WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0));
-/// let server =
-///     EdgeServer { aps: &aps, k: 3, selector: &BranchAndBound, full_rank_tol: 1e-12, estimator: &estimator };
+/// let server = EdgeServer {
+///     aps: &aps,
+///     k: 3,
+///     selector: &BranchAndBound,
+///     full_rank_tol: 1e-12,
+///     estimator: &estimator,
+///     weights: WeightModel::paper(),
+/// };
 /// let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
 /// let method = Method::proposed(1);
 /// let mut session = server.session(&method, 10, &mut rng, false)?;
@@ -487,15 +515,23 @@ impl Session<'_> {
         Ok(Some(Problem { obs: &self.run.scratch.observations, start, previous: self.run.previous }))
     }
 
-    /// Senses the current plan and turns the reports into observations.
+    /// Senses the current plan and turns the reports into observations: the latest
+    /// occasion's, or every occasion's so far (`estimator.fuse = "all"`, BEYOND.md §5).
     fn sense<W: RangeSource>(&mut self, world: &mut W) -> Result<()> {
         self.sensed = self.record.then(|| self.run.plan.clone());
         self.diag = std::mem::take(&mut self.run.pending);
         let scratch = &mut self.run.scratch;
         scratch.reports.clear();
-        world.sense(&self.run.plan, &mut scratch.reports);
+        world.sense(&self.run.plan, &mut scratch.reports)?;
         self.diag.floored_reports += scratch.reports.iter().filter(|r| r.floored).count() as u32;
-        WlsEstimator::observations(self.server.aps, &scratch.reports, &mut scratch.observations)
+        let fused = match self.server.estimator.params.fuse {
+            Fuse::Latest => &scratch.reports,
+            Fuse::All => {
+                scratch.all_reports.extend_from_slice(&scratch.reports);
+                &scratch.all_reports
+            }
+        };
+        self.server.weights.observations(self.server.aps, fused, &mut scratch.observations)
     }
 
     /// Takes the estimate of the problem that [`Session::observe`] returned: records the
@@ -568,16 +604,12 @@ mod tests {
     }
 
     impl RangeSource for NoiseFree {
-        fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<RangeReport>) {
+        fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<RangeReport>) -> Result<()> {
             self.plans.push(plan.clone());
             for &n in &plan.subset {
-                out.push(RangeReport {
-                    ap: n,
-                    range_m: self.aps[n].distance(self.target),
-                    samples: 168,
-                    floored: false,
-                });
+                out.push(RangeReport::rss(n, self.aps[n].distance(self.target), 168));
             }
+            Ok(())
         }
     }
 
@@ -587,7 +619,14 @@ mod tests {
 
     /// The edge server over `aps` with K = 3 and the branch-and-bound selector.
     fn server<'a>(aps: &'a [Point], estimator: &'a WlsEstimator) -> EdgeServer<'a> {
-        EdgeServer { aps, k: 3, selector: &BranchAndBound, full_rank_tol: 1e-12, estimator }
+        EdgeServer {
+            aps,
+            k: 3,
+            selector: &BranchAndBound,
+            full_rank_tol: 1e-12,
+            estimator,
+            weights: WeightModel::paper(),
+        }
     }
 
     fn grid_aps() -> Vec<Point> {
@@ -602,8 +641,14 @@ mod tests {
         let target = Point::new(83.0, 121.0);
         let estimator = estimator();
         for selector in [&BranchAndBound as &dyn Selector, &Exhaustive] {
-            let server =
-                EdgeServer { aps: &aps, k: 3, selector, full_rank_tol: 1e-12, estimator: &estimator };
+            let server = EdgeServer {
+                aps: &aps,
+                k: 3,
+                selector,
+                full_rank_tol: 1e-12,
+                estimator: &estimator,
+                weights: WeightModel::paper(),
+            };
             let mut world = NoiseFree { aps: aps.clone(), target, plans: vec![] };
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
             let out = server.run(&Method::proposed(1), 10, &mut world, &mut rng, true).unwrap();

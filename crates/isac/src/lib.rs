@@ -12,12 +12,20 @@
 //! The code keeps the paper's two sides apart:
 //! - the **world** — [`deployment`], [`channel`], [`sensing`] — holds the ground truth and
 //!   produces [`report::RangeReport`]s;
-//! - the **edge server** — [`selection`], [`estimation`], [`edge_server`] — sees only AP
-//!   positions, system parameters and reports, so the same code runs on real measurements.
+//! - the **edge server** — [`selection`], [`estimation`], [`weights`], [`edge_server`] — sees
+//!   only AP positions, system parameters and reports, so the same code runs on real
+//!   measurements.
 //!
 //! [`montecarlo`] wires both into trials and statistics; [`frame`] computes the
-//! communication side (throughput loss, sum-rate). [`params::Scenario::default()`] is the
-//! paper's configuration (with the choices of `MODEL.md` where the paper is ambiguous).
+//! communication side (throughput loss, sum-rate); [`pilots`] places the pilot REs on the
+//! carrier and [`bounds`] holds the Cramér–Rao bounds, both shared by the two sides.
+//! [`params::Scenario::default()`] is the paper's configuration (with the choices of
+//! `MODEL.md` where the paper is ambiguous).
+//!
+//! Beyond the paper (`BEYOND.md`), every addition is a parameter whose default is the paper:
+//! time-of-arrival and hybrid ranging from the per-subcarrier echo ([`sensing::echo`],
+//! [`sensing::toa`]), comb pilot layouts, tapped-delay-line channels ([`channel::tdl`]), fusion
+//! of every report of a trial and fading-aware weights ([`weights`]).
 //!
 //! ```
 //! use isac::edge_server::Method;
@@ -46,11 +54,13 @@ pub mod frame;
 pub mod geometry;
 pub mod montecarlo;
 pub mod params;
+pub mod pilots;
 pub mod report;
 pub mod selection;
 pub mod sensing;
 pub mod simd;
 pub mod units;
+pub mod weights;
 
 pub use error::{Error, Result};
 

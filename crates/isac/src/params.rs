@@ -167,6 +167,9 @@ pub enum FadingKind {
     Rayleigh,
     /// Unit-power Rician with K-factor [`ChannelParams::rician_k`].
     Rician,
+    /// Frequency-selective: a 3GPP TR 38.901 tapped delay line ([`ChannelParams::tdl_profile`],
+    /// [`ChannelParams::delay_spread_ns`]) whose first tap is the direct echo (BEYOND.md §2).
+    Tdl,
 }
 
 impl FadingKind {
@@ -176,6 +179,45 @@ impl FadingKind {
             FadingKind::Awgn => "awgn",
             FadingKind::Rayleigh => "rayleigh",
             FadingKind::Rician => "rician",
+            FadingKind::Tdl => "tdl",
+        }
+    }
+
+    /// Flat (frequency-nonselective) fading: one α per antenna for all subcarriers.
+    pub fn is_flat(self) -> bool {
+        self != FadingKind::Tdl
+    }
+}
+
+/// The tapped-delay-line profiles of TR 38.901 Tables 7.7.2-1 to 7.7.2-5 (TDL.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum TdlProfile {
+    /// TDL-A, NLOS, 23 taps.
+    #[serde(rename = "A", alias = "a")]
+    A,
+    /// TDL-B, NLOS, 23 taps.
+    #[serde(rename = "B", alias = "b")]
+    B,
+    /// TDL-C, NLOS, 24 taps.
+    #[serde(rename = "C", alias = "c")]
+    C,
+    /// TDL-D, LOS (first tap specular, K = 13.3 dB), 13 taps.
+    #[serde(rename = "D", alias = "d")]
+    D,
+    /// TDL-E, LOS (first tap specular, K = 22 dB), 14 taps.
+    #[serde(rename = "E", alias = "e")]
+    E,
+}
+
+impl TdlProfile {
+    /// The profile's letter, as in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            TdlProfile::A => "A",
+            TdlProfile::B => "B",
+            TdlProfile::C => "C",
+            TdlProfile::D => "D",
+            TdlProfile::E => "E",
         }
     }
 }
@@ -190,11 +232,22 @@ pub struct ChannelParams {
     pub rician_k: f64,
     /// M, receive antennas per AP; fading is independent across antennas. Paper: 1 (Figs. 3, 5).
     pub antennas: u32,
+    /// TDL profile of `fading = "tdl"` (TR 38.901 Section 7.7.2).
+    pub tdl_profile: TdlProfile,
+    /// RMS delay spread DS of `fading = "tdl"`, ns: tap delays are the profile's normalised
+    /// delays × DS (TR 38.901 Section 7.7.3; 10 ns very short, 30 ns short, 100 ns nominal).
+    pub delay_spread_ns: f64,
 }
 
 impl Default for ChannelParams {
     fn default() -> Self {
-        ChannelParams { fading: FadingKind::Awgn, rician_k: 7.0, antennas: 1 }
+        ChannelParams {
+            fading: FadingKind::Awgn,
+            rician_k: 7.0,
+            antennas: 1,
+            tdl_profile: TdlProfile::A,
+            delay_spread_ns: 30.0,
+        }
     }
 }
 
@@ -313,20 +366,107 @@ pub enum Sampler {
     PerRe,
 }
 
-/// RSS measurement (eqs. 4-5).
+/// Which measurement of the echo the ranges come from (BEYOND.md §3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ranging {
+    /// Received signal strength, eqs. (4)-(5) (the paper's).
+    Rss,
+    /// Time of arrival: the ML delay of the per-subcarrier echo, d̂ = c·τ̂/2.
+    Toa,
+    /// Both from the same pilots, fused per AP by their variances.
+    Hybrid,
+}
+
+impl Ranging {
+    /// Lower-case name, as in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Ranging::Rss => "rss",
+            Ranging::Toa => "toa",
+            Ranging::Hybrid => "hybrid",
+        }
+    }
+
+    /// The ranging measures a delay (ToA or hybrid).
+    pub fn uses_toa(self) -> bool {
+        self != Ranging::Rss
+    }
+}
+
+/// Where an AP's pilot REs sit on the carrier (BEYOND.md §1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PilotKind {
+    /// r whole RBs side by side: 12·r subcarriers × 14 symbols (the paper's).
+    Contiguous,
+    /// R/L subcarriers spread evenly over the carrier, L symbols each (NR PRS-like comb).
+    Comb,
+}
+
+/// How the delay is taken from the delay spectrum Λ(τ) (BEYOND.md §3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ToaEstimatorKind {
+    /// The maximum of Λ: the ML delay under flat fading.
+    Peak,
+    /// The earliest peak of Λ within [`SensingParams::first_path_threshold_db`] of its
+    /// maximum (the usual remedy against the later, stronger paths of multipath).
+    FirstPath,
+}
+
+/// Correction of the fading bias of RSS ranges (BEYOND.md §4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BiasCorrection {
+    /// Eq. (5) as it is.
+    None,
+    /// d̂ / E[G^(−1/4)]: removes the mean of the noise-free fading error d̂ = d·G^(−1/4).
+    /// Assumes the edge server knows the fading law and M (it applies the correction).
+    FadingMean,
+}
+
+/// Ranging measurement (eqs. 4-5; BEYOND.md §1-4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SensingParams {
-    /// Sampler of the received energy.
+    /// Sampler of the received energy (RSS) and of the per-subcarrier echo (ToA).
     pub sampler: Sampler,
     /// A noise-dominated estimate P̂ ≤ 0 is floored to this fraction of σ² (and counted), so
     /// that eq. (5) gives a large but finite range. MODEL.md: a tiny positive power.
     pub rss_floor_rel_noise: f64,
+    /// Which measurement the ranges come from. Paper: RSS.
+    pub ranging: Ranging,
+    /// Layout of an AP's R = 168·r pilot REs. Paper: whole RBs (contiguous).
+    pub pilots: PilotKind,
+    /// L, pilot symbols per subcarrier of a comb (1, 2, 4, 7 or 14; L must divide the REs of
+    /// an RB). A comb of r RBs has 168·r/L subcarriers.
+    pub comb_symbols: u32,
+    /// Delay estimator of ToA ranging.
+    pub toa_estimator: ToaEstimatorKind,
+    /// The first-path estimator's threshold below the maximum of Λ, dB. Keep it below the
+    /// 13.3 dB sidelobes of the pilots' rectangular window, or it can take a sidelobe.
+    pub first_path_threshold_db: f64,
+    /// Oversampling of the delay search: the FFT has at least this many points per pilot
+    /// subcarrier (a power of two), before the refinement.
+    pub toa_oversampling: u32,
+    /// Correction of the RSS ranges for the fading bias.
+    pub bias_correction: BiasCorrection,
 }
 
 impl Default for SensingParams {
     fn default() -> Self {
-        SensingParams { sampler: Sampler::Exact, rss_floor_rel_noise: 1e-6 }
+        SensingParams {
+            sampler: Sampler::Exact,
+            rss_floor_rel_noise: 1e-6,
+            ranging: Ranging::Rss,
+            pilots: PilotKind::Contiguous,
+            comb_symbols: 1,
+            toa_estimator: ToaEstimatorKind::Peak,
+            first_path_threshold_db: 10.0,
+            toa_oversampling: 2,
+            bias_correction: BiasCorrection::None,
+        }
     }
 }
 
@@ -376,6 +516,29 @@ pub enum StartKind {
     Previous,
 }
 
+/// Which reports the WLS of P2 fuses (BEYOND.md §5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fuse {
+    /// The reports of the latest subset only (Algorithm 1).
+    Latest,
+    /// Every report of the trial so far, each with its own weight.
+    All,
+}
+
+/// The variances behind the WLS and WGDOP weights (eqs. 12, 14; BEYOND.md §4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WeightsKind {
+    /// The noise-only eCRLB of the ranging at the estimated range (∝ d⁶ for RSS, the paper's;
+    /// ∝ d⁴ for ToA).
+    Paper,
+    /// RSS: c_M·d² + eCRLB(d), with c_M the variance of d̂/d that the fading causes; ToA: the
+    /// bound at the echo power the AP measured. Assumes the edge server knows the fading law
+    /// and M.
+    FadingAware,
+}
+
 /// Gauss-Newton WLS (P2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -396,6 +559,10 @@ pub struct EstimatorParams {
     pub line_search: bool,
     /// Relative determinant threshold below which a Gauss-Newton step is singular.
     pub singular_rel_tol: f64,
+    /// Which reports are fused. Paper: the latest subset's.
+    pub fuse: Fuse,
+    /// Which variances weigh the reports (WLS) and the candidates (WGDOP). Paper: eCRLB.
+    pub weights: WeightsKind,
 }
 
 impl Default for EstimatorParams {
@@ -408,6 +575,8 @@ impl Default for EstimatorParams {
             clip_to_area: true,
             line_search: true,
             singular_rel_tol: 1e-14,
+            fuse: Fuse::Latest,
+            weights: WeightsKind::Paper,
         }
     }
 }
@@ -452,6 +621,14 @@ impl Scenario {
         let c = &self.channel;
         check::non_negative("channel.rician_k", c.rician_k)?;
         check::within("channel.antennas", c.antennas as u64, 1, 1_000_000)?;
+        check::positive("channel.delay_spread_ns", c.delay_spread_ns)?;
+        if c.delay_spread_ns > MAX_DELAY_SPREAD_NS {
+            return Err(Error::invalid(
+                "channel.delay_spread_ns",
+                c.delay_spread_ns,
+                format!("must not exceed {MAX_DELAY_SPREAD_NS} ns (TR 38.901 lists 10 to 1000 ns)"),
+            ));
+        }
 
         self.frame.validate()?;
         let grid_bw = self.frame.n_rb as f64 * self.frame.subcarriers_per_rb as f64 * r.subcarrier_spacing_hz;
@@ -466,7 +643,25 @@ impl Scenario {
             ));
         }
 
-        check::positive("sensing.rss_floor_rel_noise", self.sensing.rss_floor_rel_noise)?;
+        let sn = &self.sensing;
+        check::positive("sensing.rss_floor_rel_noise", sn.rss_floor_rel_noise)?;
+        check::within("sensing.comb_symbols", sn.comb_symbols as u64, 1, self.frame.symbols_per_rb as u64)?;
+        if sn.pilots == PilotKind::Comb && !self.frame.res_per_rb().is_multiple_of(sn.comb_symbols) {
+            return Err(Error::invalid(
+                "sensing.comb_symbols",
+                sn.comb_symbols,
+                format!("L must divide the R = {} REs of an RB", self.frame.res_per_rb()),
+            ));
+        }
+        check::positive("sensing.first_path_threshold_db", sn.first_path_threshold_db)?;
+        if sn.first_path_threshold_db > 60.0 {
+            return Err(Error::invalid(
+                "sensing.first_path_threshold_db",
+                sn.first_path_threshold_db,
+                "must not exceed 60 dB",
+            ));
+        }
+        check::within("sensing.toa_oversampling", sn.toa_oversampling as u64, 1, 64)?;
 
         let s = &self.selection;
         check::at_least("selection.k", s.k as u64, 3)?;
@@ -497,9 +692,86 @@ impl Scenario {
         check::within("estimator.max_iterations", e.max_iterations as u64, 1, 100_000)?;
         check::positive("estimator.tolerance_m", e.tolerance_m)?;
         check::unit_open("estimator.singular_rel_tol", e.singular_rel_tol)?;
+        self.validate_pilots(1)
+    }
+
+    /// Checks the pilot layout of APs with `rbs` RBs each: it exists and fits the carrier
+    /// (with K APs on disjoint REs), and a tapped delay line's taps stay within its
+    /// unambiguous delay. Errors name the parameter.
+    pub fn validate_pilots(&self, rbs: u32) -> Result<()> {
+        let layout = crate::pilots::PilotLayout::of(self, rbs)?;
+        let k = self.selection.k as u64;
+        if self.sensing.pilots == PilotKind::Comb && layout.capacity(&self.frame) < k {
+            return Err(Error::invalid(
+                "sensing.comb_symbols",
+                self.sensing.comb_symbols,
+                format!(
+                    "the comb of {} subcarriers × {} symbols ({rbs} RB(s) per AP) has room for {} APs on disjoint REs, \
+                     fewer than K = {k}",
+                    layout.subcarriers,
+                    layout.symbols,
+                    layout.capacity(&self.frame)
+                ),
+            ));
+        }
+        if self.channel.fading == FadingKind::Tdl {
+            let c = &self.channel;
+            let reach = crate::channel::tdl::max_normalised_delay(c.tdl_profile) * c.delay_spread_ns * 1e-9;
+            let period = layout.unambiguous_delay_s();
+            if reach >= period {
+                return Err(Error::invalid(
+                    "channel.delay_spread_ns",
+                    c.delay_spread_ns,
+                    format!(
+                        "the taps of TDL-{} reach {:.1} ns, beyond the {:.1} ns unambiguous delay of the pilots \
+                         ({} RB(s) per AP): the multipath would alias",
+                        c.tdl_profile.name(),
+                        reach * 1e9,
+                        period * 1e9,
+                        rbs
+                    ),
+                ));
+            }
+        }
         Ok(())
     }
+
+    /// Legal but questionable settings, for the user to see (the library prints nothing): a
+    /// ToA unambiguous range shorter than the area diagonal (ranges wrap around), a first-path
+    /// threshold above the pilots' 13.3 dB sidelobes.
+    pub fn warnings(&self, rbs: &[u32]) -> Vec<String> {
+        let mut out = Vec::new();
+        if !self.sensing.ranging.uses_toa() {
+            return out;
+        }
+        let diagonal = self.deployment.area_width_m.hypot(self.deployment.area_height_m);
+        for &r in rbs {
+            if let Ok(layout) = crate::pilots::PilotLayout::of(self, r) {
+                let range = layout.unambiguous_range_m();
+                if range < diagonal {
+                    out.push(format!(
+                        "sensing.pilots: the unambiguous range of the pilots ({r} RB(s) per AP, {} subcarriers {} apart) \
+                         is {range:.1} m, shorter than the {diagonal:.1} m diagonal of the area: ToA ranges beyond it wrap around",
+                        layout.subcarriers, layout.spacing
+                    ));
+                }
+            }
+        }
+        if self.sensing.toa_estimator == ToaEstimatorKind::FirstPath
+            && self.sensing.first_path_threshold_db >= 13.0
+        {
+            out.push(format!(
+                "sensing.first_path_threshold_db = {}: at 13 dB or more below the maximum the first-path estimator \
+                 can take a sidelobe (13.3 dB for the pilots' rectangular window) for a path",
+                self.sensing.first_path_threshold_db
+            ));
+        }
+        out
+    }
 }
+
+/// Largest RMS delay spread accepted, ns.
+pub const MAX_DELAY_SPREAD_NS: f64 = 100_000.0;
 
 /// Largest J_max accepted.
 pub const MAX_ITERATIONS: u32 = 100_000;

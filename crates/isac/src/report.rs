@@ -4,6 +4,7 @@
 //! the world answers with one [`RangeReport`] per sensing subnetwork. Anything that produces
 //! reports — the simulator, or a file of real measurements — implements [`RangeSource`].
 
+use crate::error::Result;
 use serde::{Deserialize, Serialize};
 
 /// The edge server's configuration of one sensing iteration.
@@ -15,22 +16,44 @@ pub struct SensingPlan {
     pub rbs_per_ap: u32,
 }
 
-/// One subnetwork's range measurement, eq. (5).
+/// One subnetwork's range measurement: the RSS range of eq. (5) and, when the AP also
+/// measured the delay of its echo (ToA or hybrid ranging, BEYOND.md §3), the ToA range.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RangeReport {
     /// Index n of the reporting subnetwork.
     pub ap: usize,
-    /// d̂_n, estimated range, m.
+    /// d̂_n, the RSS range estimate of eq. (5), m.
     pub range_m: f64,
     /// M·R_n: received samples behind the estimate (antennas × pilot REs). The WLS weights
     /// 1/CRLB~ of eq. (14) scale with it.
     pub samples: u64,
     /// The RSS estimate was noise-dominated (P̂ ≤ 0) and was floored.
     pub floored: bool,
+    /// The ToA range from the same pilots, when measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub toa: Option<ToaReport>,
+}
+
+impl RangeReport {
+    /// An RSS report (the paper's): range `range_m` (m) from `samples` = M·R_n samples.
+    pub fn rss(ap: usize, range_m: f64, samples: u64) -> Self {
+        RangeReport { ap, range_m, samples, floored: false, toa: None }
+    }
+}
+
+/// A time-of-arrival range (BEYOND.md §3) and what the edge server needs to weigh it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ToaReport {
+    /// d̂ = c·τ̂/2, m.
+    pub range_m: f64,
+    /// β = √(S_f / R), the RMS bandwidth of the pilots, Hz: the ToA bound is
+    /// c²σ²/(32π² a² M R β²).
+    pub rms_bandwidth_hz: f64,
 }
 
 /// A producer of range reports: the simulated world, or recorded measurements.
 pub trait RangeSource {
-    /// Carries out `plan` and appends one report per sensing subnetwork to `out`.
-    fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<RangeReport>);
+    /// Carries out `plan` and appends one report per sensing subnetwork to `out`; an error
+    /// when the plan cannot be carried out (e.g. a pilot layout the carrier cannot hold).
+    fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<RangeReport>) -> Result<()>;
 }

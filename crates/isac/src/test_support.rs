@@ -14,3 +14,25 @@ pub fn proptest_config(cases: u32) -> Config {
         ..Config::default()
     }
 }
+
+/// Two-sample Kolmogorov-Smirnov statistic sup |F_a − F_b|.
+pub fn ks_two_sample(mut a: Vec<f64>, mut b: Vec<f64>) -> f64 {
+    a.sort_by(f64::total_cmp);
+    b.sort_by(f64::total_cmp);
+    let (mut i, mut j, mut d) = (0usize, 0usize, 0f64);
+    while i < a.len() && j < b.len() {
+        if a[i] <= b[j] {
+            i += 1;
+        } else {
+            j += 1;
+        }
+        d = d.max((i as f64 / a.len() as f64 - j as f64 / b.len() as f64).abs());
+    }
+    d
+}
+
+/// The critical value of the two-sample KS statistic at level α = 0.001 for samples of `n`
+/// and `m`: 1.95·√((n + m)/(n m)).
+pub fn ks_two_sample_critical(n: usize, m: usize) -> f64 {
+    1.95 * ((n + m) as f64 / (n as f64 * m as f64)).sqrt()
+}

@@ -1,4 +1,7 @@
-//! Unit conversions: dB, dBm, watts and thermal noise.
+//! Unit conversions: dB, dBm, watts and thermal noise; the speed of light.
+
+/// c, the speed of light in vacuum, m/s.
+pub const SPEED_OF_LIGHT: f64 = 299_792_458.0;
 
 /// Converts a power ratio in dB to linear scale.
 pub fn db_to_linear(db: f64) -> f64 {

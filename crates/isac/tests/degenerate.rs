@@ -15,6 +15,7 @@ use isac::montecarlo::{PointSpec, RunConfig, run_point};
 use isac::params::{FadingKind, Scenario};
 use isac::selection::{Candidates, selector};
 use isac::sensing::{Sensor, SimulatedWorld};
+use isac::weights::WeightModel;
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -54,9 +55,9 @@ fn check_run(
         selector: selector(scenario.selection.selector),
         full_rank_tol: scenario.selection.full_rank_rel_tol,
         estimator: &estimator,
+        weights: WeightModel::new(scenario).unwrap(),
     };
-    let mut world =
-        SimulatedWorld { deployment: d, sensor: &sensor, rng: Xoshiro256PlusPlus::seed_from_u64(seed) };
+    let mut world = SimulatedWorld::new(d, &sensor, Xoshiro256PlusPlus::seed_from_u64(seed));
     match server.run(method, j_max, &mut world, &mut Xoshiro256PlusPlus::seed_from_u64(seed + 1), true) {
         Ok(o) => {
             prop_assert!(o.estimate.is_finite(), "non-finite estimate {:?}", o.estimate);
@@ -130,9 +131,9 @@ fn all_aps_collinear_is_a_typed_error() {
         selector: selector(s.selection.selector),
         full_rank_tol: 1e-12,
         estimator: &estimator,
+        weights: WeightModel::paper(),
     };
-    let mut world =
-        SimulatedWorld { deployment: &d, sensor: &sensor, rng: Xoshiro256PlusPlus::seed_from_u64(1) };
+    let mut world = SimulatedWorld::new(&d, &sensor, Xoshiro256PlusPlus::seed_from_u64(1));
     let r = server.run(&Method::proposed(1), 5, &mut world, &mut Xoshiro256PlusPlus::seed_from_u64(2), false);
     assert!(matches!(r, Err(Error::NoFeasibleSubset(_))), "{r:?}");
 }

@@ -269,10 +269,7 @@ mod estimator_exactness {
     use proptest::prelude::*;
 
     fn exact_reports(aps: &[Point], target: Point) -> Vec<RangeReport> {
-        aps.iter()
-            .enumerate()
-            .map(|(ap, s)| RangeReport { ap, range_m: s.distance(target), samples: 168, floored: false })
-            .collect()
+        aps.iter().enumerate().map(|(ap, s)| RangeReport::rss(ap, s.distance(target), 168)).collect()
     }
 
     /// Smallest angle of the triangle, degrees.

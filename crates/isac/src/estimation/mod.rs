@@ -116,30 +116,38 @@ impl WlsEstimator {
         WlsEstimator { params, area }
     }
 
-    /// Weighted observations from range reports (eq. 14's weights `∝ R_n / d̂_n⁶`).
+    /// Weighted observations from RSS range reports (eq. 14's weights `∝ R_n / d̂_n⁶`, the
+    /// paper's; [`crate::weights::WeightModel::observations`] for the other rangings).
     pub fn observations(aps: &[Point], reports: &[RangeReport], out: &mut Vec<Observation>) -> Result<()> {
         out.clear();
         for r in reports {
-            let Some(&anchor) = aps.get(r.ap) else {
-                return Err(Error::InvalidReport(format!(
-                    "report names subnetwork {} but only {} are known",
-                    r.ap,
-                    aps.len()
-                )));
-            };
-            if !(r.range_m.is_finite() && r.range_m > 0.0) {
-                return Err(Error::InvalidReport(format!(
-                    "subnetwork {}: range {} m is not a finite positive number",
-                    r.ap, r.range_m
-                )));
-            }
-            if r.samples == 0 {
-                return Err(Error::InvalidReport(format!("subnetwork {}: zero samples", r.ap)));
-            }
+            let anchor = Self::check_report(aps, r)?;
             out.push(Observation { anchor, range: r.range_m, weight: r.samples as f64 / r.range_m.powi(6) });
         }
         normalise_weights(out, reports);
         Ok(())
+    }
+
+    /// The position of the subnetwork that sent `r`, after checking that `r` names a known
+    /// subnetwork, has a finite positive RSS range and at least one sample.
+    pub fn check_report(aps: &[Point], r: &RangeReport) -> Result<Point> {
+        let Some(&anchor) = aps.get(r.ap) else {
+            return Err(Error::InvalidReport(format!(
+                "report names subnetwork {} but only {} are known",
+                r.ap,
+                aps.len()
+            )));
+        };
+        if !(r.range_m.is_finite() && r.range_m > 0.0) {
+            return Err(Error::InvalidReport(format!(
+                "subnetwork {}: range {} m is not a finite positive number",
+                r.ap, r.range_m
+            )));
+        }
+        if r.samples == 0 {
+            return Err(Error::InvalidReport(format!("subnetwork {}: zero samples", r.ap)));
+        }
+        Ok(anchor)
     }
 
     /// Solves P2 for `reports` from subnetworks at `aps`; `previous` is the last estimate.
@@ -405,10 +413,7 @@ mod tests {
     use super::*;
 
     fn exact_reports(aps: &[Point], target: Point) -> Vec<RangeReport> {
-        aps.iter()
-            .enumerate()
-            .map(|(ap, &s)| RangeReport { ap, range_m: s.distance(target), samples: 168, floored: false })
-            .collect()
+        aps.iter().enumerate().map(|(ap, &s)| RangeReport::rss(ap, s.distance(target), 168)).collect()
     }
 
     fn estimator() -> WlsEstimator {

@@ -15,15 +15,17 @@
 pub mod seeding;
 pub mod stats;
 
-use crate::bounds::position_error_bound;
+use crate::bounds::{crlb_range, position_error_bound, position_error_bound_with};
 use crate::deployment::{Deployment, drop_users};
 use crate::edge_server::{Diagnostics, EdgeServer, Method, Outcome, Session};
 use crate::error::{Error, Result};
 use crate::estimation::WlsEstimator;
 use crate::frame::{downlink_sum_rate, rbs_per_iteration, throughput_loss};
-use crate::params::Scenario;
+use crate::params::{Ranging, Scenario};
+use crate::pilots::PilotLayout;
 use crate::selection::selector;
-use crate::sensing::{Sensor, SimulatedWorld};
+use crate::sensing::{OccasionEvents, Sensor, SimulatedWorld};
+use crate::weights::WeightModel;
 use rayon::prelude::*;
 use seeding::{Purpose, trial_rng};
 use serde::{Deserialize, Serialize};
@@ -71,7 +73,9 @@ impl PointSpec {
         Ok(self.j_values.clone())
     }
 
-    /// Checks the scenario, the methods and the budgets.
+    /// Checks the scenario, the methods and the budgets, and the pilot layout of every RB
+    /// count the methods give an AP (it must fit the carrier, and the multipath its
+    /// unambiguous delay).
     pub fn validate(&self) -> Result<()> {
         self.scenario.validate()?;
         if self.methods.is_empty() {
@@ -82,7 +86,22 @@ impl PointSpec {
         for m in &self.methods {
             m.validate(self.scenario.selection.k, available)?;
         }
-        self.budgets().map(|_| ())
+        for rbs in self.rbs_per_ap()? {
+            self.scenario.validate_pilots(rbs)?;
+        }
+        WeightModel::new(&self.scenario)?;
+        Ok(())
+    }
+
+    /// The RBs per AP of every sensing occasion the point's methods and budgets give, sorted,
+    /// without repeats.
+    pub fn rbs_per_ap(&self) -> Result<Vec<u32>> {
+        let budgets = self.budgets()?;
+        let mut rbs: Vec<u32> =
+            self.methods.iter().flat_map(|m| budgets.iter().map(move |&j| m.rbs_per_occasion(j))).collect();
+        rbs.sort_unstable();
+        rbs.dedup();
+        Ok(rbs)
     }
 }
 
@@ -190,6 +209,7 @@ pub struct PointRunner<'a> {
     labels: Vec<String>,
     sensor: Sensor,
     estimator: WlsEstimator,
+    weights: WeightModel,
     seed: u64,
     stream: u64,
 }
@@ -204,6 +224,7 @@ impl<'a> PointRunner<'a> {
             labels: spec.methods.iter().map(|m| m.label.clone()).collect(),
             sensor: Sensor::new(&spec.scenario),
             estimator: WlsEstimator::new(spec.scenario.estimator.clone(), spec.scenario.deployment.area()),
+            weights: WeightModel::new(&spec.scenario)?,
             seed,
             stream,
         })
@@ -236,6 +257,7 @@ impl<'a> PointRunner<'a> {
             selector: selector(s.selection.selector),
             full_rank_tol: s.selection.full_rank_rel_tol,
             estimator: &self.estimator,
+            weights: self.weights,
         }
     }
 
@@ -249,9 +271,16 @@ impl<'a> PointRunner<'a> {
         j_max: u32,
         record: bool,
     ) -> Result<Outcome> {
-        let mut world =
-            SimulatedWorld { deployment, sensor: &self.sensor, rng: self.key(trial, Purpose::World) };
-        self.server(deployment).run(method, j_max, &mut world, &mut self.key(trial, Purpose::Server), record)
+        let mut world = SimulatedWorld::new(deployment, &self.sensor, self.key(trial, Purpose::World));
+        let mut outcome = self.server(deployment).run(
+            method,
+            j_max,
+            &mut world,
+            &mut self.key(trial, Purpose::Server),
+            record,
+        )?;
+        add_world_events(&mut outcome, &world.events);
+        Ok(outcome)
     }
 
     /// The deployment of trial `trial` and the recorded run of method `method` (an index into
@@ -362,10 +391,8 @@ impl<'a> PointRunner<'a> {
         let mut worlds: Vec<SimulatedWorld<'_, seeding::TrialRng>> = trials
             .iter()
             .zip(deployments)
-            .map(|(&t, deployment)| SimulatedWorld {
-                deployment,
-                sensor: &self.sensor,
-                rng: self.key(t, Purpose::World),
+            .map(|(&t, deployment)| {
+                SimulatedWorld::new(deployment, &self.sensor, self.key(t, Purpose::World))
             })
             .collect();
         let mut rngs: Vec<seeding::TrialRng> = trials.iter().map(|&t| self.key(t, Purpose::Server)).collect();
@@ -406,16 +433,46 @@ impl<'a> PointRunner<'a> {
                 }
             }
         }
-        sessions.into_iter().map(|session| session.map(Session::finish)).collect()
+        sessions
+            .into_iter()
+            .zip(&worlds)
+            .map(|(session, world)| {
+                session.map(|s| {
+                    let mut outcome = s.finish();
+                    add_world_events(&mut outcome, &world.events);
+                    outcome
+                })
+            })
+            .collect()
     }
 
-    /// PEB of the last subset the run sensed, at the true target, with its samples.
+    /// PEB of the last subset the run sensed, at the true target, with its samples: the
+    /// noise-only bound of the point's ranging (the complex-noise RSS bound, the ToA bound of
+    /// the pilot layout, or both for hybrid ranging).
     fn peb(&self, d: &Deployment, o: &Outcome, method: &Method, j: u32) -> f64 {
         let Some(last) = o.steps.last() else { return 0.0 };
         let aps: Vec<_> = last.subset.iter().map(|&n| d.aps[n]).collect();
-        let samples =
-            self.sensor.antennas as u64 * self.sensor.res_per_rb as u64 * method.rbs_per_occasion(j) as u64;
-        position_error_bound(&self.sensor.link, &aps, d.target, samples).unwrap_or(0.0)
+        let rbs = method.rbs_per_occasion(j);
+        let samples = self.sensor.antennas as u64 * self.sensor.res_per_rb as u64 * rbs as u64;
+        let link = &self.sensor.link;
+        let ranging = self.spec.scenario.sensing.ranging;
+        if ranging == Ranging::Rss {
+            return position_error_bound(link, &aps, d.target, samples).unwrap_or(0.0);
+        }
+        // the layout was validated for every occasion of the point
+        let Ok(layout) = PilotLayout::of(&self.spec.scenario, rbs) else { return 0.0 };
+        let beta = layout.rms_bandwidth_hz();
+        position_error_bound_with(&aps, d.target, |r| crlb_range(ranging, link, r, samples, beta))
+            .unwrap_or(0.0)
+    }
+}
+
+/// Adds the world's truth-based counts of each sensing occasion to the step it belongs to
+/// (so that truncated outcomes keep exactly their own) and to the run's total.
+fn add_world_events(outcome: &mut Outcome, events: &[OccasionEvents]) {
+    for (step, e) in outcome.steps.iter_mut().zip(events) {
+        step.diagnostics.toa_outliers += e.toa_outliers;
+        outcome.diagnostics.toa_outliers += e.toa_outliers;
     }
 }
 

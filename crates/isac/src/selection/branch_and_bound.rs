@@ -285,7 +285,7 @@ mod tests {
         ) {
             let n = w.len();
             let len = 1 + len_seed.index(n);
-            let c = Candidates { ux: vec![0.0; n], uy: vec![0.0; n], w, reference_d6: 1.0 };
+            let c = Candidates { ux: vec![0.0; n], uy: vec![0.0; n], w, reference_d6: 1.0, reference_variance: 0.0 };
             let mut all: Vec<usize> = (0..n).collect();
             all.sort_by(|&a, &b| if before(&c, a, b) { Ordering::Less } else if before(&c, b, a) { Ordering::Greater } else { Ordering::Equal });
             let mut got = Vec::new();

@@ -43,6 +43,9 @@ pub struct Candidates {
     pub uy: Vec<f64>,
     /// d_min⁶, m⁶: converts relative WGDOP² to physical units (see [`Candidates::wgdop_m`]).
     pub reference_d6: f64,
+    /// With weights from a variance model ([`Candidates::update_with`]): the smallest variance,
+    /// m², so that WGDOP² = `reference_variance` × the relative score; 0 otherwise.
+    pub reference_variance: f64,
 }
 
 impl Candidates {
@@ -83,6 +86,53 @@ impl Candidates {
             },
         );
         self.reference_d6 = if d2_min.is_finite() { d2_min.powi(3) } else { 0.0 };
+        self.reference_variance = 0.0;
+    }
+
+    /// The terms with the weights of any variance model: `w_n = 1/variance(d̃_n)` divided by the
+    /// largest (0 for candidates nearer than [`MIN_RANGE_M`], which have no direction, and for
+    /// a variance that is not a finite positive number). The ToA and hybrid rangings and the
+    /// fading-aware weights select with these ([`crate::weights::WeightModel::candidates`]).
+    pub fn update_with(&mut self, aps: &[Point], estimate: Point, variance: impl Fn(f64) -> f64) {
+        let n = aps.len();
+        self.w.resize(n, 0.0);
+        self.ux.resize(n, 0.0);
+        self.uy.resize(n, 0.0);
+        let mut w_max = 0.0f64;
+        for (i, s) in aps.iter().enumerate() {
+            let v = estimate - *s;
+            let d2 = v.norm_sq();
+            let (mut w, mut ux, mut uy) = (0.0, 0.0, 0.0);
+            if d2 >= MIN_RANGE_M * MIN_RANGE_M && d2.is_finite() {
+                let d = d2.sqrt();
+                let inv = 1.0 / d;
+                (ux, uy) = (v.x * inv, v.y * inv);
+                let var = variance(d);
+                if var.is_finite() && var > 0.0 {
+                    w = 1.0 / var;
+                }
+            }
+            self.w[i] = w;
+            self.ux[i] = ux;
+            self.uy[i] = uy;
+            w_max = w_max.max(w);
+        }
+        if w_max > 0.0 && w_max.is_finite() {
+            for w in &mut self.w {
+                *w /= w_max;
+            }
+            self.reference_variance = 1.0 / w_max;
+        } else {
+            self.w.fill(0.0);
+            self.reference_variance = 0.0;
+        }
+        self.reference_d6 = 0.0;
+    }
+
+    /// Physical WGDOP, m, of a relative score `wgdop_sq_rel` of terms from
+    /// [`Candidates::update_with`].
+    pub fn wgdop_from_variances_m(&self, wgdop_sq_rel: f64) -> f64 {
+        (self.reference_variance * wgdop_sq_rel).sqrt()
     }
 
     /// N, the number of candidates.
@@ -247,6 +297,7 @@ mod tests {
             *w = if w.is_finite() { (d2_min / *w).powi(3) } else { 0.0 };
         }
         c.reference_d6 = if d2_min.is_finite() { d2_min.powi(3) } else { 0.0 };
+        c.reference_variance = 0.0;
         c
     }
 

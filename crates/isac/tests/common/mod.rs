@@ -1,6 +1,10 @@
-//! Shared by the integration tests: the unit tests' property-test configuration.
+//! Shared by the integration tests: the unit tests' property-test configuration and
+//! two-sample Kolmogorov-Smirnov statistic.
 
+// each test binary uses its own part of it
+#[allow(dead_code)]
 #[path = "../../src/test_support.rs"]
 mod test_support;
 
-pub use test_support::proptest_config;
+#[allow(unused_imports)]
+pub use test_support::{ks_two_sample, ks_two_sample_critical, proptest_config};

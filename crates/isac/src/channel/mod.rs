@@ -3,6 +3,10 @@
 //!
 //! Fading is **block fading** (MODEL.md): one α per (AP, antenna), constant over the REs of
 //! one sensing occasion, independent across antennas, redrawn at every sensing iteration.
+//! The frequency-selective channel of BEYOND.md §2 is a tapped delay line of [`tdl`], drawn by
+//! the per-subcarrier echo ([`crate::sensing::echo`]).
+
+pub mod tdl;
 
 use crate::params::{ChannelParams, FadingKind};
 use rand::{Rng, RngExt};
@@ -69,12 +73,18 @@ pub enum Fading {
 }
 
 impl Fading {
-    /// The model selected by the channel parameters.
+    /// The model selected by the channel parameters. A tapped delay line has no flat model: its
+    /// echo is drawn per subcarrier ([`crate::sensing::echo`]); here it maps to Rayleigh, the
+    /// law of its power gain at one frequency when it has no specular tap (not used by the
+    /// simulator, which draws every report of a frequency-selective channel per subcarrier).
     pub fn from_params(p: &ChannelParams) -> Self {
         match p.fading {
             FadingKind::Awgn => Fading::Awgn,
             FadingKind::Rayleigh => Fading::Rayleigh,
             FadingKind::Rician => Fading::Rician { k_factor: p.rician_k },
+            // frequency-selective: the per-subcarrier echo draws the taps; a flat draw of the
+            // whole band has unit power gain on average
+            FadingKind::Tdl => Fading::Rayleigh,
         }
     }
 

@@ -1,0 +1,216 @@
+//! The per-subcarrier echo (BEYOND.md §2), the measurement behind ToA ranging.
+//!
+//! On pilot subcarrier k (offset f_k from the carrier centre), symbol l and antenna m, with a
+//! known unit-modulus pilot x, `y·x* = a·β_m(f_k)·e^{−j2π f_k τ} + z` with τ = 2d/c (the
+//! monostatic round trip), a the echo amplitude of eq. (3) and z ~ CN(0, σ²). The channel is
+//! constant over the L symbols of one subcarrier, so `Y_{m,k} = Σ_l y x*` is a sufficient
+//! statistic: `L·a·β_m(f_k)·e^{−j2π f_k τ} + CN(0, L σ²)`.
+//!
+//! - **Flat fading** (the paper's, [`EchoChannel::Flat`]): β_m(f) = α_m, one draw per
+//!   antenna and occasion.
+//! - **Frequency-selective** ([`EchoChannel::Tdl`]): β_m(f) = Σ_i g_{m,i} e^{−j2π f τ_i}, a
+//!   TR 38.901 tapped delay line with τ_1 = 0 the direct echo, g_{m,i} ~ CN(0, p_i) (a LOS tap:
+//!   √p_i with a uniform phase), independent across antennas, redrawn every occasion.
+//!
+//! [`sample_exact`] draws Y directly (exact in distribution, O(M·n) for n pilot subcarriers),
+//! together with the energy Σ|y|² that RSS needs: `Σ|y|² = Σ_{m,k} |Y_{m,k}|²/L + σ²·Γ(M n (L−1))`
+//! (the energy orthogonal to the per-subcarrier sums is noise only, and independent of them).
+//! [`sample_per_re`] draws every RE with random QPSK pilots: the reference, O(M·R).
+
+use crate::channel::tdl::Tap;
+use crate::channel::{Fading, complex_gaussian, gamma_unit};
+use crate::pilots::PilotLayout;
+use rand::{Rng, RngExt};
+use rustfft::num_complex::Complex64;
+use std::f64::consts::{FRAC_1_SQRT_2, TAU};
+
+/// The channel of the echo across the pilot subcarriers.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EchoChannel {
+    /// β_m(f) = α_m on every subcarrier.
+    Flat(Fading),
+    /// β_m(f) = Σ_i g_{m,i} e^{−j2π f τ_i}: the taps of a scaled, normalised profile.
+    Tdl(Vec<Tap>),
+}
+
+/// What sampling the echo of one layout needs, computed once: the pilot frequencies and, for a
+/// tapped delay line, the taps' phases on them.
+#[derive(Debug, Clone)]
+pub struct PilotTables {
+    /// The layout.
+    pub layout: PilotLayout,
+    /// f_i, Hz.
+    pub frequencies_hz: Vec<f64>,
+    /// `e^{−j2π f_i τ_t}` for tap t (row) and subcarrier i (column); empty for flat fading.
+    tap_phases: Vec<Complex64>,
+}
+
+impl PilotTables {
+    /// The tables of `layout` for `channel`.
+    pub fn new(layout: PilotLayout, channel: &EchoChannel) -> Self {
+        let frequencies_hz: Vec<f64> = (0..layout.subcarriers).map(|i| layout.frequency_hz(i)).collect();
+        let tap_phases = match channel {
+            EchoChannel::Flat(_) => Vec::new(),
+            EchoChannel::Tdl(taps) => taps
+                .iter()
+                .flat_map(|t| {
+                    frequencies_hz.iter().map(move |f| Complex64::from_polar(1.0, -TAU * f * t.delay_s))
+                })
+                .collect(),
+        };
+        PilotTables { layout, frequencies_hz, tap_phases }
+    }
+}
+
+/// One AP's per-subcarrier echo in one sensing occasion.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Echo {
+    /// Y_{m,k}, antenna-major: `y[m * subcarriers + k]`.
+    pub y: Vec<Complex64>,
+    /// M, antennas.
+    pub antennas: usize,
+    /// n, pilot subcarriers.
+    pub subcarriers: usize,
+    /// L, pilot symbols per subcarrier.
+    pub symbols: u32,
+    /// Σ|y|² − Σ|Y|²/L: the received energy orthogonal to the per-subcarrier sums, W.
+    pub residual_energy: f64,
+    /// (1/(M n)) Σ_{m,k} |β_m(f_k)|², the channel's power gain over the pilots (1 under AWGN).
+    pub channel_gain: f64,
+    /// `e^{−j2π f_k τ}`, the direct echo's phase on each subcarrier (a buffer).
+    delay_phase: Vec<Complex64>,
+    /// β_m(f_k) of the antenna being drawn (a buffer).
+    response: Vec<Complex64>,
+}
+
+impl Echo {
+    /// Σ_{m,k,l} |y|², the received energy of eq. (4), W.
+    pub fn energy(&self) -> f64 {
+        let l = f64::from(self.symbols);
+        self.y.iter().map(|y| y.norm_sqr()).sum::<f64>() / l + self.residual_energy
+    }
+
+    /// Antenna m's Y_{m,·}.
+    pub fn antenna(&self, m: usize) -> &[Complex64] {
+        &self.y[m * self.subcarriers..(m + 1) * self.subcarriers]
+    }
+
+    /// Sizes the buffers and computes the direct echo's phases for delay `tau_s`.
+    fn prepare(&mut self, tables: &PilotTables, antennas: usize, tau_s: f64) {
+        let n = tables.frequencies_hz.len();
+        self.antennas = antennas;
+        self.subcarriers = n;
+        self.symbols = tables.layout.symbols;
+        self.y.clear();
+        self.y.reserve(antennas * n);
+        self.delay_phase.clear();
+        self.delay_phase
+            .extend(tables.frequencies_hz.iter().map(|f| Complex64::from_polar(1.0, -TAU * f * tau_s)));
+        self.response.resize(n, Complex64::new(0.0, 0.0));
+    }
+
+    /// Draws β_m(f_k) of one antenna into `self.response` (constant for flat fading) and
+    /// returns Σ_k |β_m(f_k)|².
+    fn draw_response<R: Rng + ?Sized>(
+        &mut self,
+        tables: &PilotTables,
+        channel: &EchoChannel,
+        rng: &mut R,
+    ) -> f64 {
+        let n = self.subcarriers;
+        match channel {
+            EchoChannel::Flat(fading) => {
+                let a = fading.sample(rng);
+                let alpha = Complex64::new(a.re, a.im);
+                self.response.fill(alpha);
+                n as f64 * alpha.norm_sqr()
+            }
+            EchoChannel::Tdl(taps) => {
+                self.response.fill(Complex64::new(0.0, 0.0));
+                for (t, tap) in taps.iter().enumerate() {
+                    let g = if tap.specular {
+                        Complex64::from_polar(tap.amplitude, TAU * rng.random::<f64>())
+                    } else {
+                        let z = complex_gaussian(1.0, rng);
+                        Complex64::new(tap.amplitude * z.re, tap.amplitude * z.im)
+                    };
+                    let phases = &tables.tap_phases[t * n..(t + 1) * n];
+                    for (b, p) in self.response.iter_mut().zip(phases) {
+                        *b += g * p;
+                    }
+                }
+                self.response.iter().map(|b| b.norm_sqr()).sum()
+            }
+        }
+    }
+}
+
+/// The echo of a target at delay `tau_s` with amplitude `amplitude` (eq. 3, √W), noise σ² =
+/// `noise_w` per RE, on `antennas` antennas: exact in distribution, drawn per subcarrier.
+#[allow(clippy::too_many_arguments)] // the physical quantities of one echo, each named
+pub fn sample_exact<R: Rng + ?Sized>(
+    echo: &mut Echo,
+    tables: &PilotTables,
+    channel: &EchoChannel,
+    amplitude: f64,
+    tau_s: f64,
+    noise_w: f64,
+    antennas: usize,
+    rng: &mut R,
+) {
+    echo.prepare(tables, antennas, tau_s);
+    let l = f64::from(tables.layout.symbols);
+    let gain = l * amplitude;
+    let mut gain_sum = 0.0;
+    for _ in 0..antennas {
+        gain_sum += echo.draw_response(tables, channel, rng);
+        for k in 0..echo.subcarriers {
+            let z = complex_gaussian(l * noise_w, rng);
+            let s = echo.response[k] * echo.delay_phase[k] * gain;
+            echo.y.push(Complex64::new(s.re + z.re, s.im + z.im));
+        }
+    }
+    let dof = antennas as f64 * echo.subcarriers as f64 * (l - 1.0);
+    echo.residual_energy = noise_w * gamma_unit(dof, rng);
+    echo.channel_gain = gain_sum / (antennas * echo.subcarriers) as f64;
+}
+
+/// The reference sampler of [`sample_exact`]'s echo: every RE drawn, with a random QPSK pilot
+/// symbol x, and `Y = Σ_l y x*`, `Σ|y|²` summed from the REs. O(M·R).
+#[allow(clippy::too_many_arguments)] // as sample_exact
+pub fn sample_per_re<R: Rng + ?Sized>(
+    echo: &mut Echo,
+    tables: &PilotTables,
+    channel: &EchoChannel,
+    amplitude: f64,
+    tau_s: f64,
+    noise_w: f64,
+    antennas: usize,
+    rng: &mut R,
+) {
+    echo.prepare(tables, antennas, tau_s);
+    let mut energy = 0.0;
+    let mut gain_sum = 0.0;
+    for _ in 0..antennas {
+        gain_sum += echo.draw_response(tables, channel, rng);
+        for k in 0..echo.subcarriers {
+            let s = echo.response[k] * echo.delay_phase[k] * amplitude;
+            let mut sum = Complex64::new(0.0, 0.0);
+            for _ in 0..tables.layout.symbols {
+                let bits: u8 = rng.random();
+                let x = Complex64::new(
+                    if bits & 1 == 0 { FRAC_1_SQRT_2 } else { -FRAC_1_SQRT_2 },
+                    if bits & 2 == 0 { FRAC_1_SQRT_2 } else { -FRAC_1_SQRT_2 },
+                );
+                let z = complex_gaussian(noise_w, rng);
+                let y = s * x + Complex64::new(z.re, z.im);
+                energy += y.norm_sqr();
+                sum += y * x.conj();
+            }
+            echo.y.push(sum);
+        }
+    }
+    let l = f64::from(tables.layout.symbols);
+    echo.residual_energy = (energy - echo.y.iter().map(|y| y.norm_sqr()).sum::<f64>() / l).max(0.0);
+    echo.channel_gain = gain_sum / (antennas * echo.subcarriers) as f64;
+}

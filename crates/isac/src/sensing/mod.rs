@@ -1,0 +1,623 @@
+//! Mono-static ranging: pilots → echo → range reports (eqs. 2-5; BEYOND.md §1-3).
+//!
+//! Over one sensing occasion, subnetwork n receives on each of M antennas and R_n pilot REs
+//! `y = a·α_m + z` (eq. 2) with a = √(p G_t G_r σ_rcs λ² / ((4π)³ d⁴)) and z ~ CN(0, σ²)
+//! (MODEL.md: circular complex noise). Eq. (4) estimates the echo power,
+//! `P̂ = (1/(M R_n)) Σ |y|² − σ²`, and eq. (5) inverts the radar equation.
+//!
+//! RSS ranging under flat fading draws the received energy exactly with O(1) work per AP (the
+//! paper's path, [`Sensor::measure`]). ToA and hybrid ranging, and any ranging under a
+//! frequency-selective channel, draw the per-subcarrier echo of the AP's pilot layout
+//! ([`echo`]), take the RSS range from its energy and the ToA range from its delay ([`toa`]):
+//! [`Sensor::measure_echo`].
+
+pub mod echo;
+pub mod toa;
+
+use crate::bounds::crlb_range_toa;
+use crate::channel::tdl;
+use crate::channel::{Complex, Fading, complex_gaussian, gamma_unit};
+use crate::deployment::Deployment;
+use crate::error::Result;
+use crate::params::{
+    FadingKind, FrameParams, LinkBudget, PilotKind, Ranging, Sampler, Scenario, ToaEstimatorKind,
+};
+use crate::pilots::PilotLayout;
+use crate::report::{RangeReport, RangeSource, SensingPlan, ToaReport};
+use crate::units::SPEED_OF_LIGHT;
+use echo::{Echo, EchoChannel, PilotTables};
+use rand::Rng;
+use std::sync::{Arc, RwLock};
+use toa::{DelaySearch, ToaScratch};
+
+/// A ToA range farther than this many √CRLB from the true range is an outlier (BEYOND.md §3).
+pub const OUTLIER_SIGMAS: f64 = 5.0;
+
+/// Ranges below this are sensed as if the target were this far (the radar equation has no
+/// near field; a target exactly on an AP would otherwise return an infinite echo), m.
+pub const MIN_SENSING_RANGE_M: f64 = 1e-3;
+
+/// One RSS estimate, eq. (4).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RssEstimate {
+    /// P̂, W (after flooring).
+    pub power_w: f64,
+    /// P̂ ≤ 0 before flooring.
+    pub floored: bool,
+}
+
+/// The sensing receiver of every subnetwork.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sensor {
+    /// Radar link budget and σ².
+    pub link: LinkBudget,
+    /// Fading model of α.
+    pub fading: Fading,
+    /// M, receive antennas.
+    pub antennas: u32,
+    /// R, REs per RB.
+    pub res_per_rb: u32,
+    /// Sampler of the received energy.
+    pub sampler: Sampler,
+    /// Floor for noise-dominated estimates, W.
+    pub floor_w: f64,
+    /// Which measurement the ranges come from.
+    pub ranging: Ranging,
+    /// The channel of the per-subcarrier echo: flat [`Sensor::fading`], or a tapped delay line.
+    pub echo_channel: EchoChannel,
+    /// Layout of the pilots.
+    pub pilots: PilotKind,
+    /// L of a comb layout.
+    pub comb_symbols: u32,
+    /// The resource grid the pilots sit on.
+    pub frame: FrameParams,
+    /// Δf, Hz.
+    pub subcarrier_spacing_hz: f64,
+    /// Delay estimator.
+    pub toa_estimator: ToaEstimatorKind,
+    /// Threshold of the first-path estimator below the maximum, dB.
+    pub first_path_threshold_db: f64,
+    /// Grid points of the delay search per pilot subcarrier (at least).
+    pub toa_oversampling: u32,
+    /// Tables and FFT plans of the layouts used so far, by RBs per AP.
+    layouts: LayoutCache,
+}
+
+/// The tables and delay search of one layout.
+#[derive(Debug)]
+struct Prepared {
+    tables: PilotTables,
+    search: DelaySearch,
+}
+
+/// Prepared layouts by RBs per AP, shared by the threads that use one sensor. A cache: it
+/// changes no result, so clones start empty and every two caches compare equal.
+#[derive(Debug, Default)]
+struct LayoutCache(RwLock<Vec<(u32, Arc<Prepared>)>>);
+
+impl Clone for LayoutCache {
+    fn clone(&self) -> Self {
+        LayoutCache::default()
+    }
+}
+
+impl PartialEq for LayoutCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+/// Buffers of the per-subcarrier measurement, reused from one AP to the next.
+#[derive(Debug, Clone, Default)]
+pub struct EchoScratch {
+    /// The last echo drawn.
+    pub echo: Echo,
+    toa: ToaScratch,
+}
+
+/// What the world knows of one measurement beyond its report: the truth-based events.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MeasurementEvents {
+    /// The ToA range missed the true range by more than [`OUTLIER_SIGMAS`] √CRLB.
+    pub toa_outlier: bool,
+}
+
+impl Sensor {
+    /// The sensor of a (validated) scenario.
+    pub fn new(s: &Scenario) -> Self {
+        let link = s.radio.link_budget();
+        let fading = Fading::from_params(&s.channel);
+        let echo_channel = match s.channel.fading {
+            FadingKind::Tdl => {
+                EchoChannel::Tdl(tdl::taps(s.channel.tdl_profile, s.channel.delay_spread_ns * 1e-9))
+            }
+            _ => EchoChannel::Flat(fading),
+        };
+        Sensor {
+            link,
+            fading,
+            antennas: s.channel.antennas,
+            res_per_rb: s.frame.res_per_rb(),
+            sampler: s.sensing.sampler,
+            floor_w: s.sensing.rss_floor_rel_noise * link.noise_w,
+            ranging: s.sensing.ranging,
+            echo_channel,
+            pilots: s.sensing.pilots,
+            comb_symbols: s.sensing.comb_symbols,
+            frame: s.frame.clone(),
+            subcarrier_spacing_hz: s.radio.subcarrier_spacing_hz,
+            toa_estimator: s.sensing.toa_estimator,
+            first_path_threshold_db: s.sensing.first_path_threshold_db,
+            toa_oversampling: s.sensing.toa_oversampling,
+            layouts: LayoutCache::default(),
+        }
+    }
+
+    /// Whether reports come from the per-subcarrier echo ([`Sensor::measure_echo`]): ToA or
+    /// hybrid ranging, or a frequency-selective channel. Otherwise RSS is drawn exactly with
+    /// O(1) work per AP ([`Sensor::measure`]).
+    pub fn uses_echo(&self) -> bool {
+        self.ranging.uses_toa() || matches!(self.echo_channel, EchoChannel::Tdl(_))
+    }
+
+    /// The pilot layout of an AP with `rbs` RBs.
+    pub fn layout(&self, rbs: u32) -> Result<PilotLayout> {
+        PilotLayout::new(self.pilots, self.comb_symbols, rbs, &self.frame, self.subcarrier_spacing_hz)
+    }
+
+    /// The tables and delay search of the layout of `rbs` RBs, prepared once.
+    fn prepared(&self, rbs: u32) -> Result<Arc<Prepared>> {
+        let find = |v: &Vec<(u32, Arc<Prepared>)>| v.iter().find(|(r, _)| *r == rbs).map(|(_, p)| p.clone());
+        if let Some(p) = self.layouts.0.read().ok().and_then(|v| find(&v)) {
+            return Ok(p);
+        }
+        let layout = self.layout(rbs)?;
+        let prepared = Arc::new(Prepared {
+            tables: PilotTables::new(layout, &self.echo_channel),
+            search: DelaySearch::new(&layout, self.toa_oversampling),
+        });
+        if let Ok(mut v) = self.layouts.0.write() {
+            if let Some(p) = find(&v) {
+                return Ok(p);
+            }
+            v.push((rbs, prepared.clone()));
+        }
+        Ok(prepared)
+    }
+
+    /// One range report of subnetwork `ap` at true range `d_m` from the per-subcarrier echo of
+    /// `rbs` RBs of pilots: the RSS range from the echo's energy (eqs. 4-5) and, with ToA or
+    /// hybrid ranging, the ToA range c·τ̂/2 (BEYOND.md §3); with the events only the world can
+    /// tell (a ToA outlier).
+    pub fn measure_echo<R: Rng + ?Sized>(
+        &self,
+        ap: usize,
+        d_m: f64,
+        rbs: u32,
+        rng: &mut R,
+        scratch: &mut EchoScratch,
+    ) -> Result<(RangeReport, MeasurementEvents)> {
+        let prepared = self.prepared(rbs)?;
+        let layout = &prepared.tables.layout;
+        let d = d_m.max(MIN_SENSING_RANGE_M);
+        let amplitude = self.amplitude(d);
+        let tau = 2.0 * d / SPEED_OF_LIGHT;
+        let antennas = self.antennas as usize;
+        let sample = match self.sampler {
+            Sampler::Exact => echo::sample_exact,
+            Sampler::PerRe => echo::sample_per_re,
+        };
+        let echo = &mut scratch.echo;
+        sample(echo, &prepared.tables, &self.echo_channel, amplitude, tau, self.link.noise_w, antennas, rng);
+        let samples = self.antennas as u64 * layout.res();
+        let rss = self.floor(echo.energy() / samples as f64 - self.link.noise_w);
+        let mut report = RangeReport {
+            ap,
+            range_m: self.link.range_from_power(rss.power_w),
+            samples,
+            floored: rss.floored,
+            toa: None,
+        };
+        let mut events = MeasurementEvents::default();
+        if self.ranging.uses_toa() {
+            let est = toa::estimate_delay(
+                echo,
+                layout,
+                &prepared.search,
+                self.toa_estimator,
+                self.first_path_threshold_db,
+                &mut scratch.toa,
+            );
+            let range_m = (SPEED_OF_LIGHT * est.delay_s / 2.0).max(MIN_SENSING_RANGE_M);
+            let gain = echo.channel_gain * antennas as f64;
+            let crlb = crlb_range_toa(&self.link, d, gain, layout.frequency_spread_hz2());
+            events.toa_outlier = (range_m - d).abs() > OUTLIER_SIGMAS * crlb.sqrt();
+            report.toa = Some(ToaReport { range_m, rms_bandwidth_hz: layout.rms_bandwidth_hz() });
+        }
+        Ok((report, events))
+    }
+
+    /// Echo amplitude a at range `d_m` (eq. 3), with the range floored at
+    /// [`MIN_SENSING_RANGE_M`] so that a target on top of an AP gives a large finite echo.
+    pub fn amplitude(&self, d_m: f64) -> f64 {
+        self.link.echo_power_w(d_m.max(MIN_SENSING_RANGE_M)).sqrt()
+    }
+
+    /// `Σ_{m,r} |y_m[r]|²` over M antennas and `res` REs at true range `d_m`.
+    pub fn received_energy<R: Rng + ?Sized>(&self, d_m: f64, res: u64, rng: &mut R) -> f64 {
+        let amplitude = self.amplitude(d_m);
+        match self.sampler {
+            Sampler::Exact => {
+                let gain = self.fading.sample_gain_sum(self.antennas, rng);
+                self.energy_given_gain(amplitude, res, gain, rng)
+            }
+            Sampler::PerRe => {
+                let mut energy = 0.0;
+                for _ in 0..self.antennas {
+                    let alpha = self.fading.sample(rng);
+                    energy += self.energy_per_re_given(amplitude, alpha, res, rng);
+                }
+                energy
+            }
+        }
+    }
+
+    /// The exact sampler given the fading gain ‖α‖² = Σ_m |α_m|², O(1): rotating the
+    /// M·R-dimensional sample vector so that its mean a·(α_1 1_R, …, α_M 1_R) lies on the first
+    /// axis gives `Σ|y|² = |a √R ‖α‖ + w|² + σ² · Gamma(M R − 1, 1)` with w ~ CN(0, σ²).
+    /// ([`Fading::sample_gain_sum`] draws ‖α‖² exactly.)
+    pub fn energy_given_gain<R: Rng + ?Sized>(
+        &self,
+        amplitude: f64,
+        res: u64,
+        gain: f64,
+        rng: &mut R,
+    ) -> f64 {
+        let sigma2 = self.link.noise_w;
+        let mean = amplitude * (res as f64 * gain).sqrt();
+        let w = complex_gaussian(sigma2, rng);
+        let along_mean = Complex::new(mean + w.re, w.im).norm_sq();
+        let samples = self.antennas as f64 * res as f64;
+        along_mean + sigma2 * gamma_unit(samples - 1.0, rng)
+    }
+
+    /// The reference sampler for one antenna with fading `alpha`: one noise draw per RE, O(R).
+    pub fn energy_per_re_given<R: Rng + ?Sized>(
+        &self,
+        amplitude: f64,
+        alpha: Complex,
+        res: u64,
+        rng: &mut R,
+    ) -> f64 {
+        let signal = Complex::new(amplitude * alpha.re, amplitude * alpha.im);
+        let mut energy = 0.0;
+        for _ in 0..res {
+            let z = complex_gaussian(self.link.noise_w, rng);
+            energy += Complex::new(signal.re + z.re, signal.im + z.im).norm_sq();
+        }
+        energy
+    }
+
+    /// Eq. (4): P̂ with `res` pilot REs per antenna; P̂ ≤ 0 is floored and flagged.
+    pub fn estimate_power<R: Rng + ?Sized>(&self, d_m: f64, res: u64, rng: &mut R) -> RssEstimate {
+        let samples = self.antennas as f64 * res as f64;
+        self.floor(self.received_energy(d_m, res, rng) / samples - self.link.noise_w)
+    }
+
+    /// P̂ floored at [`Sensor::floor_w`], flagged when it was ≤ 0.
+    fn floor(&self, p_hat: f64) -> RssEstimate {
+        if p_hat > self.floor_w {
+            RssEstimate { power_w: p_hat, floored: false }
+        } else {
+            RssEstimate { power_w: self.floor_w, floored: p_hat <= 0.0 }
+        }
+    }
+
+    /// Eqs. (4)-(5): one range report of subnetwork `ap` at true range `d_m`.
+    pub fn measure<R: Rng + ?Sized>(&self, ap: usize, d_m: f64, res: u64, rng: &mut R) -> RangeReport {
+        let rss = self.estimate_power(d_m, res, rng);
+        RangeReport {
+            ap,
+            range_m: self.link.range_from_power(rss.power_w),
+            samples: self.antennas as u64 * res,
+            floored: rss.floored,
+            toa: None,
+        }
+    }
+}
+
+/// Truth-based counts of one sensing occasion, which only the world can make.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct OccasionEvents {
+    /// ToA ranges more than [`OUTLIER_SIGMAS`] √CRLB from the true range.
+    pub toa_outliers: u32,
+}
+
+/// The simulated world of one trial: a deployment, the sensor and the world's random stream.
+#[derive(Debug)]
+pub struct SimulatedWorld<'a, R> {
+    /// Ground truth.
+    pub deployment: &'a Deployment,
+    /// The receiver model.
+    pub sensor: &'a Sensor,
+    /// Noise and fading draws.
+    pub rng: R,
+    /// One entry per sensing occasion carried out, in order.
+    pub events: Vec<OccasionEvents>,
+    scratch: EchoScratch,
+}
+
+impl<'a, R> SimulatedWorld<'a, R> {
+    /// The world of `deployment` sensed by `sensor`, drawing from `rng`.
+    pub fn new(deployment: &'a Deployment, sensor: &'a Sensor, rng: R) -> Self {
+        SimulatedWorld { deployment, sensor, rng, events: Vec::new(), scratch: EchoScratch::default() }
+    }
+}
+
+impl<R: Rng> RangeSource for SimulatedWorld<'_, R> {
+    fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<RangeReport>) -> Result<()> {
+        let mut events = OccasionEvents::default();
+        if self.sensor.uses_echo() {
+            for &n in &plan.subset {
+                let d = self.deployment.range(n);
+                let (report, ev) =
+                    self.sensor.measure_echo(n, d, plan.rbs_per_ap, &mut self.rng, &mut self.scratch)?;
+                events.toa_outliers += u32::from(ev.toa_outlier);
+                out.push(report);
+            }
+        } else {
+            let res = self.sensor.res_per_rb as u64 * plan.rbs_per_ap as u64;
+            for &n in &plan.subset {
+                let d = self.deployment.range(n);
+                out.push(self.sensor.measure(n, d, res, &mut self.rng));
+            }
+        }
+        self.events.push(events);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::montecarlo::stats::Summary;
+    use crate::params::{FadingKind, TdlProfile};
+    use crate::test_support::{ks_two_sample, ks_two_sample_critical};
+    use rand::SeedableRng;
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    fn sensor(fading: FadingKind, antennas: u32, sampler: Sampler) -> Sensor {
+        let mut s = Scenario::default();
+        s.channel.fading = fading;
+        s.channel.antennas = antennas;
+        s.sensing.sampler = sampler;
+        Sensor::new(&s)
+    }
+
+    #[test]
+    fn noise_free_range_is_exact() {
+        for sampler in [Sampler::Exact, Sampler::PerRe] {
+            let mut s = sensor(FadingKind::Awgn, 4, sampler);
+            s.link.noise_w = 0.0;
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+            for d in [0.5, 17.0, 141.4, 282.8] {
+                let r = s.measure(0, d, 168, &mut rng);
+                assert!((r.range_m / d - 1.0).abs() < 1e-12, "{sampler:?} d={d}: {}", r.range_m);
+                assert!(!r.floored);
+                assert_eq!(r.samples, 4 * 168);
+            }
+        }
+    }
+
+    #[test]
+    fn exact_and_per_re_samplers_agree_in_distribution() {
+        // KS critical value at α = 0.001 for n = m: 1.95·sqrt(2/n).
+        let n = 4000;
+        let critical = 1.95 * (2.0 / n as f64).sqrt();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(2024);
+        for (fading, m, d) in [
+            (FadingKind::Awgn, 1, 150.0),
+            (FadingKind::Awgn, 1, 300.0),
+            (FadingKind::Rayleigh, 1, 100.0),
+            (FadingKind::Rayleigh, 4, 200.0),
+            (FadingKind::Rician, 2, 120.0),
+        ] {
+            let fast = sensor(fading, m, Sampler::Exact);
+            let slow = sensor(fading, m, Sampler::PerRe);
+            let a: Vec<f64> = (0..n).map(|_| fast.received_energy(d, 168, &mut rng)).collect();
+            let b: Vec<f64> = (0..n).map(|_| slow.received_energy(d, 168, &mut rng)).collect();
+            let ks = ks_two_sample(a, b);
+            assert!(ks < critical, "{fading:?} M={m} d={d}: KS = {ks} ≥ {critical}");
+        }
+    }
+
+    #[test]
+    fn samplers_differ_when_they_should() {
+        // The KS check above can fail: a sampler using half the REs is detected.
+        let n = 4000;
+        let critical = 1.95 * (2.0 / n as f64).sqrt();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
+        let s = sensor(FadingKind::Awgn, 1, Sampler::Exact);
+        let a: Vec<f64> = (0..n).map(|_| s.received_energy(200.0, 168, &mut rng) / 168.0).collect();
+        let b: Vec<f64> = (0..n).map(|_| s.received_energy(200.0, 84, &mut rng) / 84.0).collect();
+        assert!(ks_two_sample(a, b) > critical);
+    }
+
+    #[test]
+    fn rss_estimator_is_unbiased() {
+        // E[P̂] = a² (eq. 4) and Var[P̂] = (2 a² σ² + σ⁴)/(M R) for AWGN and complex noise.
+        let s = sensor(FadingKind::Awgn, 1, Sampler::Exact);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(77);
+        let d = 200.0;
+        let a2 = s.link.echo_power_w(d);
+        let sigma2 = s.link.noise_w;
+        let n = 100_000;
+        let xs: Vec<f64> = (0..n).map(|_| s.received_energy(d, 168, &mut rng) / 168.0 - sigma2).collect();
+        let Summary { mean, std, .. } = Summary::of(&xs);
+        let var = std * std;
+        let true_var = (2.0 * a2 * sigma2 + sigma2 * sigma2) / 168.0;
+        assert!((mean - a2).abs() < 5.0 * (true_var / n as f64).sqrt());
+        assert!((var / true_var - 1.0).abs() < 0.02, "{}", var / true_var);
+    }
+
+    #[test]
+    fn range_variance_attains_the_complex_noise_crlb_at_high_snr() {
+        // MODEL.md errata 1: Var(d̂) → d²σ²/(8a²R), half of eq. (20), at high SNR.
+        for (d, m) in [(30.0, 1u32), (45.0, 4)] {
+            let s = sensor(FadingKind::Awgn, m, Sampler::Exact);
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(31);
+            let n = 40_000;
+            let samples = m as u64 * 168;
+            let ds: Vec<f64> = (0..n).map(|_| s.measure(0, d, 168, &mut rng).range_m).collect();
+            let var = Summary::of(&ds).std.powi(2);
+            let bound = crate::bounds::crlb_range_complex(&s.link, d, samples);
+            // the sample variance has relative std sqrt(2/n) = 0.7 %; the 1/SNR² term adds < 0.1 %
+            assert!((var / bound - 1.0).abs() < 0.04, "d = {d}, M = {m}: var/CRLB = {}", var / bound);
+            let paper = crate::bounds::crlb_range_paper(&s.link, d, samples);
+            assert!(var < 0.6 * paper, "the estimator beats the real-noise bound of eq. (20)");
+        }
+    }
+
+    #[test]
+    fn noise_dominated_estimates_are_floored_and_counted() {
+        let s = sensor(FadingKind::Rayleigh, 1, Sampler::Exact);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let reports: Vec<RangeReport> = (0..20_000).map(|_| s.measure(0, 280.0, 168, &mut rng)).collect();
+        let floored = reports.iter().filter(|r| r.floored).count();
+        assert!(floored > 0, "deep fades at 280 m must sometimes leave P̂ ≤ 0");
+        assert!(reports.iter().all(|r| r.range_m.is_finite() && r.range_m > 0.0));
+        let floor_range = s.link.range_from_power(s.floor_w);
+        assert!(reports.iter().filter(|r| r.floored).all(|r| r.range_m == floor_range));
+    }
+
+    /// A sensor of `fading` with ToA ranging on `pilots` (comb of `l` symbols).
+    fn toa_sensor(fading: FadingKind, antennas: u32, pilots: PilotKind, l: u32, sampler: Sampler) -> Sensor {
+        let mut s = Scenario::default();
+        s.channel.fading = fading;
+        s.channel.antennas = antennas;
+        s.channel.tdl_profile = TdlProfile::A;
+        s.sensing.sampler = sampler;
+        s.sensing.ranging = Ranging::Toa;
+        s.sensing.pilots = pilots;
+        s.sensing.comb_symbols = l;
+        Sensor::new(&s)
+    }
+
+    #[test]
+    fn noise_free_toa_range_is_exact() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(8);
+        let mut scratch = EchoScratch::default();
+        for (pilots, l) in [(PilotKind::Contiguous, 1), (PilotKind::Comb, 1), (PilotKind::Comb, 7)] {
+            for (fading, m) in [(FadingKind::Awgn, 1), (FadingKind::Rician, 3), (FadingKind::Rayleigh, 2)] {
+                for estimator in [ToaEstimatorKind::Peak, ToaEstimatorKind::FirstPath] {
+                    for sampler in [Sampler::Exact, Sampler::PerRe] {
+                        let mut s = toa_sensor(fading, m, pilots, l, sampler);
+                        s.link.noise_w = 0.0;
+                        s.toa_estimator = estimator;
+                        for d in [0.7, 23.0, 141.4, 282.8] {
+                            let (r, ev) = s.measure_echo(0, d, 1, &mut rng, &mut scratch).unwrap();
+                            let toa = r.toa.unwrap();
+                            // beyond the unambiguous range (188.6 m for L = 7) the range wraps
+                            let expected = d % s.layout(1).unwrap().unambiguous_range_m();
+                            assert!(
+                                (toa.range_m - expected).abs() < 1e-6,
+                                "{pilots:?} L={l} {fading:?} M={m} {estimator:?} {sampler:?} d={d}: {}",
+                                toa.range_m
+                            );
+                            // (without noise the bound is 0: every rounding error is an "outlier")
+                            let _ = ev;
+                            let layout = s.layout(1).unwrap();
+                            assert_eq!(toa.rms_bandwidth_hz, layout.rms_bandwidth_hz());
+                            assert_eq!(r.samples, m as u64 * 168);
+                            if fading == FadingKind::Awgn {
+                                assert!(
+                                    (r.range_m / d - 1.0).abs() < 1e-9,
+                                    "RSS from the echo: {}",
+                                    r.range_m
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn exact_and_per_re_echoes_agree_in_distribution() {
+        // the per-subcarrier statistic, the received energy and the ToA range of the exact
+        // sampler against the per-RE reference (random QPSK pilots), flat and frequency-selective
+        let n = 2000;
+        let critical = ks_two_sample_critical(n, n);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(2026);
+        let mut scratch = EchoScratch::default();
+        for (fading, m, pilots, l, d) in [
+            (FadingKind::Awgn, 1, PilotKind::Contiguous, 1, 200.0),
+            (FadingKind::Rayleigh, 2, PilotKind::Comb, 2, 150.0),
+            (FadingKind::Rician, 1, PilotKind::Comb, 14, 120.0),
+            (FadingKind::Tdl, 1, PilotKind::Comb, 4, 180.0),
+        ] {
+            let mut stats: Vec<[Vec<f64>; 4]> = Vec::new();
+            for sampler in [Sampler::Exact, Sampler::PerRe] {
+                let s = toa_sensor(fading, m, pilots, l, sampler);
+                let mut columns: [Vec<f64>; 4] = Default::default();
+                for _ in 0..n {
+                    let (r, _) = s.measure_echo(0, d, 1, &mut rng, &mut scratch).unwrap();
+                    let e = &scratch.echo;
+                    columns[0].push(e.y[0].re);
+                    columns[1].push(e.y[e.subcarriers - 1].norm_sqr());
+                    columns[2].push(e.energy());
+                    columns[3].push(r.toa.unwrap().range_m);
+                }
+                stats.push(columns);
+            }
+            let [exact, per_re] = [&stats[0], &stats[1]];
+            for (what, (a, b)) in
+                ["Re Y[0]", "|Y[n-1]|^2", "energy", "ToA range"].iter().zip(exact.iter().zip(per_re))
+            {
+                let ks = ks_two_sample(a.clone(), b.clone());
+                assert!(ks < critical, "{fading:?} M={m} {pilots:?} L={l}, {what}: KS = {ks} >= {critical}");
+            }
+        }
+    }
+
+    #[test]
+    fn rss_from_the_echo_agrees_with_the_exact_rss_sampler() {
+        // eq. (4) from the per-subcarrier samples against today's O(1) sampler of the energy
+        let n = 4000;
+        let critical = ks_two_sample_critical(n, n);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(4);
+        let mut scratch = EchoScratch::default();
+        for (fading, m, pilots, l, d) in [
+            (FadingKind::Awgn, 1, PilotKind::Comb, 1, 250.0),
+            (FadingKind::Rayleigh, 1, PilotKind::Contiguous, 1, 150.0),
+            (FadingKind::Rayleigh, 4, PilotKind::Comb, 7, 200.0),
+            (FadingKind::Rician, 2, PilotKind::Comb, 2, 180.0),
+        ] {
+            let echo = toa_sensor(fading, m, pilots, l, Sampler::Exact);
+            let exact = sensor(fading, m, Sampler::Exact);
+            let a: Vec<f64> = (0..n)
+                .map(|_| echo.measure_echo(0, d, 1, &mut rng, &mut scratch).unwrap().0.range_m)
+                .collect();
+            let b: Vec<f64> = (0..n).map(|_| exact.measure(0, d, 168, &mut rng).range_m).collect();
+            let ks = ks_two_sample(a, b);
+            assert!(ks < critical, "{fading:?} M={m} {pilots:?} L={l}: KS = {ks} >= {critical}");
+        }
+    }
+
+    #[test]
+    fn a_different_echo_is_detected() {
+        // the checks above can fail: a target 5 cm farther (a third of the ToA std at 150 m)
+        let n = 2000;
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(6);
+        let mut scratch = EchoScratch::default();
+        let mut range = |s: &Sensor, d: f64| {
+            s.measure_echo(0, d, 1, &mut rng, &mut scratch).unwrap().0.toa.unwrap().range_m
+        };
+        let exact = toa_sensor(FadingKind::Awgn, 1, PilotKind::Comb, 2, Sampler::Exact);
+        let per_re = toa_sensor(FadingKind::Awgn, 1, PilotKind::Comb, 2, Sampler::PerRe);
+        let a: Vec<f64> = (0..n).map(|_| range(&exact, 150.0)).collect();
+        let b: Vec<f64> = (0..n).map(|_| range(&per_re, 150.05)).collect();
+        assert!(ks_two_sample(a, b) > ks_two_sample_critical(n, n));
+    }
+}

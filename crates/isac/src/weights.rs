@@ -1,0 +1,347 @@
+//! The edge server's weights for every ranging (eqs. 12 and 14; BEYOND.md §3-5): the variance
+//! it attributes to a report (the WLS of P2) and to a candidate subnetwork at the current
+//! estimate (the WGDOP of P1.1). Part of the edge server: it sees reports, never the target.
+//!
+//! | ranging | `weights = "paper"` | `weights = "fading_aware"` |
+//! |---|---|---|
+//! | RSS | eCRLB ∝ d̂⁶ (the paper's) | c_M·d̂² + eCRLB(d̂), c_M = Var(d̂/d) of the fading (BEYOND.md §4) |
+//! | ToA | ToA bound at d̂ ∝ d̂⁴ | ToA bound at the echo power the AP measured, P̂ = C/d̂_RSS⁴ |
+//! | hybrid | both, fused per AP: d̄ = (d̂_RSS/v_RSS + d̂_ToA/v_ToA)/(1/v_RSS + 1/v_ToA), weight 1/v_RSS + 1/v_ToA | the same with the fading-aware variances |
+//!
+//! At the selection, before anything is measured, the variance of a candidate is evaluated at
+//! d̃ = ‖q̂ − s_n‖ with the planned pilots; for ToA it is the bound at the mean fading gain
+//! (the inverse of the expected Fisher information), in both weightings.
+//!
+//! Whenever two kinds of variance meet (hybrid ranging, or a fading term beside a noise
+//! bound), the absolute variances matter: they are the complex-noise bounds of `bounds`
+//! (MODEL.md errata 1), which the estimators attain. The paper's weights (RSS, eCRLB, no bias
+//! correction) are computed exactly as before, so the paper's results do not change.
+//!
+//! Fading-aware weights and the bias correction ([`BiasCorrection::FadingMean`]: RSS ranges
+//! divided by E[G^(−1/4)]) assume that **the edge server knows the fading law and M** (flat
+//! fading: AWGN, Rayleigh, or Rician with its κ); they are errors under a tapped delay line.
+
+use crate::bounds::{crlb_range_complex, crlb_range_toa_report, rss_fading_moments};
+use crate::error::{Error, Result};
+use crate::estimation::{Observation, WlsEstimator};
+use crate::geometry::Point;
+use crate::params::{BiasCorrection, FrameParams, LinkBudget, PilotKind, Ranging, Scenario, WeightsKind};
+use crate::pilots::PilotLayout;
+use crate::report::RangeReport;
+use crate::selection::Candidates;
+
+/// The edge server's model of the variance of a range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WeightModel {
+    /// Which range of the reports the edge server uses.
+    pub ranging: Ranging,
+    /// Noise-only bounds or fading-aware variances.
+    pub kind: WeightsKind,
+    /// RSS ranges are divided by this: E[G^(−1/4)] with the bias correction, else 1.
+    pub rss_bias: f64,
+    /// Var(d̂/d) of an RSS range (after the correction) caused by the fading, c_M.
+    pub rss_fading_rel_var: f64,
+    /// The link budget of the bounds.
+    pub link: LinkBudget,
+    /// M, antennas of every AP (the planned samples M·R).
+    pub antennas: u32,
+    /// The pilot grid of the planned layouts.
+    grid: PilotGrid,
+}
+
+/// What the edge server knows of the pilots it plans: their layout and the resource grid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PilotGrid {
+    pilots: PilotKind,
+    comb_symbols: u32,
+    n_rb: u32,
+    subcarriers_per_rb: u32,
+    symbols_per_rb: u32,
+    subcarrier_spacing_hz: f64,
+}
+
+impl PilotGrid {
+    fn layout(&self, rbs: u32) -> Result<PilotLayout> {
+        let frame = FrameParams {
+            n_rb: self.n_rb,
+            subcarriers_per_rb: self.subcarriers_per_rb,
+            symbols_per_rb: self.symbols_per_rb,
+            ..FrameParams::default()
+        };
+        PilotLayout::new(self.pilots, self.comb_symbols, rbs, &frame, self.subcarrier_spacing_hz)
+    }
+}
+
+impl WeightModel {
+    /// The paper's weights: RSS ranges, eCRLB ∝ d̂⁶ (eqs. 12, 14, 20).
+    pub const fn paper() -> Self {
+        WeightModel {
+            ranging: Ranging::Rss,
+            kind: WeightsKind::Paper,
+            rss_bias: 1.0,
+            rss_fading_rel_var: 0.0,
+            // unused by the paper's weights, which depend on ratios only
+            link: LinkBudget { radar_constant: 1.0, noise_w: 1.0 },
+            antennas: 1,
+            grid: PilotGrid {
+                pilots: PilotKind::Contiguous,
+                comb_symbols: 1,
+                n_rb: 106,
+                subcarriers_per_rb: 12,
+                symbols_per_rb: 14,
+                subcarrier_spacing_hz: 15e3,
+            },
+        }
+    }
+
+    /// The model of a scenario: its ranging (`sensing.ranging`), weights (`estimator.weights`),
+    /// bias correction (`sensing.bias_correction`), link budget, M and pilots. Fading-aware
+    /// weights and the bias correction need flat fading (an error naming the parameter
+    /// otherwise).
+    pub fn new(s: &Scenario) -> Result<Self> {
+        let c = &s.channel;
+        let needs_moments = s.estimator.weights == WeightsKind::FadingAware
+            || s.sensing.bias_correction == BiasCorrection::FadingMean;
+        let (bias, rel_var) = if needs_moments {
+            let Some((mean, var)) = rss_fading_moments(c.fading, c.rician_k, c.antennas) else {
+                let name = if s.estimator.weights == WeightsKind::FadingAware {
+                    "estimator.weights"
+                } else {
+                    "sensing.bias_correction"
+                };
+                return Err(Error::invalid(
+                    name,
+                    if name == "estimator.weights" { "fading_aware" } else { "fading_mean" },
+                    format!(
+                        "needs the moments of flat fading (awgn, rayleigh, rician), not channel.fading = \"{}\"",
+                        c.fading.name()
+                    ),
+                ));
+            };
+            match s.sensing.bias_correction {
+                BiasCorrection::FadingMean => (mean, var / (mean * mean)),
+                BiasCorrection::None => (1.0, var),
+            }
+        } else {
+            (1.0, 0.0)
+        };
+        Ok(WeightModel {
+            ranging: s.sensing.ranging,
+            kind: s.estimator.weights,
+            rss_bias: bias,
+            rss_fading_rel_var: rel_var,
+            link: s.radio.link_budget(),
+            antennas: c.antennas,
+            grid: PilotGrid {
+                pilots: s.sensing.pilots,
+                comb_symbols: s.sensing.comb_symbols,
+                n_rb: s.frame.n_rb,
+                subcarriers_per_rb: s.frame.subcarriers_per_rb,
+                symbols_per_rb: s.frame.symbols_per_rb,
+                subcarrier_spacing_hz: s.radio.subcarrier_spacing_hz,
+            },
+        })
+    }
+
+    /// The paper's weights, computed as the paper's path always computed them.
+    pub fn is_paper(&self) -> bool {
+        self.ranging == Ranging::Rss && self.kind == WeightsKind::Paper && self.rss_bias == 1.0
+    }
+
+    /// Variance of an RSS range `d` (already bias-corrected) from `samples` samples, m².
+    fn rss_variance(&self, d: f64, samples: u64) -> f64 {
+        let noise = crlb_range_complex(&self.link, d, samples);
+        match self.kind {
+            WeightsKind::Paper => noise,
+            WeightsKind::FadingAware => noise + self.rss_fading_rel_var * d * d,
+        }
+    }
+
+    /// The range P2 uses from `report` and the variance it is weighed by, m and m².
+    pub fn report_range(&self, report: &RangeReport) -> Result<(f64, f64)> {
+        let samples = report.samples;
+        let rss = report.range_m / self.rss_bias;
+        if self.ranging == Ranging::Rss {
+            return Ok((rss, self.rss_variance(rss, samples)));
+        }
+        let Some(toa) = report.toa else {
+            return Err(Error::InvalidReport(format!(
+                "subnetwork {}: sensing.ranging = \"{}\" needs a ToA range in the report",
+                report.ap,
+                self.ranging.name()
+            )));
+        };
+        if !(toa.range_m.is_finite()
+            && toa.range_m > 0.0
+            && toa.rms_bandwidth_hz.is_finite()
+            && toa.rms_bandwidth_hz > 0.0)
+        {
+            return Err(Error::InvalidReport(format!(
+                "subnetwork {}: ToA range {} m with RMS bandwidth {} Hz is not usable (finite positive numbers needed)",
+                report.ap, toa.range_m, toa.rms_bandwidth_hz
+            )));
+        }
+        // the ToA bound at the ToA range, or at the echo power the AP measured (its RSS range)
+        let at = match self.kind {
+            WeightsKind::Paper => toa.range_m,
+            WeightsKind::FadingAware => report.range_m,
+        };
+        let v_toa = crlb_range_toa_report(&self.link, at, samples, toa.rms_bandwidth_hz);
+        match self.ranging {
+            Ranging::Toa => Ok((toa.range_m, v_toa)),
+            _ => {
+                let v_rss = self.rss_variance(rss, samples);
+                let (w_rss, w_toa) = (1.0 / v_rss, 1.0 / v_toa);
+                let w = w_rss + w_toa;
+                Ok(((w_rss * rss + w_toa * toa.range_m) / w, 1.0 / w))
+            }
+        }
+    }
+
+    /// The weighted observations of P2 from `reports` of subnetworks at `aps` (weights
+    /// 1/variance, normalised by the largest). The paper's weights are
+    /// [`WlsEstimator::observations`].
+    pub fn observations(
+        &self,
+        aps: &[Point],
+        reports: &[RangeReport],
+        out: &mut Vec<Observation>,
+    ) -> Result<()> {
+        if self.is_paper() {
+            return WlsEstimator::observations(aps, reports, out);
+        }
+        out.clear();
+        for r in reports {
+            let anchor = WlsEstimator::check_report(aps, r)?;
+            let (range, variance) = self.report_range(r)?;
+            out.push(Observation { anchor, range, weight: 1.0 / variance });
+        }
+        let max = out.iter().map(|o| o.weight).fold(0.0, f64::max);
+        if !(max.is_finite() && max > 0.0) || out.iter().any(|o| !(o.weight.is_finite() && o.weight > 0.0)) {
+            return Err(Error::InvalidReport(
+                "the reports' variances over- or underflow (ranges or samples far out of scale)".into(),
+            ));
+        }
+        for o in out.iter_mut() {
+            o.weight /= max;
+        }
+        Ok(())
+    }
+
+    /// The variance of a range by this model's ranging from a candidate at distance `d` with
+    /// `rbs` planned RBs of pilots, m² (the WGDOP weight of eq. 12 is its inverse).
+    pub fn planned_variance(&self, d: f64, rbs: u32) -> Result<f64> {
+        let res =
+            u64::from(rbs) * u64::from(self.grid.subcarriers_per_rb) * u64::from(self.grid.symbols_per_rb);
+        let samples = u64::from(self.antennas) * res;
+        let rss = || self.rss_variance(d, samples);
+        let toa = || -> Result<f64> {
+            let beta = self.grid.layout(rbs)?.rms_bandwidth_hz();
+            Ok(crlb_range_toa_report(&self.link, d, samples, beta))
+        };
+        Ok(match self.ranging {
+            Ranging::Rss => rss(),
+            Ranging::Toa => toa()?,
+            Ranging::Hybrid => 1.0 / (1.0 / rss() + 1.0 / toa()?),
+        })
+    }
+
+    /// The selection terms of the candidates `aps` at `estimate` with `rbs` planned RBs per AP:
+    /// [`Candidates::update`] for the paper's weights, else [`Candidates::update_with`] the
+    /// model's variances.
+    pub fn candidates(&self, aps: &[Point], estimate: Point, rbs: u32, out: &mut Candidates) -> Result<()> {
+        if self.is_paper() {
+            out.update(aps, estimate);
+            return Ok(());
+        }
+        // the layout is the same for every candidate: check it once
+        self.planned_variance(1.0, rbs)?;
+        out.update_with(aps, estimate, |d| self.planned_variance(d, rbs).unwrap_or(f64::INFINITY));
+        Ok(())
+    }
+}
+
+impl Default for WeightModel {
+    fn default() -> Self {
+        WeightModel::paper()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::FadingKind;
+    use crate::report::ToaReport;
+
+    fn scenario(ranging: Ranging, kind: WeightsKind, fading: FadingKind) -> Scenario {
+        let mut s = Scenario::default();
+        s.sensing.ranging = ranging;
+        s.estimator.weights = kind;
+        s.channel.fading = fading;
+        s
+    }
+
+    fn report(rss: f64, toa: f64, beta: f64) -> RangeReport {
+        RangeReport {
+            ap: 0,
+            range_m: rss,
+            samples: 168,
+            floored: false,
+            toa: Some(ToaReport { range_m: toa, rms_bandwidth_hz: beta }),
+        }
+    }
+
+    #[test]
+    fn hybrid_fusion_is_the_inverse_variance_mean() {
+        let s = scenario(Ranging::Hybrid, WeightsKind::Paper, FadingKind::Awgn);
+        let m = WeightModel::new(&s).unwrap();
+        let link = s.radio.link_budget();
+        let (d, v) = m.report_range(&report(50.2, 49.9, 5e6)).unwrap();
+        let (vr, vt) = (crlb_range_complex(&link, 50.2, 168), crlb_range_toa_report(&link, 49.9, 168, 5e6));
+        assert!((v - 1.0 / (1.0 / vr + 1.0 / vt)).abs() < 1e-15 * v.abs().max(1.0));
+        assert!((d - (50.2 / vr + 49.9 / vt) * v).abs() < 1e-12);
+        assert!(d > 49.9 && d < 50.2);
+        // the planned variance combines the same way; ToA alone ∝ d⁴
+        let toa = WeightModel::new(&scenario(Ranging::Toa, WeightsKind::Paper, FadingKind::Awgn)).unwrap();
+        let r = toa.planned_variance(80.0, 1).unwrap() / toa.planned_variance(40.0, 1).unwrap();
+        assert!((r - 16.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn fading_aware_rss_variance_adds_the_fading_term() {
+        let s = scenario(Ranging::Rss, WeightsKind::FadingAware, FadingKind::Rayleigh);
+        let m = WeightModel::new(&s).unwrap();
+        assert!(!m.is_paper());
+        // M = 1 Rayleigh: c_M = 0.52², far above the noise bound at 50 m
+        let (_, v) = m.report_range(&RangeReport::rss(0, 50.0, 168)).unwrap();
+        assert!((v / (0.2709 * 2500.0) - 1.0).abs() < 1e-3, "{v}");
+        // bias correction divides by Γ(3/4) and rescales c_M
+        let mut s2 = s.clone();
+        s2.sensing.bias_correction = BiasCorrection::FadingMean;
+        let m2 = WeightModel::new(&s2).unwrap();
+        let (d, _) = m2.report_range(&RangeReport::rss(0, 50.0, 168)).unwrap();
+        assert!((d - 50.0 / 1.225_416_702_465_177_6).abs() < 1e-9, "{d}");
+        // under a tapped delay line the moments are unknown: an error naming the parameter
+        let tdl = scenario(Ranging::Rss, WeightsKind::FadingAware, FadingKind::Tdl);
+        assert!(
+            matches!(WeightModel::new(&tdl), Err(Error::InvalidParameter { name, .. }) if name == "estimator.weights")
+        );
+    }
+
+    #[test]
+    fn toa_ranging_needs_toa_reports() {
+        let m = WeightModel::new(&scenario(Ranging::Toa, WeightsKind::Paper, FadingKind::Awgn)).unwrap();
+        let aps = [Point::new(0.0, 0.0)];
+        let mut out = Vec::new();
+        let err = m.observations(&aps, &[RangeReport::rss(0, 10.0, 168)], &mut out).unwrap_err();
+        assert!(matches!(err, Error::InvalidReport(_)), "{err}");
+        let err = m.observations(&aps, &[report(10.0, f64::NAN, 5e6)], &mut out).unwrap_err();
+        assert!(matches!(err, Error::InvalidReport(_)), "{err}");
+    }
+
+    #[test]
+    fn paper_model_is_the_paper_path() {
+        assert!(WeightModel::paper().is_paper());
+        assert!(WeightModel::new(&Scenario::default()).unwrap().is_paper());
+    }
+}
