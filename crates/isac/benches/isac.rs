@@ -9,9 +9,9 @@ use divan::Bencher;
 use isac::edge_server::Method;
 use isac::geometry::Point;
 use isac::montecarlo::{PointRunner, PointSpec};
-use isac::params::{FadingKind, Sampler, Scenario};
+use isac::params::{FadingKind, PilotKind, Ranging, Sampler, Scenario};
 use isac::selection::{BranchAndBound, Candidates, Exhaustive, Selector};
-use isac::sensing::Sensor;
+use isac::sensing::{EchoScratch, Sensor};
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -213,5 +213,41 @@ mod sensing {
         let s = sensor(Sampler::PerRe, antennas);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
         bencher.bench_local(|| s.measure(0, 120.0, 168, &mut rng));
+    }
+
+    fn toa_sensor(antennas: u32, pilots: PilotKind, fading: FadingKind) -> Sensor {
+        let mut s = Scenario::default();
+        s.channel.fading = fading;
+        s.channel.antennas = antennas;
+        s.sensing.ranging = Ranging::Toa;
+        s.sensing.pilots = pilots;
+        s.sensing.comb_symbols = 1;
+        Sensor::new(&s)
+    }
+
+    fn bench_toa(bencher: Bencher, s: &Sensor) {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let mut scratch = EchoScratch::default();
+        bencher.bench_local(|| s.measure_echo(0, 120.0, 1, &mut rng, &mut scratch).unwrap());
+    }
+
+    /// One AP's ToA (and RSS) report from the per-subcarrier echo of a comb L = 1 (168
+    /// subcarriers, one RB of REs) under Rayleigh fading: the exact echo sampler, the FFT
+    /// search and the refinement. Compare with `exact` (the RSS report) of the same run.
+    #[divan::bench(args = [1, 8, 64])]
+    fn toa_comb(bencher: Bencher, antennas: u32) {
+        bench_toa(bencher, &toa_sensor(antennas, PilotKind::Comb, FadingKind::Rayleigh));
+    }
+
+    /// The same with contiguous pilots (12 subcarriers × 14 symbols).
+    #[divan::bench(args = [1, 64])]
+    fn toa_contiguous(bencher: Bencher, antennas: u32) {
+        bench_toa(bencher, &toa_sensor(antennas, PilotKind::Contiguous, FadingKind::Rayleigh));
+    }
+
+    /// The comb under TDL-A (23 taps), 30 ns.
+    #[divan::bench(args = [1, 64])]
+    fn toa_comb_tdl(bencher: Bencher, antennas: u32) {
+        bench_toa(bencher, &toa_sensor(antennas, PilotKind::Comb, FadingKind::Tdl));
     }
 }

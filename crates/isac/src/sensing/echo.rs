@@ -21,6 +21,7 @@ use crate::channel::tdl::Tap;
 use crate::channel::{Fading, complex_gaussian, gamma_unit};
 use crate::pilots::PilotLayout;
 use rand::{Rng, RngExt};
+use rand_distr::{Distribution, StandardNormal};
 use rustfft::num_complex::Complex64;
 use std::f64::consts::{FRAC_1_SQRT_2, TAU};
 
@@ -103,9 +104,18 @@ impl Echo {
         self.symbols = tables.layout.symbols;
         self.y.clear();
         self.y.reserve(antennas * n);
+        // e^{−j2π f_k τ} with f_k = f_0 + k sΔf: a phasor recursion, anchored exactly every
+        // 64 subcarriers (its error stays at the rounding of a few products)
         self.delay_phase.clear();
-        self.delay_phase
-            .extend(tables.frequencies_hz.iter().map(|f| Complex64::from_polar(1.0, -TAU * f * tau_s)));
+        let step = Complex64::from_polar(1.0, -TAU * tables.layout.step_hz() * tau_s);
+        let mut phase = Complex64::new(1.0, 0.0);
+        for (k, f) in tables.frequencies_hz.iter().enumerate() {
+            if k % 64 == 0 {
+                phase = Complex64::from_polar(1.0, -TAU * f * tau_s);
+            }
+            self.delay_phase.push(phase);
+            phase *= step;
+        }
         self.response.resize(n, Complex64::new(0.0, 0.0));
     }
 
@@ -162,12 +172,15 @@ pub fn sample_exact<R: Rng + ?Sized>(
     let l = f64::from(tables.layout.symbols);
     let gain = l * amplitude;
     let mut gain_sum = 0.0;
+    // CN(0, Lσ²): each part N(0, Lσ²/2), drawn as complex_gaussian draws them
+    let sd = (l * noise_w / 2.0).sqrt();
     for _ in 0..antennas {
         gain_sum += echo.draw_response(tables, channel, rng);
-        for k in 0..echo.subcarriers {
-            let z = complex_gaussian(l * noise_w, rng);
-            let s = echo.response[k] * echo.delay_phase[k] * gain;
-            echo.y.push(Complex64::new(s.re + z.re, s.im + z.im));
+        for (b, d) in echo.response.iter().zip(&echo.delay_phase) {
+            let re: f64 = StandardNormal.sample(rng);
+            let im: f64 = StandardNormal.sample(rng);
+            let s = b * d * gain;
+            echo.y.push(Complex64::new(s.re + sd * re, s.im + sd * im));
         }
     }
     let dof = antennas as f64 * echo.subcarriers as f64 * (l - 1.0);
