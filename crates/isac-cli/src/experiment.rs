@@ -16,6 +16,13 @@
 //! [[sweep]]
 //! parameter = "frame.j_max"
 //! values = [1, 2, 3]          # or: range = { start = 1, stop = 10, step = 1 }
+//!
+//! [[sweep]]                   # named variants: each sets several parameters at once
+//! parameter = "ranging"       # the axis's name (no dot: it is not a scenario parameter)
+//! variants = [
+//!   { label = "RSS (paper)" },
+//!   { label = "ToA comb", set = { "sensing.ranging" = "toa", "sensing.pilots" = "comb" } },
+//! ]
 //! ```
 //!
 //! Several sweeps form a grid (the first one varies slowest).
@@ -47,6 +54,13 @@ pub struct ExperimentFile {
     /// Numbers the paper quotes, compared in `report.md`.
     #[serde(default)]
     pub paper: Vec<PaperQuote>,
+    /// "Reaching a target" tables of `report.md`: per group of points, the cheapest point whose
+    /// error is below a threshold.
+    #[serde(default)]
+    pub reach: Vec<ReachEntry>,
+    /// Paired comparisons of `report.md`: two values of one sweep, point by point.
+    #[serde(default)]
+    pub compare: Vec<CompareEntry>,
 }
 
 /// `[experiment]`.
@@ -160,12 +174,45 @@ impl MethodEntry {
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SweepEntry {
-    /// Dotted path of a scenario parameter, e.g. `channel.antennas`.
+    /// Dotted path of a scenario parameter, e.g. `channel.antennas`; for `variants`, the
+    /// axis's own name (without a dot).
     pub parameter: String,
     /// Explicit values.
     pub values: Option<Vec<toml::Value>>,
     /// Or a numeric range.
     pub range: Option<RangeSpec>,
+    /// Or named variants, each setting several scenario parameters.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variants: Option<Vec<Variant>>,
+}
+
+/// One value of a variants sweep: a label and the parameters it sets.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Variant {
+    /// The axis's value at this variant (in tables, plots and filters).
+    pub label: String,
+    /// Scenario parameters by dotted path (`{ "sensing.ranging" = "toa" }`, or nested tables).
+    #[serde(default)]
+    pub set: toml::Table,
+}
+
+impl Variant {
+    /// The parameters the variant sets, as (dotted path, value), nested tables flattened.
+    pub fn assignments(&self) -> Vec<(String, toml::Value)> {
+        fn walk(prefix: &str, t: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
+            for (k, v) in t {
+                let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                match v {
+                    toml::Value::Table(inner) => walk(&path, inner, out),
+                    other => out.push((path, other.clone())),
+                }
+            }
+        }
+        let mut out = Vec::new();
+        walk("", &self.set, &mut out);
+        out
+    }
 }
 
 /// `range = { start, stop, step }` (stop included when hit).
@@ -182,6 +229,15 @@ pub struct RangeSpec {
 
 impl SweepEntry {
     fn values(&self) -> Result<Vec<toml::Value>> {
+        if let Some(variants) = &self.variants {
+            if self.values.is_some() || self.range.is_some() || variants.is_empty() {
+                bail!(
+                    "sweep of `{}` needs exactly one of a non-empty `values` list, a `range` or `variants`",
+                    self.parameter
+                );
+            }
+            return Ok(variants.iter().map(|v| toml::Value::String(v.label.clone())).collect());
+        }
         match (&self.values, &self.range) {
             (Some(v), None) if !v.is_empty() => Ok(v.clone()),
             (None, Some(r)) => {
@@ -206,6 +262,58 @@ impl SweepEntry {
             ),
         }
     }
+}
+
+/// `[[reach]]`: for each group of points, the cheapest one whose mean (and, separately,
+/// median) error is below `threshold_m` with its whole 90 % CI.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReachEntry {
+    /// Section title.
+    pub title: String,
+    /// The error target, m.
+    pub threshold_m: f64,
+    /// Swept parameters whose combinations make the rows.
+    pub per: Vec<String>,
+    /// Swept parameters in order of cost: points are tried by ascending values of the first,
+    /// then the second, … (fewest antennas, then fewest iterations).
+    pub cheapest: Vec<String>,
+    /// Only the points whose parameters take these values.
+    #[serde(default)]
+    pub filter: BTreeMap<String, toml::Value>,
+}
+
+/// `[[compare]]`: the values of two settings of one swept parameter, point by point.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompareEntry {
+    /// Section title.
+    pub title: String,
+    /// The swept parameter whose values are paired.
+    pub parameter: String,
+    /// (baseline, alternative) values of `parameter`.
+    pub pairs: Vec<[toml::Value; 2]>,
+    /// The metric compared (see [`crate::output::METRICS`]).
+    #[serde(default = "default_compare_metric")]
+    pub metric: String,
+    /// Rows only for the points whose parameters take these values (the summary counts every
+    /// point).
+    #[serde(default)]
+    pub filter: BTreeMap<String, toml::Value>,
+}
+
+fn default_compare_metric() -> String {
+    "error_median".into()
+}
+
+/// A horizontal line drawn across a plot (a target, a bound).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceLine {
+    /// Its height, in the plot's y units (before `y_scale`).
+    pub y: f64,
+    /// Legend text.
+    pub label: String,
 }
 
 /// What a plot shows.
@@ -252,6 +360,9 @@ pub struct PlotEntry {
     /// Factor applied to y values (100 plots fractions as percent).
     #[serde(default = "unit_scale")]
     pub y_scale: f64,
+    /// Horizontal reference lines (e.g. a 10 cm target).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub reference: Vec<ReferenceLine>,
 }
 
 fn unit_scale() -> f64 {
@@ -502,9 +613,20 @@ impl Experiment {
             bail!("two methods are labelled \"{}\"; give them distinct `label`s", w[0]);
         }
         for s in &file.sweep {
-            check_parameter_path(&s.parameter).with_context(|| format!("in [[sweep]] `{}`", s.parameter))?;
+            match &s.variants {
+                None => check_parameter_path(&s.parameter)
+                    .with_context(|| format!("in [[sweep]] `{}`", s.parameter))?,
+                Some(variants) => check_variants(&s.parameter, variants, &file.sweep)?,
+            }
         }
         let swept: Vec<&str> = file.sweep.iter().map(|s| s.parameter.as_str()).collect();
+        if let Some(w) = {
+            let mut sorted = swept.clone();
+            sorted.sort_unstable();
+            sorted.windows(2).find(|w| w[0] == w[1]).map(|w| w[0].to_string())
+        } {
+            bail!("`{w}` is swept twice: give each parameter one [[sweep]]");
+        }
         let must_be_swept = |name: &str, place: &str| -> Result<()> {
             if swept.contains(&name) {
                 return Ok(());
@@ -530,6 +652,24 @@ impl Experiment {
                 must_be_swept(k, &format!("paper quote \"{}\"", q.quote))?;
             }
         }
+        for r in &file.reach {
+            let place = format!("reach \"{}\"", r.title);
+            for k in r.per.iter().chain(&r.cheapest).chain(r.filter.keys()) {
+                must_be_swept(k, &place)?;
+            }
+            if !(r.threshold_m.is_finite() && r.threshold_m > 0.0) {
+                bail!("{place}: threshold_m = {} must be a finite number > 0", r.threshold_m);
+            }
+        }
+        for c in &file.compare {
+            let place = format!("compare \"{}\"", c.title);
+            for k in std::iter::once(&c.parameter).chain(c.filter.keys()) {
+                must_be_swept(k, &place)?;
+            }
+            if !crate::output::METRICS.contains(&c.metric.as_str()) {
+                bail!("{place}: unknown metric `{}` (one of {:?})", c.metric, crate::output::METRICS);
+            }
+        }
         let axes: Vec<(String, Vec<toml::Value>)> =
             file.sweep.iter().map(|s| Ok((s.parameter.clone(), s.values()?))).collect::<Result<_>>()?;
         let mut points = Vec::new();
@@ -547,8 +687,18 @@ impl Experiment {
             }
             values.reverse();
             let mut overrides = file.scenario.clone();
-            for (name, v) in &values {
-                set_path(&mut overrides, name, v.clone())?;
+            for ((name, v), sweep) in values.iter().zip(&file.sweep) {
+                match &sweep.variants {
+                    None => set_path(&mut overrides, name, v.clone())?,
+                    Some(variants) => {
+                        let label = v.as_str().unwrap_or_default();
+                        if let Some(variant) = variants.iter().find(|x| x.label == label) {
+                            for (path, value) in variant.assignments() {
+                                set_path(&mut overrides, &path, value)?;
+                            }
+                        }
+                    }
+                }
             }
             let describe = || {
                 if values.is_empty() {
@@ -575,6 +725,49 @@ impl Experiment {
     pub fn swept(&self) -> Vec<String> {
         self.file.sweep.iter().map(|s| s.parameter.clone()).collect()
     }
+
+    /// The library's warnings about the experiment's points (each once, in point order).
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out: Vec<String> = Vec::new();
+        for p in &self.points {
+            let spec = isac::montecarlo::PointSpec::new(p.scenario.clone(), self.methods.clone());
+            let rbs = spec.rbs_per_ap().unwrap_or_default();
+            for w in p.scenario.warnings(&rbs) {
+                if !out.contains(&w) {
+                    out.push(w);
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Checks a variants sweep: a name without a dot, distinct labels, valid parameter paths that
+/// no other sweep varies.
+fn check_variants(name: &str, variants: &[Variant], sweeps: &[SweepEntry]) -> Result<()> {
+    let place = format!("in [[sweep]] `{name}`");
+    if name.contains('.') || name.is_empty() {
+        bail!(
+            "{place}: a sweep of variants names its axis without a dot (e.g. `ranging`); `{name}` looks like a scenario parameter"
+        );
+    }
+    let mut labels: Vec<&str> = variants.iter().map(|v| v.label.as_str()).collect();
+    labels.sort_unstable();
+    if let Some(w) = labels.windows(2).find(|w| w[0] == w[1]) {
+        bail!("{place}: two variants are labelled \"{}\"", w[0]);
+    }
+    for v in variants {
+        for (path, _) in v.assignments() {
+            check_parameter_path(&path).with_context(|| format!("{place}, variant \"{}\"", v.label))?;
+            if sweeps.iter().any(|s| s.variants.is_none() && s.parameter == path) {
+                bail!(
+                    "{place}, variant \"{}\": `{path}` is also swept by its own [[sweep]]; set it in one place",
+                    v.label
+                );
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Whether two TOML values denote the same parameter value (integers equal floats).

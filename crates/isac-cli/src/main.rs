@@ -114,7 +114,8 @@ enum Command {
 
 #[derive(clap::Args)]
 struct RunArgs {
-    /// Monte Carlo trials per point (default: the file's, 100000 for the paper's figures).
+    /// Monte Carlo trials per point (default: the file's; 100000 for the paper's figures, 10000
+    /// for `beyond`).
     #[arg(long)]
     trials: Option<u64>,
     /// Master seed (default: the file's).
@@ -150,19 +151,30 @@ fn parse_shard(s: &str) -> std::result::Result<(u64, u64), String> {
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Target {
+    /// Fig. 3: error vs. J_max under AWGN, the proposed method and the benchmarks.
     Fig3,
+    /// Fig. 4a: error at convergence vs. M under Rayleigh and Rician fading.
     Fig4a,
+    /// Fig. 4b: CDF of the iterations to convergence.
     Fig4b,
+    /// Fig. 5a: throughput loss vs. T_L.
     Fig5a,
+    /// Fig. 5b: error vs. T_L for K = 3, 4.
     Fig5b,
+    /// Every figure of the paper (Figs. 3-5).
     All,
+    /// Beyond the paper: ToA, pilot layouts and fusion in fading, and multipath (BEYOND.md).
+    Beyond,
 }
 
-/// The shipped experiment files: one per figure of the paper (one source of truth).
-const CONFIGS: [(&str, &str); 3] = [
+/// The shipped experiment files: one per figure of the paper, two for the study beyond it (one
+/// source of truth).
+const CONFIGS: [(&str, &str); 5] = [
     ("fig3", include_str!("../../../configs/fig3.toml")),
     ("fig4", include_str!("../../../configs/fig4.toml")),
     ("fig5", include_str!("../../../configs/fig5.toml")),
+    ("beyond", include_str!("../../../configs/beyond.toml")),
+    ("beyond_tdl", include_str!("../../../configs/beyond_tdl.toml")),
 ];
 
 impl Target {
@@ -175,6 +187,7 @@ impl Target {
             Target::Fig5a => vec![("fig5", Some("fig5a"))],
             Target::Fig5b => vec![("fig5", Some("fig5b"))],
             Target::All => vec![("fig3", None), ("fig4", None), ("fig5", None)],
+            Target::Beyond => vec![("beyond", None), ("beyond_tdl", None)],
         }
     }
 }
@@ -316,6 +329,11 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
     if args.threads == Some(0) {
         return Err(bad_input(anyhow!("invalid argument --threads 0: at least one thread is needed")));
     }
+    for job in &jobs {
+        for w in job.exp.warnings() {
+            eprintln!("warning: {}: {w}", job.exp.name());
+        }
+    }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or(0)).build()?;
     let threads = pool.current_num_threads();
     std::fs::create_dir_all(&args.out)
@@ -402,8 +420,7 @@ fn execute(jobs: Vec<Job>, args: &RunArgs, always_report: bool) -> Result<()> {
     }
     bar.finish_and_clear();
     let _ = std::fs::remove_dir(args.out.join(".isac-checkpoints"));
-    let has_quotes = jobs.iter().any(|j| !j.exp.file.paper.is_empty());
-    if args.shard.is_none() && (always_report || has_quotes) {
+    if args.shard.is_none() && (always_report || jobs.iter().any(|j| has_report(&j.exp))) {
         write_report(&args.out, &sections, threads, &command)?;
     }
     Ok(())
@@ -458,6 +475,12 @@ fn compute_groups(
         }
     }
     Ok((results, resumed, shared))
+}
+
+/// Whether an experiment has tables for `report.md` (paper quotes, reach or compare entries).
+fn has_report(exp: &Experiment) -> bool {
+    let f = &exp.file;
+    !(f.paper.is_empty() && f.reach.is_empty() && f.compare.is_empty())
 }
 
 fn write_report(
@@ -593,7 +616,7 @@ fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
         let (seed, trials) = (first.seed, first.trials);
         sections.push(report::Section { exp, outcomes: outcomes.clone(), elapsed_s, seed, trials });
     }
-    if sections.iter().any(|s| !s.exp.file.paper.is_empty()) {
+    if sections.iter().any(|s| has_report(s.exp)) {
         write_report(out, &sections, 0, &command)?;
     }
     Ok(())

@@ -23,6 +23,7 @@ pub const METRICS: &[&str] = &[
     "sum_rate",
     "effective_sum_rate",
     "peb_mean",
+    "toa_outliers_per_trial",
 ];
 
 /// A value with an optional 90 % interval.
@@ -59,6 +60,7 @@ pub fn metric(o: &PointOutcome, c: &CellSummary, name: &str) -> Option<Value> {
         }
         "effective_sum_rate" => Value::exact(effective_sum_rate(o.sum_rate.as_ref()?.mean, c.loss_reserved)),
         "peb_mean" if c.peb_mean > 0.0 => Value::exact(c.peb_mean),
+        "toa_outliers_per_trial" => Value::exact(c.diagnostics.toa_outliers as f64 / e.n.max(1) as f64),
         _ => return None,
     })
 }
@@ -147,9 +149,17 @@ fn point_fields(o: &PointOutcome) -> Vec<String> {
     row
 }
 
-/// One row per point × method with every statistic.
+/// Whether any point of `exp` measures delays (its tables then count the ToA outliers).
+fn uses_toa(exp: &Experiment) -> bool {
+    exp.points.iter().any(|p| p.scenario.sensing.ranging.uses_toa())
+}
+
+/// One row per point × method with every statistic (and the ToA outliers when the experiment
+/// measures delays).
 pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
-    let mut out = header_line(exp, STAT_COLUMNS);
+    let toa = uses_toa(exp);
+    let columns: Vec<&str> = STAT_COLUMNS.iter().copied().chain(toa.then_some("toa_outliers")).collect();
+    let mut out = header_line(exp, &columns);
     for o in outcomes {
         for c in &o.cells {
             let mut row = point_fields(o);
@@ -194,6 +204,9 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
                 d.no_feasible_subset.to_string(),
                 d.collinear_redraws.to_string(),
             ]);
+            if toa {
+                row.push(d.toa_outliers.to_string());
+            }
             out.push_str(&row.join(","));
             out.push('\n');
         }
@@ -261,6 +274,7 @@ pub fn sidecar(
                 "values": pt.values.iter().map(|(n, v)| (n.clone(), toml_to_json(v))).collect::<serde_json::Map<_, _>>(),
                 "j_max": pt.j_max,
                 "scenario": pt.scenario,
+                "pilots": pilots_json(exp, pt),
             })
         })
         .collect();
@@ -284,6 +298,29 @@ pub fn sidecar(
         "random_streams": "xoshiro256++ per (seed, stream, trial, purpose); stream 0 = common random numbers across points",
     });
     Ok(serde_json::to_string_pretty(&doc)?)
+}
+
+/// The pilot layout of every RB count an AP gets at a point (BEYOND.md §1): subcarriers,
+/// spacing, symbols, RMS bandwidth and unambiguous range.
+fn pilots_json(exp: &Experiment, pt: &crate::experiment::Point) -> serde_json::Value {
+    let spec = isac::montecarlo::PointSpec::new(pt.scenario.clone(), exp.methods.clone());
+    let layouts: Vec<_> = spec
+        .rbs_per_ap()
+        .unwrap_or_default()
+        .into_iter()
+        .filter_map(|rbs| {
+            let l = isac::pilots::PilotLayout::of(&pt.scenario, rbs).ok()?;
+            Some(json!({
+                "rbs_per_ap": rbs,
+                "subcarriers": l.subcarriers,
+                "spacing_subcarriers": l.spacing,
+                "symbols": l.symbols,
+                "rms_bandwidth_hz": l.rms_bandwidth_hz(),
+                "unambiguous_range_m": l.unambiguous_range_m(),
+            }))
+        })
+        .collect();
+    serde_json::Value::Array(layouts)
 }
 
 /// A TOML value as JSON.

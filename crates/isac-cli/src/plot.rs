@@ -45,11 +45,30 @@ pub struct Figure {
     pub y_scale: f64,
     /// Curves.
     pub series: Vec<Series>,
+    /// Horizontal reference lines (height after `y_scale`, legend text).
+    pub references: Vec<(f64, String)>,
 }
 
 const SIZE: (u32, u32) = (1100, 620);
-/// Width of the legend column right of the chart, px.
+/// Width of the legend column right of the chart, px (widened for longer labels).
 const LEGEND_WIDTH: u32 = 250;
+
+/// Legend labels up to this many characters fit [`LEGEND_WIDTH`].
+const LEGEND_CHARS: usize = 32;
+
+/// The legend column's width for the labels of `fig`: [`LEGEND_WIDTH`], or about 7.5 px per
+/// character beyond [`LEGEND_CHARS`] (at most half the figure).
+fn legend_width(fig: &Figure) -> u32 {
+    let longest = fig
+        .series
+        .iter()
+        .map(|s| s.label.chars().count())
+        .chain(fig.references.iter().map(|r| r.1.chars().count()))
+        .max()
+        .unwrap_or(0);
+    let extra = longest.saturating_sub(LEGEND_CHARS) as f64 * 7.5;
+    (LEGEND_WIDTH + extra.ceil() as u32).min(SIZE.0 / 2)
+}
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
 /// Registers the embedded DejaVu Sans as "sans-serif" (once per process).
@@ -75,6 +94,14 @@ pub fn param_label(name: &str, v: &toml::Value) -> String {
         "channel.antennas" => format!("M = {text}"),
         "frame.feedback_ms" => format!("T_L = {text} ms"),
         "frame.j_max" => format!("J_max = {text}"),
+        "channel.delay_spread_ns" => format!("DS = {text} ns"),
+        "channel.tdl_profile" => format!("TDL-{text}"),
+        "sensing.toa_estimator" => match text.as_str() {
+            "first_path" => "first path".into(),
+            _ => text,
+        },
+        // a sweep of variants (its name has no dot): the variant's label says it all
+        _ if !name.contains('.') => text,
         _ => format!("{} = {text}", name.rsplit('.').next().unwrap_or(name)),
     }
 }
@@ -177,6 +204,7 @@ pub fn default_plots(exp: &Experiment, outcomes: &[PointOutcome]) -> Vec<PlotEnt
             x_label: x.clone(),
             y_label: y_label.into(),
             y_scale: 1.0,
+            reference: Vec::new(),
         })
         .collect()
 }
@@ -269,6 +297,7 @@ pub fn figure(exp: &Experiment, plot: &PlotEntry, outcomes: &[PointOutcome]) -> 
         steps: plot.kind == PlotKind::IterationsCdf,
         y_scale: plot.y_scale,
         series,
+        references: plot.reference.iter().map(|r| (r.y * plot.y_scale, r.label.clone())).collect(),
     })
 }
 
@@ -281,6 +310,7 @@ fn ranges(fig: &Figure) -> ((f64, f64), (f64, f64)) {
             [y, lo, hi]
         })
     });
+    let ys = ys.chain(fig.references.iter().map(|r| r.0));
     let ys: Vec<f64> = ys.filter(|y| y.is_finite() && (!fig.log_y || *y > 0.0)).collect();
     let (mut y0, mut y1) =
         ys.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &y| (a.min(y), b.max(y)));
@@ -338,7 +368,7 @@ where
 {
     let err = |e: String| anyhow!("drawing the plot: {e}");
     root.fill(&WHITE).map_err(|e| err(format!("{e:?}")))?;
-    let (plot_area, legend_area) = root.split_horizontally(SIZE.0 - LEGEND_WIDTH);
+    let (plot_area, legend_area) = root.split_horizontally(SIZE.0 - legend_width(fig));
     let mut chart = ChartBuilder::on(&plot_area)
         .caption(&fig.title, ("sans-serif", 20))
         .margin(16)
@@ -401,8 +431,35 @@ where
             .draw(&Text::new(s.label.clone(), (38, row - 8), ("sans-serif", 14).into_font()))
             .map_err(|e| err(format!("{e:?}")))?;
     }
+    let (x0, x1) = (fig.series.iter().flat_map(|s| s.points.iter().map(|p| p.0)))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    for (i, (y, label)) in fig.references.iter().enumerate() {
+        let grey = RGBColor(60, 60, 60);
+        if x0.is_finite() && x1.is_finite() {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    vec![(x0, y.max(floor)), (x1, y.max(floor))],
+                    3,
+                    4,
+                    grey.stroke_width(2),
+                ))
+                .map_err(|e| err(format!("{e:?}")))?;
+        }
+        let row = 60 + 22 * (fig.series.len() + i) as i32;
+        legend_area
+            .draw(&plotters::element::DashedPathElement::new(
+                vec![(4, row), (30, row)],
+                3,
+                4,
+                grey.stroke_width(2),
+            ))
+            .map_err(|e| err(format!("{e:?}")))?;
+        legend_area
+            .draw(&Text::new(label.clone(), (38, row - 8), ("sans-serif", 14).into_font()))
+            .map_err(|e| err(format!("{e:?}")))?;
+    }
     if fig.series.iter().any(|s| s.points.iter().any(|p| p.2.is_some())) {
-        let row = 60 + 22 * fig.series.len() as i32 + 10;
+        let row = 60 + 22 * (fig.series.len() + fig.references.len()) as i32 + 10;
         legend_area
             .draw(&Text::new("bars: 90 % CI of the mean", (4, row), ("sans-serif", 12).into_font()))
             .map_err(|e| err(format!("{e:?}")))?;
