@@ -501,9 +501,10 @@ fn schema() -> toml::Table {
 
 /// The valid name closest to `wrong`, if it is close enough to be a likely typo.
 pub fn nearest<'a>(wrong: &str, valid: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let wrong = wrong.to_lowercase();
     valid
         .into_iter()
-        .map(|v| (strsim::jaro_winkler(wrong, v), v))
+        .map(|v| (strsim::jaro_winkler(&wrong, &v.to_lowercase()), v))
         .filter(|(score, _)| *score > 0.8)
         .max_by(|a, b| a.0.total_cmp(&b.0))
         .map(|(_, v)| v)
@@ -578,13 +579,30 @@ pub fn with_suggestion(message: &str) -> String {
 /// The scenario given by `overrides` of the paper's defaults.
 pub fn scenario_from(overrides: &toml::Table) -> Result<Scenario> {
     check_keys(overrides, &schema(), "")?;
-    let mut table = toml::Table::try_from(Scenario::default()).context("serialising the defaults")?;
-    merge(&mut table, overrides);
-    let scenario: Scenario = toml::Value::Table(table)
-        .try_into()
-        .map_err(|e: toml::de::Error| anyhow::anyhow!("{}", with_suggestion(e.message())))
-        .context("in [scenario]")?;
-    Ok(scenario)
+    let defaults = toml::Table::try_from(Scenario::default()).context("serialising the defaults")?;
+    let with = |overrides: &toml::Table| {
+        let mut table = defaults.clone();
+        merge(&mut table, overrides);
+        toml::Value::Table(table).try_into::<Scenario>()
+    };
+    with(overrides).map_err(|e| {
+        // name the parameter: the first override that fails on its own
+        let culprit = leaves(overrides).into_iter().find(|(path, value)| {
+            let mut one = toml::Table::new();
+            set_path(&mut one, path, value.clone()).is_ok() && with(&one).is_err()
+        });
+        let message = with_suggestion(e.message());
+        match culprit {
+            Some((path, value)) => anyhow::anyhow!("invalid parameter `{path}` = {value}: {message}"),
+            None => anyhow::anyhow!("{message}"),
+        }
+        .context("in [scenario]")
+    })
+}
+
+/// The (dotted path, value) leaves of a table.
+fn leaves(t: &toml::Table) -> Vec<(String, toml::Value)> {
+    Variant { label: String::new(), set: t.clone() }.assignments()
 }
 
 impl Experiment {

@@ -65,6 +65,65 @@ mod reproduce {
         assert!(report.contains("0.377 %"), "K = 4 loss at T_L = 5 is 0.377 %");
     }
 
+    /// `reproduce beyond` at a few trials: every figure, the ToA outliers in the tables, the
+    /// "Reaching 10 cm" and the paired-fusion tables in the report, the pilot layouts in the
+    /// sidecars, and the same numbers with 1 and 2 threads.
+    #[test]
+    fn the_study_beyond_the_paper_at_a_few_trials() {
+        let dirs: Vec<PathBuf> = ["1", "2"].iter().map(|t| temp_dir(&format!("beyond-{t}"))).collect();
+        for (dir, threads) in dirs.iter().zip(["1", "2"]) {
+            let out = isac(&[
+                "reproduce",
+                "beyond",
+                "--trials",
+                "16",
+                "--threads",
+                threads,
+                "--out",
+                dir.to_str().unwrap(),
+            ]);
+            assert!(out.status.success(), "{}", stderr(&out));
+        }
+        let dir = &dirs[0];
+        let stems = [
+            "beyond_m_awgn",
+            "beyond_m_awgn_median",
+            "beyond_m_rician",
+            "beyond_m_rician_median",
+            "beyond_m_rayleigh",
+            "beyond_m_rayleigh_median",
+            "beyond_jmax_rician",
+            "beyond_jmax_rician_median",
+            "beyond_tdl",
+            "beyond_tdl_median",
+        ];
+        for stem in stems {
+            let csv = read(dir, &format!("{stem}.csv"));
+            assert_eq!(csv, read(&dirs[1], &format!("{stem}.csv")), "{stem}.csv: threads changed a number");
+            assert!(csv.lines().next().unwrap().ends_with(",toa_outliers"), "{stem}.csv");
+            let rows = csv.lines().count() - 1;
+            let expected = match stem {
+                "beyond_tdl" | "beyond_tdl_median" => 2 * 2 * 3, // profile × estimator × DS at J_max = 10
+                s if s.starts_with("beyond_jmax") => 5 * 10,     // series × J_max
+                _ => 7 * 5,                                      // M × series
+            };
+            assert_eq!(rows, expected, "{stem}.csv");
+            assert!(read(dir, &format!("{stem}.svg")).contains("10 cm target"), "{stem}.svg");
+        }
+        let sidecar: serde_json::Value = serde_json::from_str(&read(dir, "beyond_m_awgn.json")).unwrap();
+        let pilots = &sidecar["points"][0]["pilots"][0];
+        assert_eq!(pilots["subcarriers"], 12, "{pilots}");
+        let report = read(dir, "report.md");
+        for needle in [
+            "### Reaching 10 cm",
+            "### Reaching 10 cm under multipath",
+            "fuse all** against",
+            "| Rayleigh | ToA comb (L = 1) |",
+        ] {
+            assert!(report.contains(needle), "report.md lacks `{needle}`");
+        }
+    }
+
     /// Runs `reproduce <target> --trials <trials> --<flag> <value>` for each value, asserts that
     /// every run succeeds and that each of `stems`' CSV files is the same in all of them, and
     /// returns the output directories.
@@ -222,6 +281,133 @@ mod bad_input {
             &run_file("sweep", "[[sweep]]\nparameter = \"selection.k\"\nvalues = [3, 50]"),
             "selection.k",
         );
+    }
+
+    /// The parameters of BEYOND.md: pilots, multipath, ToA and fusion; each bad value exits 2
+    /// naming its parameter (with a did-you-mean for near misses).
+    #[test]
+    fn invalid_beyond_parameters_name_themselves() {
+        let comb = "[scenario]\nsensing.ranging = \"toa\"\nsensing.pilots = \"comb\"\n";
+        // a comb that does not fit the carrier: 10 RBs of REs on one symbol = 1680 subcarriers
+        assert_rejected(
+            &run_file("comb-fit", &format!("{comb}[[method]]\npreset = \"proposed\"\nrbs_per_ap = 10")),
+            "sensing.comb_symbols",
+        );
+        // L must divide the 168 REs of an RB
+        assert_rejected(
+            &run_file("comb-l", &format!("{comb}sensing.comb_symbols = 5")),
+            "sensing.comb_symbols",
+        );
+        assert_rejected(
+            &run_file("comb-l15", &format!("{comb}sensing.comb_symbols = 15")),
+            "sensing.comb_symbols",
+        );
+        // K APs that do not fit disjointly: L = 14 on 12 subcarriers has 106 offsets, K = 107 no
+        assert_rejected(
+            &run_file(
+                "comb-k",
+                &format!("{comb}sensing.comb_symbols = 14\ndeployment.n_aps = 200\nselection.k = 107"),
+            ),
+            "sensing.comb_symbols",
+        );
+        let tdl = "[scenario]\nchannel.fading = \"tdl\"\n";
+        assert_rejected(
+            &run_file("ds-neg", &format!("{tdl}channel.delay_spread_ns = -30.0")),
+            "channel.delay_spread_ns",
+        );
+        assert_rejected(
+            &run_file("ds-nan", &format!("{tdl}channel.delay_spread_ns = nan")),
+            "channel.delay_spread_ns",
+        );
+        assert_rejected(
+            &run_file("ds-inf", &format!("{tdl}channel.delay_spread_ns = inf")),
+            "channel.delay_spread_ns",
+        );
+        assert_rejected(&run_file("tdl-f", &format!("{tdl}channel.tdl_profile = \"F\"")), "tdl_profile");
+        // taps that outrun the unambiguous delay: TDL-E reaches 20.65 DS = 2065 ns at 100 ns,
+        // beyond the 629 ns of a comb with L = 14 (spacing 106)
+        assert_rejected(
+            &run_file(
+                "taps",
+                &format!(
+                    "{tdl}channel.tdl_profile = \"E\"\nchannel.delay_spread_ns = 100.0\nsensing.ranging = \"toa\"\n\
+                     sensing.pilots = \"comb\"\nsensing.comb_symbols = 14"
+                ),
+            ),
+            "channel.delay_spread_ns",
+        );
+        // fading statistics the edge server cannot know under multipath
+        assert_rejected(
+            &run_file("fa-tdl", &format!("{tdl}estimator.weights = \"fading_aware\"")),
+            "estimator.weights",
+        );
+        assert_rejected(
+            &run_file("bias-tdl", &format!("{tdl}sensing.bias_correction = \"fading_mean\"")),
+            "sensing.bias_correction",
+        );
+        // near misses
+        let out = run_file("tof", "[scenario]\nsensing.ranging = \"tof\"");
+        assert_rejected(&out, "did you mean `toa`?");
+        assert_rejected(&run_file("fuse", "[scenario]\nestimator.fuse = \"every\""), "estimator.fuse");
+        assert_rejected(
+            &run_file("pilot", "[scenario]\nsensing.pilot = \"comb\""),
+            "did you mean `sensing.pilots`?",
+        );
+        assert_rejected(
+            &run_file("thr", "[scenario]\nsensing.first_path_threshold_db = -3.0"),
+            "sensing.first_path_threshold_db",
+        );
+        assert_rejected(
+            &run_file("os", "[scenario]\nsensing.toa_oversampling = 0"),
+            "sensing.toa_oversampling",
+        );
+    }
+
+    /// A sweep of named variants is checked like any sweep.
+    #[test]
+    fn invalid_variants_are_rejected() {
+        let sweep = |variants: &str| format!("[[sweep]]\nparameter = \"series\"\nvariants = [{variants}]");
+        assert_rejected(
+            &run_file("v-key", &sweep("{ label = \"a\", set = { \"sensing.rangin\" = \"toa\" } }")),
+            "did you mean `sensing.ranging`?",
+        );
+        assert_rejected(
+            &run_file("v-dup", &sweep("{ label = \"a\" }, { label = \"a\" }")),
+            "two variants are labelled",
+        );
+        assert_rejected(
+            &run_file(
+                "v-val",
+                &sweep(
+                    "{ label = \"a\", set = { \"sensing.comb_symbols\" = 5, \"sensing.pilots\" = \"comb\" } }",
+                ),
+            ),
+            "sensing.comb_symbols",
+        );
+        let dotted = "[[sweep]]\nparameter = \"sensing.ranging\"\nvariants = [{ label = \"a\" }]";
+        assert_rejected(&run_file("v-dot", dotted), "without a dot");
+        let both = format!(
+            "{}\n[[sweep]]\nparameter = \"sensing.ranging\"\nvalues = [\"rss\"]",
+            sweep("{ label = \"a\", set = { \"sensing.ranging\" = \"toa\" } }")
+        );
+        assert_rejected(&run_file("v-both", &both), "also swept");
+    }
+
+    /// A legal but questionable layout is run, with a warning naming it: the unambiguous range
+    /// of a comb with L = 14 (94 m) is shorter than the area's diagonal (283 m).
+    #[test]
+    fn a_short_unambiguous_range_is_a_warning() {
+        let out = run_file(
+            "warn",
+            "[scenario]\nsensing.ranging = \"toa\"\nsensing.pilots = \"comb\"\nsensing.comb_symbols = 14\nframe.j_max = 2",
+        );
+        assert!(out.status.success(), "{}", stderr(&out));
+        assert!(
+            stderr(&out).contains("warning: t: sensing.pilots: the unambiguous range"),
+            "{}",
+            stderr(&out)
+        );
+        assert!(stderr(&out).contains("94.3 m"), "{}", stderr(&out));
     }
 
     #[test]

@@ -193,19 +193,19 @@ impl FadingKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum TdlProfile {
     /// TDL-A, NLOS, 23 taps.
-    #[serde(rename = "A", alias = "a")]
+    #[serde(rename = "A")]
     A,
     /// TDL-B, NLOS, 23 taps.
-    #[serde(rename = "B", alias = "b")]
+    #[serde(rename = "B")]
     B,
     /// TDL-C, NLOS, 24 taps.
-    #[serde(rename = "C", alias = "c")]
+    #[serde(rename = "C")]
     C,
     /// TDL-D, LOS (first tap specular, K = 13.3 dB), 13 taps.
-    #[serde(rename = "D", alias = "d")]
+    #[serde(rename = "D")]
     D,
     /// TDL-E, LOS (first tap specular, K = 22 dB), 14 taps.
-    #[serde(rename = "E", alias = "e")]
+    #[serde(rename = "E")]
     E,
 }
 

@@ -12,7 +12,9 @@ use isac::edge_server::{EdgeServer, Method};
 use isac::estimation::WlsEstimator;
 use isac::geometry::Point;
 use isac::montecarlo::{PointSpec, RunConfig, run_point};
-use isac::params::{FadingKind, Scenario};
+use isac::params::{
+    BiasCorrection, FadingKind, Fuse, PilotKind, Ranging, Scenario, ToaEstimatorKind, WeightsKind,
+};
 use isac::selection::{Candidates, selector};
 use isac::sensing::{Sensor, SimulatedWorld};
 use isac::weights::WeightModel;
@@ -63,6 +65,9 @@ fn check_run(
             prop_assert!(o.estimate.is_finite(), "non-finite estimate {:?}", o.estimate);
             for it in &o.trace {
                 prop_assert!(it.reports.iter().all(|r| r.range_m.is_finite() && r.range_m > 0.0));
+                prop_assert!(
+                    it.reports.iter().all(|r| r.toa.is_none_or(|t| t.range_m.is_finite() && t.range_m > 0.0))
+                );
                 prop_assert!(it.estimate.position().is_finite() && it.estimate.best.cost.is_finite());
                 if let Some(s) = &it.selection {
                     prop_assert!(s.wgdop_sq_rel.is_finite() && s.wgdop_sq_rel > 0.0);
@@ -86,6 +91,7 @@ proptest! {
         fading in 0u8..3,
         power in prop_oneof![Just(23.0), Just(-250.0), Just(200.0), -60.0..60.0f64],
         method in 0usize..4,
+        ranging in 0u8..6,
         seed in any::<u64>(),
     ) {
         let d = deployment(&raw, target, target_kind);
@@ -95,6 +101,31 @@ proptest! {
         s.channel.antennas = 2;
         s.deployment.n_aps = d.aps.len();
         s.selection.k = 3;
+        // beyond the paper: ToA (contiguous, comb, under multipath), hybrid with fading-aware
+        // weights and bias correction, RSS fusing every report
+        match ranging {
+            1 => s.sensing.ranging = Ranging::Toa,
+            2 | 3 => {
+                s.sensing.ranging = Ranging::Toa;
+                s.sensing.pilots = PilotKind::Comb;
+                s.estimator.fuse = Fuse::All;
+                if ranging == 3 {
+                    s.channel.fading = FadingKind::Tdl;
+                    s.sensing.toa_estimator = ToaEstimatorKind::FirstPath;
+                }
+            }
+            4 => {
+                s.sensing.ranging = Ranging::Hybrid;
+                s.sensing.pilots = PilotKind::Comb;
+                s.estimator.weights = WeightsKind::FadingAware;
+                s.sensing.bias_correction = BiasCorrection::FadingMean;
+            }
+            5 => {
+                s.estimator.fuse = Fuse::All;
+                s.estimator.weights = WeightsKind::FadingAware;
+            }
+            _ => {}
+        }
         let methods = [Method::proposed(1), Method::benchmark1(), Method::benchmark2(), Method::benchmark3()];
         check_run(&s, &d, &methods[method], 4, seed)?;
     }

@@ -133,6 +133,139 @@ mod trajectory_reuse {
     }
 }
 
+mod beyond {
+    use super::*;
+    use isac::params::{BiasCorrection, Fuse, PilotKind, Ranging, TdlProfile, ToaEstimatorKind, WeightsKind};
+
+    /// The new capabilities, each in one scenario: ToA comb under Rayleigh with every report
+    /// fused, hybrid with fading-aware weights and bias correction, RSS enhanced, ToA
+    /// contiguous, ToA comb under TDL-A with the first-path estimator.
+    fn scenarios() -> Vec<(&'static str, Scenario)> {
+        let mut toa = Scenario::default();
+        toa.channel.fading = FadingKind::Rayleigh;
+        toa.channel.antennas = 2;
+        toa.sensing.ranging = Ranging::Toa;
+        toa.sensing.pilots = PilotKind::Comb;
+        toa.estimator.fuse = Fuse::All;
+        let mut hybrid = toa.clone();
+        hybrid.channel.fading = FadingKind::Rician;
+        hybrid.sensing.ranging = Ranging::Hybrid;
+        hybrid.estimator.weights = WeightsKind::FadingAware;
+        hybrid.sensing.bias_correction = BiasCorrection::FadingMean;
+        let mut rss = Scenario::default();
+        rss.channel.fading = FadingKind::Rayleigh;
+        rss.estimator.fuse = Fuse::All;
+        rss.estimator.weights = WeightsKind::FadingAware;
+        rss.sensing.bias_correction = BiasCorrection::FadingMean;
+        let mut contiguous = Scenario::default();
+        contiguous.sensing.ranging = Ranging::Toa;
+        let mut tdl = toa.clone();
+        tdl.channel.fading = FadingKind::Tdl;
+        tdl.channel.tdl_profile = TdlProfile::A;
+        tdl.sensing.toa_estimator = ToaEstimatorKind::FirstPath;
+        tdl.estimator.fuse = Fuse::Latest;
+        vec![("toa", toa), ("hybrid", hybrid), ("rss", rss), ("contiguous", contiguous), ("tdl", tdl)]
+    }
+
+    fn spec(s: Scenario) -> PointSpec {
+        let mut spec =
+            PointSpec::new(s, vec![Method::proposed(1), Method::benchmark1(), Method::benchmark3()]);
+        spec.j_values = vec![1, 3, 6];
+        spec.peb = true;
+        spec
+    }
+
+    #[test]
+    fn threads_and_shards_do_not_change_any_number() {
+        for (name, s) in scenarios() {
+            let spec = spec(s);
+            let one = in_pool(1, || run(&spec, 5, 0..300));
+            let two = in_pool(2, || run(&spec, 5, 0..300));
+            assert_eq!(bits(&one), bits(&two), "{name}");
+            assert_eq!(one, two, "{name}");
+            let mut merged = run(&spec, 5, 0..111);
+            merged.append(run(&spec, 5, 111..300)).unwrap();
+            assert_eq!(one, merged, "{name}");
+            assert!(one.cells.iter().all(|c| c.peb.iter().all(|p| p.is_finite() && *p > 0.0)), "{name}: PEB");
+        }
+    }
+
+    #[test]
+    fn jmax_sweep_equals_separate_runs() {
+        // truncating the longest run stays exact with fusion of every report and ToA
+        for (name, s) in scenarios().into_iter().take(3) {
+            let mut sweep = PointSpec::new(s.clone(), vec![Method::proposed(1), Method::benchmark2()]);
+            sweep.j_values = vec![1, 2, 5];
+            let together = run(&sweep, 3, 0..120);
+            for (ji, &j) in sweep.j_values.iter().enumerate() {
+                let mut single = PointSpec::new(s.clone(), sweep.methods.clone());
+                single.scenario.frame.j_max = Some(j);
+                let alone = run(&single, 3, 0..120);
+                for m in 0..2 {
+                    assert_eq!(together.cell(ji, m), alone.cell(0, m), "{name}, J_max = {j}, method {m}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn toa_comb_reaches_centimetres_under_rayleigh_where_rss_does_not() {
+        // the study's headline at 2000 trials: under Rayleigh fading, M = 1, J_max = 10, the
+        // ToA comb's mean is below the 10 cm target and 100x below RSS's
+        let mut rss = Scenario::default();
+        rss.channel.fading = FadingKind::Rayleigh;
+        let mut toa = rss.clone();
+        toa.sensing.ranging = Ranging::Toa;
+        toa.sensing.pilots = PilotKind::Comb;
+        let summary = |s: Scenario| {
+            let spec = PointSpec::new(s, vec![Method::proposed(1)]);
+            run(&spec, 21, 0..2000).summaries(&spec).remove(0)
+        };
+        let (r, t) = (summary(rss), summary(toa));
+        assert!(
+            t.error.ci90_hi < 0.10,
+            "ToA comb: mean {} [{}, {}]",
+            t.error.mean,
+            t.error.ci90_lo,
+            t.error.ci90_hi
+        );
+        assert!(t.error.mean * 100.0 < r.error.mean, "ToA {} vs RSS {}", t.error.mean, r.error.mean);
+        assert!(t.error.median < 0.02 && t.converged_fraction > 0.95, "{t:?}");
+    }
+
+    #[test]
+    fn fusing_every_report_does_not_worsen_the_median() {
+        // BEYOND.md §5: a WLS over every report can only add information. At 2000 trials the
+        // medians of fuse = "all" stay below those of "latest" up to the latter's CI.
+        for (fading, ranging, pilots) in [
+            (FadingKind::Rayleigh, Ranging::Rss, PilotKind::Contiguous),
+            (FadingKind::Rician, Ranging::Rss, PilotKind::Contiguous),
+            (FadingKind::Rayleigh, Ranging::Toa, PilotKind::Contiguous),
+            (FadingKind::Rayleigh, Ranging::Toa, PilotKind::Comb),
+        ] {
+            let mut latest = Scenario::default();
+            latest.channel.fading = fading;
+            latest.sensing.ranging = ranging;
+            latest.sensing.pilots = pilots;
+            let mut all = latest.clone();
+            all.estimator.fuse = Fuse::All;
+            let median = |s: Scenario| {
+                let spec = PointSpec::new(s, vec![Method::proposed(1)]);
+                run(&spec, 8, 0..2000).summaries(&spec).remove(0).error
+            };
+            let (l, a) = (median(latest), median(all));
+            assert!(
+                a.median <= l.median_ci90_hi,
+                "{fading:?} {ranging:?} {pilots:?}: all {} vs latest {} [{}, {}]",
+                a.median,
+                l.median,
+                l.median_ci90_lo,
+                l.median_ci90_hi
+            );
+        }
+    }
+}
+
 mod paper_claims {
     use super::*;
 

@@ -6,7 +6,9 @@ mod common;
 
 use isac::Error;
 use isac::geometry::Point;
+use isac::params::{FadingKind, PilotKind, Ranging, Scenario, WeightsKind};
 use isac::selection::{BranchAndBound, Candidates, Exhaustive, Selector, SubsetScore, binomial};
+use isac::weights::WeightModel;
 use proptest::prelude::*;
 
 const TOL: f64 = 1e-12;
@@ -66,6 +68,65 @@ proptest! {
             (a, b) => prop_assert!(false, "exhaustive {:?} vs branch-and-bound {:?}", a, b),
         }
     }
+
+    /// The same with the weights of the other rangings (ToA ∝ d⁻⁴, hybrid, fading-aware RSS
+    /// c_M d² + eCRLB), through the edge server's weight model.
+    #[test]
+    fn branch_and_bound_equals_exhaustive_for_every_ranging((aps, q, k) in deployment(), model in 0usize..4, rbs in 1u32..4) {
+        prop_assume!(binomial(aps.len() as u64, k as u64) <= 6e6);
+        let mut s = Scenario::default();
+        match model {
+            0 => s.sensing.ranging = Ranging::Toa,
+            1 => {
+                s.sensing.ranging = Ranging::Hybrid;
+                s.sensing.pilots = PilotKind::Comb;
+            }
+            2 => {
+                s.channel.fading = FadingKind::Rayleigh;
+                s.estimator.weights = WeightsKind::FadingAware;
+            }
+            _ => {
+                s.channel.fading = FadingKind::Rician;
+                s.sensing.ranging = Ranging::Hybrid;
+                s.estimator.weights = WeightsKind::FadingAware;
+            }
+        }
+        let weights = WeightModel::new(&s).unwrap();
+        let mut c = Candidates::default();
+        weights.candidates(&aps, q, rbs, &mut c).unwrap();
+        prop_assert!(c.w.iter().all(|w| w.is_finite() && (0.0..=1.0).contains(w)));
+        match (Exhaustive.select(&c, k, TOL), BranchAndBound.select(&c, k, TOL)) {
+            (Ok(a), Ok(b)) => {
+                prop_assert!(valid(&c, &a.subset, k));
+                prop_assert_eq!(&a.subset, &b.subset);
+                prop_assert_eq!(a.wgdop_sq_rel.to_bits(), b.wgdop_sq_rel.to_bits());
+            }
+            (Err(Error::NoFeasibleSubset(_)), Err(Error::NoFeasibleSubset(_))) => {}
+            (a, b) => prop_assert!(false, "exhaustive {:?} vs branch-and-bound {:?}", a, b),
+        }
+    }
+}
+
+/// The weights of a variance model are 1/variance, relative to the best candidate's, and the
+/// physical WGDOP comes back from the smallest variance.
+#[test]
+fn weights_from_a_variance_model_are_inverse_variances() {
+    let aps = [Point::new(0.0, 0.0), Point::new(30.0, 0.0), Point::new(0.0, 60.0)];
+    let q = Point::new(10.0, 10.0);
+    let mut c = Candidates::default();
+    c.update_with(&aps, q, |d| 0.5 * d.powi(4));
+    let d: Vec<f64> = aps.iter().map(|a| a.distance(q)).collect();
+    for i in 0..3 {
+        let expected = (d[0] / d[i]).powi(4);
+        assert!((c.w[i] - expected).abs() < 1e-12, "{i}: {} vs {expected}", c.w[i]);
+    }
+    assert!((c.reference_variance - 0.5 * d[0].powi(4)).abs() < 1e-9);
+    // tr((HᵀWH)⁻¹) in m² from the relative score
+    let score = SubsetScore::of(&c, &[0, 1, 2]);
+    let direct =
+        isac::bounds::range_fisher_information(q, aps.iter().zip(&d).map(|(&a, &di)| (a, 0.5 * di.powi(4))));
+    let trace_inv = direct.trace() / direct.det();
+    assert!((c.wgdop_from_variances_m(score.wgdop_sq()).powi(2) / trace_inv - 1.0).abs() < 1e-12);
 }
 
 /// Found by the property test: weights spanning 10⁶² (the estimate 1 nm from two APs) made

@@ -570,7 +570,9 @@ impl PointResult {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::params::{FadingKind, StartKind};
+    use crate::params::{
+        BiasCorrection, FadingKind, Fuse, PilotKind, StartKind, ToaEstimatorKind, WeightsKind,
+    };
 
     /// One trial run on its own, method by method and budget by budget, with
     /// [`EdgeServer::run`] and one P2 solve at a time: the definition that
@@ -598,9 +600,29 @@ mod tests {
         rayleigh.selection.k = 4;
         let mut single_start = Scenario::default();
         single_start.estimator.start = StartKind::Centroid;
-        for (scenario, j_values) in
-            [(Scenario::default(), vec![1, 2, 4]), (rayleigh, vec![3, 1]), (single_start, vec![2])]
-        {
+        // beyond the paper: ToA and hybrid ranging, fusion of every report, fading-aware
+        // weights, bias correction, multipath (the world's outlier counts included)
+        let mut toa = Scenario::default();
+        toa.channel.fading = FadingKind::Rayleigh;
+        toa.sensing.ranging = Ranging::Toa;
+        toa.sensing.pilots = PilotKind::Comb;
+        toa.estimator.fuse = Fuse::All;
+        let mut hybrid = toa.clone();
+        hybrid.sensing.ranging = Ranging::Hybrid;
+        hybrid.estimator.weights = WeightsKind::FadingAware;
+        hybrid.sensing.bias_correction = BiasCorrection::FadingMean;
+        hybrid.estimator.fuse = Fuse::Latest;
+        let mut tdl = toa.clone();
+        tdl.channel.fading = FadingKind::Tdl;
+        tdl.sensing.toa_estimator = ToaEstimatorKind::FirstPath;
+        for (scenario, j_values) in [
+            (Scenario::default(), vec![1, 2, 4]),
+            (rayleigh, vec![3, 1]),
+            (single_start, vec![2]),
+            (toa, vec![1, 3]),
+            (hybrid, vec![2, 4]),
+            (tdl, vec![3]),
+        ] {
             let spec =
                 PointSpec { scenario, methods: Method::paper_fig3(), j_values, sum_rate: true, peb: true };
             let runner = PointRunner::new(&spec, 11, 3).unwrap();
