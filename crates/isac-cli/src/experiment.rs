@@ -638,12 +638,10 @@ impl Experiment {
             }
         }
         let swept: Vec<&str> = file.sweep.iter().map(|s| s.parameter.as_str()).collect();
-        if let Some(w) = {
-            let mut sorted = swept.clone();
-            sorted.sort_unstable();
-            sorted.windows(2).find(|w| w[0] == w[1]).map(|w| w[0].to_string())
-        } {
-            bail!("`{w}` is swept twice: give each parameter one [[sweep]]");
+        let mut sorted = swept.clone();
+        sorted.sort_unstable();
+        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+            bail!("`{}` is swept twice: give each parameter one [[sweep]]", w[0]);
         }
         let must_be_swept = |name: &str, place: &str| -> Result<()> {
             if swept.contains(&name) {

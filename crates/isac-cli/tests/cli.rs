@@ -425,12 +425,20 @@ mod bad_input {
 mod readme {
     use super::*;
 
-    /// The shell blocks of the README, run as a new user would (with small trial counts):
-    /// `cargo run --release -- ARGS` becomes the built binary, other cargo commands are skipped.
+    /// The shell blocks of the README and of the chapters in docs/, in that order, run as a new
+    /// user would (with small trial counts): `cargo run --release -- ARGS` becomes the built
+    /// binary, other cargo commands are skipped.
     #[test]
-    fn every_shell_block_of_the_readme_runs() {
+    fn every_shell_block_of_the_readme_and_the_docs_runs() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+        let mut chapters: Vec<PathBuf> =
+            std::fs::read_dir(root.join("docs")).unwrap().map(|e| e.unwrap().path()).collect();
+        chapters.sort();
+        let readme = std::iter::once(root.join("README.md"))
+            .chain(chapters)
+            .map(|p| std::fs::read_to_string(p).unwrap())
+            .collect::<Vec<_>>()
+            .join("\n");
         let dir = temp_dir("readme");
         for sub in ["configs", "examples"] {
             std::fs::create_dir_all(dir.join(sub)).unwrap();
@@ -475,12 +483,13 @@ cargo() {
             blocks += 1;
             rest = &body[end + 3..];
         }
-        assert!(blocks >= 8, "only {blocks} shell blocks found");
+        assert!(blocks >= 10, "only {blocks} shell blocks found");
         for file in [
             "results/fig3.csv",
             "results/merged/fig3.csv",
             "results/dense/dense.csv",
             "results/trace-seed3-trial5.svg",
+            "results/beyond/report.md",
         ] {
             assert!(dir.join(file).exists(), "{file} was not written");
         }

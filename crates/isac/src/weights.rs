@@ -228,22 +228,34 @@ impl WeightModel {
         Ok(())
     }
 
+    /// The pilots the edge server plans for an AP with `rbs` RBs: its samples M·R and, for ToA
+    /// and hybrid ranging, the RMS bandwidth of the layout.
+    fn planned(&self, rbs: u32) -> Result<Planned> {
+        let res =
+            u64::from(rbs) * u64::from(self.grid.subcarriers_per_rb) * u64::from(self.grid.symbols_per_rb);
+        let beta = match self.ranging {
+            Ranging::Rss => 0.0,
+            Ranging::Toa | Ranging::Hybrid => self.grid.layout(rbs)?.rms_bandwidth_hz(),
+        };
+        Ok(Planned { samples: u64::from(self.antennas) * res, rms_bandwidth_hz: beta })
+    }
+
+    /// The variance of a range by this model's ranging from a candidate at distance `d` with
+    /// the pilots `p`, m² (the WGDOP weight of eq. 12 is its inverse).
+    fn variance_at(&self, d: f64, p: &Planned) -> f64 {
+        let rss = || self.rss_variance(d, p.samples);
+        let toa = || crlb_range_toa_report(&self.link, d, p.samples, p.rms_bandwidth_hz);
+        match self.ranging {
+            Ranging::Rss => rss(),
+            Ranging::Toa => toa(),
+            Ranging::Hybrid => 1.0 / (1.0 / rss() + 1.0 / toa()),
+        }
+    }
+
     /// The variance of a range by this model's ranging from a candidate at distance `d` with
     /// `rbs` planned RBs of pilots, m² (the WGDOP weight of eq. 12 is its inverse).
     pub fn planned_variance(&self, d: f64, rbs: u32) -> Result<f64> {
-        let res =
-            u64::from(rbs) * u64::from(self.grid.subcarriers_per_rb) * u64::from(self.grid.symbols_per_rb);
-        let samples = u64::from(self.antennas) * res;
-        let rss = || self.rss_variance(d, samples);
-        let toa = || -> Result<f64> {
-            let beta = self.grid.layout(rbs)?.rms_bandwidth_hz();
-            Ok(crlb_range_toa_report(&self.link, d, samples, beta))
-        };
-        Ok(match self.ranging {
-            Ranging::Rss => rss(),
-            Ranging::Toa => toa()?,
-            Ranging::Hybrid => 1.0 / (1.0 / rss() + 1.0 / toa()?),
-        })
+        Ok(self.variance_at(d, &self.planned(rbs)?))
     }
 
     /// The selection terms of the candidates `aps` at `estimate` with `rbs` planned RBs per AP:
@@ -254,11 +266,16 @@ impl WeightModel {
             out.update(aps, estimate);
             return Ok(());
         }
-        // the layout is the same for every candidate: check it once
-        self.planned_variance(1.0, rbs)?;
-        out.update_with(aps, estimate, |d| self.planned_variance(d, rbs).unwrap_or(f64::INFINITY));
+        let planned = self.planned(rbs)?;
+        out.update_with(aps, estimate, |d| self.variance_at(d, &planned));
         Ok(())
     }
+}
+
+/// The planned pilots of one AP.
+struct Planned {
+    samples: u64,
+    rms_bandwidth_hz: f64,
 }
 
 impl Default for WeightModel {

@@ -181,6 +181,60 @@ mod toa {
     }
 }
 
+mod position_error_bound {
+    use super::*;
+    use isac::bounds::{crlb_range, position_error_bound_with};
+    use isac::edge_server::EdgeServer;
+    use isac::estimation::WlsEstimator;
+    use isac::geometry::Point;
+    use isac::selection::BranchAndBound;
+    use isac::weights::WeightModel;
+
+    #[test]
+    fn wls_rmse_approaches_the_peb_of_each_ranging_at_high_snr() {
+        // three APs 25-40 m from a fixed target, AWGN: the WLS with the ranging's weights
+        // against √tr(J⁻¹) of that ranging's bounds (ToA contiguous and comb, hybrid comb)
+        let target = Point::new(100.0, 100.0);
+        let aps = [Point::new(130.0, 100.0), Point::new(85.0, 125.0), Point::new(80.0, 72.0)];
+        let n = 4000;
+        for (ranging, pilots) in [
+            (Ranging::Toa, PilotKind::Contiguous),
+            (Ranging::Toa, PilotKind::Comb),
+            (Ranging::Hybrid, PilotKind::Comb),
+        ] {
+            let mut sc = Scenario::default();
+            sc.sensing.ranging = ranging;
+            sc.sensing.pilots = pilots;
+            let s = Sensor::new(&sc);
+            let est = WlsEstimator::new(sc.estimator.clone(), sc.deployment.area());
+            let server = EdgeServer {
+                aps: &aps,
+                k: 3,
+                selector: &BranchAndBound,
+                full_rank_tol: 1e-12,
+                estimator: &est,
+                weights: WeightModel::new(&sc).unwrap(),
+            };
+            let mut r = rng(13);
+            let mut scratch = EchoScratch::default();
+            let mut sq = 0.0;
+            for _ in 0..n {
+                let reports: Vec<_> = (0..3)
+                    .map(|i| s.measure_echo(i, aps[i].distance(target), 1, &mut r, &mut scratch).unwrap().0)
+                    .collect();
+                sq += server.localize(&reports, None).unwrap().position().distance(target).powi(2);
+            }
+            let rmse = (sq / n as f64).sqrt();
+            let beta = s.layout(1).unwrap().rms_bandwidth_hz();
+            let peb = position_error_bound_with(&aps, target, |d| crlb_range(ranging, &s.link, d, 168, beta))
+                .unwrap();
+            // relative std of the RMSE ≈ 1/√(2n) = 1.1 %
+            println!("{ranging:?} {pilots:?}: WLS RMSE {rmse:.6} m, PEB {peb:.6} m, ratio {:.4}", rmse / peb);
+            assert!((rmse / peb - 1.0).abs() < 0.10, "{ranging:?} {pilots:?}");
+        }
+    }
+}
+
 mod fading_moments {
     use super::*;
 

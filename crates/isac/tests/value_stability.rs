@@ -61,3 +61,28 @@ fn one_point_is_pinned() {
     assert_eq!(cells[0].error.mean.to_bits(), 0x40211005676990aa, "proposed = {}", cells[0].error.mean); // 8.531291228901257 m
     assert_eq!(cells[1].error.mean.to_bits(), 0x403989f450c9dce0, "benchmark 1 = {}", cells[1].error.mean); // 25.538884209902676 m
 }
+
+#[test]
+fn beyond_the_paper_points_are_pinned() {
+    // BEYOND.md: ToA on a comb under Rayleigh fading with every report fused, and the hybrid
+    // ranging with fading-aware weights under Rician fading (seed 3, 200 trials each)
+    use isac::params::{Fuse, PilotKind, Ranging, WeightsKind};
+    let mut s = Scenario::default();
+    s.frame.j_max = Some(4);
+    s.channel.fading = FadingKind::Rayleigh;
+    s.sensing.ranging = Ranging::Toa;
+    s.sensing.pilots = PilotKind::Comb;
+    s.estimator.fuse = Fuse::All;
+    let spec = PointSpec::new(s.clone(), vec![Method::proposed(1)]);
+    let r = run_point(&spec, &RunConfig { seed: 3, stream: 0, trials: 0..200 }, &|_| {}).unwrap();
+    let toa = &r.summaries(&spec)[0];
+    s.channel.fading = FadingKind::Rician;
+    s.sensing.ranging = Ranging::Hybrid;
+    s.estimator.weights = WeightsKind::FadingAware;
+    s.estimator.fuse = Fuse::Latest;
+    let spec = PointSpec::new(s, vec![Method::proposed(1)]);
+    let r = run_point(&spec, &RunConfig { seed: 3, stream: 0, trials: 0..200 }, &|_| {}).unwrap();
+    let hybrid = &r.summaries(&spec)[0];
+    assert_eq!(toa.error.mean.to_bits(), 0x3f8ad1107ab3bc49, "ToA comb = {}", toa.error.mean); // 0.013094071144648238 m
+    assert_eq!(hybrid.error.mean.to_bits(), 0x3f79e523109828b2, "hybrid = {}", hybrid.error.mean); // 0.006322037670097357 m
+}
