@@ -3,6 +3,7 @@
 //! argument parsing and exit codes over it; the fuzz targets (`fuzz/`) call its parsers.
 
 pub mod bench_select;
+pub mod execute;
 pub mod experiment;
 pub mod localize;
 pub mod output;
