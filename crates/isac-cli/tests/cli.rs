@@ -431,8 +431,11 @@ mod readme {
     #[test]
     fn every_shell_block_of_the_readme_and_the_docs_runs() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        let mut chapters: Vec<PathBuf> =
-            std::fs::read_dir(root.join("docs")).unwrap().map(|e| e.unwrap().path()).collect();
+        let mut chapters: Vec<PathBuf> = std::fs::read_dir(root.join("docs"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "md"))
+            .collect();
         chapters.sort();
         let readme = std::iter::once(root.join("README.md"))
             .chain(chapters)
