@@ -342,7 +342,9 @@ pub struct SimulatedWorld<'a, R> {
     pub sensor: &'a Sensor,
     /// Noise and fading draws.
     pub rng: R,
-    /// One entry per sensing occasion carried out, in order.
+    /// One entry per sensing occasion carried out, in order, when the sensor measures the
+    /// per-subcarrier echo ([`Sensor::uses_echo`]); empty for the paper's RSS path, which has
+    /// no truth-based event to count.
     pub events: Vec<OccasionEvents>,
     scratch: EchoScratch,
 }
@@ -356,8 +358,8 @@ impl<'a, R> SimulatedWorld<'a, R> {
 
 impl<R: Rng> RangeSource for SimulatedWorld<'_, R> {
     fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<RangeReport>) -> Result<()> {
-        let mut events = OccasionEvents::default();
         if self.sensor.uses_echo() {
+            let mut events = OccasionEvents::default();
             for &n in &plan.subset {
                 let d = self.deployment.range(n);
                 let (report, ev) =
@@ -365,14 +367,15 @@ impl<R: Rng> RangeSource for SimulatedWorld<'_, R> {
                 events.toa_outliers += u32::from(ev.toa_outlier);
                 out.push(report);
             }
+            self.events.push(events);
         } else {
+            // the paper's RSS path has no truth-based event to count
             let res = self.sensor.res_per_rb as u64 * plan.rbs_per_ap as u64;
             for &n in &plan.subset {
                 let d = self.deployment.range(n);
                 out.push(self.sensor.measure(n, d, res, &mut self.rng));
             }
         }
-        self.events.push(events);
         Ok(())
     }
 }
