@@ -155,19 +155,29 @@ impl Echo {
     }
 }
 
-/// The echo of a target at delay `tau_s` with amplitude `amplitude` (eq. 3, √W), noise σ² =
-/// `noise_w` per RE, on `antennas` antennas: exact in distribution, drawn per subcarrier.
-#[allow(clippy::too_many_arguments)] // the physical quantities of one echo, each named
+/// What one echo is made of: the target's amplitude and delay, the noise and the antennas.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EchoSpec {
+    /// a, the echo amplitude of eq. (3), √W.
+    pub amplitude: f64,
+    /// τ = 2d/c, the round-trip delay, s.
+    pub tau_s: f64,
+    /// σ², noise power per RE, W.
+    pub noise_w: f64,
+    /// M, antennas.
+    pub antennas: usize,
+}
+
+/// The echo `spec` on the pilots of `tables` through `channel`: exact in distribution, drawn
+/// per subcarrier.
 pub fn sample_exact<R: Rng + ?Sized>(
     echo: &mut Echo,
     tables: &PilotTables,
     channel: &EchoChannel,
-    amplitude: f64,
-    tau_s: f64,
-    noise_w: f64,
-    antennas: usize,
+    spec: &EchoSpec,
     rng: &mut R,
 ) {
+    let EchoSpec { amplitude, tau_s, noise_w, antennas } = *spec;
     echo.prepare(tables, antennas, tau_s);
     let l = f64::from(tables.layout.symbols);
     let gain = l * amplitude;
@@ -190,17 +200,14 @@ pub fn sample_exact<R: Rng + ?Sized>(
 
 /// The reference sampler of [`sample_exact`]'s echo: every RE drawn, with a random QPSK pilot
 /// symbol x, and `Y = Σ_l y x*`, `Σ|y|²` summed from the REs. O(M·R).
-#[allow(clippy::too_many_arguments)] // as sample_exact
 pub fn sample_per_re<R: Rng + ?Sized>(
     echo: &mut Echo,
     tables: &PilotTables,
     channel: &EchoChannel,
-    amplitude: f64,
-    tau_s: f64,
-    noise_w: f64,
-    antennas: usize,
+    spec: &EchoSpec,
     rng: &mut R,
 ) {
+    let EchoSpec { amplitude, tau_s, noise_w, antennas } = *spec;
     echo.prepare(tables, antennas, tau_s);
     let mut energy = 0.0;
     let mut gain_sum = 0.0;

@@ -200,15 +200,19 @@ impl Sensor {
         let prepared = self.prepared(rbs)?;
         let layout = &prepared.tables.layout;
         let d = d_m.max(MIN_SENSING_RANGE_M);
-        let amplitude = self.amplitude(d);
-        let tau = 2.0 * d / SPEED_OF_LIGHT;
         let antennas = self.antennas as usize;
+        let spec = echo::EchoSpec {
+            amplitude: self.amplitude(d),
+            tau_s: 2.0 * d / SPEED_OF_LIGHT,
+            noise_w: self.link.noise_w,
+            antennas,
+        };
         let sample = match self.sampler {
             Sampler::Exact => echo::sample_exact,
             Sampler::PerRe => echo::sample_per_re,
         };
         let echo = &mut scratch.echo;
-        sample(echo, &prepared.tables, &self.echo_channel, amplitude, tau, self.link.noise_w, antennas, rng);
+        sample(echo, &prepared.tables, &self.echo_channel, &spec, rng);
         let samples = self.antennas as u64 * layout.res();
         let rss = self.floor(echo.energy() / samples as f64 - self.link.noise_w);
         let mut report = RangeReport {
