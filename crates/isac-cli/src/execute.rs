@@ -29,6 +29,9 @@ pub struct RunOptions {
     pub resume: bool,
     /// Testing aid: stop (as if interrupted) after computing this many point groups.
     pub stop_after_groups: Option<usize>,
+    /// Testing aid: the process kills itself with SIGKILL after computing (and checkpointing)
+    /// this many point groups, as a crash or an evicted cluster job would end it.
+    pub kill_after_groups: Option<usize>,
 }
 
 /// An error caused by the user's input (exit code 2).
@@ -78,15 +81,100 @@ fn checkpoint_path(dir: &Path, header: &parts::Header, group: usize) -> PathBuf 
     ))
 }
 
-/// Loads a checkpoint if it belongs to exactly this run and group.
+/// Loads a checkpoint if it exists, passes verification and belongs to exactly this run and
+/// group. A checkpoint that fails verification (truncated, corrupt, another format version)
+/// is not trusted: the user is told, and the group is computed again.
 fn load_checkpoint(
     path: &Path,
     header: &parts::Header,
     group: usize,
+    bar: &ProgressBar,
 ) -> Option<isac::montecarlo::PointResult> {
-    let (h, mut results) = parts::read(path).ok()?;
+    if !path.exists() {
+        return None;
+    }
+    let mut part = match parts::read(path) {
+        Ok(part) => part,
+        Err(e) => {
+            bar.suspend(|| eprintln!("warning: checkpoint not used, group {group} is computed again: {e:#}"));
+            return None;
+        }
+    };
+    let h = &part.header;
     let ours = h.compatible(header).is_ok() && h.trial_range == header.trial_range && h.groups == [group];
-    ours.then(|| results.pop()).flatten()
+    ours.then(|| part.results.pop()).flatten()
+}
+
+/// Ends the process with SIGKILL (no unwinding, no cleanup), for the fault tests.
+fn kill_self() -> ! {
+    let pid = std::process::id().to_string();
+    let _ = std::process::Command::new("kill").args(["-KILL", &pid]).status();
+    // `kill` is not there or did not act: abort, which ends the process as abruptly
+    std::process::abort()
+}
+
+/// The files a job writes into the output directory (a superset for experiments without
+/// plots, whose default plots depend on the metrics computed).
+fn output_names(job: &Job, shard: Option<(u64, u64)>) -> Vec<String> {
+    let exp = &job.exp;
+    if let Some((i, n)) = shard {
+        return vec![format!("{}.part-{i}-of-{n}", exp.name())];
+    }
+    let stems: Vec<String> = if exp.file.plots.is_empty() {
+        let mut stems = vec![exp.name().to_string()];
+        stems.extend(
+            ["error_mean", "error_median", "iterations", "converged", "throughput_loss", "sum_rate", "peb"]
+                .map(|m| format!("{}_{m}", exp.name())),
+        );
+        stems
+    } else {
+        exp.file
+            .plots
+            .iter()
+            .filter(|p| job.plots.as_ref().is_none_or(|only| only.contains(&p.name)))
+            .map(|p| p.name.clone())
+            .collect()
+    };
+    stems.iter().flat_map(|s| ["csv", "json", "svg", "png"].map(|e| format!("{s}.{e}"))).collect()
+}
+
+/// Checks, before any work, that the outputs can be written: the output directory exists (or
+/// is created) and takes a new file, and no output or checkpoint path is taken by something
+/// that is not a file. So a run that cannot write its results fails at once and leaves
+/// nothing behind.
+fn preflight(jobs: &[Job], args: &RunOptions) -> Result<()> {
+    let out = &args.out;
+    check_output_dir(out)?;
+    let mut names: Vec<String> = jobs.iter().flat_map(|j| output_names(j, args.shard)).collect();
+    names.extend(["report.md".to_string(), ".isac-checkpoints".to_string()]);
+    for name in names {
+        let path = out.join(&name);
+        let in_the_way =
+            if name == ".isac-checkpoints" { path.exists() && !path.is_dir() } else { path.is_dir() };
+        if in_the_way {
+            bail!(
+                "--out {}: `{name}` is in the way (a {} where the run writes a {})",
+                out.display(),
+                if path.is_dir() { "directory" } else { "file" },
+                if name == ".isac-checkpoints" { "directory" } else { "file" }
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The output directory `out` exists (or is created) and takes a new file.
+fn check_output_dir(out: &Path) -> Result<()> {
+    if out.exists() && !out.is_dir() {
+        bail!("--out {}: a file is in the way (the output directory must be a directory)", out.display());
+    }
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("--out {}: cannot create the output directory", out.display()))?;
+    let probe = out.join(format!(".isac-probe-{}", std::process::id()));
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("--out {}: the output directory cannot be written", out.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
 }
 
 /// Runs `jobs` (the experiments of one invocation) as `args` says: every group of points
@@ -107,9 +195,7 @@ pub fn execute(jobs: Vec<Job>, args: &RunOptions, always_report: bool) -> Result
     }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or(0)).build()?;
     let threads = pool.current_num_threads();
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))
-        .map_err(bad_input)?;
+    preflight(&jobs, args).map_err(bad_input)?;
     let command: Vec<String> = std::env::args().collect();
     let shard = args.shard.unwrap_or((0, 1));
     let trials_of = |e: &Experiment| args.trials.unwrap_or(e.file.experiment.trials);
@@ -154,8 +240,16 @@ pub fn execute(jobs: Vec<Job>, args: &RunOptions, always_report: bool) -> Result
         } else {
             let outcomes = runner::summarise(exp, groups, &results);
             let registers = Some(isac::simd::registers());
-            let prov =
-                Provenance { exp, trials, seed, threads, registers, elapsed_s, command: command.clone() };
+            let prov = Provenance {
+                exp,
+                trials,
+                seed,
+                threads,
+                registers,
+                elapsed_s,
+                command: command.clone(),
+                parts: Vec::new(),
+            };
             written = produce(&args.out, &prov, job.plots.as_deref(), &outcomes)?;
             sections.push(report::Section { exp, outcomes, elapsed_s, seed, trials });
         }
@@ -220,7 +314,7 @@ fn compute_groups(
     let (args, bar) = (run.args, run.bar);
     for (k, group) in groups.iter().enumerate() {
         let ckpt = checkpoint_path(&args.out, header, k);
-        if let Some(r) = args.resume.then(|| load_checkpoint(&ckpt, header, k)).flatten() {
+        if let Some(r) = args.resume.then(|| load_checkpoint(&ckpt, header, k, bar)).flatten() {
             bar.inc(r.trials.end - r.trials.start);
             results.push(r);
             resumed += 1;
@@ -239,6 +333,9 @@ fn compute_groups(
             continue;
         }
         *computed += 1;
+        if args.kill_after_groups == Some(*computed) {
+            kill_self();
+        }
         if args.stop_after_groups == Some(*computed) {
             bail!(
                 "stopped after computing {computed} point group(s) (--stop-after-groups); rerun with --resume"
@@ -311,32 +408,30 @@ fn produce(
     Ok(written)
 }
 
-/// A part file's header and results.
-type Part = (parts::Header, Vec<isac::montecarlo::PointResult>);
-
-/// `isac merge`: checks that the parts belong together and cover every shard once, then
-/// writes the outputs the unsharded run would have written.
+/// `isac merge`: verifies every part (format version, length, checksum), checks that they
+/// belong together and cover every shard once, then writes the outputs the unsharded run would
+/// have written, with the parts' checksums in the sidecars.
 pub fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
     let started = Instant::now();
-    let mut by_experiment: Vec<(parts::Header, Vec<Part>)> = Vec::new();
+    let mut by_experiment: Vec<(parts::Header, Vec<(parts::Part, &PathBuf)>)> = Vec::new();
     for p in paths {
-        let (h, r) = parts::read(p).map_err(bad_input)?;
-        match by_experiment.iter_mut().find(|(first, _)| first.experiment == h.experiment) {
+        let part = parts::read(p).map_err(bad_input)?;
+        match by_experiment.iter_mut().find(|(first, _)| first.experiment == part.header.experiment) {
             Some((first, list)) => {
-                first.compatible(&h).map_err(|e| {
+                first.compatible(&part.header).map_err(|e| {
                     bad_input(anyhow!("{} does not belong with the other parts: {e}", p.display()))
                 })?;
-                list.push((h, r));
+                list.push((part, p));
             }
-            None => by_experiment.push((h.clone(), vec![(h, r)])),
+            None => by_experiment.push((part.header.clone(), vec![(part, p)])),
         }
     }
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display())).map_err(bad_input)?;
+    check_output_dir(out).map_err(bad_input)?;
     let command: Vec<String> = std::env::args().collect();
     let mut merged_experiments = Vec::new();
     for (first, mut list) in by_experiment {
-        list.sort_by_key(|(h, _)| h.shard);
-        let shards: Vec<u64> = list.iter().map(|(h, _)| h.shard).collect();
+        list.sort_by_key(|(part, _)| part.header.shard);
+        let shards: Vec<u64> = list.iter().map(|(part, _)| part.header.shard).collect();
         if shards != (0..first.shards).collect::<Vec<_>>() {
             return Err(bad_input(anyhow!(
                 "experiment `{}`: need each of the {} shards exactly once, got shards {shards:?}",
@@ -354,11 +449,19 @@ pub fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
         }
         let groups = runner::groups(&exp);
         let mut merged: Vec<Option<isac::montecarlo::PointResult>> = vec![None; groups.len()];
-        for (h, results) in list {
+        let mut checksums = Vec::with_capacity(list.len());
+        for (part, path) in list {
+            let h = &part.header;
             if h.groups != (0..groups.len()).collect::<Vec<_>>() {
                 return Err(bad_input(anyhow!("shard {} of `{}` is incomplete", h.shard, h.experiment)));
             }
-            for (slot, r) in merged.iter_mut().zip(results) {
+            checksums.push(output::PartChecksum {
+                file: path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+                shard: h.shard,
+                trials: h.trial_range.clone(),
+                sha256: part.sha256.clone(),
+            });
+            for (slot, r) in merged.iter_mut().zip(part.results) {
                 match slot {
                     Some(acc) => acc.append(r).map_err(|e| bad_input(e.into()))?,
                     None => *slot = Some(r),
@@ -367,10 +470,10 @@ pub fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
         }
         let results: Vec<_> = merged.into_iter().flatten().collect();
         let outcomes = runner::summarise(&exp, &groups, &results);
-        merged_experiments.push((exp, outcomes, first));
+        merged_experiments.push((exp, outcomes, first, checksums));
     }
     let mut sections = Vec::with_capacity(merged_experiments.len());
-    for (exp, outcomes, first) in &merged_experiments {
+    for (exp, outcomes, first, checksums) in &merged_experiments {
         let elapsed_s = started.elapsed().as_secs_f64();
         let prov = Provenance {
             exp,
@@ -380,6 +483,7 @@ pub fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
             registers: None,
             elapsed_s,
             command: command.clone(),
+            parts: checksums.clone(),
         };
         for w in produce(out, &prov, first.plots.as_deref(), outcomes)? {
             println!("  wrote {}", w.display());

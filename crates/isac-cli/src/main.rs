@@ -134,6 +134,9 @@ struct RunArgs {
     /// Testing aid: stop (as if interrupted) after computing this many point groups.
     #[arg(long, hide = true)]
     stop_after_groups: Option<usize>,
+    /// Testing aid: end the process with SIGKILL after computing this many point groups.
+    #[arg(long, hide = true)]
+    kill_after_groups: Option<usize>,
 }
 
 impl RunArgs {
@@ -147,6 +150,7 @@ impl RunArgs {
             shard: self.shard,
             resume: self.resume,
             stop_after_groups: self.stop_after_groups,
+            kill_after_groups: self.kill_after_groups,
         }
     }
 }

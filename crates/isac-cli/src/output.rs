@@ -256,6 +256,21 @@ pub struct Provenance<'a> {
     pub elapsed_s: f64,
     /// The command line.
     pub command: Vec<String>,
+    /// The part files a merged result came from (empty otherwise).
+    pub parts: Vec<PartChecksum>,
+}
+
+/// One part file behind a merged result: its name, shard, trials and checksum.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct PartChecksum {
+    /// File name.
+    pub file: String,
+    /// Shard index.
+    pub shard: u64,
+    /// The trials it holds.
+    pub trials: std::ops::Range<u64>,
+    /// SHA-256 of its content (verified before the merge), hex.
+    pub sha256: String,
 }
 
 /// The JSON sidecar of one plot/table.
@@ -278,7 +293,7 @@ pub fn sidecar(
             })
         })
         .collect();
-    let doc = json!({
+    let mut doc = json!({
         "output": output,
         "tool": "isac",
         "version": env!("CARGO_PKG_VERSION"),
@@ -297,6 +312,9 @@ pub fn sidecar(
         "config_source": exp.source,
         "random_streams": "xoshiro256++ per (seed, stream, trial, purpose); stream 0 = common random numbers across points",
     });
+    if !p.parts.is_empty() {
+        doc["merged_from"] = serde_json::to_value(&p.parts)?;
+    }
     Ok(serde_json::to_string_pretty(&doc)?)
 }
 

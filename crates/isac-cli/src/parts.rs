@@ -1,22 +1,36 @@
 //! Raw per-trial results on disk: shard outputs (`isac run --shard I/N`, combined by
 //! `isac merge`) and the checkpoints that make an interrupted run resumable.
 //!
-//! A part file is one JSON header line (what was run: the experiment's source text, its
-//! configuration hash, seed, trials, shard) followed by the postcard encoding of the raw
-//! per-trial results of some of its point groups. Merging concatenates trial ranges in order,
-//! so merged statistics are bit-identical to those of an unsharded run.
+//! A part file (format version 2) is one JSON header line (what was run: the format, the
+//! experiment's source text, its configuration hash, seed, trials, shard), the postcard
+//! encoding of the raw per-trial results of some of its point groups, and a 48-byte end
+//! marker: `ISACEND\x02`, the number of bytes before the marker (u64, little-endian) and their
+//! SHA-256. [`read`] verifies all of it before it decodes anything, so a file that was cut
+//! short, extended, corrupted or written by another format version is refused with what is
+//! wrong, never merged or resumed. Merging concatenates trial ranges in order, so merged
+//! statistics are bit-identical to those of an unsharded run.
 
 use crate::experiment::Experiment;
 use crate::output::write_atomic_with;
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result, anyhow, bail};
 use isac::montecarlo::PointResult;
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
 use std::io::Write;
 use std::ops::Range;
 use std::path::Path;
 
-/// Format tag of the header.
-const FORMAT: &str = "isac-part-1";
+/// Format tag of the header: the part-file format and its version.
+const FORMAT: &str = "isac-part-2";
+
+/// The prefix of every version's format tag.
+const FORMAT_PREFIX: &str = "isac-part-";
+
+/// First bytes of the end marker (the last byte is the format version).
+const END_MAGIC: &[u8; 8] = b"ISACEND\x02";
+
+/// Bytes of the end marker: magic, length, SHA-256.
+const END_LEN: usize = 8 + 8 + 32;
 
 /// What a part file holds.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -78,34 +92,130 @@ pub fn shard_range(trials: u64, i: u64, n: u64) -> Range<u64> {
     at(i)..at(i + 1)
 }
 
-/// Writes a part file atomically, streaming the results so that they are not copied in memory.
-pub fn write(path: &Path, header: &Header, results: &[PointResult]) -> Result<()> {
-    write_atomic_with(path, |tmp| {
-        let mut out = std::io::BufWriter::new(std::fs::File::create(tmp)?);
-        serde_json::to_writer(&mut out, header)?;
-        out.write_all(b"\n")?;
-        postcard::to_io(results, out).context("encoding the results")?.flush()?;
-        Ok(())
-    })
+/// A writer that hashes and counts the bytes it passes on.
+struct Hashing<W> {
+    inner: W,
+    hasher: Sha256,
+    bytes: u64,
 }
 
-/// Reads a part file.
-pub fn read(path: &Path) -> Result<(Header, Vec<PointResult>)> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    let Some(split) = bytes.iter().position(|&b| b == b'\n') else {
-        bail!("{} is not an isac part file (no header line)", path.display());
+impl<W: Write> Write for Hashing<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.hasher.update(&buf[..n]);
+        self.bytes += n as u64;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+/// Writes a part file atomically, streaming the results so that they are not copied in memory
+/// (the checksum is computed on the way); returns the SHA-256 of its content (hex).
+pub fn write(path: &Path, header: &Header, results: &[PointResult]) -> Result<String> {
+    let mut checksum = String::new();
+    write_atomic_with(path, |tmp| {
+        let file = std::io::BufWriter::new(std::fs::File::create(tmp)?);
+        let mut out = Hashing { inner: file, hasher: Sha256::new(), bytes: 0 };
+        serde_json::to_writer(&mut out, header)?;
+        out.write_all(b"\n")?;
+        let Hashing { mut inner, hasher, bytes } =
+            postcard::to_io(results, out).context("encoding the results")?;
+        let digest = hasher.finalize();
+        inner.write_all(END_MAGIC)?;
+        inner.write_all(&bytes.to_le_bytes())?;
+        inner.write_all(&digest)?;
+        inner.flush()?;
+        checksum = hex(&digest);
+        Ok(())
+    })?;
+    Ok(checksum)
+}
+
+/// Lower-case hexadecimal of `bytes`.
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// A part file, verified and decoded.
+#[derive(Debug, Clone)]
+pub struct Part {
+    /// What was run.
+    pub header: Header,
+    /// The results of the groups `header.groups`, in order.
+    pub results: Vec<PointResult>,
+    /// SHA-256 of the file's content before its end marker (hex).
+    pub sha256: String,
+}
+
+/// Reads and verifies a part file: its end marker, length and checksum first (so that no
+/// byte of a corrupt file is interpreted), then its format version and header, then the
+/// results. Every error names the file and says what is wrong.
+pub fn read(path: &Path) -> Result<Part> {
+    let name = path.display();
+    let bytes = std::fs::read(path).with_context(|| format!("reading {name}"))?;
+    let len = bytes.len();
+    let marked = len >= END_LEN && &bytes[len - END_LEN..len - END_LEN + 8] == END_MAGIC;
+    if !marked {
+        // a file of another version has no such marker; one of this version was cut short
+        if let Some(v) = format_version(&bytes).filter(|v| *v != FORMAT) {
+            bail!("{name}: {}", unsupported(v));
+        }
+        if !bytes.is_empty() && format_version(&bytes).is_none() && !bytes.starts_with(b"{") {
+            bail!("{name}: not an isac part file (no JSON header line, no end marker)");
+        }
+        bail!("{name}: truncated at byte {len} (its checksummed end marker is missing)");
+    }
+    let body = len - END_LEN;
+    let recorded = u64::from_le_bytes(bytes[body + 8..body + 16].try_into().unwrap_or_default());
+    if recorded != body as u64 {
+        bail!("{name}: truncated or extended: its end marker covers {recorded} bytes, the file holds {body}");
+    }
+    let digest = Sha256::digest(&bytes[..body]);
+    if digest[..] != bytes[body + 16..] {
+        bail!(
+            "{name}: checksum mismatch: the SHA-256 of its content is {}, its end marker says {} (the file is corrupt)",
+            hex(&digest),
+            hex(&bytes[body + 16..])
+        );
+    }
+    // verified: interpret it
+    let Some(split) = bytes[..body].iter().position(|&b| b == b'\n') else {
+        bail!("{name}: not an isac part file (no header line)");
     };
+    let format = format_version(&bytes).unwrap_or_default();
+    if format != FORMAT {
+        bail!("{name}: {}", unsupported(format));
+    }
     let header: Header = serde_json::from_slice(&bytes[..split])
-        .with_context(|| format!("{} is not an isac part file (bad header)", path.display()))?;
-    if header.format != FORMAT {
-        bail!("{}: format `{}`, expected `{FORMAT}`", path.display(), header.format);
-    }
-    let results: Vec<PointResult> = postcard::from_bytes(&bytes[split + 1..])
-        .with_context(|| format!("{}: the results are truncated or corrupt", path.display()))?;
+        .map_err(|e| anyhow!("{name}: the header is not a version 2 header: {e}"))?;
+    let results: Vec<PointResult> = postcard::from_bytes(&bytes[split + 1..body])
+        .with_context(|| format!("{name}: the results do not decode (written by another isac version?)"))?;
     if results.len() != header.groups.len() {
-        bail!("{}: {} results for {} groups", path.display(), results.len(), header.groups.len());
+        bail!("{name}: {} results for {} groups", results.len(), header.groups.len());
     }
-    Ok((header, results))
+    Ok(Part { header, results, sha256: hex(&digest) })
+}
+
+/// The `format` of the JSON header line at the start of `bytes`, if it has one.
+fn format_version(bytes: &[u8]) -> Option<&str> {
+    let line = &bytes[..bytes.iter().position(|&b| b == b'\n')?];
+    // the first field of a header is its format; take it without trusting the rest
+    let text = std::str::from_utf8(line.get(..line.len().min(64))?).ok()?;
+    let rest = text.strip_prefix("{\"format\":\"")?;
+    rest.split('"').next()
+}
+
+/// The message for a file of format `format`.
+fn unsupported(format: &str) -> String {
+    match format.strip_prefix(FORMAT_PREFIX) {
+        Some(v) => format!(
+            "part-file format version {v} unsupported (this isac reads version 2): compute the shard again with this version"
+        ),
+        None => format!("not an isac part file (format `{format}`)"),
+    }
 }
 
 impl Header {
@@ -175,5 +285,61 @@ mod tests {
             }
             assert_eq!(next, trials);
         }
+    }
+
+    fn tiny_part(dir: &Path) -> (std::path::PathBuf, Header) {
+        let exp = Experiment::parse("[experiment]\nname = \"t\"\ntrials = 4\n", "test").unwrap();
+        let mut header = Header::new(&exp, None, 1, 4, (0, 1));
+        header.groups = vec![0];
+        let spec = isac::montecarlo::PointSpec::new(exp.points[0].scenario.clone(), exp.methods.clone());
+        let r = isac::montecarlo::run_point(
+            &spec,
+            &isac::montecarlo::RunConfig { seed: 1, stream: 0, trials: 0..4 },
+            &|_| {},
+        )
+        .unwrap();
+        let path = dir.join("t.part-0-of-1");
+        write(&path, &header, &[r]).unwrap();
+        (path, header)
+    }
+
+    fn error(path: &Path) -> String {
+        format!("{:#}", read(path).unwrap_err())
+    }
+
+    #[test]
+    fn a_part_file_is_verified_before_it_is_trusted() {
+        let dir = std::env::temp_dir().join(format!("isac-parts-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (path, header) = tiny_part(&dir);
+        let good = std::fs::read(&path).unwrap();
+        let part = read(&path).unwrap();
+        assert_eq!(part.header, header);
+        assert_eq!(part.sha256.len(), 64);
+        // one byte flipped in the middle of the payload
+        let mut bad = good.clone();
+        let mid = bad.len() / 2 + 20;
+        bad[mid] ^= 0x40;
+        std::fs::write(&path, &bad).unwrap();
+        assert!(error(&path).contains("checksum mismatch"), "{}", error(&path));
+        // truncated
+        std::fs::write(&path, &good[..good.len() - 100]).unwrap();
+        let e = error(&path);
+        assert!(e.contains(&format!("truncated at byte {}", good.len() - 100)), "{e}");
+        // extended
+        let mut longer = good.clone();
+        longer.extend_from_slice(b"junk");
+        std::fs::write(&path, &longer).unwrap();
+        assert!(error(&path).contains("truncated at byte"), "{}", error(&path));
+        // another format version
+        let text = String::from_utf8_lossy(&good).replacen("isac-part-2", "isac-part-1", 1).into_bytes();
+        std::fs::write(&path, &text).unwrap();
+        assert!(error(&path).contains("format version 1 unsupported"), "{}", error(&path));
+        // not a part file at all
+        std::fs::write(&path, b"hello\nworld").unwrap();
+        assert!(error(&path).contains("not an isac part file"), "{}", error(&path));
+        std::fs::write(&path, b"").unwrap();
+        assert!(error(&path).contains("truncated at byte 0"), "{}", error(&path));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

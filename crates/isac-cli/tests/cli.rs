@@ -611,6 +611,177 @@ mod experiments {
     }
 }
 
+/// Faults of a real run (issue: proven, tamper-evident results): a crash, corrupt files,
+/// mixed hardware, an output directory that cannot take the results.
+mod faults {
+    use super::*;
+    use std::os::unix::process::ExitStatusExt;
+
+    fn run_dense(dir: &Path, extra: &[&str]) -> Output {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/dense.toml");
+        let mut args = vec!["run", file.to_str().unwrap(), "--trials", "60", "--out", dir.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        isac(&args)
+    }
+
+    /// Every output file of a run, by name, with its bytes (the JSON sidecars hold the command
+    /// line and the wall time, so they are left out).
+    fn outputs(dir: &Path) -> Vec<(String, Vec<u8>)> {
+        let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.is_file() && p.extension().is_some_and(|e| e != "json"))
+            .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()))
+            .collect();
+        files.sort();
+        files
+    }
+
+    #[test]
+    fn a_run_killed_with_sigkill_resumes_to_the_unsharded_bytes() {
+        let whole = temp_dir("kill-whole");
+        assert!(run_dense(&whole, &[]).status.success());
+        let dir = temp_dir("kill");
+        let out = run_dense(&dir, &["--kill-after-groups", "2"]);
+        assert_eq!(out.status.signal(), Some(9), "killed by SIGKILL: {:?} {}", out.status, stderr(&out));
+        assert_eq!(std::fs::read_dir(dir.join(".isac-checkpoints")).unwrap().count(), 2);
+        assert!(!dir.join("dense.csv").exists(), "no result after the crash");
+        let out = run_dense(&dir, &["--resume"]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        assert!(String::from_utf8_lossy(&out.stdout).contains("(2 of 3 groups from checkpoints)"));
+        assert_eq!(outputs(&whole), outputs(&dir), "the resumed run's files are the unsharded run's");
+    }
+
+    #[test]
+    fn a_corrupt_or_truncated_checkpoint_is_computed_again_and_the_user_told() {
+        let whole = temp_dir("ckpt-whole");
+        assert!(run_dense(&whole, &[]).status.success());
+        for (case, damage) in [("flip", 0usize), ("cut", 1)] {
+            let dir = temp_dir(&format!("ckpt-{case}"));
+            let out = run_dense(&dir, &["--stop-after-groups", "2"]);
+            assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+            let ckpts = dir.join(".isac-checkpoints");
+            let mut files: Vec<PathBuf> =
+                std::fs::read_dir(&ckpts).unwrap().map(|e| e.unwrap().path()).collect();
+            files.sort();
+            let mut bytes = std::fs::read(&files[0]).unwrap();
+            if damage == 0 {
+                let mid = bytes.len() / 2;
+                bytes[mid] ^= 0x01;
+            } else {
+                bytes.truncate(bytes.len() - 10);
+            }
+            std::fs::write(&files[0], &bytes).unwrap();
+            let out = run_dense(&dir, &["--resume"]);
+            assert!(out.status.success(), "{}", stderr(&out));
+            let err = stderr(&out);
+            assert!(err.contains("warning: checkpoint not used"), "{err}");
+            assert!(
+                err.contains(if damage == 0 { "checksum mismatch" } else { "truncated at byte" }),
+                "{err}"
+            );
+            assert!(String::from_utf8_lossy(&out.stdout).contains("(1 of 3 groups from checkpoints)"));
+            assert_eq!(outputs(&whole), outputs(&dir), "{case}");
+        }
+    }
+
+    #[test]
+    fn shards_computed_with_different_registers_merge_to_the_unsharded_bytes() {
+        let whole = temp_dir("regs-whole");
+        assert!(run_dense(&whole, &[]).status.success());
+        let parts = temp_dir("regs-parts");
+        let mut files = Vec::new();
+        for (i, registers) in ["baseline", "avx2", "avx512"].iter().enumerate() {
+            let shard = format!("{i}/3");
+            let out = run_dense(&parts, &["--shard", &shard, "--registers", registers]);
+            assert!(out.status.success(), "{}", stderr(&out));
+            files.push(parts.join(format!("dense.part-{i}-of-3")).to_str().unwrap().to_string());
+        }
+        let merged = temp_dir("regs-merged");
+        let mut args: Vec<&str> = vec!["merge"];
+        args.extend(files.iter().map(String::as_str));
+        args.extend(["--out", merged.to_str().unwrap()]);
+        let out = isac(&args);
+        assert!(out.status.success(), "{}", stderr(&out));
+        assert_eq!(outputs(&whole), outputs(&merged));
+        // the merged sidecar lists the parts it came from, with their checksums
+        let sidecar: serde_json::Value = serde_json::from_str(&read(&merged, "dense.json")).unwrap();
+        let listed = sidecar["merged_from"].as_array().unwrap();
+        assert_eq!(listed.len(), 3);
+        assert!(listed.iter().all(|p| p["sha256"].as_str().is_some_and(|h| h.len() == 64)), "{sidecar}");
+        assert_eq!(listed[1]["file"], "dense.part-1-of-3");
+    }
+
+    /// Makes `dir` impossible to write into, whoever runs the test (root ignores the mode
+    /// bits: then the immutable attribute, or a read-only mount); returns how to undo it.
+    fn make_read_only(dir: &Path) -> Box<dyn Fn()> {
+        let writable = |d: &Path| {
+            let probe = d.join("probe");
+            let ok = std::fs::write(&probe, b"").is_ok();
+            let _ = std::fs::remove_file(&probe);
+            ok
+        };
+        let sh = |cmd: &str| Command::new("sh").arg("-c").arg(cmd).output().is_ok_and(|o| o.status.success());
+        let d = dir.to_str().unwrap().to_string();
+        sh(&format!("chmod 555 '{d}'"));
+        if !writable(dir) {
+            return Box::new(move || {
+                sh(&format!("chmod 755 '{d}'"));
+            });
+        }
+        sh(&format!("chmod 755 '{d}'"));
+        if sh(&format!("chattr +i '{d}'")) && !writable(dir) {
+            return Box::new(move || {
+                sh(&format!("chattr -i '{d}'"));
+            });
+        }
+        sh(&format!("chattr -i '{d}'"));
+        if sh(&format!("mount -t tmpfs -o ro,size=64k tmpfs '{d}'")) && !writable(dir) {
+            return Box::new(move || {
+                sh(&format!("umount '{d}'"));
+            });
+        }
+        panic!("cannot make {d} read-only here (mode bits, chattr +i and a read-only mount all failed)");
+    }
+
+    #[test]
+    fn an_output_directory_that_cannot_be_written_is_a_clear_error_and_leaves_nothing() {
+        // read-only
+        let dir = temp_dir("readonly");
+        let undo = make_read_only(&dir);
+        let out = run_dense(&dir, &[]);
+        undo();
+        assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+        assert!(stderr(&out).contains("the output directory cannot be written"), "{}", stderr(&out));
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "nothing left behind");
+        // a file where the output directory should be
+        let file = temp_dir("file-in-the-way").join("results");
+        std::fs::write(&file, b"not a directory").unwrap();
+        let out = run_dense(&file, &[]);
+        assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+        assert!(stderr(&out).contains("a file is in the way"), "{}", stderr(&out));
+        assert_eq!(std::fs::read(&file).unwrap(), b"not a directory");
+        // a directory where an output file should be: refused before any work
+        let dir = temp_dir("dir-in-the-way");
+        std::fs::create_dir_all(dir.join("dense.csv")).unwrap();
+        let out = run_dense(&dir, &[]);
+        assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+        assert!(stderr(&out).contains("`dense.csv` is in the way"), "{}", stderr(&out));
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "nothing written beside it");
+        // merge checks its output directory the same way
+        let parts = temp_dir("ro-merge-parts");
+        assert!(run_dense(&parts, &["--shard", "0/1"]).status.success());
+        let target = temp_dir("ro-merge");
+        let undo = make_read_only(&target);
+        let part = parts.join("dense.part-0-of-1");
+        let out = isac(&["merge", part.to_str().unwrap(), "--out", target.to_str().unwrap()]);
+        undo();
+        assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+        assert!(stderr(&out).contains("cannot be written"), "{}", stderr(&out));
+        assert_eq!(std::fs::read_dir(&target).unwrap().count(), 0);
+    }
+}
+
 mod edge_server_on_reports {
     use super::*;
 
