@@ -414,8 +414,13 @@ fn produce(
 pub fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
     let started = Instant::now();
     let mut by_experiment: Vec<(parts::Header, Vec<(parts::Part, &PathBuf)>)> = Vec::new();
-    for p in paths {
-        let part = parts::read(p).map_err(bad_input)?;
+    // read and verify the parts in parallel (the checksums are most of the reading's work)
+    let read: Vec<Result<parts::Part>> = {
+        use rayon::prelude::*;
+        paths.par_iter().map(|p| parts::read(p)).collect()
+    };
+    for (p, part) in paths.iter().zip(read) {
+        let part = part.map_err(bad_input)?;
         match by_experiment.iter_mut().find(|(first, _)| first.experiment == part.header.experiment) {
             Some((first, list)) => {
                 first.compatible(&part.header).map_err(|e| {

@@ -450,6 +450,10 @@ mod readme {
                 std::fs::copy(&path, dir.join(sub).join(path.file_name().unwrap())).unwrap();
             }
         }
+        // the test command itself is this test's caller: a stub stands in for it
+        std::fs::create_dir_all(dir.join("tools")).unwrap();
+        std::fs::write(dir.join("tools/test-all"), "#!/bin/sh\necho '(skipped: tools/test-all)'\n").unwrap();
+        let _ = Command::new("chmod").args(["+x", dir.join("tools/test-all").to_str().unwrap()]).status();
         let shim = r#"
 set -euo pipefail
 small() {
@@ -779,6 +783,31 @@ mod faults {
         assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
         assert!(stderr(&out).contains("cannot be written"), "{}", stderr(&out));
         assert_eq!(std::fs::read_dir(&target).unwrap().count(), 0);
+    }
+}
+
+/// The cluster files the docs show are the ones the SLURM check submits.
+mod cluster_docs {
+    use super::*;
+
+    #[test]
+    fn the_docs_show_the_job_scripts_the_slurm_check_submits() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let doc = std::fs::read_to_string(root.join("docs/cluster.md")).unwrap();
+        for script in ["tools/slurm/isac-array.sbatch", "tools/slurm/isac-merge.sbatch"] {
+            let text = std::fs::read_to_string(root.join(script)).unwrap();
+            assert!(
+                doc.contains(&format!("```bash\n{}```", text)),
+                "docs/cluster.md does not show {script} as it is"
+            );
+            assert!(std::fs::read_to_string(root.join("tools/slurm-check")).unwrap().contains(script));
+        }
+        let dockerfile = std::fs::read_to_string(root.join("Dockerfile")).unwrap();
+        assert!(
+            dockerfile.contains("AS build") && dockerfile.contains("COPY configs"),
+            "the Dockerfile's stages"
+        );
+        assert!(doc.contains("the Dockerfile of this repository"));
     }
 }
 
