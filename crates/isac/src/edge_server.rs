@@ -248,7 +248,9 @@ impl Outcome {
     }
 }
 
-/// The edge server: selection (P1.1) and fusion (P2) over range reports.
+/// The edge server: selection (P1.1) and fusion (P2) over range reports. A small value of
+/// references (copied into each [`Session`] it starts).
+#[derive(Clone, Copy)]
 pub struct EdgeServer<'a> {
     /// s_n, the AP positions, m.
     pub aps: &'a [Point],
@@ -313,7 +315,7 @@ impl RunState {
     }
 }
 
-impl EdgeServer<'_> {
+impl<'a> EdgeServer<'a> {
     /// P1.1 at `estimate`: the WGDOP-optimal K-subset, with one RB of pilots per AP.
     pub fn select(&self, estimate: Point) -> Result<Selection> {
         self.select_with_rbs(estimate, 1)
@@ -357,13 +359,13 @@ impl EdgeServer<'_> {
     /// A run of `method` with budget `j_max` that its caller drives one sensing occasion at
     /// a time; `rng` draws S^(0) now (and later random subsets, passed to
     /// [`Session::conclude`]).
-    pub fn session<'s, R: Rng>(
-        &'s self,
-        method: &'s Method,
+    pub fn session<R: Rng>(
+        &self,
+        method: &'a Method,
         j_max: u32,
         rng: &mut R,
         record: bool,
-    ) -> Result<Session<'s>> {
+    ) -> Result<Session<'a>> {
         let occasions = method.max_occasions(j_max);
         let mut run = RunState::new(occasions);
         run.plan = SensingPlan {
@@ -371,7 +373,7 @@ impl EdgeServer<'_> {
             rbs_per_ap: method.rbs_per_occasion(j_max),
         };
         Ok(Session {
-            server: self,
+            server: *self,
             method,
             occasions,
             record,
@@ -475,7 +477,7 @@ impl EdgeServer<'_> {
 /// # Ok::<(), isac::Error>(())
 /// ```
 pub struct Session<'s> {
-    server: &'s EdgeServer<'s>,
+    server: EdgeServer<'s>,
     method: &'s Method,
     occasions: u32,
     record: bool,
@@ -546,7 +548,7 @@ impl Session<'_> {
             ));
         }
         self.awaiting_estimate = false;
-        let (server, method, run) = (self.server, self.method, &mut self.run);
+        let (server, method, run) = (&self.server, self.method, &mut self.run);
         let mut diag = std::mem::take(&mut self.diag);
         diag.singular_starts += est.singular_starts;
         if est.best.stop != StopReason::Converged {
@@ -578,6 +580,13 @@ impl Session<'_> {
         }
         self.stopped = stop;
         Ok(())
+    }
+
+    /// The outcome of the run so far, without ending the session.
+    pub fn outcome(&self) -> Outcome {
+        let mut out = self.run.out.clone();
+        out.estimate = out.steps.last().map_or(Point::default(), |s| s.fused);
+        out
     }
 
     /// The outcome of the run so far (of the whole run once [`Session::plan`] is `None`).

@@ -38,6 +38,9 @@ pub enum Error {
     /// A computation exceeded its work limit (e.g. a subset search over many exact ties).
     #[error("work limit exceeded: {0}")]
     LimitExceeded(String),
+    /// A run was cancelled by its caller before it finished.
+    #[error("interrupted: {0}")]
+    Interrupted(String),
 }
 
 impl Error {

@@ -31,6 +31,7 @@ use seeding::{Purpose, trial_rng};
 use serde::{Deserialize, Serialize};
 use stats::{IterationHistogram, Summary};
 use std::ops::Range;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Trials per parallel work unit. Results do not depend on it.
 pub const CHUNK_TRIALS: u64 = 256;
@@ -478,6 +479,18 @@ fn add_world_events(outcome: &mut Outcome, events: &[OccasionEvents]) {
 
 /// Runs the trials `cfg.trials` of a point; `progress` is told how many trials finished.
 pub fn run_point(spec: &PointSpec, cfg: &RunConfig, progress: &(dyn Fn(u64) + Sync)) -> Result<PointResult> {
+    run_point_cancellable(spec, cfg, progress, &AtomicBool::new(false))
+}
+
+/// [`run_point`] that gives up with [`Error::Interrupted`] once `cancel` is set (checked
+/// before each chunk of [`CHUNK_TRIALS`] trials starts). The results of a run that is not
+/// cancelled are those of [`run_point`].
+pub fn run_point_cancellable(
+    spec: &PointSpec,
+    cfg: &RunConfig,
+    progress: &(dyn Fn(u64) + Sync),
+    cancel: &AtomicBool,
+) -> Result<PointResult> {
     let runner = PointRunner::new(spec, cfg.seed, cfg.stream)?;
     let chunks: Vec<Range<u64>> = (cfg.trials.start..cfg.trials.end)
         .step_by(CHUNK_TRIALS as usize)
@@ -486,6 +499,9 @@ pub fn run_point(spec: &PointSpec, cfg: &RunConfig, progress: &(dyn Fn(u64) + Sy
     let parts: Vec<Result<PointResult>> = chunks
         .into_par_iter()
         .map(|range| {
+            if cancel.load(Ordering::Relaxed) {
+                return Err(Error::Interrupted("the run was cancelled".into()));
+            }
             let part = runner.run_trials(range.clone());
             progress(range.end - range.start);
             part
