@@ -408,11 +408,22 @@ fn produce(
     Ok(written)
 }
 
-/// `isac merge`: verifies every part (format version, length, checksum), checks that they
-/// belong together and cover every shard once, then writes the outputs the unsharded run would
-/// have written, with the parts' checksums in the sidecars.
-pub fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
-    let started = Instant::now();
+/// The merged results of one experiment's parts.
+pub struct Merged {
+    /// The experiment, rebuilt from the parts' source text.
+    pub exp: Experiment,
+    /// Its per-point summaries, as the unsharded run computes them.
+    pub outcomes: Vec<runner::PointOutcome>,
+    /// The header of its first part (seed, trials, plots).
+    pub header: parts::Header,
+    /// The parts it came from, verified, with their checksums.
+    pub parts: Vec<output::PartChecksum>,
+}
+
+/// Verifies every part (format version, length, checksum), checks that they belong together
+/// and cover every shard once, and merges them, experiment by experiment (in the order of
+/// their first part).
+pub fn merge_parts(paths: &[PathBuf]) -> Result<Vec<Merged>> {
     let mut by_experiment: Vec<(parts::Header, Vec<(parts::Part, &PathBuf)>)> = Vec::new();
     // read and verify the parts in parallel (the checksums are most of the reading's work)
     let read: Vec<Result<parts::Part>> = {
@@ -431,8 +442,6 @@ pub fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
             None => by_experiment.push((part.header.clone(), vec![(part, p)])),
         }
     }
-    check_output_dir(out).map_err(bad_input)?;
-    let command: Vec<String> = std::env::args().collect();
     let mut merged_experiments = Vec::new();
     for (first, mut list) in by_experiment {
         list.sort_by_key(|(part, _)| part.header.shard);
@@ -475,26 +484,36 @@ pub fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
         }
         let results: Vec<_> = merged.into_iter().flatten().collect();
         let outcomes = runner::summarise(&exp, &groups, &results);
-        merged_experiments.push((exp, outcomes, first, checksums));
+        merged_experiments.push(Merged { exp, outcomes, header: first, parts: checksums });
     }
-    let mut sections = Vec::with_capacity(merged_experiments.len());
-    for (exp, outcomes, first, checksums) in &merged_experiments {
+    Ok(merged_experiments)
+}
+
+/// `isac merge`: [`merge_parts`], then the outputs the unsharded run would have written, with
+/// the parts' checksums in the sidecars.
+pub fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
+    let started = Instant::now();
+    let merged = merge_parts(paths)?;
+    check_output_dir(out).map_err(bad_input)?;
+    let command: Vec<String> = std::env::args().collect();
+    let mut sections = Vec::with_capacity(merged.len());
+    for m in &merged {
         let elapsed_s = started.elapsed().as_secs_f64();
         let prov = Provenance {
-            exp,
-            trials: first.trials,
-            seed: first.seed,
+            exp: &m.exp,
+            trials: m.header.trials,
+            seed: m.header.seed,
             threads: 0,
             registers: None,
             elapsed_s,
             command: command.clone(),
-            parts: checksums.clone(),
+            parts: m.parts.clone(),
         };
-        for w in produce(out, &prov, first.plots.as_deref(), outcomes)? {
+        for w in produce(out, &prov, m.header.plots.as_deref(), &m.outcomes)? {
             println!("  wrote {}", w.display());
         }
-        let (seed, trials) = (first.seed, first.trials);
-        sections.push(report::Section { exp, outcomes: outcomes.clone(), elapsed_s, seed, trials });
+        let (seed, trials) = (m.header.seed, m.header.trials);
+        sections.push(report::Section { exp: &m.exp, outcomes: m.outcomes.clone(), elapsed_s, seed, trials });
     }
     if sections.iter().any(|s| has_report(s.exp)) {
         write_report(out, &sections, 0, &command)?;

@@ -32,26 +32,37 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::path::Path;
 
-#[derive(Debug, Deserialize)]
+/// The input of `localize`: the APs, their reports and the options.
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct Input {
-    aps: Vec<Point>,
-    reports: Vec<ReportIn>,
+pub struct Input {
+    /// s_n, the AP positions, m.
+    pub aps: Vec<Point>,
+    /// One report per sensing AP.
+    pub reports: Vec<ReportIn>,
+    /// K of the next subset (default: the scenario's).
     #[serde(default)]
-    k: Option<usize>,
+    pub k: Option<usize>,
+    /// The previous estimate, a start of the WLS, m.
     #[serde(default)]
-    previous_estimate: Option<Point>,
+    pub previous_estimate: Option<Point>,
+    /// Overrides of the paper's scenario (link budget, estimator, …).
     #[serde(default)]
-    scenario: toml::Table,
+    pub scenario: toml::Table,
 }
 
-#[derive(Debug, Deserialize)]
+/// One AP's report: a range or an RSS, and the samples behind it.
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct ReportIn {
-    ap: usize,
-    range_m: Option<f64>,
-    rss_dbm: Option<f64>,
-    samples: u64,
+pub struct ReportIn {
+    /// Index of the AP in `aps`.
+    pub ap: usize,
+    /// d̂, m.
+    pub range_m: Option<f64>,
+    /// P̂, dBm (converted by eq. 5).
+    pub rss_dbm: Option<f64>,
+    /// M·R_n.
+    pub samples: u64,
 }
 
 /// Everything the edge server can say about one set of reports.
@@ -224,7 +235,11 @@ pub fn localize(path: &Path, k: Option<usize>) -> Result<Localization> {
 
 /// Localizes the reports in `text` (CSV or JSON).
 pub fn localize_text(text: &str, csv: bool, k: Option<usize>) -> Result<Localization> {
-    let input = parse(text, csv)?;
+    localize_input(&parse(text, csv)?, k)
+}
+
+/// Localizes the reports of `input`; `k` overrides its subset size.
+pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
     let scenario = scenario_from(&input.scenario).context("in `scenario`")?;
     for (i, p) in input.aps.iter().enumerate() {
         if !(p.is_finite() && p.x.abs() <= MAX_RANGE_M && p.y.abs() <= MAX_RANGE_M) {
@@ -238,7 +253,7 @@ pub fn localize_text(text: &str, csv: bool, k: Option<usize>) -> Result<Localiza
     if k < 3 || k > input.aps.len() {
         bail!("invalid parameter `k` = {k}: must lie in 3..={} (the number of APs)", input.aps.len());
     }
-    let reports = reports(&input, &scenario)?;
+    let reports = reports(input, &scenario)?;
     if reports.len() < 3 {
         bail!("{} report(s): at least 3 are needed for a position", reports.len());
     }
