@@ -1,0 +1,281 @@
+"""isac: cooperative localization with ISAC-empowered 6G in-X subnetworks, from Python.
+
+The Monte Carlo engine of the paper *"Toward ISAC-empowered subnetworks: Cooperative
+localization and iterative node selection"* (Nozari, Leyva-Mayorga, Saggese, Berardinelli) and
+of the study beyond it, and the edge server as a component:
+
+- :func:`run` and :func:`reproduce` run experiments (the TOML experiment files of the ``isac``
+  command, or dicts with the same schema) and return a :class:`RunResult` whose tidy table has
+  numpy columns; the same seed gives the ``isac`` command's numbers, bit for bit.
+- :class:`EdgeServer` selects subsets (P1.1, the WGDOP of eq. 10) and fuses range reports
+  (P2, the WLS of eq. 14); :meth:`EdgeServer.session` steps through Algorithm 1 one sensing
+  occasion at a time, fed with your own ranges or with a :class:`World`'s.
+- :class:`World` is the simulated world of one Monte Carlo trial (deployment, channel,
+  sensing), which produces :class:`Report` s for a :class:`Plan`.
+
+Units are SI: metres, seconds, watts (dBm where a name says so).
+"""
+
+from __future__ import annotations
+
+import csv as _csv
+import io as _io
+import json as _json
+import os as _os
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as _np
+
+from . import _isac
+from ._errors import (
+    IncompatibleError,
+    InternalError,
+    InvalidParameterError,
+    InvalidReportError,
+    IsacError,
+    NumericalError,
+)
+from ._isac import EdgeServer, Plan, Report, Session, Step, World
+
+__version__: str = _isac.__version__
+
+Progress = Union[None, bool, Callable[[int, int], Any]]
+Experiment = Union[str, "_os.PathLike[str]", Mapping[str, Any]]
+
+
+class RunResult:
+    """The results of one experiment: its tidy table (one row per point × method, the columns
+    of the ``isac`` command's CSV files), the resolved configuration and the provenance."""
+
+    def __init__(self, run: _isac.Run) -> None:
+        self._run = run
+        self._tables: Dict[Optional[str], Dict[str, _np.ndarray]] = {}
+
+    @property
+    def name(self) -> str:
+        """The experiment's name (the stem of its output files)."""
+        return self._run.name
+
+    @property
+    def trials(self) -> int:
+        """Monte Carlo trials per point."""
+        return self._run.trials
+
+    @property
+    def seed(self) -> int:
+        """The master seed."""
+        return self._run.seed
+
+    @property
+    def shard(self) -> Optional[Tuple[int, int]]:
+        """(I, N) when only shard I of N of the trials was computed."""
+        return self._run.shard
+
+    @property
+    def elapsed_s(self) -> float:
+        """Wall time of the computation, s."""
+        return self._run.elapsed_s
+
+    @property
+    def plots(self) -> List[str]:
+        """The experiment's plots; each has its own table (:meth:`table_of`)."""
+        return self._run.plot_names
+
+    def csv(self, plot: Optional[str] = None) -> str:
+        """The table as CSV text, exactly what the ``isac`` command writes to ``<name>.csv``
+        (``plot=None``: every point) or ``<plot>.csv`` (a plot's points, or its CDF table)."""
+        return self._run.csv(plot)
+
+    def table_of(self, plot: Optional[str] = None) -> Dict[str, _np.ndarray]:
+        """The table as numpy columns: integers as int64, other numbers as float64 (an empty
+        field is NaN), text as str."""
+        if plot not in self._tables:
+            self._tables[plot] = _columns(self.csv(plot))
+        return self._tables[plot]
+
+    @property
+    def table(self) -> Dict[str, _np.ndarray]:
+        """Every point × method (:meth:`table_of` with ``plot=None``)."""
+        return self.table_of(None)
+
+    @property
+    def columns(self) -> List[str]:
+        """The names of the table's columns, in order."""
+        return list(self.table)
+
+    def to_pandas(self, plot: Optional[str] = None) -> Any:
+        """The table as a pandas DataFrame (pandas must be installed)."""
+        try:
+            import pandas
+        except ImportError as e:  # pragma: no cover - depends on the environment
+            raise ImportError("RunResult.to_pandas needs pandas: pip install pandas") from e
+        return pandas.DataFrame(self.table_of(plot))
+
+    @property
+    def provenance(self) -> Dict[str, Any]:
+        """The JSON sidecar of the table: the resolved configuration of every point, seed,
+        trials, crate version, threads, vector registers, wall time."""
+        out: Dict[str, Any] = _json.loads(self._run.sidecar(None))
+        return out
+
+    @property
+    def config(self) -> Dict[str, Any]:
+        """The resolved configuration: the base scenario, the methods, the sweeps and every
+        point's scenario (from :attr:`provenance`)."""
+        p = self.provenance
+        return {k: p[k] for k in ("experiment", "base_scenario", "methods", "sweep", "points")}
+
+    @property
+    def source(self) -> str:
+        """The experiment file's text."""
+        return self._run.source
+
+    def write_part(self, path: Union[str, "_os.PathLike[str]"]) -> str:
+        """Writes the part file of a sharded run (``shard=(i, n)``) as ``isac run --shard``
+        writes it, for :func:`merge` or ``isac merge``; returns its SHA-256."""
+        return self._run.write_part(_os.fspath(path))
+
+    def __repr__(self) -> str:
+        shard = f", shard={self.shard}" if self.shard else ""
+        return f"RunResult({self.name!r}, trials={self.trials}, seed={self.seed}{shard})"
+
+
+def _columns(text: str) -> Dict[str, _np.ndarray]:
+    """CSV text as numpy columns (int64, float64 with NaN for empty fields, or str)."""
+    rows = list(_csv.reader(_io.StringIO(text)))
+    header, body = rows[0], rows[1:]
+    out: Dict[str, _np.ndarray] = {}
+    for i, name in enumerate(header):
+        values = [r[i] for r in body]
+        out[name] = _column(values)
+    return out
+
+
+def _column(values: List[str]) -> _np.ndarray:
+    try:
+        if values and all(v != "" and float(v).is_integer() and "." not in v and "e" not in v.lower() for v in values):
+            return _np.array([int(v) for v in values], dtype=_np.int64)
+        return _np.array([float(v) if v != "" else _np.nan for v in values], dtype=_np.float64)
+    except ValueError:
+        return _np.array(values, dtype=str)
+
+
+def _progress(progress: Progress, label: str) -> Optional[Callable[[int, int], Any]]:
+    """A progress callback: the user's, a tqdm bar (``True`` with tqdm installed), or a line
+    on stderr (``True`` without tqdm)."""
+    if progress is None or progress is False:
+        return None
+    if callable(progress):
+        return progress
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        import sys
+
+        def line(done: int, total: int) -> None:
+            sys.stderr.write(f"\r{label}: {done}/{total} trials")
+            if done >= total:
+                sys.stderr.write("\n")
+
+        return line
+    bar: Any = None
+
+    def update(done: int, total: int) -> None:
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(total=total, desc=label, unit="trial")
+        bar.update(done - bar.n)
+        if done >= total:
+            bar.close()
+
+    return update
+
+
+def _source(experiment: Experiment) -> Tuple[str, str]:
+    """(TOML text, origin) of an experiment given as a path, TOML text or a dict."""
+    if isinstance(experiment, Mapping):
+        return _isac.toml_from_json(_json.dumps(experiment)), "the experiment dict"
+    if isinstance(experiment, _os.PathLike) or (
+        isinstance(experiment, str) and "\n" not in experiment and "[" not in experiment
+    ):
+        path = _os.fspath(experiment)
+        try:
+            with open(path, encoding="utf-8") as f:
+                return f.read(), path
+        except OSError as e:
+            raise InvalidParameterError(f"reading {path}: {e}") from e
+    if isinstance(experiment, str):
+        return experiment, "the experiment text"
+    raise InvalidParameterError("experiment: give a path, TOML text or a dict")
+
+
+def run(
+    experiment: Experiment,
+    *,
+    trials: Optional[int] = None,
+    seed: Optional[int] = None,
+    threads: Optional[int] = None,
+    shard: Optional[Tuple[int, int]] = None,
+    progress: Progress = None,
+) -> RunResult:
+    """Runs an experiment: a path to an experiment file, its TOML text, or a dict with the same
+    schema (``{"experiment": {"name": ...}, "scenario": {...}, "method": [...], "sweep": [...]}``).
+
+    ``trials`` (per point) and ``seed`` default to the experiment's; ``threads`` to all cores
+    (results do not depend on it); ``shard=(i, n)`` computes only shard i of n of the trials
+    (:meth:`RunResult.write_part` writes it for :func:`merge`). The trials run without the GIL;
+    Ctrl-C cancels the run (``KeyboardInterrupt``). ``progress`` is a callable
+    ``progress(done, total)`` (called on this thread), or ``True`` for a tqdm bar."""
+    source, origin = _source(experiment)
+    cb = _progress(progress, "isac")
+    return RunResult(
+        _isac.run_source(source, origin, trials=trials, seed=seed, threads=threads, shard=shard, progress=cb)
+    )
+
+
+def reproduce(
+    target: str,
+    *,
+    trials: Optional[int] = None,
+    seed: Optional[int] = None,
+    threads: Optional[int] = None,
+    progress: Progress = None,
+) -> RunResult:
+    """Runs a figure of the paper (``fig3``, ``fig4a``, ``fig4b``, ``fig5a``, ``fig5b``) or the
+    study beyond it (``beyond``, ``beyond_tdl``) with the shipped experiment files, as
+    ``isac reproduce`` does. ``result.csv(target)`` is then ``<target>.csv``."""
+    cb = _progress(progress, target)
+    return RunResult(_isac.reproduce(target, trials=trials, seed=seed, threads=threads, progress=cb))
+
+
+def merge(paths: Sequence[Union[str, "_os.PathLike[str]"]]) -> List[RunResult]:
+    """Verifies (format version, length, SHA-256) and merges the part files of sharded runs:
+    one result per experiment, equal to the unsharded run's."""
+    return [RunResult(r) for r in _isac.merge([_os.fspath(p) for p in paths])]
+
+
+def config(name: str) -> str:
+    """The text of a shipped experiment file: ``fig3``, ``fig4``, ``fig5``, ``beyond``,
+    ``beyond_tdl``."""
+    return _isac.config(name)
+
+
+__all__ = [
+    "EdgeServer",
+    "IncompatibleError",
+    "InternalError",
+    "InvalidParameterError",
+    "InvalidReportError",
+    "IsacError",
+    "NumericalError",
+    "Plan",
+    "Report",
+    "RunResult",
+    "Session",
+    "Step",
+    "World",
+    "config",
+    "merge",
+    "reproduce",
+    "run",
+]

@@ -1,0 +1,43 @@
+"""The exceptions of isac.
+
+Bad input (a parameter outside its range, an unknown key, a malformed report) raises a
+subclass of both :class:`IsacError` and :class:`ValueError`, with the message the ``isac``
+command prints (the parameter named). Numerical outcomes and internal errors have their own
+classes. A panic in the Rust code reaches Python as ``pyo3_runtime.PanicException``.
+"""
+
+from __future__ import annotations
+
+
+class IsacError(Exception):
+    """Base class of every error isac raises."""
+
+
+class InvalidParameterError(IsacError, ValueError):
+    """A parameter is outside its allowed range, or unknown (the message names it)."""
+
+
+class InvalidReportError(IsacError, ValueError):
+    """A measurement report handed to the edge server is unusable."""
+
+
+class IncompatibleError(IsacError, ValueError):
+    """Results that cannot be merged (other configuration, seed, trials or shards)."""
+
+
+class NumericalError(IsacError, ArithmeticError):
+    """A computation impossible for these inputs: no feasible subset, a singular geometry."""
+
+
+class InternalError(IsacError, RuntimeError):
+    """Something failed inside isac (e.g. a file could not be written)."""
+
+
+__all__ = [
+    "IsacError",
+    "InvalidParameterError",
+    "InvalidReportError",
+    "IncompatibleError",
+    "NumericalError",
+    "InternalError",
+]

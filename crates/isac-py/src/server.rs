@@ -1,0 +1,748 @@
+//! The edge server as a component (`isac.EdgeServer`, `isac.Session`), the simulated world
+//! (`isac.World`) and what crosses between them (`isac.Report`, `isac.Plan`).
+//!
+//! A session seeded with a world's (seed, trial, stream) draws what the Monte Carlo engine
+//! draws in that trial: the world's and the edge server's random streams are the engine's, so
+//! a session driven by `World.sense` is the trial of `isac trace`, report for report.
+
+use crate::errors;
+use isac::deployment::Deployment;
+use isac::edge_server::{EdgeServer, Method, Session};
+use isac::estimation::WlsEstimator;
+use isac::geometry::Point;
+use isac::montecarlo::seeding::{Purpose, TrialRng, trial_rng};
+use isac::params::{Scenario, SelectorKind};
+use isac::report::{RangeReport, RangeSource, SensingPlan, ToaReport};
+use isac::selection::{Candidates, Selector, selector};
+use isac::sensing::{Sensor, SimulatedWorld};
+use isac::weights::WeightModel;
+use numpy::{PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use self_cell::self_cell;
+
+/// Scenario overrides from Python: `None`, TOML text or a dict (as JSON).
+pub fn overrides(py: Python<'_>, scenario: Option<&Bound<'_, PyAny>>) -> PyResult<toml::Table> {
+    let Some(obj) = scenario.filter(|o| !o.is_none()) else { return Ok(toml::Table::new()) };
+    let parsed = if let Ok(text) = obj.extract::<String>() {
+        toml::from_str::<toml::Table>(&text).map_err(|e| anyhow::anyhow!("the scenario is not TOML: {e}"))
+    } else if obj.is_instance_of::<PyDict>() {
+        let json: String = PyModule::import(py, "json")?.getattr("dumps")?.call1((obj,))?.extract()?;
+        serde_json::from_str::<toml::Table>(&json)
+            .map_err(|e| anyhow::anyhow!("the scenario dict is not a table of parameters: {e}"))
+    } else {
+        Err(anyhow::anyhow!("the scenario must be None, TOML text or a dict"))
+    };
+    parsed.map_err(|e| errors::bad_input(py, &e))
+}
+
+/// The scenario of overrides (the paper's defaults for the rest), validated.
+pub fn scenario(py: Python<'_>, table: &toml::Table) -> PyResult<Scenario> {
+    isac_cli::experiment::scenario_from(table).map_err(|e| errors::bad_input(py, &e.context("in `scenario`")))
+}
+
+/// Points from an (N, 2) array or a sequence of (x, y).
+fn points(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Point>> {
+    let bad =
+        |detail: String| errors::bad_input(py, &anyhow::anyhow!("invalid parameter `{what}`: {detail}"));
+    let pts: Vec<Point> = if let Ok(a) = obj.extract::<PyReadonlyArray2<'_, f64>>() {
+        if a.shape()[1] != 2 {
+            return Err(bad(format!("an array of shape (N, 2) is needed, not {:?}", a.shape())));
+        }
+        let v = a.as_array();
+        (0..v.nrows()).map(|i| Point::new(v[[i, 0]], v[[i, 1]])).collect()
+    } else if let Ok(v) = obj.extract::<Vec<(f64, f64)>>() {
+        v.into_iter().map(|(x, y)| Point::new(x, y)).collect()
+    } else {
+        return Err(bad("give an (N, 2) array or a sequence of (x, y) pairs, in m".into()));
+    };
+    if let Some((i, p)) = pts.iter().enumerate().find(|(_, p)| !p.is_finite()) {
+        return Err(bad(format!("point {i} = ({}, {}) is not finite", p.x, p.y)));
+    }
+    Ok(pts)
+}
+
+/// One point (x, y), m.
+fn point(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Point> {
+    let (x, y): (f64, f64) = obj.extract().map_err(|_| {
+        errors::bad_input(py, &anyhow::anyhow!("invalid parameter `{what}`: give (x, y) in m"))
+    })?;
+    let p = Point::new(x, y);
+    if !p.is_finite() {
+        return Err(errors::bad_input(
+            py,
+            &anyhow::anyhow!("invalid parameter `{what}` = ({x}, {y}): not finite"),
+        ));
+    }
+    Ok(p)
+}
+
+/// One subnetwork's measurement, as the edge server receives it: the RSS range of eq. (5) and,
+/// from ToA or hybrid ranging, the ToA range of the same pilots.
+#[pyclass(module = "isac._isac", name = "Report", frozen, eq, from_py_object)]
+#[derive(Clone, PartialEq)]
+pub struct Report {
+    /// Index of the subnetwork (AP).
+    #[pyo3(get)]
+    pub ap: usize,
+    /// d̂, the RSS range, m.
+    #[pyo3(get)]
+    pub range_m: f64,
+    /// M·R_n, the samples behind it.
+    #[pyo3(get)]
+    pub samples: u64,
+    /// The RSS estimate was noise-dominated and floored.
+    #[pyo3(get)]
+    pub floored: bool,
+    /// The ToA range c·τ̂/2, m (ToA and hybrid ranging).
+    #[pyo3(get)]
+    pub toa_range_m: Option<f64>,
+    /// The RMS bandwidth of the pilots of the ToA range, Hz.
+    #[pyo3(get)]
+    pub rms_bandwidth_hz: Option<f64>,
+}
+
+#[pymethods]
+impl Report {
+    #[new]
+    #[pyo3(signature = (ap, range_m, samples=168, *, floored=false, toa_range_m=None, rms_bandwidth_hz=None))]
+    fn new(
+        ap: usize,
+        range_m: f64,
+        samples: u64,
+        floored: bool,
+        toa_range_m: Option<f64>,
+        rms_bandwidth_hz: Option<f64>,
+    ) -> Self {
+        Report { ap, range_m, samples, floored, toa_range_m, rms_bandwidth_hz }
+    }
+
+    fn __repr__(&self) -> String {
+        let toa = match (self.toa_range_m, self.rms_bandwidth_hz) {
+            (Some(r), Some(b)) => format!(", toa_range_m={r}, rms_bandwidth_hz={b}"),
+            _ => String::new(),
+        };
+        format!("Report(ap={}, range_m={}, samples={}{toa})", self.ap, self.range_m, self.samples)
+    }
+}
+
+impl Report {
+    fn from_lib(r: &RangeReport) -> Self {
+        Report {
+            ap: r.ap,
+            range_m: r.range_m,
+            samples: r.samples,
+            floored: r.floored,
+            toa_range_m: r.toa.map(|t| t.range_m),
+            rms_bandwidth_hz: r.toa.map(|t| t.rms_bandwidth_hz),
+        }
+    }
+
+    fn to_lib(&self) -> RangeReport {
+        let toa = match (self.toa_range_m, self.rms_bandwidth_hz) {
+            (Some(range_m), Some(rms_bandwidth_hz)) => Some(ToaReport { range_m, rms_bandwidth_hz }),
+            _ => None,
+        };
+        RangeReport { ap: self.ap, range_m: self.range_m, samples: self.samples, floored: self.floored, toa }
+    }
+}
+
+/// Reports from Python: `Report`s or dicts with the same keys.
+fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Report>> {
+    let mut out = Vec::new();
+    for (i, item) in obj.try_iter()?.enumerate() {
+        let item = item?;
+        if let Ok(r) = item.extract::<Report>() {
+            out.push(r);
+            continue;
+        }
+        let Ok(d) = item.cast::<PyDict>() else {
+            return Err(errors::bad_input(
+                py,
+                &anyhow::anyhow!("reports[{i}]: give an isac.Report or a dict"),
+            ));
+        };
+        let get = |key: &str| d.get_item(key).ok().flatten();
+        let num = |key: &str| -> PyResult<Option<f64>> { get(key).map(|v| v.extract::<f64>()).transpose() };
+        let ap: usize = get("ap")
+            .ok_or_else(|| errors::bad_input(py, &anyhow::anyhow!("reports[{i}]: needs `ap`")))?
+            .extract()?;
+        let range_m = num("range_m")?
+            .ok_or_else(|| errors::bad_input(py, &anyhow::anyhow!("reports[{i}]: needs `range_m`")))?;
+        let samples: u64 = get("samples").map(|v| v.extract()).transpose()?.unwrap_or(168);
+        out.push(Report {
+            ap,
+            range_m,
+            samples,
+            floored: get("floored").map(|v| v.extract()).transpose()?.unwrap_or(false),
+            toa_range_m: num("toa_range_m")?,
+            rms_bandwidth_hz: num("rms_bandwidth_hz")?,
+        });
+    }
+    Ok(out)
+}
+
+/// Which subnetworks sense next, with how many RBs each.
+#[pyclass(module = "isac._isac", name = "Plan", frozen, eq, from_py_object)]
+#[derive(Clone, PartialEq)]
+pub struct Plan {
+    /// S^(j), the sensing subnetworks, ascending.
+    #[pyo3(get)]
+    pub subset: Vec<usize>,
+    /// ρ/K, RBs of pilots per sensing subnetwork.
+    #[pyo3(get)]
+    pub rbs_per_ap: u32,
+}
+
+#[pymethods]
+impl Plan {
+    #[new]
+    fn new(subset: Vec<usize>, rbs_per_ap: u32) -> Self {
+        Plan { subset, rbs_per_ap }
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Plan(subset={:?}, rbs_per_ap={})", self.subset, self.rbs_per_ap)
+    }
+}
+
+/// The method of a name (`proposed`, `benchmark1`, `benchmark2`, `benchmark3`).
+fn method(py: Python<'_>, name: &str, rbs_per_ap: u32) -> PyResult<Method> {
+    let mut m = match name {
+        "proposed" => Method::proposed(rbs_per_ap),
+        "benchmark1" => Method::benchmark1(),
+        "benchmark2" => Method::benchmark2(),
+        "benchmark3" => Method::benchmark3(),
+        other => {
+            return Err(errors::bad_input(
+                py,
+                &anyhow::anyhow!(
+                    "invalid parameter `method` = \"{other}\": one of \"proposed\", \"benchmark1\", \"benchmark2\", \"benchmark3\""
+                ),
+            ));
+        }
+    };
+    m.rbs_per_ap = rbs_per_ap;
+    errors::lib(py, m.validate(2, u64::MAX))?;
+    Ok(m)
+}
+
+/// The edge server: subset selection (P1.1) and WLS fusion (P2) over the reports of APs at
+/// known positions, with the parameters of a scenario (the paper's by default).
+#[pyclass(module = "isac._isac", name = "EdgeServer", frozen)]
+pub struct PyEdgeServer {
+    aps: Vec<Point>,
+    k: usize,
+    scenario: Scenario,
+    overrides: toml::Table,
+    estimator: WlsEstimator,
+    weights: WeightModel,
+}
+
+impl PyEdgeServer {
+    fn build(py: Python<'_>, aps: Vec<Point>, k: Option<usize>, table: toml::Table) -> PyResult<Self> {
+        let mut t = table.clone();
+        let n = aps.len() as i64;
+        let set =
+            |t: &mut toml::Table, path: &str, v: toml::Value| isac_cli::experiment::set_path(t, path, v);
+        set(&mut t, "deployment.n_aps", toml::Value::Integer(n)).map_err(|e| errors::bad_input(py, &e))?;
+        if let Some(k) = k {
+            set(&mut t, "selection.k", toml::Value::Integer(k as i64))
+                .map_err(|e| errors::bad_input(py, &e))?;
+        }
+        let scenario = scenario(py, &t)?;
+        errors::lib(py, scenario.validate())?;
+        let weights = errors::lib(py, WeightModel::new(&scenario))?;
+        let estimator = WlsEstimator::new(scenario.estimator.clone(), scenario.deployment.area());
+        Ok(PyEdgeServer { aps, k: scenario.selection.k, scenario, overrides: table, estimator, weights })
+    }
+
+    /// The physical WGDOP of a selection of `c`, m.
+    fn wgdop_m(&self, c: &Candidates, rel: f64, rbs: u32) -> f64 {
+        if self.weights.is_paper() {
+            let samples = u64::from(self.scenario.channel.antennas)
+                * u64::from(self.scenario.frame.res_per_rb())
+                * u64::from(rbs);
+            c.wgdop_m(rel, &self.scenario.radio.link_budget(), samples)
+        } else {
+            c.wgdop_from_variances_m(rel)
+        }
+    }
+}
+
+#[pymethods]
+impl PyEdgeServer {
+    #[new]
+    #[pyo3(signature = (aps, k=None, *, scenario=None))]
+    fn new(
+        py: Python<'_>,
+        aps: &Bound<'_, PyAny>,
+        k: Option<usize>,
+        scenario: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let aps = points(py, aps, "aps")?;
+        let table = overrides(py, scenario)?;
+        PyEdgeServer::build(py, aps, k, table)
+    }
+
+    /// s_n, the AP positions, m, shape (N, 2).
+    #[getter]
+    fn aps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let rows: Vec<Vec<f64>> = self.aps.iter().map(|p| vec![p.x, p.y]).collect();
+        PyArray2::from_vec2(py, &rows).map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
+    }
+
+    /// K, the subset size.
+    #[getter]
+    fn k(&self) -> usize {
+        self.k
+    }
+
+    /// The resolved scenario, as JSON text.
+    #[getter]
+    fn scenario_json(&self) -> PyResult<String> {
+        serde_json::to_string(&self.scenario)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))
+    }
+
+    /// P1.1 at `estimate` (x, y): the WGDOP-optimal K-subset and its WGDOP, m (eqs. 10-13),
+    /// with `rbs_per_ap` planned RBs of pilots per AP.
+    #[pyo3(signature = (estimate, rbs_per_ap=1))]
+    fn select(
+        &self,
+        py: Python<'_>,
+        estimate: &Bound<'_, PyAny>,
+        rbs_per_ap: u32,
+    ) -> PyResult<(Vec<usize>, f64)> {
+        let q = point(py, estimate, "estimate")?;
+        let mut c = Candidates::default();
+        errors::lib(py, self.weights.candidates(&self.aps, q, rbs_per_ap, &mut c))?;
+        let s = errors::lib(
+            py,
+            selector(self.scenario.selection.selector).select(
+                &c,
+                self.k,
+                self.scenario.selection.full_rank_rel_tol,
+            ),
+        )?;
+        let w = self.wgdop_m(&c, s.wgdop_sq_rel, rbs_per_ap);
+        Ok((s.subset, w))
+    }
+
+    /// P1.1 at each row of `estimates` (shape (n, 2)), off the GIL: the subsets (n, K) and
+    /// their WGDOP (n,), m. A row with no feasible subset gets −1s and NaN.
+    #[pyo3(signature = (estimates, rbs_per_ap=1))]
+    fn select_batch<'py>(
+        &self,
+        py: Python<'py>,
+        estimates: PyReadonlyArray2<'py, f64>,
+        rbs_per_ap: u32,
+    ) -> PyResult<SubsetsAndWgdop<'py>> {
+        if estimates.shape()[1] != 2 {
+            return Err(errors::bad_input(
+                py,
+                &anyhow::anyhow!("invalid parameter `estimates`: shape (n, 2) is needed"),
+            ));
+        }
+        let qs: Vec<Point> = {
+            let v = estimates.as_array();
+            (0..v.nrows()).map(|i| Point::new(v[[i, 0]], v[[i, 1]])).collect()
+        };
+        let k = self.k;
+        let sel: &dyn Selector = selector(self.scenario.selection.selector);
+        let tol = self.scenario.selection.full_rank_rel_tol;
+        let result = py.detach(|| -> isac::Result<(Vec<i64>, Vec<f64>)> {
+            let mut c = Candidates::default();
+            let (mut subsets, mut wgdop) = (Vec::with_capacity(qs.len() * k), Vec::with_capacity(qs.len()));
+            for q in &qs {
+                self.weights.candidates(&self.aps, *q, rbs_per_ap, &mut c)?;
+                match sel.select(&c, k, tol) {
+                    Ok(s) => {
+                        subsets.extend(s.subset.iter().map(|&i| i as i64));
+                        wgdop.push(self.wgdop_m(&c, s.wgdop_sq_rel, rbs_per_ap));
+                    }
+                    Err(isac::Error::NoFeasibleSubset(_)) => {
+                        subsets.extend(std::iter::repeat_n(-1, k));
+                        wgdop.push(f64::NAN);
+                    }
+                    Err(e) => return Err(e),
+                }
+            }
+            Ok((subsets, wgdop))
+        });
+        let (subsets, wgdop) = errors::lib(py, result)?;
+        let n = qs.len();
+        let subsets = numpy::ndarray::Array2::from_shape_vec((n, k), subsets)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        Ok((numpy::IntoPyArray::into_pyarray(subsets, py), PyArray1::from_vec(py, wgdop)))
+    }
+
+    /// P2 on `reports` (`Report`s or dicts with `ap`, `range_m` or `rss_dbm`, `samples`), as
+    /// `isac localize` does it: the estimate, its covariance and error ellipse, the residuals
+    /// and the next WGDOP-optimal subset, as a dict (the keys of `isac localize --json`).
+    #[pyo3(signature = (reports, previous=None, k=None))]
+    fn localize(
+        &self,
+        py: Python<'_>,
+        reports: &Bound<'_, PyAny>,
+        previous: Option<&Bound<'_, PyAny>>,
+        k: Option<usize>,
+    ) -> PyResult<Py<PyAny>> {
+        let mut input_reports = Vec::new();
+        for (i, item) in reports.try_iter()?.enumerate() {
+            let item = item?;
+            let r = if let Ok(r) = item.extract::<Report>() {
+                isac_cli::localize::ReportIn {
+                    ap: r.ap,
+                    range_m: Some(r.range_m),
+                    rss_dbm: None,
+                    samples: r.samples,
+                }
+            } else if let Ok(d) = item.cast::<PyDict>() {
+                let get = |key: &str| d.get_item(key).ok().flatten();
+                let opt =
+                    |key: &str| -> PyResult<Option<f64>> { get(key).map(|v| v.extract::<f64>()).transpose() };
+                isac_cli::localize::ReportIn {
+                    ap: get("ap")
+                        .ok_or_else(|| errors::bad_input(py, &anyhow::anyhow!("reports[{i}]: needs `ap`")))?
+                        .extract()?,
+                    range_m: opt("range_m")?,
+                    rss_dbm: opt("rss_dbm")?,
+                    samples: get("samples").map(|v| v.extract()).transpose()?.unwrap_or(168),
+                }
+            } else {
+                return Err(errors::bad_input(
+                    py,
+                    &anyhow::anyhow!("reports[{i}]: give an isac.Report or a dict"),
+                ));
+            };
+            input_reports.push(r);
+        }
+        let previous = previous.filter(|p| !p.is_none()).map(|p| point(py, p, "previous")).transpose()?;
+        let input = isac_cli::localize::Input {
+            aps: self.aps.clone(),
+            reports: input_reports,
+            k: Some(k.unwrap_or(self.k)),
+            previous_estimate: previous,
+            scenario: self.overrides.clone(),
+        };
+        let l = isac_cli::localize::localize_input(&input, None).map_err(|e| errors::bad_input(py, &e))?;
+        let json = isac_cli::localize::to_json(&l).map_err(|e| errors::from_cli(py, &e))?;
+        Ok(PyModule::import(py, "json")?.getattr("loads")?.call1((json,))?.unbind())
+    }
+
+    /// A run of Algorithm 1 (or a benchmark) driven one sensing occasion at a time: its
+    /// `plan` says which APs sense; `submit` takes their reports. Seeded with (seed, trial,
+    /// stream), it draws its random subsets as the Monte Carlo engine does in that trial.
+    #[pyo3(signature = (method="proposed", *, seed=1, trial=0, stream=0, j_max=None, rbs_per_ap=1))]
+    #[allow(clippy::too_many_arguments)] // the keyword arguments of one Python method
+    fn session(
+        &self,
+        py: Python<'_>,
+        method: &str,
+        seed: u64,
+        trial: u64,
+        stream: u64,
+        j_max: Option<u32>,
+        rbs_per_ap: u32,
+    ) -> PyResult<PySession> {
+        let m = self::method(py, method, rbs_per_ap)?;
+        let j_max = match j_max {
+            Some(j) => j,
+            None => errors::lib(py, self.scenario.frame.j_max())?,
+        };
+        if j_max == 0 {
+            return Err(errors::bad_input(
+                py,
+                &anyhow::anyhow!("invalid parameter `j_max` = 0: must be >= 1"),
+            ));
+        }
+        let mut rng = trial_rng(seed, stream, trial, Purpose::Server);
+        let owner = Owner {
+            aps: self.aps.clone(),
+            estimator: self.estimator.clone(),
+            k: self.k,
+            selector: self.scenario.selection.selector,
+            tol: self.scenario.selection.full_rank_rel_tol,
+            weights: self.weights,
+            method: m,
+        };
+        let cell = SessionCell::try_new(owner, |o| o.server().session(&o.method, j_max, &mut rng, false))
+            .map_err(|e| errors::from_library(py, &e))?;
+        Ok(PySession { cell, rng, last: None })
+    }
+
+    fn __repr__(&self) -> String {
+        format!("EdgeServer(N={}, k={})", self.aps.len(), self.k)
+    }
+}
+
+/// What a session owns: the edge server's data.
+struct Owner {
+    aps: Vec<Point>,
+    estimator: WlsEstimator,
+    k: usize,
+    selector: SelectorKind,
+    tol: f64,
+    weights: WeightModel,
+    method: Method,
+}
+
+impl Owner {
+    fn server(&self) -> EdgeServer<'_> {
+        EdgeServer {
+            aps: &self.aps,
+            k: self.k,
+            selector: selector(self.selector),
+            full_rank_tol: self.tol,
+            estimator: &self.estimator,
+            weights: self.weights,
+        }
+    }
+}
+
+self_cell!(
+    struct SessionCell {
+        owner: Owner,
+        #[covariant]
+        dependent: Session,
+    }
+);
+
+/// The reports a user submits for a plan: a `RangeSource` that hands them over, after
+/// checking that they answer the plan (each of its APs once).
+struct Given(Vec<RangeReport>);
+
+impl RangeSource for Given {
+    fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<RangeReport>) -> isac::Result<()> {
+        let mut got: Vec<usize> = self.0.iter().map(|r| r.ap).collect();
+        got.sort_unstable();
+        if got != plan.subset {
+            return Err(isac::Error::InvalidReport(format!(
+                "the reports must answer the plan, one per AP of {:?}; they come from {got:?}",
+                plan.subset
+            )));
+        }
+        out.append(&mut self.0);
+        Ok(())
+    }
+}
+
+/// One step of a session: what was sensed and what the edge server concluded.
+#[pyclass(module = "isac._isac", name = "Step", frozen)]
+#[derive(Clone)]
+pub struct Step {
+    /// The subset that sensed.
+    #[pyo3(get)]
+    pub subset: Vec<usize>,
+    /// The iteration's WLS estimate (x, y), m.
+    #[pyo3(get)]
+    pub estimate: (f64, f64),
+    /// The method's estimate if it stopped here (the mean of the iterations for Benchmarks 2-3), m.
+    #[pyo3(get)]
+    pub fused: (f64, f64),
+    /// The WLS cost at the estimate (relative weights).
+    #[pyo3(get)]
+    pub cost: f64,
+    /// How the winning Gauss-Newton run ended.
+    #[pyo3(get)]
+    pub stop: String,
+    /// Sensing iterations so far.
+    #[pyo3(get)]
+    pub iteration: u32,
+    /// The iteration at which the chosen subset repeated (Algorithm 1's convergence), if it did.
+    #[pyo3(get)]
+    pub converged_at: Option<u32>,
+}
+
+#[pymethods]
+impl Step {
+    fn __repr__(&self) -> String {
+        let converged = self.converged_at.map_or("None".to_string(), |c| c.to_string());
+        format!(
+            "Step(iteration={}, subset={:?}, estimate=({:.4}, {:.4}), converged_at={converged})",
+            self.iteration, self.subset, self.estimate.0, self.estimate.1
+        )
+    }
+}
+
+/// A run of a method driven one sensing occasion at a time (`EdgeServer.session`).
+#[pyclass(module = "isac._isac", name = "Session")]
+pub struct PySession {
+    cell: SessionCell,
+    rng: TrialRng,
+    last: Option<Step>,
+}
+
+#[pymethods]
+impl PySession {
+    /// The plan of the next sensing occasion, or `None` when the run is over.
+    #[getter]
+    fn plan(&self) -> Option<Plan> {
+        self.cell
+            .borrow_dependent()
+            .plan()
+            .map(|p| Plan { subset: p.subset.clone(), rbs_per_ap: p.rbs_per_ap })
+    }
+
+    /// Whether the run is over (Algorithm 1 converged, or the budget is used up).
+    #[getter]
+    fn done(&self) -> bool {
+        self.cell.borrow_dependent().plan().is_none()
+    }
+
+    /// Takes the reports of the current plan (one per AP of `plan.subset`), solves P2 and
+    /// plans the next occasion; returns the step.
+    fn submit(&mut self, py: Python<'_>, reports: &Bound<'_, PyAny>) -> PyResult<Step> {
+        let given: Vec<RangeReport> = self::reports(py, reports)?.iter().map(Report::to_lib).collect();
+        let rng = &mut self.rng;
+        let step = self.cell.with_dependent_mut(|owner, session| -> isac::Result<Option<Step>> {
+            let mut world = Given(given);
+            let Some(problem) = session.observe(&mut world)? else { return Ok(None) };
+            let est = owner.estimator.solve(&problem)?;
+            session.conclude(est, rng)?;
+            let out = session.outcome();
+            let last = out.steps.last();
+            Ok(last.map(|s| Step {
+                subset: s.subset.clone(),
+                estimate: (s.estimate.x, s.estimate.y),
+                fused: (s.fused.x, s.fused.y),
+                cost: est.best.cost,
+                stop: format!("{:?}", est.best.stop),
+                iteration: out.iterations,
+                converged_at: out.converged_at,
+            }))
+        });
+        match errors::lib(py, step)? {
+            Some(s) => {
+                self.last = Some(s.clone());
+                Ok(s)
+            }
+            None => Err(errors::bad_input(py, &anyhow::anyhow!("submit: the run is over (plan is None)"))),
+        }
+    }
+
+    /// The final estimate so far (x, y), m: the method's fusion of the iterations.
+    #[getter]
+    fn estimate(&self) -> Option<(f64, f64)> {
+        let out = self.cell.borrow_dependent().outcome();
+        out.steps.last().map(|s| (s.fused.x, s.fused.y))
+    }
+
+    /// Sensing iterations used so far.
+    #[getter]
+    fn iterations(&self) -> u32 {
+        self.cell.borrow_dependent().outcome().iterations
+    }
+
+    /// The iteration at which the chosen subset repeated, if it did.
+    #[getter]
+    fn converged_at(&self) -> Option<u32> {
+        self.cell.borrow_dependent().outcome().converged_at
+    }
+
+    /// Every step so far.
+    #[getter]
+    fn steps(&self) -> Vec<StepTuple> {
+        self.cell
+            .borrow_dependent()
+            .outcome()
+            .steps
+            .iter()
+            .map(|s| (s.subset.clone(), (s.estimate.x, s.estimate.y), (s.fused.x, s.fused.y)))
+            .collect()
+    }
+}
+
+/// The subsets (n, K) and WGDOPs (n,) of [`PyEdgeServer::select_batch`].
+type SubsetsAndWgdop<'py> = (Bound<'py, PyArray2<i64>>, Bound<'py, PyArray1<f64>>);
+
+/// One step of a session as Python sees it: (subset, estimate (x, y) m, fused (x, y) m).
+type StepTuple = (Vec<usize>, (f64, f64), (f64, f64));
+
+/// The simulated world of one Monte Carlo trial: the deployment (APs and the target) drawn as
+/// the engine draws trial `trial` of `seed`, and the sensing of its scenario.
+#[pyclass(module = "isac._isac", name = "World")]
+pub struct PyWorld {
+    deployment: Deployment,
+    sensor: Sensor,
+    overrides: toml::Table,
+    scenario: Scenario,
+    rng: TrialRng,
+}
+
+#[pymethods]
+impl PyWorld {
+    #[new]
+    #[pyo3(signature = (scenario=None, *, seed=1, trial=0, stream=0))]
+    fn new(
+        py: Python<'_>,
+        scenario: Option<&Bound<'_, PyAny>>,
+        seed: u64,
+        trial: u64,
+        stream: u64,
+    ) -> PyResult<Self> {
+        let table = overrides(py, scenario)?;
+        let s = self::scenario(py, &table)?;
+        errors::lib(py, s.validate())?;
+        let deployment =
+            Deployment::random(&s.deployment, &mut trial_rng(seed, stream, trial, Purpose::Deployment));
+        Ok(PyWorld {
+            deployment,
+            sensor: Sensor::new(&s),
+            overrides: table,
+            scenario: s,
+            rng: trial_rng(seed, stream, trial, Purpose::World),
+        })
+    }
+
+    /// s_n, the AP positions, m, shape (N, 2).
+    #[getter]
+    fn aps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let rows: Vec<Vec<f64>> = self.deployment.aps.iter().map(|p| vec![p.x, p.y]).collect();
+        PyArray2::from_vec2(py, &rows).map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
+    }
+
+    /// q, the true target, m (the world knows it; the edge server never sees it).
+    #[getter]
+    fn target(&self) -> (f64, f64) {
+        (self.deployment.target.x, self.deployment.target.y)
+    }
+
+    /// Carries out `plan`: one report per AP of its subset, drawn from the world's stream.
+    fn sense(&mut self, py: Python<'_>, plan: &Plan) -> PyResult<Vec<Report>> {
+        if let Some(&bad) = plan.subset.iter().find(|&&n| n >= self.deployment.aps.len()) {
+            return Err(errors::bad_input(
+                py,
+                &anyhow::anyhow!(
+                    "plan.subset names AP {bad}, but the world has {}",
+                    self.deployment.aps.len()
+                ),
+            ));
+        }
+        let lib_plan = SensingPlan { subset: plan.subset.clone(), rbs_per_ap: plan.rbs_per_ap };
+        let mut world = SimulatedWorld::new(&self.deployment, &self.sensor, &mut self.rng);
+        let mut out = Vec::new();
+        errors::lib(py, world.sense(&lib_plan, &mut out))?;
+        Ok(out.iter().map(Report::from_lib).collect())
+    }
+
+    /// The edge server of this world: its APs and its scenario's parameters.
+    fn edge_server(&self, py: Python<'_>) -> PyResult<PyEdgeServer> {
+        PyEdgeServer::build(
+            py,
+            self.deployment.aps.clone(),
+            Some(self.scenario.selection.k),
+            self.overrides.clone(),
+        )
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "World(N={}, target=({:.3}, {:.3}))",
+            self.deployment.aps.len(),
+            self.deployment.target.x,
+            self.deployment.target.y
+        )
+    }
+}

@@ -1,0 +1,113 @@
+"""The edge server as a component: selection, localize, sessions driven by a World (the CLI's
+trace, report for report) or by the user's own ranges."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import isac
+
+from conftest import ROOT, run_cli
+
+
+def test_a_session_driven_by_world_is_the_cli_trace_of_the_same_trial(cli: Path, tmp_path: Path) -> None:
+    out = run_cli(cli, ["trace", "--seed", "3", "--trial", "5", "--out", str(tmp_path)], tmp_path)
+    assert out.returncode == 0, out.stderr
+    trace = json.loads((tmp_path / "trace-seed3-trial5.json").read_text())
+    # the trace's default configuration: the paper's AWGN setting, J_max = 10, proposed
+    world = isac.World({"frame": {"j_max": 10}}, seed=3, trial=5)
+    assert world.target == (trace["target"]["x"], trace["target"]["y"])
+    assert world.aps.tolist() == [[a["x"], a["y"]] for a in trace["aps"]]
+    session = world.edge_server().session("proposed", seed=3, trial=5)
+    for it in trace["iterations"]:
+        plan = session.plan
+        assert plan is not None and plan.subset == it["subset"] and plan.rbs_per_ap == it["rbs_per_ap"]
+        reports = world.sense(plan)
+        assert [(r.ap, r.range_m, r.samples, r.floored) for r in reports] == [
+            (r["ap"], r["range_m"], r["samples"], r["floored"]) for r in it["reports"]
+        ]
+        step = session.submit(reports)
+        assert step.estimate == (it["estimate"]["x"], it["estimate"]["y"])
+    assert session.plan is None and session.done
+    assert session.estimate == (trace["final_estimate"]["x"], trace["final_estimate"]["y"])
+    assert session.converged_at == trace["converged_at"]
+
+
+def test_own_noise_free_ranges_converge_on_the_target() -> None:
+    rng = np.random.default_rng(4)
+    aps = rng.uniform(0, 200, size=(40, 2))
+    target = np.array([83.0, 121.0])
+    server = isac.EdgeServer(aps, k=3)
+    session = server.session("proposed", seed=11)
+    while (plan := session.plan) is not None:
+        d = np.linalg.norm(aps[plan.subset] - target, axis=1)
+        session.submit([isac.Report(int(ap), float(r), 168) for ap, r in zip(plan.subset, d)])
+    assert session.converged_at is not None and session.iterations == session.converged_at
+    assert session.estimate is not None
+    assert math.dist(session.estimate, target) < 1e-6
+
+
+def test_reports_must_answer_the_plan() -> None:
+    server = isac.EdgeServer([(0, 0), (100, 0), (0, 100), (100, 100)], k=3)
+    session = server.session(seed=2)
+    plan = session.plan
+    assert plan is not None
+    with pytest.raises(isac.InvalidReportError, match="must answer the plan"):
+        session.submit([{"ap": plan.subset[0], "range_m": 50.0}])
+    with pytest.raises(isac.InvalidReportError, match="not a finite positive number"):
+        session.submit([{"ap": ap, "range_m": float("nan")} for ap in plan.subset])
+    # a plan answered correctly afterwards still works
+    step = session.submit([{"ap": ap, "range_m": 70.0} for ap in plan.subset])
+    assert step.iteration == 1 and step.subset == plan.subset
+
+
+def test_localize_equals_isac_localize_on_the_example(cli: Path, tmp_path: Path) -> None:
+    example = ROOT / "examples" / "reports.json"
+    out = run_cli(cli, ["localize", str(example), "--json"], tmp_path)
+    assert out.returncode == 0, out.stderr
+    expected = json.loads(out.stdout)
+    given = json.loads(example.read_text())
+    aps = [(a["x"], a["y"]) for a in given["aps"]]
+    server = isac.EdgeServer(aps, k=given.get("k"), scenario=given.get("scenario"))
+    got = server.localize(given["reports"], previous=None)
+    assert got == expected
+
+
+def test_select_and_its_batched_form_agree() -> None:
+    rng = np.random.default_rng(1)
+    aps = rng.uniform(0, 200, size=(40, 2))
+    server = isac.EdgeServer(aps, k=3)
+    estimates = rng.uniform(0, 200, size=(50, 2))
+    subsets, wgdop = server.select_batch(estimates)
+    assert subsets.shape == (50, 3) and subsets.dtype == np.int64 and wgdop.shape == (50,)
+    for q, s, w in zip(estimates, subsets, wgdop):
+        one, w1 = server.select((float(q[0]), float(q[1])))
+        assert one == s.tolist() and w1 == w
+    # ToA weights select by d^-4: the ranging is a scenario parameter
+    toa = isac.EdgeServer(aps, k=3, scenario={"sensing": {"ranging": "toa", "pilots": "comb"}})
+    assert toa.select((100.0, 100.0))[1] < server.select((100.0, 100.0))[1]
+
+
+def test_bad_input_and_a_panic_reach_python_as_exceptions() -> None:
+    with pytest.raises(isac.InvalidParameterError, match="selection.k"):
+        isac.EdgeServer([(0, 0), (1, 0), (0, 1)], k=2)
+    with pytest.raises(isac.InvalidParameterError, match="aps"):
+        isac.EdgeServer([(0, 0), (float("inf"), 0), (0, 1)])
+    with pytest.raises(isac.InvalidParameterError, match="did you mean `channel.fading`"):
+        isac.EdgeServer([(0, 0), (1, 0), (0, 1)], scenario={"channel": {"fadin": "awgn"}})
+    with pytest.raises(isac.InvalidParameterError, match="method"):
+        isac.EdgeServer([(0, 0), (1, 0), (0, 1)]).session("best")
+    with pytest.raises(isac.NumericalError, match="no feasible subset"):
+        isac.EdgeServer([(0, 0), (1, 0), (2, 0), (3, 0)], k=3).select((10.0, 0.0))
+    from isac import _isac
+
+    with pytest.raises(BaseException) as e:
+        _isac._panic_for_tests()
+    assert type(e.value).__name__ == "PanicException" and "deliberate panic" in str(e.value)
+    # the interpreter and the package still work
+    assert isac.EdgeServer([(0, 0), (100, 0), (0, 100)]).select((30.0, 30.0))[0] == [0, 1, 2]

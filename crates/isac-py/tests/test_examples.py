@@ -1,0 +1,34 @@
+"""The examples run, as a user runs them."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def run(script: str, *args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, str(EXAMPLES / script), *args], cwd=cwd, capture_output=True, text=True, check=False
+    )
+
+
+def test_fig3_at_ten_thousand_trials(tmp_path: Path) -> None:
+    out = run("fig3.py", "--trials", "10000", "--out", str(tmp_path / "fig3.png"), cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "Proposed (rho = K)" in out.stdout and "Benchmark 3" in out.stdout
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        pytest.skip("matplotlib is not installed: the figure is not drawn")
+    assert (tmp_path / "fig3.png").read_bytes()[1:4] == b"PNG"
+
+
+def test_bring_your_own_channel(tmp_path: Path) -> None:
+    out = run("own_channel.py", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "noise-free" in out.stdout and "shadowing" in out.stdout
