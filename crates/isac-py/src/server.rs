@@ -19,6 +19,7 @@ use isac::weights::WeightModel;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use rayon::prelude::*;
 use self_cell::self_cell;
 
 /// Scenario overrides from Python: `None`, TOML text or a dict (as JSON).
@@ -329,8 +330,8 @@ impl PyEdgeServer {
         Ok((s.subset, w))
     }
 
-    /// P1.1 at each row of `estimates` (shape (n, 2)), off the GIL: the subsets (n, K) and
-    /// their WGDOP (n,), m. A row with no feasible subset gets −1s and NaN.
+    /// P1.1 at each row of `estimates` (shape (n, 2)), off the GIL and on all cores: the
+    /// subsets (n, K) and their WGDOP (n,), m. A row with no feasible subset gets −1s and NaN.
     #[pyo3(signature = (estimates, rbs_per_ap=1))]
     fn select_batch<'py>(
         &self,
@@ -351,22 +352,36 @@ impl PyEdgeServer {
         let k = self.k;
         let sel: &dyn Selector = selector(self.scenario.selection.selector);
         let tol = self.scenario.selection.full_rank_rel_tol;
+        // rows in chunks over the rayon pool; each row's result does not depend on the split
         let result = py.detach(|| -> isac::Result<(Vec<i64>, Vec<f64>)> {
-            let mut c = Candidates::default();
+            let chunks: Vec<isac::Result<(Vec<i64>, Vec<f64>)>> = qs
+                .par_chunks(SELECT_CHUNK)
+                .map(|rows| {
+                    let mut c = Candidates::default();
+                    let (mut subsets, mut wgdop) =
+                        (Vec::with_capacity(rows.len() * k), Vec::with_capacity(rows.len()));
+                    for q in rows {
+                        self.weights.candidates(&self.aps, *q, rbs_per_ap, &mut c)?;
+                        match sel.select(&c, k, tol) {
+                            Ok(s) => {
+                                subsets.extend(s.subset.iter().map(|&i| i as i64));
+                                wgdop.push(self.wgdop_m(&c, s.wgdop_sq_rel, rbs_per_ap));
+                            }
+                            Err(isac::Error::NoFeasibleSubset(_)) => {
+                                subsets.extend(std::iter::repeat_n(-1, k));
+                                wgdop.push(f64::NAN);
+                            }
+                            Err(e) => return Err(e),
+                        }
+                    }
+                    Ok((subsets, wgdop))
+                })
+                .collect();
             let (mut subsets, mut wgdop) = (Vec::with_capacity(qs.len() * k), Vec::with_capacity(qs.len()));
-            for q in &qs {
-                self.weights.candidates(&self.aps, *q, rbs_per_ap, &mut c)?;
-                match sel.select(&c, k, tol) {
-                    Ok(s) => {
-                        subsets.extend(s.subset.iter().map(|&i| i as i64));
-                        wgdop.push(self.wgdop_m(&c, s.wgdop_sq_rel, rbs_per_ap));
-                    }
-                    Err(isac::Error::NoFeasibleSubset(_)) => {
-                        subsets.extend(std::iter::repeat_n(-1, k));
-                        wgdop.push(f64::NAN);
-                    }
-                    Err(e) => return Err(e),
-                }
+            for chunk in chunks {
+                let (s, w) = chunk?;
+                subsets.extend(s);
+                wgdop.extend(w);
             }
             Ok((subsets, wgdop))
         });
@@ -653,6 +668,9 @@ impl PySession {
             .collect()
     }
 }
+
+/// Rows of [`PyEdgeServer::select_batch`] per parallel work unit.
+const SELECT_CHUNK: usize = 1024;
 
 /// The subsets (n, K) and WGDOPs (n,) of [`PyEdgeServer::select_batch`].
 type SubsetsAndWgdop<'py> = (Bound<'py, PyArray2<i64>>, Bound<'py, PyArray1<f64>>);

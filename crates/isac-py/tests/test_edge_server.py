@@ -82,9 +82,10 @@ def test_select_and_its_batched_form_agree() -> None:
     rng = np.random.default_rng(1)
     aps = rng.uniform(0, 200, size=(40, 2))
     server = isac.EdgeServer(aps, k=3)
-    estimates = rng.uniform(0, 200, size=(50, 2))
+    n = 2500  # more rows than one parallel work unit (1024), so the order of the units counts
+    estimates = rng.uniform(0, 200, size=(n, 2))
     subsets, wgdop = server.select_batch(estimates)
-    assert subsets.shape == (50, 3) and subsets.dtype == np.int64 and wgdop.shape == (50,)
+    assert subsets.shape == (n, 3) and subsets.dtype == np.int64 and wgdop.shape == (n,)
     for q, s, w in zip(estimates, subsets, wgdop):
         one, w1 = server.select((float(q[0]), float(q[1])))
         assert one == s.tolist() and w1 == w

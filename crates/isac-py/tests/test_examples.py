@@ -32,3 +32,17 @@ def test_bring_your_own_channel(tmp_path: Path) -> None:
     out = run("own_channel.py", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     assert "noise-free" in out.stdout and "shadowing" in out.stdout
+
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+@pytest.mark.parametrize("readme", ["README.md", "crates/isac-py/README.md"])
+def test_the_python_blocks_of_the_readmes_run(readme: str) -> None:
+    """Each ```python block of the README runs as written, from the repository root."""
+    text = (ROOT / readme).read_text(encoding="utf-8")
+    blocks = [b.split("```", 1)[0] for b in text.split("```python\n")[1:]]
+    assert blocks, f"no python block in {readme}"
+    for block in blocks:
+        out = subprocess.run([sys.executable, "-c", block], cwd=ROOT, capture_output=True, text=True, check=False)
+        assert out.returncode == 0, f"{readme} block failed:\n{block}\n--- stderr:\n{out.stderr}"

@@ -135,13 +135,15 @@ def test_the_gil_is_released_while_trials_run() -> None:
 def test_ctrl_c_interrupts_a_long_run() -> None:
     code = (
         "import isac, sys\n"
+        "print('ready', flush=True)\n"
         "try:\n"
         "    isac.reproduce('fig4a', trials=10**6, threads=1)\n"
         "except KeyboardInterrupt:\n"
         "    print('interrupted'); sys.exit(3)\n"
     )
     p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(1.5)
+    assert p.stdout is not None and p.stdout.readline() == "ready\n"
+    time.sleep(1.0)  # well into the run (10^6 trials per point take minutes)
     sent = time.perf_counter()
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=30)
