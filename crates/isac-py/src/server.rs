@@ -10,6 +10,7 @@ use isac::deployment::Deployment;
 use isac::edge_server::{EdgeServer, Method, Session};
 use isac::estimation::WlsEstimator;
 use isac::geometry::Point;
+use isac::montecarlo::PointSpec;
 use isac::montecarlo::seeding::{Purpose, TrialRng, trial_rng};
 use isac::params::{Scenario, SelectorKind};
 use isac::report::{RangeReport, RangeSource, SensingPlan, ToaReport};
@@ -224,7 +225,6 @@ fn method(py: Python<'_>, name: &str, rbs_per_ap: u32) -> PyResult<Method> {
         }
     };
     m.rbs_per_ap = rbs_per_ap;
-    errors::lib(py, m.validate(2, u64::MAX))?;
     Ok(m)
 }
 
@@ -256,6 +256,23 @@ impl PyEdgeServer {
         let weights = errors::lib(py, WeightModel::new(&scenario))?;
         let estimator = WlsEstimator::new(scenario.estimator.clone(), scenario.deployment.area());
         Ok(PyEdgeServer { aps, k: scenario.selection.k, scenario, overrides: table, estimator, weights })
+    }
+
+    /// `rbs_per_ap` RBs of pilots for each of K APs fit one sensing period and the pilot layout.
+    fn check_rbs(&self, py: Python<'_>, rbs_per_ap: u32) -> PyResult<()> {
+        let f = &self.scenario.frame;
+        let available = f.slots_per_iteration as u64 * f.n_rb as u64;
+        let most = available / self.k as u64;
+        if rbs_per_ap == 0 || u64::from(rbs_per_ap) > most {
+            return Err(errors::bad_input(
+                py,
+                &anyhow::anyhow!(
+                    "invalid parameter `rbs_per_ap` = {rbs_per_ap}: must lie in 1..={most} (K = {} APs share the {available} RBs of one sensing period)",
+                    self.k
+                ),
+            ));
+        }
+        errors::lib(py, self.scenario.validate_pilots(rbs_per_ap))
     }
 
     /// The physical WGDOP of a selection of `c`, m.
@@ -316,6 +333,7 @@ impl PyEdgeServer {
         rbs_per_ap: u32,
     ) -> PyResult<(Vec<usize>, f64)> {
         let q = point(py, estimate, "estimate")?;
+        self.check_rbs(py, rbs_per_ap)?;
         let mut c = Candidates::default();
         errors::lib(py, self.weights.candidates(&self.aps, q, rbs_per_ap, &mut c))?;
         let s = errors::lib(
@@ -349,6 +367,13 @@ impl PyEdgeServer {
             let v = estimates.as_array();
             (0..v.nrows()).map(|i| Point::new(v[[i, 0]], v[[i, 1]])).collect()
         };
+        if let Some((i, q)) = qs.iter().enumerate().find(|(_, q)| !q.is_finite()) {
+            return Err(errors::bad_input(
+                py,
+                &anyhow::anyhow!("invalid parameter `estimates`: row {i} = ({}, {}) is not finite", q.x, q.y),
+            ));
+        }
+        self.check_rbs(py, rbs_per_ap)?;
         let k = self.k;
         let sel: &dyn Selector = selector(self.scenario.selection.selector);
         let tol = self.scenario.selection.full_rank_rel_tol;
@@ -466,12 +491,11 @@ impl PyEdgeServer {
             Some(j) => j,
             None => errors::lib(py, self.scenario.frame.j_max())?,
         };
-        if j_max == 0 {
-            return Err(errors::bad_input(
-                py,
-                &anyhow::anyhow!("invalid parameter `j_max` = 0: must be >= 1"),
-            ));
-        }
+        // the checks of a Monte Carlo point with this method and budget (J_max, the RBs of
+        // each occasion, the pilot layout)
+        let mut checked = self.scenario.clone();
+        checked.frame.j_max = Some(j_max);
+        errors::lib(py, PointSpec::new(checked, vec![m.clone()]).validate())?;
         let mut rng = trial_rng(seed, stream, trial, Purpose::Server);
         let owner = Owner {
             aps: self.aps.clone(),
@@ -738,6 +762,22 @@ impl PyWorld {
                 ),
             ));
         }
+        let mut sorted = plan.subset.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        if sorted.is_empty() || sorted.len() != plan.subset.len() {
+            return Err(errors::bad_input(
+                py,
+                &anyhow::anyhow!("plan.subset = {:?}: distinct APs are needed, at least one", plan.subset),
+            ));
+        }
+        if plan.rbs_per_ap == 0 {
+            return Err(errors::bad_input(
+                py,
+                &anyhow::anyhow!("invalid parameter `plan.rbs_per_ap` = 0: must be >= 1"),
+            ));
+        }
+        errors::lib(py, self.scenario.validate_pilots(plan.rbs_per_ap))?;
         let lib_plan = SensingPlan { subset: plan.subset.clone(), rbs_per_ap: plan.rbs_per_ap };
         let mut world = SimulatedWorld::new(&self.deployment, &self.sensor, &mut self.rng);
         let mut out = Vec::new();

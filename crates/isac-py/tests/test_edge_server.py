@@ -105,6 +105,23 @@ def test_bad_input_and_a_panic_reach_python_as_exceptions() -> None:
         isac.EdgeServer([(0, 0), (1, 0), (0, 1)]).session("best")
     with pytest.raises(isac.NumericalError, match="no feasible subset"):
         isac.EdgeServer([(0, 0), (1, 0), (2, 0), (3, 0)], k=3).select((10.0, 0.0))
+    server = isac.EdgeServer([(0, 0), (100, 0), (0, 100), (100, 100)])
+    for rbs in (0, 36):  # K = 3 APs share the 106 RBs of a sensing period: 1..=35 each
+        with pytest.raises(isac.InvalidParameterError, match="rbs_per_ap"):
+            server.select((30.0, 30.0), rbs_per_ap=rbs)
+        with pytest.raises(isac.InvalidParameterError, match="rbs_per_ap"):
+            server.session("proposed", rbs_per_ap=rbs)
+    with pytest.raises(isac.InvalidParameterError, match="estimates"):
+        server.select_batch(np.array([[30.0, 30.0], [np.nan, 1.0]]))
+    with pytest.raises(isac.InvalidParameterError, match="estimates"):
+        server.select_batch(np.zeros((4, 3)))
+    world = isac.World(seed=1)
+    for plan in (isac.Plan([0, 1, 99], 1), isac.Plan([0, 0, 2], 1), isac.Plan([], 1), isac.Plan([0, 1, 2], 0)):
+        with pytest.raises(isac.InvalidParameterError, match="plan"):
+            world.sense(plan)
+    for j in (0, 10**6):
+        with pytest.raises(isac.InvalidParameterError, match="frame.j_max"):
+            server.session("proposed", j_max=j)
     from isac import _isac
 
     with pytest.raises(BaseException) as e:
