@@ -167,6 +167,13 @@ def test_bad_input_names_the_parameter_as_the_cli_does(cli: Path, tmp_path: Path
         isac.run({"experiment": {"name": "t"}, "scenario": {"sensing": {"pilots": "comb", "comb_symbols": 5}}})
     with pytest.raises(isac.InvalidParameterError, match="trials"):
         isac.reproduce("fig3", trials=0)
+    for kw in ({"trials": -1}, {"seed": -1}, {"threads": -2}, {"trials": 2**64}):
+        with pytest.raises(isac.InvalidParameterError, match=next(iter(kw))):
+            isac.reproduce("fig3", **kw)
+    with pytest.raises(isac.InvalidParameterError, match="shard"):
+        isac.run(DENSE, trials=10, shard=(0, -1))
+    with pytest.raises(TypeError, match="trials"):
+        isac.reproduce("fig3", trials=1.5)  # type: ignore[arg-type]
     with pytest.raises(isac.InvalidParameterError, match="target"):
         isac.reproduce("fig9")
     with pytest.raises(isac.InvalidParameterError, match="reading"):

@@ -191,6 +191,20 @@ def _progress(progress: Progress, label: str) -> Optional[Callable[[int, int], A
     return update
 
 
+def _counts(**values: Any) -> None:
+    """Integer arguments (trials, seed, threads, shard) within 0..2^64; a wrong type stays a
+    TypeError (as Python has it), a value out of range is an InvalidParameterError."""
+    for name, value in values.items():
+        items = value if isinstance(value, tuple) else (value,)
+        for v in items:
+            if v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise TypeError(f"{name}: an int is needed, not {type(v).__name__}")
+            if not 0 <= v < 2**64:
+                raise InvalidParameterError(f"invalid argument `{name}` = {value}: must lie in 0..2^64")
+
+
 def _source(experiment: Experiment) -> Tuple[str, str]:
     """(TOML text, origin) of an experiment given as a path, TOML text or a dict."""
     if isinstance(experiment, Mapping):
@@ -226,6 +240,7 @@ def run(
     (:meth:`RunResult.write_part` writes it for :func:`merge`). The trials run without the GIL;
     Ctrl-C cancels the run (``KeyboardInterrupt``). ``progress`` is a callable
     ``progress(done, total)`` (called on this thread), or ``True`` for a tqdm bar."""
+    _counts(trials=trials, seed=seed, threads=threads, shard=shard)
     source, origin = _source(experiment)
     cb = _progress(progress, "isac")
     return RunResult(
@@ -244,6 +259,7 @@ def reproduce(
     """Runs a figure of the paper (``fig3``, ``fig4a``, ``fig4b``, ``fig5a``, ``fig5b``) or the
     study beyond it (``beyond``, ``beyond_tdl``) with the shipped experiment files, as
     ``isac reproduce`` does. ``result.csv(target)`` is then ``<target>.csv``."""
+    _counts(trials=trials, seed=seed, threads=threads)
     cb = _progress(progress, target)
     return RunResult(_isac.reproduce(target, trials=trials, seed=seed, threads=threads, progress=cb))
 
