@@ -1,4 +1,5 @@
-"""The type stubs, checked: mypy --strict on the examples and on a sample of the API."""
+"""The type stubs, checked: mypy --strict on the examples and on a script that uses every public
+name (it is type-checked, not run)."""
 
 from __future__ import annotations
 
@@ -10,23 +11,48 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 SAMPLE = '''
-from typing import List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
+import numpy.typing as npt
 import isac
 
-r: isac.RunResult = isac.reproduce("fig3", trials=10)
+r: isac.RunResult = isac.reproduce("fig3", trials=10, seed=1, threads=1, progress=None)
 col: np.ndarray = r.table["error_mean_m"]
-server = isac.EdgeServer(np.zeros((4, 2)), k=3)
+cols: List[str] = r.columns
+tab: Dict[str, np.ndarray] = r.table_of(None)
+frame: Any = r.to_pandas()
+version: str = isac.__version__
+plots: List[str] = r.plots
+text: str = r.csv("fig3") + r.source + isac.config("fig3")
+prov: Dict[str, Any] = r.provenance
+cfg: Dict[str, Any] = r.config
+meta: Tuple[str, int, int, float] = (r.name, r.trials, r.seed, r.elapsed_s)
+part = isac.run({"experiment": {"name": "t"}}, trials=10, shard=(0, 2), progress=lambda d, t: None)
+sh: Optional[Tuple[int, int]] = part.shard
+digest: str = part.write_part("t.part-0-of-2")
+merged: List[isac.RunResult] = isac.merge(["t.part-0-of-2"])
+server = isac.EdgeServer(np.zeros((4, 2)), k=3, scenario={"channel": {"antennas": 4}})
+aps: npt.NDArray[np.float64] = server.aps
+k: int = server.k
 subset: List[int]
 w: float
-subset, w = server.select((1.0, 2.0))
-s: isac.Session = server.session("proposed", seed=1)
+subset, w = server.select((1.0, 2.0), rbs_per_ap=1)
+subsets, wgdops = server.select_batch(np.zeros((3, 2)))
+loc: Dict[str, Any] = server.localize([isac.Report(0, 1.0)], previous=(1.0, 1.0), k=3)
+s: isac.Session = server.session("proposed", seed=1, trial=0, stream=0, j_max=3, rbs_per_ap=1)
 plan: Optional[isac.Plan] = s.plan
-step: isac.Step = s.submit([isac.Report(0, 1.0), {"ap": 1, "range_m": 2.0}])
+step: isac.Step = s.submit([isac.Report(0, 1.0, 168, toa_range_m=1.0, rms_bandwidth_hz=1e6), {"ap": 1, "range_m": 2.0}])
+fields: Tuple[List[int], Tuple[float, float], Tuple[float, float], float, str, int, Optional[int]] = (
+    step.subset, step.estimate, step.fused, step.cost, step.stop, step.iteration, step.converged_at)
 est: Optional[Tuple[float, float]] = s.estimate
-world = isac.World(seed=1, trial=0)
+done: bool = s.done
+its: int = s.iterations
+world = isac.World({"channel": {"fading": "rician"}}, seed=1, trial=0, stream=0)
+target: Tuple[float, float] = world.target
 reports: List[isac.Report] = world.sense(isac.Plan([0, 1, 2], 1))
-err: type = isac.InvalidParameterError
+ws: isac.EdgeServer = world.edge_server()
+errors: Tuple[type, ...] = (isac.IsacError, isac.InvalidParameterError, isac.InvalidReportError,
+                            isac.IncompatibleError, isac.NumericalError, isac.InternalError)
 '''
 
 
