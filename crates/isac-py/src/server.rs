@@ -12,7 +12,7 @@ use isac::estimation::WlsEstimator;
 use isac::geometry::Point;
 use isac::montecarlo::PointSpec;
 use isac::montecarlo::seeding::{Purpose, TrialRng, trial_rng};
-use isac::params::{Scenario, SelectorKind};
+use isac::params::{Ranging, Scenario, SelectorKind};
 use isac::report::{RangeReport, RangeSource, SensingPlan, ToaReport};
 use isac::selection::{Candidates, Selector, selector};
 use isac::sensing::{Sensor, SimulatedWorld};
@@ -149,6 +149,24 @@ impl Report {
     }
 }
 
+/// A report dict has only `allowed` keys (a misspelt key is an error, not a silent default).
+fn check_keys(py: Python<'_>, d: &Bound<'_, PyDict>, i: usize, allowed: &[&str]) -> PyResult<()> {
+    for key in d.keys() {
+        let key: String = key.extract()?;
+        if !allowed.contains(&key.as_str()) {
+            return Err(errors::bad_input(
+                py,
+                &isac::Error::InvalidReport(format!(
+                    "reports[{i}]: unknown key `{key}` (the keys: {})",
+                    allowed.join(", ")
+                ))
+                .into(),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Reports from Python: `Report`s or dicts with the same keys.
 fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Report>> {
     let mut out = Vec::new();
@@ -164,6 +182,7 @@ fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Report>> {
                 &anyhow::anyhow!("reports[{i}]: give an isac.Report or a dict"),
             ));
         };
+        check_keys(py, d, i, &["ap", "range_m", "samples", "floored", "toa_range_m", "rms_bandwidth_hz"])?;
         let get = |key: &str| d.get_item(key).ok().flatten();
         let num = |key: &str| -> PyResult<Option<f64>> { get(key).map(|v| v.extract::<f64>()).transpose() };
         let ap: usize = get("ap")
@@ -432,6 +451,16 @@ impl PyEdgeServer {
         for (i, item) in reports.try_iter()?.enumerate() {
             let item = item?;
             let r = if let Ok(r) = item.extract::<Report>() {
+                if r.toa_range_m.is_some() || r.rms_bandwidth_hz.is_some() {
+                    return Err(errors::bad_input(
+                        py,
+                        &isac::Error::InvalidReport(format!(
+                            "reports[{i}]: localize fuses RSS ranges with the paper's weights (as `isac localize`); \
+                             a report with a ToA part goes to a session (EdgeServer.session) instead"
+                        ))
+                        .into(),
+                    ));
+                }
                 isac_cli::localize::ReportIn {
                     ap: r.ap,
                     range_m: Some(r.range_m),
@@ -439,6 +468,7 @@ impl PyEdgeServer {
                     samples: r.samples,
                 }
             } else if let Ok(d) = item.cast::<PyDict>() {
+                check_keys(py, d, i, &["ap", "range_m", "rss_dbm", "samples"])?;
                 let get = |key: &str| d.get_item(key).ok().flatten();
                 let opt =
                     |key: &str| -> PyResult<Option<f64>> { get(key).map(|v| v.extract::<f64>()).transpose() };
@@ -634,6 +664,20 @@ impl PySession {
     /// plans the next occasion; returns the step.
     fn submit(&mut self, py: Python<'_>, reports: &Bound<'_, PyAny>) -> PyResult<Step> {
         let given: Vec<RangeReport> = self::reports(py, reports)?.iter().map(Report::to_lib).collect();
+        if self.cell.borrow_owner().weights.ranging == Ranging::Rss
+            && let Some(r) = given.iter().find(|r| r.toa.is_some())
+        {
+            // the RSS server would fuse only range_m: say so rather than drop the ToA range
+            return Err(errors::from_library(
+                py,
+                &isac::Error::InvalidReport(format!(
+                    "subnetwork {}: the report has a ToA range, but this edge server fuses RSS ranges \
+                     (sensing.ranging = \"rss\"): make it with scenario={{\"sensing\": {{\"ranging\": \"toa\"}}}} \
+                     (or \"hybrid\")",
+                    r.ap
+                )),
+            ));
+        }
         let rng = &mut self.rng;
         let step = self.cell.with_dependent_mut(|owner, session| -> isac::Result<Option<Step>> {
             let mut world = Given(given);

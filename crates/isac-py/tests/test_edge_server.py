@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Any, Dict, Optional
 
 import numpy as np
 import pytest
@@ -15,12 +16,33 @@ import isac
 from conftest import ROOT, run_cli
 
 
-def test_a_session_driven_by_world_is_the_cli_trace_of_the_same_trial(cli: Path, tmp_path: Path) -> None:
-    out = run_cli(cli, ["trace", "--seed", "3", "--trial", "5", "--out", str(tmp_path)], tmp_path)
+TOA_RAYLEIGH = {
+    "sensing": {"ranging": "toa", "pilots": "comb"},
+    "channel": {"fading": "rayleigh"},
+    "frame": {"j_max": 5},
+}
+
+
+@pytest.mark.parametrize(
+    "scenario",
+    [None, TOA_RAYLEIGH],
+    ids=["paper", "toa-comb-rayleigh"],
+)
+def test_a_session_driven_by_world_is_the_cli_trace_of_the_same_trial(
+    cli: Path, tmp_path: Path, scenario: Optional[Dict[str, Any]]
+) -> None:
+    args = ["trace", "--seed", "3", "--trial", "5", "--out", str(tmp_path)]
+    if scenario is None:
+        # the trace's default configuration: the paper's AWGN setting, J_max = 10, proposed
+        scenario = {"frame": {"j_max": 10}}
+    else:
+        config = tmp_path / "exp.toml"
+        config.write_text(isac._isac.toml_from_json(json.dumps({"experiment": {"name": "t"}, "scenario": scenario})))
+        args += ["--config", str(config), "--point", "0"]
+    out = run_cli(cli, args, tmp_path)
     assert out.returncode == 0, out.stderr
     trace = json.loads((tmp_path / "trace-seed3-trial5.json").read_text())
-    # the trace's default configuration: the paper's AWGN setting, J_max = 10, proposed
-    world = isac.World({"frame": {"j_max": 10}}, seed=3, trial=5)
+    world = isac.World(scenario, seed=3, trial=5)
     assert world.target == (trace["target"]["x"], trace["target"]["y"])
     assert world.aps.tolist() == [[a["x"], a["y"]] for a in trace["aps"]]
     session = world.edge_server().session("proposed", seed=3, trial=5)
@@ -30,6 +52,10 @@ def test_a_session_driven_by_world_is_the_cli_trace_of_the_same_trial(cli: Path,
         reports = world.sense(plan)
         assert [(r.ap, r.range_m, r.samples, r.floored) for r in reports] == [
             (r["ap"], r["range_m"], r["samples"], r["floored"]) for r in it["reports"]
+        ]
+        assert [(r.toa_range_m, r.rms_bandwidth_hz) for r in reports] == [
+            (r["toa"]["range_m"], r["toa"]["rms_bandwidth_hz"]) if "toa" in r else (None, None)
+            for r in it["reports"]
         ]
         step = session.submit(reports)
         assert step.estimate == (it["estimate"]["x"], it["estimate"]["y"])
@@ -129,3 +155,28 @@ def test_bad_input_and_a_panic_reach_python_as_exceptions() -> None:
     assert type(e.value).__name__ == "PanicException" and "deliberate panic" in str(e.value)
     # the interpreter and the package still work
     assert isac.EdgeServer([(0, 0), (100, 0), (0, 100)]).select((30.0, 30.0))[0] == [0, 1, 2]
+
+
+def test_toa_reports_are_fused_by_a_toa_server_and_never_dropped() -> None:
+    toa = {"sensing": {"ranging": "toa", "pilots": "comb"}, "frame": {"j_max": 5}}
+    world = isac.World(toa, seed=2, trial=1)
+    session = world.edge_server().session("proposed", seed=2, trial=1)
+    while (plan := session.plan) is not None:
+        reports = world.sense(plan)
+        assert all(r.toa_range_m is not None and r.rms_bandwidth_hz is not None for r in reports)
+        session.submit(reports)
+    assert session.estimate is not None and math.dist(session.estimate, world.target) < 0.1
+    # an RSS server would use only range_m: a ToA report is refused, not silently cut short
+    rss_server = isac.EdgeServer(world.aps)
+    rss_session = rss_server.session("proposed", seed=2, trial=1)
+    plan = rss_session.plan
+    assert plan is not None
+    with pytest.raises(isac.InvalidReportError, match="ToA range"):
+        rss_session.submit(world.sense(plan))
+    with pytest.raises(isac.InvalidReportError, match="session"):
+        rss_server.localize(world.sense(isac.Plan([0, 1, 2], 1)))
+    # a misspelt key of a report dict is an error, not a default
+    with pytest.raises(isac.InvalidReportError, match="unknown key `range`"):
+        rss_session.submit([{"ap": a, "range": 50.0} for a in plan.subset])
+    with pytest.raises(isac.InvalidReportError, match="unknown key `sample`"):
+        rss_server.localize([{"ap": a, "range_m": 50.0, "sample": 168} for a in range(3)])
