@@ -797,32 +797,11 @@ impl PyWorld {
 
     /// Carries out `plan`: one report per AP of its subset, drawn from the world's stream.
     fn sense(&mut self, py: Python<'_>, plan: &Plan) -> PyResult<Vec<Report>> {
-        if let Some(&bad) = plan.subset.iter().find(|&&n| n >= self.deployment.aps.len()) {
-            return Err(errors::bad_input(
-                py,
-                &anyhow::anyhow!(
-                    "plan.subset names AP {bad}, but the world has {}",
-                    self.deployment.aps.len()
-                ),
-            ));
-        }
-        let mut sorted = plan.subset.clone();
-        sorted.sort_unstable();
-        sorted.dedup();
-        if sorted.is_empty() || sorted.len() != plan.subset.len() {
-            return Err(errors::bad_input(
-                py,
-                &anyhow::anyhow!("plan.subset = {:?}: distinct APs are needed, at least one", plan.subset),
-            ));
-        }
-        if plan.rbs_per_ap == 0 {
-            return Err(errors::bad_input(
-                py,
-                &anyhow::anyhow!("invalid parameter `plan.rbs_per_ap` = 0: must be >= 1"),
-            ));
-        }
-        errors::lib(py, self.scenario.validate_pilots(plan.rbs_per_ap))?;
+        // the plan first (the world checks it too), so that its errors name `plan`; then the
+        // pilot layout of its RBs, by the scenario
         let lib_plan = SensingPlan { subset: plan.subset.clone(), rbs_per_ap: plan.rbs_per_ap };
+        errors::lib(py, lib_plan.check(self.deployment.aps.len()))?;
+        errors::lib(py, self.scenario.validate_pilots(plan.rbs_per_ap))?;
         let mut world = SimulatedWorld::new(&self.deployment, &self.sensor, &mut self.rng);
         let mut out = Vec::new();
         errors::lib(py, world.sense(&lib_plan, &mut out))?;

@@ -4,7 +4,7 @@
 //! the world answers with one [`RangeReport`] per sensing subnetwork. Anything that produces
 //! reports — the simulator, or a file of real measurements — implements [`RangeSource`].
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 
 /// The edge server's configuration of one sensing iteration.
@@ -14,6 +14,35 @@ pub struct SensingPlan {
     pub subset: Vec<usize>,
     /// ρ/K: RBs given to each sensing subnetwork.
     pub rbs_per_ap: u32,
+}
+
+impl SensingPlan {
+    /// A plan that a world of `n_aps` subnetworks can carry out: at least one subnetwork,
+    /// indices strictly ascending (so distinct) and below `n_aps`, at least one RB each; an
+    /// error naming `plan.subset` or `plan.rbs_per_ap` otherwise.
+    pub fn check(&self, n_aps: usize) -> Result<()> {
+        let s = &self.subset;
+        if s.is_empty() || s.windows(2).any(|w| w[0] >= w[1]) {
+            return Err(Error::invalid(
+                "plan.subset",
+                format!("{s:?}"),
+                "distinct subnetworks in ascending order are needed, at least one",
+            ));
+        }
+        if let Some(&last) = s.last()
+            && last >= n_aps
+        {
+            return Err(Error::invalid(
+                "plan.subset",
+                format!("{s:?}"),
+                format!("names AP {last}, but there are {n_aps}"),
+            ));
+        }
+        if self.rbs_per_ap == 0 {
+            return Err(Error::invalid("plan.rbs_per_ap", 0, "must be >= 1"));
+        }
+        Ok(())
+    }
 }
 
 /// One subnetwork's range measurement: the RSS range of eq. (5) and, when the AP also
@@ -56,4 +85,24 @@ pub trait RangeSource {
     /// Carries out `plan` and appends one report per sensing subnetwork to `out`; an error
     /// when the plan cannot be carried out (e.g. a pilot layout the carrier cannot hold).
     fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<RangeReport>) -> Result<()>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plans_a_world_cannot_carry_out_are_errors_naming_the_field() {
+        let plan = |subset: Vec<usize>, rbs_per_ap| SensingPlan { subset, rbs_per_ap };
+        let name = |p: SensingPlan| match p.check(5) {
+            Err(Error::InvalidParameter { name, .. }) => name,
+            other => panic!("{other:?}"),
+        };
+        assert!(plan(vec![0, 2, 4], 1).check(5).is_ok());
+        assert!(plan(vec![3], 7).check(5).is_ok());
+        for bad in [vec![], vec![0, 0, 2], vec![2, 1, 3], vec![0, 1, 5]] {
+            assert_eq!(name(plan(bad, 1)), "plan.subset");
+        }
+        assert_eq!(name(plan(vec![0, 1, 2], 0)), "plan.rbs_per_ap");
+    }
 }

@@ -362,6 +362,7 @@ impl<'a, R> SimulatedWorld<'a, R> {
 
 impl<R: Rng> RangeSource for SimulatedWorld<'_, R> {
     fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<RangeReport>) -> Result<()> {
+        plan.check(self.deployment.aps.len())?;
         if self.sensor.uses_echo() {
             let mut events = OccasionEvents::default();
             for &n in &plan.subset {
