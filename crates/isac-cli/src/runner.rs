@@ -7,10 +7,11 @@ use crate::experiment::{Experiment, Point};
 use anyhow::Result;
 use isac::edge_server::Method;
 use isac::montecarlo::stats::Summary;
-use isac::montecarlo::{CellSummary, PointResult, PointSpec, RunConfig, run_point};
+use isac::montecarlo::{CellSummary, PointResult, PointSpec, RunConfig, run_point_cancellable};
 use isac::params::{FrameParams, Scenario};
 use std::collections::HashMap;
 use std::ops::Range;
+use std::sync::atomic::AtomicBool;
 
 /// The results of one point.
 #[derive(Debug, Clone)]
@@ -80,7 +81,20 @@ pub fn compute(
     seed: u64,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<PointResult> {
-    Ok(run_point(spec, &RunConfig { seed, stream, trials }, progress)?)
+    compute_cancellable(spec, stream, trials, seed, progress, &AtomicBool::new(false))
+}
+
+/// [`compute`] that gives up once `cancel` is set (the Python front end's Ctrl-C); the same
+/// results when it is not.
+pub fn compute_cancellable(
+    spec: &PointSpec,
+    stream: u64,
+    trials: Range<u64>,
+    seed: u64,
+    progress: &(dyn Fn(u64) + Sync),
+    cancel: &AtomicBool,
+) -> Result<PointResult> {
+    Ok(run_point_cancellable(spec, &RunConfig { seed, stream, trials }, progress, cancel)?)
 }
 
 /// The per-point summaries from every group's (complete) results.

@@ -4,7 +4,7 @@
 //! checking for Ctrl-C (which cancels the run) and reporting progress every 50 ms.
 
 use crate::errors;
-use isac::montecarlo::{PointResult, RunConfig, run_point_cancellable};
+use isac::montecarlo::PointResult;
 use isac_cli::experiment::{Experiment, PlotKind};
 use isac_cli::output::{self, PartChecksum, Provenance};
 use isac_cli::{parts, plot, runner};
@@ -170,10 +170,10 @@ impl Run {
     }
 }
 
-/// Runs every group of `exp` over `range` on a pool of `threads` (all cores when `None`),
-/// counting finished trials in `done` and giving up when `cancel` is set.
+/// Runs `groups` over `range` on a pool of `threads` (all cores when `None`), as the `isac`
+/// command runs them, counting finished trials in `done` and giving up when `cancel` is set.
 fn compute(
-    exp: &Experiment,
+    groups: &[runner::Group],
     seed: u64,
     range: Range<u64>,
     threads: Option<usize>,
@@ -181,21 +181,16 @@ fn compute(
     cancel: &AtomicBool,
 ) -> anyhow::Result<(Vec<PointResult>, usize)> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build()?;
-    let used = pool.current_num_threads();
-    let groups = runner::groups(exp);
     let progress = |n: u64| {
         done.fetch_add(n, Ordering::Relaxed);
     };
     let results = pool.install(|| {
         groups
             .iter()
-            .map(|g| {
-                let cfg = RunConfig { seed, stream: g.stream, trials: range.clone() };
-                run_point_cancellable(&g.spec, &cfg, &progress, cancel)
-            })
-            .collect::<isac::Result<Vec<_>>>()
+            .map(|g| runner::compute_cancellable(&g.spec, g.stream, range.clone(), seed, &progress, cancel))
+            .collect::<anyhow::Result<Vec<_>>>()
     })?;
-    Ok((results, used))
+    Ok((results, pool.current_num_threads()))
 }
 
 /// The arguments of one run.
@@ -233,14 +228,15 @@ pub fn run(py: Python<'_>, exp: Experiment, args: RunArgs, progress: Option<Py<P
     let seed = args.seed.unwrap_or(exp.file.experiment.seed);
     let (i, n) = args.shard.unwrap_or((0, 1));
     let range = parts::shard_range(trials, i, n);
-    let total = runner::groups(&exp).len() as u64 * (range.end - range.start);
+    let groups = Arc::new(runner::groups(&exp));
+    let total = groups.len() as u64 * (range.end - range.start);
     let done = Arc::new(AtomicU64::new(0));
     let cancel = Arc::new(AtomicBool::new(false));
     let started = Instant::now();
     let worker = {
-        let (exp, done, cancel, range, threads) =
-            (exp.clone(), done.clone(), cancel.clone(), range.clone(), args.threads);
-        std::thread::spawn(move || compute(&exp, seed, range, threads, &done, &cancel))
+        let (groups, done, cancel, range, threads) =
+            (groups.clone(), done.clone(), cancel.clone(), range.clone(), args.threads);
+        std::thread::spawn(move || compute(&groups, seed, range, threads, &done, &cancel))
     };
     let stop = |py: Python<'_>, worker: std::thread::JoinHandle<_>, cancel: &AtomicBool| {
         cancel.store(true, Ordering::Relaxed);
@@ -275,7 +271,6 @@ pub fn run(py: Python<'_>, exp: Experiment, args: RunArgs, progress: Option<Py<P
             return Err(errors::from_cli(py, &anyhow::anyhow!("internal error: the computation panicked")));
         }
     };
-    let groups = runner::groups(&exp);
     let outcomes = runner::summarise(&exp, &groups, &results);
     Ok(Run {
         exp,
