@@ -14,7 +14,7 @@ use isac::montecarlo::PointSpec;
 use isac::montecarlo::seeding::{Purpose, TrialRng, trial_rng};
 use isac::params::{Ranging, Scenario, SelectorKind};
 use isac::report::{RangeReport, RangeSource, SensingPlan, ToaReport};
-use isac::selection::{Candidates, Selector, selector};
+use isac::selection::{Candidates, selector};
 use isac::sensing::{Sensor, SimulatedWorld};
 use isac::weights::WeightModel;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -149,58 +149,87 @@ impl Report {
     }
 }
 
-/// A report dict has only `allowed` keys (a misspelt key is an error, not a silent default).
-fn check_keys(py: Python<'_>, d: &Bound<'_, PyDict>, i: usize, allowed: &[&str]) -> PyResult<()> {
-    for key in d.keys() {
-        let key: String = key.extract()?;
-        if !allowed.contains(&key.as_str()) {
-            return Err(errors::bad_input(
-                py,
-                &isac::Error::InvalidReport(format!(
-                    "reports[{i}]: unknown key `{key}` (the keys: {})",
-                    allowed.join(", ")
-                ))
-                .into(),
-            ));
-        }
-    }
-    Ok(())
+/// One item of a `reports` argument: an `isac.Report`, or a dict of report fields.
+enum ReportArg<'py> {
+    Report(Report),
+    Dict(ReportDict<'py>),
 }
 
-/// Reports from Python: `Report`s or dicts with the same keys.
-fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Report>> {
+/// A report given as a dict: item `i` of its argument.
+struct ReportDict<'py> {
+    i: usize,
+    d: Bound<'py, PyDict>,
+}
+
+impl<'py> ReportDict<'py> {
+    /// The value of `key`, if present.
+    fn get<T: pyo3::conversion::FromPyObjectOwned<'py>>(&self, key: &str) -> PyResult<Option<T>> {
+        self.d.get_item(key)?.map(|v| v.extract::<T>().map_err(Into::into)).transpose()
+    }
+
+    /// The value of `key`, which must be present.
+    fn need<T: pyo3::conversion::FromPyObjectOwned<'py>>(&self, key: &str) -> PyResult<T> {
+        self.get(key)?.ok_or_else(|| {
+            errors::bad_input(self.d.py(), &anyhow::anyhow!("reports[{}]: needs `{key}`", self.i))
+        })
+    }
+}
+
+/// The items of a `reports` argument (`Report`s, or dicts with only `allowed` keys: a
+/// misspelt key is an error, not a silent default).
+fn report_args<'py>(
+    py: Python<'py>,
+    obj: &Bound<'py, PyAny>,
+    allowed: &[&str],
+) -> PyResult<Vec<ReportArg<'py>>> {
     let mut out = Vec::new();
     for (i, item) in obj.try_iter()?.enumerate() {
         let item = item?;
         if let Ok(r) = item.extract::<Report>() {
-            out.push(r);
+            out.push(ReportArg::Report(r));
             continue;
         }
-        let Ok(d) = item.cast::<PyDict>() else {
+        let Ok(d) = item.cast_into::<PyDict>() else {
             return Err(errors::bad_input(
                 py,
                 &anyhow::anyhow!("reports[{i}]: give an isac.Report or a dict"),
             ));
         };
-        check_keys(py, d, i, &["ap", "range_m", "samples", "floored", "toa_range_m", "rms_bandwidth_hz"])?;
-        let get = |key: &str| d.get_item(key).ok().flatten();
-        let num = |key: &str| -> PyResult<Option<f64>> { get(key).map(|v| v.extract::<f64>()).transpose() };
-        let ap: usize = get("ap")
-            .ok_or_else(|| errors::bad_input(py, &anyhow::anyhow!("reports[{i}]: needs `ap`")))?
-            .extract()?;
-        let range_m = num("range_m")?
-            .ok_or_else(|| errors::bad_input(py, &anyhow::anyhow!("reports[{i}]: needs `range_m`")))?;
-        let samples: u64 = get("samples").map(|v| v.extract()).transpose()?.unwrap_or(168);
-        out.push(Report {
-            ap,
-            range_m,
-            samples,
-            floored: get("floored").map(|v| v.extract()).transpose()?.unwrap_or(false),
-            toa_range_m: num("toa_range_m")?,
-            rms_bandwidth_hz: num("rms_bandwidth_hz")?,
-        });
+        for key in d.keys() {
+            let key: String = key.extract()?;
+            if !allowed.contains(&key.as_str()) {
+                return Err(errors::bad_input(
+                    py,
+                    &isac::Error::InvalidReport(format!(
+                        "reports[{i}]: unknown key `{key}` (the keys: {})",
+                        allowed.join(", ")
+                    ))
+                    .into(),
+                ));
+            }
+        }
+        out.push(ReportArg::Dict(ReportDict { i, d }));
     }
     Ok(out)
+}
+
+/// Reports for a session: `Report`s or dicts with the same fields.
+fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Report>> {
+    let keys = ["ap", "range_m", "samples", "floored", "toa_range_m", "rms_bandwidth_hz"];
+    report_args(py, obj, &keys)?
+        .into_iter()
+        .map(|arg| match arg {
+            ReportArg::Report(r) => Ok(r),
+            ReportArg::Dict(d) => Ok(Report {
+                ap: d.need("ap")?,
+                range_m: d.need("range_m")?,
+                samples: d.get("samples")?.unwrap_or(168),
+                floored: d.get("floored")?.unwrap_or(false),
+                toa_range_m: d.get("toa_range_m")?,
+                rms_bandwidth_hz: d.get("rms_bandwidth_hz")?,
+            }),
+        })
+        .collect()
 }
 
 /// Which subnetworks sense next, with how many RBs each.
@@ -251,12 +280,34 @@ fn method(py: Python<'_>, name: &str, rbs_per_ap: u32) -> PyResult<Method> {
 /// known positions, with the parameters of a scenario (the paper's by default).
 #[pyclass(module = "isac._isac", name = "EdgeServer", frozen)]
 pub struct PyEdgeServer {
-    aps: Vec<Point>,
-    k: usize,
+    parts: ServerParts,
     scenario: Scenario,
     overrides: toml::Table,
+}
+
+/// What an [`EdgeServer`] borrows, owned: kept by the Python edge server and copied into each
+/// session it starts.
+#[derive(Clone)]
+struct ServerParts {
+    aps: Vec<Point>,
+    k: usize,
+    selector: SelectorKind,
+    tol: f64,
     estimator: WlsEstimator,
     weights: WeightModel,
+}
+
+impl ServerParts {
+    fn server(&self) -> EdgeServer<'_> {
+        EdgeServer {
+            aps: &self.aps,
+            k: self.k,
+            selector: selector(self.selector),
+            full_rank_tol: self.tol,
+            estimator: &self.estimator,
+            weights: self.weights,
+        }
+    }
 }
 
 impl PyEdgeServer {
@@ -274,29 +325,46 @@ impl PyEdgeServer {
         errors::lib(py, scenario.validate())?;
         let weights = errors::lib(py, WeightModel::new(&scenario))?;
         let estimator = WlsEstimator::new(scenario.estimator.clone(), scenario.deployment.area());
-        Ok(PyEdgeServer { aps, k: scenario.selection.k, scenario, overrides: table, estimator, weights })
+        let parts = ServerParts {
+            aps,
+            k: scenario.selection.k,
+            selector: scenario.selection.selector,
+            tol: scenario.selection.full_rank_rel_tol,
+            estimator,
+            weights,
+        };
+        Ok(PyEdgeServer { parts, scenario, overrides: table })
     }
 
     /// `rbs_per_ap` RBs of pilots for each of K APs fit one sensing period and the pilot layout.
     fn check_rbs(&self, py: Python<'_>, rbs_per_ap: u32) -> PyResult<()> {
         let f = &self.scenario.frame;
         let available = f.slots_per_iteration as u64 * f.n_rb as u64;
-        let most = available / self.k as u64;
+        let most = available / self.parts.k as u64;
         if rbs_per_ap == 0 || u64::from(rbs_per_ap) > most {
             return Err(errors::bad_input(
                 py,
                 &anyhow::anyhow!(
                     "invalid parameter `rbs_per_ap` = {rbs_per_ap}: must lie in 1..={most} (K = {} APs share the {available} RBs of one sensing period)",
-                    self.k
+                    self.parts.k
                 ),
             ));
         }
         errors::lib(py, self.scenario.validate_pilots(rbs_per_ap))
     }
 
+    /// P1.1 at `q` with `rbs` planned RBs per AP (the terms in `c`): the subset and its
+    /// physical WGDOP, m.
+    fn select_at(&self, q: Point, rbs: u32, c: &mut Candidates) -> isac::Result<(Vec<usize>, f64)> {
+        let server = self.parts.server();
+        server.weights.candidates(server.aps, q, rbs, c)?;
+        let s = server.selector.select(c, server.k, server.full_rank_tol)?;
+        Ok((s.subset, self.wgdop_m(c, s.wgdop_sq_rel, rbs)))
+    }
+
     /// The physical WGDOP of a selection of `c`, m.
     fn wgdop_m(&self, c: &Candidates, rel: f64, rbs: u32) -> f64 {
-        if self.weights.is_paper() {
+        if self.parts.weights.is_paper() {
             let samples = u64::from(self.scenario.channel.antennas)
                 * u64::from(self.scenario.frame.res_per_rb())
                 * u64::from(rbs);
@@ -325,14 +393,14 @@ impl PyEdgeServer {
     /// s_n, the AP positions, m, shape (N, 2).
     #[getter]
     fn aps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let rows: Vec<Vec<f64>> = self.aps.iter().map(|p| vec![p.x, p.y]).collect();
+        let rows: Vec<Vec<f64>> = self.parts.aps.iter().map(|p| vec![p.x, p.y]).collect();
         PyArray2::from_vec2(py, &rows).map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
     }
 
     /// K, the subset size.
     #[getter]
     fn k(&self) -> usize {
-        self.k
+        self.parts.k
     }
 
     /// The resolved scenario, as JSON text.
@@ -353,18 +421,7 @@ impl PyEdgeServer {
     ) -> PyResult<(Vec<usize>, f64)> {
         let q = point(py, estimate, "estimate")?;
         self.check_rbs(py, rbs_per_ap)?;
-        let mut c = Candidates::default();
-        errors::lib(py, self.weights.candidates(&self.aps, q, rbs_per_ap, &mut c))?;
-        let s = errors::lib(
-            py,
-            selector(self.scenario.selection.selector).select(
-                &c,
-                self.k,
-                self.scenario.selection.full_rank_rel_tol,
-            ),
-        )?;
-        let w = self.wgdop_m(&c, s.wgdop_sq_rel, rbs_per_ap);
-        Ok((s.subset, w))
+        errors::lib(py, self.select_at(q, rbs_per_ap, &mut Candidates::default()))
     }
 
     /// P1.1 at each row of `estimates` (shape (n, 2)), off the GIL and on all cores: the
@@ -393,9 +450,7 @@ impl PyEdgeServer {
             ));
         }
         self.check_rbs(py, rbs_per_ap)?;
-        let k = self.k;
-        let sel: &dyn Selector = selector(self.scenario.selection.selector);
-        let tol = self.scenario.selection.full_rank_rel_tol;
+        let k = self.parts.k;
         // rows in chunks over the rayon pool; each row's result does not depend on the split
         let result = py.detach(|| -> isac::Result<(Vec<i64>, Vec<f64>)> {
             let chunks: Vec<isac::Result<(Vec<i64>, Vec<f64>)>> = qs
@@ -405,11 +460,10 @@ impl PyEdgeServer {
                     let (mut subsets, mut wgdop) =
                         (Vec::with_capacity(rows.len() * k), Vec::with_capacity(rows.len()));
                     for q in rows {
-                        self.weights.candidates(&self.aps, *q, rbs_per_ap, &mut c)?;
-                        match sel.select(&c, k, tol) {
-                            Ok(s) => {
-                                subsets.extend(s.subset.iter().map(|&i| i as i64));
-                                wgdop.push(self.wgdop_m(&c, s.wgdop_sq_rel, rbs_per_ap));
+                        match self.select_at(*q, rbs_per_ap, &mut c) {
+                            Ok((subset, w)) => {
+                                subsets.extend(subset.iter().map(|&i| i as i64));
+                                wgdop.push(w);
                             }
                             Err(isac::Error::NoFeasibleSubset(_)) => {
                                 subsets.extend(std::iter::repeat_n(-1, k));
@@ -447,52 +501,36 @@ impl PyEdgeServer {
         previous: Option<&Bound<'_, PyAny>>,
         k: Option<usize>,
     ) -> PyResult<Py<PyAny>> {
-        let mut input_reports = Vec::new();
-        for (i, item) in reports.try_iter()?.enumerate() {
-            let item = item?;
-            let r = if let Ok(r) = item.extract::<Report>() {
-                if r.toa_range_m.is_some() || r.rms_bandwidth_hz.is_some() {
-                    return Err(errors::bad_input(
-                        py,
-                        &isac::Error::InvalidReport(format!(
-                            "reports[{i}]: localize fuses RSS ranges with the paper's weights (as `isac localize`); \
-                             a report with a ToA part goes to a session (EdgeServer.session) instead"
-                        ))
-                        .into(),
-                    ));
+        let args = report_args(py, reports, &["ap", "range_m", "rss_dbm", "samples"])?;
+        let mut input_reports = Vec::with_capacity(args.len());
+        for (i, arg) in args.into_iter().enumerate() {
+            input_reports.push(match arg {
+                ReportArg::Report(r) => {
+                    if r.toa_range_m.is_some() || r.rms_bandwidth_hz.is_some() {
+                        return Err(errors::bad_input(
+                            py,
+                            &isac::Error::InvalidReport(format!(
+                                "reports[{i}]: localize fuses RSS ranges with the paper's weights (as `isac localize`); \
+                                 a report with a ToA part goes to a session (EdgeServer.session) instead"
+                            ))
+                            .into(),
+                        ));
+                    }
+                    isac_cli::localize::ReportIn { ap: r.ap, range_m: Some(r.range_m), rss_dbm: None, samples: r.samples }
                 }
-                isac_cli::localize::ReportIn {
-                    ap: r.ap,
-                    range_m: Some(r.range_m),
-                    rss_dbm: None,
-                    samples: r.samples,
-                }
-            } else if let Ok(d) = item.cast::<PyDict>() {
-                check_keys(py, d, i, &["ap", "range_m", "rss_dbm", "samples"])?;
-                let get = |key: &str| d.get_item(key).ok().flatten();
-                let opt =
-                    |key: &str| -> PyResult<Option<f64>> { get(key).map(|v| v.extract::<f64>()).transpose() };
-                isac_cli::localize::ReportIn {
-                    ap: get("ap")
-                        .ok_or_else(|| errors::bad_input(py, &anyhow::anyhow!("reports[{i}]: needs `ap`")))?
-                        .extract()?,
-                    range_m: opt("range_m")?,
-                    rss_dbm: opt("rss_dbm")?,
-                    samples: get("samples").map(|v| v.extract()).transpose()?.unwrap_or(168),
-                }
-            } else {
-                return Err(errors::bad_input(
-                    py,
-                    &anyhow::anyhow!("reports[{i}]: give an isac.Report or a dict"),
-                ));
-            };
-            input_reports.push(r);
+                ReportArg::Dict(d) => isac_cli::localize::ReportIn {
+                    ap: d.need("ap")?,
+                    range_m: d.get("range_m")?,
+                    rss_dbm: d.get("rss_dbm")?,
+                    samples: d.get("samples")?.unwrap_or(168),
+                },
+            });
         }
         let previous = previous.filter(|p| !p.is_none()).map(|p| point(py, p, "previous")).transpose()?;
         let input = isac_cli::localize::Input {
-            aps: self.aps.clone(),
+            aps: self.parts.aps.clone(),
             reports: input_reports,
-            k: Some(k.unwrap_or(self.k)),
+            k: Some(k.unwrap_or(self.parts.k)),
             previous_estimate: previous,
             scenario: self.overrides.clone(),
         };
@@ -527,47 +565,22 @@ impl PyEdgeServer {
         checked.frame.j_max = Some(j_max);
         errors::lib(py, PointSpec::new(checked, vec![m.clone()]).validate())?;
         let mut rng = trial_rng(seed, stream, trial, Purpose::Server);
-        let owner = Owner {
-            aps: self.aps.clone(),
-            estimator: self.estimator.clone(),
-            k: self.k,
-            selector: self.scenario.selection.selector,
-            tol: self.scenario.selection.full_rank_rel_tol,
-            weights: self.weights,
-            method: m,
-        };
-        let cell = SessionCell::try_new(owner, |o| o.server().session(&o.method, j_max, &mut rng, false))
-            .map_err(|e| errors::from_library(py, &e))?;
-        Ok(PySession { cell, rng, last: None })
+        let owner = Owner { parts: self.parts.clone(), method: m };
+        let cell =
+            SessionCell::try_new(owner, |o| o.parts.server().session(&o.method, j_max, &mut rng, false))
+                .map_err(|e| errors::from_library(py, &e))?;
+        Ok(PySession { cell, rng })
     }
 
     fn __repr__(&self) -> String {
-        format!("EdgeServer(N={}, k={})", self.aps.len(), self.k)
+        format!("EdgeServer(N={}, k={})", self.parts.aps.len(), self.parts.k)
     }
 }
 
-/// What a session owns: the edge server's data.
+/// What a session owns: the edge server's parts and its method.
 struct Owner {
-    aps: Vec<Point>,
-    estimator: WlsEstimator,
-    k: usize,
-    selector: SelectorKind,
-    tol: f64,
-    weights: WeightModel,
+    parts: ServerParts,
     method: Method,
-}
-
-impl Owner {
-    fn server(&self) -> EdgeServer<'_> {
-        EdgeServer {
-            aps: &self.aps,
-            k: self.k,
-            selector: selector(self.selector),
-            full_rank_tol: self.tol,
-            estimator: &self.estimator,
-            weights: self.weights,
-        }
-    }
 }
 
 self_cell!(
@@ -640,7 +653,6 @@ impl Step {
 pub struct PySession {
     cell: SessionCell,
     rng: TrialRng,
-    last: Option<Step>,
 }
 
 #[pymethods]
@@ -664,7 +676,7 @@ impl PySession {
     /// plans the next occasion; returns the step.
     fn submit(&mut self, py: Python<'_>, reports: &Bound<'_, PyAny>) -> PyResult<Step> {
         let given: Vec<RangeReport> = self::reports(py, reports)?.iter().map(Report::to_lib).collect();
-        if self.cell.borrow_owner().weights.ranging == Ranging::Rss
+        if self.cell.borrow_owner().parts.weights.ranging == Ranging::Rss
             && let Some(r) = given.iter().find(|r| r.toa.is_some())
         {
             // the RSS server would fuse only range_m: say so rather than drop the ToA range
@@ -682,7 +694,7 @@ impl PySession {
         let step = self.cell.with_dependent_mut(|owner, session| -> isac::Result<Option<Step>> {
             let mut world = Given(given);
             let Some(problem) = session.observe(&mut world)? else { return Ok(None) };
-            let est = owner.estimator.solve(&problem)?;
+            let est = owner.parts.estimator.solve(&problem)?;
             session.conclude(est, rng)?;
             let out = session.outcome();
             let last = out.steps.last();
@@ -696,13 +708,8 @@ impl PySession {
                 converged_at: out.converged_at,
             }))
         });
-        match errors::lib(py, step)? {
-            Some(s) => {
-                self.last = Some(s.clone());
-                Ok(s)
-            }
-            None => Err(errors::bad_input(py, &anyhow::anyhow!("submit: the run is over (plan is None)"))),
-        }
+        errors::lib(py, step)?
+            .ok_or_else(|| errors::bad_input(py, &anyhow::anyhow!("submit: the run is over (plan is None)")))
     }
 
     /// The final estimate so far (x, y), m: the method's fusion of the iterations.
