@@ -574,6 +574,7 @@ impl Session<'_> {
         };
         run.out.diagnostics.add(&diag);
         run.out.steps.push(Step { subset, estimate: est.position(), fused, diagnostics: diag });
+        run.out.estimate = fused;
         if let Some(plan) = self.sensed.take() {
             let reports = run.scratch.reports.clone();
             run.out.trace.push(IterationTrace { plan, reports, estimate: est, selection });
@@ -583,15 +584,12 @@ impl Session<'_> {
     }
 
     /// The outcome of the run so far, without ending the session.
-    pub fn outcome(&self) -> Outcome {
-        let mut out = self.run.out.clone();
-        out.estimate = out.steps.last().map_or(Point::default(), |s| s.fused);
-        out
+    pub fn outcome(&self) -> &Outcome {
+        &self.run.out
     }
 
     /// The outcome of the run so far (of the whole run once [`Session::plan`] is `None`).
-    pub fn finish(mut self) -> Outcome {
-        self.run.out.estimate = self.run.out.steps.last().map_or(Point::default(), |s| s.fused);
+    pub fn finish(self) -> Outcome {
         self.run.out
     }
 }
