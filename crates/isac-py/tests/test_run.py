@@ -73,6 +73,9 @@ def test_a_dict_and_toml_text_are_the_file(tmp_path: Path) -> None:
     b = isac.run(as_dict, trials=80)
     c = isac.run(str(DENSE), trials=80)
     assert a.csv() == b.csv() == c.csv()
+    # one line of TOML is text too, not a file name
+    one_line = isac.run('experiment.name = "t"', trials=10)
+    assert one_line.name == "t"
 
 
 def test_threads_do_not_change_any_number() -> None:

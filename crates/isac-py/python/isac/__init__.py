@@ -209,8 +209,9 @@ def _source(experiment: Experiment) -> Tuple[str, str]:
     """(TOML text, origin) of an experiment given as a path, TOML text or a dict."""
     if isinstance(experiment, Mapping):
         return _isac.toml_from_json(_json.dumps(experiment)), "the experiment dict"
+    # TOML text has a key = value (or several lines); a path has neither
     if isinstance(experiment, _os.PathLike) or (
-        isinstance(experiment, str) and "\n" not in experiment and "[" not in experiment
+        isinstance(experiment, str) and "\n" not in experiment and "=" not in experiment
     ):
         path = _os.fspath(experiment)
         try:
