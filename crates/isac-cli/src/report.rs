@@ -483,20 +483,21 @@ fn reach_markdown(
 /// filter), and a count over every point.
 fn compare_markdown(md: &mut String, outcomes: &[PointOutcome], c: &crate::experiment::CompareEntry) {
     let _ = writeln!(md, "### {}\n", c.title);
-    let others = |o: &PointOutcome| -> Vec<(String, toml::Value)> {
-        o.point.values.iter().filter(|(n, _)| *n != c.parameter).cloned().collect()
-    };
+    // each point's values of the other parameters, computed once (the pairs are matched by them)
+    let others: Vec<Vec<(String, toml::Value)>> = outcomes
+        .iter()
+        .map(|o| o.point.values.iter().filter(|(n, _)| *n != c.parameter).cloned().collect())
+        .collect();
+    let is =
+        |o: &PointOutcome, v: &toml::Value| o.point.value(&c.parameter).is_some_and(|x| same_value(x, v));
     let mut summary = Vec::new();
     for [a, b] in &c.pairs {
         let (a_text, b_text) = (crate::output::value_text(a), crate::output::value_text(b));
         let mut rows = Vec::new();
         let (mut pairs, mut worse, mut worse_ci, mut better_ci) = (0, 0, 0, 0);
-        for base in outcomes.iter().filter(|o| o.point.value(&c.parameter).is_some_and(|v| same_value(v, a)))
-        {
-            let key = others(base);
-            let Some(alt) = outcomes
-                .iter()
-                .find(|o| o.point.value(&c.parameter).is_some_and(|v| same_value(v, b)) && others(o) == key)
+        for (bi, base) in outcomes.iter().enumerate().filter(|(_, o)| is(o, a)) {
+            let key = &others[bi];
+            let Some(alt) = outcomes.iter().zip(&others).find(|(o, k)| is(o, b) && *k == key).map(|(o, _)| o)
             else {
                 continue;
             };
