@@ -272,6 +272,7 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
         full_rank_tol: scenario.selection.full_rank_rel_tol,
         estimator: &estimator,
         weights,
+        axes: &[],
     };
     let est = server.localize(&reports, input.previous_estimate)?;
     let q = est.position();

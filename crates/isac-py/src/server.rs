@@ -145,7 +145,7 @@ impl Report {
             (Some(range_m), Some(rms_bandwidth_hz)) => Some(ToaReport { range_m, rms_bandwidth_hz }),
             _ => None,
         };
-        RangeReport { ap: self.ap, range_m: self.range_m, samples: self.samples, floored: self.floored, toa }
+        RangeReport { ap: self.ap, range_m: self.range_m, samples: self.samples, floored: self.floored, toa, aoa: None }
     }
 }
 
@@ -306,6 +306,7 @@ impl ServerParts {
             full_rank_tol: self.tol,
             estimator: &self.estimator,
             weights: self.weights,
+            axes: &[],
         }
     }
 }

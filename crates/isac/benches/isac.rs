@@ -164,7 +164,7 @@ mod estimation {
 
     /// The multi-start P2 problem of each observation set (no previous estimate).
     fn multistart(sets: &[Vec<Observation>]) -> Vec<Problem<'_>> {
-        sets.iter().map(|obs| Problem { obs, start: StartKind::MultiStart, previous: None }).collect()
+        sets.iter().map(|obs| Problem::ranges(obs, StartKind::MultiStart, None)).collect()
     }
 
     /// 256 solves per iteration (divide the time by 256).

@@ -60,14 +60,60 @@ pub fn crlb_range_toa_report(link: &LinkBudget, d_m: f64, samples: u64, rms_band
 /// bound, the ToA bound at unit mean fading gain, or for hybrid ranging the bound of both
 /// measurements of the same pilots combined (1/(1/v_RSS + 1/v_ToA)).
 pub fn crlb_range(ranging: Ranging, link: &LinkBudget, d_m: f64, samples: u64, rms_bandwidth_hz: f64) -> f64 {
-    match ranging {
-        Ranging::Rss => crlb_range_complex(link, d_m, samples),
-        Ranging::Toa => crlb_range_toa_report(link, d_m, samples, rms_bandwidth_hz),
+    match ranging.range_kind() {
+        Ranging::Rss | Ranging::RssAoa => crlb_range_complex(link, d_m, samples),
+        Ranging::Toa | Ranging::ToaAoa => crlb_range_toa_report(link, d_m, samples, rms_bandwidth_hz),
         Ranging::Hybrid => {
             let rss = crlb_range_complex(link, d_m, samples);
             let toa = crlb_range_toa_report(link, d_m, samples, rms_bandwidth_hz);
             1.0 / (1.0 / rss + 1.0 / toa)
         }
+    }
+}
+
+/// The variance of a bearing that carries no information: a uniform guess on (−π, π], π²/3
+/// rad². Angle variances are capped at it (under Rayleigh fading the echo has no coherent
+/// part, and a bound of +∞ would make a one-AP problem singular instead of merely bad).
+pub const UNIFORM_BEARING_VARIANCE: f64 = PI * PI / 3.0;
+
+/// How much of the echo is coherent across the antennas (BEYOND.md §6): the specular power
+/// fraction c² (1 under AWGN, κ/(κ+1) under Rician, 0 under Rayleigh) and the diffuse
+/// fraction s² = 1 − c², independent across antennas.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coherence {
+    /// c², the coherent (specular) power fraction.
+    pub specular: f64,
+    /// s², the diffuse power fraction.
+    pub diffuse: f64,
+}
+
+/// The angle CRLB of one AP's echo, rad²: `(s² + σ²/(R a²)) / (c² · G)` with a² = C/d⁴ the echo
+/// power at range `d_m`, R = `res` pilot REs per antenna and G the array's angular information
+/// ([`crate::array::ArrayGeometry::angular_information`]), capped at
+/// [`UNIFORM_BEARING_VARIANCE`].
+///
+/// With all of the echo coherent (AWGN: c² = 1, s² = 0) this is BEYOND.md §6's bound,
+/// σ²/(Σ_k L_k |b_k|² · G). Under Rician fading the diffuse part σ_s·g_m is, across the
+/// antennas, one more white complex Gaussian term of power s²·a² per RE that the pilots sum
+/// coherently (it is constant over the subcarriers): after the coherent sum over the R REs of
+/// an antenna it has variance s²a²R², beside the noise's σ²R, against the specular signal's
+/// c²a²R². The same bound with this total noise is the formula above: at high SNR the angle
+/// error no longer falls with the power but stays at s²/(c²G), the Rician floor.
+pub fn crlb_angle(link: &LinkBudget, d_m: f64, res: f64, coherence: Coherence, information: f64) -> f64 {
+    let a2 = link.echo_power_w(d_m);
+    let v = (coherence.diffuse + link.noise_w / (res * a2)) / (coherence.specular * information);
+    if v.is_finite() && v > 0.0 { v.min(UNIFORM_BEARING_VARIANCE) } else { UNIFORM_BEARING_VARIANCE }
+}
+
+/// Adds the information of a bearing from anchor `s` about a position `q` to `fim`:
+/// `g gᵀ / var` with `g = (−sin θ, cos θ)/‖q − s‖`, the gradient of the bearing θ = ∠(q − s)
+/// (the unit vector perpendicular to the line of sight over the range, BEYOND.md §6). Anchors
+/// within 1 nm of `q` are skipped.
+pub fn add_bearing_information(fim: &mut Sym2, q: Point, s: Point, var: f64) {
+    let v = q - s;
+    let d2 = v.norm_sq();
+    if d2 > 1e-18 {
+        fim.add_rank_one(1.0 / (var * d2), Point::new(-v.y, v.x) * (1.0 / d2.sqrt()));
     }
 }
 
@@ -171,6 +217,29 @@ pub fn position_error_bound_with(aps: &[Point], target: Point, variance: impl Fn
         return None;
     }
     let fim = range_fisher_information(target, aps.iter().map(|&s| (s, variance(target.distance(s)))));
+    invertible(&fim).map(|det| (fim.trace() / det).sqrt())
+}
+
+/// Position error bound √tr(J⁻¹) at the true target `target` for ranges and bearings from
+/// `aps`: `variances(n, d, θ)` gives the range and bearing variances of AP `n` at the true
+/// range d and bearing θ of the target from it (m², rad²). `None` when J is singular or the
+/// target sits on an AP.
+pub fn position_error_bound_angles(
+    aps: &[Point],
+    target: Point,
+    variances: impl Fn(usize, f64, f64) -> (f64, f64),
+) -> Option<f64> {
+    if aps.iter().any(|s| target.distance(*s) < 1e-9) {
+        return None;
+    }
+    let mut fim = Sym2::default();
+    for (n, &s) in aps.iter().enumerate() {
+        let v = target - s;
+        let d = v.norm();
+        let (var_r, var_b) = variances(n, d, v.y.atan2(v.x));
+        fim.add_rank_one(1.0 / var_r, v * (1.0 / d));
+        add_bearing_information(&mut fim, target, s, var_b);
+    }
     invertible(&fim).map(|det| (fim.trace() / det).sqrt())
 }
 

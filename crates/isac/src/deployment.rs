@@ -1,7 +1,7 @@
 //! Random drops of the APs, the target and the users (Section IV).
 
 use crate::geometry::Point;
-use crate::params::DeploymentParams;
+use crate::params::{ArrayOrientation, DeploymentParams};
 use rand::{Rng, RngExt};
 
 /// One random deployment: the world's ground truth.
@@ -11,6 +11,10 @@ pub struct Deployment {
     pub aps: Vec<Point>,
     /// q, the true target position, m.
     pub target: Point,
+    /// ψ_n, the axis of each AP's array, rad from x ([`Deployment::orient`]); empty means every
+    /// axis along x. Known to the edge server as well as to the world (an AP knows how it is
+    /// mounted).
+    pub axes: Vec<f64>,
 }
 
 impl Deployment {
@@ -18,7 +22,30 @@ impl Deployment {
     pub fn random<R: Rng + ?Sized>(params: &DeploymentParams, rng: &mut R) -> Self {
         let aps = (0..params.n_aps).map(|_| uniform_point(params, rng)).collect();
         let target = uniform_point(params, rng);
-        Deployment { aps, target }
+        Deployment { aps, target, axes: Vec::new() }
+    }
+
+    /// Turns the arrays as `params.array_orientation` says: ψ_n uniform in [0, 2π) from `rng`
+    /// (a stream of its own, so that the positions drawn by [`Deployment::random`] do not
+    /// change), or all along x.
+    pub fn orient<R: Rng + ?Sized>(&mut self, params: &DeploymentParams, rng: &mut R) {
+        self.axes = match params.array_orientation {
+            ArrayOrientation::Random => {
+                (0..self.aps.len()).map(|_| std::f64::consts::TAU * rng.random::<f64>()).collect()
+            }
+            ArrayOrientation::XAxis => vec![0.0; self.aps.len()],
+        };
+    }
+
+    /// ψ_n of AP `n`, rad (0 when the arrays were not turned).
+    pub fn axis(&self, n: usize) -> f64 {
+        self.axes.get(n).copied().unwrap_or(0.0)
+    }
+
+    /// The true bearing of the target from AP `n`, rad in (−π, π].
+    pub fn bearing(&self, n: usize) -> f64 {
+        let v = self.target - self.aps[n];
+        v.y.atan2(v.x)
     }
 
     /// True distance from AP `n` to the target, m.

@@ -13,11 +13,11 @@
 //! occasion at a time can be fed in.
 
 use crate::error::{Error, Result};
-use crate::estimation::{Estimate, Observation, Problem, StopReason, WlsEstimator};
+use crate::estimation::{BearingObservation, Estimate, Observation, Problem, StopReason, WlsEstimator};
 use crate::geometry::Point;
 use crate::params::{Fuse, StartKind};
 use crate::report::{RangeReport, RangeSource, SensingPlan};
-use crate::selection::{Candidates, Selection, Selector, random_subset_attempts};
+use crate::selection::{Candidates, Selection, Selector, random_subset_attempts_with};
 use crate::weights::WeightModel;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -167,6 +167,13 @@ pub struct Diagnostics {
     /// ToA ranges more than 5 √CRLB from the true range (BEYOND.md §3). Counted by the world,
     /// which knows the truth (the Monte Carlo engine adds them; the edge server cannot).
     pub toa_outliers: u32,
+    /// Estimates (one per iteration) that another solution fitted as well and nothing
+    /// resolved: the mirror of a linear array (BEYOND.md §6).
+    #[serde(default)]
+    pub ambiguous_estimates: u32,
+    /// Runs whose final estimate is ambiguous (0 or 1 per run).
+    #[serde(default)]
+    pub ambiguous_final: u32,
 }
 
 impl Diagnostics {
@@ -178,6 +185,8 @@ impl Diagnostics {
         self.no_feasible_subset += o.no_feasible_subset;
         self.collinear_redraws += o.collinear_redraws;
         self.toa_outliers += o.toa_outliers;
+        self.ambiguous_estimates += o.ambiguous_estimates;
+        self.ambiguous_final += o.ambiguous_final;
     }
 }
 
@@ -190,6 +199,9 @@ pub struct Step {
     pub estimate: Point,
     /// The method's final estimate if it stopped here (fusion of estimates 1..=j), m.
     pub fused: Point,
+    /// The iteration's estimate is ambiguous: another solution fits as well and no earlier
+    /// unambiguous estimate tells them apart ([`Estimate::alternative`]).
+    pub ambiguous: bool,
     /// Degenerate events of this iteration (including drawing its subset).
     pub diagnostics: Diagnostics,
 }
@@ -236,6 +248,7 @@ impl Outcome {
         for s in &self.steps[..used as usize] {
             diagnostics.add(&s.diagnostics);
         }
+        diagnostics.ambiguous_final = self.steps[..used as usize].last().map_or(0, |s| u32::from(s.ambiguous));
         Outcome {
             estimate: self.steps.get(used.saturating_sub(1) as usize).map_or(self.estimate, |s| s.fused),
             iterations: used,
@@ -264,6 +277,9 @@ pub struct EdgeServer<'a> {
     pub estimator: &'a WlsEstimator,
     /// The variances behind the weights of P1.1 and P2 ([`WeightModel::paper`] is the paper's).
     pub weights: WeightModel,
+    /// ψ_n, the axis of each AP's array, rad (used when angles are measured; empty: all
+    /// along x).
+    pub axes: &'a [f64],
 }
 
 /// Reusable buffers of one run.
@@ -274,6 +290,9 @@ struct Scratch {
     /// Every report of the run so far (fusion of all reports).
     all_reports: Vec<RangeReport>,
     observations: Vec<Observation>,
+    bearings: Vec<BearingObservation>,
+    /// The factor from relative WLS cost to χ² of the current observations.
+    chi2_scale: f64,
     candidates: Candidates,
 }
 
@@ -285,6 +304,8 @@ struct RunState {
     before: Option<Vec<usize>>,
     /// The last WLS estimate.
     previous: Option<Point>,
+    /// The last estimate was ambiguous.
+    previous_ambiguous: bool,
     /// Sum of the estimates so far (mean fusion).
     sum: Point,
     /// Degenerate events to charge to the next iteration (drawing its subset).
@@ -299,6 +320,7 @@ impl RunState {
             plan: SensingPlan { subset: Vec::new(), rbs_per_ap: 0 },
             before: None,
             previous: None,
+            previous_ambiguous: false,
             sum: Point::default(),
             pending: Diagnostics::default(),
             scratch: Scratch::default(),
@@ -325,13 +347,24 @@ impl<'a> EdgeServer<'a> {
     /// ToA and hybrid ranging depend on).
     pub fn select_with_rbs(&self, estimate: Point, rbs_per_ap: u32) -> Result<Selection> {
         let mut c = Candidates::default();
-        self.weights.candidates(self.aps, estimate, rbs_per_ap, &mut c)?;
+        self.candidates(estimate, rbs_per_ap, &mut c)?;
         self.selector.select(&c, self.k, self.full_rank_tol)
     }
 
-    /// P2 for a set of reports.
+    /// The selection terms of every AP at `estimate` with `rbs_per_ap` planned RBs.
+    pub fn candidates(&self, estimate: Point, rbs_per_ap: u32, out: &mut Candidates) -> Result<()> {
+        self.weights.candidates_with_axes(self.aps, self.axes, estimate, rbs_per_ap, out)
+    }
+
+    /// P2 for a set of reports (with their bearings when the weight model measures angles).
     pub fn localize(&self, reports: &[RangeReport], previous: Option<Point>) -> Result<Estimate> {
         let mut obs = Vec::with_capacity(reports.len());
+        if self.weights.array.is_some() {
+            let mut bearings = Vec::with_capacity(reports.len());
+            let chi2_scale = self.weights.observations_with_bearings(self.aps, reports, &mut obs, &mut bearings)?;
+            let start = self.estimator.params.start;
+            return self.estimator.solve(&Problem { obs: &obs, start, previous, bearings: &bearings, chi2_scale });
+        }
         self.weights.observations(self.aps, reports, &mut obs)?;
         self.estimator.estimate_observations(&obs, self.estimator.params.start, previous)
     }
@@ -394,7 +427,7 @@ impl<'a> EdgeServer<'a> {
         j: u32,
         diag: &mut Diagnostics,
     ) -> Result<(Option<Selection>, bool)> {
-        self.weights.candidates(self.aps, estimate, run.plan.rbs_per_ap, &mut run.scratch.candidates)?;
+        self.candidates(estimate, run.plan.rbs_per_ap, &mut run.scratch.candidates)?;
         let sel = match self.selector.select(&run.scratch.candidates, self.k, self.full_rank_tol) {
             Ok(sel) => sel,
             Err(Error::NoFeasibleSubset(_)) => {
@@ -415,7 +448,9 @@ impl<'a> EdgeServer<'a> {
     }
 
     fn random_subset<R: Rng>(&self, rng: &mut R, diag: &mut Diagnostics) -> Result<Vec<usize>> {
-        let (subset, attempts) = random_subset_attempts(self.aps, self.k, self.full_rank_tol, rng)?;
+        // with angles any subset locates the target; without, it must not be collinear
+        let spread = self.weights.array.is_none();
+        let (subset, attempts) = random_subset_attempts_with(self.aps, self.k, self.full_rank_tol, spread, rng)?;
         diag.collinear_redraws += attempts - 1;
         Ok(subset)
     }
@@ -462,6 +497,7 @@ impl<'a> EdgeServer<'a> {
 ///     full_rank_tol: 1e-12,
 ///     estimator: &estimator,
 ///     weights: WeightModel::paper(),
+///     axes: &[],
 /// };
 /// let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
 /// let method = Method::proposed(1);
@@ -514,7 +550,14 @@ impl Session<'_> {
         } else {
             self.server.estimator.params.start
         };
-        Ok(Some(Problem { obs: &self.run.scratch.observations, start, previous: self.run.previous }))
+        let scratch = &self.run.scratch;
+        Ok(Some(Problem {
+            obs: &scratch.observations,
+            start,
+            previous: self.run.previous,
+            bearings: &scratch.bearings,
+            chi2_scale: scratch.chi2_scale,
+        }))
     }
 
     /// Senses the current plan and turns the reports into observations: the latest
@@ -533,7 +576,17 @@ impl Session<'_> {
                 &scratch.all_reports
             }
         };
-        self.server.weights.observations(self.server.aps, fused, &mut scratch.observations)
+        let weights = &self.server.weights;
+        if weights.array.is_some() {
+            scratch.chi2_scale = weights.observations_with_bearings(
+                self.server.aps,
+                fused,
+                &mut scratch.observations,
+                &mut scratch.bearings,
+            )?;
+            return Ok(());
+        }
+        weights.observations(self.server.aps, fused, &mut scratch.observations)
     }
 
     /// Takes the estimate of the problem that [`Session::observe`] returned: records the
@@ -555,16 +608,28 @@ impl Session<'_> {
             diag.wls_not_converged += 1;
         }
         let j = run.out.iterations + 1;
-        run.previous = Some(est.position());
-        run.sum = run.sum + est.position();
+        // an ambiguous estimate is resolved by an earlier unambiguous one: the solution nearer
+        // to it is taken (BEYOND.md §6); with none, the estimate is flagged
+        let (position, ambiguous) = match (est.alternative, run.previous) {
+            (None, _) => (est.position(), false),
+            (Some(alt), Some(prev)) if !run.previous_ambiguous => {
+                let nearer = if alt.distance(prev) < est.position().distance(prev) { alt } else { est.position() };
+                (nearer, false)
+            }
+            (Some(_), _) => (est.position(), true),
+        };
+        diag.ambiguous_estimates += u32::from(ambiguous);
+        run.previous = Some(position);
+        run.previous_ambiguous = ambiguous;
+        run.sum = run.sum + position;
         let fused = match method.fusion {
-            Fusion::Last => est.position(),
+            Fusion::Last => position,
             Fusion::MeanOfIterations => run.sum * (1.0 / j as f64),
         };
         run.out.iterations = j;
         let subset = run.plan.subset.clone();
         let (selection, stop) = match method.planning {
-            Planning::Wgdop => server.next_by_wgdop(run, est.position(), j, &mut diag)?,
+            Planning::Wgdop => server.next_by_wgdop(run, position, j, &mut diag)?,
             Planning::RandomEachIteration if j < self.occasions => {
                 let next = server.random_subset(rng, &mut run.pending)?;
                 run.before = Some(std::mem::replace(&mut run.plan.subset, next));
@@ -573,7 +638,8 @@ impl Session<'_> {
             Planning::RandomEachIteration | Planning::SingleShot => (None, false),
         };
         run.out.diagnostics.add(&diag);
-        run.out.steps.push(Step { subset, estimate: est.position(), fused, diagnostics: diag });
+        run.out.diagnostics.ambiguous_final = u32::from(ambiguous);
+        run.out.steps.push(Step { subset, estimate: position, fused, ambiguous, diagnostics: diag });
         run.out.estimate = fused;
         if let Some(plan) = self.sensed.take() {
             let reports = run.scratch.reports.clone();
@@ -633,6 +699,7 @@ mod tests {
             full_rank_tol: 1e-12,
             estimator,
             weights: WeightModel::paper(),
+            axes: &[],
         }
     }
 
@@ -655,6 +722,7 @@ mod tests {
                 full_rank_tol: 1e-12,
                 estimator: &estimator,
                 weights: WeightModel::paper(),
+                axes: &[],
             };
             let mut world = NoiseFree { aps: aps.clone(), target, plans: vec![] };
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);

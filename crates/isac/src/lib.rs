@@ -44,6 +44,7 @@
 
 #![deny(missing_docs)]
 
+pub mod array;
 pub mod bounds;
 pub mod channel;
 pub mod deployment;

@@ -47,6 +47,43 @@ pub struct DeploymentParams {
     pub user_radius_min_m: f64,
     /// Outer radius of the users' annulus, m. Paper: 6.
     pub user_radius_max_m: f64,
+    /// Geometry of each AP's M receive antennas (BEYOND.md §6). It matters only when angles
+    /// are measured (`sensing.ranging = "rss_aoa" | "toa_aoa"`).
+    pub array: ArrayKind,
+    /// How the array of each AP is turned: a uniformly random axis per AP (drawn from a
+    /// stream of its own, so the positions of today's deployments do not change), or every
+    /// axis along x.
+    pub array_orientation: ArrayOrientation,
+}
+
+/// The receive array of every AP (BEYOND.md §6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ArrayKind {
+    /// Uniform linear array, λ/2 spacing: direction cos φ from its axis, mirror-ambiguous.
+    Ula,
+    /// Uniform circular array (M ≥ 3), neighbours λ/2 apart: no mirror.
+    Uca,
+}
+
+impl ArrayKind {
+    /// Lower-case name, as in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            ArrayKind::Ula => "ula",
+            ArrayKind::Uca => "uca",
+        }
+    }
+}
+
+/// The orientation of the APs' arrays.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ArrayOrientation {
+    /// ψ_n uniform in [0, 2π), independent across APs and trials.
+    Random,
+    /// ψ_n = 0 for every AP.
+    XAxis,
 }
 
 impl Default for DeploymentParams {
@@ -58,6 +95,8 @@ impl Default for DeploymentParams {
             users_per_ap: 5,
             user_radius_min_m: 2.0,
             user_radius_max_m: 6.0,
+            array: ArrayKind::Ula,
+            array_orientation: ArrayOrientation::Random,
         }
     }
 }
@@ -376,6 +415,10 @@ pub enum Ranging {
     Toa,
     /// Both from the same pilots, fused per AP by their variances.
     Hybrid,
+    /// The RSS range and the angle of arrival measured by the array (BEYOND.md §6).
+    RssAoa,
+    /// The ToA range and the angle of arrival measured by the array (BEYOND.md §6).
+    ToaAoa,
 }
 
 impl Ranging {
@@ -385,12 +428,28 @@ impl Ranging {
             Ranging::Rss => "rss",
             Ranging::Toa => "toa",
             Ranging::Hybrid => "hybrid",
+            Ranging::RssAoa => "rss_aoa",
+            Ranging::ToaAoa => "toa_aoa",
         }
     }
 
-    /// The ranging measures a delay (ToA or hybrid).
+    /// The ranging measures a delay (ToA, hybrid, ToA + AoA).
     pub fn uses_toa(self) -> bool {
-        self != Ranging::Rss
+        matches!(self, Ranging::Toa | Ranging::Hybrid | Ranging::ToaAoa)
+    }
+
+    /// The ranging measures the angle of arrival (RSS + AoA, ToA + AoA).
+    pub fn uses_aoa(self) -> bool {
+        matches!(self, Ranging::RssAoa | Ranging::ToaAoa)
+    }
+
+    /// The range part alone: RSS + AoA ranges as RSS, ToA + AoA as ToA.
+    pub fn range_kind(self) -> Ranging {
+        match self {
+            Ranging::RssAoa => Ranging::Rss,
+            Ranging::ToaAoa => Ranging::Toa,
+            r => r,
+        }
     }
 }
 
@@ -478,13 +537,30 @@ pub enum SelectorKind {
     BranchAndBound,
     /// Exhaustive search over all C(N, K) subsets (the paper's method, the reference).
     Exhaustive,
+    /// Baseline: the K subnetworks nearest to the estimate (ties by index).
+    Nearest,
+    /// Baseline: K times, add the subnetwork that lowers the criterion most.
+    Greedy,
+}
+
+impl SelectorKind {
+    /// Lower-case name, as in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            SelectorKind::BranchAndBound => "branch_and_bound",
+            SelectorKind::Exhaustive => "exhaustive",
+            SelectorKind::Nearest => "nearest",
+            SelectorKind::Greedy => "greedy",
+        }
+    }
 }
 
 /// Subset selection (P1.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SelectionParams {
-    /// K, subnetworks sensing per iteration (K ≥ 3). Paper: 3 (and 4 in Fig. 5).
+    /// K, subnetworks sensing per iteration: K ≥ 3 for ranges alone, K ≥ 1 with angles
+    /// (`sensing.ranging = "rss_aoa" | "toa_aoa"`). Paper: 3 (and 4 in Fig. 5).
     pub k: usize,
     /// Algorithm for P1.1.
     pub selector: SelectorKind,
@@ -563,6 +639,12 @@ pub struct EstimatorParams {
     pub fuse: Fuse,
     /// Which variances weigh the reports (WLS) and the candidates (WGDOP). Paper: eCRLB.
     pub weights: WeightsKind,
+    /// With angles: an estimate is ambiguous when another local solution farther than
+    /// [`EstimatorParams::ambiguity_distance_m`] fits the reports within this much χ² of it
+    /// (the ULA mirror that nothing resolves, BEYOND.md §6).
+    pub ambiguity_chi2: f64,
+    /// With angles: solutions nearer to each other than this are one solution, m.
+    pub ambiguity_distance_m: f64,
 }
 
 impl Default for EstimatorParams {
@@ -577,6 +659,8 @@ impl Default for EstimatorParams {
             singular_rel_tol: 1e-14,
             fuse: Fuse::Latest,
             weights: WeightsKind::Paper,
+            ambiguity_chi2: 1.0,
+            ambiguity_distance_m: 0.1,
         }
     }
 }
@@ -664,7 +748,11 @@ impl Scenario {
         check::within("sensing.toa_oversampling", sn.toa_oversampling as u64, 1, 64)?;
 
         let s = &self.selection;
-        check::at_least("selection.k", s.k as u64, 3)?;
+        if self.sensing.ranging.uses_aoa() {
+            check::at_least("selection.k", s.k as u64, 1)?;
+        } else {
+            check::at_least("selection.k", s.k as u64, 3)?;
+        }
         if s.k > d.n_aps {
             return Err(Error::invalid(
                 "selection.k",
@@ -692,7 +780,34 @@ impl Scenario {
         check::within("estimator.max_iterations", e.max_iterations as u64, 1, 100_000)?;
         check::positive("estimator.tolerance_m", e.tolerance_m)?;
         check::unit_open("estimator.singular_rel_tol", e.singular_rel_tol)?;
+        check::positive("estimator.ambiguity_chi2", e.ambiguity_chi2)?;
+        check::positive("estimator.ambiguity_distance_m", e.ambiguity_distance_m)?;
+        self.validate_angles()?;
         self.validate_pilots(1)
+    }
+
+    /// Checks what angle measurement needs: an array of at least 2 antennas (3 for a UCA), and
+    /// fusion choices it supports. Errors name the parameter.
+    fn validate_angles(&self) -> Result<()> {
+        let m = self.channel.antennas;
+        if self.sensing.ranging.uses_aoa() && m < 2 {
+            return Err(Error::invalid(
+                "channel.antennas",
+                m,
+                format!(
+                    "sensing.ranging = \"{}\" measures angles with the array: at least 2 antennas are needed",
+                    self.sensing.ranging.name()
+                ),
+            ));
+        }
+        if self.deployment.array == ArrayKind::Uca && m < 3 {
+            return Err(Error::invalid(
+                "deployment.array",
+                "uca",
+                format!("a uniform circular array needs channel.antennas >= 3 (got {m}); use \"ula\""),
+            ));
+        }
+        Ok(())
     }
 
     /// Checks the pilot layout of APs with `rbs` RBs each: it exists and fits the carrier

@@ -61,12 +61,15 @@ pub struct RangeReport {
     /// The ToA range from the same pilots, when measured.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub toa: Option<ToaReport>,
+    /// The angle of arrival from the array, when measured (BEYOND.md §6).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aoa: Option<AoaReport>,
 }
 
 impl RangeReport {
     /// An RSS report (the paper's): range `range_m` (m) from `samples` = M·R_n samples.
     pub fn rss(ap: usize, range_m: f64, samples: u64) -> Self {
-        RangeReport { ap, range_m, samples, floored: false, toa: None }
+        RangeReport { ap, range_m, samples, floored: false, toa: None, aoa: None }
     }
 }
 
@@ -78,6 +81,37 @@ pub struct ToaReport {
     /// β = √(S_f / R), the RMS bandwidth of the pilots, Hz: the ToA bound is
     /// c²σ²/(32π² a² M R β²).
     pub rms_bandwidth_hz: f64,
+}
+
+/// An angle of arrival (BEYOND.md §6), as bearings in the common frame of the AP positions
+/// (the AP knows its array's axis and turns its local angle into a bearing).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AoaReport {
+    /// θ̂, the bearing of the target from the AP, rad in (−π, π], counter-clockwise from x.
+    pub bearing_rad: f64,
+    /// The mirror candidate of a linear array (its axis ± the local angle): the target may
+    /// be at either bearing, and the edge server must resolve which (or flag its estimate as
+    /// ambiguous). `None` for an array without mirror (UCA).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mirror_rad: Option<f64>,
+    /// G(φ̂), the array's angular information at the measured direction, rad⁻²: the angle
+    /// bound is σ²_eff/(E·G) for a coherent energy E per antenna
+    /// ([`crate::bounds::crlb_angle`]).
+    pub angular_information: f64,
+    /// A linear array's estimate within a few standard deviations of endfire, where its λ/2
+    /// spacing cannot tell one endfire from the other: the bearings turned by π are
+    /// candidates too ([`crate::array::ArrayGeometry::may_alias`]).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub endfire_alias: bool,
+}
+
+impl AoaReport {
+    /// The candidate bearings: one, two for a mirror-ambiguous array, four near its endfire.
+    pub fn candidates(&self) -> impl Iterator<Item = f64> + '_ {
+        let base = std::iter::once(self.bearing_rad).chain(self.mirror_rad);
+        let turned = base.clone().filter(|_| self.endfire_alias).map(|b| crate::array::wrap_angle(b + std::f64::consts::PI));
+        base.chain(turned)
+    }
 }
 
 /// A producer of range reports: the simulated world, or recorded measurements.

@@ -21,9 +21,10 @@
 //! divided by E[G^(−1/4)]) assume that **the edge server knows the fading law and M** (flat
 //! fading: AWGN, Rayleigh, or Rician with its κ); they are errors under a tapped delay line.
 
-use crate::bounds::{crlb_range_complex, crlb_range_toa_report, rss_fading_moments};
+use crate::array::ArrayGeometry;
+use crate::bounds::{Coherence, crlb_angle, crlb_range_complex, crlb_range_toa_report, rss_fading_moments};
 use crate::error::{Error, Result};
-use crate::estimation::{Observation, WlsEstimator};
+use crate::estimation::{BearingObservation, Observation, WlsEstimator};
 use crate::geometry::Point;
 use crate::params::{BiasCorrection, FrameParams, LinkBudget, PilotKind, Ranging, Scenario, WeightsKind};
 use crate::pilots::PilotLayout;
@@ -47,6 +48,13 @@ pub struct WeightModel {
     pub antennas: u32,
     /// The pilot grid of the planned layouts.
     grid: PilotGrid,
+    /// The APs' array, when the ranging measures angles (BEYOND.md §6).
+    pub array: Option<ArrayGeometry>,
+    /// The coherent and diffuse power fractions of the channel, which the bearing variances
+    /// need: the edge server is assumed to know the channel's K-factor (as the fading-aware
+    /// weights assume the fading law), because without it a bearing under Rayleigh fading, a
+    /// uniform guess, would be weighed as if it were exact.
+    pub coherence: Coherence,
 }
 
 /// What the edge server knows of the pilots it plans: their layout and the resource grid.
@@ -91,6 +99,8 @@ impl WeightModel {
                 symbols_per_rb: 14,
                 subcarrier_spacing_hz: 15e3,
             },
+            array: None,
+            coherence: Coherence { specular: 1.0, diffuse: 0.0 },
         }
     }
 
@@ -140,6 +150,8 @@ impl WeightModel {
                 symbols_per_rb: s.frame.symbols_per_rb,
                 subcarrier_spacing_hz: s.radio.subcarrier_spacing_hz,
             },
+            array: s.sensing.ranging.uses_aoa().then(|| ArrayGeometry::new(s.deployment.array, c.antennas)),
+            coherence: crate::channel::coherence(c),
         })
     }
 
@@ -161,7 +173,8 @@ impl WeightModel {
     pub fn report_range(&self, report: &RangeReport) -> Result<(f64, f64)> {
         let samples = report.samples;
         let rss = report.range_m / self.rss_bias;
-        if self.ranging == Ranging::Rss {
+        let ranging = self.ranging.range_kind();
+        if ranging == Ranging::Rss {
             return Ok((rss, self.rss_variance(rss, samples)));
         }
         let Some(toa) = report.toa else {
@@ -187,7 +200,7 @@ impl WeightModel {
             WeightsKind::FadingAware => report.range_m,
         };
         let v_toa = crlb_range_toa_report(&self.link, at, samples, toa.rms_bandwidth_hz);
-        match self.ranging {
+        match ranging {
             Ranging::Toa => Ok((toa.range_m, v_toa)),
             _ => {
                 let v_rss = self.rss_variance(rss, samples);
@@ -196,6 +209,65 @@ impl WeightModel {
                 Ok(((w_rss * rss + w_toa * toa.range_m) / w, 1.0 / w))
             }
         }
+    }
+
+    /// The bearing P2 uses from `report` at the range `range_m` the edge server takes for it:
+    /// its candidates and the variance they are weighed by, the angle bound of
+    /// [`crlb_angle`] at the echo power C/range⁴ with R = samples/M pilot REs per antenna and
+    /// the reported angular information (rad²; capped at a uniform guess's π²/3).
+    pub fn report_bearing(&self, report: &RangeReport, range_m: f64) -> Result<(f64, Option<f64>, bool, f64)> {
+        let Some(aoa) = report.aoa else {
+            return Err(Error::InvalidReport(format!(
+                "subnetwork {}: sensing.ranging = \"{}\" needs an angle in the report",
+                report.ap,
+                self.ranging.name()
+            )));
+        };
+        let finite = aoa.bearing_rad.is_finite() && aoa.mirror_rad.is_none_or(f64::is_finite);
+        if !(finite && aoa.angular_information.is_finite() && aoa.angular_information >= 0.0) {
+            return Err(Error::InvalidReport(format!(
+                "subnetwork {}: bearing {} rad (mirror {:?}) with angular information {} is not usable",
+                report.ap, aoa.bearing_rad, aoa.mirror_rad, aoa.angular_information
+            )));
+        }
+        let res = report.samples as f64 / f64::from(self.antennas.max(1));
+        let var = crlb_angle(&self.link, range_m, res, self.coherence, aoa.angular_information);
+        Ok((aoa.bearing_rad, aoa.mirror_rad, aoa.endfire_alias, var))
+    }
+
+    /// The weighted range and bearing observations of P2 from `reports` (angles measured):
+    /// weights 1/variance, all divided by the largest, which is returned (the factor that turns
+    /// the relative WLS cost into χ²).
+    pub fn observations_with_bearings(
+        &self,
+        aps: &[Point],
+        reports: &[RangeReport],
+        out: &mut Vec<Observation>,
+        bearings: &mut Vec<BearingObservation>,
+    ) -> Result<f64> {
+        out.clear();
+        bearings.clear();
+        for r in reports {
+            let anchor = WlsEstimator::check_report(aps, r)?;
+            let (range, variance) = self.report_range(r)?;
+            out.push(Observation { anchor, range, weight: 1.0 / variance });
+            let (bearing, mirror, turned, var) = self.report_bearing(r, range)?;
+            bearings.push(BearingObservation { anchor, bearing, mirror, turned, weight: 1.0 / var });
+        }
+        let max = out.iter().map(|o| o.weight).chain(bearings.iter().map(|b| b.weight)).fold(0.0, f64::max);
+        let bad = |w: f64| !(w.is_finite() && w > 0.0);
+        if bad(max) || out.iter().any(|o| bad(o.weight)) || bearings.iter().any(|b| bad(b.weight)) {
+            return Err(Error::InvalidReport(
+                "the reports' variances over- or underflow (ranges or samples far out of scale)".into(),
+            ));
+        }
+        for o in out.iter_mut() {
+            o.weight /= max;
+        }
+        for b in bearings.iter_mut() {
+            b.weight /= max;
+        }
+        Ok(max)
     }
 
     /// The weighted observations of P2 from `reports` of subnetworks at `aps` (weights
@@ -233,9 +305,9 @@ impl WeightModel {
     fn planned(&self, rbs: u32) -> Result<Planned> {
         let res =
             u64::from(rbs) * u64::from(self.grid.subcarriers_per_rb) * u64::from(self.grid.symbols_per_rb);
-        let beta = match self.ranging {
-            Ranging::Rss => 0.0,
-            Ranging::Toa | Ranging::Hybrid => self.grid.layout(rbs)?.rms_bandwidth_hz(),
+        let beta = match self.ranging.range_kind() {
+            Ranging::Rss | Ranging::RssAoa => 0.0,
+            Ranging::Toa | Ranging::Hybrid | Ranging::ToaAoa => self.grid.layout(rbs)?.rms_bandwidth_hz(),
         };
         Ok(Planned { samples: u64::from(self.antennas) * res, rms_bandwidth_hz: beta })
     }
@@ -245,9 +317,9 @@ impl WeightModel {
     fn variance_at(&self, d: f64, p: &Planned) -> f64 {
         let rss = || self.rss_variance(d, p.samples);
         let toa = || crlb_range_toa_report(&self.link, d, p.samples, p.rms_bandwidth_hz);
-        match self.ranging {
-            Ranging::Rss => rss(),
-            Ranging::Toa => toa(),
+        match self.ranging.range_kind() {
+            Ranging::Rss | Ranging::RssAoa => rss(),
+            Ranging::Toa | Ranging::ToaAoa => toa(),
             Ranging::Hybrid => 1.0 / (1.0 / rss() + 1.0 / toa()),
         }
     }
@@ -262,13 +334,50 @@ impl WeightModel {
     /// [`Candidates::update`] for the paper's weights, else [`Candidates::update_with`] the
     /// model's variances.
     pub fn candidates(&self, aps: &[Point], estimate: Point, rbs: u32, out: &mut Candidates) -> Result<()> {
+        self.candidates_with_axes(aps, &[], estimate, rbs, out)
+    }
+
+    /// [`WeightModel::candidates`] for arrays whose axes are `axes` (ψ_n, rad; empty: all along
+    /// x). With angles, each candidate's bearing variance is the angle bound at d̃ with the
+    /// planned pilots and the array's angular information towards the estimate
+    /// ([`Candidates::update_with_angles`]).
+    pub fn candidates_with_axes(
+        &self,
+        aps: &[Point],
+        axes: &[f64],
+        estimate: Point,
+        rbs: u32,
+        out: &mut Candidates,
+    ) -> Result<()> {
         if self.is_paper() {
             out.update(aps, estimate);
             return Ok(());
         }
         let planned = self.planned(rbs)?;
-        out.update_with(aps, estimate, |d| self.variance_at(d, &planned));
+        match &self.array {
+            None => out.update_with(aps, estimate, |d| self.variance_at(d, &planned)),
+            Some(array) => {
+                let res = planned.samples as f64 / f64::from(self.antennas.max(1));
+                out.update_with_angles(aps, estimate, |n, d, bearing| {
+                    let axis = axes.get(n).copied().unwrap_or(0.0);
+                    let info = array.angular_information(bearing - axis);
+                    (self.variance_at(d, &planned), crlb_angle(&self.link, d, res, self.coherence, info))
+                });
+            }
+        }
         Ok(())
+    }
+
+    /// The range and bearing variances of a candidate at distance `d` and bearing `bearing`
+    /// (rad) from an AP whose array axis is `axis`, with `rbs` planned RBs: m² and rad² (the
+    /// bearing's `None` without angles).
+    pub fn planned_variances(&self, d: f64, bearing: f64, axis: f64, rbs: u32) -> Result<(f64, Option<f64>)> {
+        let planned = self.planned(rbs)?;
+        let bearing_var = self.array.map(|array| {
+            let res = planned.samples as f64 / f64::from(self.antennas.max(1));
+            crlb_angle(&self.link, d, res, self.coherence, array.angular_information(bearing - axis))
+        });
+        Ok((self.variance_at(d, &planned), bearing_var))
     }
 }
 
@@ -305,6 +414,7 @@ mod tests {
             samples: 168,
             floored: false,
             toa: Some(ToaReport { range_m: toa, rms_bandwidth_hz: beta }),
+            aoa: None,
         }
     }
 

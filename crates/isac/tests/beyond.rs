@@ -214,6 +214,7 @@ mod position_error_bound {
                 full_rank_tol: 1e-12,
                 estimator: &est,
                 weights: WeightModel::new(&sc).unwrap(),
+                axes: &[],
             };
             let mut r = rng(13);
             let mut scratch = EchoScratch::default();

@@ -39,7 +39,7 @@ fn deployment(raw: &[(f64, f64, u8)], target: (f64, f64), target_kind: u8) -> De
         1 => Point::new(target.0 * 10.0 + 500.0, target.1 - 900.0), // outside the area
         _ => Point::new(target.0, target.1),
     };
-    Deployment { aps, target }
+    Deployment { aps, target, axes: Vec::new() }
 }
 
 fn check_run(
@@ -58,6 +58,7 @@ fn check_run(
         full_rank_tol: scenario.selection.full_rank_rel_tol,
         estimator: &estimator,
         weights: WeightModel::new(scenario).unwrap(),
+        axes: &[],
     };
     let mut world = SimulatedWorld::new(d, &sensor, Xoshiro256PlusPlus::seed_from_u64(seed));
     match server.run(method, j_max, &mut world, &mut Xoshiro256PlusPlus::seed_from_u64(seed + 1), true) {
@@ -152,7 +153,7 @@ proptest! {
 #[test]
 fn all_aps_collinear_is_a_typed_error() {
     let aps: Vec<Point> = (0..6).map(|i| Point::new(10.0 * i as f64, 5.0 * i as f64)).collect();
-    let d = Deployment { aps, target: Point::new(100.0, 10.0) };
+    let d = Deployment { aps, target: Point::new(100.0, 10.0), axes: Vec::new() };
     let s = Scenario::default();
     let sensor = Sensor::new(&s);
     let estimator = WlsEstimator::new(s.estimator.clone(), s.deployment.area());
@@ -163,6 +164,7 @@ fn all_aps_collinear_is_a_typed_error() {
         full_rank_tol: 1e-12,
         estimator: &estimator,
         weights: WeightModel::paper(),
+        axes: &[],
     };
     let mut world = SimulatedWorld::new(&d, &sensor, Xoshiro256PlusPlus::seed_from_u64(1));
     let r = server.run(&Method::proposed(1), 5, &mut world, &mut Xoshiro256PlusPlus::seed_from_u64(2), false);

@@ -8,6 +8,7 @@
 
 pub mod tdl;
 
+use crate::bounds::Coherence;
 use crate::params::{ChannelParams, FadingKind};
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, Gamma, StandardNormal};
@@ -89,7 +90,7 @@ impl Fading {
     }
 
     /// Amplitudes (LoS, scattered σ) of the Rician form: |α|² = |los·e^{jφ} + σ·g|², g ~ CN(0,1).
-    fn rician_parts(k: f64) -> (f64, f64) {
+    pub fn rician_parts(k: f64) -> (f64, f64) {
         ((k / (k + 1.0)).sqrt(), (1.0 / (k + 1.0)).sqrt())
     }
 
@@ -127,6 +128,23 @@ impl Fading {
             }
         }
     }
+}
+
+/// The coherent and diffuse power fractions of the channel across the antennas (BEYOND.md §6):
+/// AWGN all coherent, Rician κ/(κ+1) coherent, Rayleigh none; a tapped delay line its
+/// specular (LOS) taps' share of the power.
+pub fn coherence(p: &ChannelParams) -> Coherence {
+    let specular = match p.fading {
+        FadingKind::Awgn => 1.0,
+        FadingKind::Rayleigh => 0.0,
+        FadingKind::Rician => p.rician_k / (p.rician_k + 1.0),
+        FadingKind::Tdl => tdl::taps(p.tdl_profile, p.delay_spread_ns * 1e-9)
+            .iter()
+            .filter(|t| t.specular)
+            .map(|t| t.amplitude * t.amplitude)
+            .sum(),
+    };
+    Coherence { specular, diffuse: (1.0 - specular).max(0.0) }
 }
 
 #[cfg(test)]

@@ -42,16 +42,16 @@ const ESCAPED: f64 = 4.0;
 /// The estimator settings as the inner loop reads them.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Settings {
-    tolerance: f64,
-    singular_rel_tol: f64,
-    max_iterations: u32,
-    line_search: bool,
-    clip: bool,
+    pub(super) tolerance: f64,
+    pub(super) singular_rel_tol: f64,
+    pub(super) max_iterations: u32,
+    pub(super) line_search: bool,
+    pub(super) clip: bool,
     width: f64,
     height: f64,
-    centre: Point,
-    escape_radius: f64,
-    min_scale: f64,
+    pub(super) centre: Point,
+    pub(super) escape_radius: f64,
+    pub(super) min_scale: f64,
     /// The squared distances whose rounded square root is ≤ `tolerance`, resp. ≤
     /// `escape_radius`, are those ≤ these thresholds ([`sqrt_le_threshold`]).
     tolerance_sq: f64,

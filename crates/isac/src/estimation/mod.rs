@@ -23,6 +23,8 @@ use crate::params::{EstimatorParams, StartKind};
 use crate::report::RangeReport;
 use std::ops::Range;
 
+mod bearing;
+pub use bearing::{bearing_residual, wls_cost_with_bearings};
 mod lockstep;
 
 use lockstep::Solve;
@@ -42,6 +44,23 @@ pub struct Observation {
     /// d̂_n, m.
     pub range: f64,
     /// Relative weight 1/CRLB~_n (largest = 1).
+    pub weight: f64,
+}
+
+/// One weighted bearing observation of P2 (BEYOND.md §6): the bearing of the target from
+/// `anchor`, with the mirror candidate of a linear array.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BearingObservation {
+    /// s_n, m.
+    pub anchor: Point,
+    /// θ̂_n, rad.
+    pub bearing: f64,
+    /// The other candidate of a mirror-ambiguous array, rad: the residual is that of the
+    /// candidate nearer to the bearing of the iterate.
+    pub mirror: Option<f64>,
+    /// Near a linear array's endfire: the candidates turned by π are candidates too.
+    pub turned: bool,
+    /// Relative weight 1/var(θ̂_n) on the scale of the range weights.
     pub weight: f64,
 }
 
@@ -80,6 +99,10 @@ pub struct Estimate {
     pub starts: u32,
     /// Starts that ended on a singular step.
     pub singular_starts: u32,
+    /// With bearings: another solution, farther than `estimator.ambiguity_distance_m`, that
+    /// fits the reports within `estimator.ambiguity_chi2` of the estimate (the mirror of a
+    /// linear array that the reports do not resolve). `None` when the estimate is unique.
+    pub alternative: Option<Point>,
 }
 
 impl Estimate {
@@ -99,6 +122,18 @@ pub struct Problem<'a> {
     pub start: StartKind,
     /// The previous estimate, if any.
     pub previous: Option<Point>,
+    /// Weighted bearings (angles measured; empty otherwise).
+    pub bearings: &'a [BearingObservation],
+    /// The factor that turns the relative cost into χ² (the largest absolute weight); used
+    /// with bearings to tell an ambiguous estimate.
+    pub chi2_scale: f64,
+}
+
+impl<'a> Problem<'a> {
+    /// A problem of range observations alone.
+    pub fn ranges(obs: &'a [Observation], start: StartKind, previous: Option<Point>) -> Self {
+        Problem { obs, start, previous, bearings: &[], chi2_scale: 1.0 }
+    }
 }
 
 /// The Gauss-Newton WLS estimator of the edge server.
@@ -169,12 +204,16 @@ impl WlsEstimator {
         start: StartKind,
         previous: Option<Point>,
     ) -> Result<Estimate> {
-        self.solve(&Problem { obs, start, previous })
+        self.solve(&Problem::ranges(obs, start, previous))
     }
 
-    /// Solves one P2 problem (as [`WlsEstimator::estimate_observations`] does).
+    /// Solves one P2 problem (as [`WlsEstimator::estimate_observations`] does). With bearings,
+    /// the runs are those of the range-and-bearing WLS (module `bearing`).
     pub fn solve(&self, problem: &Problem) -> Result<Estimate> {
         let s = self.settings();
+        if !problem.bearings.is_empty() {
+            return bearing::solve(self, &s, problem);
+        }
         let mut starts = Vec::with_capacity(self.max_starts());
         self.push_starts(&s, problem, &mut starts)?;
         let mut runs = Vec::with_capacity(starts.len());
@@ -193,7 +232,9 @@ impl WlsEstimator {
             .iter()
             .map(|p| {
                 let from = all_starts.len();
-                self.push_starts(&s, p, &mut all_starts)?;
+                if p.bearings.is_empty() {
+                    self.push_starts(&s, p, &mut all_starts)?;
+                }
                 Ok(from..all_starts.len())
             })
             .collect();
@@ -203,6 +244,14 @@ impl WlsEstimator {
         // one lock-step batch per number of observations
         let mut solvable: Vec<(usize, Range<usize>)> =
             spans.iter().enumerate().filter_map(|(i, span)| Some((i, span.as_ref().ok()?.clone()))).collect();
+        // problems with bearings are solved one by one (their runs are not the lock-step ones)
+        solvable.retain(|(i, _)| {
+            if problems[*i].bearings.is_empty() {
+                return true;
+            }
+            estimates[*i] = self.solve(&problems[*i]);
+            false
+        });
         solvable.sort_by_key(|(i, _)| problems[*i].obs.len());
         let (mut solves, mut runs) = (Vec::new(), Vec::new());
         for group in solvable.chunk_by(|(a, _), (b, _)| problems[*a].obs.len() == problems[*b].obs.len()) {
@@ -232,7 +281,7 @@ impl WlsEstimator {
     /// Appends the Gauss-Newton starts of a problem to `starts`, in the order of MODEL.md and
     /// projected as `s` projects.
     fn push_starts(&self, s: &lockstep::Settings, problem: &Problem, starts: &mut Vec<Point>) -> Result<()> {
-        let Problem { obs, start, previous } = *problem;
+        let Problem { obs, start, previous, .. } = *problem;
         if obs.len() < 2 {
             return Err(Error::InvalidReport(format!(
                 "{} range report(s): at least 2 are needed for a position (3 for a unique one)",
@@ -354,7 +403,7 @@ impl Best {
 
     fn finish(self) -> Result<Estimate> {
         let best = self.best.ok_or_else(|| Error::SingularGeometry("no Gauss-Newton start".into()))?;
-        Ok(Estimate { best, starts: self.starts, singular_starts: self.singular })
+        Ok(Estimate { best, starts: self.starts, singular_starts: self.singular, alternative: None })
     }
 }
 
@@ -457,10 +506,12 @@ mod tests {
         let problems: Vec<Problem> = sets
             .iter()
             .enumerate()
-            .map(|(i, obs)| Problem {
-                obs,
-                start: kinds[i % kinds.len()],
-                previous: (i % 3 != 0).then(|| Point::new(10.0 * (i % 20) as f64, 150.0)),
+            .map(|(i, obs)| {
+                Problem::ranges(
+                    obs,
+                    kinds[i % kinds.len()],
+                    (i % 3 != 0).then(|| Point::new(10.0 * (i % 20) as f64, 150.0)),
+                )
             })
             .collect();
         let batch = estimator.estimate_batch(&problems);

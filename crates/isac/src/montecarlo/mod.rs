@@ -15,7 +15,9 @@
 pub mod seeding;
 pub mod stats;
 
-use crate::bounds::{crlb_range, position_error_bound, position_error_bound_with};
+use crate::bounds::{
+    crlb_angle, crlb_range, position_error_bound, position_error_bound_angles, position_error_bound_with,
+};
 use crate::deployment::{Deployment, drop_users};
 use crate::edge_server::{Diagnostics, EdgeServer, Method, Outcome, Session};
 use crate::error::{Error, Result};
@@ -247,7 +249,12 @@ impl<'a> PointRunner<'a> {
     }
 
     fn deployment(&self, trial: u64) -> Deployment {
-        Deployment::random(&self.spec.scenario.deployment, &mut self.key(trial, Purpose::Deployment))
+        let params = &self.spec.scenario.deployment;
+        let mut d = Deployment::random(params, &mut self.key(trial, Purpose::Deployment));
+        if self.spec.scenario.sensing.ranging.uses_aoa() {
+            d.orient(params, &mut self.key(trial, Purpose::Arrays));
+        }
+        d
     }
 
     fn server<'s>(&'s self, deployment: &'s Deployment) -> EdgeServer<'s> {
@@ -259,6 +266,7 @@ impl<'a> PointRunner<'a> {
             full_rank_tol: s.selection.full_rank_rel_tol,
             estimator: &self.estimator,
             weights: self.weights,
+            axes: &deployment.axes,
         }
     }
 
@@ -463,6 +471,16 @@ impl<'a> PointRunner<'a> {
         // the layout was validated for every occasion of the point
         let Ok(layout) = PilotLayout::of(&self.spec.scenario, rbs) else { return 0.0 };
         let beta = layout.rms_bandwidth_hz();
+        if let Some(array) = &self.sensor.array {
+            // ranges and bearings: the angle bound of the channel's coherent part
+            let coherence = self.weights.coherence;
+            let res = samples as f64 / f64::from(self.sensor.antennas);
+            return position_error_bound_angles(&aps, d.target, |i, r, bearing| {
+                let info = array.angular_information(bearing - d.axis(last.subset[i]));
+                (crlb_range(ranging, link, r, samples, beta), crlb_angle(link, r, res, coherence, info))
+            })
+            .unwrap_or(0.0);
+        }
         position_error_bound_with(&aps, d.target, |r| crlb_range(ranging, link, r, samples, beta))
             .unwrap_or(0.0)
     }

@@ -24,6 +24,9 @@ pub enum Purpose {
     World = 3,
     /// The edge server's random subsets (one stream per method run).
     Server = 4,
+    /// The orientation of the APs' arrays (angles measured only; a stream of its own so that
+    /// the deployment's positions do not change).
+    Arrays = 5,
 }
 
 /// SplitMix64 finaliser: a bijective 64-bit mixer.

@@ -1,6 +1,7 @@
 //! Exact branch-and-bound solver of P1.1.
 //!
-//! Candidates are visited in order of decreasing weight (ties by index). At a partial subset
+//! Candidates are visited in order of decreasing weight (ties by index; with angles the weight
+//! of a candidate is the trace w_n + wb_n of its rank-two term). At a partial subset
 //! with information matrix A (eigenvalues μ₁ ≥ μ₂) and r members still to add from positions
 //! ≥ q, every completion adds a PSD matrix of trace at most W = the r largest remaining
 //! weights. By Weyl's inequality the eigenvalues of the completion are μ_i + x_i with x ≥ 0,
@@ -8,7 +9,16 @@
 //!
 //! `tr(A_full⁻¹) ≥ min_{x ≥ 0, Σx = W} Σ 1/(μ_i + x_i)` (water-filling),
 //!
-//! which is `4/(tr A + W)` when `W ≥ μ₁ − μ₂` and `1/μ₁ + 1/(μ₂ + W)` otherwise. W shrinks as
+//! which is `4/(tr A + W)` when `W ≥ μ₁ − μ₂` and `1/μ₁ + 1/(μ₂ + W)` otherwise.
+//!
+//! **The bound with angles.** Each candidate then adds `A_n = w_n u_n u_nᵀ + wb_n v_n v_nᵀ`, PSD of
+//! rank ≤ 2 and trace t_n = w_n + wb_n. Nothing above used rank one: for any PSD B with
+//! tr B ≤ W, Weyl's inequality gives λ_i(A + B) = μ_i + x_i with x_i ≥ 0 and
+//! Σ x_i = tr B ≤ W, and Σ 1/(μ_i + x_i) is decreasing in every x_i, so its minimum over
+//! Σ x_i ≤ W is the water-filling value at Σ x_i = W. A completion by r candidates from
+//! positions ≥ q adds B = Σ A_n with tr B = Σ t_n ≤ W = the r largest remaining traces. So the
+//! same bound holds with the traces in place of the weights, and the search stays exact
+//! (tested against exhaustive search with angle terms). W shrinks as
 //! q grows, so once the bound exceeds the best WGDOP² found, no later position can help and
 //! the loop stops. Weights fall off as d⁻⁶, so almost every branch is cut.
 //!
@@ -110,7 +120,11 @@ impl Search<'_> {
             }
             let mut next = partial;
             next.score = partial.score.push(self.c, self.chosen_idx, idx);
-            next.matrix.add_rank_one(self.c.w[idx], Point::new(self.c.ux[idx], self.c.uy[idx]));
+            let u = Point::new(self.c.ux[idx], self.c.uy[idx]);
+            next.matrix.add_rank_one(self.c.w[idx], u);
+            if self.c.has_angles() {
+                next.matrix.add_rank_one(self.c.wb[idx], Point::new(-u.y, u.x));
+            }
             self.chosen_idx.push(idx);
             let outcome = self.descend(q + 1, next);
             self.chosen_idx.pop();
@@ -144,10 +158,10 @@ impl Search<'_> {
     }
 }
 
-/// `a` before `b` in the search order: decreasing weight, ties by ascending index.
+/// `a` before `b` in the search order: decreasing weight `w`, ties by ascending index.
 #[inline]
-fn before(c: &Candidates, a: usize, b: usize) -> bool {
-    match c.w[a].total_cmp(&c.w[b]) {
+fn before(w: &[f64], a: usize, b: usize) -> bool {
+    match w[a].total_cmp(&w[b]) {
         Ordering::Greater => true,
         Ordering::Less => false,
         Ordering::Equal => a < b,
@@ -164,16 +178,16 @@ fn search_key(w: f64, index: usize) -> u128 {
     (u128::from(!total) << 64) | index as u128
 }
 
-/// The first `len` candidates of the search order, in order. For large N, one pass keeps a
-/// sorted top list (almost every candidate is rejected by one comparison with its last
-/// element); for small N, a selection and a sort.
-fn leading(c: &Candidates, len: usize, out: &mut Vec<usize>, keys: &mut Vec<u128>) {
+/// The first `len` candidates of the search order of weights `w`, in order. For large N, one
+/// pass keeps a sorted top list (almost every candidate is rejected by one comparison with its
+/// last element); for small N, a selection and a sort.
+fn leading(w: &[f64], len: usize, out: &mut Vec<usize>, keys: &mut Vec<u128>) {
     out.clear();
-    let n = c.len();
+    let n = w.len();
     if n <= 16 * len {
         // the order as one integer key per candidate: no comparator indirection
         keys.clear();
-        keys.extend(c.w.iter().enumerate().map(|(i, &w)| search_key(w, i)));
+        keys.extend(w.iter().enumerate().map(|(i, &w)| search_key(w, i)));
         if len < n {
             keys.select_nth_unstable(len - 1);
             keys.truncate(len);
@@ -185,13 +199,13 @@ fn leading(c: &Candidates, len: usize, out: &mut Vec<usize>, keys: &mut Vec<u128
     for i in 0..n {
         if out.len() == len {
             match out.last() {
-                Some(&last) if before(c, i, last) => {
+                Some(&last) if before(w, i, last) => {
                     out.pop();
                 }
                 _ => continue,
             }
         }
-        let at = out.partition_point(|&j| before(c, j, i));
+        let at = out.partition_point(|&j| before(w, j, i));
         out.insert(at, i);
     }
 }
@@ -206,6 +220,8 @@ struct Buffers {
     chosen_idx: Vec<usize>,
     leaf: Vec<usize>,
     best_subset: Vec<usize>,
+    /// The traces w_n + wb_n of candidates with angles.
+    traces: Vec<f64>,
 }
 
 thread_local! {
@@ -223,11 +239,26 @@ impl Selector for BranchAndBound {
 fn select_with(c: &Candidates, k: usize, tol: f64, b: &mut Buffers) -> Result<Selection> {
     let n = c.len();
     let mut len = n.min((2 * k + 2).max(8));
+    let mut traces = std::mem::take(&mut b.traces);
+    traces.clear();
+    if c.has_angles() {
+        traces.extend((0..n).map(|i| c.trace_of(i)));
+    }
+    let result = search_with(c, k, tol, b, if c.has_angles() { &traces } else { &c.w }, &mut len);
+    b.traces = traces;
+    result
+}
+
+/// The search of [`select_with`] in the order of the candidate weights `w` (w_n, or the traces
+/// w_n + wb_n with angles).
+fn search_with(c: &Candidates, k: usize, tol: f64, b: &mut Buffers, w: &[f64], len: &mut usize) -> Result<Selection> {
+    let n = c.len();
     loop {
-        leading(c, len, &mut b.order, &mut b.keys);
+        let len_now = *len;
+        leading(w, len_now, &mut b.order, &mut b.keys);
         b.weights.clear();
-        b.weights.extend(b.order.iter().map(|&i| c.w[i]));
-        let tail_weight = if len < n { c.w[b.order[len - 1]] } else { 0.0 };
+        b.weights.extend(b.order.iter().map(|&i| w[i]));
+        let tail_weight = if len_now < n { w[b.order[len_now - 1]] } else { 0.0 };
         for v in [&mut b.chosen_idx, &mut b.leaf, &mut b.best_subset] {
             v.clear();
         }
@@ -249,7 +280,7 @@ fn select_with(c: &Candidates, k: usize, tol: f64, b: &mut Buffers) -> Result<Se
             Outcome::Done => {
                 return Ok(Selection { subset: search.best_subset.clone(), wgdop_sq_rel: search.best });
             }
-            Outcome::NeedLongerPrefix => len = n.min(len * 4),
+            Outcome::NeedLongerPrefix => *len = n.min(len_now * 4),
             Outcome::TooManyNodes => {
                 return Err(crate::Error::LimitExceeded(format!(
                     "the subset search visited {MAX_NODES} nodes (N = {n}, K = {k}): the weights tie massively"
@@ -285,11 +316,10 @@ mod tests {
         ) {
             let n = w.len();
             let len = 1 + len_seed.index(n);
-            let c = Candidates { ux: vec![0.0; n], uy: vec![0.0; n], w, reference_d6: 1.0, reference_variance: 0.0 };
             let mut all: Vec<usize> = (0..n).collect();
-            all.sort_by(|&a, &b| if before(&c, a, b) { Ordering::Less } else if before(&c, b, a) { Ordering::Greater } else { Ordering::Equal });
+            all.sort_by(|&a, &b| if before(&w, a, b) { Ordering::Less } else if before(&w, b, a) { Ordering::Greater } else { Ordering::Equal });
             let mut got = Vec::new();
-            leading(&c, len, &mut got, &mut Vec::new());
+            leading(&w, len, &mut got, &mut Vec::new());
             prop_assert_eq!(&got[..], &all[..len]);
         }
     }

@@ -77,7 +77,8 @@ impl Search<'_> {
 
 fn pair_table(c: &Candidates) -> Vec<f64> {
     let n = c.len();
-    if n > PAIR_TABLE_MAX_N {
+    // (with angles every push takes SubsetScore::push's own path)
+    if n > PAIR_TABLE_MAX_N || c.has_angles() {
         return Vec::new();
     }
     let mut t = Vec::with_capacity(n * n);

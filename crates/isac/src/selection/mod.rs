@@ -17,13 +17,15 @@
 //! [`SubsetScore::of`], in ascending index order, so their WGDOP values are bit-identical and
 //! ties go to the lexicographically smallest subset in both.
 
+mod baselines;
 mod branch_and_bound;
 mod exhaustive;
 mod random;
 
+pub use baselines::{Greedy, Nearest};
 pub use branch_and_bound::BranchAndBound;
 pub use exhaustive::Exhaustive;
-pub use random::{random_subset, random_subset_attempts, spans_plane};
+pub use random::{random_subset, random_subset_attempts, random_subset_attempts_with, spans_plane};
 
 use crate::error::{Error, Result};
 use crate::geometry::Point;
@@ -33,10 +35,21 @@ use crate::params::{LinkBudget, SelectorKind};
 pub const MIN_RANGE_M: f64 = 1e-9;
 
 /// The per-subnetwork terms of `Hᵀ W H` at one estimate (eqs. 11-12), with relative weights.
+///
+/// With angles (BEYOND.md §6, [`Candidates::update_with_angles`]) subnetwork n adds the
+/// rank-two term `w_n u_n u_nᵀ + wb_n v_n v_nᵀ` of its range and its bearing, v_n = u_n turned
+/// by 90° (the bearing's gradient is v_n / d̃_n; its weight wb_n = 1/(d̃_n² var θ̂_n)). The
+/// criterion stays tr((Σ_n A_n)⁻¹) of the summed Fisher information, and WGDOP is its
+/// range-only case (`wb` empty).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Candidates {
     /// Relative weights `w_n = (d_min / d_n)⁶ ∈ [0, 1]` (0 when d_n < [`MIN_RANGE_M`]).
     pub w: Vec<f64>,
+    /// Relative bearing weights wb_n (empty without angles).
+    pub wb: Vec<f64>,
+    /// d̃_n, m (filled with angles only, for the nearest-first baseline; without angles every
+    /// weight falls with the distance, so the weights order the candidates by distance).
+    pub range_m: Vec<f64>,
     /// x components of the unit rows u_n.
     pub ux: Vec<f64>,
     /// y components of the unit rows u_n.
@@ -87,6 +100,8 @@ impl Candidates {
         );
         self.reference_d6 = if d2_min.is_finite() { d2_min.powi(3) } else { 0.0 };
         self.reference_variance = 0.0;
+        self.wb.clear();
+        self.range_m.clear();
     }
 
     /// The terms with the weights of any variance model: `w_n = 1/variance(d̃_n)` divided by the
@@ -94,6 +109,8 @@ impl Candidates {
     /// a variance that is not a finite positive number). The ToA and hybrid rangings and the
     /// fading-aware weights select with these ([`crate::weights::WeightModel::candidates`]).
     pub fn update_with(&mut self, aps: &[Point], estimate: Point, variance: impl Fn(f64) -> f64) {
+        self.wb.clear();
+        self.range_m.clear();
         let n = aps.len();
         self.w.resize(n, 0.0);
         self.ux.resize(n, 0.0);
@@ -127,6 +144,61 @@ impl Candidates {
             self.reference_variance = 0.0;
         }
         self.reference_d6 = 0.0;
+    }
+
+    /// The terms of ranges and bearings (BEYOND.md §6): `variances(n, d̃, θ̃)` gives the range
+    /// and bearing variances (m², rad²) of candidate n at distance d̃ and bearing θ̃ of the
+    /// estimate from it; w_n = 1/var_r and wb_n = 1/(d̃² var_θ), both divided by the largest
+    /// of all (candidates nearer than [`MIN_RANGE_M`] and non-finite or non-positive variances
+    /// get weight 0).
+    pub fn update_with_angles(
+        &mut self,
+        aps: &[Point],
+        estimate: Point,
+        variances: impl Fn(usize, f64, f64) -> (f64, f64),
+    ) {
+        let n = aps.len();
+        for v in [&mut self.w, &mut self.wb, &mut self.ux, &mut self.uy, &mut self.range_m] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+        let weight = |var: f64| if var.is_finite() && var > 0.0 { 1.0 / var } else { 0.0 };
+        let mut w_max = 0.0f64;
+        for (i, s) in aps.iter().enumerate() {
+            let v = estimate - *s;
+            let d2 = v.norm_sq();
+            self.range_m[i] = d2.sqrt();
+            if d2 >= MIN_RANGE_M * MIN_RANGE_M && d2.is_finite() {
+                let d = d2.sqrt();
+                (self.ux[i], self.uy[i]) = (v.x / d, v.y / d);
+                let (var_r, var_b) = variances(i, d, v.y.atan2(v.x));
+                self.w[i] = weight(var_r);
+                self.wb[i] = weight(var_b * d2);
+                w_max = w_max.max(self.w[i]).max(self.wb[i]);
+            }
+        }
+        if w_max > 0.0 && w_max.is_finite() {
+            for w in self.w.iter_mut().chain(self.wb.iter_mut()) {
+                *w /= w_max;
+            }
+            self.reference_variance = 1.0 / w_max;
+        } else {
+            self.w.fill(0.0);
+            self.wb.fill(0.0);
+            self.reference_variance = 0.0;
+        }
+        self.reference_d6 = 0.0;
+    }
+
+    /// The candidates carry bearing terms.
+    pub fn has_angles(&self) -> bool {
+        !self.wb.is_empty()
+    }
+
+    /// The trace of candidate `n`'s term: w_n, plus wb_n with angles.
+    #[inline]
+    pub fn trace_of(&self, n: usize) -> f64 {
+        if self.wb.is_empty() { self.w[n] } else { self.w[n] + self.wb[n] }
     }
 
     /// Physical WGDOP, m, of a relative score `wgdop_sq_rel` of terms from
@@ -187,8 +259,28 @@ pub struct SubsetScore {
 
 impl SubsetScore {
     /// Adds candidate `n` to a score that holds the candidates `previous` (in that order).
+    ///
+    /// With angles, the Cauchy–Binet sum runs over the rank-one terms of all members: n's own
+    /// pair (u_n ⊥ v_n) gives w_n wb_n, and with an earlier member p, whose terms are
+    /// (w_p, u_p) and (wb_p, v_p), `(u_p × u_n)² = (v_p × v_n)² = sin²` and
+    /// `(u_p × v_n)² = (v_p × u_n)² = cos²` of the angle between their lines of sight.
     #[inline]
     pub fn push(&self, c: &Candidates, previous: &[usize], n: usize) -> SubsetScore {
+        if c.has_angles() {
+            let (wr, wb) = (c.w[n], c.wb[n]);
+            let mut s = wr * wb;
+            for &p in previous {
+                let sin2 = c.cross(p, n).powi(2);
+                let cos2 = (c.ux[p] * c.ux[n] + c.uy[p] * c.uy[n]).powi(2);
+                s += sin2 * (c.w[p] * wr + c.wb[p] * wb) + cos2 * (c.w[p] * wb + c.wb[p] * wr);
+            }
+            let t = wr + wb;
+            return SubsetScore {
+                trace: self.trace + t,
+                det: self.det + s,
+                pairs: self.pairs + t * self.trace + wr * wb,
+            };
+        }
         let mut s = 0.0;
         for &p in previous {
             let x = c.cross(p, n);
@@ -220,6 +312,13 @@ impl SubsetScore {
     }
 }
 
+impl SubsetScore {
+    /// The criterion tr(J⁻¹) of a feasible score, else +∞ (for comparisons across selectors).
+    pub fn criterion(&self, tol: f64) -> f64 {
+        if self.feasible(tol) { self.wgdop_sq() } else { f64::INFINITY }
+    }
+}
+
 /// The outcome of P1.1.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Selection {
@@ -241,6 +340,8 @@ pub fn selector(kind: SelectorKind) -> &'static dyn Selector {
     match kind {
         SelectorKind::BranchAndBound => &BranchAndBound,
         SelectorKind::Exhaustive => &Exhaustive,
+        SelectorKind::Nearest => &Nearest,
+        SelectorKind::Greedy => &Greedy,
     }
 }
 

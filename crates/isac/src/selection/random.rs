@@ -33,6 +33,26 @@ pub fn random_subset_attempts<R: Rng + ?Sized>(
     tol: f64,
     rng: &mut R,
 ) -> Result<(Vec<usize>, u32)> {
+    random_subset_attempts_with(aps, k, tol, true, rng)
+}
+
+/// [`random_subset_attempts`], or with `spread = false` (angles measured: any subset locates
+/// the target, K ≥ 1) one uniformly random K-subset in one draw.
+pub fn random_subset_attempts_with<R: Rng + ?Sized>(
+    aps: &[Point],
+    k: usize,
+    tol: f64,
+    spread: bool,
+    rng: &mut R,
+) -> Result<(Vec<usize>, u32)> {
+    if !spread {
+        if k == 0 || k > aps.len() {
+            return Err(Error::invalid("selection.k", k, format!("must lie in 1..={}", aps.len())));
+        }
+        let mut subset = rand::seq::index::sample(rng, aps.len(), k).into_vec();
+        subset.sort_unstable();
+        return Ok((subset, 1));
+    }
     if k < 3 || k > aps.len() {
         return Err(Error::invalid("selection.k", k, format!("must lie in 3..={}", aps.len())));
     }

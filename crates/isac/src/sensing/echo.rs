@@ -82,9 +82,32 @@ pub struct Echo {
     delay_phase: Vec<Complex64>,
     /// β_m(f_k) of the antenna being drawn (a buffer).
     response: Vec<Complex64>,
+    /// `e^{jθ_m}`, the array's steering phase of each antenna on the coherent part of the
+    /// channel ([`Echo::steer`]); empty: no steering (the range-only rangings).
+    steering: Vec<Complex64>,
+    /// The uniform phases of the specular parts, drawn at antenna 0 and common to all.
+    specular_phases: Vec<f64>,
 }
 
 impl Echo {
+    /// Puts the steering phases θ_m (rad, one per antenna) on the coherent part of the next
+    /// echoes (BEYOND.md §6): all of it under AWGN, the specular part under Rician fading (one
+    /// uniform phase common to all antennas, drawn at antenna 0, times e^{jθ_m}) and the
+    /// specular tap of a TDL-D/E line; the diffuse parts stay independent across antennas.
+    /// Every antenna's |β_m(f)|² keeps its law (the steering rotates a specular part whose
+    /// phase is uniform anyway), so the RSS statistic Σ|y|² is drawn from the same
+    /// distribution as without steering.
+    pub fn steer(&mut self, phases: impl IntoIterator<Item = f64>) {
+        self.steering.clear();
+        self.steering.extend(phases.into_iter().map(|t| Complex64::from_polar(1.0, t)));
+    }
+
+    /// Removes the steering: every antenna's channel drawn independently (the range-only
+    /// rangings, whose statistics do not depend on per-antenna phases).
+    pub fn unsteer(&mut self) {
+        self.steering.clear();
+    }
+
     /// Σ_{m,k,l} |y|², the received energy of eq. (4), W.
     pub fn energy(&self) -> f64 {
         let l = f64::from(self.symbols);
@@ -119,27 +142,60 @@ impl Echo {
         self.response.resize(n, Complex64::new(0.0, 0.0));
     }
 
-    /// Draws β_m(f_k) of one antenna into `self.response` (constant for flat fading) and
-    /// returns Σ_k |β_m(f_k)|².
+    /// Draws β_m(f_k) of antenna `m` into `self.response` (constant for flat fading) and
+    /// returns Σ_k |β_m(f_k)|². With steering, the specular phases are drawn at antenna 0.
     fn draw_response<R: Rng + ?Sized>(
         &mut self,
         tables: &PilotTables,
         channel: &EchoChannel,
+        m: usize,
         rng: &mut R,
     ) -> f64 {
         let n = self.subcarriers;
+        let steer = self.steering.get(m).copied();
+        if steer.is_some() && m == 0 {
+            self.specular_phases.clear();
+        }
         match channel {
             EchoChannel::Flat(fading) => {
-                let a = fading.sample(rng);
-                let alpha = Complex64::new(a.re, a.im);
+                let alpha = match (steer, *fading) {
+                    (None, _) => {
+                        let a = fading.sample(rng);
+                        Complex64::new(a.re, a.im)
+                    }
+                    (Some(e), Fading::Awgn) => e,
+                    (Some(_), Fading::Rayleigh) => {
+                        let z = complex_gaussian(1.0, rng);
+                        Complex64::new(z.re, z.im)
+                    }
+                    (Some(e), Fading::Rician { k_factor }) => {
+                        if m == 0 {
+                            self.specular_phases.push(TAU * rng.random::<f64>());
+                        }
+                        let (los, sigma) = Fading::rician_parts(k_factor);
+                        let z = complex_gaussian(1.0, rng);
+                        Complex64::from_polar(los, self.specular_phases[0]) * e
+                            + Complex64::new(sigma * z.re, sigma * z.im)
+                    }
+                };
                 self.response.fill(alpha);
                 n as f64 * alpha.norm_sqr()
             }
             EchoChannel::Tdl(taps) => {
                 self.response.fill(Complex64::new(0.0, 0.0));
+                let mut specular = 0;
                 for (t, tap) in taps.iter().enumerate() {
                     let g = if tap.specular {
-                        Complex64::from_polar(tap.amplitude, TAU * rng.random::<f64>())
+                        match steer {
+                            None => Complex64::from_polar(tap.amplitude, TAU * rng.random::<f64>()),
+                            Some(e) => {
+                                if m == 0 {
+                                    self.specular_phases.push(TAU * rng.random::<f64>());
+                                }
+                                specular += 1;
+                                Complex64::from_polar(tap.amplitude, self.specular_phases[specular - 1]) * e
+                            }
+                        }
                     } else {
                         let z = complex_gaussian(1.0, rng);
                         Complex64::new(tap.amplitude * z.re, tap.amplitude * z.im)
@@ -184,8 +240,8 @@ pub fn sample_exact<R: Rng + ?Sized>(
     let mut gain_sum = 0.0;
     // CN(0, Lσ²): each part N(0, Lσ²/2), drawn as complex_gaussian draws them
     let sd = (l * noise_w / 2.0).sqrt();
-    for _ in 0..antennas {
-        gain_sum += echo.draw_response(tables, channel, rng);
+    for m in 0..antennas {
+        gain_sum += echo.draw_response(tables, channel, m, rng);
         for (b, d) in echo.response.iter().zip(&echo.delay_phase) {
             let re: f64 = StandardNormal.sample(rng);
             let im: f64 = StandardNormal.sample(rng);
@@ -211,8 +267,8 @@ pub fn sample_per_re<R: Rng + ?Sized>(
     echo.prepare(tables, antennas, tau_s);
     let mut energy = 0.0;
     let mut gain_sum = 0.0;
-    for _ in 0..antennas {
-        gain_sum += echo.draw_response(tables, channel, rng);
+    for m in 0..antennas {
+        gain_sum += echo.draw_response(tables, channel, m, rng);
         for k in 0..echo.subcarriers {
             let s = echo.response[k] * echo.delay_phase[k] * amplitude;
             let mut sum = Complex64::new(0.0, 0.0);

@@ -11,9 +11,11 @@
 //! ([`echo`]), take the RSS range from its energy and the ToA range from its delay ([`toa`]):
 //! [`Sensor::measure_echo`].
 
+pub mod aoa;
 pub mod echo;
 pub mod toa;
 
+use crate::array::{ArrayGeometry, wrap_angle};
 use crate::bounds::crlb_range_toa;
 use crate::channel::tdl;
 use crate::channel::{Complex, Fading, complex_gaussian, gamma_unit};
@@ -23,15 +25,20 @@ use crate::params::{
     FadingKind, FrameParams, LinkBudget, PilotKind, Ranging, Sampler, Scenario, ToaEstimatorKind,
 };
 use crate::pilots::PilotLayout;
-use crate::report::{RangeReport, RangeSource, SensingPlan, ToaReport};
+use crate::report::{AoaReport, RangeReport, RangeSource, SensingPlan, ToaReport};
 use crate::units::SPEED_OF_LIGHT;
 use echo::{Echo, EchoChannel, PilotTables};
 use rand::Rng;
+use std::f64::consts::PI;
 use std::sync::{Arc, RwLock};
 use toa::{DelaySearch, ToaScratch};
 
 /// A ToA range farther than this many √CRLB from the true range is an outlier (BEYOND.md §3).
 pub const OUTLIER_SIGMAS: f64 = 5.0;
+
+/// A ULA's cos φ̂ within this many of its standard deviations of ±1 may have aliased to the
+/// other endfire ([`AoaReport::endfire_alias`]).
+pub const ENDFIRE_SIGMAS: f64 = 5.0;
 
 /// Ranges below this are sensed as if the target were this far (the radar equation has no
 /// near field; a target exactly on an AP would otherwise return an infinite echo), m.
@@ -79,6 +86,10 @@ pub struct Sensor {
     pub first_path_threshold_db: f64,
     /// Grid points of the delay search per pilot subcarrier (at least).
     pub toa_oversampling: u32,
+    /// The array, when the ranging measures angles (BEYOND.md §6): its steering phases enter
+    /// the echo only then (the range-only statistics do not depend on per-antenna phases, so
+    /// leaving them out changes no law and keeps those rangings' draws as they were).
+    pub array: Option<ArrayGeometry>,
     /// Tables and FFT plans of the layouts used so far, by RBs per AP.
     layouts: LayoutCache,
 }
@@ -113,6 +124,25 @@ pub struct EchoScratch {
     /// The last echo drawn.
     pub echo: Echo,
     toa: ToaScratch,
+    aoa: aoa::AoaScratch,
+}
+
+/// Where the target lies as seen from one AP: what the per-subcarrier echo depends on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Look {
+    /// d, the true range, m.
+    pub range_m: f64,
+    /// θ, the true bearing of the target from the AP, rad.
+    pub bearing_rad: f64,
+    /// ψ, the axis of the AP's array, rad.
+    pub axis_rad: f64,
+}
+
+impl Look {
+    /// A target at range `d_m` broadside to an array along x (bearing π/2).
+    pub fn broadside(d_m: f64) -> Self {
+        Look { range_m: d_m, bearing_rad: std::f64::consts::FRAC_PI_2, axis_rad: 0.0 }
+    }
 }
 
 /// What the world knows of one measurement beyond its report: the truth-based events.
@@ -149,6 +179,11 @@ impl Sensor {
             toa_estimator: s.sensing.toa_estimator,
             first_path_threshold_db: s.sensing.first_path_threshold_db,
             toa_oversampling: s.sensing.toa_oversampling,
+            array: s
+                .sensing
+                .ranging
+                .uses_aoa()
+                .then(|| ArrayGeometry::new(s.deployment.array, s.channel.antennas)),
             layouts: LayoutCache::default(),
         }
     }
@@ -157,7 +192,7 @@ impl Sensor {
     /// hybrid ranging, or a frequency-selective channel. Otherwise RSS is drawn exactly with
     /// O(1) work per AP ([`Sensor::measure`]).
     pub fn uses_echo(&self) -> bool {
-        self.ranging.uses_toa() || matches!(self.echo_channel, EchoChannel::Tdl(_))
+        self.ranging.uses_toa() || self.array.is_some() || matches!(self.echo_channel, EchoChannel::Tdl(_))
     }
 
     /// The pilot layout of an AP with `rbs` RBs.
@@ -189,6 +224,8 @@ impl Sensor {
     /// `rbs` RBs of pilots: the RSS range from the echo's energy (eqs. 4-5) and, with ToA or
     /// hybrid ranging, the ToA range c·τ̂/2 (BEYOND.md §3); with the events only the world can
     /// tell (a ToA outlier).
+    /// With angles, the target is broadside to the AP's array ([`Look::broadside`]); see
+    /// [`Sensor::measure_echo_at`].
     pub fn measure_echo<R: Rng + ?Sized>(
         &self,
         ap: usize,
@@ -197,9 +234,28 @@ impl Sensor {
         rng: &mut R,
         scratch: &mut EchoScratch,
     ) -> Result<(RangeReport, MeasurementEvents)> {
+        self.measure_echo_at(ap, Look::broadside(d_m), rbs, rng, scratch)
+    }
+
+    /// [`Sensor::measure_echo`] of a target at `look`; with angles (BEYOND.md §6) the array's
+    /// steering phases of the target's direction are on the coherent part of the echo and the
+    /// report carries the ML bearing ([`aoa`]).
+    pub fn measure_echo_at<R: Rng + ?Sized>(
+        &self,
+        ap: usize,
+        look: Look,
+        rbs: u32,
+        rng: &mut R,
+        scratch: &mut EchoScratch,
+    ) -> Result<(RangeReport, MeasurementEvents)> {
         let prepared = self.prepared(rbs)?;
         let layout = &prepared.tables.layout;
-        let d = d_m.max(MIN_SENSING_RANGE_M);
+        let d = look.range_m.max(MIN_SENSING_RANGE_M);
+        let local = look.bearing_rad - look.axis_rad;
+        match &self.array {
+            Some(array) => scratch.echo.steer((0..array.elements as usize).map(|m| array.phase(m, local))),
+            None => scratch.echo.unsteer(),
+        }
         let antennas = self.antennas as usize;
         let spec = echo::EchoSpec {
             amplitude: self.amplitude(d),
@@ -221,8 +277,24 @@ impl Sensor {
             samples,
             floored: rss.floored,
             toa: None,
+            aoa: None,
         };
         let mut events = MeasurementEvents::default();
+        if let Some(array) = &self.array {
+            let est = aoa::estimate_angle(echo, array, &mut scratch.aoa);
+            let phi = est.local_rad;
+            // the AP's own view of its cos φ̂ accuracy: the bound at its measured echo power,
+            // as if all of it were coherent
+            let m = f64::from(array.elements);
+            let coherent_snr = rss.power_w * layout.res() as f64 / self.link.noise_w;
+            let std_u = (1.0 / (2.0 * PI * PI * coherent_snr * m * (m * m - 1.0) / 12.0)).sqrt();
+            report.aoa = Some(AoaReport {
+                bearing_rad: wrap_angle(look.axis_rad + phi),
+                mirror_rad: array.mirrored().then(|| wrap_angle(look.axis_rad - phi)),
+                angular_information: array.angular_information(phi),
+                endfire_alias: array.may_alias(phi.cos(), std_u, ENDFIRE_SIGMAS),
+            });
+        }
         if self.ranging.uses_toa() {
             let est = toa::estimate_delay(
                 echo,
@@ -326,6 +398,7 @@ impl Sensor {
             samples: self.antennas as u64 * res,
             floored: rss.floored,
             toa: None,
+            aoa: None,
         }
     }
 }
@@ -366,9 +439,10 @@ impl<R: Rng> RangeSource for SimulatedWorld<'_, R> {
         if self.sensor.uses_echo() {
             let mut events = OccasionEvents::default();
             for &n in &plan.subset {
-                let d = self.deployment.range(n);
+                let dep = self.deployment;
+                let look = Look { range_m: dep.range(n), bearing_rad: dep.bearing(n), axis_rad: dep.axis(n) };
                 let (report, ev) =
-                    self.sensor.measure_echo(n, d, plan.rbs_per_ap, &mut self.rng, &mut self.scratch)?;
+                    self.sensor.measure_echo_at(n, look, plan.rbs_per_ap, &mut self.rng, &mut self.scratch)?;
                 events.toa_outliers += u32::from(ev.toa_outlier);
                 out.push(report);
             }

@@ -1,0 +1,175 @@
+//! P2 with bearings (BEYOND.md §6): weighted least squares over range residuals and wrapped
+//! bearing residuals, by the same projected, line-searched Gauss-Newton from the same
+//! multi-start set, plus the polar points of each AP's own range and bearing.
+//!
+//! The cost is `Σ_n w_n (‖q − s_n‖ − d̂_n)² + Σ_n wb_n e_n(q)²` with
+//! `e_n = wrap(θ̂_n − ∠(q − s_n))` in (−π, π], taken for whichever of a linear array's two
+//! candidates is nearer to the bearing of q (so the cost is the minimum over the mirror
+//! assignments, and the multi-start search finds the assignment that fits best). A bearing's
+//! row of H is `(−sin θ, cos θ)/‖q − s_n‖`.
+//!
+//! **Ambiguity.** When another run ends farther than `estimator.ambiguity_distance_m` from the
+//! winner with a χ² within `estimator.ambiguity_chi2` of it, the reports cannot tell the two
+//! apart (K = 1 with a ULA: both mirror points fit exactly, unless one lies outside the area);
+//! the estimate carries that alternative ([`super::Estimate::alternative`]) and the edge
+//! server flags it, or resolves it with an earlier estimate.
+
+use super::lockstep::Settings;
+use super::{
+    BearingObservation, Best, Estimate, Linearisation, MIN_JACOBIAN_RANGE_M, Observation, Problem, Run,
+    StopReason, WlsEstimator, linearised_ls,
+};
+use crate::array::wrap_angle;
+use crate::error::{Error, Result};
+use crate::geometry::Point;
+use crate::params::StartKind;
+use std::f64::consts::PI;
+
+/// The bearing residual of observation `b` at `q`: the candidate nearest to ∠(q − s).
+#[inline]
+pub fn bearing_residual(b: &BearingObservation, q: Point) -> f64 {
+    let v = q - b.anchor;
+    let theta = v.y.atan2(v.x);
+    let mut e = wrap_angle(b.bearing - theta);
+    let nearer = |e: f64, c: f64| {
+        let e2 = wrap_angle(c - theta);
+        if e2.abs() < e.abs() { e2 } else { e }
+    };
+    if let Some(m) = b.mirror {
+        e = nearer(e, m);
+    }
+    if b.turned {
+        e = nearer(e, b.bearing + PI);
+        if let Some(m) = b.mirror {
+            e = nearer(e, m + PI);
+        }
+    }
+    e
+}
+
+/// The linearisation of the range-and-bearing cost at `q`.
+fn linearise(obs: &[Observation], bearings: &[BearingObservation], q: Point) -> Linearisation {
+    let mut lin = Linearisation::at(obs, q);
+    for b in bearings {
+        let v = q - b.anchor;
+        let d2 = v.norm_sq().max(MIN_JACOBIAN_RANGE_M * MIN_JACOBIAN_RANGE_M);
+        let e = bearing_residual(b, q);
+        let g = Point::new(-v.y, v.x) * (1.0 / d2);
+        lin.cost += b.weight * e * e;
+        lin.a.add_rank_one(b.weight, g);
+        lin.b = lin.b + g * (b.weight * e);
+    }
+    lin
+}
+
+/// The range-and-bearing WLS cost at `q`, as the runs compute it.
+pub fn wls_cost_with_bearings(obs: &[Observation], bearings: &[BearingObservation], q: Point) -> f64 {
+    linearise(obs, bearings, q).cost
+}
+
+/// One Gauss-Newton run from `start` (projected), with the line search and the stopping rules
+/// of the range-only runs.
+fn run(s: &Settings, obs: &[Observation], bearings: &[BearingObservation], start: Point) -> Run {
+    let mut q = start;
+    let mut here = linearise(obs, bearings, q);
+    let mut iterations = 0;
+    let end = |q: Point, here: &Linearisation, stop, iterations| Run {
+        position: s.project_point(q),
+        cost: here.cost,
+        stop,
+        iterations,
+    };
+    loop {
+        if iterations >= s.max_iterations {
+            return end(q, &here, StopReason::MaxIterations, iterations);
+        }
+        iterations += 1;
+        let Some(step) = here.step(s.singular_rel_tol) else {
+            return end(q, &here, StopReason::Singular, iterations);
+        };
+        let mut scale = 1.0;
+        loop {
+            let candidate = s.project_point(q + step * scale);
+            let escaped = !s.clip && candidate.distance(s.centre) > s.escape_radius;
+            if !candidate.is_finite() || escaped {
+                return end(q, &here, StopReason::Escaped, iterations);
+            }
+            let lin = linearise(obs, bearings, candidate);
+            if s.line_search && lin.cost > here.cost {
+                scale *= 0.5;
+                if scale < s.min_scale {
+                    return end(q, &here, StopReason::Converged, iterations);
+                }
+                continue;
+            }
+            let moved = candidate.distance(q);
+            (q, here) = (candidate, lin);
+            if moved <= s.tolerance {
+                return end(q, &here, StopReason::Converged, iterations);
+            }
+            break;
+        }
+    }
+}
+
+/// The starts of a problem with bearings: those of the range-only problem (the linearised LS
+/// solution when there are two ranges or more, the previous estimate, the centroid of the
+/// anchors, the grid), then for every bearing with a range from the same anchor the polar
+/// point(s) `s + d̂ (cos θ̂, sin θ̂)` of each candidate.
+fn starts(e: &WlsEstimator, problem: &Problem, out: &mut Vec<Point>) {
+    let anchors = problem.obs.iter().map(|o| o.anchor).chain(problem.bearings.iter().map(|b| b.anchor));
+    let centroid = Point::centroid(anchors).unwrap_or(e.area.centre());
+    let polar = |out: &mut Vec<Point>| {
+        for b in problem.bearings {
+            if let Some(o) = problem.obs.iter().find(|o| o.anchor == b.anchor) {
+                let base = std::iter::once(b.bearing).chain(b.mirror);
+                let turned = base.clone().filter(|_| b.turned).map(|t| t + PI);
+                for t in base.chain(turned) {
+                    out.push(b.anchor + Point::new(t.cos(), t.sin()) * o.range);
+                }
+            }
+        }
+    };
+    match (problem.start, problem.previous) {
+        (StartKind::AreaCentre, _) => out.push(e.area.centre()),
+        (StartKind::Centroid, _) => out.push(centroid),
+        (StartKind::LinearLs, _) => out.push(linearised_ls(problem.obs).unwrap_or(centroid)),
+        (StartKind::Previous, Some(p)) => out.push(p),
+        (StartKind::MultiStart | StartKind::Previous, previous) => {
+            out.extend(linearised_ls(problem.obs));
+            out.extend(previous);
+            out.push(centroid);
+            out.extend(e.area.grid(e.params.grid));
+            polar(out);
+        }
+    }
+}
+
+/// Solves a P2 problem with bearings (module docs).
+pub(super) fn solve(e: &WlsEstimator, s: &Settings, problem: &Problem) -> Result<Estimate> {
+    let (obs, bearings) = (problem.obs, problem.bearings);
+    if obs.len() + bearings.len() < 2 {
+        return Err(Error::InvalidReport(format!(
+            "{} range and {} bearing report(s): at least 2 measurements are needed for a position",
+            obs.len(),
+            bearings.len()
+        )));
+    }
+    let mut points = Vec::with_capacity(8 + (e.params.grid as usize).pow(2));
+    starts(e, problem, &mut points);
+    let runs: Vec<Run> = points.iter().map(|&p| run(s, obs, bearings, s.project_point(p))).collect();
+    let mut best = Best::default();
+    for r in &runs {
+        best.offer(*r);
+    }
+    let mut estimate = best.finish()?;
+    let winner = estimate.best;
+    let threshold = e.params.ambiguity_chi2 / problem.chi2_scale;
+    estimate.alternative = runs
+        .iter()
+        .filter(|r| r.position.distance(winner.position) > e.params.ambiguity_distance_m)
+        .filter(|r| r.cost - winner.cost < threshold)
+        .min_by(|a, b| a.cost.total_cmp(&b.cost))
+        .map(|r| r.position);
+    Ok(estimate)
+}
