@@ -56,6 +56,39 @@ mod selection {
     fn exhaustive(bencher: Bencher, &(n, k): &(usize, usize)) {
         bench_selector(bencher, &Exhaustive, n, k);
     }
+
+    /// P1.1 with angles (BEYOND.md §6): ToA + AoA with ULAs at random axes under Rician
+    /// fading, the rank-two terms of all N candidates and the exact search of tr(J⁻¹). Compare
+    /// with `branch_and_bound` (ranges alone) of the same run.
+    fn bench_angles(bencher: Bencher, selector: &dyn Selector, n: usize, k: usize) {
+        let mut s = Scenario::default();
+        s.sensing.ranging = Ranging::ToaAoa;
+        s.sensing.pilots = PilotKind::Comb;
+        s.channel.fading = FadingKind::Rician;
+        s.channel.antennas = 8;
+        let model = isac::weights::WeightModel::new(&s).unwrap();
+        let cases = deployments(n);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let axes: Vec<f64> = (0..n).map(|_| std::f64::consts::TAU * rng.random::<f64>()).collect();
+        let mut c = Candidates::default();
+        let mut i = 0;
+        bencher.bench_local(|| {
+            i = (i + 1) % cases.len();
+            model.candidates_with_axes(&cases[i].0, &axes, cases[i].1, 1, &mut c).unwrap();
+            selector.select(&c, k, TOL).unwrap()
+        });
+    }
+
+    #[divan::bench(args = [(40, 1), (40, 2), (40, 3), (10_000, 2), (10_000, 3)])]
+    fn branch_and_bound_angles(bencher: Bencher, &(n, k): &(usize, usize)) {
+        bench_angles(bencher, &BranchAndBound, n, k);
+    }
+
+    /// Its baseline: exhaustive search with the same angle terms.
+    #[divan::bench(args = [(40, 2), (40, 3)], sample_count = 20)]
+    fn exhaustive_angles(bencher: Bencher, &(n, k): &(usize, usize)) {
+        bench_angles(bencher, &Exhaustive, n, k);
+    }
 }
 
 mod trial {
@@ -249,5 +282,44 @@ mod sensing {
     #[divan::bench(args = [1, 64])]
     fn toa_comb_tdl(bencher: Bencher, antennas: u32) {
         bench_toa(bencher, &toa_sensor(antennas, PilotKind::Comb, FadingKind::Tdl));
+    }
+
+    /// The angle of arrival of one AP's echo (BEYOND.md §6) alone: the spatial covariance, the
+    /// beam-scan grid and the refinement, on an echo of one RB of pilots (contiguous: 12
+    /// subcarriers; comb: 168) under AWGN. Compare with `toa_comb` of the same run.
+    fn bench_aoa(bencher: Bencher, array: isac::params::ArrayKind, antennas: u32, pilots: PilotKind) {
+        let mut s = Scenario::default();
+        s.channel.antennas = antennas;
+        s.sensing.ranging = Ranging::RssAoa;
+        s.deployment.array = array;
+        s.sensing.pilots = pilots;
+        let sensor = Sensor::new(&s);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let mut scratch = EchoScratch::default();
+        let look = isac::sensing::Look { range_m: 120.0, bearing_rad: 1.1, axis_rad: 0.0 };
+        sensor.measure_echo_at(0, look, 1, &mut rng, &mut scratch).unwrap();
+        let search = isac::sensing::aoa::AngleSearch::new(isac::array::ArrayGeometry::new(array, antennas));
+        let mut aoa = isac::sensing::aoa::AoaScratch::default();
+        bencher.bench_local(|| isac::sensing::aoa::estimate_angle_with(&scratch.echo, &search, &mut aoa));
+    }
+
+    #[divan::bench(args = [8, 64])]
+    fn aoa_ula_contiguous(bencher: Bencher, antennas: u32) {
+        bench_aoa(bencher, isac::params::ArrayKind::Ula, antennas, PilotKind::Contiguous);
+    }
+
+    #[divan::bench(args = [8, 64])]
+    fn aoa_uca_contiguous(bencher: Bencher, antennas: u32) {
+        bench_aoa(bencher, isac::params::ArrayKind::Uca, antennas, PilotKind::Contiguous);
+    }
+
+    #[divan::bench(args = [8, 64])]
+    fn aoa_ula_comb(bencher: Bencher, antennas: u32) {
+        bench_aoa(bencher, isac::params::ArrayKind::Ula, antennas, PilotKind::Comb);
+    }
+
+    #[divan::bench(args = [8, 64])]
+    fn aoa_uca_comb(bencher: Bencher, antennas: u32) {
+        bench_aoa(bencher, isac::params::ArrayKind::Uca, antennas, PilotKind::Comb);
     }
 }

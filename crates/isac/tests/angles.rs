@@ -400,3 +400,4 @@ mod selection {
         let _ = SelectorKind::Greedy;
     }
 }
+

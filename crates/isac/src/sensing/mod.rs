@@ -90,6 +90,8 @@ pub struct Sensor {
     /// the echo only then (the range-only statistics do not depend on per-antenna phases, so
     /// leaving them out changes no law and keeps those rangings' draws as they were).
     pub array: Option<ArrayGeometry>,
+    /// The angle search of the array, prepared once.
+    angle_search: Option<Arc<aoa::AngleSearch>>,
     /// Tables and FFT plans of the layouts used so far, by RBs per AP.
     layouts: LayoutCache,
 }
@@ -157,6 +159,8 @@ impl Sensor {
     pub fn new(s: &Scenario) -> Self {
         let link = s.radio.link_budget();
         let fading = Fading::from_params(&s.channel);
+        let array =
+            s.sensing.ranging.uses_aoa().then(|| ArrayGeometry::new(s.deployment.array, s.channel.antennas));
         let echo_channel = match s.channel.fading {
             FadingKind::Tdl => {
                 EchoChannel::Tdl(tdl::taps(s.channel.tdl_profile, s.channel.delay_spread_ns * 1e-9))
@@ -179,11 +183,8 @@ impl Sensor {
             toa_estimator: s.sensing.toa_estimator,
             first_path_threshold_db: s.sensing.first_path_threshold_db,
             toa_oversampling: s.sensing.toa_oversampling,
-            array: s
-                .sensing
-                .ranging
-                .uses_aoa()
-                .then(|| ArrayGeometry::new(s.deployment.array, s.channel.antennas)),
+            array,
+            angle_search: array.map(|a| Arc::new(aoa::AngleSearch::new(a))),
             layouts: LayoutCache::default(),
         }
     }
@@ -280,8 +281,9 @@ impl Sensor {
             aoa: None,
         };
         let mut events = MeasurementEvents::default();
-        if let Some(array) = &self.array {
-            let est = aoa::estimate_angle(echo, array, &mut scratch.aoa);
+        if let Some(search) = &self.angle_search {
+            let array = &search.array;
+            let est = aoa::estimate_angle_with(echo, search, &mut scratch.aoa);
             let phi = est.local_rad;
             // the AP's own view of its cos φ̂ accuracy: the bound at its measured echo power,
             // as if all of it were coherent
