@@ -179,18 +179,21 @@ enum Target {
     Fig5b,
     /// Every figure of the paper (Figs. 3-5).
     All,
-    /// Beyond the paper: ToA, pilot layouts and fusion in fading, and multipath (BEYOND.md).
+    /// Beyond the paper: ToA, pilot layouts and fusion in fading, multipath, angles of arrival
+    /// and selection baselines (BEYOND.md).
     Beyond,
 }
 
-/// The shipped experiment files: one per figure of the paper, two for the study beyond it (one
+/// The shipped experiment files: one per figure of the paper, four for the study beyond it (one
 /// source of truth).
-const CONFIGS: [(&str, &str); 5] = [
+const CONFIGS: [(&str, &str); 7] = [
     ("fig3", include_str!("../../../configs/fig3.toml")),
     ("fig4", include_str!("../../../configs/fig4.toml")),
     ("fig5", include_str!("../../../configs/fig5.toml")),
     ("beyond", include_str!("../../../configs/beyond.toml")),
     ("beyond_tdl", include_str!("../../../configs/beyond_tdl.toml")),
+    ("beyond_aoa", include_str!("../../../configs/beyond_aoa.toml")),
+    ("beyond_select", include_str!("../../../configs/beyond_select.toml")),
 ];
 
 impl Target {
@@ -203,7 +206,9 @@ impl Target {
             Target::Fig5a => vec![("fig5", Some("fig5a"))],
             Target::Fig5b => vec![("fig5", Some("fig5b"))],
             Target::All => vec![("fig3", None), ("fig4", None), ("fig5", None)],
-            Target::Beyond => vec![("beyond", None), ("beyond_tdl", None)],
+            Target::Beyond => {
+                vec![("beyond", None), ("beyond_tdl", None), ("beyond_aoa", None), ("beyond_select", None)]
+            }
         }
     }
 }

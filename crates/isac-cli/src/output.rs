@@ -24,6 +24,7 @@ pub const METRICS: &[&str] = &[
     "effective_sum_rate",
     "peb_mean",
     "toa_outliers_per_trial",
+    "ambiguous_fraction",
 ];
 
 /// A value with an optional 90 % interval.
@@ -61,6 +62,7 @@ pub fn metric(o: &PointOutcome, c: &CellSummary, name: &str) -> Option<Value> {
         "effective_sum_rate" => Value::exact(effective_sum_rate(o.sum_rate.as_ref()?.mean, c.loss_reserved)),
         "peb_mean" if c.peb_mean > 0.0 => Value::exact(c.peb_mean),
         "toa_outliers_per_trial" => Value::exact(c.diagnostics.toa_outliers as f64 / e.n.max(1) as f64),
+        "ambiguous_fraction" => Value::exact(c.diagnostics.ambiguous_final as f64 / e.n.max(1) as f64),
         _ => return None,
     })
 }
@@ -154,11 +156,23 @@ fn uses_toa(exp: &Experiment) -> bool {
     exp.points.iter().any(|p| p.scenario.sensing.ranging.uses_toa())
 }
 
+/// Whether any point of `exp` measures angles (its tables then count the ambiguous estimates).
+fn uses_aoa(exp: &Experiment) -> bool {
+    exp.points.iter().any(|p| p.scenario.sensing.ranging.uses_aoa())
+}
+
 /// One row per point × method with every statistic (and the ToA outliers when the experiment
 /// measures delays).
 pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
     let toa = uses_toa(exp);
-    let columns: Vec<&str> = STAT_COLUMNS.iter().copied().chain(toa.then_some("toa_outliers")).collect();
+    let aoa = uses_aoa(exp);
+    let columns: Vec<&str> = STAT_COLUMNS
+        .iter()
+        .copied()
+        .chain(toa.then_some("toa_outliers"))
+        .chain(aoa.then_some("ambiguous_final"))
+        .chain(aoa.then_some("ambiguous_estimates"))
+        .collect();
     let mut out = header_line(exp, &columns);
     for o in outcomes {
         for c in &o.cells {
@@ -206,6 +220,10 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
             ]);
             if toa {
                 row.push(d.toa_outliers.to_string());
+            }
+            if aoa {
+                row.push(d.ambiguous_final.to_string());
+                row.push(d.ambiguous_estimates.to_string());
             }
             out.push_str(&row.join(","));
             out.push('\n');

@@ -310,6 +310,23 @@ mod bad_input {
             ),
             "sensing.comb_symbols",
         );
+        // angles (BEYOND.md §6): K = 1 without angles, a UCA of 2 elements, an unknown array,
+        // one antenna with angles
+        assert_rejected(&run_file("k1", "[scenario]\nselection.k = 1"), "selection.k");
+        assert_rejected(
+            &run_file("k2", "[scenario]\nselection.k = 2\nsensing.ranging = \"toa\""),
+            "selection.k",
+        );
+        assert_rejected(
+            &run_file("uca2", "[scenario]\ndeployment.array = \"uca\"\nchannel.antennas = 2\nsensing.ranging = \"rss_aoa\""),
+            "deployment.array",
+        );
+        assert_rejected(&run_file("array-x", "[scenario]\ndeployment.array = \"upa\""), "deployment.array");
+        assert_rejected(
+            &run_file("m1-aoa", "[scenario]\nsensing.ranging = \"toa_aoa\"\nselection.k = 1"),
+            "channel.antennas",
+        );
+        assert_rejected(&run_file("sel-x", "[scenario]\nselection.selector = \"random\""), "selection.selector");
         let tdl = "[scenario]\nchannel.fading = \"tdl\"\n";
         assert_rejected(
             &run_file("ds-neg", &format!("{tdl}channel.delay_spread_ns = -30.0")),

@@ -856,6 +856,27 @@ impl Scenario {
     /// threshold above the pilots' 13.3 dB sidelobes.
     pub fn warnings(&self, rbs: &[u32]) -> Vec<String> {
         let mut out = Vec::new();
+        if self.sensing.ranging.uses_aoa() {
+            let m = self.channel.antennas;
+            if self.deployment.array == ArrayKind::Uca && m <= 4 {
+                out.push(format!(
+                    "deployment.array = \"uca\" with channel.antennas = {m}: with neighbours λ/2 apart its steering \
+                     vectors nearly repeat (M = 4: φ and φ + π are the same along its diagonals), so some directions \
+                     are ambiguous; M >= 5 has none"
+                ));
+            }
+            if self.channel.fading == FadingKind::Rayleigh
+                || (self.channel.fading == FadingKind::Tdl
+                    && matches!(self.channel.tdl_profile, TdlProfile::A | TdlProfile::B | TdlProfile::C))
+            {
+                out.push(format!(
+                    "sensing.ranging = \"{}\" under channel.fading = \"{}\": the echo has no coherent part across the \
+                     antennas, so the angles are uniform guesses (weighed as such)",
+                    self.sensing.ranging.name(),
+                    self.channel.fading.name()
+                ));
+            }
+        }
         if !self.sensing.ranging.uses_toa() {
             return out;
         }
