@@ -491,6 +491,8 @@ fn compare_markdown(md: &mut String, outcomes: &[PointOutcome], c: &crate::exper
     let is =
         |o: &PointOutcome, v: &toml::Value| o.point.value(&c.parameter).is_some_and(|x| same_value(x, v));
     let mut summary = Vec::new();
+    // errors and bounds are lengths; other metrics (iterations, fractions) have no unit
+    let in_metres = c.metric.starts_with("error_") || c.metric.starts_with("peb_");
     for [a, b] in &c.pairs {
         let (a_text, b_text) = (crate::output::value_text(a), crate::output::value_text(b));
         let mut rows = Vec::new();
@@ -508,7 +510,15 @@ fn compare_markdown(md: &mut String, outcomes: &[PointOutcome], c: &crate::exper
                 pairs += 1;
                 let (b_lo, b_hi) = vb.ci.unwrap_or((vb.value, vb.value));
                 let (a_lo, a_hi) = va.ci.unwrap_or((va.value, va.value));
-                let verdict = if a_lo > b_hi {
+                let exact = vb.ci.is_none() || va.ci.is_none();
+                let verdict = if exact {
+                    // a metric without a confidence interval (e.g. the mean iterations)
+                    match va.value.total_cmp(&vb.value) {
+                        std::cmp::Ordering::Greater => "larger (no CI)",
+                        std::cmp::Ordering::Less => "smaller (no CI)",
+                        std::cmp::Ordering::Equal => "equal",
+                    }
+                } else if a_lo > b_hi {
                     worse_ci += 1;
                     "**worse** (CIs disjoint)"
                 } else if a_hi < b_lo {
@@ -524,10 +534,11 @@ fn compare_markdown(md: &mut String, outcomes: &[PointOutcome], c: &crate::exper
                 }
                 if matches(&base.point, &c.filter) {
                     let at = key.iter().map(|(n, v)| param_label(n, v)).collect::<Vec<_>>().join(", ");
+                    let show = |v: &Value| if in_metres { fmt_metres(v) } else { fmt_value(v, false) };
                     rows.push(format!(
                         "| {at} | {} | {} | {:+.1} % | {verdict} |",
-                        fmt_metres(&vb),
-                        fmt_metres(&va),
+                        show(&vb),
+                        show(&va),
                         100.0 * (va.value / vb.value - 1.0)
                     ));
                 }
@@ -540,10 +551,14 @@ fn compare_markdown(md: &mut String, outcomes: &[PointOutcome], c: &crate::exper
             let _ = writeln!(md, "{row}");
         }
         md.push('\n');
-        summary.push(format!(
-            "- {b_text} vs. {a_text}: {pairs} points; worse estimate at {worse}, worse with disjoint 90 % CIs at \
-             {worse_ci}, better with disjoint CIs at {better_ci}."
-        ));
+        summary.push(if in_metres || worse_ci + better_ci > 0 {
+            format!(
+                "- {b_text} vs. {a_text}: {pairs} points; worse estimate at {worse}, worse with disjoint 90 % CIs at \
+                 {worse_ci}, better with disjoint CIs at {better_ci}."
+            )
+        } else {
+            format!("- {b_text} vs. {a_text}: {pairs} points; larger at {worse}.")
+        });
     }
     let _ = writeln!(md, "Over every point of the experiment (all budgets):\n");
     for line in summary {

@@ -10,10 +10,10 @@ use isac::deployment::Deployment;
 use isac::edge_server::{EdgeServer, Method, Session};
 use isac::estimation::WlsEstimator;
 use isac::geometry::Point;
-use isac::montecarlo::PointSpec;
+use isac::montecarlo::{PointSpec, trial_deployment};
 use isac::montecarlo::seeding::{Purpose, TrialRng, trial_rng};
 use isac::params::{Ranging, Scenario, SelectorKind};
-use isac::report::{RangeReport, RangeSource, SensingPlan, ToaReport};
+use isac::report::{AoaReport, RangeReport, RangeSource, SensingPlan, ToaReport};
 use isac::selection::{Candidates, selector};
 use isac::sensing::{Sensor, SimulatedWorld};
 use isac::weights::WeightModel;
@@ -102,12 +102,28 @@ pub struct Report {
     /// The RMS bandwidth of the pilots of the ToA range, Hz.
     #[pyo3(get)]
     pub rms_bandwidth_hz: Option<f64>,
+    /// θ̂, the bearing of the target from the AP, rad (angles measured: `"rss_aoa"`, `"toa_aoa"`).
+    #[pyo3(get)]
+    pub bearing_rad: Option<f64>,
+    /// The mirror candidate of a linear array, rad.
+    #[pyo3(get)]
+    pub mirror_rad: Option<f64>,
+    /// G(φ̂), the array's angular information at the measured direction, rad⁻².
+    #[pyo3(get)]
+    pub angular_information: Option<f64>,
+    /// The estimate lies near a linear array's endfire: the bearings turned by π are candidates too.
+    #[pyo3(get)]
+    pub endfire_alias: bool,
 }
 
 #[pymethods]
 impl Report {
     #[new]
-    #[pyo3(signature = (ap, range_m, samples=168, *, floored=false, toa_range_m=None, rms_bandwidth_hz=None))]
+    #[pyo3(signature = (
+        ap, range_m, samples=168, *, floored=false, toa_range_m=None, rms_bandwidth_hz=None,
+        bearing_rad=None, mirror_rad=None, angular_information=None, endfire_alias=false
+    ))]
+    #[allow(clippy::too_many_arguments)] // the keyword arguments of one Python constructor
     fn new(
         ap: usize,
         range_m: f64,
@@ -115,8 +131,23 @@ impl Report {
         floored: bool,
         toa_range_m: Option<f64>,
         rms_bandwidth_hz: Option<f64>,
+        bearing_rad: Option<f64>,
+        mirror_rad: Option<f64>,
+        angular_information: Option<f64>,
+        endfire_alias: bool,
     ) -> Self {
-        Report { ap, range_m, samples, floored, toa_range_m, rms_bandwidth_hz }
+        Report {
+            ap,
+            range_m,
+            samples,
+            floored,
+            toa_range_m,
+            rms_bandwidth_hz,
+            bearing_rad,
+            mirror_rad,
+            angular_information,
+            endfire_alias,
+        }
     }
 
     fn __repr__(&self) -> String {
@@ -124,7 +155,14 @@ impl Report {
             (Some(r), Some(b)) => format!(", toa_range_m={r}, rms_bandwidth_hz={b}"),
             _ => String::new(),
         };
-        format!("Report(ap={}, range_m={}, samples={}{toa})", self.ap, self.range_m, self.samples)
+        let aoa = match (self.bearing_rad, self.angular_information) {
+            (Some(b), Some(g)) => {
+                let mirror = self.mirror_rad.map_or(String::new(), |m| format!(", mirror_rad={m}"));
+                format!(", bearing_rad={b}{mirror}, angular_information={g}")
+            }
+            _ => String::new(),
+        };
+        format!("Report(ap={}, range_m={}, samples={}{toa}{aoa})", self.ap, self.range_m, self.samples)
     }
 }
 
@@ -137,6 +175,10 @@ impl Report {
             floored: r.floored,
             toa_range_m: r.toa.map(|t| t.range_m),
             rms_bandwidth_hz: r.toa.map(|t| t.rms_bandwidth_hz),
+            bearing_rad: r.aoa.map(|a| a.bearing_rad),
+            mirror_rad: r.aoa.and_then(|a| a.mirror_rad),
+            angular_information: r.aoa.map(|a| a.angular_information),
+            endfire_alias: r.aoa.is_some_and(|a| a.endfire_alias),
         }
     }
 
@@ -145,7 +187,16 @@ impl Report {
             (Some(range_m), Some(rms_bandwidth_hz)) => Some(ToaReport { range_m, rms_bandwidth_hz }),
             _ => None,
         };
-        RangeReport { ap: self.ap, range_m: self.range_m, samples: self.samples, floored: self.floored, toa, aoa: None }
+        let aoa = match (self.bearing_rad, self.angular_information) {
+            (Some(bearing_rad), Some(angular_information)) => Some(AoaReport {
+                bearing_rad,
+                mirror_rad: self.mirror_rad,
+                angular_information,
+                endfire_alias: self.endfire_alias,
+            }),
+            _ => None,
+        };
+        RangeReport { ap: self.ap, range_m: self.range_m, samples: self.samples, floored: self.floored, toa, aoa }
     }
 }
 
@@ -215,7 +266,18 @@ fn report_args<'py>(
 
 /// Reports for a session: `Report`s or dicts with the same fields.
 fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Report>> {
-    let keys = ["ap", "range_m", "samples", "floored", "toa_range_m", "rms_bandwidth_hz"];
+    let keys = [
+        "ap",
+        "range_m",
+        "samples",
+        "floored",
+        "toa_range_m",
+        "rms_bandwidth_hz",
+        "bearing_rad",
+        "mirror_rad",
+        "angular_information",
+        "endfire_alias",
+    ];
     report_args(py, obj, &keys)?
         .into_iter()
         .map(|arg| match arg {
@@ -227,6 +289,10 @@ fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Report>> {
                 floored: d.get("floored")?.unwrap_or(false),
                 toa_range_m: d.get("toa_range_m")?,
                 rms_bandwidth_hz: d.get("rms_bandwidth_hz")?,
+                bearing_rad: d.get("bearing_rad")?,
+                mirror_rad: d.get("mirror_rad")?,
+                angular_information: d.get("angular_information")?,
+                endfire_alias: d.get("endfire_alias")?.unwrap_or(false),
             }),
         })
         .collect()
@@ -295,6 +361,8 @@ struct ServerParts {
     tol: f64,
     estimator: WlsEstimator,
     weights: WeightModel,
+    /// ψ_n, the arrays' axes, rad (angles measured; empty: all along x).
+    axes: Vec<f64>,
 }
 
 impl ServerParts {
@@ -306,13 +374,28 @@ impl ServerParts {
             full_rank_tol: self.tol,
             estimator: &self.estimator,
             weights: self.weights,
-            axes: &[],
+            axes: &self.axes,
         }
     }
 }
 
 impl PyEdgeServer {
-    fn build(py: Python<'_>, aps: Vec<Point>, k: Option<usize>, table: toml::Table) -> PyResult<Self> {
+    fn build(
+        py: Python<'_>,
+        aps: Vec<Point>,
+        k: Option<usize>,
+        axes: Vec<f64>,
+        table: toml::Table,
+    ) -> PyResult<Self> {
+        if !axes.is_empty() && axes.len() != aps.len() {
+            return Err(errors::bad_input(
+                py,
+                &anyhow::anyhow!("invalid parameter `axes`: {} axes for {} APs", axes.len(), aps.len()),
+            ));
+        }
+        if let Some((i, a)) = axes.iter().enumerate().find(|(_, a)| !a.is_finite()) {
+            return Err(errors::bad_input(py, &anyhow::anyhow!("invalid parameter `axes`: axis {i} = {a} is not finite")));
+        }
         let mut t = table.clone();
         let n = aps.len() as i64;
         let set =
@@ -333,6 +416,7 @@ impl PyEdgeServer {
             tol: scenario.selection.full_rank_rel_tol,
             estimator,
             weights,
+            axes,
         };
         Ok(PyEdgeServer { parts, scenario, overrides: table })
     }
@@ -358,7 +442,7 @@ impl PyEdgeServer {
     /// physical WGDOP, m.
     fn select_at(&self, q: Point, rbs: u32, c: &mut Candidates) -> isac::Result<(Vec<usize>, f64)> {
         let server = self.parts.server();
-        server.weights.candidates(server.aps, q, rbs, c)?;
+        server.candidates(q, rbs, c)?;
         let s = server.selector.select(c, server.k, server.full_rank_tol)?;
         Ok((s.subset, self.wgdop_m(c, s.wgdop_sq_rel, rbs)))
     }
@@ -379,16 +463,17 @@ impl PyEdgeServer {
 #[pymethods]
 impl PyEdgeServer {
     #[new]
-    #[pyo3(signature = (aps, k=None, *, scenario=None))]
+    #[pyo3(signature = (aps, k=None, *, scenario=None, axes=None))]
     fn new(
         py: Python<'_>,
         aps: &Bound<'_, PyAny>,
         k: Option<usize>,
         scenario: Option<&Bound<'_, PyAny>>,
+        axes: Option<Vec<f64>>,
     ) -> PyResult<Self> {
         let aps = points(py, aps, "aps")?;
         let table = overrides(py, scenario)?;
-        PyEdgeServer::build(py, aps, k, table)
+        PyEdgeServer::build(py, aps, k, axes.unwrap_or_default(), table)
     }
 
     /// s_n, the AP positions, m, shape (N, 2).
@@ -636,6 +721,10 @@ pub struct Step {
     /// The iteration at which the chosen subset repeated (Algorithm 1's convergence), if it did.
     #[pyo3(get)]
     pub converged_at: Option<u32>,
+    /// With angles: another solution fitted as well and nothing resolved it (the estimate is
+    /// one of two; BEYOND.md §6).
+    #[pyo3(get)]
+    pub ambiguous: bool,
 }
 
 #[pymethods]
@@ -707,6 +796,7 @@ impl PySession {
                 stop: format!("{:?}", est.best.stop),
                 iteration: out.iterations,
                 converged_at: out.converged_at,
+                ambiguous: s.ambiguous,
             }))
         });
         errors::lib(py, step)?
@@ -779,8 +869,7 @@ impl PyWorld {
         let table = overrides(py, scenario)?;
         let s = self::scenario(py, &table)?;
         errors::lib(py, s.validate())?;
-        let deployment =
-            Deployment::random(&s.deployment, &mut trial_rng(seed, stream, trial, Purpose::Deployment));
+        let deployment = trial_deployment(&s, seed, stream, trial);
         Ok(PyWorld {
             deployment,
             sensor: Sensor::new(&s),
@@ -795,6 +884,13 @@ impl PyWorld {
     fn aps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let rows: Vec<Vec<f64>> = self.deployment.aps.iter().map(|p| vec![p.x, p.y]).collect();
         PyArray2::from_vec2(py, &rows).map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
+    }
+
+    /// ψ_n, the axes of the APs' arrays, rad (drawn when the scenario measures angles; empty
+    /// otherwise). The edge server knows them too (`World.edge_server` passes them on).
+    #[getter]
+    fn axes(&self) -> Vec<f64> {
+        self.deployment.axes.clone()
     }
 
     /// q, the true target, m (the world knows it; the edge server never sees it).
@@ -822,6 +918,7 @@ impl PyWorld {
             py,
             self.deployment.aps.clone(),
             Some(self.scenario.selection.k),
+            self.deployment.axes.clone(),
             self.overrides.clone(),
         )
     }

@@ -23,10 +23,18 @@ TOA_RAYLEIGH = {
 }
 
 
+TOA_AOA_ULA = {
+    "sensing": {"ranging": "toa_aoa", "pilots": "comb"},
+    "channel": {"fading": "rician", "antennas": 8},
+    "selection": {"k": 2},
+    "frame": {"j_max": 5},
+}
+
+
 @pytest.mark.parametrize(
     "scenario",
-    [None, TOA_RAYLEIGH],
-    ids=["paper", "toa-comb-rayleigh"],
+    [None, TOA_RAYLEIGH, TOA_AOA_ULA],
+    ids=["paper", "toa-comb-rayleigh", "toa-aoa-ula-k2"],
 )
 def test_a_session_driven_by_world_is_the_cli_trace_of_the_same_trial(
     cli: Path, tmp_path: Path, scenario: Optional[Dict[str, Any]]
@@ -57,11 +65,43 @@ def test_a_session_driven_by_world_is_the_cli_trace_of_the_same_trial(
             (r["toa"]["range_m"], r["toa"]["rms_bandwidth_hz"]) if "toa" in r else (None, None)
             for r in it["reports"]
         ]
+        assert [(r.bearing_rad, r.mirror_rad, r.angular_information, r.endfire_alias) for r in reports] == [
+            (
+                r["aoa"]["bearing_rad"],
+                r["aoa"].get("mirror_rad"),
+                r["aoa"]["angular_information"],
+                r["aoa"].get("endfire_alias", False),
+            )
+            if "aoa" in r
+            else (None, None, None, False)
+            for r in it["reports"]
+        ]
         step = session.submit(reports)
         assert step.estimate == (it["estimate"]["x"], it["estimate"]["y"])
     assert session.plan is None and session.done
     assert session.estimate == (trace["final_estimate"]["x"], trace["final_estimate"]["y"])
     assert session.converged_at == trace["converged_at"]
+
+
+def test_angles_need_their_arrays_and_flag_the_mirror() -> None:
+    # one AP with a ULA: the first estimate has two mirror solutions unless the area rules one
+    # out; the session flags it instead of guessing silently
+    scenario = {"sensing": {"ranging": "rss_aoa"}, "channel": {"antennas": 8}, "selection": {"k": 1}, "frame": {"j_max": 1}}
+    flagged = 0
+    for trial in range(20):
+        world = isac.World(scenario, seed=2, trial=trial)
+        assert len(world.axes) == len(world.aps)
+        session = world.edge_server().session("proposed", seed=2, trial=trial)
+        plan = session.plan
+        assert plan is not None
+        step = session.submit(world.sense(plan))
+        flagged += step.ambiguous
+    assert 0 < flagged < 20
+    assert isac.World(None).axes == []
+    with pytest.raises(isac.InvalidParameterError, match="axes"):
+        isac.EdgeServer([(0.0, 0.0), (1.0, 5.0), (7.0, 2.0)], scenario=scenario, axes=[0.0])
+    with pytest.raises(isac.InvalidParameterError, match="channel.antennas"):
+        isac.EdgeServer([(0.0, 0.0)], scenario={"sensing": {"ranging": "rss_aoa"}, "selection": {"k": 1}})
 
 
 def test_own_noise_free_ranges_converge_on_the_target() -> None:

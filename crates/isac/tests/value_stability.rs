@@ -11,6 +11,12 @@ use isac::montecarlo::{PointRunner, PointSpec, RunConfig, run_point};
 use isac::params::{FadingKind, Scenario};
 use rand::Rng;
 
+// the pins of `angle_points_are_pinned`
+const PIN_ARRAYS_STREAM: u64 = 0x0748_2226_1561_33ea;
+const PIN_UCA: u64 = 0x3f63_62df_6f49_7a37; // 0.0023664821585918333 m
+const PIN_ULA: u64 = 0x3f5e_93e3_368b_c256; // 0.0018663138272893196 m
+const PIN_AMBIGUOUS: (u32, u32) = (34, 99);
+
 fn awgn_j3() -> PointSpec {
     let mut s = Scenario::default();
     s.frame.j_max = Some(3);
@@ -85,4 +91,34 @@ fn beyond_the_paper_points_are_pinned() {
     let hybrid = &r.summaries(&spec)[0];
     assert_eq!(toa.error.mean.to_bits(), 0x3f8ad1107ab3bc49, "ToA comb = {}", toa.error.mean); // 0.013094071144648238 m
     assert_eq!(hybrid.error.mean.to_bits(), 0x3f79e523109828b2, "hybrid = {}", hybrid.error.mean); // 0.006322037670097357 m
+}
+
+#[test]
+fn angle_points_are_pinned() {
+    // BEYOND.md §6: ToA + AoA with UCAs of 8 under Rician fading at K = 2, and RSS + AoA with
+    // ULAs of 8 under AWGN at K = 1 (whose first estimates are often ambiguous), seed 5
+    use isac::params::{ArrayKind, PilotKind, Ranging};
+    assert_eq!(trial_rng(1, 0, 0, Purpose::Arrays).next_u64(), PIN_ARRAYS_STREAM);
+    let mut s = Scenario::default();
+    s.frame.j_max = Some(4);
+    s.channel.fading = FadingKind::Rician;
+    s.channel.antennas = 8;
+    s.deployment.array = ArrayKind::Uca;
+    s.sensing.ranging = Ranging::ToaAoa;
+    s.sensing.pilots = PilotKind::Comb;
+    s.selection.k = 2;
+    let spec = PointSpec::new(s.clone(), vec![Method::proposed(1)]);
+    let r = run_point(&spec, &RunConfig { seed: 5, stream: 0, trials: 0..100 }, &|_| {}).unwrap();
+    let uca = &r.summaries(&spec)[0];
+    s.channel.fading = FadingKind::Awgn;
+    s.deployment.array = ArrayKind::Ula;
+    s.sensing.ranging = Ranging::RssAoa;
+    s.sensing.pilots = PilotKind::Contiguous;
+    s.selection.k = 1;
+    let spec = PointSpec::new(s, vec![Method::proposed(1)]);
+    let r = run_point(&spec, &RunConfig { seed: 5, stream: 0, trials: 0..100 }, &|_| {}).unwrap();
+    let ula = &r.summaries(&spec)[0];
+    assert_eq!(uca.error.mean.to_bits(), PIN_UCA, "ToA + AoA UCA = {}", uca.error.mean);
+    assert_eq!(ula.error.median.to_bits(), PIN_ULA, "RSS + AoA ULA, K = 1 = {}", ula.error.median);
+    assert_eq!((ula.diagnostics.ambiguous_final, ula.diagnostics.ambiguous_estimates), PIN_AMBIGUOUS);
 }

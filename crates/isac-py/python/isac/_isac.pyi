@@ -59,8 +59,10 @@ def _panic_for_tests() -> None: ...
 
 class Report:
     """One subnetwork's measurement: the RSS range d̂ of eq. (5) (m) from `samples` = M·R_n
-    samples and, from ToA or hybrid ranging, the ToA range c·τ̂/2 (m) of pilots of RMS
-    bandwidth `rms_bandwidth_hz`."""
+    samples; from ToA or hybrid ranging, the ToA range c·τ̂/2 (m) of pilots of RMS
+    bandwidth `rms_bandwidth_hz`; with angles (`"rss_aoa"`, `"toa_aoa"`), the bearing (rad),
+    a linear array's mirror candidate, the array's angular information G(φ̂) (rad⁻²) and
+    whether the estimate lies near its endfire (the bearings turned by π are candidates too)."""
 
     ap: int
     range_m: float
@@ -68,6 +70,10 @@ class Report:
     floored: bool
     toa_range_m: Optional[float]
     rms_bandwidth_hz: Optional[float]
+    bearing_rad: Optional[float]
+    mirror_rad: Optional[float]
+    angular_information: Optional[float]
+    endfire_alias: bool
     def __init__(
         self,
         ap: int,
@@ -77,6 +83,10 @@ class Report:
         floored: bool = False,
         toa_range_m: Optional[float] = None,
         rms_bandwidth_hz: Optional[float] = None,
+        bearing_rad: Optional[float] = None,
+        mirror_rad: Optional[float] = None,
+        angular_information: Optional[float] = None,
+        endfire_alias: bool = False,
     ) -> None: ...
 
 class Plan:
@@ -89,7 +99,8 @@ class Plan:
 class Step:
     """One sensing occasion of a session: the subset that sensed, the WLS estimate (m), the
     method's fused estimate (m), the WLS cost, the Gauss-Newton stop reason, the iteration and
-    the iteration of convergence (Algorithm 1), if any."""
+    the iteration of convergence (Algorithm 1), if any; with angles, whether the estimate is
+    ambiguous (another solution fits as well and nothing resolved it)."""
 
     subset: List[int]
     estimate: Tuple[float, float]
@@ -98,6 +109,7 @@ class Step:
     stop: str
     iteration: int
     converged_at: Optional[int]
+    ambiguous: bool
 
 class Session:
     """A run of Algorithm 1 (or a benchmark) driven one sensing occasion at a time."""
@@ -118,7 +130,8 @@ class Session:
 
 class EdgeServer:
     """The edge server: subset selection (P1.1) and WLS fusion (P2) over the reports of APs at
-    known positions `aps` ((N, 2), m), with a scenario's parameters (the paper's by default)."""
+    known positions `aps` ((N, 2), m), with a scenario's parameters (the paper's by default);
+    with angles, `axes` are the axes ψ_n of the APs' arrays (rad; default: all along x)."""
 
     def __init__(
         self,
@@ -126,6 +139,7 @@ class EdgeServer:
         k: Optional[int] = None,
         *,
         scenario: ScenarioLike = None,
+        axes: Optional[Sequence[float]] = None,
     ) -> None: ...
     @property
     def aps(self) -> npt.NDArray[np.float64]: ...
@@ -163,5 +177,7 @@ class World:
     def aps(self) -> npt.NDArray[np.float64]: ...
     @property
     def target(self) -> Tuple[float, float]: ...
+    @property
+    def axes(self) -> List[float]: ...
     def sense(self, plan: Plan) -> List[Report]: ...
     def edge_server(self) -> EdgeServer: ...

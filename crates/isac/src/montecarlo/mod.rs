@@ -249,12 +249,7 @@ impl<'a> PointRunner<'a> {
     }
 
     fn deployment(&self, trial: u64) -> Deployment {
-        let params = &self.spec.scenario.deployment;
-        let mut d = Deployment::random(params, &mut self.key(trial, Purpose::Deployment));
-        if self.spec.scenario.sensing.ranging.uses_aoa() {
-            d.orient(params, &mut self.key(trial, Purpose::Arrays));
-        }
-        d
+        trial_deployment(&self.spec.scenario, self.seed, self.stream, trial)
     }
 
     fn server<'s>(&'s self, deployment: &'s Deployment) -> EdgeServer<'s> {
@@ -484,6 +479,18 @@ impl<'a> PointRunner<'a> {
         position_error_bound_with(&aps, d.target, |r| crlb_range(ranging, link, r, samples, beta))
             .unwrap_or(0.0)
     }
+}
+
+/// The deployment of trial `trial` of point stream `stream` under `seed`, as every trial of the
+/// engine draws it: the positions from the trial's deployment stream and, when the scenario
+/// measures angles, the arrays' axes from a stream of their own (so positions do not change).
+pub fn trial_deployment(scenario: &Scenario, seed: u64, stream: u64, trial: u64) -> Deployment {
+    let params = &scenario.deployment;
+    let mut d = Deployment::random(params, &mut trial_rng(seed, stream, trial, Purpose::Deployment));
+    if scenario.sensing.ranging.uses_aoa() {
+        d.orient(params, &mut trial_rng(seed, stream, trial, Purpose::Arrays));
+    }
+    d
 }
 
 /// Adds the world's truth-based counts of each sensing occasion to the step it belongs to
