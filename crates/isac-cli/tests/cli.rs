@@ -318,7 +318,10 @@ mod bad_input {
             "selection.k",
         );
         assert_rejected(
-            &run_file("uca2", "[scenario]\ndeployment.array = \"uca\"\nchannel.antennas = 2\nsensing.ranging = \"rss_aoa\""),
+            &run_file(
+                "uca2",
+                "[scenario]\ndeployment.array = \"uca\"\nchannel.antennas = 2\nsensing.ranging = \"rss_aoa\"",
+            ),
             "deployment.array",
         );
         assert_rejected(&run_file("array-x", "[scenario]\ndeployment.array = \"upa\""), "deployment.array");
@@ -326,7 +329,10 @@ mod bad_input {
             &run_file("m1-aoa", "[scenario]\nsensing.ranging = \"toa_aoa\"\nselection.k = 1"),
             "channel.antennas",
         );
-        assert_rejected(&run_file("sel-x", "[scenario]\nselection.selector = \"random\""), "selection.selector");
+        assert_rejected(
+            &run_file("sel-x", "[scenario]\nselection.selector = \"random\""),
+            "selection.selector",
+        );
         let tdl = "[scenario]\nchannel.fading = \"tdl\"\n";
         assert_rejected(
             &run_file("ds-neg", &format!("{tdl}channel.delay_spread_ns = -30.0")),

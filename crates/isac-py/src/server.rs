@@ -10,8 +10,8 @@ use isac::deployment::Deployment;
 use isac::edge_server::{EdgeServer, Method, Session};
 use isac::estimation::WlsEstimator;
 use isac::geometry::Point;
-use isac::montecarlo::{PointSpec, trial_deployment};
 use isac::montecarlo::seeding::{Purpose, TrialRng, trial_rng};
+use isac::montecarlo::{PointSpec, trial_deployment};
 use isac::params::{Ranging, Scenario, SelectorKind};
 use isac::report::{AoaReport, RangeReport, RangeSource, SensingPlan, ToaReport};
 use isac::selection::{Candidates, selector};
@@ -196,7 +196,14 @@ impl Report {
             }),
             _ => None,
         };
-        RangeReport { ap: self.ap, range_m: self.range_m, samples: self.samples, floored: self.floored, toa, aoa }
+        RangeReport {
+            ap: self.ap,
+            range_m: self.range_m,
+            samples: self.samples,
+            floored: self.floored,
+            toa,
+            aoa,
+        }
     }
 }
 
@@ -394,7 +401,10 @@ impl PyEdgeServer {
             ));
         }
         if let Some((i, a)) = axes.iter().enumerate().find(|(_, a)| !a.is_finite()) {
-            return Err(errors::bad_input(py, &anyhow::anyhow!("invalid parameter `axes`: axis {i} = {a} is not finite")));
+            return Err(errors::bad_input(
+                py,
+                &anyhow::anyhow!("invalid parameter `axes`: axis {i} = {a} is not finite"),
+            ));
         }
         let mut t = table.clone();
         let n = aps.len() as i64;

@@ -98,12 +98,15 @@ mod tests {
     fn angular_information_is_the_curvature_of_the_phases() {
         // G(φ) = 2 Σ_m (∂θ_m/∂φ − mean)²: the Fisher information of φ per unit E/σ² with an
         // unknown complex gain, by finite differences of the steering phases
-        for (kind, m) in [(ArrayKind::Ula, 2u32), (ArrayKind::Ula, 8), (ArrayKind::Uca, 3), (ArrayKind::Uca, 16)] {
+        for (kind, m) in
+            [(ArrayKind::Ula, 2u32), (ArrayKind::Ula, 8), (ArrayKind::Uca, 3), (ArrayKind::Uca, 16)]
+        {
             let a = ArrayGeometry::new(kind, m);
             for phi in [0.3, 1.2, 2.0, 4.0] {
                 let h = 1e-6;
-                let d: Vec<f64> =
-                    (0..m as usize).map(|i| (a.phase(i, phi + h) - a.phase(i, phi - h)) / (2.0 * h)).collect();
+                let d: Vec<f64> = (0..m as usize)
+                    .map(|i| (a.phase(i, phi + h) - a.phase(i, phi - h)) / (2.0 * h))
+                    .collect();
                 let mean = d.iter().sum::<f64>() / f64::from(m);
                 let g: f64 = 2.0 * d.iter().map(|x| (x - mean).powi(2)).sum::<f64>();
                 let want = a.angular_information(phi);

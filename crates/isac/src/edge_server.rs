@@ -248,7 +248,8 @@ impl Outcome {
         for s in &self.steps[..used as usize] {
             diagnostics.add(&s.diagnostics);
         }
-        diagnostics.ambiguous_final = self.steps[..used as usize].last().map_or(0, |s| u32::from(s.ambiguous));
+        diagnostics.ambiguous_final =
+            self.steps[..used as usize].last().map_or(0, |s| u32::from(s.ambiguous));
         Outcome {
             estimate: self.steps.get(used.saturating_sub(1) as usize).map_or(self.estimate, |s| s.fused),
             iterations: used,
@@ -361,9 +362,16 @@ impl<'a> EdgeServer<'a> {
         let mut obs = Vec::with_capacity(reports.len());
         if self.weights.array.is_some() {
             let mut bearings = Vec::with_capacity(reports.len());
-            let chi2_scale = self.weights.observations_with_bearings(self.aps, reports, &mut obs, &mut bearings)?;
+            let chi2_scale =
+                self.weights.observations_with_bearings(self.aps, reports, &mut obs, &mut bearings)?;
             let start = self.estimator.params.start;
-            return self.estimator.solve(&Problem { obs: &obs, start, previous, bearings: &bearings, chi2_scale });
+            return self.estimator.solve(&Problem {
+                obs: &obs,
+                start,
+                previous,
+                bearings: &bearings,
+                chi2_scale,
+            });
         }
         self.weights.observations(self.aps, reports, &mut obs)?;
         self.estimator.estimate_observations(&obs, self.estimator.params.start, previous)
@@ -450,7 +458,8 @@ impl<'a> EdgeServer<'a> {
     fn random_subset<R: Rng>(&self, rng: &mut R, diag: &mut Diagnostics) -> Result<Vec<usize>> {
         // with angles any subset locates the target; without, it must not be collinear
         let spread = self.weights.array.is_none();
-        let (subset, attempts) = random_subset_attempts_with(self.aps, self.k, self.full_rank_tol, spread, rng)?;
+        let (subset, attempts) =
+            random_subset_attempts_with(self.aps, self.k, self.full_rank_tol, spread, rng)?;
         diag.collinear_redraws += attempts - 1;
         Ok(subset)
     }
@@ -613,7 +622,8 @@ impl Session<'_> {
         let (position, ambiguous) = match (est.alternative, run.previous) {
             (None, _) => (est.position(), false),
             (Some(alt), Some(prev)) if !run.previous_ambiguous => {
-                let nearer = if alt.distance(prev) < est.position().distance(prev) { alt } else { est.position() };
+                let nearer =
+                    if alt.distance(prev) < est.position().distance(prev) { alt } else { est.position() };
                 (nearer, false)
             }
             (Some(_), _) => (est.position(), true),

@@ -109,7 +109,10 @@ impl AoaReport {
     /// The candidate bearings: one, two for a mirror-ambiguous array, four near its endfire.
     pub fn candidates(&self) -> impl Iterator<Item = f64> + '_ {
         let base = std::iter::once(self.bearing_rad).chain(self.mirror_rad);
-        let turned = base.clone().filter(|_| self.endfire_alias).map(|b| crate::array::wrap_angle(b + std::f64::consts::PI));
+        let turned = base
+            .clone()
+            .filter(|_| self.endfire_alias)
+            .map(|b| crate::array::wrap_angle(b + std::f64::consts::PI));
         base.chain(turned)
     }
 }

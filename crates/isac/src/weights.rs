@@ -215,7 +215,11 @@ impl WeightModel {
     /// its candidates and the variance they are weighed by, the angle bound of
     /// [`crlb_angle`] at the echo power C/range⁴ with R = samples/M pilot REs per antenna and
     /// the reported angular information (rad²; capped at a uniform guess's π²/3).
-    pub fn report_bearing(&self, report: &RangeReport, range_m: f64) -> Result<(f64, Option<f64>, bool, f64)> {
+    pub fn report_bearing(
+        &self,
+        report: &RangeReport,
+        range_m: f64,
+    ) -> Result<(f64, Option<f64>, bool, f64)> {
         let Some(aoa) = report.aoa else {
             return Err(Error::InvalidReport(format!(
                 "subnetwork {}: sensing.ranging = \"{}\" needs an angle in the report",

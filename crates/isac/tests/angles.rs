@@ -55,11 +55,15 @@ fn angle_errors(s: &Scenario, d: f64, phi: f64, n: usize, seed: u64) -> (Vec<f64
             let (report, _) = sensor.measure_echo_at(0, look, 1, &mut r, &mut scratch).unwrap();
             let aoa = report.aoa.unwrap();
             // the candidate nearer the truth: a ULA's mirror is the fusion's business
-            aoa.candidates().map(|b| wrap_angle(b - look.bearing_rad)).min_by(|a, b| a.abs().total_cmp(&b.abs())).unwrap()
+            aoa.candidates()
+                .map(|b| wrap_angle(b - look.bearing_rad))
+                .min_by(|a, b| a.abs().total_cmp(&b.abs()))
+                .unwrap()
         })
         .collect();
     let res = s.frame.res_per_rb() as f64;
-    let bound = crlb_angle(&s.radio.link_budget(), d, res, coherence(&s.channel), array.angular_information(phi));
+    let bound =
+        crlb_angle(&s.radio.link_budget(), d, res, coherence(&s.channel), array.angular_information(phi));
     (errors, bound)
 }
 
@@ -119,7 +123,9 @@ mod aoa {
         abs.sort_by(f64::total_cmp);
         let flipped = abs.iter().filter(|&&x| x > PI / 2.0).count();
         let median_ratio = abs[n / 2] / (0.6745 * bound.sqrt());
-        println!("Rician UCA M = 4, φ = 1.2: median |error| / (0.6745 √CRLB) = {median_ratio:.3}, {flipped} of {n} beyond π/2");
+        println!(
+            "Rician UCA M = 4, φ = 1.2: median |error| / (0.6745 √CRLB) = {median_ratio:.3}, {flipped} of {n} beyond π/2"
+        );
         // in its threshold region: a sixth of the estimates across at φ + π, and even the bulk
         // (the median) above the bound
         assert!(flipped > n / 20 && median_ratio > 1.0 && median_ratio < 1.5, "{flipped}, {median_ratio}");
@@ -157,7 +163,11 @@ mod aoa {
         let mut r = rng(8);
         let uniform: Vec<f64> = (0..n).map(|_| PI * (2.0 * r.random::<f64>() - 1.0)).collect();
         let ks = ks_two_sample(e.clone(), uniform);
-        println!("Rayleigh UCA M = 8: RMS error {:.3} rad (uniform: π/√3 = {:.3}), KS = {ks:.4}", rms(&e), PI / 3f64.sqrt());
+        println!(
+            "Rayleigh UCA M = 8: RMS error {:.3} rad (uniform: π/√3 = {:.3}), KS = {ks:.4}",
+            rms(&e),
+            PI / 3f64.sqrt()
+        );
         assert!(ks < ks_two_sample_critical(n, n), "KS = {ks}");
         assert!((bound - PI * PI / 3.0).abs() < 1e-12, "the bound is capped at a uniform guess");
     }
@@ -299,7 +309,8 @@ mod selection {
         let mut r = rng(seed);
         let s = scenario(ranging, array, 8, FadingKind::Rician);
         let model = WeightModel::new(&s).unwrap();
-        let aps: Vec<Point> = (0..n).map(|_| Point::new(200.0 * r.random::<f64>(), 200.0 * r.random::<f64>())).collect();
+        let aps: Vec<Point> =
+            (0..n).map(|_| Point::new(200.0 * r.random::<f64>(), 200.0 * r.random::<f64>())).collect();
         let axes: Vec<f64> = (0..n).map(|_| TAU * r.random::<f64>()).collect();
         let estimate = Point::new(200.0 * r.random::<f64>(), 200.0 * r.random::<f64>());
         let mut c = Candidates::default();
@@ -374,7 +385,9 @@ mod selection {
                         } else {
                             let mut r = rng(seed);
                             let s = scenario(ranging, array, 1, FadingKind::Awgn);
-                            let aps: Vec<Point> = (0..40).map(|_| Point::new(200.0 * r.random::<f64>(), 200.0 * r.random::<f64>())).collect();
+                            let aps: Vec<Point> = (0..40)
+                                .map(|_| Point::new(200.0 * r.random::<f64>(), 200.0 * r.random::<f64>()))
+                                .collect();
                             let q = Point::new(200.0 * r.random::<f64>(), 200.0 * r.random::<f64>());
                             let mut c = Candidates::default();
                             WeightModel::new(&s).unwrap().candidates(&aps, q, 1, &mut c).unwrap();
@@ -400,4 +413,3 @@ mod selection {
         let _ = SelectorKind::Greedy;
     }
 }
-

@@ -51,10 +51,7 @@ impl Selector for Greedy {
         for _ in 0..k {
             // (criterion, −trace) of the best addition so far, smallest first
             let mut best: Option<(f64, f64, usize, SubsetScore)> = None;
-            for n in 0..c.len() {
-                if taken[n] {
-                    continue;
-                }
+            for (n, _) in taken.iter().enumerate().filter(|(_, t)| !**t) {
                 let next = score.push(c, &chosen, n);
                 let key = (next.criterion(tol), -next.trace);
                 let better = match &best {

@@ -251,7 +251,14 @@ fn select_with(c: &Candidates, k: usize, tol: f64, b: &mut Buffers) -> Result<Se
 
 /// The search of [`select_with`] in the order of the candidate weights `w` (w_n, or the traces
 /// w_n + wb_n with angles).
-fn search_with(c: &Candidates, k: usize, tol: f64, b: &mut Buffers, w: &[f64], len: &mut usize) -> Result<Selection> {
+fn search_with(
+    c: &Candidates,
+    k: usize,
+    tol: f64,
+    b: &mut Buffers,
+    w: &[f64],
+    len: &mut usize,
+) -> Result<Selection> {
     let n = c.len();
     loop {
         let len_now = *len;

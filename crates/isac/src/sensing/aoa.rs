@@ -96,7 +96,9 @@ impl AngleSearch {
                 let g = grid_size(2 * size);
                 let h = TAU / g as f64;
                 let steering = (0..g)
-                    .flat_map(|i| (0..size).map(move |m| Complex64::from_polar(1.0, array.phase(m, h * i as f64))))
+                    .flat_map(|i| {
+                        (0..size).map(move |m| Complex64::from_polar(1.0, array.phase(m, h * i as f64)))
+                    })
                     .collect();
                 (g, steering)
             }
@@ -189,7 +191,11 @@ pub fn estimate_angle_with(echo: &Echo, search: &AngleSearch, scratch: &mut AoaS
                     slopes.push(-kappa * sin);
                 }
                 let derivatives = Some((&thetas[..], &slopes[..]));
-                if direct { uca_direct(echo, phases, derivatives) } else { uca_covariance(cov, phases, derivatives) }
+                if direct {
+                    uca_direct(echo, phases, derivatives)
+                } else {
+                    uca_covariance(cov, phases, derivatives)
+                }
             });
             AngleEstimate { local_rad: best.0.rem_euclid(TAU), spectrum: best.1 }
         }
@@ -281,7 +287,11 @@ fn ula_spectrum(lags: &[Complex64], u: f64) -> (f64, f64, f64) {
 /// with the slopes θ'_m also Λ' and Λ'' (θ''_m = −θ_m for a circle):
 /// `Λ = Σ R_mm + 2 Re Σ_{m<m'} R_{mm'} e^{jΔ}` with Δ = θ_{m'} − θ_m, so
 /// `Λ' = −2 Σ Im(R e^{jΔ}) Δ'` and `Λ'' = 2 Σ [Im(R e^{jΔ}) Δ − Re(R e^{jΔ}) Δ'²]`.
-fn uca_covariance(cov: &[Complex64], phases: &[Complex64], slopes: Option<(&[f64], &[f64])>) -> (f64, f64, f64) {
+fn uca_covariance(
+    cov: &[Complex64],
+    phases: &[Complex64],
+    slopes: Option<(&[f64], &[f64])>,
+) -> (f64, f64, f64) {
     let size = phases.len();
     let (mut diagonal, mut value, mut slope, mut curvature) = (0.0, 0.0, 0.0, 0.0);
     for m in 0..size {
@@ -316,7 +326,8 @@ fn uca_covariance(cov: &[Complex64], phases: &[Complex64], slopes: Option<(&[f64
 fn uca_direct(echo: &Echo, phases: &[Complex64], slopes: Option<(&[f64], &[f64])>) -> (f64, f64, f64) {
     let (mut value, mut slope, mut curvature) = (0.0, 0.0, 0.0);
     for k in 0..echo.subcarriers {
-        let (mut b, mut b1, mut b2) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+        let (mut b, mut b1, mut b2) =
+            (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
         for (m, p) in phases.iter().enumerate() {
             let x = p.conj() * echo.y[m * echo.subcarriers + k];
             b += x;
@@ -338,7 +349,12 @@ fn uca_direct(echo: &Echo, phases: &[Complex64], slopes: Option<(&[f64], &[f64])
 /// `from + h·i`: the grid maxima within 3 dB of the largest (at most [`PEAK_CANDIDATES`]) are
 /// refined by [`newton_max`] between their neighbours. `f` gives (value, first, second
 /// derivative). Returns (argmax, max).
-fn refine_peaks(spectrum: &[f64], from: f64, h: f64, mut f: impl FnMut(f64) -> (f64, f64, f64)) -> (f64, f64) {
+fn refine_peaks(
+    spectrum: &[f64],
+    from: f64,
+    h: f64,
+    mut f: impl FnMut(f64) -> (f64, f64, f64),
+) -> (f64, f64) {
     let g = spectrum.len();
     let top = spectrum.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let mut peaks: Vec<(f64, usize)> = (0..g)
@@ -420,9 +436,16 @@ mod tests {
     #[test]
     fn noise_free_angles_are_exact() {
         let mut scratch = AoaScratch::default();
-        for (kind, m) in [(ArrayKind::Ula, 2u32), (ArrayKind::Ula, 8), (ArrayKind::Ula, 64), (ArrayKind::Uca, 3), (ArrayKind::Uca, 16), (ArrayKind::Uca, 64)] {
+        for (kind, m) in [
+            (ArrayKind::Ula, 2u32),
+            (ArrayKind::Ula, 8),
+            (ArrayKind::Ula, 64),
+            (ArrayKind::Uca, 3),
+            (ArrayKind::Uca, 16),
+            (ArrayKind::Uca, 64),
+        ] {
             let array = ArrayGeometry::new(kind, m);
-            for phi in [0.05, 0.7, 1.5707, 2.9, 3.3, 5.9] {
+            for phi in [0.05, 0.7, 1.5, 2.9, 3.3, 5.9] {
                 let est = estimate_angle(&echo(&array, phi, 12), &array, &mut scratch);
                 let want = match kind {
                     // a ULA sees cos φ: φ and 2π − φ are the same to it
@@ -458,7 +481,9 @@ mod tests {
                 let got = match kind {
                     ArrayKind::Ula => {
                         let lags: Vec<Complex64> = (0..size)
-                            .map(|l| (0..size - l).map(|a| scratch.covariance[upper(a, a + l, size)].conj()).sum())
+                            .map(|l| {
+                                (0..size - l).map(|a| scratch.covariance[upper(a, a + l, size)].conj()).sum()
+                            })
                             .collect();
                         ula_spectrum(&lags, phi.cos()).0
                     }

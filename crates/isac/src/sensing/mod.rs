@@ -443,8 +443,13 @@ impl<R: Rng> RangeSource for SimulatedWorld<'_, R> {
             for &n in &plan.subset {
                 let dep = self.deployment;
                 let look = Look { range_m: dep.range(n), bearing_rad: dep.bearing(n), axis_rad: dep.axis(n) };
-                let (report, ev) =
-                    self.sensor.measure_echo_at(n, look, plan.rbs_per_ap, &mut self.rng, &mut self.scratch)?;
+                let (report, ev) = self.sensor.measure_echo_at(
+                    n,
+                    look,
+                    plan.rbs_per_ap,
+                    &mut self.rng,
+                    &mut self.scratch,
+                )?;
                 events.toa_outliers += u32::from(ev.toa_outlier);
                 out.push(report);
             }
@@ -686,6 +691,40 @@ mod tests {
             let b: Vec<f64> = (0..n).map(|_| exact.measure(0, d, 168, &mut rng).range_m).collect();
             let ks = ks_two_sample(a, b);
             assert!(ks < critical, "{fading:?} M={m} {pilots:?} L={l}: KS = {ks} >= {critical}");
+        }
+    }
+
+    #[test]
+    fn steering_changes_no_law_of_the_range_statistics() {
+        // the coherent steering (angles measured) against independent antennas (range-only
+        // rangings): the RSS range and the ToA range of the same echo agree in distribution,
+        // Rician M = 4 (one common specular phase + e^{jθ_m}) and AWGN M = 4
+        let n = 3000;
+        let critical = ks_two_sample_critical(n, n);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(12);
+        let mut scratch = EchoScratch::default();
+        for fading in [FadingKind::Rician, FadingKind::Awgn] {
+            let plain = toa_sensor(fading, 4, PilotKind::Comb, 1, Sampler::Exact);
+            let mut s = Scenario::default();
+            s.channel.fading = fading;
+            s.channel.antennas = 4;
+            s.sensing.ranging = Ranging::ToaAoa;
+            s.sensing.pilots = PilotKind::Comb;
+            let steered = Sensor::new(&s);
+            let look = Look { range_m: 150.0, bearing_rad: 1.1, axis_rad: 0.2 };
+            let mut draw = |sensor: &Sensor| {
+                let (r, _) = sensor.measure_echo_at(0, look, 1, &mut rng, &mut scratch).unwrap();
+                (r.range_m, r.toa.unwrap().range_m)
+            };
+            let a: Vec<(f64, f64)> = (0..n).map(|_| draw(&plain)).collect();
+            let b: Vec<(f64, f64)> = (0..n).map(|_| draw(&steered)).collect();
+            for (what, pick) in [("RSS", 0), ("ToA", 1)] {
+                let get = |v: &[(f64, f64)]| {
+                    v.iter().map(|x| if pick == 0 { x.0 } else { x.1 }).collect::<Vec<_>>()
+                };
+                let ks = ks_two_sample(get(&a), get(&b));
+                assert!(ks < critical, "{fading:?} {what}: KS = {ks} >= {critical}");
+            }
         }
     }
 
