@@ -110,6 +110,28 @@ mod reproduce {
             assert_eq!(rows, expected, "{stem}.csv");
             assert!(read(dir, &format!("{stem}.svg")).contains("10 cm target"), "{stem}.svg");
         }
+        // the angles (3 channels × 3 K) and the selection baselines (3 channels)
+        for fading in ["awgn", "rician", "rayleigh"] {
+            for k in 1..=3 {
+                let stem = format!("beyond_aoa_{fading}_k{k}");
+                let csv = read(dir, &format!("{stem}.csv"));
+                assert_eq!(
+                    csv,
+                    read(&dirs[1], &format!("{stem}.csv")),
+                    "{stem}.csv: threads changed a number"
+                );
+                let header = csv.lines().next().unwrap();
+                assert!(
+                    header.ends_with(",toa_outliers,ambiguous_final,ambiguous_estimates"),
+                    "{stem}.csv: {header}"
+                );
+                assert_eq!(csv.lines().count() - 1, 5 * 5, "{stem}.csv: M × series");
+            }
+            let stem = format!("beyond_select_{fading}");
+            let csv = read(dir, &format!("{stem}.csv"));
+            assert_eq!(csv, read(&dirs[1], &format!("{stem}.csv")), "{stem}.csv: threads changed a number");
+            assert_eq!(csv.lines().count() - 1, 3 * 3 * 10, "{stem}.csv: series × selector × J_max");
+        }
         let sidecar: serde_json::Value = serde_json::from_str(&read(dir, "beyond_m_awgn.json")).unwrap();
         let pilots = &sidecar["points"][0]["pilots"][0];
         assert_eq!(pilots["subcarriers"], 12, "{pilots}");
@@ -119,6 +141,10 @@ mod reproduce {
             "### Reaching 10 cm under multipath",
             "fuse all** against",
             "| Rayleigh | ToA comb (L = 1) |",
+            "### Reaching 10 cm with angles",
+            "| Rician | ToA + AoA UCA | K = 1 |",
+            "**greedy** against **branch_and_bound**",
+            "**nearest** against **branch_and_bound** (`iterations_mean`)",
         ] {
             assert!(report.contains(needle), "report.md lacks `{needle}`");
         }
