@@ -17,7 +17,7 @@
 use super::lockstep::Settings;
 use super::{
     BearingObservation, Best, Estimate, Linearisation, MIN_JACOBIAN_RANGE_M, Observation, Problem, Run,
-    StopReason, WlsEstimator, linearised_ls,
+    WlsEstimator, linearised_ls,
 };
 use crate::array::wrap_angle;
 use crate::error::{Error, Result};
@@ -68,48 +68,9 @@ pub fn wls_cost_with_bearings(obs: &[Observation], bearings: &[BearingObservatio
 }
 
 /// One Gauss-Newton run from `start` (projected), with the line search and the stopping rules
-/// of the range-only runs.
+/// of the range-only runs (the same loop, [`super::lockstep::reference::run_with`]).
 fn run(s: &Settings, obs: &[Observation], bearings: &[BearingObservation], start: Point) -> Run {
-    let mut q = start;
-    let mut here = linearise(obs, bearings, q);
-    let mut iterations = 0;
-    let end = |q: Point, here: &Linearisation, stop, iterations| Run {
-        position: s.project_point(q),
-        cost: here.cost,
-        stop,
-        iterations,
-    };
-    loop {
-        if iterations >= s.max_iterations {
-            return end(q, &here, StopReason::MaxIterations, iterations);
-        }
-        iterations += 1;
-        let Some(step) = here.step(s.singular_rel_tol) else {
-            return end(q, &here, StopReason::Singular, iterations);
-        };
-        let mut scale = 1.0;
-        loop {
-            let candidate = s.project_point(q + step * scale);
-            let escaped = !s.clip && candidate.distance(s.centre) > s.escape_radius;
-            if !candidate.is_finite() || escaped {
-                return end(q, &here, StopReason::Escaped, iterations);
-            }
-            let lin = linearise(obs, bearings, candidate);
-            if s.line_search && lin.cost > here.cost {
-                scale *= 0.5;
-                if scale < s.min_scale {
-                    return end(q, &here, StopReason::Converged, iterations);
-                }
-                continue;
-            }
-            let moved = candidate.distance(q);
-            (q, here) = (candidate, lin);
-            if moved <= s.tolerance {
-                return end(q, &here, StopReason::Converged, iterations);
-            }
-            break;
-        }
-    }
+    super::lockstep::reference::run_with(s, start, |q| linearise(obs, bearings, q))
 }
 
 /// The starts of a problem with bearings: those of the range-only problem (the linearised LS

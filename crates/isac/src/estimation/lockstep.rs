@@ -674,11 +674,16 @@ pub(super) mod reference {
 
     /// Gauss-Newton from `start` (already projected when clipping is on).
     pub fn run(s: &Settings, obs: &[Observation], start: Point) -> Run {
-        let linearise = |q| {
+        run_with(s, start, |q| {
             #[cfg(test)]
             super::tests::count(|c| c.evaluations += 1);
             Linearisation::at(obs, q)
-        };
+        })
+    }
+
+    /// The run of [`run`] for any cost and its normal equations, `linearise(q)` (the
+    /// range-and-bearing WLS uses it with bearings, `super::super::bearing`).
+    pub fn run_with(s: &Settings, start: Point, linearise: impl Fn(Point) -> Linearisation) -> Run {
         let mut q = start;
         let mut here = linearise(q);
         let mut iterations = 0;
