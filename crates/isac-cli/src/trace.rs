@@ -212,17 +212,20 @@ pub fn trace(
         bail!("the run recorded no iteration");
     }
     let link = p.scenario.radio.link_budget();
+    // the iteration's estimate as the edge server concluded it (with angles an ambiguous WLS
+    // solution may have been resolved by the previous estimate: `Step::estimate`)
     let its: Vec<Drawn> = outcome
         .trace
         .iter()
-        .map(|it| Drawn {
+        .zip(&outcome.steps)
+        .map(|(it, step)| Drawn {
             subset: it.plan.subset.clone(),
             rings: it
                 .reports
                 .iter()
                 .map(|r| (r.ap, d.aps[r.ap], r.range_m, crlb_range_paper(&link, r.range_m, r.samples).sqrt()))
                 .collect(),
-            estimate: it.estimate.position(),
+            estimate: step.estimate,
         })
         .collect();
     let m = &exp.methods[mi];
@@ -266,9 +269,10 @@ pub fn trace(
     let doc = json!({
         "seed": seed, "trial": trial, "method": m, "scenario": s,
         "aps": d.aps, "target": d.target,
-        "iterations": outcome.trace.iter().map(|it| json!({
+        "iterations": outcome.trace.iter().zip(&outcome.steps).map(|(it, step)| json!({
             "subset": it.plan.subset, "rbs_per_ap": it.plan.rbs_per_ap, "reports": it.reports,
-            "estimate": it.estimate.position(), "error_m": it.estimate.position().distance(d.target),
+            "estimate": step.estimate, "error_m": step.estimate.distance(d.target),
+            "ambiguous": step.ambiguous, "alternative": it.estimate.alternative,
             "next_subset": it.selection.as_ref().map(|s| &s.subset),
         })).collect::<Vec<_>>(),
         "final_estimate": outcome.estimate, "final_error_m": outcome.estimate.distance(d.target),

@@ -776,7 +776,8 @@ impl PySession {
     /// plans the next occasion; returns the step.
     fn submit(&mut self, py: Python<'_>, reports: &Bound<'_, PyAny>) -> PyResult<Step> {
         let given: Vec<RangeReport> = self::reports(py, reports)?.iter().map(Report::to_lib).collect();
-        if self.cell.borrow_owner().parts.weights.ranging == Ranging::Rss
+        let ranging = self.cell.borrow_owner().parts.weights.ranging;
+        if !ranging.uses_toa()
             && let Some(r) = given.iter().find(|r| r.toa.is_some())
         {
             // the RSS server would fuse only range_m: say so rather than drop the ToA range
@@ -784,9 +785,24 @@ impl PySession {
                 py,
                 &isac::Error::InvalidReport(format!(
                     "subnetwork {}: the report has a ToA range, but this edge server fuses RSS ranges \
-                     (sensing.ranging = \"rss\"): make it with scenario={{\"sensing\": {{\"ranging\": \"toa\"}}}} \
-                     (or \"hybrid\")",
-                    r.ap
+                     (sensing.ranging = \"{}\"): make it with scenario={{\"sensing\": {{\"ranging\": \"toa\"}}}} \
+                     (or \"hybrid\", \"toa_aoa\")",
+                    r.ap,
+                    ranging.name()
+                )),
+            ));
+        }
+        if !ranging.uses_aoa()
+            && let Some(r) = given.iter().find(|r| r.aoa.is_some())
+        {
+            // likewise a bearing that a range-only server would drop
+            return Err(errors::from_library(
+                py,
+                &isac::Error::InvalidReport(format!(
+                    "subnetwork {}: the report has a bearing, but this edge server fuses ranges only \
+                     (sensing.ranging = \"{}\"): make it with sensing.ranging = \"rss_aoa\" or \"toa_aoa\"",
+                    r.ap,
+                    ranging.name()
                 )),
             ));
         }

@@ -31,10 +31,18 @@ TOA_AOA_ULA = {
 }
 
 
+RSS_AOA_ULA_K1 = {
+    "sensing": {"ranging": "rss_aoa"},
+    "channel": {"antennas": 8},
+    "selection": {"k": 1},
+    "frame": {"j_max": 6},
+}
+
+
 @pytest.mark.parametrize(
     "scenario",
-    [None, TOA_RAYLEIGH, TOA_AOA_ULA],
-    ids=["paper", "toa-comb-rayleigh", "toa-aoa-ula-k2"],
+    [None, TOA_RAYLEIGH, TOA_AOA_ULA, RSS_AOA_ULA_K1],
+    ids=["paper", "toa-comb-rayleigh", "toa-aoa-ula-k2", "rss-aoa-ula-k1"],
 )
 def test_a_session_driven_by_world_is_the_cli_trace_of_the_same_trial(
     cli: Path, tmp_path: Path, scenario: Optional[Dict[str, Any]]
@@ -78,6 +86,7 @@ def test_a_session_driven_by_world_is_the_cli_trace_of_the_same_trial(
         ]
         step = session.submit(reports)
         assert step.estimate == (it["estimate"]["x"], it["estimate"]["y"])
+        assert step.ambiguous == it["ambiguous"]
     assert session.plan is None and session.done
     assert session.estimate == (trace["final_estimate"]["x"], trace["final_estimate"]["y"])
     assert session.converged_at == trace["converged_at"]
@@ -98,6 +107,12 @@ def test_angles_need_their_arrays_and_flag_the_mirror() -> None:
         flagged += step.ambiguous
     assert 0 < flagged < 20
     assert isac.World(None).axes == []
+    # a bearing sent to a range-only edge server is an error, not silently dropped
+    ranges_only = isac.EdgeServer([(0.0, 0.0), (100.0, 0.0), (0.0, 100.0)], k=3).session("proposed", seed=1)
+    plan = ranges_only.plan
+    assert plan is not None
+    with pytest.raises(isac.InvalidReportError, match="bearing"):
+        ranges_only.submit([isac.Report(ap, 50.0, 168, bearing_rad=0.3, angular_information=10.0) for ap in plan.subset])
     with pytest.raises(isac.InvalidParameterError, match="axes"):
         isac.EdgeServer([(0.0, 0.0), (1.0, 5.0), (7.0, 2.0)], scenario=scenario, axes=[0.0])
     with pytest.raises(isac.InvalidParameterError, match="channel.antennas"):
