@@ -12,7 +12,7 @@ use isac::estimation::WlsEstimator;
 use isac::geometry::Point;
 use isac::montecarlo::seeding::{Purpose, TrialRng, trial_rng};
 use isac::montecarlo::{PointSpec, trial_deployment};
-use isac::params::{Ranging, Scenario, SelectorKind};
+use isac::params::{Scenario, SelectorKind};
 use isac::report::{AoaReport, RangeReport, RangeSource, SensingPlan, ToaReport};
 use isac::selection::{Candidates, selector};
 use isac::sensing::{Sensor, SimulatedWorld};
