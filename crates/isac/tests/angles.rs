@@ -93,7 +93,7 @@ mod aoa {
                 // (not along a diagonal of the 4-element UCA: there φ and φ + π are the same to it,
                 // see `uca4_is_ambiguous_along_its_diagonals`)
                 for (i, phi) in [1.2f64, 2.0].into_iter().enumerate() {
-                    // AWGN at 100 m: 32 dB of SNR per antenna over the RB; Rician at 30 m, where
+                    // AWGN at 100 m: 34 dB of SNR per antenna over the RB; Rician at 30 m, where
                     // the diffuse part (its floor) dominates the noise
                     let d = if fading == FadingKind::Awgn { 100.0 } else { 30.0 };
                     let s = scenario(Ranging::RssAoa, array, m, fading);
