@@ -130,7 +130,7 @@ mod reproduce {
             let stem = format!("beyond_select_{fading}");
             let csv = read(dir, &format!("{stem}.csv"));
             assert_eq!(csv, read(&dirs[1], &format!("{stem}.csv")), "{stem}.csv: threads changed a number");
-            assert_eq!(csv.lines().count() - 1, 3 * 3 * 10, "{stem}.csv: series × selector × J_max");
+            assert_eq!(csv.lines().count() - 1, 5 * 3 * 10, "{stem}.csv: series × selector × J_max");
         }
         let sidecar: serde_json::Value = serde_json::from_str(&read(dir, "beyond_m_awgn.json")).unwrap();
         let pilots = &sidecar["points"][0]["pilots"][0];
