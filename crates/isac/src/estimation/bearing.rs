@@ -1,6 +1,7 @@
 //! P2 with bearings (BEYOND.md §6): weighted least squares over range residuals and wrapped
 //! bearing residuals, by the same projected, line-searched Gauss-Newton from the same
-//! multi-start set, plus the polar points of each AP's own range and bearing.
+//! multi-start set (`WlsEstimator::push_starts`), plus the polar points of each AP's own range
+//! and bearing after the grid ([`polar_starts`]).
 //!
 //! The cost is `Σ_n w_n (‖q − s_n‖ − d̂_n)² + Σ_n wb_n e_n(q)²` with
 //! `e_n = wrap(θ̂_n − ∠(q − s_n))` in (−π, π], taken for whichever of a linear array's two
@@ -17,12 +18,11 @@
 use super::lockstep::Settings;
 use super::{
     BearingObservation, Best, Estimate, Linearisation, MIN_JACOBIAN_RANGE_M, Observation, Problem, Run,
-    WlsEstimator, linearised_ls,
+    WlsEstimator,
 };
 use crate::array::wrap_angle;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::geometry::Point;
-use crate::params::StartKind;
 use std::f64::consts::PI;
 
 /// The bearing residual of observation `b` at `q`: the candidate nearest to ∠(q − s).
@@ -73,52 +73,24 @@ fn run(s: &Settings, obs: &[Observation], bearings: &[BearingObservation], start
     super::lockstep::reference::run_with(s, start, |q| linearise(obs, bearings, q))
 }
 
-/// The starts of a problem with bearings: those of the range-only problem (the linearised LS
-/// solution when there are two ranges or more, the previous estimate, the centroid of the
-/// anchors, the grid), then for every bearing with a range from the same anchor the polar
-/// point(s) `s + d̂ (cos θ̂, sin θ̂)` of each candidate.
-fn starts(e: &WlsEstimator, problem: &Problem, out: &mut Vec<Point>) {
-    let anchors = problem.obs.iter().map(|o| o.anchor).chain(problem.bearings.iter().map(|b| b.anchor));
-    let centroid = Point::centroid(anchors).unwrap_or(e.area.centre());
-    let polar = |out: &mut Vec<Point>| {
-        for b in problem.bearings {
-            if let Some(o) = problem.obs.iter().find(|o| o.anchor == b.anchor) {
-                let base = std::iter::once(b.bearing).chain(b.mirror);
-                let turned = base.clone().filter(|_| b.turned).map(|t| t + PI);
-                for t in base.chain(turned) {
-                    out.push(b.anchor + Point::new(t.cos(), t.sin()) * o.range);
-                }
-            }
-        }
-    };
-    match (problem.start, problem.previous) {
-        (StartKind::AreaCentre, _) => out.push(e.area.centre()),
-        (StartKind::Centroid, _) => out.push(centroid),
-        (StartKind::LinearLs, _) => out.push(linearised_ls(problem.obs).unwrap_or(centroid)),
-        (StartKind::Previous, Some(p)) => out.push(p),
-        (StartKind::MultiStart | StartKind::Previous, previous) => {
-            out.extend(linearised_ls(problem.obs));
-            out.extend(previous);
-            out.push(centroid);
-            out.extend(e.area.grid(e.params.grid));
-            polar(out);
-        }
-    }
+/// The polar points `s + d̂ (cos θ, sin θ)` of every bearing candidate whose anchor also
+/// reports a range: the last starts of a multi-start problem with bearings
+/// (`WlsEstimator::push_starts`).
+pub(super) fn polar_starts<'p>(problem: &'p Problem) -> impl Iterator<Item = Point> + 'p {
+    problem.bearings.iter().flat_map(move |b| {
+        let range = problem.obs.iter().find(|o| o.anchor == b.anchor).map(|o| o.range);
+        let base = std::iter::once(b.bearing).chain(b.mirror);
+        let turned = base.clone().filter(|_| b.turned).map(|t| t + PI);
+        base.chain(turned).filter_map(move |t| range.map(|d| b.anchor + Point::new(t.cos(), t.sin()) * d))
+    })
 }
 
 /// Solves a P2 problem with bearings (module docs).
 pub(super) fn solve(e: &WlsEstimator, s: &Settings, problem: &Problem) -> Result<Estimate> {
     let (obs, bearings) = (problem.obs, problem.bearings);
-    if obs.len() + bearings.len() < 2 {
-        return Err(Error::InvalidReport(format!(
-            "{} range and {} bearing report(s): at least 2 measurements are needed for a position",
-            obs.len(),
-            bearings.len()
-        )));
-    }
     let mut points = Vec::with_capacity(8 + (e.params.grid as usize).pow(2));
-    starts(e, problem, &mut points);
-    let runs: Vec<Run> = points.iter().map(|&p| run(s, obs, bearings, s.project_point(p))).collect();
+    e.push_starts(s, problem, &mut points)?;
+    let runs: Vec<Run> = points.iter().map(|&p| run(s, obs, bearings, p)).collect();
     let mut best = Best::default();
     for r in &runs {
         best.offer(*r);

@@ -232,26 +232,28 @@ impl WlsEstimator {
             .iter()
             .map(|p| {
                 let from = all_starts.len();
-                if p.bearings.is_empty() {
-                    self.push_starts(&s, p, &mut all_starts)?;
-                }
+                self.push_starts(&s, p, &mut all_starts)?;
                 Ok(from..all_starts.len())
             })
             .collect();
-        // a problem without starts has no estimate, as in `solve`
-        let mut estimates: Vec<Result<Estimate>> =
-            spans.iter().map(|span| span.as_ref().map_err(Clone::clone).and_then(|_| best_of([]))).collect();
+        // a problem without starts has no estimate, as in `solve`; problems with bearings are
+        // solved one by one (their runs are not the lock-step ones)
+        let mut estimates: Vec<Result<Estimate>> = spans
+            .iter()
+            .zip(problems)
+            .map(|(span, p)| match span {
+                Err(e) => Err(e.clone()),
+                Ok(_) if !p.bearings.is_empty() => self.solve(p),
+                Ok(_) => best_of([]),
+            })
+            .collect();
         // one lock-step batch per number of observations
-        let mut solvable: Vec<(usize, Range<usize>)> =
-            spans.iter().enumerate().filter_map(|(i, span)| Some((i, span.as_ref().ok()?.clone()))).collect();
-        // problems with bearings are solved one by one (their runs are not the lock-step ones)
-        solvable.retain(|(i, _)| {
-            if problems[*i].bearings.is_empty() {
-                return true;
-            }
-            estimates[*i] = self.solve(&problems[*i]);
-            false
-        });
+        let mut solvable: Vec<(usize, Range<usize>)> = spans
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| problems[*i].bearings.is_empty())
+            .filter_map(|(i, span)| Some((i, span.as_ref().ok()?.clone())))
+            .collect();
         solvable.sort_by_key(|(i, _)| problems[*i].obs.len());
         let (mut solves, mut runs) = (Vec::new(), Vec::new());
         for group in solvable.chunk_by(|(a, _), (b, _)| problems[*a].obs.len() == problems[*b].obs.len()) {
@@ -280,15 +282,27 @@ impl WlsEstimator {
 
     /// Appends the Gauss-Newton starts of a problem to `starts`, in the order of MODEL.md and
     /// projected as `s` projects.
+    ///
+    /// With bearings (module `bearing`) two measurements of any kind suffice, the centroid is
+    /// that of every anchor, and the multi-start set ends with the polar points
+    /// `s + d̂ (cos θ, sin θ)` of each bearing candidate whose anchor also reports a range.
     fn push_starts(&self, s: &lockstep::Settings, problem: &Problem, starts: &mut Vec<Point>) -> Result<()> {
-        let Problem { obs, start, previous, .. } = *problem;
-        if obs.len() < 2 {
+        let Problem { obs, start, previous, bearings, .. } = *problem;
+        if bearings.is_empty() && obs.len() < 2 {
             return Err(Error::InvalidReport(format!(
                 "{} range report(s): at least 2 are needed for a position (3 for a unique one)",
                 obs.len()
             )));
         }
-        let centroid = Point::centroid(obs.iter().map(|o| o.anchor)).unwrap_or(self.area.centre());
+        if obs.len() + bearings.len() < 2 {
+            return Err(Error::InvalidReport(format!(
+                "{} range and {} bearing report(s): at least 2 measurements are needed for a position",
+                obs.len(),
+                bearings.len()
+            )));
+        }
+        let anchors = obs.iter().map(|o| o.anchor).chain(bearings.iter().map(|b| b.anchor));
+        let centroid = Point::centroid(anchors).unwrap_or(self.area.centre());
         let from = starts.len();
         match (start, previous) {
             (StartKind::AreaCentre, _) => starts.push(self.area.centre()),
@@ -300,6 +314,7 @@ impl WlsEstimator {
                 starts.extend(previous);
                 starts.push(centroid);
                 starts.extend(self.area.grid(self.params.grid));
+                starts.extend(bearing::polar_starts(problem));
             }
         }
         for q in &mut starts[from..] {
