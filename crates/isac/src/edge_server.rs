@@ -359,22 +359,10 @@ impl<'a> EdgeServer<'a> {
 
     /// P2 for a set of reports (with their bearings when the weight model measures angles).
     pub fn localize(&self, reports: &[RangeReport], previous: Option<Point>) -> Result<Estimate> {
-        let mut obs = Vec::with_capacity(reports.len());
-        if self.weights.array.is_some() {
-            let mut bearings = Vec::with_capacity(reports.len());
-            let chi2_scale =
-                self.weights.observations_with_bearings(self.aps, reports, &mut obs, &mut bearings)?;
-            let start = self.estimator.params.start;
-            return self.estimator.solve(&Problem {
-                obs: &obs,
-                start,
-                previous,
-                bearings: &bearings,
-                chi2_scale,
-            });
-        }
-        self.weights.observations(self.aps, reports, &mut obs)?;
-        self.estimator.estimate_observations(&obs, self.estimator.params.start, previous)
+        let (mut obs, mut bearings) = (Vec::with_capacity(reports.len()), Vec::new());
+        let chi2_scale = self.weights.fill_observations(self.aps, reports, &mut obs, &mut bearings)?;
+        let start = self.estimator.params.start;
+        self.estimator.solve(&Problem { obs: &obs, start, previous, bearings: &bearings, chi2_scale })
     }
 
     /// Runs `method` with budget `j_max` against `world`; `rng` draws the random subsets.
@@ -585,17 +573,13 @@ impl Session<'_> {
                 &scratch.all_reports
             }
         };
-        let weights = &self.server.weights;
-        if weights.array.is_some() {
-            scratch.chi2_scale = weights.observations_with_bearings(
-                self.server.aps,
-                fused,
-                &mut scratch.observations,
-                &mut scratch.bearings,
-            )?;
-            return Ok(());
-        }
-        weights.observations(self.server.aps, fused, &mut scratch.observations)
+        scratch.chi2_scale = self.server.weights.fill_observations(
+            self.server.aps,
+            fused,
+            &mut scratch.observations,
+            &mut scratch.bearings,
+        )?;
+        Ok(())
     }
 
     /// Takes the estimate of the problem that [`Session::observe`] returned: records the

@@ -211,15 +211,16 @@ impl WeightModel {
         }
     }
 
-    /// The bearing P2 uses from `report` at the range `range_m` the edge server takes for it:
-    /// its candidates and the variance they are weighed by, the angle bound of
-    /// [`crlb_angle`] at the echo power C/range⁴ with R = samples/M pilot REs per antenna and
-    /// the reported angular information (rad²; capped at a uniform guess's π²/3).
+    /// The bearing observation P2 uses from `report` of the AP at `anchor`, at the range
+    /// `range_m` the edge server takes for it: its candidates and their weight 1/var, the angle
+    /// bound of [`crlb_angle`] at the echo power C/range⁴ with R = samples/M pilot REs per
+    /// antenna and the reported angular information (capped at a uniform guess's π²/3).
     pub fn report_bearing(
         &self,
         report: &RangeReport,
+        anchor: Point,
         range_m: f64,
-    ) -> Result<(f64, Option<f64>, bool, f64)> {
+    ) -> Result<BearingObservation> {
         let Some(aoa) = report.aoa else {
             return Err(Error::InvalidReport(format!(
                 "subnetwork {}: sensing.ranging = \"{}\" needs an angle in the report",
@@ -236,13 +237,37 @@ impl WeightModel {
         }
         let res = report.samples as f64 / f64::from(self.antennas.max(1));
         let var = crlb_angle(&self.link, range_m, res, self.coherence, aoa.angular_information);
-        Ok((aoa.bearing_rad, aoa.mirror_rad, aoa.endfire_alias, var))
+        Ok(BearingObservation {
+            anchor,
+            bearing: aoa.bearing_rad,
+            mirror: aoa.mirror_rad,
+            turned: aoa.endfire_alias,
+            weight: 1.0 / var,
+        })
+    }
+
+    /// The weighted observations of P2 from `reports`: the ranges, and with angles the
+    /// bearings (else `bearings` is left empty). Returns the factor that turns the relative WLS
+    /// cost into χ² (the largest absolute weight; 1 without angles, where it is not used).
+    pub fn fill_observations(
+        &self,
+        aps: &[Point],
+        reports: &[RangeReport],
+        out: &mut Vec<Observation>,
+        bearings: &mut Vec<BearingObservation>,
+    ) -> Result<f64> {
+        if self.array.is_some() {
+            return self.observations_with_bearings(aps, reports, out, bearings);
+        }
+        bearings.clear();
+        self.observations(aps, reports, out)?;
+        Ok(1.0)
     }
 
     /// The weighted range and bearing observations of P2 from `reports` (angles measured):
     /// weights 1/variance, all divided by the largest, which is returned (the factor that turns
     /// the relative WLS cost into χ²).
-    pub fn observations_with_bearings(
+    fn observations_with_bearings(
         &self,
         aps: &[Point],
         reports: &[RangeReport],
@@ -255,8 +280,7 @@ impl WeightModel {
             let anchor = WlsEstimator::check_report(aps, r)?;
             let (range, variance) = self.report_range(r)?;
             out.push(Observation { anchor, range, weight: 1.0 / variance });
-            let (bearing, mirror, turned, var) = self.report_bearing(r, range)?;
-            bearings.push(BearingObservation { anchor, bearing, mirror, turned, weight: 1.0 / var });
+            bearings.push(self.report_bearing(r, anchor, range)?);
         }
         let max = out.iter().map(|o| o.weight).chain(bearings.iter().map(|b| b.weight)).fold(0.0, f64::max);
         let bad = |w: f64| !(w.is_finite() && w > 0.0);
