@@ -466,7 +466,7 @@ impl<'a> PointRunner<'a> {
         // the layout was validated for every occasion of the point
         let Ok(layout) = PilotLayout::of(&self.spec.scenario, rbs) else { return 0.0 };
         let beta = layout.rms_bandwidth_hz();
-        if let Some(array) = &self.sensor.array {
+        if let Some(array) = self.sensor.array() {
             // ranges and bearings: the angle bound of the channel's coherent part
             let coherence = self.weights.coherence;
             let res = samples as f64 / f64::from(self.sensor.antennas);

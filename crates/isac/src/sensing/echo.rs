@@ -159,15 +159,12 @@ impl Echo {
         match channel {
             EchoChannel::Flat(fading) => {
                 let alpha = match (steer, *fading) {
-                    (None, _) => {
+                    // no steering, or no coherent part to steer: the antenna's own draw
+                    (None, _) | (Some(_), Fading::Rayleigh) => {
                         let a = fading.sample(rng);
                         Complex64::new(a.re, a.im)
                     }
                     (Some(e), Fading::Awgn) => e,
-                    (Some(_), Fading::Rayleigh) => {
-                        let z = complex_gaussian(1.0, rng);
-                        Complex64::new(z.re, z.im)
-                    }
                     (Some(e), Fading::Rician { k_factor }) => {
                         if m == 0 {
                             self.specular_phases.push(TAU * rng.random::<f64>());

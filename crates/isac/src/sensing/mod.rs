@@ -86,11 +86,10 @@ pub struct Sensor {
     pub first_path_threshold_db: f64,
     /// Grid points of the delay search per pilot subcarrier (at least).
     pub toa_oversampling: u32,
-    /// The array, when the ranging measures angles (BEYOND.md §6): its steering phases enter
-    /// the echo only then (the range-only statistics do not depend on per-antenna phases, so
-    /// leaving them out changes no law and keeps those rangings' draws as they were).
-    pub array: Option<ArrayGeometry>,
-    /// The angle search of the array, prepared once.
+    /// The angle search of the APs' array (its geometry and grid, prepared once), when the
+    /// ranging measures angles (BEYOND.md §6): the steering phases enter the echo only then
+    /// (the range-only statistics do not depend on per-antenna phases, so leaving them out
+    /// changes no law and keeps those rangings' draws as they were).
     angle_search: Option<Arc<aoa::AngleSearch>>,
     /// Tables and FFT plans of the layouts used so far, by RBs per AP.
     layouts: LayoutCache,
@@ -183,7 +182,6 @@ impl Sensor {
             toa_estimator: s.sensing.toa_estimator,
             first_path_threshold_db: s.sensing.first_path_threshold_db,
             toa_oversampling: s.sensing.toa_oversampling,
-            array,
             angle_search: array.map(|a| Arc::new(aoa::AngleSearch::new(a))),
             layouts: LayoutCache::default(),
         }
@@ -193,7 +191,12 @@ impl Sensor {
     /// hybrid ranging, or a frequency-selective channel. Otherwise RSS is drawn exactly with
     /// O(1) work per AP ([`Sensor::measure`]).
     pub fn uses_echo(&self) -> bool {
-        self.ranging.uses_toa() || self.array.is_some() || matches!(self.echo_channel, EchoChannel::Tdl(_))
+        self.ranging.uses_toa() || self.array().is_some() || matches!(self.echo_channel, EchoChannel::Tdl(_))
+    }
+
+    /// The APs' array, when the ranging measures angles.
+    pub fn array(&self) -> Option<&ArrayGeometry> {
+        self.angle_search.as_ref().map(|search| &search.array)
     }
 
     /// The pilot layout of an AP with `rbs` RBs.
@@ -253,7 +256,7 @@ impl Sensor {
         let layout = &prepared.tables.layout;
         let d = look.range_m.max(MIN_SENSING_RANGE_M);
         let local = look.bearing_rad - look.axis_rad;
-        match &self.array {
+        match self.array() {
             Some(array) => scratch.echo.steer((0..array.elements as usize).map(|m| array.phase(m, local))),
             None => scratch.echo.unsteer(),
         }
