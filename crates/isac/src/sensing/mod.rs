@@ -29,7 +29,7 @@ use crate::report::{AoaReport, RangeReport, RangeSource, SensingPlan, ToaReport}
 use crate::units::SPEED_OF_LIGHT;
 use echo::{Echo, EchoChannel, PilotTables};
 use rand::Rng;
-use std::f64::consts::PI;
+use std::f64::consts::FRAC_PI_2;
 use std::sync::{Arc, RwLock};
 use toa::{DelaySearch, ToaScratch};
 
@@ -289,10 +289,9 @@ impl Sensor {
             let est = aoa::estimate_angle_with(echo, search, &mut scratch.aoa);
             let phi = est.local_rad;
             // the AP's own view of its cos φ̂ accuracy: the bound at its measured echo power,
-            // as if all of it were coherent
-            let m = f64::from(array.elements);
+            // as if all of it were coherent (a ULA's information in cos φ is G at broadside)
             let coherent_snr = rss.power_w * layout.res() as f64 / self.link.noise_w;
-            let std_u = (1.0 / (2.0 * PI * PI * coherent_snr * m * (m * m - 1.0) / 12.0)).sqrt();
+            let std_u = (1.0 / (coherent_snr * array.angular_information(FRAC_PI_2))).sqrt();
             report.aoa = Some(AoaReport {
                 bearing_rad: wrap_angle(look.axis_rad + phi),
                 mirror_rad: array.mirrored().then(|| wrap_angle(look.axis_rad - phi)),
