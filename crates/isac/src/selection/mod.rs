@@ -167,9 +167,9 @@ impl Candidates {
         for (i, s) in aps.iter().enumerate() {
             let v = estimate - *s;
             let d2 = v.norm_sq();
-            self.range_m[i] = d2.sqrt();
+            let d = d2.sqrt();
+            self.range_m[i] = d;
             if d2 >= MIN_RANGE_M * MIN_RANGE_M && d2.is_finite() {
-                let d = d2.sqrt();
                 (self.ux[i], self.uy[i]) = (v.x / d, v.y / d);
                 let (var_r, var_b) = variances(i, d, v.y.atan2(v.x));
                 self.w[i] = weight(var_r);

@@ -125,12 +125,6 @@ fn upper(m: usize, mp: usize, size: usize) -> usize {
 }
 
 /// The ML direction of `echo` for `array` (module docs).
-/// The ML direction of `echo` for `array` (module docs); [`estimate_angle_with`] with a
-/// prepared search.
-pub fn estimate_angle(echo: &Echo, array: &ArrayGeometry, scratch: &mut AoaScratch) -> AngleEstimate {
-    estimate_angle_with(echo, &AngleSearch::new(*array), scratch)
-}
-
 /// The ML direction of `echo` with the prepared `search` (module docs).
 pub fn estimate_angle_with(echo: &Echo, search: &AngleSearch, scratch: &mut AoaScratch) -> AngleEstimate {
     let array = &search.array;
@@ -446,7 +440,7 @@ mod tests {
         ] {
             let array = ArrayGeometry::new(kind, m);
             for phi in [0.05, 0.7, 1.5, 2.9, 3.3, 5.9] {
-                let est = estimate_angle(&echo(&array, phi, 12), &array, &mut scratch);
+                let est = estimate_angle_with(&echo(&array, phi, 12), &AngleSearch::new(array), &mut scratch);
                 let want = match kind {
                     // a ULA sees cos φ: φ and 2π − φ are the same to it
                     ArrayKind::Ula => phi.cos().acos(),
