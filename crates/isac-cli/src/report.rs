@@ -497,6 +497,7 @@ fn compare_markdown(md: &mut String, outcomes: &[PointOutcome], c: &crate::exper
         let (a_text, b_text) = (crate::output::value_text(a), crate::output::value_text(b));
         let mut rows = Vec::new();
         let (mut pairs, mut worse, mut worse_ci, mut better_ci) = (0, 0, 0, 0);
+        let mut with_ci = false;
         for (bi, base) in outcomes.iter().enumerate().filter(|(_, o)| is(o, a)) {
             let key = &others[bi];
             let Some(alt) = outcomes.iter().zip(&others).find(|(o, k)| is(o, b) && *k == key).map(|(o, _)| o)
@@ -511,6 +512,7 @@ fn compare_markdown(md: &mut String, outcomes: &[PointOutcome], c: &crate::exper
                 let (b_lo, b_hi) = vb.ci.unwrap_or((vb.value, vb.value));
                 let (a_lo, a_hi) = va.ci.unwrap_or((va.value, va.value));
                 let exact = vb.ci.is_none() || va.ci.is_none();
+                with_ci |= !exact;
                 let verdict = if exact {
                     // a metric without a confidence interval (e.g. the mean iterations)
                     match va.value.total_cmp(&vb.value) {
@@ -551,7 +553,7 @@ fn compare_markdown(md: &mut String, outcomes: &[PointOutcome], c: &crate::exper
             let _ = writeln!(md, "{row}");
         }
         md.push('\n');
-        summary.push(if in_metres || worse_ci + better_ci > 0 {
+        summary.push(if with_ci || pairs == 0 {
             format!(
                 "- {b_text} vs. {a_text}: {pairs} points; worse estimate at {worse}, worse with disjoint 90 % CIs at \
                  {worse_ci}, better with disjoint CIs at {better_ci}."

@@ -395,18 +395,6 @@ impl WeightModel {
         }
         Ok(())
     }
-
-    /// The range and bearing variances of a candidate at distance `d` and bearing `bearing`
-    /// (rad) from an AP whose array axis is `axis`, with `rbs` planned RBs: m² and rad² (the
-    /// bearing's `None` without angles).
-    pub fn planned_variances(&self, d: f64, bearing: f64, axis: f64, rbs: u32) -> Result<(f64, Option<f64>)> {
-        let planned = self.planned(rbs)?;
-        let bearing_var = self.array.map(|array| {
-            let res = planned.samples as f64 / f64::from(self.antennas.max(1));
-            crlb_angle(&self.link, d, res, self.coherence, array.angular_information(bearing - axis))
-        });
-        Ok((self.variance_at(d, &planned), bearing_var))
-    }
 }
 
 /// The planned pilots of one AP.
