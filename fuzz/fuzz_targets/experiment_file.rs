@@ -7,7 +7,7 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };
-    match isac_cli::experiment::Experiment::parse(text, "fuzz input") {
+    match isac_study::experiment::Experiment::parse(text, "fuzz input") {
         Ok(exp) => {
             for p in &exp.points {
                 assert!(p.scenario.validate().is_ok());

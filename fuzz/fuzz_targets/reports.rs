@@ -10,7 +10,7 @@ fuzz_target!(|data: &[u8]| {
     if text.len() > 20_000 {
         return;
     }
-    match isac_cli::localize::localize_text(text, first & 1 == 1, None) {
+    match isac_study::localize::localize_text(text, first & 1 == 1, None) {
         Ok(l) => {
             assert!(l.estimate.is_finite());
             assert!(l.residuals.iter().all(|r| r.residual_m.is_finite() && r.sigma_m.is_finite()));

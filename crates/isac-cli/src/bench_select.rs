@@ -1,6 +1,6 @@
 //! `isac bench-select`: time the P1.1 solvers on your own N and K.
 
-use anyhow::{Result, bail};
+use isac_study::{Result, bail};
 use isac::geometry::Point;
 use isac::montecarlo::seeding::{Purpose, trial_rng};
 use isac::selection::{BranchAndBound, Candidates, Exhaustive, Selection, Selector, binomial};
@@ -80,7 +80,7 @@ pub fn run(n: usize, k: usize, trials: usize, seed: u64, side: f64) -> Result<()
     );
     println!("  speed-up (median): {:.1}x; identical selections: {same} of {runs}", ex_median / bb_median);
     if same != runs {
-        bail!("the selectors disagree on {} deployments: please report this", runs - same);
+        bail!(Kind::Internal, "the selectors disagree on {} deployments: please report this", runs - same);
     }
     Ok(())
 }

@@ -2,13 +2,18 @@
 //!
 //! Exit codes: 0 success, 2 bad input (arguments, configuration, reports), 1 internal error.
 
-use isac_cli::execute::{BadInput, Job, RunOptions, bad_input, execute, merge};
-use isac_cli::experiment::Experiment;
-use isac_cli::{bench_select, localize, trace};
+//! The binary is argument parsing, the progress bar and printing: every check, table and
+//! target it uses is `isac-study`'s, shared with the Python package.
 
-use anyhow::{Context, Result};
-use clap::{Parser, Subcommand, ValueEnum};
-use std::path::PathBuf;
+use isac_cli::bench_select;
+use isac_study::execute::{self, Job, RunOptions};
+use isac_study::experiment::Experiment;
+use isac_study::{Context, Result, localize, studies, trace};
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
 
 /// Cooperative RSS localization with ISAC-empowered in-X subnetworks: reproduce the paper,
 /// run your own scenarios.
@@ -34,8 +39,9 @@ fn registers_parser() -> impl clap::builder::TypedValueParser<Value = isac::simd
 enum Command {
     /// Reproduce a figure of the paper's Section IV (or all of them) with the shipped configs.
     Reproduce {
-        /// Which figure.
-        target: Target,
+        /// Which figure or study.
+        #[arg(value_parser = target_parser())]
+        target: String,
         #[command(flatten)]
         run: RunArgs,
     },
@@ -140,15 +146,19 @@ struct RunArgs {
 }
 
 impl RunArgs {
-    /// The options of [`execute`].
-    fn options(&self) -> RunOptions {
+    /// The options of [`execute::execute`].
+    fn options(&self, always_report: bool) -> RunOptions {
         RunOptions {
             trials: self.trials,
             seed: self.seed,
             threads: self.threads,
-            out: self.out.clone(),
+            out: Some(self.out.clone()),
             shard: self.shard,
             resume: self.resume,
+            always_report,
+            keep_results: false,
+            command: std::env::args().collect(),
+            cancel: None,
             stop_after_groups: self.stop_after_groups,
             kill_after_groups: self.kill_after_groups,
         }
@@ -165,68 +175,71 @@ fn parse_shard(s: &str) -> std::result::Result<(u64, u64), String> {
     Ok((i, n))
 }
 
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum Target {
-    /// Fig. 3: error vs. J_max under AWGN, the proposed method and the benchmarks.
-    Fig3,
-    /// Fig. 4a: error at convergence vs. M under Rayleigh and Rician fading.
-    Fig4a,
-    /// Fig. 4b: CDF of the iterations to convergence.
-    Fig4b,
-    /// Fig. 5a: throughput loss vs. T_L.
-    Fig5a,
-    /// Fig. 5b: error vs. T_L for K = 3, 4.
-    Fig5b,
-    /// Every figure of the paper (Figs. 3-5).
-    All,
-    /// Beyond the paper: ToA, pilot layouts and fusion in fading, multipath, angles of arrival
-    /// and selection baselines (BEYOND.md).
-    Beyond,
+/// `reproduce`'s targets, from the one table of [`studies::TARGETS`] (the help lists each with
+/// its line).
+fn target_parser() -> clap::builder::PossibleValuesParser {
+    clap::builder::PossibleValuesParser::new(
+        studies::TARGETS.iter().map(|t| clap::builder::PossibleValue::new(t.name).help(t.about)),
+    )
 }
 
-/// The shipped experiment files: one per figure of the paper, four for the study beyond it (one
-/// source of truth).
-const CONFIGS: [(&str, &str); 7] = [
-    ("fig3", include_str!("../../../configs/fig3.toml")),
-    ("fig4", include_str!("../../../configs/fig4.toml")),
-    ("fig5", include_str!("../../../configs/fig5.toml")),
-    ("beyond", include_str!("../../../configs/beyond.toml")),
-    ("beyond_tdl", include_str!("../../../configs/beyond_tdl.toml")),
-    ("beyond_aoa", include_str!("../../../configs/beyond_aoa.toml")),
-    ("beyond_select", include_str!("../../../configs/beyond_select.toml")),
-];
+/// The progress bar (drawn only on a terminal) and the printing of a run.
+struct Bar(ProgressBar);
 
-impl Target {
-    /// (config name, plots) to produce.
-    fn jobs(self) -> Vec<(&'static str, Option<&'static str>)> {
-        match self {
-            Target::Fig3 => vec![("fig3", Some("fig3"))],
-            Target::Fig4a => vec![("fig4", Some("fig4a"))],
-            Target::Fig4b => vec![("fig4", Some("fig4b"))],
-            Target::Fig5a => vec![("fig5", Some("fig5a"))],
-            Target::Fig5b => vec![("fig5", Some("fig5b"))],
-            Target::All => vec![("fig3", None), ("fig4", None), ("fig5", None)],
-            Target::Beyond => {
-                vec![("beyond", None), ("beyond_tdl", None), ("beyond_aoa", None), ("beyond_select", None)]
-            }
+impl Bar {
+    fn new() -> Bar {
+        let target = if std::io::stderr().is_terminal() {
+            ProgressDrawTarget::stderr()
+        } else {
+            ProgressDrawTarget::hidden()
+        };
+        let bar = ProgressBar::with_draw_target(None, target);
+        if let Ok(style) = ProgressStyle::with_template(
+            "{msg:8} [{elapsed_precise}] {wide_bar} {pos}/{len} trials (eta {eta})",
+        ) {
+            bar.set_style(style);
         }
+        Bar(bar)
     }
 }
 
-fn exit_code(e: &anyhow::Error) -> i32 {
-    let library_bad_input =
-        e.chain().any(|c| c.downcast_ref::<isac::Error>().is_some_and(isac::Error::is_bad_input));
-    if e.downcast_ref::<BadInput>().is_some() || library_bad_input { 2 } else { 1 }
+impl execute::Observer for Bar {
+    fn start(&self, trials: u64) {
+        self.0.set_length(trials);
+    }
+    fn experiment(&self, name: &str) {
+        self.0.set_message(name.to_string());
+    }
+    fn advance(&self, trials: u64) {
+        self.0.inc(trials);
+    }
+    fn message(&self, line: &str) {
+        self.0.suspend(|| println!("{line}"));
+    }
+    fn warning(&self, text: &str) {
+        self.0.suspend(|| eprintln!("warning: {text}"));
+    }
+    fn finish(&self) {
+        self.0.finish_and_clear();
+    }
+}
+
+/// Reads and parses an experiment file (bad input when it cannot be read).
+fn read_experiment(file: &Path) -> Result<Experiment> {
+    let source = std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display())).bad_input()?;
+    Experiment::parse(&source, &file.display().to_string())
+}
+
+/// 2 for bad input, 1 for anything else.
+fn exit_code(e: &isac_study::Error) -> i32 {
+    if e.is_bad_input() { 2 } else { 1 }
 }
 
 fn main() {
     let cli = Cli::parse();
     isac::simd::set_register_limit(cli.registers);
     if let Err(e) = dispatch(cli) {
-        eprintln!("error: {e}");
-        for cause in e.chain().skip(1) {
-            eprintln!("  caused by: {cause}");
-        }
+        eprintln!("error: {e:#}");
         std::process::exit(exit_code(&e));
     }
 }
@@ -234,47 +247,30 @@ fn main() {
 fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Reproduce { target, run } => {
-            let jobs = target
-                .jobs()
-                .into_iter()
-                .map(|(name, plot)| {
-                    let source =
-                        CONFIGS.iter().find(|(n, _)| *n == name).map(|(_, s)| *s).unwrap_or_default();
-                    let exp =
-                        Experiment::parse(source, &format!("configs/{name}.toml")).map_err(bad_input)?;
-                    Ok(Job { exp, plots: plot.map(|p| vec![p.to_string()]) })
-                })
-                .collect::<Result<Vec<_>>>()?;
-            execute(jobs, &run.options(), true)
+            execute::execute(studies::jobs(&target)?, &run.options(true), &Bar::new()).map(drop)
         }
         Command::Run { file, run } => {
-            let source = std::fs::read_to_string(&file)
-                .with_context(|| format!("reading {}", file.display()))
-                .map_err(bad_input)?;
-            let exp = Experiment::parse(&source, &file.display().to_string()).map_err(bad_input)?;
-            execute(vec![Job { exp, plots: None }], &run.options(), false)
+            let jobs = vec![Job { exp: read_experiment(&file)?, plots: None }];
+            execute::execute(jobs, &run.options(false), &Bar::new()).map(drop)
         }
-        Command::Merge { parts, out } => merge(&parts, &out),
+        Command::Merge { parts, out } => {
+            let command: Vec<String> = std::env::args().collect();
+            execute::merge(&parts, Some(&out), &command, &Bar::new()).map(drop)
+        }
         Command::Trace { seed, trial, config, point, method, out } => {
             let exp = match &config {
-                Some(f) => {
-                    let source = std::fs::read_to_string(f)
-                        .with_context(|| format!("reading {}", f.display()))
-                        .map_err(bad_input)?;
-                    Experiment::parse(&source, &f.display().to_string()).map_err(bad_input)?
-                }
-                None => Experiment::parse(trace::DEFAULT_CONFIG, "the default trace configuration")?,
+                Some(f) => read_experiment(f)?,
+                None => Experiment::parse(trace::DEFAULT_CONFIG, "the default trace configuration")
+                    .map_err(|e| e.with_kind(isac_study::Kind::Internal))?,
             };
-            std::fs::create_dir_all(&out)
-                .with_context(|| format!("creating {}", out.display()))
-                .map_err(bad_input)?;
-            for w in trace::trace(&exp, point, method.as_deref(), seed, trial, &out).map_err(bad_input)? {
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display())).bad_input()?;
+            for w in trace::trace(&exp, point, method.as_deref(), seed, trial, &out).bad_input()? {
                 println!("  wrote {}", w.display());
             }
             Ok(())
         }
         Command::Localize { reports, k, json } => {
-            let l = localize::localize(&reports, k).map_err(bad_input)?;
+            let l = localize::localize(&reports, k).bad_input()?;
             if json {
                 println!("{}", localize::to_json(&l)?);
             } else {
@@ -282,8 +278,6 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::BenchSelect { n, k, trials, seed, side } => {
-            bench_select::run(n, k, trials, seed, side).map_err(bad_input)
-        }
+        Command::BenchSelect { n, k, trials, seed, side } => bench_select::run(n, k, trials, seed, side).bad_input(),
     }
 }

@@ -1,7 +1,8 @@
-//! Errors across the boundary: the library's bad-input errors become `ValueError` subclasses
-//! with the same messages, numerical outcomes and internal errors other classes of
-//! `isac.IsacError` (defined in `isac/_errors.py`, so that they can also be `ValueError`s).
+//! Errors across the boundary: the study crate's typed errors (and the library's, through
+//! them) become classes of `isac.IsacError` (defined in `isac/_errors.py`, so that the bad-input
+//! ones can also be `ValueError`s), with the same messages the `isac` command prints.
 
+use isac_study::{Error, Kind};
 use pyo3::prelude::*;
 
 /// The Python class of an error, by name, from `isac._errors`.
@@ -16,53 +17,51 @@ fn raise(py: Python<'_>, class: &str, message: String) -> PyErr {
     }
 }
 
-/// The message of an error and its causes, as the CLI prints them (`{:#}`).
-fn message(e: &anyhow::Error) -> String {
-    format!("{e:#}")
+/// A study error as its Python class: one class per [`Kind`].
+pub fn from_study(py: Python<'_>, e: &Error) -> PyErr {
+    let class = match e.kind() {
+        Kind::InvalidParameter => "InvalidParameterError",
+        Kind::InvalidReport => "InvalidReportError",
+        Kind::Incompatible => "IncompatibleError",
+        Kind::Numerical => "NumericalError",
+        Kind::Interrupted => return pyo3::exceptions::PyKeyboardInterrupt::new_err(format!("{e:#}")),
+        Kind::Internal => "InternalError",
+    };
+    raise(py, class, format!("{e:#}"))
 }
 
 /// An error of the library (`isac::Error`) as its Python class.
 pub fn from_library(py: Python<'_>, e: &isac::Error) -> PyErr {
-    let class = match e {
-        isac::Error::InvalidParameter { .. } => "InvalidParameterError",
-        isac::Error::InvalidReport(_) => "InvalidReportError",
-        isac::Error::Incompatible(_) => "IncompatibleError",
-        isac::Error::NoFeasibleSubset(_)
-        | isac::Error::SingularGeometry(_)
-        | isac::Error::LimitExceeded(_) => "NumericalError",
-        isac::Error::Interrupted(_) => return pyo3::exceptions::PyKeyboardInterrupt::new_err(e.to_string()),
-        _ => "InternalError",
-    };
-    raise(py, class, e.to_string())
+    from_study(py, &Error::from(e.clone()))
 }
 
-/// An error of user input (an experiment file, a scenario, arguments): the library's class when
-/// it is one, else `InvalidParameterError`.
-pub fn bad_input(py: Python<'_>, e: &anyhow::Error) -> PyErr {
-    match e.chain().find_map(|c| c.downcast_ref::<isac::Error>()) {
-        Some(lib) if !lib.is_bad_input() => from_library(py, lib),
-        Some(isac::Error::InvalidReport(_)) => raise(py, "InvalidReportError", message(e)),
-        Some(isac::Error::Incompatible(_)) => raise(py, "IncompatibleError", message(e)),
-        _ => raise(py, "InvalidParameterError", message(e)),
+/// An error of user input (an experiment file, a scenario, arguments): its own class when it
+/// is bad input or a numerical outcome, else `InvalidParameterError`.
+pub fn bad_input(py: Python<'_>, e: &Error) -> PyErr {
+    match e.kind() {
+        Kind::Internal => raise(py, "InvalidParameterError", format!("{e:#}")),
+        _ => from_study(py, e),
     }
 }
 
-/// An error of the CLI's machinery (reading or writing files, merging parts): bad input when
-/// the CLI would exit with 2, else an internal error.
-pub fn from_cli(py: Python<'_>, e: &anyhow::Error) -> PyErr {
-    let cli_bad = e.downcast_ref::<isac_cli::execute::BadInput>().is_some()
-        || e.chain().any(|c| c.downcast_ref::<isac::Error>().is_some_and(isac::Error::is_bad_input));
-    if cli_bad { bad_input(py, e) } else { raise(py, "InternalError", message(e)) }
+/// An internal error with `message`.
+pub fn internal(py: Python<'_>, message: &str) -> PyErr {
+    raise(py, "InternalError", message.to_string())
 }
 
-/// An error of `merge`: parts that cannot be merged (corrupt, truncated, of other runs) are
-/// `IncompatibleError`s; the rest as [`from_cli`].
-pub fn from_merge(py: Python<'_>, e: &anyhow::Error) -> PyErr {
-    if e.downcast_ref::<isac_cli::execute::BadInput>().is_some() {
-        raise(py, "IncompatibleError", message(e))
+/// A `KeyError` for a name that is not there (a plot), else the error's class.
+pub fn key_or(py: Python<'_>, e: &Error, named: bool) -> PyErr {
+    if named && e.is_bad_input() {
+        pyo3::exceptions::PyKeyError::new_err(format!("{e:#}"))
     } else {
-        from_cli(py, e)
+        from_study(py, e)
     }
+}
+
+/// An error of `merge`: parts that cannot be merged (corrupt, truncated, forged, of other
+/// runs, unreadable) are `IncompatibleError`s; the rest as [`from_study`].
+pub fn from_merge(py: Python<'_>, e: &Error) -> PyErr {
+    if e.is_bad_input() { raise(py, "IncompatibleError", format!("{e:#}")) } else { from_study(py, e) }
 }
 
 /// `result` with its library error as a Python exception.

@@ -1,5 +1,5 @@
 //! `isac._isac`: the Python extension module of isac (PyO3), a thin front end over the library
-//! and the CLI's experiment machinery: experiments (`run`, `reproduce`, `merge`), the edge
+//! and the study crate (`isac-study`, the machinery the `isac` command runs too): experiments (`run`, `reproduce`, `merge`), the edge
 //! server as a component (`EdgeServer`, `Session`), the simulated world (`World`) and what
 //! crosses between them (`Report`, `Plan`, `Step`). The pure-Python layer (`isac/__init__.py`)
 //! adds the numpy tables, pandas, progress bars and the exception classes.
@@ -16,9 +16,10 @@ use pyo3::prelude::*;
 use std::path::PathBuf;
 
 /// Runs the experiment whose TOML text is `source` (`origin` names it in error messages);
-/// `progress(done, total)` is called on the calling thread every 50 ms.
+/// `progress(done, total)` is called on the calling thread every 50 ms. Returns (runs, report,
+/// written, warnings); the outputs are written into `out` when given, as `isac run` writes them.
 #[pyfunction]
-#[pyo3(signature = (source, origin, *, trials=None, seed=None, threads=None, shard=None, progress=None))]
+#[pyo3(signature = (source, origin, *, trials=None, seed=None, threads=None, shard=None, progress=None, out=None))]
 #[allow(clippy::too_many_arguments)] // the keyword arguments of one Python function
 fn run_source(
     py: Python<'_>,
@@ -29,15 +30,16 @@ fn run_source(
     threads: Option<usize>,
     shard: Option<(u64, u64)>,
     progress: Option<Py<PyAny>>,
-) -> PyResult<run::Run> {
+    out: Option<PathBuf>,
+) -> PyResult<run::Outcome> {
     let exp = run::parse(py, source, origin)?;
-    run::run(py, exp, run::RunArgs { trials, seed, threads, shard, plots: None }, progress)
+    run::run(py, exp, run::Args { trials, seed, threads, shard, out }, progress)
 }
 
-/// Runs a figure of the paper (`fig3`, `fig4a`, `fig4b`, `fig5a`, `fig5b`) or the study
-/// beyond it (`beyond`, `beyond_tdl`) with the shipped experiment files, as `isac reproduce`.
+/// Runs a `reproduce` target (the names of `targets()`, the table `isac reproduce` uses):
+/// (runs, report.md, written, warnings).
 #[pyfunction]
-#[pyo3(signature = (target, *, trials=None, seed=None, threads=None, progress=None))]
+#[pyo3(signature = (target, *, trials=None, seed=None, threads=None, progress=None, out=None))]
 fn reproduce(
     py: Python<'_>,
     target: &str,
@@ -45,48 +47,51 @@ fn reproduce(
     seed: Option<u64>,
     threads: Option<usize>,
     progress: Option<Py<PyAny>>,
-) -> PyResult<run::Run> {
-    let Some((config, plot)) = run::target(target) else {
-        return Err(errors::bad_input(
-            py,
-            &anyhow::anyhow!(
-                "invalid parameter `target` = \"{target}\": one of fig3, fig4a, fig4b, fig5a, fig5b, beyond, beyond_tdl"
-            ),
-        ));
-    };
-    let source = run::CONFIGS.iter().find(|(n, _)| *n == config).map(|(_, s)| *s).unwrap_or_default();
-    let exp = run::parse(py, source, &format!("configs/{config}.toml"))?;
-    let plots = plot.map(|p| vec![p.to_string()]);
-    run::run(py, exp, run::RunArgs { trials, seed, threads, shard: None, plots }, progress)
+    out: Option<PathBuf>,
+) -> PyResult<run::Outcome> {
+    run::reproduce(py, target, run::Args { trials, seed, threads, shard: None, out }, progress)
 }
 
-/// The text of a shipped experiment file (`fig3`, `fig4`, `fig5`, `beyond`, `beyond_tdl`).
+/// The `reproduce` targets: (name, what it reproduces, [(experiment file, plot or None)]).
+#[pyfunction]
+fn targets() -> Vec<(&'static str, &'static str, Vec<(&'static str, Option<&'static str>)>)> {
+    isac_study::studies::TARGETS.iter().map(|t| (t.name, t.about, t.jobs.to_vec())).collect()
+}
+
+/// The text of a shipped experiment file (the names of `configs()`).
 #[pyfunction]
 fn config(py: Python<'_>, name: &str) -> PyResult<&'static str> {
-    run::CONFIGS.iter().find(|(n, _)| *n == name).map(|(_, s)| *s).ok_or_else(|| {
+    isac_study::studies::config(name).ok_or_else(|| {
+        let names: Vec<&str> = isac_study::studies::CONFIGS.iter().map(|(n, _)| *n).collect();
         errors::bad_input(
             py,
-            &anyhow::anyhow!(
-                "invalid parameter `name` = \"{name}\": one of fig3, fig4, fig5, beyond, beyond_tdl"
-            ),
+            &isac_study::err!("invalid parameter `name` = \"{name}\": one of {}", names.join(", ")),
         )
     })
 }
 
-/// Verifies and merges the part files of sharded runs: one result per experiment.
+/// The names of the shipped experiment files.
 #[pyfunction]
-fn merge(py: Python<'_>, paths: Vec<PathBuf>) -> PyResult<Vec<run::Run>> {
-    run::merge(py, paths)
+fn configs() -> Vec<&'static str> {
+    isac_study::studies::CONFIGS.iter().map(|(n, _)| *n).collect()
+}
+
+/// Verifies and merges the part files of sharded runs: one result per experiment (the outputs
+/// written into `out` when given, as `isac merge` writes them).
+#[pyfunction]
+#[pyo3(signature = (paths, *, out=None))]
+fn merge(py: Python<'_>, paths: Vec<PathBuf>, out: Option<PathBuf>) -> PyResult<run::Outcome> {
+    run::merge(py, paths, out)
 }
 
 /// The TOML text of an experiment given as a dict (serialised as JSON by the caller).
 #[pyfunction]
 fn toml_from_json(py: Python<'_>, json: &str) -> PyResult<String> {
     let table: toml::Table = serde_json::from_str(json).map_err(|e| {
-        errors::bad_input(py, &anyhow::anyhow!("the experiment dict is not a table of TOML values: {e}"))
+        errors::bad_input(py, &isac_study::err!("the experiment dict is not a table of TOML values: {e}"))
     })?;
     toml::to_string(&table)
-        .map_err(|e| errors::bad_input(py, &anyhow::anyhow!("the experiment dict cannot be TOML: {e}")))
+        .map_err(|e| errors::bad_input(py, &isac_study::err!("the experiment dict cannot be TOML: {e}")))
 }
 
 /// Panics in Rust, to show that a panic reaches Python as an exception (tests only).
@@ -101,6 +106,8 @@ fn _isac(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run_source, m)?)?;
     m.add_function(wrap_pyfunction!(reproduce, m)?)?;
     m.add_function(wrap_pyfunction!(config, m)?)?;
+    m.add_function(wrap_pyfunction!(configs, m)?)?;
+    m.add_function(wrap_pyfunction!(targets, m)?)?;
     m.add_function(wrap_pyfunction!(merge, m)?)?;
     m.add_function(wrap_pyfunction!(toml_from_json, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;

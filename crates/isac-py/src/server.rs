@@ -27,26 +27,26 @@ use self_cell::self_cell;
 pub fn overrides(py: Python<'_>, scenario: Option<&Bound<'_, PyAny>>) -> PyResult<toml::Table> {
     let Some(obj) = scenario.filter(|o| !o.is_none()) else { return Ok(toml::Table::new()) };
     let parsed = if let Ok(text) = obj.extract::<String>() {
-        toml::from_str::<toml::Table>(&text).map_err(|e| anyhow::anyhow!("the scenario is not TOML: {e}"))
+        toml::from_str::<toml::Table>(&text).map_err(|e| isac_study::err!("the scenario is not TOML: {e}"))
     } else if obj.is_instance_of::<PyDict>() {
         let json: String = PyModule::import(py, "json")?.getattr("dumps")?.call1((obj,))?.extract()?;
         serde_json::from_str::<toml::Table>(&json)
-            .map_err(|e| anyhow::anyhow!("the scenario dict is not a table of parameters: {e}"))
+            .map_err(|e| isac_study::err!("the scenario dict is not a table of parameters: {e}"))
     } else {
-        Err(anyhow::anyhow!("the scenario must be None, TOML text or a dict"))
+        Err(isac_study::err!("the scenario must be None, TOML text or a dict"))
     };
     parsed.map_err(|e| errors::bad_input(py, &e))
 }
 
 /// The scenario of overrides (the paper's defaults for the rest), validated.
 pub fn scenario(py: Python<'_>, table: &toml::Table) -> PyResult<Scenario> {
-    isac_cli::experiment::scenario_from(table).map_err(|e| errors::bad_input(py, &e.context("in `scenario`")))
+    isac_study::experiment::scenario_from(table).map_err(|e| errors::bad_input(py, &e.context("in `scenario`")))
 }
 
 /// Points from an (N, 2) array or a sequence of (x, y).
 fn points(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Point>> {
     let bad =
-        |detail: String| errors::bad_input(py, &anyhow::anyhow!("invalid parameter `{what}`: {detail}"));
+        |detail: String| errors::bad_input(py, &isac_study::err!("invalid parameter `{what}`: {detail}"));
     let pts: Vec<Point> = if let Ok(a) = obj.extract::<PyReadonlyArray2<'_, f64>>() {
         if a.shape()[1] != 2 {
             return Err(bad(format!("an array of shape (N, 2) is needed, not {:?}", a.shape())));
@@ -67,13 +67,13 @@ fn points(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Po
 /// One point (x, y), m.
 fn point(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Point> {
     let (x, y): (f64, f64) = obj.extract().map_err(|_| {
-        errors::bad_input(py, &anyhow::anyhow!("invalid parameter `{what}`: give (x, y) in m"))
+        errors::bad_input(py, &isac_study::err!("invalid parameter `{what}`: give (x, y) in m"))
     })?;
     let p = Point::new(x, y);
     if !p.is_finite() {
         return Err(errors::bad_input(
             py,
-            &anyhow::anyhow!("invalid parameter `{what}` = ({x}, {y}): not finite"),
+            &isac_study::err!("invalid parameter `{what}` = ({x}, {y}): not finite"),
         ));
     }
     Ok(p)
@@ -228,7 +228,7 @@ impl<'py> ReportDict<'py> {
     /// The value of `key`, which must be present.
     fn need<T: pyo3::conversion::FromPyObjectOwned<'py>>(&self, key: &str) -> PyResult<T> {
         self.get(key)?.ok_or_else(|| {
-            errors::bad_input(self.d.py(), &anyhow::anyhow!("reports[{}]: needs `{key}`", self.i))
+            errors::bad_input(self.d.py(), &isac_study::err!("reports[{}]: needs `{key}`", self.i))
         })
     }
 }
@@ -250,7 +250,7 @@ fn report_args<'py>(
         let Ok(d) = item.cast_into::<PyDict>() else {
             return Err(errors::bad_input(
                 py,
-                &anyhow::anyhow!("reports[{i}]: give an isac.Report or a dict"),
+                &isac_study::err!("reports[{i}]: give an isac.Report or a dict"),
             ));
         };
         for key in d.keys() {
@@ -339,7 +339,7 @@ fn method(py: Python<'_>, name: &str, rbs_per_ap: u32) -> PyResult<Method> {
         other => {
             return Err(errors::bad_input(
                 py,
-                &anyhow::anyhow!(
+                &isac_study::err!(
                     "invalid parameter `method` = \"{other}\": one of \"proposed\", \"benchmark1\", \"benchmark2\", \"benchmark3\""
                 ),
             ));
@@ -397,19 +397,19 @@ impl PyEdgeServer {
         if !axes.is_empty() && axes.len() != aps.len() {
             return Err(errors::bad_input(
                 py,
-                &anyhow::anyhow!("invalid parameter `axes`: {} axes for {} APs", axes.len(), aps.len()),
+                &isac_study::err!("invalid parameter `axes`: {} axes for {} APs", axes.len(), aps.len()),
             ));
         }
         if let Some((i, a)) = axes.iter().enumerate().find(|(_, a)| !a.is_finite()) {
             return Err(errors::bad_input(
                 py,
-                &anyhow::anyhow!("invalid parameter `axes`: axis {i} = {a} is not finite"),
+                &isac_study::err!("invalid parameter `axes`: axis {i} = {a} is not finite"),
             ));
         }
         let mut t = table.clone();
         let n = aps.len() as i64;
         let set =
-            |t: &mut toml::Table, path: &str, v: toml::Value| isac_cli::experiment::set_path(t, path, v);
+            |t: &mut toml::Table, path: &str, v: toml::Value| isac_study::experiment::set_path(t, path, v);
         set(&mut t, "deployment.n_aps", toml::Value::Integer(n)).map_err(|e| errors::bad_input(py, &e))?;
         if let Some(k) = k {
             set(&mut t, "selection.k", toml::Value::Integer(k as i64))
@@ -439,7 +439,7 @@ impl PyEdgeServer {
         if rbs_per_ap == 0 || u64::from(rbs_per_ap) > most {
             return Err(errors::bad_input(
                 py,
-                &anyhow::anyhow!(
+                &isac_study::err!(
                     "invalid parameter `rbs_per_ap` = {rbs_per_ap}: must lie in 1..={most} (K = {} APs share the {available} RBs of one sensing period)",
                     self.parts.k
                 ),
@@ -532,7 +532,7 @@ impl PyEdgeServer {
         if estimates.shape()[1] != 2 {
             return Err(errors::bad_input(
                 py,
-                &anyhow::anyhow!("invalid parameter `estimates`: shape (n, 2) is needed"),
+                &isac_study::err!("invalid parameter `estimates`: shape (n, 2) is needed"),
             ));
         }
         let qs: Vec<Point> = {
@@ -542,7 +542,7 @@ impl PyEdgeServer {
         if let Some((i, q)) = qs.iter().enumerate().find(|(_, q)| !q.is_finite()) {
             return Err(errors::bad_input(
                 py,
-                &anyhow::anyhow!("invalid parameter `estimates`: row {i} = ({}, {}) is not finite", q.x, q.y),
+                &isac_study::err!("invalid parameter `estimates`: row {i} = ({}, {}) is not finite", q.x, q.y),
             ));
         }
         self.check_rbs(py, rbs_per_ap)?;
@@ -612,9 +612,9 @@ impl PyEdgeServer {
                             .into(),
                         ));
                     }
-                    isac_cli::localize::ReportIn { ap: r.ap, range_m: Some(r.range_m), rss_dbm: None, samples: r.samples }
+                    isac_study::localize::ReportIn { ap: r.ap, range_m: Some(r.range_m), rss_dbm: None, samples: r.samples }
                 }
-                ReportArg::Dict(d) => isac_cli::localize::ReportIn {
+                ReportArg::Dict(d) => isac_study::localize::ReportIn {
                     ap: d.need("ap")?,
                     range_m: d.get("range_m")?,
                     rss_dbm: d.get("rss_dbm")?,
@@ -623,15 +623,15 @@ impl PyEdgeServer {
             });
         }
         let previous = previous.filter(|p| !p.is_none()).map(|p| point(py, p, "previous")).transpose()?;
-        let input = isac_cli::localize::Input {
+        let input = isac_study::localize::Input {
             aps: self.parts.aps.clone(),
             reports: input_reports,
             k: Some(k.unwrap_or(self.parts.k)),
             previous_estimate: previous,
             scenario: self.overrides.clone(),
         };
-        let l = isac_cli::localize::localize_input(&input, None).map_err(|e| errors::bad_input(py, &e))?;
-        let json = isac_cli::localize::to_json(&l).map_err(|e| errors::from_cli(py, &e))?;
+        let l = isac_study::localize::localize_input(&input, None).map_err(|e| errors::bad_input(py, &e))?;
+        let json = isac_study::localize::to_json(&l).map_err(|e| errors::from_study(py, &e))?;
         Ok(PyModule::import(py, "json")?.getattr("loads")?.call1((json,))?.unbind())
     }
 
@@ -826,7 +826,7 @@ impl PySession {
             }))
         });
         errors::lib(py, step)?
-            .ok_or_else(|| errors::bad_input(py, &anyhow::anyhow!("submit: the run is over (plan is None)")))
+            .ok_or_else(|| errors::bad_input(py, &isac_study::err!("submit: the run is over (plan is None)")))
     }
 
     /// The final estimate so far (x, y), m: the method's fusion of the iterations.

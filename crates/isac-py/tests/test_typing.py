@@ -16,7 +16,10 @@ import numpy as np
 import numpy.typing as npt
 import isac
 
-r: isac.RunResult = isac.reproduce("fig3", trials=10, seed=1, threads=1, progress=None)
+rep: isac.Reproduction = isac.reproduce("fig3", trials=10, seed=1, threads=1, progress=None)
+r: isac.RunResult = rep.runs[0]
+report: Optional[str] = rep.report
+names: List[str] = isac.targets() + isac.configs()
 col: np.ndarray = r.table["error_mean_m"]
 cols: List[str] = r.columns
 tab: Dict[str, np.ndarray] = r.table_of(None)

@@ -224,6 +224,18 @@ def _source(experiment: Experiment) -> Tuple[str, str]:
     raise InvalidParameterError("experiment: give a path, TOML text or a dict")
 
 
+def _warn(warnings: List[str]) -> None:
+    """The run's warnings (questionable settings), as ``isac reproduce`` prints them."""
+    import warnings as _warnings
+
+    for w in warnings:
+        _warnings.warn(w, stacklevel=3)
+
+
+def _out(out: Optional[Union[str, "_os.PathLike[str]"]]) -> Optional[str]:
+    return None if out is None else _os.fspath(out)
+
+
 def run(
     experiment: Experiment,
     *,
@@ -232,21 +244,56 @@ def run(
     threads: Optional[int] = None,
     shard: Optional[Tuple[int, int]] = None,
     progress: Progress = None,
+    out: Optional[Union[str, "_os.PathLike[str]"]] = None,
 ) -> RunResult:
     """Runs an experiment: a path to an experiment file, its TOML text, or a dict with the same
     schema (``{"experiment": {"name": ...}, "scenario": {...}, "method": [...], "sweep": [...]}``).
 
     ``trials`` (per point) and ``seed`` default to the experiment's; ``threads`` to all cores
     (results do not depend on it); ``shard=(i, n)`` computes only shard i of n of the trials
-    (:meth:`RunResult.write_part` writes it for :func:`merge`). The trials run without the GIL;
+    (:meth:`RunResult.write_part` writes it for :func:`merge`). With ``out`` (a directory) the
+    outputs are written there as ``isac run --out`` writes them. The trials run without the GIL;
     Ctrl-C cancels the run (``KeyboardInterrupt``). ``progress`` is a callable
     ``progress(done, total)`` (called on this thread), or ``True`` for a tqdm bar."""
     _counts(trials=trials, seed=seed, threads=threads, shard=shard)
     source, origin = _source(experiment)
     cb = _progress(progress, "isac")
-    return RunResult(
-        _isac.run_source(source, origin, trials=trials, seed=seed, threads=threads, shard=shard, progress=cb)
+    runs, _report, _written, warnings = _isac.run_source(
+        source, origin, trials=trials, seed=seed, threads=threads, shard=shard, progress=cb, out=_out(out)
     )
+    _warn(warnings)
+    return RunResult(runs[0])
+
+
+class Reproduction:
+    """What ``reproduce`` made: every experiment of the target (:attr:`runs`, a
+    :class:`RunResult` each), ``report.md`` as text (:attr:`report`) and the files written
+    (:attr:`written`, with ``out``). ``r["fig4"]`` is the run of one experiment; a target of
+    one experiment also answers :class:`RunResult`'s methods itself (``r.csv("fig3")``)."""
+
+    def __init__(self, target: str, runs: List[RunResult], report: Optional[str], written: List[str]) -> None:
+        self.target = target
+        self.runs = runs
+        self.report = report
+        self.written = written
+
+    def __getitem__(self, name: str) -> RunResult:
+        for r in self.runs:
+            if r.name == name:
+                return r
+        raise KeyError(f"{name}: the experiments of `{self.target}` are {[r.name for r in self.runs]}")
+
+    def __getattr__(self, attr: str) -> Any:
+        runs = self.__dict__.get("runs", [])
+        if len(runs) == 1 and not attr.startswith("_"):
+            return getattr(runs[0], attr)
+        raise AttributeError(
+            f"Reproduction of `{self.__dict__.get('target')}` has no attribute `{attr}` "
+            f"(its experiments: {[r.name for r in runs]}; use r[name].{attr})"
+        )
+
+    def __repr__(self) -> str:
+        return f"Reproduction({self.target!r}, runs={[r.name for r in self.runs]})"
 
 
 def reproduce(
@@ -256,25 +303,44 @@ def reproduce(
     seed: Optional[int] = None,
     threads: Optional[int] = None,
     progress: Progress = None,
-) -> RunResult:
-    """Runs a figure of the paper (``fig3``, ``fig4a``, ``fig4b``, ``fig5a``, ``fig5b``) or the
-    study beyond it (``beyond``, ``beyond_tdl``) with the shipped experiment files, as
-    ``isac reproduce`` does. ``result.csv(target)`` is then ``<target>.csv``."""
+    out: Optional[Union[str, "_os.PathLike[str]"]] = None,
+) -> Reproduction:
+    """Runs a ``reproduce`` target (:func:`targets`: ``fig3``, ``fig4a``, ``fig4b``, ``fig5a``,
+    ``fig5b``, ``all``, ``beyond``) with the shipped experiment files, exactly as
+    ``isac reproduce`` does: the same tables and ``report.md`` (:attr:`Reproduction.report`),
+    written into ``out`` when given. ``result.csv(target)`` is then ``<target>.csv``."""
     _counts(trials=trials, seed=seed, threads=threads)
     cb = _progress(progress, target)
-    return RunResult(_isac.reproduce(target, trials=trials, seed=seed, threads=threads, progress=cb))
+    runs, report, written, warnings = _isac.reproduce(
+        target, trials=trials, seed=seed, threads=threads, progress=cb, out=_out(out)
+    )
+    _warn(warnings)
+    return Reproduction(target, [RunResult(r) for r in runs], report, [_os.fspath(w) for w in written])
 
 
-def merge(paths: Sequence[Union[str, "_os.PathLike[str]"]]) -> List[RunResult]:
-    """Verifies (format version, length, SHA-256) and merges the part files of sharded runs:
-    one result per experiment, equal to the unsharded run's."""
-    return [RunResult(r) for r in _isac.merge([_os.fspath(p) for p in paths])]
+def merge(
+    paths: Sequence[Union[str, "_os.PathLike[str]"]], *, out: Optional[Union[str, "_os.PathLike[str]"]] = None
+) -> List[RunResult]:
+    """Verifies (format version, length, SHA-256, header against payload) and merges the part
+    files of sharded runs: one result per experiment, equal to the unsharded run's (its outputs
+    written into ``out`` when given, as ``isac merge`` writes them)."""
+    runs, _report, _written, _warnings = _isac.merge([_os.fspath(p) for p in paths], out=_out(out))
+    return [RunResult(r) for r in runs]
 
 
 def config(name: str) -> str:
-    """The text of a shipped experiment file: ``fig3``, ``fig4``, ``fig5``, ``beyond``,
-    ``beyond_tdl``."""
+    """The text of a shipped experiment file (:func:`configs`)."""
     return _isac.config(name)
+
+
+def configs() -> List[str]:
+    """The names of the shipped experiment files (``configs/*.toml``)."""
+    return list(_isac.configs())
+
+
+def targets() -> List[str]:
+    """The ``reproduce`` targets, the same list as ``isac reproduce --help``."""
+    return [name for name, _about, _jobs in _isac.targets()]
 
 
 __all__ = [
@@ -287,12 +353,15 @@ __all__ = [
     "NumericalError",
     "Plan",
     "Report",
+    "Reproduction",
     "RunResult",
     "Session",
     "Step",
     "World",
     "config",
+    "configs",
     "merge",
     "reproduce",
     "run",
+    "targets",
 ]

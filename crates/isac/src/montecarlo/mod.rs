@@ -185,6 +185,48 @@ impl PointResult {
         &self.cells[j * self.methods.len() + m]
     }
 
+    /// Checks that the results are what they claim: one cell per (budget, method), and every
+    /// per-trial column (errors, iterations, convergence, cycles, and the PEB and sum-rate
+    /// when present) holding one value per trial of `trials`. Data read from disk is checked
+    /// before it is trusted.
+    pub fn check_consistent(&self) -> Result<()> {
+        let n = self.trials.end.checked_sub(self.trials.start).ok_or_else(|| {
+            Error::Incompatible(format!("the trial range {:?} is reversed", self.trials))
+        })?;
+        let n = usize::try_from(n).map_err(|_| Error::Incompatible(format!("{n} trials")))?;
+        if self.cells.len() != self.j_values.len() * self.methods.len() {
+            return Err(Error::Incompatible(format!(
+                "{} cells for {} budgets x {} methods",
+                self.cells.len(),
+                self.j_values.len(),
+                self.methods.len()
+            )));
+        }
+        for (i, c) in self.cells.iter().enumerate() {
+            let lengths = [c.errors.len(), c.iterations.len(), c.converged_at.len(), c.cycled.len()];
+            if lengths.iter().any(|&l| l != n) || !(c.peb.is_empty() || c.peb.len() == n) {
+                return Err(Error::Incompatible(format!(
+                    "cell {i} holds {} errors, {} iteration counts, {} convergences, {} cycle flags and {} PEBs \
+                     for the {n} trials {:?}",
+                    c.errors.len(),
+                    c.iterations.len(),
+                    c.converged_at.len(),
+                    c.cycled.len(),
+                    c.peb.len(),
+                    self.trials
+                )));
+            }
+        }
+        if !(self.sum_rate.is_empty() || self.sum_rate.len() == n) {
+            return Err(Error::Incompatible(format!(
+                "{} sum-rates for the {n} trials {:?}",
+                self.sum_rate.len(),
+                self.trials
+            )));
+        }
+        Ok(())
+    }
+
     /// Appends the results of the trials that follow these (shards are merged in order).
     pub fn append(&mut self, other: PointResult) -> Result<()> {
         if other.j_values != self.j_values || other.methods != self.methods {

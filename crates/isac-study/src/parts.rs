@@ -12,7 +12,7 @@
 
 use crate::experiment::Experiment;
 use crate::output::write_atomic_with;
-use anyhow::{Context, Result, anyhow, bail};
+use crate::{Context, Kind, Result, bail, err};
 use isac::montecarlo::PointResult;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -155,23 +155,30 @@ pub struct Part {
 /// results. Every error names the file and says what is wrong.
 pub fn read(path: &Path) -> Result<Part> {
     let name = path.display();
-    let bytes = std::fs::read(path).with_context(|| format!("reading {name}"))?;
+    let bytes = std::fs::read(path)
+        .with_context(|| format!("reading {name}"))
+        .map_err(|e| e.with_kind(Kind::Incompatible))?;
+    from_bytes(&bytes, &name.to_string())
+}
+
+/// [`read`] of the bytes of a part file (`name` names it in errors).
+pub fn from_bytes(bytes: &[u8], name: &str) -> Result<Part> {
     let len = bytes.len();
     let marked = len >= END_LEN && &bytes[len - END_LEN..len - END_LEN + 8] == END_MAGIC;
     if !marked {
         // a file of another version has no such marker; one of this version was cut short
-        if let Some(v) = format_version(&bytes).filter(|v| *v != FORMAT) {
-            bail!("{name}: {}", unsupported(v));
+        if let Some(v) = format_version(bytes).filter(|v| *v != FORMAT) {
+            bail!(Kind::Incompatible, "{name}: {}", unsupported(v));
         }
-        if !bytes.is_empty() && format_version(&bytes).is_none() && !bytes.starts_with(b"{") {
-            bail!("{name}: not an isac part file (no JSON header line, no end marker)");
+        if !bytes.is_empty() && format_version(bytes).is_none() && !bytes.starts_with(b"{") {
+            bail!(Kind::Incompatible, "{name}: not an isac part file (no JSON header line, no end marker)");
         }
-        bail!("{name}: truncated at byte {len} (its checksummed end marker is missing)");
+        bail!(Kind::Incompatible, "{name}: truncated at byte {len} (its checksummed end marker is missing)");
     }
     let body = len - END_LEN;
     let recorded = u64::from_le_bytes(bytes[body + 8..body + 16].try_into().unwrap_or_default());
     if recorded != body as u64 {
-        bail!("{name}: truncated or extended: its end marker covers {recorded} bytes, the file holds {body}");
+        bail!(Kind::Incompatible, "{name}: truncated or extended: its end marker covers {recorded} bytes, the file holds {body}");
     }
     let digest = Sha256::digest(&bytes[..body]);
     if digest[..] != bytes[body + 16..] {
@@ -183,20 +190,108 @@ pub fn read(path: &Path) -> Result<Part> {
     }
     // verified: interpret it
     let Some(split) = bytes[..body].iter().position(|&b| b == b'\n') else {
-        bail!("{name}: not an isac part file (no header line)");
+        bail!(Kind::Incompatible, "{name}: not an isac part file (no header line)");
     };
-    let format = format_version(&bytes).unwrap_or_default();
+    let format = format_version(bytes).unwrap_or_default();
     if format != FORMAT {
-        bail!("{name}: {}", unsupported(format));
+        bail!(Kind::Incompatible, "{name}: {}", unsupported(format));
     }
     let header: Header = serde_json::from_slice(&bytes[..split])
-        .map_err(|e| anyhow!("{name}: the header is not a version 2 header: {e}"))?;
+        .map_err(|e| err!(Kind::Incompatible, "{name}: the header is not a version 2 header: {e}"))?;
     let results: Vec<PointResult> = postcard::from_bytes(&bytes[split + 1..body])
-        .with_context(|| format!("{name}: the results do not decode (written by another isac version?)"))?;
+        .map_err(|e| err!(Kind::Incompatible, "{name}: the results do not decode (written by another isac version?): {e}"))?;
     if results.len() != header.groups.len() {
-        bail!("{name}: {} results for {} groups", results.len(), header.groups.len());
+        bail!(Kind::Incompatible, "{name}: {} results for {} groups", results.len(), header.groups.len());
     }
-    Ok(Part { header, results, sha256: hex(&digest) })
+    let part = Part { header, results, sha256: hex(&digest) };
+    part.check_payload().map_err(|e| e.context(name))?;
+    Ok(part)
+}
+
+impl Part {
+    /// Checks the header against itself and against the payload: the shard is one of the
+    /// shards, the trial range is that shard's, the groups are distinct and ascending, and
+    /// every result holds exactly the trials the header claims (a checksum proves only that
+    /// the file is as written, not that what it claims is true: a part re-signed after an edit
+    /// passes it). Errors name the field.
+    pub fn check_payload(&self) -> Result<()> {
+        let h = &self.header;
+        if h.shards == 0 || h.shard >= h.shards {
+            bail!(Kind::Incompatible, "field `shard` = {} of `shards` = {}: need 0 <= shard < shards", h.shard, h.shards);
+        }
+        if h.trials == 0 {
+            bail!(Kind::Incompatible, "field `trials` = 0: a part covers at least one trial");
+        }
+        let expected = shard_range(h.trials, h.shard, h.shards);
+        if h.trial_range != expected {
+            bail!(
+                Kind::Incompatible,
+                "field `trial_range` = {:?}: shard {} of {} of {} trials covers {expected:?}",
+                h.trial_range,
+                h.shard,
+                h.shards,
+                h.trials
+            );
+        }
+        if h.groups.windows(2).any(|w| w[0] >= w[1]) {
+            bail!(Kind::Incompatible, "field `groups` = {:?}: must be distinct and ascending", h.groups);
+        }
+        for (g, r) in h.groups.iter().zip(&self.results) {
+            if r.trials != h.trial_range {
+                bail!(
+                    Kind::Incompatible,
+                    "field `trial_range` = {:?}: the payload of group {g} holds trials {:?}",
+                    h.trial_range,
+                    r.trials
+                );
+            }
+            r.check_consistent()
+                .map_err(|e| err!(Kind::Incompatible, "the payload of group {g} is inconsistent: {e}"))?;
+        }
+        Ok(())
+    }
+}
+
+/// Checks, at a merge, that a part holds every group of its experiment and that each result
+/// is its group's (the same budgets and methods). Errors name the file and the field.
+pub fn check_against_groups(part: &Part, groups: &[crate::runner::Group], path: &Path) -> Result<()> {
+    let h = &part.header;
+    if h.groups != (0..groups.len()).collect::<Vec<_>>() {
+        bail!(
+            Kind::Incompatible,
+            "{}: field `groups` = {:?}: shard {} of `{}` is incomplete (the experiment has {} groups)",
+            path.display(),
+            h.groups,
+            h.shard,
+            h.experiment,
+            groups.len()
+        );
+    }
+    for (k, (g, r)) in groups.iter().zip(&part.results).enumerate() {
+        let labels: Vec<&str> = g.spec.methods.iter().map(|m| m.label.as_str()).collect();
+        if r.methods != labels {
+            bail!(
+                Kind::Incompatible,
+                "{}: the payload of group {k} holds methods {:?}, the experiment's are {labels:?}",
+                path.display(),
+                r.methods
+            );
+        }
+        let mut budgets = g.spec.j_values.clone();
+        budgets.sort_unstable();
+        let mut held = r.j_values.clone();
+        held.sort_unstable();
+        if held != budgets {
+            bail!(
+                Kind::Incompatible,
+                "{}: the payload of group {k} holds budgets {:?}, the experiment's group has {:?}",
+                path.display(),
+                r.j_values,
+                g.spec.j_values
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The `format` of the JSON header line at the start of `bytes`, if it has one.

@@ -4,7 +4,7 @@
 //! K = 3 curves are Fig. 3's and Fig. 4's) are computed once ([`Sharing`]).
 
 use crate::experiment::{Experiment, Point};
-use anyhow::Result;
+use crate::Result;
 use isac::edge_server::Method;
 use isac::montecarlo::stats::Summary;
 use isac::montecarlo::{CellSummary, PointResult, PointSpec, RunConfig, run_point_cancellable};
@@ -234,7 +234,7 @@ fn widen(host: &mut PointSpec, guest: &PointSpec) {
 /// The results `wanted` would have computed, taken from `full`, computed for `computed`
 /// (which covers `wanted`: same trajectories, a superset of methods, budgets and extras).
 pub fn restrict(full: &PointResult, computed: &PointSpec, wanted: &PointSpec) -> Result<PointResult> {
-    let missing = || anyhow::anyhow!("internal error: shared results do not cover a group");
+    let missing = || crate::err!(Kind::Internal, "internal error: shared results do not cover a group");
     let mut cells = Vec::with_capacity(wanted.j_values.len() * wanted.methods.len());
     for j in &wanted.j_values {
         let ji = full.j_values.iter().position(|h| h == j).ok_or_else(missing)?;

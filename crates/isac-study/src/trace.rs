@@ -4,7 +4,7 @@
 use crate::experiment::Experiment;
 use crate::output::{write_atomic, write_atomic_with};
 use crate::plot::colour;
-use anyhow::{Result, anyhow, bail};
+use crate::{Result, bail, err};
 use isac::bounds::crlb_range_paper;
 use isac::deployment::Deployment;
 use isac::edge_server::Outcome;
@@ -67,7 +67,7 @@ fn draw_panel<DB: DrawingBackend>(
     its: &[Drawn],
     annuli: bool,
 ) -> Result<()> {
-    let err = |e: String| anyhow!("drawing the trace: {e}");
+    let err = |e: String| err!(Kind::Internal, "drawing the trace: {e}");
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 17))
         .margin(12)
@@ -151,7 +151,7 @@ fn draw<DB: DrawingBackend>(
     area: (f64, f64),
     legend: &[String],
 ) -> Result<()> {
-    let err = |e: String| anyhow!("drawing the trace: {e}");
+    let err = |e: String| err!(Kind::Internal, "drawing the trace: {e}");
     root.fill(&WHITE).map_err(|e| err(format!("{e:?}")))?;
     let root = root.titled(title, ("sans-serif", 18)).map_err(|e| err(format!("{e:?}")))?;
     let (main, side) = root.split_horizontally(SIZE.0 - LEGEND);
@@ -192,12 +192,12 @@ pub fn trace(
     dir: &Path,
 ) -> Result<Vec<PathBuf>> {
     let p = exp.points.get(point).ok_or_else(|| {
-        anyhow!("invalid argument --point {point}: the experiment has {} points", exp.points.len())
+        err!("invalid argument --point {point}: the experiment has {} points", exp.points.len())
     })?;
     let mi = match method {
         None => 0,
         Some(l) => exp.methods.iter().position(|m| m.label == l).ok_or_else(|| {
-            anyhow!(
+            err!(
                 "invalid argument --method \"{l}\": the methods are {:?}",
                 exp.methods.iter().map(|m| &m.label).collect::<Vec<_>>()
             )
@@ -209,7 +209,7 @@ pub fn trace(
     let runner = PointRunner::new(&spec, seed, stream)?;
     let (d, outcome): (Deployment, Outcome) = runner.trace(trial, mi)?;
     if outcome.trace.is_empty() {
-        bail!("the run recorded no iteration");
+        bail!(Kind::Internal, "the run recorded no iteration");
     }
     let link = p.scenario.radio.link_budget();
     // the iteration's estimate as the edge server concluded it (with angles an ambiguous WLS

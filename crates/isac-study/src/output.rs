@@ -2,7 +2,7 @@
 
 use crate::experiment::Experiment;
 use crate::runner::PointOutcome;
-use anyhow::{Context, Result};
+use crate::{Context, Result};
 use isac::frame::effective_sum_rate;
 use isac::montecarlo::CellSummary;
 use serde_json::json;

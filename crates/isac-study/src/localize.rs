@@ -18,7 +18,7 @@
 //! (m, eq. 5) or an RSS P̂ (dBm, eq. 4), converted with the scenario's link budget.
 
 use crate::experiment::scenario_from;
-use anyhow::{Context, Result, anyhow, bail};
+use crate::{Context, Result, bail, err};
 use isac::bounds::{crlb_range_complex, invertible, range_fisher_information};
 use isac::edge_server::EdgeServer;
 use isac::estimation::WlsEstimator;
@@ -119,7 +119,7 @@ fn parse_number(s: &str, line: usize, field: &str) -> Result<Option<f64>> {
     if s.is_empty() {
         return Ok(None);
     }
-    let x: f64 = s.parse().map_err(|_| anyhow!("line {line}, field `{field}`: `{s}` is not a number"))?;
+    let x: f64 = s.parse().map_err(|_| err!("line {line}, field `{field}`: `{s}` is not a number"))?;
     if !x.is_finite() {
         bail!("line {line}, field `{field}`: `{s}` is not finite");
     }
@@ -146,12 +146,12 @@ fn parse_csv(text: &str) -> Result<Input> {
         let ap: usize = f[0]
             .trim()
             .parse()
-            .map_err(|_| anyhow!("line {n}, field `ap`: `{}` is not an index", f[0].trim()))?;
+            .map_err(|_| err!("line {n}, field `ap`: `{}` is not an index", f[0].trim()))?;
         if ap != aps.len() {
             bail!("line {n}, field `ap`: APs must be numbered 0, 1, 2, … in order; expected {}", aps.len());
         }
-        let x = parse_number(f[1], n, "x")?.ok_or_else(|| anyhow!("line {n}, field `x`: missing"))?;
-        let y = parse_number(f[2], n, "y")?.ok_or_else(|| anyhow!("line {n}, field `y`: missing"))?;
+        let x = parse_number(f[1], n, "x")?.ok_or_else(|| err!("line {n}, field `x`: missing"))?;
+        let y = parse_number(f[2], n, "y")?.ok_or_else(|| err!("line {n}, field `y`: missing"))?;
         aps.push(Point::new(x, y));
         let range_m = parse_number(f[3], n, "range_m")?;
         let rss_dbm = parse_number(f[4], n, "rss_dbm")?;
@@ -161,7 +161,7 @@ fn parse_csv(text: &str) -> Result<Input> {
         let samples = f[5]
             .trim()
             .parse()
-            .map_err(|_| anyhow!("line {n}, field `samples`: `{}` is not a count", f[5].trim()))?;
+            .map_err(|_| err!("line {n}, field `samples`: `{}` is not a count", f[5].trim()))?;
         reports.push(ReportIn { ap, range_m, rss_dbm, samples });
     }
     Ok(Input { aps, reports, k: None, previous_estimate: None, scenario: toml::Table::new() })
@@ -172,7 +172,7 @@ fn parse(text: &str, csv: bool) -> Result<Input> {
         parse_csv(text)
     } else {
         serde_json::from_str(text)
-            .map_err(|e| anyhow!("{}", crate::experiment::with_suggestion(&e.to_string())))
+            .map_err(|e| err!("{}", crate::experiment::with_suggestion(&e.to_string())))
     }
 }
 

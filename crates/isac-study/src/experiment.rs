@@ -27,7 +27,7 @@
 //!
 //! Several sweeps form a grid (the first one varies slowest).
 
-use anyhow::{Context, Result, bail};
+use crate::{Context, Result, bail};
 use isac::edge_server::{Fusion, Method, Planning};
 use isac::params::Scenario;
 use serde::{Deserialize, Serialize};
@@ -510,13 +510,13 @@ pub fn nearest<'a>(wrong: &str, valid: impl IntoIterator<Item = &'a str>) -> Opt
         .map(|(_, v)| v)
 }
 
-fn unknown_key_error(path: &str, key: &str, level: &toml::Table) -> anyhow::Error {
+fn unknown_key_error(path: &str, key: &str, level: &toml::Table) -> crate::Error {
     let valid: Vec<&str> = level.keys().map(String::as_str).collect();
     let full = if path.is_empty() { key.to_string() } else { format!("{path}.{key}") };
     let prefix = if path.is_empty() { String::new() } else { format!("{path}.") };
     match nearest(key, valid.iter().copied()) {
-        Some(v) => anyhow::anyhow!("unknown parameter `{full}`: did you mean `{prefix}{v}`?"),
-        None => anyhow::anyhow!("unknown parameter `{full}`: valid here are {}", valid.join(", ")),
+        Some(v) => crate::err!("unknown parameter `{full}`: did you mean `{prefix}{v}`?"),
+        None => crate::err!("unknown parameter `{full}`: valid here are {}", valid.join(", ")),
     }
 }
 
@@ -593,8 +593,8 @@ pub fn scenario_from(overrides: &toml::Table) -> Result<Scenario> {
         });
         let message = with_suggestion(e.message());
         match culprit {
-            Some((path, value)) => anyhow::anyhow!("invalid parameter `{path}` = {value}: {message}"),
-            None => anyhow::anyhow!("{message}"),
+            Some((path, value)) => crate::err!("invalid parameter `{path}` = {value}: {message}"),
+            None => crate::err!("{message}"),
         }
         .context("in [scenario]")
     })
@@ -609,7 +609,7 @@ impl Experiment {
     /// Parses and resolves an experiment file; every point is validated.
     pub fn parse(source: &str, origin: &str) -> Result<Experiment> {
         let file: ExperimentFile = toml::from_str(source)
-            .map_err(|e| anyhow::anyhow!("{}", with_suggestion(&e.to_string())))
+            .map_err(|e| crate::err!("{}", with_suggestion(&e.to_string())))
             .with_context(|| format!("reading {origin}"))?;
         Experiment::resolve(file, source.to_string())
     }

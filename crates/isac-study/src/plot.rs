@@ -3,7 +3,7 @@
 use crate::experiment::{Experiment, PlotEntry, PlotKind, matches};
 use crate::output::{metric, value_text, write_atomic, write_atomic_with};
 use crate::runner::PointOutcome;
-use anyhow::{Result, anyhow, bail};
+use crate::{Result, bail, err};
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;
@@ -239,7 +239,7 @@ pub fn figure(exp: &Experiment, plot: &PlotEntry, outcomes: &[PointOutcome]) -> 
     match plot.kind {
         PlotKind::Line => {
             let x =
-                plot.x.as_deref().ok_or_else(|| anyhow!("plot `{}`: a line plot needs `x`", plot.name))?;
+                plot.x.as_deref().ok_or_else(|| err!("plot `{}`: a line plot needs `x`", plot.name))?;
             if !exp.swept().iter().any(|s| s == x) {
                 bail!("plot `{}`: x = `{x}` is not a swept parameter", plot.name);
             }
@@ -366,7 +366,7 @@ where
     X::CoordDescType: ValueFormatter<f64>,
     Y::CoordDescType: ValueFormatter<f64>,
 {
-    let err = |e: String| anyhow!("drawing the plot: {e}");
+    let err = |e: String| err!(Kind::Internal, "drawing the plot: {e}");
     root.fill(&WHITE).map_err(|e| err(format!("{e:?}")))?;
     let (plot_area, legend_area) = root.split_horizontally(SIZE.0 - legend_width(fig));
     let mut chart = ChartBuilder::on(&plot_area)
