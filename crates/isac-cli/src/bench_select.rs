@@ -1,9 +1,9 @@
 //! `isac bench-select`: time the P1.1 solvers on your own N and K.
 
-use isac_study::{Result, bail};
 use isac::geometry::Point;
 use isac::montecarlo::seeding::{Purpose, trial_rng};
 use isac::selection::{BranchAndBound, Candidates, Exhaustive, Selection, Selector, binomial};
+use isac_study::{Result, bail};
 use rand::RngExt;
 use std::time::Instant;
 

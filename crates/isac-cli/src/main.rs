@@ -226,7 +226,8 @@ impl execute::Observer for Bar {
 
 /// Reads and parses an experiment file (bad input when it cannot be read).
 fn read_experiment(file: &Path) -> Result<Experiment> {
-    let source = std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display())).bad_input()?;
+    let source =
+        std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display())).bad_input()?;
     Experiment::parse(&source, &file.display().to_string())
 }
 
@@ -263,7 +264,9 @@ fn dispatch(cli: Cli) -> Result<()> {
                 None => Experiment::parse(trace::DEFAULT_CONFIG, "the default trace configuration")
                     .map_err(|e| e.with_kind(isac_study::Kind::Internal))?,
             };
-            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display())).bad_input()?;
+            std::fs::create_dir_all(&out)
+                .with_context(|| format!("creating {}", out.display()))
+                .bad_input()?;
             for w in trace::trace(&exp, point, method.as_deref(), seed, trial, &out).bad_input()? {
                 println!("  wrote {}", w.display());
             }
@@ -278,6 +281,8 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::BenchSelect { n, k, trials, seed, side } => bench_select::run(n, k, trials, seed, side).bad_input(),
+        Command::BenchSelect { n, k, trials, seed, side } => {
+            bench_select::run(n, k, trials, seed, side).bad_input()
+        }
     }
 }

@@ -644,6 +644,95 @@ mod experiments {
         assert!(stderr(&out).contains("not an isac part file"), "{}", stderr(&out));
     }
 
+    /// Rewrites the JSON header of a part file with `edit` and signs it again (a new end marker
+    /// with the length and SHA-256 of the new content), as a forger would: the checksum then
+    /// passes, and only the header-against-payload checks stand between the forgery and a merge.
+    fn forge(path: &Path, edits: &[(&str, &str)]) {
+        use sha2::{Digest, Sha256};
+        let bytes = std::fs::read(path).unwrap();
+        let body = &bytes[..bytes.len() - 48];
+        let split = body.iter().position(|&b| b == b'\n').unwrap();
+        let mut header = String::from_utf8(body[..split].to_vec()).unwrap();
+        for (from, to) in edits {
+            assert!(header.contains(from), "{from} not in {header}");
+            header = header.replacen(from, to, 1);
+        }
+        let mut forged = header.into_bytes();
+        forged.extend_from_slice(&body[split..]);
+        let digest = Sha256::digest(&forged);
+        let len = forged.len() as u64;
+        forged.extend_from_slice(b"ISACEND\x02");
+        forged.extend_from_slice(&len.to_le_bytes());
+        forged.extend_from_slice(&digest);
+        std::fs::write(path, forged).unwrap();
+    }
+
+    #[test]
+    fn merge_refuses_a_re_signed_part_whose_header_claims_what_its_payload_does_not_hold() {
+        let dir = temp_dir("forged");
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/dense.toml");
+        let shard = |i: &str| {
+            let out = isac(&[
+                "run",
+                file.to_str().unwrap(),
+                "--trials",
+                "400",
+                "--shard",
+                i,
+                "--out",
+                dir.to_str().unwrap(),
+            ]);
+            assert!(out.status.success(), "{}", stderr(&out));
+        };
+        shard("0/2");
+        let part = dir.join("dense.part-0-of-2");
+        let good = std::fs::read(&part).unwrap();
+        let out_dir = temp_dir("forged-out");
+        let merge = |p: &Path| isac(&["merge", p.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+        // the forgery of the issue: one shard of 400 trials, trials 0..400; the payload holds 0..200
+        forge(&part, &[("\"shards\":2", "\"shards\":1"), ("\"end\":200", "\"end\":400")]);
+        let out = merge(&part);
+        assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+        let e = stderr(&out);
+        assert!(e.contains(part.to_str().unwrap()) && e.contains("field `trial_range`"), "{e}");
+        assert!(e.contains("holds trials 0..200"), "{e}");
+        assert!(!out_dir.join("dense.csv").exists() && !out_dir.join("dense.json").exists());
+        // the shard count alone: shard 0 of 1 covers every trial, not the 0..200 it claims
+        std::fs::write(&part, &good).unwrap();
+        forge(&part, &[("\"shards\":2", "\"shards\":1")]);
+        let out = merge(&part);
+        assert_eq!(out.status.code(), Some(2));
+        assert!(
+            stderr(&out).contains("field `trial_range` = 0..200: shard 0 of 1 of 400 trials covers 0..400"),
+            "{}",
+            stderr(&out)
+        );
+        // a shard index beyond the shards
+        std::fs::write(&part, &good).unwrap();
+        forge(&part, &[("\"shard\":0", "\"shard\":5")]);
+        let out = merge(&part);
+        assert_eq!(out.status.code(), Some(2));
+        assert!(stderr(&out).contains("field `shard` = 5"), "{}", stderr(&out));
+        // a group list that is not the experiment's
+        std::fs::write(&part, &good).unwrap();
+        forge(&part, &[("\"groups\":[0,1,", "\"groups\":[1,0,")]);
+        let out = merge(&part);
+        assert_eq!(out.status.code(), Some(2));
+        assert!(stderr(&out).contains("field `groups`"), "{}", stderr(&out));
+        // the untouched part still reads (it merges with its sibling)
+        std::fs::write(&part, &good).unwrap();
+        shard("1/2");
+        let sibling = dir.join("dense.part-1-of-2");
+        let out = isac(&[
+            "merge",
+            part.to_str().unwrap(),
+            sibling.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", stderr(&out));
+    }
+
     #[test]
     fn an_interrupted_run_resumes_with_only_the_missing_groups() {
         let whole = temp_dir("resume-whole");

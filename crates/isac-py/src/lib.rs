@@ -52,9 +52,12 @@ fn reproduce(
     run::reproduce(py, target, run::Args { trials, seed, threads, shard: None, out }, progress)
 }
 
+/// A `reproduce` target for Python: (name, what it reproduces, [(experiment file, plot or None)]).
+type TargetRow = (&'static str, &'static str, Vec<(&'static str, Option<&'static str>)>);
+
 /// The `reproduce` targets: (name, what it reproduces, [(experiment file, plot or None)]).
 #[pyfunction]
-fn targets() -> Vec<(&'static str, &'static str, Vec<(&'static str, Option<&'static str>)>)> {
+fn targets() -> Vec<TargetRow> {
     isac_study::studies::TARGETS.iter().map(|t| (t.name, t.about, t.jobs.to_vec())).collect()
 }
 

@@ -7,16 +7,14 @@
 
 use crate::errors;
 use isac::deployment::Deployment;
-use isac::edge_server::{EdgeServer, Method, Session};
-use isac::estimation::WlsEstimator;
+use isac::edge_server::{EdgeServer, Method, ServerModel, Session};
 use isac::geometry::Point;
 use isac::montecarlo::seeding::{Purpose, TrialRng, trial_rng};
 use isac::montecarlo::{PointSpec, trial_deployment};
-use isac::params::{Scenario, SelectorKind};
 use isac::report::{AoaReport, RangeReport, RangeSource, SensingPlan, ToaReport};
-use isac::selection::{Candidates, selector};
+use isac::scenario::Scenario;
+use isac::selection::Candidates;
 use isac::sensing::{Sensor, SimulatedWorld};
-use isac::weights::WeightModel;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -40,7 +38,8 @@ pub fn overrides(py: Python<'_>, scenario: Option<&Bound<'_, PyAny>>) -> PyResul
 
 /// The scenario of overrides (the paper's defaults for the rest), validated.
 pub fn scenario(py: Python<'_>, table: &toml::Table) -> PyResult<Scenario> {
-    isac_study::experiment::scenario_from(table).map_err(|e| errors::bad_input(py, &e.context("in `scenario`")))
+    isac_study::experiment::scenario_from(table)
+        .map_err(|e| errors::bad_input(py, &e.context("in `scenario`")))
 }
 
 /// Points from an (N, 2) array or a sequence of (x, y).
@@ -358,31 +357,19 @@ pub struct PyEdgeServer {
     overrides: toml::Table,
 }
 
-/// What an [`EdgeServer`] borrows, owned: kept by the Python edge server and copied into each
-/// session it starts.
+/// What an [`EdgeServer`] borrows, owned: the library's [`ServerModel`] of the scenario and the
+/// APs, kept by the Python edge server and copied into each session it starts.
 #[derive(Clone)]
 struct ServerParts {
+    model: ServerModel,
     aps: Vec<Point>,
-    k: usize,
-    selector: SelectorKind,
-    tol: f64,
-    estimator: WlsEstimator,
-    weights: WeightModel,
     /// ψ_n, the arrays' axes, rad (angles measured; empty: all along x).
     axes: Vec<f64>,
 }
 
 impl ServerParts {
     fn server(&self) -> EdgeServer<'_> {
-        EdgeServer {
-            aps: &self.aps,
-            k: self.k,
-            selector: selector(self.selector),
-            full_rank_tol: self.tol,
-            estimator: &self.estimator,
-            weights: self.weights,
-            axes: &self.axes,
-        }
+        self.model.server(&self.aps, &self.axes)
     }
 }
 
@@ -394,18 +381,6 @@ impl PyEdgeServer {
         axes: Vec<f64>,
         table: toml::Table,
     ) -> PyResult<Self> {
-        if !axes.is_empty() && axes.len() != aps.len() {
-            return Err(errors::bad_input(
-                py,
-                &isac_study::err!("invalid parameter `axes`: {} axes for {} APs", axes.len(), aps.len()),
-            ));
-        }
-        if let Some((i, a)) = axes.iter().enumerate().find(|(_, a)| !a.is_finite()) {
-            return Err(errors::bad_input(
-                py,
-                &isac_study::err!("invalid parameter `axes`: axis {i} = {a} is not finite"),
-            ));
-        }
         let mut t = table.clone();
         let n = aps.len() as i64;
         let set =
@@ -416,36 +391,16 @@ impl PyEdgeServer {
                 .map_err(|e| errors::bad_input(py, &e))?;
         }
         let scenario = scenario(py, &t)?;
-        errors::lib(py, scenario.validate())?;
-        let weights = errors::lib(py, WeightModel::new(&scenario))?;
-        let estimator = WlsEstimator::new(scenario.estimator.clone(), scenario.deployment.area());
-        let parts = ServerParts {
-            aps,
-            k: scenario.selection.k,
-            selector: scenario.selection.selector,
-            tol: scenario.selection.full_rank_rel_tol,
-            estimator,
-            weights,
-            axes,
-        };
+        let model = errors::lib(py, ServerModel::new(&scenario))?;
+        errors::lib(py, model.check_aps(&aps, &axes))?;
+        let parts = ServerParts { model, aps, axes };
         Ok(PyEdgeServer { parts, scenario, overrides: table })
     }
 
-    /// `rbs_per_ap` RBs of pilots for each of K APs fit one sensing period and the pilot layout.
+    /// `rbs_per_ap` RBs of pilots for each of K APs fit one sensing period and the pilot layout
+    /// (the library's check).
     fn check_rbs(&self, py: Python<'_>, rbs_per_ap: u32) -> PyResult<()> {
-        let f = &self.scenario.frame;
-        let available = f.slots_per_iteration as u64 * f.n_rb as u64;
-        let most = available / self.parts.k as u64;
-        if rbs_per_ap == 0 || u64::from(rbs_per_ap) > most {
-            return Err(errors::bad_input(
-                py,
-                &isac_study::err!(
-                    "invalid parameter `rbs_per_ap` = {rbs_per_ap}: must lie in 1..={most} (K = {} APs share the {available} RBs of one sensing period)",
-                    self.parts.k
-                ),
-            ));
-        }
-        errors::lib(py, self.scenario.validate_pilots(rbs_per_ap))
+        errors::lib(py, self.parts.model.check_rbs_per_ap(rbs_per_ap))
     }
 
     /// P1.1 at `q` with `rbs` planned RBs per AP (the terms in `c`): the subset and its
@@ -459,7 +414,7 @@ impl PyEdgeServer {
 
     /// The physical WGDOP of a selection of `c`, m.
     fn wgdop_m(&self, c: &Candidates, rel: f64, rbs: u32) -> f64 {
-        if self.parts.weights.is_paper() {
+        if self.parts.model.weights.is_paper() {
             let samples = u64::from(self.scenario.channel.antennas)
                 * u64::from(self.scenario.frame.res_per_rb())
                 * u64::from(rbs);
@@ -496,7 +451,7 @@ impl PyEdgeServer {
     /// K, the subset size.
     #[getter]
     fn k(&self) -> usize {
-        self.parts.k
+        self.parts.model.k
     }
 
     /// The resolved scenario, as JSON text.
@@ -542,11 +497,15 @@ impl PyEdgeServer {
         if let Some((i, q)) = qs.iter().enumerate().find(|(_, q)| !q.is_finite()) {
             return Err(errors::bad_input(
                 py,
-                &isac_study::err!("invalid parameter `estimates`: row {i} = ({}, {}) is not finite", q.x, q.y),
+                &isac_study::err!(
+                    "invalid parameter `estimates`: row {i} = ({}, {}) is not finite",
+                    q.x,
+                    q.y
+                ),
             ));
         }
         self.check_rbs(py, rbs_per_ap)?;
-        let k = self.parts.k;
+        let k = self.parts.model.k;
         // rows in chunks over the rayon pool; each row's result does not depend on the split
         let result = py.detach(|| -> isac::Result<(Vec<i64>, Vec<f64>)> {
             let chunks: Vec<isac::Result<(Vec<i64>, Vec<f64>)>> = qs
@@ -626,7 +585,7 @@ impl PyEdgeServer {
         let input = isac_study::localize::Input {
             aps: self.parts.aps.clone(),
             reports: input_reports,
-            k: Some(k.unwrap_or(self.parts.k)),
+            k: Some(k.unwrap_or(self.parts.model.k)),
             previous_estimate: previous,
             scenario: self.overrides.clone(),
         };
@@ -669,7 +628,7 @@ impl PyEdgeServer {
     }
 
     fn __repr__(&self) -> String {
-        format!("EdgeServer(N={}, k={})", self.parts.aps.len(), self.parts.k)
+        format!("EdgeServer(N={}, k={})", self.parts.aps.len(), self.parts.model.k)
     }
 }
 
@@ -776,41 +735,14 @@ impl PySession {
     /// plans the next occasion; returns the step.
     fn submit(&mut self, py: Python<'_>, reports: &Bound<'_, PyAny>) -> PyResult<Step> {
         let given: Vec<RangeReport> = self::reports(py, reports)?.iter().map(Report::to_lib).collect();
-        let ranging = self.cell.borrow_owner().parts.weights.ranging;
-        if !ranging.uses_toa()
-            && let Some(r) = given.iter().find(|r| r.toa.is_some())
-        {
-            // the RSS server would fuse only range_m: say so rather than drop the ToA range
-            return Err(errors::from_library(
-                py,
-                &isac::Error::InvalidReport(format!(
-                    "subnetwork {}: the report has a ToA range, but this edge server fuses RSS ranges \
-                     (sensing.ranging = \"{}\"): make it with scenario={{\"sensing\": {{\"ranging\": \"toa\"}}}} \
-                     (or \"hybrid\", \"toa_aoa\")",
-                    r.ap,
-                    ranging.name()
-                )),
-            ));
-        }
-        if !ranging.uses_aoa()
-            && let Some(r) = given.iter().find(|r| r.aoa.is_some())
-        {
-            // likewise a bearing that a range-only server would drop
-            return Err(errors::from_library(
-                py,
-                &isac::Error::InvalidReport(format!(
-                    "subnetwork {}: the report has a bearing, but this edge server fuses ranges only \
-                     (sensing.ranging = \"{}\"): make it with sensing.ranging = \"rss_aoa\" or \"toa_aoa\"",
-                    r.ap,
-                    ranging.name()
-                )),
-            ));
-        }
+        // a report the server would not fuse whole is refused (the library's check, which the
+        // session also makes): say so before the session takes the occasion
+        errors::lib(py, self.cell.borrow_owner().parts.model.weights.check_reports(&given))?;
         let rng = &mut self.rng;
         let step = self.cell.with_dependent_mut(|owner, session| -> isac::Result<Option<Step>> {
             let mut world = Given(given);
             let Some(problem) = session.observe(&mut world)? else { return Ok(None) };
-            let est = owner.parts.estimator.solve(&problem)?;
+            let est = owner.parts.model.estimator.solve(&problem)?;
             session.conclude(est, rng)?;
             let out = session.outcome();
             let last = out.steps.last();

@@ -113,9 +113,9 @@ impl From<isac::Error> for Error {
             isac::Error::InvalidParameter { .. } => Kind::InvalidParameter,
             isac::Error::InvalidReport(_) => Kind::InvalidReport,
             isac::Error::Incompatible(_) => Kind::Incompatible,
-            isac::Error::NoFeasibleSubset(_) | isac::Error::SingularGeometry(_) | isac::Error::LimitExceeded(_) => {
-                Kind::Numerical
-            }
+            isac::Error::NoFeasibleSubset(_)
+            | isac::Error::SingularGeometry(_)
+            | isac::Error::LimitExceeded(_) => Kind::Numerical,
             isac::Error::Interrupted(_) => Kind::Interrupted,
             _ => Kind::Internal,
         };

@@ -493,7 +493,12 @@ fn summary_line(run: &ExperimentRun, groups: usize, header: &parts::Header) -> S
     } else {
         format!("{} trials", run.trials)
     };
-    format!("{}: {} points x {what} in {:.1} s{resumed}{shared}", run.name(), run.exp.points.len(), run.elapsed_s)
+    format!(
+        "{}: {} points x {what} in {:.1} s{resumed}{shared}",
+        run.name(),
+        run.exp.points.len(),
+        run.elapsed_s
+    )
 }
 
 /// What computing the groups of one experiment needs.
@@ -620,7 +625,11 @@ pub fn merge_read(read: Vec<(PathBuf, Result<parts::Part>)>) -> Result<Vec<Exper
         }
         let exp = Experiment::parse(&first.source, &format!("the parts of `{}`", first.experiment))?;
         if parts::config_hash(&exp) != first.config_hash {
-            bail!(Kind::Incompatible, "the parts of `{}` were written by a different isac version", first.experiment);
+            bail!(
+                Kind::Incompatible,
+                "the parts of `{}` were written by a different isac version",
+                first.experiment
+            );
         }
         let groups = runner::groups(&exp);
         let mut merged: Vec<Option<PointResult>> = vec![None; groups.len()];

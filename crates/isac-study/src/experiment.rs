@@ -29,7 +29,7 @@
 
 use crate::{Context, Result, bail};
 use isac::edge_server::{Fusion, Method, Planning};
-use isac::params::Scenario;
+use isac::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -293,7 +293,7 @@ pub struct CompareEntry {
     pub parameter: String,
     /// (baseline, alternative) values of `parameter`.
     pub pairs: Vec<[toml::Value; 2]>,
-    /// The metric compared (see [`crate::output::METRICS`]).
+    /// The metric compared (see [`METRICS`]).
     #[serde(default = "default_compare_metric")]
     pub metric: String,
     /// Rows only for the points whose parameters take these values (the summary counts every
@@ -336,7 +336,7 @@ pub struct PlotEntry {
     pub kind: PlotKind,
     /// Swept parameter on the x axis (line plots).
     pub x: Option<String>,
-    /// Metrics on the y axis (line plots): see [`crate::output::METRICS`].
+    /// Metrics on the y axis (line plots): see [`METRICS`].
     #[serde(default = "default_metrics")]
     pub y: Vec<String>,
     /// Only the points whose parameters take these values.
@@ -401,7 +401,7 @@ pub struct PaperQuote {
     /// Parameter values selecting the points (a list means every listed value).
     #[serde(default)]
     pub at: BTreeMap<String, toml::Value>,
-    /// Metric compared (see [`crate::output::METRICS`]).
+    /// Metric compared (see [`METRICS`]).
     #[serde(default = "default_metric")]
     pub metric: String,
     /// Comparison.
@@ -439,6 +439,24 @@ impl Point {
         self.values.iter().find(|(p, _)| p == name).map(|(_, v)| v)
     }
 }
+
+/// Metrics that plots and paper quotes can name.
+pub const METRICS: &[&str] = &[
+    "error_mean",
+    "error_median",
+    "error_p90",
+    "error_p99",
+    "iterations_mean",
+    "converged_fraction",
+    "cycled_fraction",
+    "loss_reserved",
+    "loss_released",
+    "sum_rate",
+    "effective_sum_rate",
+    "peb_mean",
+    "toa_outliers_per_trial",
+    "ambiguous_fraction",
+];
 
 /// A resolved experiment.
 #[derive(Debug, Clone)]
@@ -497,6 +515,28 @@ fn schema() -> toml::Table {
     full.frame.budget_ms = Some(full.frame.frame_ms);
     full.frame.j_max = Some(10);
     toml::Table::try_from(full).unwrap_or_default()
+}
+
+/// Every scenario parameter: its dotted path and its default (`None` for the optional ones,
+/// absent by default: `frame.budget_ms` and `frame.j_max`), in the schema's order.
+pub fn parameters() -> Vec<(String, Option<toml::Value>)> {
+    let defaults = toml::Table::try_from(Scenario::default()).unwrap_or_default();
+    leaves(&schema())
+        .into_iter()
+        .map(|(path, _)| {
+            let mut level = &defaults;
+            let mut value = None;
+            let parts: Vec<&str> = path.split('.').collect();
+            for (i, part) in parts.iter().enumerate() {
+                match level.get(*part) {
+                    Some(toml::Value::Table(t)) if i + 1 < parts.len() => level = t,
+                    Some(v) if i + 1 == parts.len() => value = Some(v.clone()),
+                    _ => break,
+                }
+            }
+            (path, value)
+        })
+        .collect()
 }
 
 /// The valid name closest to `wrong`, if it is close enough to be a likely typo.
@@ -682,8 +722,8 @@ impl Experiment {
             for k in std::iter::once(&c.parameter).chain(c.filter.keys()) {
                 must_be_swept(k, &place)?;
             }
-            if !crate::output::METRICS.contains(&c.metric.as_str()) {
-                bail!("{place}: unknown metric `{}` (one of {:?})", c.metric, crate::output::METRICS);
+            if !METRICS.contains(&c.metric.as_str()) {
+                bail!("{place}: unknown metric `{}` (one of {:?})", c.metric, METRICS);
             }
         }
         let axes: Vec<(String, Vec<toml::Value>)> =

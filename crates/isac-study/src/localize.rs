@@ -20,14 +20,12 @@
 use crate::experiment::scenario_from;
 use crate::{Context, Result, bail, err};
 use isac::bounds::{crlb_range_complex, invertible, range_fisher_information};
-use isac::edge_server::EdgeServer;
-use isac::estimation::WlsEstimator;
+use isac::edge_server::ServerModel;
 use isac::geometry::{Point, Sym2};
-use isac::params::Scenario;
 use isac::report::RangeReport;
-use isac::selection::{Candidates, selector};
+use isac::scenario::Scenario;
+use isac::selection::Candidates;
 use isac::units::dbm_to_watts;
-use isac::weights::WeightModel;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::path::Path;
@@ -171,8 +169,7 @@ fn parse(text: &str, csv: bool) -> Result<Input> {
     if csv {
         parse_csv(text)
     } else {
-        serde_json::from_str(text)
-            .map_err(|e| err!("{}", crate::experiment::with_suggestion(&e.to_string())))
+        serde_json::from_str(text).map_err(|e| err!("{}", crate::experiment::with_suggestion(&e.to_string())))
     }
 }
 
@@ -257,23 +254,15 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
     if reports.len() < 3 {
         bail!("{} report(s): at least 3 are needed for a position", reports.len());
     }
-    let weights = WeightModel::new(&scenario).context("in `scenario`")?;
-    if !weights.is_paper() {
+    let mut model = ServerModel::new(&scenario).context("in `scenario`")?;
+    model.k = k;
+    if !model.weights.is_paper() {
         bail!(
             "localize takes RSS reports with the paper's weights: `scenario` must keep sensing.ranging = \"rss\", \
              estimator.weights = \"paper\" and sensing.bias_correction = \"none\""
         );
     }
-    let estimator = WlsEstimator::new(scenario.estimator.clone(), scenario.deployment.area());
-    let server = EdgeServer {
-        aps: &input.aps,
-        k,
-        selector: selector(scenario.selection.selector),
-        full_rank_tol: scenario.selection.full_rank_rel_tol,
-        estimator: &estimator,
-        weights,
-        axes: &[],
-    };
+    let server = model.server(&input.aps, &[]);
     let est = server.localize(&reports, input.previous_estimate)?;
     let q = est.position();
     let link = scenario.radio.link_budget();

@@ -9,23 +9,7 @@ use serde_json::json;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// Metrics that plots and paper quotes can name.
-pub const METRICS: &[&str] = &[
-    "error_mean",
-    "error_median",
-    "error_p90",
-    "error_p99",
-    "iterations_mean",
-    "converged_fraction",
-    "cycled_fraction",
-    "loss_reserved",
-    "loss_released",
-    "sum_rate",
-    "effective_sum_rate",
-    "peb_mean",
-    "toa_outliers_per_trial",
-    "ambiguous_fraction",
-];
+pub use crate::experiment::METRICS;
 
 /// A value with an optional 90 % interval.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -345,7 +329,7 @@ fn pilots_json(exp: &Experiment, pt: &crate::experiment::Point) -> serde_json::V
         .unwrap_or_default()
         .into_iter()
         .filter_map(|rbs| {
-            let l = isac::pilots::PilotLayout::of(&pt.scenario, rbs).ok()?;
+            let l = pt.scenario.pilot_layout(rbs).ok()?;
             Some(json!({
                 "rbs_per_ap": rbs,
                 "subcarriers": l.subcarriers,

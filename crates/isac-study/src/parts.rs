@@ -178,7 +178,10 @@ pub fn from_bytes(bytes: &[u8], name: &str) -> Result<Part> {
     let body = len - END_LEN;
     let recorded = u64::from_le_bytes(bytes[body + 8..body + 16].try_into().unwrap_or_default());
     if recorded != body as u64 {
-        bail!(Kind::Incompatible, "{name}: truncated or extended: its end marker covers {recorded} bytes, the file holds {body}");
+        bail!(
+            Kind::Incompatible,
+            "{name}: truncated or extended: its end marker covers {recorded} bytes, the file holds {body}"
+        );
     }
     let digest = Sha256::digest(&bytes[..body]);
     if digest[..] != bytes[body + 16..] {
@@ -198,8 +201,9 @@ pub fn from_bytes(bytes: &[u8], name: &str) -> Result<Part> {
     }
     let header: Header = serde_json::from_slice(&bytes[..split])
         .map_err(|e| err!(Kind::Incompatible, "{name}: the header is not a version 2 header: {e}"))?;
-    let results: Vec<PointResult> = postcard::from_bytes(&bytes[split + 1..body])
-        .map_err(|e| err!(Kind::Incompatible, "{name}: the results do not decode (written by another isac version?): {e}"))?;
+    let results: Vec<PointResult> = postcard::from_bytes(&bytes[split + 1..body]).map_err(|e| {
+        err!(Kind::Incompatible, "{name}: the results do not decode (written by another isac version?): {e}")
+    })?;
     if results.len() != header.groups.len() {
         bail!(Kind::Incompatible, "{name}: {} results for {} groups", results.len(), header.groups.len());
     }
@@ -217,7 +221,12 @@ impl Part {
     pub fn check_payload(&self) -> Result<()> {
         let h = &self.header;
         if h.shards == 0 || h.shard >= h.shards {
-            bail!(Kind::Incompatible, "field `shard` = {} of `shards` = {}: need 0 <= shard < shards", h.shard, h.shards);
+            bail!(
+                Kind::Incompatible,
+                "field `shard` = {} of `shards` = {}: need 0 <= shard < shards",
+                h.shard,
+                h.shards
+            );
         }
         if h.trials == 0 {
             bail!(Kind::Incompatible, "field `trials` = 0: a part covers at least one trial");

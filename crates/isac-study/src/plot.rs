@@ -238,8 +238,7 @@ pub fn figure(exp: &Experiment, plot: &PlotEntry, outcomes: &[PointOutcome]) -> 
     };
     match plot.kind {
         PlotKind::Line => {
-            let x =
-                plot.x.as_deref().ok_or_else(|| err!("plot `{}`: a line plot needs `x`", plot.name))?;
+            let x = plot.x.as_deref().ok_or_else(|| err!("plot `{}`: a line plot needs `x`", plot.name))?;
             if !exp.swept().iter().any(|s| s == x) {
                 bail!("plot `{}`: x = `{x}` is not a swept parameter", plot.name);
             }

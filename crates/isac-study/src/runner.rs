@@ -3,12 +3,13 @@
 //! of different experiments that run the same trajectories (`isac reproduce all`: Fig. 5's
 //! K = 3 curves are Fig. 3's and Fig. 4's) are computed once ([`Sharing`]).
 
-use crate::experiment::{Experiment, Point};
 use crate::Result;
+use crate::experiment::{Experiment, Point};
 use isac::edge_server::Method;
 use isac::montecarlo::stats::Summary;
 use isac::montecarlo::{CellSummary, PointResult, PointSpec, RunConfig, run_point_cancellable};
-use isac::params::{FrameParams, Scenario};
+use isac::params::FrameParams;
+use isac::scenario::Scenario;
 use std::collections::HashMap;
 use std::ops::Range;
 use std::sync::atomic::AtomicBool;

@@ -41,7 +41,11 @@ pub const TARGETS: [Target; 7] = [
         about: "Fig. 4a: error at convergence vs. M under Rayleigh and Rician fading",
         jobs: &[("fig4", Some("fig4a"))],
     },
-    Target { name: "fig4b", about: "Fig. 4b: CDF of the iterations to convergence", jobs: &[("fig4", Some("fig4b"))] },
+    Target {
+        name: "fig4b",
+        about: "Fig. 4b: CDF of the iterations to convergence",
+        jobs: &[("fig4", Some("fig4b"))],
+    },
     Target { name: "fig5a", about: "Fig. 5a: throughput loss vs. T_L", jobs: &[("fig5", Some("fig5a"))] },
     Target { name: "fig5b", about: "Fig. 5b: error vs. T_L for K = 3, 4", jobs: &[("fig5", Some("fig5b"))] },
     Target {
@@ -84,7 +88,8 @@ pub fn jobs(name: &str) -> Result<Vec<Job>> {
         .jobs
         .iter()
         .map(|&(file, plot)| {
-            let source = config(file).ok_or_else(|| Error::internal(format!("no embedded config `{file}`")))?;
+            let source =
+                config(file).ok_or_else(|| Error::internal(format!("no embedded config `{file}`")))?;
             let exp = Experiment::parse(source, &format!("configs/{file}.toml"))?;
             Ok(Job { exp, plots: plot.map(|p| vec![p.to_string()]) })
         })

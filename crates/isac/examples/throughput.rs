@@ -13,7 +13,8 @@
 use isac::edge_server::Method;
 use isac::montecarlo::stats::Summary;
 use isac::montecarlo::{PointResult, PointRunner, PointSpec};
-use isac::params::{FadingKind, Scenario};
+use isac::params::FadingKind;
+use isac::scenario::Scenario;
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

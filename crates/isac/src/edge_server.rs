@@ -15,9 +15,10 @@
 use crate::error::{Error, Result};
 use crate::estimation::{BearingObservation, Estimate, Observation, Problem, StopReason, WlsEstimator};
 use crate::geometry::Point;
-use crate::params::{Fuse, StartKind};
+use crate::params::{Fuse, SelectorKind, StartKind};
 use crate::report::{RangeReport, RangeSource, SensingPlan};
-use crate::selection::{Candidates, Selection, Selector, random_subset_attempts_with};
+use crate::scenario::Scenario;
+use crate::selection::{Candidates, Selection, Selector, random_subset_attempts_with, selector};
 use crate::weights::WeightModel;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -283,6 +284,112 @@ pub struct EdgeServer<'a> {
     pub axes: &'a [f64],
 }
 
+/// What an edge server is made of for one scenario, owned: K, the selector of P1.1 and its
+/// full-rank tolerance, the WLS estimator of P2 over the deployment area and the weight model,
+/// all from one validated [`Scenario`]. [`ServerModel::server`] lends them, with the APs, to
+/// an [`EdgeServer`]; build the model once and a server per deployment.
+#[derive(Debug, Clone)]
+pub struct ServerModel {
+    /// K, subnetworks per occasion (`selection.k`).
+    pub k: usize,
+    /// The selector of P1.1 (`selection.selector`).
+    pub selector: SelectorKind,
+    /// Full-rank tolerance of eq. (13) (`selection.full_rank_rel_tol`).
+    pub full_rank_tol: f64,
+    /// The WLS estimator of P2 (`estimator.*`, over the deployment area).
+    pub estimator: WlsEstimator,
+    /// The variances behind the weights (`estimator.weights`, `sensing.ranging`, …).
+    pub weights: WeightModel,
+    /// RBs of the sensing period that K APs share: F_S slots × N_RB.
+    period_rbs: u64,
+    /// The scenario's pilots, for the layout check of a planned RB count.
+    scenario: Scenario,
+}
+
+impl ServerModel {
+    /// The edge server of `scenario`, which is validated first (errors name the parameter).
+    pub fn new(scenario: &Scenario) -> Result<ServerModel> {
+        scenario.validate()?;
+        let f = &scenario.frame;
+        Ok(ServerModel {
+            k: scenario.selection.k,
+            selector: scenario.selection.selector,
+            full_rank_tol: scenario.selection.full_rank_rel_tol,
+            estimator: WlsEstimator::new(scenario.estimator.clone(), scenario.deployment.area()),
+            weights: WeightModel::new(scenario)?,
+            period_rbs: u64::from(f.slots_per_iteration) * u64::from(f.n_rb),
+            scenario: scenario.clone(),
+        })
+    }
+
+    /// The scenario the model was built from.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The edge server over the APs at `aps` whose arrays point along `axes` (rad; empty: all
+    /// along x). [`ServerModel::check_aps`] checks them for data from outside.
+    pub fn server<'a>(&'a self, aps: &'a [Point], axes: &'a [f64]) -> EdgeServer<'a> {
+        EdgeServer {
+            aps,
+            k: self.k,
+            selector: selector(self.selector),
+            full_rank_tol: self.full_rank_tol,
+            estimator: &self.estimator,
+            weights: self.weights,
+            axes,
+        }
+    }
+
+    /// Checks APs given from outside: at least K of them, finite positions, one finite axis per
+    /// AP (or none). Errors name `aps` or `axes`.
+    pub fn check_aps(&self, aps: &[Point], axes: &[f64]) -> Result<()> {
+        if aps.len() < self.k {
+            return Err(Error::invalid(
+                "aps",
+                aps.len(),
+                format!("K = {} APs sense per occasion: give at least K", self.k),
+            ));
+        }
+        if let Some((i, p)) = aps.iter().enumerate().find(|(_, p)| !p.is_finite()) {
+            return Err(Error::invalid(
+                "aps",
+                format!("({}, {})", p.x, p.y),
+                format!("AP {i} is not finite"),
+            ));
+        }
+        if !axes.is_empty() && axes.len() != aps.len() {
+            return Err(Error::invalid(
+                "axes",
+                axes.len(),
+                format!("give one axis per AP ({} APs) or none", aps.len()),
+            ));
+        }
+        if let Some((i, a)) = axes.iter().enumerate().find(|(_, a)| !a.is_finite()) {
+            return Err(Error::invalid("axes", a, format!("axis {i} is not finite")));
+        }
+        Ok(())
+    }
+
+    /// Checks a planned `rbs_per_ap`: K APs with that many RBs each fit one sensing period
+    /// (F_S slots of N_RB RBs) and the pilot layout exists and fits the channel. Errors name
+    /// `rbs_per_ap` (or the pilot parameter at fault).
+    pub fn check_rbs_per_ap(&self, rbs_per_ap: u32) -> Result<()> {
+        let most = self.period_rbs / self.k as u64;
+        if rbs_per_ap == 0 || u64::from(rbs_per_ap) > most {
+            return Err(Error::invalid(
+                "rbs_per_ap",
+                rbs_per_ap,
+                format!(
+                    "must lie in 1..={most} (K = {} APs share the {} RBs of one sensing period)",
+                    self.k, self.period_rbs
+                ),
+            ));
+        }
+        self.scenario.validate_pilots(rbs_per_ap)
+    }
+}
+
 /// Reusable buffers of one run.
 #[derive(Default)]
 struct Scratch {
@@ -359,6 +466,7 @@ impl<'a> EdgeServer<'a> {
 
     /// P2 for a set of reports (with their bearings when the weight model measures angles).
     pub fn localize(&self, reports: &[RangeReport], previous: Option<Point>) -> Result<Estimate> {
+        self.weights.check_reports(reports)?;
         let (mut obs, mut bearings) = (Vec::with_capacity(reports.len()), Vec::new());
         let chi2_scale = self.weights.fill_observations(self.aps, reports, &mut obs, &mut bearings)?;
         let start = self.estimator.params.start;
@@ -462,13 +570,10 @@ impl<'a> EdgeServer<'a> {
 /// [`EdgeServer::run`] is this loop for one session.
 ///
 /// ```
-/// use isac::edge_server::{EdgeServer, Method};
-/// use isac::estimation::WlsEstimator;
-/// use isac::geometry::{Area, Point};
-/// use isac::params::EstimatorParams;
+/// use isac::edge_server::{Method, ServerModel};
+/// use isac::geometry::Point;
 /// use isac::report::{RangeReport, RangeSource, SensingPlan};
-/// use isac::selection::BranchAndBound;
-/// use isac::weights::WeightModel;
+/// use isac::scenario::Scenario;
 /// use rand::SeedableRng;
 ///
 /// /// Exact ranges to a target at (83, 121) m.
@@ -486,22 +591,15 @@ impl<'a> EdgeServer<'a> {
 /// let aps: Vec<Point> = (0..16)
 ///     .map(|i| Point::new(20.0 + 50.0 * (i % 4) as f64, 15.0 + 55.0 * (i / 4) as f64 + (i % 3) as f64))
 ///     .collect();
-/// let estimator = WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0));
-/// let server = EdgeServer {
-///     aps: &aps,
-///     k: 3,
-///     selector: &BranchAndBound,
-///     full_rank_tol: 1e-12,
-///     estimator: &estimator,
-///     weights: WeightModel::paper(),
-///     axes: &[],
-/// };
+/// // the paper's edge server (K = 3, branch-and-bound, eCRLB weights), built from its scenario
+/// let model = ServerModel::new(&Scenario::default())?;
+/// let server = model.server(&aps, &[]);
 /// let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
 /// let method = Method::proposed(1);
 /// let mut session = server.session(&method, 10, &mut rng, false)?;
 /// let mut world = Exact(&aps);
 /// while let Some(problem) = session.observe(&mut world)? {
-///     let estimate = estimator.solve(&problem)?;
+///     let estimate = model.estimator.solve(&problem)?;
 ///     session.conclude(estimate, &mut rng)?;
 /// }
 /// let outcome = session.finish();
@@ -565,6 +663,7 @@ impl Session<'_> {
         let scratch = &mut self.run.scratch;
         scratch.reports.clear();
         world.sense(&self.run.plan, &mut scratch.reports)?;
+        self.server.weights.check_reports(&scratch.reports)?;
         self.diag.floored_reports += scratch.reports.iter().filter(|r| r.floored).count() as u32;
         let fused = match self.server.estimator.params.fuse {
             Fuse::Latest => &scratch.reports,
@@ -790,5 +889,54 @@ mod tests {
         for j in 1..=8 {
             assert_eq!(long.truncated(j), run(j));
         }
+    }
+
+    #[test]
+    fn the_model_of_a_scenario_is_the_paper_server_and_checks_what_it_is_given() {
+        let model = ServerModel::new(&Scenario::default()).unwrap();
+        let aps = grid_aps();
+        let target = Point::new(83.0, 121.0);
+        // the same run as the hand-assembled paper server
+        let est = estimator();
+        let by_hand = server(&aps, &est);
+        let mut w1 = NoiseFree { aps: aps.clone(), target, plans: vec![] };
+        let mut w2 = NoiseFree { aps: aps.clone(), target, plans: vec![] };
+        let m = Method::proposed(1);
+        let a = by_hand.run(&m, 10, &mut w1, &mut Xoshiro256PlusPlus::seed_from_u64(3), true).unwrap();
+        let b = model
+            .server(&aps, &[])
+            .run(&m, 10, &mut w2, &mut Xoshiro256PlusPlus::seed_from_u64(3), true)
+            .unwrap();
+        assert_eq!(a, b);
+        // the rules a front end used to keep for itself
+        let name = |e: Error| match e {
+            Error::InvalidParameter { name, .. } => name,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(name(model.check_rbs_per_ap(0).unwrap_err()), "rbs_per_ap");
+        model.check_rbs_per_ap(35).unwrap(); // 106 RBs shared by K = 3
+        assert_eq!(name(model.check_rbs_per_ap(36).unwrap_err()), "rbs_per_ap");
+        assert_eq!(name(model.check_aps(&aps[..2], &[]).unwrap_err()), "aps");
+        assert_eq!(name(model.check_aps(&aps, &[0.0; 3]).unwrap_err()), "axes");
+        assert_eq!(name(model.check_aps(&aps, &vec![f64::NAN; aps.len()]).unwrap_err()), "axes");
+        model.check_aps(&aps, &[]).unwrap();
+        // an RSS server refuses a ToA range or a bearing instead of dropping it, in localize
+        // and in a session
+        let mut with_toa = RangeReport::rss(0, 50.0, 168);
+        with_toa.toa = Some(crate::report::ToaReport { range_m: 50.0, rms_bandwidth_hz: 1e6 });
+        let reports = [with_toa, RangeReport::rss(1, 60.0, 168), RangeReport::rss(2, 70.0, 168)];
+        let srv = model.server(&aps, &[]);
+        assert!(matches!(srv.localize(&reports, None), Err(Error::InvalidReport(_))));
+        struct Given(Vec<RangeReport>);
+        impl RangeSource for Given {
+            fn sense(&mut self, _: &SensingPlan, out: &mut Vec<RangeReport>) -> Result<()> {
+                out.extend(self.0.iter().cloned());
+                Ok(())
+            }
+        }
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let mut session = srv.session(&m, 10, &mut rng, false).unwrap();
+        let e = session.observe(&mut Given(reports.to_vec())).err().unwrap();
+        assert!(e.to_string().contains("ToA range"), "{e}");
     }
 }

@@ -5,16 +5,7 @@ use crate::params::{FrameParams, RadioParams};
 use crate::units::noise_power_watts;
 use std::f64::consts::PI;
 
-/// Eq. (1): J_max = ⌊T_c / (T_s + T_L)⌋ (any consistent time unit).
-///
-/// A relative slack of 1e-9 absorbs binary rounding (e.g. 0.3 / 0.1 = 2.999…96 counts as 3).
-pub fn max_iterations(budget: f64, sensing: f64, feedback: f64) -> u32 {
-    let ratio = budget / (sensing + feedback);
-    if !ratio.is_finite() || ratio < 0.0 {
-        return 0;
-    }
-    (ratio * (1.0 + 1e-9)).floor().min(u32::MAX as f64) as u32
-}
+pub use crate::params::frame::max_iterations;
 
 /// Sensing RBs per iteration, ρ = K · (RBs per sensing AP).
 pub fn rbs_per_iteration(k: usize, rbs_per_ap: u32) -> u64 {

@@ -19,7 +19,7 @@
 //! [`montecarlo`] wires both into trials and statistics; [`frame`] computes the
 //! communication side (throughput loss, sum-rate); [`pilots`] places the pilot REs on the
 //! carrier and [`bounds`] holds the Cramér–Rao bounds, both shared by the two sides.
-//! [`params::Scenario::default()`] is the paper's configuration (with the choices of
+//! [`scenario::Scenario::default()`] is the paper's configuration (with the choices of
 //! `MODEL.md` where the paper is ambiguous).
 //!
 //! Beyond the paper (`BEYOND.md`), every addition is a parameter whose default is the paper:
@@ -30,7 +30,7 @@
 //! ```
 //! use isac::edge_server::Method;
 //! use isac::montecarlo::{run_point, PointSpec, RunConfig};
-//! use isac::params::Scenario;
+//! use isac::scenario::Scenario;
 //!
 //! // Fig. 3 at J_max = 3: the proposed method under AWGN, 200 trials.
 //! let mut scenario = Scenario::default();
@@ -57,6 +57,7 @@ pub mod montecarlo;
 pub mod params;
 pub mod pilots;
 pub mod report;
+pub mod scenario;
 pub mod selection;
 pub mod sensing;
 pub mod simd;

@@ -14,7 +14,7 @@
 //! layout's RMS bandwidth) use this module.
 
 use crate::error::{Error, Result};
-use crate::params::{FrameParams, PilotKind, Scenario};
+use crate::params::{FrameParams, PilotKind};
 use crate::units::SPEED_OF_LIGHT;
 
 /// The pilot REs of one sensing AP in one sensing occasion.
@@ -35,13 +35,6 @@ pub struct PilotLayout {
 }
 
 impl PilotLayout {
-    /// The layout of an AP with `rbs` RBs of pilots in `scenario` (its `sensing.pilots` and
-    /// `sensing.comb_symbols`). Errors name the parameter when the layout does not exist.
-    pub fn of(scenario: &Scenario, rbs: u32) -> Result<PilotLayout> {
-        let s = &scenario.sensing;
-        PilotLayout::new(s.pilots, s.comb_symbols, rbs, &scenario.frame, scenario.radio.subcarrier_spacing_hz)
-    }
-
     /// The layout of `kind` (comb with `comb_symbols` = L) for `rbs` RBs of `frame`'s grid.
     pub fn new(
         kind: PilotKind,

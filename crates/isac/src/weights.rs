@@ -26,9 +26,10 @@ use crate::bounds::{Coherence, crlb_angle, crlb_range_complex, crlb_range_toa_re
 use crate::error::{Error, Result};
 use crate::estimation::{BearingObservation, Observation, WlsEstimator};
 use crate::geometry::Point;
-use crate::params::{BiasCorrection, FrameParams, LinkBudget, PilotKind, Ranging, Scenario, WeightsKind};
+use crate::params::{BiasCorrection, FrameParams, LinkBudget, PilotKind, Ranging, WeightsKind};
 use crate::pilots::PilotLayout;
 use crate::report::RangeReport;
+use crate::scenario::Scenario;
 use crate::selection::Candidates;
 
 /// The edge server's model of the variance of a range.
@@ -102,6 +103,35 @@ impl WeightModel {
             array: None,
             coherence: Coherence { specular: 1.0, diffuse: 0.0 },
         }
+    }
+
+    /// Checks that every report carries what this model fuses and nothing it would drop: a
+    /// ToA range needs a ranging that uses it (`"toa"`, `"hybrid"`, `"toa_aoa"`), a bearing a
+    /// ranging with angles (`"rss_aoa"`, `"toa_aoa"`). A report that does not fit is an
+    /// [`Error::InvalidReport`] naming its subnetwork, never silently reduced to its RSS range.
+    pub fn check_reports(&self, reports: &[RangeReport]) -> Result<()> {
+        let ranging = self.ranging;
+        if !ranging.uses_toa()
+            && let Some(r) = reports.iter().find(|r| r.toa.is_some())
+        {
+            return Err(Error::InvalidReport(format!(
+                "subnetwork {}: the report has a ToA range, but this edge server fuses RSS ranges \
+                 (sensing.ranging = \"{}\"): give it sensing.ranging = \"toa\" (or \"hybrid\", \"toa_aoa\")",
+                r.ap,
+                ranging.name()
+            )));
+        }
+        if !ranging.uses_aoa()
+            && let Some(r) = reports.iter().find(|r| r.aoa.is_some())
+        {
+            return Err(Error::InvalidReport(format!(
+                "subnetwork {}: the report has a bearing, but this edge server fuses ranges only \
+                 (sensing.ranging = \"{}\"): give it sensing.ranging = \"rss_aoa\" or \"toa_aoa\"",
+                r.ap,
+                ranging.name()
+            )));
+        }
+        Ok(())
     }
 
     /// The model of a scenario: its ranging (`sensing.ranging`), weights (`estimator.weights`),

@@ -13,10 +13,10 @@ use isac::array::{ArrayGeometry, wrap_angle};
 use isac::bounds::crlb_angle;
 use isac::channel::coherence;
 use isac::deployment::Deployment;
-use isac::edge_server::{EdgeServer, Method};
-use isac::estimation::WlsEstimator;
+use isac::edge_server::{Method, ServerModel};
 use isac::geometry::Point;
-use isac::params::{ArrayKind, FadingKind, PilotKind, Ranging, Scenario, SelectorKind};
+use isac::params::{ArrayKind, FadingKind, PilotKind, Ranging, SelectorKind};
+use isac::scenario::Scenario;
 use isac::selection::{BranchAndBound, Candidates, Exhaustive, Greedy, Nearest, Selector, SubsetScore};
 use isac::sensing::{EchoScratch, Look, Sensor, SimulatedWorld};
 use isac::weights::WeightModel;
@@ -190,16 +190,9 @@ fn noise_free_fix(s: &Scenario, d: &Deployment, subset: &[usize]) -> (Point, Opt
     let mut reports = Vec::new();
     use isac::report::RangeSource;
     world.sense(&isac::report::SensingPlan { subset: subset.to_vec(), rbs_per_ap: 1 }, &mut reports).unwrap();
-    let estimator = WlsEstimator::new(s.estimator.clone(), s.deployment.area());
-    let server = EdgeServer {
-        aps: &d.aps,
-        k: subset.len(),
-        selector: &BranchAndBound,
-        full_rank_tol: 1e-12,
-        estimator: &estimator,
-        weights: WeightModel::new(s).unwrap(),
-        axes: &d.axes,
-    };
+    let mut model = ServerModel::new(s).unwrap();
+    model.k = subset.len();
+    let server = model.server(&d.aps, &d.axes);
     let e = server.localize(&reports, None).unwrap();
     (e.position(), e.alternative)
 }

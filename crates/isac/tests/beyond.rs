@@ -11,7 +11,8 @@ mod common;
 use common::{ks_two_sample, ks_two_sample_critical};
 use isac::bounds::{crlb_range_toa, fading_inverse_moment, rss_fading_moments};
 use isac::channel::Fading;
-use isac::params::{FadingKind, PilotKind, Ranging, Scenario, TdlProfile, ToaEstimatorKind};
+use isac::params::{FadingKind, PilotKind, Ranging, TdlProfile, ToaEstimatorKind};
+use isac::scenario::Scenario;
 use isac::sensing::{EchoScratch, Sensor};
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -184,11 +185,8 @@ mod toa {
 mod position_error_bound {
     use super::*;
     use isac::bounds::{crlb_range, position_error_bound_with};
-    use isac::edge_server::EdgeServer;
-    use isac::estimation::WlsEstimator;
+    use isac::edge_server::ServerModel;
     use isac::geometry::Point;
-    use isac::selection::BranchAndBound;
-    use isac::weights::WeightModel;
 
     #[test]
     fn wls_rmse_approaches_the_peb_of_each_ranging_at_high_snr() {
@@ -206,16 +204,8 @@ mod position_error_bound {
             sc.sensing.ranging = ranging;
             sc.sensing.pilots = pilots;
             let s = Sensor::new(&sc);
-            let est = WlsEstimator::new(sc.estimator.clone(), sc.deployment.area());
-            let server = EdgeServer {
-                aps: &aps,
-                k: 3,
-                selector: &BranchAndBound,
-                full_rank_tol: 1e-12,
-                estimator: &est,
-                weights: WeightModel::new(&sc).unwrap(),
-                axes: &[],
-            };
+            let model = ServerModel::new(&sc).unwrap();
+            let server = model.server(&aps, &[]);
             let mut r = rng(13);
             let mut scratch = EchoScratch::default();
             let mut sq = 0.0;

@@ -8,16 +8,13 @@ mod common;
 
 use isac::Error;
 use isac::deployment::Deployment;
-use isac::edge_server::{EdgeServer, Method};
-use isac::estimation::WlsEstimator;
+use isac::edge_server::{Method, ServerModel};
 use isac::geometry::Point;
 use isac::montecarlo::{PointSpec, RunConfig, run_point};
-use isac::params::{
-    BiasCorrection, FadingKind, Fuse, PilotKind, Ranging, Scenario, ToaEstimatorKind, WeightsKind,
-};
+use isac::params::{BiasCorrection, FadingKind, Fuse, PilotKind, Ranging, ToaEstimatorKind, WeightsKind};
+use isac::scenario::Scenario;
 use isac::selection::{Candidates, selector};
 use isac::sensing::{Sensor, SimulatedWorld};
-use isac::weights::WeightModel;
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -50,16 +47,9 @@ fn check_run(
     seed: u64,
 ) -> Result<(), TestCaseError> {
     let sensor = Sensor::new(scenario);
-    let estimator = WlsEstimator::new(scenario.estimator.clone(), scenario.deployment.area());
-    let server = EdgeServer {
-        aps: &d.aps,
-        k: scenario.selection.k.min(d.aps.len()),
-        selector: selector(scenario.selection.selector),
-        full_rank_tol: scenario.selection.full_rank_rel_tol,
-        estimator: &estimator,
-        weights: WeightModel::new(scenario).unwrap(),
-        axes: &[],
-    };
+    let mut model = ServerModel::new(scenario).unwrap();
+    model.k = model.k.min(d.aps.len());
+    let server = model.server(&d.aps, &[]);
     let mut world = SimulatedWorld::new(d, &sensor, Xoshiro256PlusPlus::seed_from_u64(seed));
     match server.run(method, j_max, &mut world, &mut Xoshiro256PlusPlus::seed_from_u64(seed + 1), true) {
         Ok(o) => {
@@ -156,16 +146,8 @@ fn all_aps_collinear_is_a_typed_error() {
     let d = Deployment { aps, target: Point::new(100.0, 10.0), axes: Vec::new() };
     let s = Scenario::default();
     let sensor = Sensor::new(&s);
-    let estimator = WlsEstimator::new(s.estimator.clone(), s.deployment.area());
-    let server = EdgeServer {
-        aps: &d.aps,
-        k: 3,
-        selector: selector(s.selection.selector),
-        full_rank_tol: 1e-12,
-        estimator: &estimator,
-        weights: WeightModel::paper(),
-        axes: &[],
-    };
+    let model = ServerModel::new(&s).unwrap();
+    let server = model.server(&d.aps, &[]);
     let mut world = SimulatedWorld::new(&d, &sensor, Xoshiro256PlusPlus::seed_from_u64(1));
     let r = server.run(&Method::proposed(1), 5, &mut world, &mut Xoshiro256PlusPlus::seed_from_u64(2), false);
     assert!(matches!(r, Err(Error::NoFeasibleSubset(_))), "{r:?}");

@@ -5,7 +5,8 @@
 
 use isac::edge_server::Method;
 use isac::montecarlo::{CellSummary, PointResult, PointSpec, RunConfig, run_point};
-use isac::params::{FadingKind, Scenario};
+use isac::params::FadingKind;
+use isac::scenario::Scenario;
 
 fn run(spec: &PointSpec, seed: u64, trials: std::ops::Range<u64>) -> PointResult {
     run_point(spec, &RunConfig { seed, stream: 0, trials }, &|_| {}).unwrap()

@@ -6,7 +6,8 @@ mod common;
 
 use isac::Error;
 use isac::geometry::Point;
-use isac::params::{FadingKind, PilotKind, Ranging, Scenario, WeightsKind};
+use isac::params::{FadingKind, PilotKind, Ranging, WeightsKind};
+use isac::scenario::Scenario;
 use isac::selection::{BranchAndBound, Candidates, Exhaustive, Selector, SubsetScore, binomial};
 use isac::weights::WeightModel;
 use proptest::prelude::*;

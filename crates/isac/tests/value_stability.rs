@@ -8,7 +8,8 @@
 use isac::edge_server::Method;
 use isac::montecarlo::seeding::{Purpose, trial_rng};
 use isac::montecarlo::{PointRunner, PointSpec, RunConfig, run_point};
-use isac::params::{FadingKind, Scenario};
+use isac::params::FadingKind;
+use isac::scenario::Scenario;
 use rand::Rng;
 
 // the pins of `angle_points_are_pinned`

@@ -19,13 +19,11 @@ use crate::bounds::{
     crlb_angle, crlb_range, position_error_bound, position_error_bound_angles, position_error_bound_with,
 };
 use crate::deployment::{Deployment, drop_users};
-use crate::edge_server::{Diagnostics, EdgeServer, Method, Outcome, Session};
+use crate::edge_server::{Diagnostics, EdgeServer, Method, Outcome, ServerModel, Session};
 use crate::error::{Error, Result};
-use crate::estimation::WlsEstimator;
 use crate::frame::{downlink_sum_rate, rbs_per_iteration, throughput_loss};
-use crate::params::{Ranging, Scenario};
-use crate::pilots::PilotLayout;
-use crate::selection::selector;
+use crate::params::Ranging;
+use crate::scenario::Scenario;
 use crate::sensing::{OccasionEvents, Sensor, SimulatedWorld};
 use crate::weights::WeightModel;
 use rayon::prelude::*;
@@ -190,9 +188,10 @@ impl PointResult {
     /// when present) holding one value per trial of `trials`. Data read from disk is checked
     /// before it is trusted.
     pub fn check_consistent(&self) -> Result<()> {
-        let n = self.trials.end.checked_sub(self.trials.start).ok_or_else(|| {
-            Error::Incompatible(format!("the trial range {:?} is reversed", self.trials))
-        })?;
+        let n =
+            self.trials.end.checked_sub(self.trials.start).ok_or_else(|| {
+                Error::Incompatible(format!("the trial range {:?} is reversed", self.trials))
+            })?;
         let n = usize::try_from(n).map_err(|_| Error::Incompatible(format!("{n} trials")))?;
         if self.cells.len() != self.j_values.len() * self.methods.len() {
             return Err(Error::Incompatible(format!(
@@ -253,8 +252,8 @@ pub struct PointRunner<'a> {
     budgets: Vec<u32>,
     labels: Vec<String>,
     sensor: Sensor,
-    estimator: WlsEstimator,
-    weights: WeightModel,
+    /// The edge server's parts, from the scenario.
+    model: ServerModel,
     seed: u64,
     stream: u64,
 }
@@ -268,8 +267,7 @@ impl<'a> PointRunner<'a> {
             budgets: spec.budgets()?,
             labels: spec.methods.iter().map(|m| m.label.clone()).collect(),
             sensor: Sensor::new(&spec.scenario),
-            estimator: WlsEstimator::new(spec.scenario.estimator.clone(), spec.scenario.deployment.area()),
-            weights: WeightModel::new(&spec.scenario)?,
+            model: ServerModel::new(&spec.scenario)?,
             seed,
             stream,
         })
@@ -295,16 +293,7 @@ impl<'a> PointRunner<'a> {
     }
 
     fn server<'s>(&'s self, deployment: &'s Deployment) -> EdgeServer<'s> {
-        let s = &self.spec.scenario;
-        EdgeServer {
-            aps: &deployment.aps,
-            k: s.selection.k,
-            selector: selector(s.selection.selector),
-            full_rank_tol: s.selection.full_rank_rel_tol,
-            estimator: &self.estimator,
-            weights: self.weights,
-            axes: &deployment.axes,
-        }
+        self.model.server(&deployment.aps, &deployment.axes)
     }
 
     /// One method's run in trial `trial` with budget `j_max`, exactly as the Monte Carlo trial
@@ -465,7 +454,7 @@ impl<'a> PointRunner<'a> {
             if problems.is_empty() && failed.is_empty() {
                 break;
             }
-            let estimates = self.estimator.estimate_batch(&problems);
+            let estimates = self.model.estimator.estimate_batch(&problems);
             drop(problems);
             for (i, e) in failed {
                 sessions[i] = Err(e);
@@ -506,11 +495,11 @@ impl<'a> PointRunner<'a> {
             return position_error_bound(link, &aps, d.target, samples).unwrap_or(0.0);
         }
         // the layout was validated for every occasion of the point
-        let Ok(layout) = PilotLayout::of(&self.spec.scenario, rbs) else { return 0.0 };
+        let Ok(layout) = self.spec.scenario.pilot_layout(rbs) else { return 0.0 };
         let beta = layout.rms_bandwidth_hz();
         if let Some(array) = self.sensor.array() {
             // ranges and bearings: the angle bound of the channel's coherent part
-            let coherence = self.weights.coherence;
+            let coherence = self.model.weights.coherence;
             let res = samples as f64 / f64::from(self.sensor.antennas);
             return position_error_bound_angles(&aps, d.target, |i, r, bearing| {
                 let info = array.angular_information(bearing - d.axis(last.subset[i]));

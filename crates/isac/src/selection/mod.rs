@@ -22,6 +22,7 @@ mod branch_and_bound;
 mod exhaustive;
 mod random;
 
+pub use crate::params::selection::binomial;
 pub use baselines::{Greedy, Nearest};
 pub use branch_and_bound::BranchAndBound;
 pub use exhaustive::Exhaustive;
@@ -356,15 +357,6 @@ pub(crate) fn no_feasible(n: usize, k: usize) -> Error {
     Error::NoFeasibleSubset(format!(
         "none of the C({n}, {k}) subsets has full rank at this estimate (all directions collinear)"
     ))
-}
-
-/// C(n, k) as a float (exact up to 2⁵³).
-pub fn binomial(n: u64, k: u64) -> f64 {
-    if k > n {
-        return 0.0;
-    }
-    let k = k.min(n - k);
-    (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
 }
 
 #[cfg(test)]

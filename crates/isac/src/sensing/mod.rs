@@ -21,11 +21,10 @@ use crate::channel::tdl;
 use crate::channel::{Complex, Fading, complex_gaussian, gamma_unit};
 use crate::deployment::Deployment;
 use crate::error::Result;
-use crate::params::{
-    FadingKind, FrameParams, LinkBudget, PilotKind, Ranging, Sampler, Scenario, ToaEstimatorKind,
-};
+use crate::params::{FadingKind, FrameParams, LinkBudget, PilotKind, Ranging, Sampler, ToaEstimatorKind};
 use crate::pilots::PilotLayout;
 use crate::report::{AoaReport, RangeReport, RangeSource, SensingPlan, ToaReport};
+use crate::scenario::Scenario;
 use crate::units::SPEED_OF_LIGHT;
 use echo::{Echo, EchoChannel, PilotTables};
 use rand::Rng;

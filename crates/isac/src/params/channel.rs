@@ -1,0 +1,160 @@
+//! Channel parameters: the sensing channel's fading (flat, or a tapped delay line of
+//! docs/multipath.md) and receive antennas, and the link budget of the radar equation (eq. 3),
+//! which both the world and the edge server know.
+
+use super::MAX_DELAY_SPREAD_NS;
+use super::radio::RadioParams;
+use crate::error::{Error, Result, check};
+use crate::units::db_to_linear;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// Small-scale fading of the sensing channel α (Section IV).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FadingKind {
+    /// α = 1.
+    Awgn,
+    /// α ~ CN(0, 1).
+    Rayleigh,
+    /// Unit-power Rician with K-factor [`ChannelParams::rician_k`].
+    Rician,
+    /// Frequency-selective: a 3GPP TR 38.901 tapped delay line ([`ChannelParams::tdl_profile`],
+    /// [`ChannelParams::delay_spread_ns`]) whose first tap is the direct echo (BEYOND.md §2).
+    Tdl,
+}
+
+impl FadingKind {
+    /// Lower-case name, as in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            FadingKind::Awgn => "awgn",
+            FadingKind::Rayleigh => "rayleigh",
+            FadingKind::Rician => "rician",
+            FadingKind::Tdl => "tdl",
+        }
+    }
+
+    /// Flat (frequency-nonselective) fading: one α per antenna for all subcarriers.
+    pub fn is_flat(self) -> bool {
+        self != FadingKind::Tdl
+    }
+}
+
+/// The tapped-delay-line profiles of TR 38.901 Tables 7.7.2-1 to 7.7.2-5 (TDL.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum TdlProfile {
+    /// TDL-A, NLOS, 23 taps.
+    #[serde(rename = "A")]
+    A,
+    /// TDL-B, NLOS, 23 taps.
+    #[serde(rename = "B")]
+    B,
+    /// TDL-C, NLOS, 24 taps.
+    #[serde(rename = "C")]
+    C,
+    /// TDL-D, LOS (first tap specular, K = 13.3 dB), 13 taps.
+    #[serde(rename = "D")]
+    D,
+    /// TDL-E, LOS (first tap specular, K = 22 dB), 14 taps.
+    #[serde(rename = "E")]
+    E,
+}
+
+impl TdlProfile {
+    /// The profile's letter, as in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            TdlProfile::A => "A",
+            TdlProfile::B => "B",
+            TdlProfile::C => "C",
+            TdlProfile::D => "D",
+            TdlProfile::E => "E",
+        }
+    }
+}
+
+/// Sensing channel (Section IV): fading model and receive antennas.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ChannelParams {
+    /// Fading model of α. Paper: AWGN (Fig. 3), Rayleigh and Rician (Figs. 4-5).
+    pub fading: FadingKind,
+    /// κ, Rician K-factor (linear). Paper: 7.
+    pub rician_k: f64,
+    /// M, receive antennas per AP; fading is independent across antennas. Paper: 1 (Figs. 3, 5).
+    pub antennas: u32,
+    /// TDL profile of `fading = "tdl"` (TR 38.901 Section 7.7.2).
+    pub tdl_profile: TdlProfile,
+    /// RMS delay spread DS of `fading = "tdl"`, ns: tap delays are the profile's normalised
+    /// delays × DS (TR 38.901 Section 7.7.3; 10 ns very short, 30 ns short, 100 ns nominal).
+    pub delay_spread_ns: f64,
+}
+
+impl Default for ChannelParams {
+    fn default() -> Self {
+        ChannelParams {
+            fading: FadingKind::Awgn,
+            rician_k: 7.0,
+            antennas: 1,
+            tdl_profile: TdlProfile::A,
+            delay_spread_ns: 30.0,
+        }
+    }
+}
+
+impl ChannelParams {
+    /// Checks the channel parameters; errors name the parameter (`channel.…`).
+    pub fn validate(&self) -> Result<()> {
+        let c = self;
+        check::non_negative("channel.rician_k", c.rician_k)?;
+        check::within("channel.antennas", c.antennas as u64, 1, 1_000_000)?;
+        check::positive("channel.delay_spread_ns", c.delay_spread_ns)?;
+        if c.delay_spread_ns > MAX_DELAY_SPREAD_NS {
+            return Err(Error::invalid(
+                "channel.delay_spread_ns",
+                c.delay_spread_ns,
+                format!("must not exceed {MAX_DELAY_SPREAD_NS} ns (TR 38.901 lists 10 to 1000 ns)"),
+            ));
+        }
+
+        Ok(())
+    }
+}
+
+/// What the radar equation and the noise level give; known to the world and to the edge server.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkBudget {
+    /// `p G_t G_r σ_rcs λ² / (4π)³`, W·m⁴: the echo power at 1 m (eq. 3).
+    pub radar_constant: f64,
+    /// σ², noise power per resource element, W.
+    pub noise_w: f64,
+}
+
+impl LinkBudget {
+    /// The radar equation of eq. (3) for the radio parameters `r`: the radar constant
+    /// p G_t G_r σ_rcs λ² / (4π)³ and the noise per resource element N0 · Δf · NF.
+    pub fn of(r: &RadioParams) -> LinkBudget {
+        let gains = db_to_linear(r.tx_gain_dbi + r.rx_gain_dbi);
+        let rcs = db_to_linear(r.rcs_dbsm);
+        LinkBudget {
+            radar_constant: r.tx_power_w() * gains * rcs * r.wavelength_m.powi(2) / (4.0 * PI).powi(3),
+            noise_w: r.noise_per_re_w(),
+        }
+    }
+
+    /// Eq. (3): expected echo power at range `d_m`, W.
+    pub fn echo_power_w(&self, d_m: f64) -> f64 {
+        self.radar_constant / d_m.powi(4)
+    }
+
+    /// Eq. (5): the range, m, at which the echo power is `power_w`.
+    pub fn range_from_power(&self, power_w: f64) -> f64 {
+        (self.radar_constant / power_w).sqrt().sqrt()
+    }
+
+    /// Per-RE echo SNR at range `d_m` (linear).
+    pub fn snr(&self, d_m: f64) -> f64 {
+        self.echo_power_w(d_m) / self.noise_w
+    }
+}

@@ -1,0 +1,109 @@
+//! Estimator parameters (P2, eqs. 14-17): Gauss-Newton WLS, which reports it fuses and their
+//! weights.
+
+use crate::error::{Result, check};
+use serde::{Deserialize, Serialize};
+
+/// Where Gauss-Newton starts (P2 says "an arbitrary initial guess").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StartKind {
+    /// Global minimiser: a grid of starts, the centroid, the linearised LS solution and the
+    /// previous estimate; the lowest cost wins (MODEL.md default).
+    MultiStart,
+    /// The centre of the area.
+    AreaCentre,
+    /// The centroid of the sensing APs.
+    Centroid,
+    /// The linearised least-squares solution (falls back to the centroid when singular).
+    LinearLs,
+    /// The previous estimate (multi-start when there is none).
+    Previous,
+}
+
+/// Which reports the WLS of P2 fuses (BEYOND.md §5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fuse {
+    /// The reports of the latest subset only (Algorithm 1).
+    Latest,
+    /// Every report of the trial so far, each with its own weight.
+    All,
+}
+
+/// The variances behind the WLS and WGDOP weights (eqs. 12, 14; BEYOND.md §4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WeightsKind {
+    /// The noise-only eCRLB of the ranging at the estimated range (∝ d⁶ for RSS, the paper's;
+    /// ∝ d⁴ for ToA).
+    Paper,
+    /// RSS: c_M·d² + eCRLB(d), with c_M the variance of d̂/d that the fading causes; ToA: the
+    /// bound at the echo power the AP measured. Assumes the edge server knows the fading law
+    /// and M.
+    FadingAware,
+}
+
+/// Gauss-Newton WLS (P2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EstimatorParams {
+    /// Initialisation of Gauss-Newton.
+    pub start: StartKind,
+    /// Multi-start grid size g (g × g starts over the area). MODEL.md: 5.
+    pub grid: u32,
+    /// I_max, Gauss-Newton iterations per start. MODEL.md: 50.
+    pub max_iterations: u32,
+    /// ε, step-size threshold of convergence, m. MODEL.md: 1e-6.
+    pub tolerance_m: f64,
+    /// Keep the iterates in the deployment area (projected Gauss-Newton: every iterate is
+    /// clipped to the area). MODEL.md: estimates are clipped to the area.
+    pub clip_to_area: bool,
+    /// Backtracking on the step of eq. (16): halve it until the WLS cost does not increase
+    /// (damped Gauss-Newton; `false` is the paper's undamped update of eq. 17).
+    pub line_search: bool,
+    /// Relative determinant threshold below which a Gauss-Newton step is singular.
+    pub singular_rel_tol: f64,
+    /// Which reports are fused. Paper: the latest subset's.
+    pub fuse: Fuse,
+    /// Which variances weigh the reports (WLS) and the candidates (WGDOP). Paper: eCRLB.
+    pub weights: WeightsKind,
+    /// With angles: an estimate is ambiguous when another local solution farther than
+    /// [`EstimatorParams::ambiguity_distance_m`] fits the reports within this much χ² of it
+    /// (the ULA mirror that nothing resolves, BEYOND.md §6).
+    pub ambiguity_chi2: f64,
+    /// With angles: solutions nearer to each other than this are one solution, m.
+    pub ambiguity_distance_m: f64,
+}
+
+impl Default for EstimatorParams {
+    fn default() -> Self {
+        EstimatorParams {
+            start: StartKind::MultiStart,
+            grid: 5,
+            max_iterations: 50,
+            tolerance_m: 1e-6,
+            clip_to_area: true,
+            line_search: true,
+            singular_rel_tol: 1e-14,
+            fuse: Fuse::Latest,
+            weights: WeightsKind::Paper,
+            ambiguity_chi2: 1.0,
+            ambiguity_distance_m: 0.1,
+        }
+    }
+}
+
+impl EstimatorParams {
+    /// Checks the estimator parameters; errors name the parameter (`estimator.…`).
+    pub fn validate(&self) -> Result<()> {
+        let e = self;
+        check::within("estimator.grid", e.grid as u64, 1, 64)?;
+        check::within("estimator.max_iterations", e.max_iterations as u64, 1, 100_000)?;
+        check::positive("estimator.tolerance_m", e.tolerance_m)?;
+        check::unit_open("estimator.singular_rel_tol", e.singular_rel_tol)?;
+        check::positive("estimator.ambiguity_chi2", e.ambiguity_chi2)?;
+        check::positive("estimator.ambiguity_distance_m", e.ambiguity_distance_m)?;
+        Ok(())
+    }
+}

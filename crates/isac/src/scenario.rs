@@ -1,0 +1,293 @@
+//! A complete scenario: the parameters of every concept ([`crate::params`]) composed, with the
+//! checks that involve several of them (K against N and the ranging, the grid against the
+//! bandwidth, the comb against the frame, the pilots against the channel's delays, the size of
+//! an exhaustive search) and the warnings for legal but questionable settings.
+//!
+//! [`Scenario::default()`] is the paper's configuration, with the ambiguities resolved as in
+//! docs/model.md. Every field is public and (de)serialisable, so a scenario file that is empty
+//! means "the paper". [`Scenario::validate`] checks every value and names the offending
+//! parameter by its dotted path.
+
+use crate::channel::tdl::max_normalised_delay;
+use crate::error::{Error, Result, check};
+use crate::params::selection::binomial;
+use crate::params::*;
+use crate::pilots::PilotLayout;
+use serde::{Deserialize, Serialize};
+
+/// A complete simulation scenario: the world and the edge server's configuration.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scenario {
+    /// Random drop of APs, target and users.
+    pub deployment: DeploymentParams,
+    /// Link budget of the sensing and communication links.
+    pub radio: RadioParams,
+    /// Sensing-channel fading and receive antennas.
+    pub channel: ChannelParams,
+    /// Frame structure (eq. 1) and resource grid.
+    pub frame: FrameParams,
+    /// RSS measurement (eqs. 4-5).
+    pub sensing: SensingParams,
+    /// Subset selection (P1.1, eqs. 10-13).
+    pub selection: SelectionParams,
+    /// Gauss-Newton WLS (P2, eqs. 14-17).
+    pub estimator: EstimatorParams,
+}
+
+impl Scenario {
+    /// Checks every parameter; the error names the first offending one.
+    pub fn validate(&self) -> Result<()> {
+        self.deployment.validate()?;
+        self.radio.validate()?;
+        self.channel.validate()?;
+        let (d, r) = (&self.deployment, &self.radio);
+        self.frame.validate()?;
+        let grid_bw = self.frame.n_rb as f64 * self.frame.subcarriers_per_rb as f64 * r.subcarrier_spacing_hz;
+        if grid_bw > r.bandwidth_hz * (1.0 + 1e-9) {
+            return Err(Error::invalid(
+                "frame.n_rb",
+                self.frame.n_rb,
+                format!(
+                    "{} RBs of {} subcarriers at {} Hz need {grid_bw} Hz, more than radio.bandwidth_hz = {}",
+                    self.frame.n_rb, self.frame.subcarriers_per_rb, r.subcarrier_spacing_hz, r.bandwidth_hz
+                ),
+            ));
+        }
+
+        let sn = &self.sensing;
+        sn.validate()?;
+        check::within("sensing.comb_symbols", sn.comb_symbols as u64, 1, self.frame.symbols_per_rb as u64)?;
+        if sn.pilots == PilotKind::Comb && !self.frame.res_per_rb().is_multiple_of(sn.comb_symbols) {
+            return Err(Error::invalid(
+                "sensing.comb_symbols",
+                sn.comb_symbols,
+                format!("L must divide the R = {} REs of an RB", self.frame.res_per_rb()),
+            ));
+        }
+        let s = &self.selection;
+        if self.sensing.ranging.uses_aoa() {
+            check::at_least("selection.k", s.k as u64, 1)?;
+        } else {
+            check::at_least("selection.k", s.k as u64, 3)?;
+        }
+        if s.k > d.n_aps {
+            return Err(Error::invalid(
+                "selection.k",
+                s.k,
+                format!("must not exceed deployment.n_aps = {}", d.n_aps),
+            ));
+        }
+        s.validate()?;
+        if s.selector == SelectorKind::Exhaustive {
+            let subsets = binomial(d.n_aps as u64, s.k as u64);
+            if subsets > EXHAUSTIVE_LIMIT {
+                return Err(Error::invalid(
+                    "selection.selector",
+                    "exhaustive",
+                    format!(
+                        "C({}, {}) = {subsets:.3e} subsets is beyond {EXHAUSTIVE_LIMIT:.0e}; use \"branch_and_bound\" (exact, same result)",
+                        d.n_aps, s.k
+                    ),
+                ));
+            }
+        }
+
+        self.estimator.validate()?;
+        self.validate_angles()?;
+        self.validate_pilots(1)
+    }
+
+    /// Checks what angle measurement needs: an array of at least 2 antennas (3 for a UCA), and
+    /// fusion choices it supports. Errors name the parameter.
+    fn validate_angles(&self) -> Result<()> {
+        let m = self.channel.antennas;
+        if self.sensing.ranging.uses_aoa() && m < 2 {
+            return Err(Error::invalid(
+                "channel.antennas",
+                m,
+                format!(
+                    "sensing.ranging = \"{}\" measures angles with the array: at least 2 antennas are needed",
+                    self.sensing.ranging.name()
+                ),
+            ));
+        }
+        if self.deployment.array == ArrayKind::Uca && m < 3 {
+            return Err(Error::invalid(
+                "deployment.array",
+                "uca",
+                format!("a uniform circular array needs channel.antennas >= 3 (got {m}); use \"ula\""),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The pilot layout of an AP with `rbs` RBs of pilots (`sensing.pilots`,
+    /// `sensing.comb_symbols`). Errors name the parameter when the layout does not exist.
+    pub fn pilot_layout(&self, rbs: u32) -> Result<PilotLayout> {
+        let s = &self.sensing;
+        PilotLayout::new(s.pilots, s.comb_symbols, rbs, &self.frame, self.radio.subcarrier_spacing_hz)
+    }
+
+    /// Checks the pilot layout of APs with `rbs` RBs each: it exists and fits the carrier
+    /// (with K APs on disjoint REs), and a tapped delay line's taps stay within its
+    /// unambiguous delay. Errors name the parameter.
+    pub fn validate_pilots(&self, rbs: u32) -> Result<()> {
+        let layout = self.pilot_layout(rbs)?;
+        let k = self.selection.k as u64;
+        if self.sensing.pilots == PilotKind::Comb && layout.capacity(&self.frame) < k {
+            return Err(Error::invalid(
+                "sensing.comb_symbols",
+                self.sensing.comb_symbols,
+                format!(
+                    "the comb of {} subcarriers × {} symbols ({rbs} RB(s) per AP) has room for {} APs on disjoint REs, \
+                     fewer than K = {k}",
+                    layout.subcarriers,
+                    layout.symbols,
+                    layout.capacity(&self.frame)
+                ),
+            ));
+        }
+        if self.channel.fading == FadingKind::Tdl {
+            let c = &self.channel;
+            let reach = max_normalised_delay(c.tdl_profile) * c.delay_spread_ns * 1e-9;
+            let period = layout.unambiguous_delay_s();
+            if reach >= period {
+                return Err(Error::invalid(
+                    "channel.delay_spread_ns",
+                    c.delay_spread_ns,
+                    format!(
+                        "the taps of TDL-{} reach {:.1} ns, beyond the {:.1} ns unambiguous delay of the pilots \
+                         ({} RB(s) per AP): the multipath would alias",
+                        c.tdl_profile.name(),
+                        reach * 1e9,
+                        period * 1e9,
+                        rbs
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Legal but questionable settings, for the user to see (the library prints nothing): a
+    /// ToA unambiguous range shorter than the area diagonal (ranges wrap around), a first-path
+    /// threshold above the pilots' 13.3 dB sidelobes.
+    pub fn warnings(&self, rbs: &[u32]) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.sensing.ranging.uses_aoa() {
+            let m = self.channel.antennas;
+            if self.deployment.array == ArrayKind::Uca && m <= 4 {
+                out.push(format!(
+                    "deployment.array = \"uca\" with channel.antennas = {m}: with neighbours λ/2 apart its steering \
+                     vectors nearly repeat (M = 4: φ and φ + π are the same along its diagonals), so some directions \
+                     are ambiguous; M >= 5 has none"
+                ));
+            }
+            if self.channel.fading == FadingKind::Rayleigh
+                || (self.channel.fading == FadingKind::Tdl
+                    && matches!(self.channel.tdl_profile, TdlProfile::A | TdlProfile::B | TdlProfile::C))
+            {
+                out.push(format!(
+                    "sensing.ranging = \"{}\" under channel.fading = \"{}\": the echo has no coherent part across the \
+                     antennas, so the angles are uniform guesses (weighed as such)",
+                    self.sensing.ranging.name(),
+                    self.channel.fading.name()
+                ));
+            }
+        }
+        if !self.sensing.ranging.uses_toa() {
+            return out;
+        }
+        let diagonal = self.deployment.area_width_m.hypot(self.deployment.area_height_m);
+        for &r in rbs {
+            if let Ok(layout) = self.pilot_layout(r) {
+                let range = layout.unambiguous_range_m();
+                if range < diagonal {
+                    out.push(format!(
+                        "sensing.pilots: the unambiguous range of the pilots ({r} RB(s) per AP, {} subcarriers {} apart) \
+                         is {range:.1} m, shorter than the {diagonal:.1} m diagonal of the area: ToA ranges beyond it wrap around",
+                        layout.subcarriers, layout.spacing
+                    ));
+                }
+            }
+        }
+        if self.sensing.toa_estimator == ToaEstimatorKind::FirstPath
+            && self.sensing.first_path_threshold_db >= 13.0
+        {
+            out.push(format!(
+                "sensing.first_path_threshold_db = {}: at 13 dB or more below the maximum the first-path estimator \
+                 can take a sidelobe (13.3 dB for the pilots' rectangular window) for a path",
+                self.sensing.first_path_threshold_db
+            ));
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn name_of(err: Error) -> String {
+        match err {
+            Error::InvalidParameter { name, .. } => name,
+            other => panic!("expected an invalid parameter, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn paper_defaults_are_valid() {
+        let s = Scenario::default();
+        s.validate().unwrap();
+        assert_eq!(s.frame.res_per_rb(), 168);
+        assert_eq!(s.frame.j_max().unwrap(), 10);
+    }
+
+    #[test]
+    fn link_budget_matches_the_radar_equation() {
+        let link = RadioParams::default().link_budget();
+        // p = 23 dBm = 0.19953 W, λ² = 9e-4, (4π)³ = 1984.40.
+        let expected = 0.199_526_231_496_887_9 * 9e-4 / (4.0 * PI).powi(3);
+        assert!((link.radar_constant / expected - 1.0).abs() < 1e-12);
+        let d = 87.3;
+        assert!((link.range_from_power(link.echo_power_w(d)) / d - 1.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn bad_inputs_name_the_parameter() {
+        type Mutation = fn(&mut Scenario);
+        let cases: Vec<(Mutation, &str)> = vec![
+            (|s| s.selection.k = 2, "selection.k"),
+            (|s| s.selection.k = 41, "selection.k"),
+            (|s| s.channel.antennas = 0, "channel.antennas"),
+            (|s| s.frame.j_max = Some(0), "frame.j_max"),
+            (|s| s.radio.wavelength_m = -1.0, "radio.wavelength_m"),
+            (|s| s.radio.tx_power_dbm = f64::NAN, "radio.tx_power_dbm"),
+            (|s| s.deployment.area_width_m = f64::INFINITY, "deployment.area_width_m"),
+            (|s| s.deployment.n_aps = 0, "deployment.n_aps"),
+            (|s| s.frame.feedback_ms = 20.0, "frame.budget_ms"),
+            (|s| s.channel.rician_k = -1.0, "channel.rician_k"),
+            (|s| s.estimator.tolerance_m = 0.0, "estimator.tolerance_m"),
+            (|s| s.frame.n_rb = 200, "frame.n_rb"),
+            (|s| s.radio.tx_power_dbm = 4000.0, "radio"),
+        ];
+        for (mutate, expected) in cases {
+            let mut s = Scenario::default();
+            mutate(&mut s);
+            assert_eq!(name_of(s.validate().unwrap_err()), expected);
+        }
+    }
+
+    #[test]
+    fn exhaustive_refuses_astronomical_searches() {
+        let mut s = Scenario::default();
+        s.deployment.n_aps = 10_000;
+        s.selection.k = 4;
+        s.selection.selector = SelectorKind::Exhaustive;
+        assert_eq!(name_of(s.validate().unwrap_err()), "selection.selector");
+        s.selection.selector = SelectorKind::BranchAndBound;
+        s.validate().unwrap();
+    }
+}
