@@ -4,7 +4,7 @@
 Issue 3 states its trials/s target against "a well-vectorised numpy implementation of the
 same algorithm". This is such an implementation, so that the ratio can be measured on the
 machine at hand and the Rust simulator's error statistics checked against a second one. It
-follows MODEL.md's defaults and the Rust estimator's Gauss-Newton state machine, but shares
+follows docs/model.md's defaults and the Rust estimator's Gauss-Newton state machine, but shares
 no code with it: its own random draws, vectorisation and exhaustive selection.
 
 One point of Fig. 3: the proposed method, AWGN, M = 1, rho = K, J_max = 3, N = 40 APs in a
@@ -32,7 +32,7 @@ import time
 
 import numpy as np
 
-# Table I and MODEL.md defaults.
+# Table I and docs/model.md defaults.
 SIDE_M = 200.0
 N_APS = 40
 WAVELENGTH_M = 0.03
@@ -42,7 +42,7 @@ RADAR_CONSTANT = TX_POWER_W * WAVELENGTH_M**2 / (4 * math.pi) ** 3
 RES_PER_RB = 168
 RSS_FLOOR_W = 1e-6 * NOISE_W
 MIN_SENSING_RANGE_M = 1e-3
-# Estimator (MODEL.md): I_max, epsilon, halvings, guards.
+# Estimator (docs/model.md): I_max, epsilon, halvings, guards.
 MAX_ITERATIONS = 50
 TOLERANCE_M = 1e-6
 MIN_SCALE = 0.5**20
@@ -198,7 +198,7 @@ def estimate(anchors, ranges, samples, previous):
     weights = weights / weights.max(axis=1, keepdims=True)
     centroid = anchors.mean(axis=1)
     lls, lls_ok = linearised_ls(anchors, ranges, weights)
-    # start order as MODEL.md lists them; a missing LS solution is replaced by the centroid
+    # start order as docs/model.md lists them; a missing LS solution is replaced by the centroid
     # (the same run twice: the winner does not change)
     starts = [np.where(lls_ok[:, None], lls, centroid)[:, None, :]]
     if previous is not None:

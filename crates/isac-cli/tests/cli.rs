@@ -309,7 +309,7 @@ mod bad_input {
         );
     }
 
-    /// The parameters of BEYOND.md: pilots, multipath, ToA and fusion; each bad value exits 2
+    /// The parameters of docs/beyond.md: pilots, multipath, ToA and fusion; each bad value exits 2
     /// naming its parameter (with a did-you-mean for near misses).
     #[test]
     fn invalid_beyond_parameters_name_themselves() {
@@ -336,7 +336,7 @@ mod bad_input {
             ),
             "sensing.comb_symbols",
         );
-        // angles (BEYOND.md §6): K = 1 without angles, a UCA of 2 elements, an unknown array,
+        // angles (docs/angles.md): K = 1 without angles, a UCA of 2 elements, an unknown array,
         // one antenna with angles
         assert_rejected(&run_file("k1", "[scenario]\nselection.k = 1"), "selection.k");
         assert_rejected(

@@ -691,7 +691,7 @@ pub struct Step {
     #[pyo3(get)]
     pub converged_at: Option<u32>,
     /// With angles: another solution fitted as well and nothing resolved it (the estimate is
-    /// one of two; BEYOND.md §6).
+    /// one of two; docs/angles.md).
     #[pyo3(get)]
     pub ambiguous: bool,
 }

@@ -37,9 +37,9 @@ def test_bring_your_own_channel(tmp_path: Path) -> None:
 ROOT = Path(__file__).resolve().parents[3]
 
 
-@pytest.mark.parametrize("readme", ["README.md", "crates/isac-py/README.md"])
+@pytest.mark.parametrize("readme", ["README.md", "crates/isac-py/README.md", "docs/python.md"])
 def test_the_python_blocks_of_the_readmes_run(readme: str) -> None:
-    """Each ```python block of the README runs as written, from the repository root."""
+    """Each ```python block of the READMEs and of docs/python.md runs as written, from the repository root."""
     text = (ROOT / readme).read_text(encoding="utf-8")
     blocks = [b.split("```", 1)[0] for b in text.split("```python\n")[1:]]
     assert blocks, f"no python block in {readme}"

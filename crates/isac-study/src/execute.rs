@@ -63,7 +63,7 @@ pub struct RunOptions {
     pub keep_results: bool,
     /// The command line recorded in the sidecars and `report.md`.
     pub command: Vec<String>,
-    /// Set by another thread to cancel the run (it then ends with [`Kind::Interrupted`]).
+    /// Set by another thread to cancel the run (it then ends with [`crate::Kind::Interrupted`]).
     pub cancel: Option<Arc<AtomicBool>>,
     /// Testing aid: stop (as if interrupted) after computing this many point groups.
     pub stop_after_groups: Option<usize>,

@@ -320,7 +320,7 @@ pub fn sidecar(
     Ok(serde_json::to_string_pretty(&doc)?)
 }
 
-/// The pilot layout of every RB count an AP gets at a point (BEYOND.md §1): subcarriers,
+/// The pilot layout of every RB count an AP gets at a point (docs/beyond.md): subcarriers,
 /// spacing, symbols, RMS bandwidth and unambiguous range.
 fn pilots_json(exp: &Experiment, pt: &crate::experiment::Point) -> serde_json::Value {
     let spec = isac::montecarlo::PointSpec::new(pt.scenario.clone(), exp.methods.clone());

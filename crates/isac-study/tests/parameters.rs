@@ -31,7 +31,12 @@ fn the_parameter_table_lists_every_key_of_the_schema_with_its_default() {
         .filter(|l| l.starts_with("| `") && l.contains('.'))
         .filter(|l| !known.iter().any(|k| l.starts_with(k.as_str())))
         .collect();
-    assert!(missing.is_empty() && stale.is_empty(), "missing rows:\n{}\nstale rows:\n{}", missing.join("\n"), stale.join("\n"));
+    assert!(
+        missing.is_empty() && stale.is_empty(),
+        "missing rows:\n{}\nstale rows:\n{}",
+        missing.join("\n"),
+        stale.join("\n")
+    );
 }
 
 #[test]

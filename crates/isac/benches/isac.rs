@@ -58,7 +58,7 @@ mod selection {
         bench_selector(bencher, &Exhaustive, n, k);
     }
 
-    /// P1.1 with angles (BEYOND.md §6): ToA + AoA with ULAs at random axes under Rician
+    /// P1.1 with angles (docs/angles.md): ToA + AoA with ULAs at random axes under Rician
     /// fading, the rank-two terms of all N candidates and the exact search of tr(J⁻¹). Compare
     /// with `branch_and_bound` (ranges alone) of the same run.
     fn bench_angles(bencher: Bencher, selector: &dyn Selector, n: usize, k: usize) {
@@ -285,7 +285,7 @@ mod sensing {
         bench_toa(bencher, &toa_sensor(antennas, PilotKind::Comb, FadingKind::Tdl));
     }
 
-    /// The angle of arrival of one AP's echo (BEYOND.md §6) alone: the spatial covariance, the
+    /// The angle of arrival of one AP's echo (docs/angles.md) alone: the spatial covariance, the
     /// beam-scan grid and the refinement, on an echo of one RB of pilots (contiguous: 12
     /// subcarriers; comb: 168) under AWGN. Compare with `toa_comb` of the same run.
     fn bench_aoa(bencher: Bencher, array: isac::params::ArrayKind, antennas: u32, pilots: PilotKind) {

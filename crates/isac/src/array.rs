@@ -1,10 +1,10 @@
-//! The geometry of an AP's M-antenna receive array (BEYOND.md §6), shared by the world (the
+//! The geometry of an AP's M-antenna receive array (docs/angles.md), shared by the world (the
 //! steering phases of the echo) and the edge server (the angle information of a candidate).
 //!
 //! Element m sits at p_m in the array's own frame, whose x axis is the array axis ψ of the AP.
 //! A far-field echo from the local direction φ (from the axis, counter-clockwise) reaches
 //! element m with the phase `(2π/λ)·p_m·(cos φ, sin φ)` relative to the array's origin:
-//! - **ULA** (spacing λ/2): p_m = (−m λ/2, 0), phase `−π m cos φ`, BEYOND.md's `e^{−jπ m cos φ}`.
+//! - **ULA** (spacing λ/2): p_m = (−m λ/2, 0), phase `−π m cos φ`: the steering vector `e^{−jπ m cos φ}` of docs/angles.md.
 //!   It measures u = cos φ only, so φ and −φ (the mirror about the axis) are the same to it.
 //! - **UCA** (M ≥ 3, radius r = λ/(4 sin(π/M)), neighbours λ/2 apart): p_m = r(cos γ_m, sin γ_m)
 //!   with γ_m = 2πm/M, phase `(2πr/λ) cos(φ − γ_m)`. No mirror.
@@ -12,7 +12,7 @@
 //! With an unknown complex gain and circular white noise, the Fisher information of φ from a
 //! coherent echo of energy E per antenna (Σ_k L_k |b_k|²) in noise σ² per RE is `E·G(φ)/σ²` with
 //! the array's angular information [`ArrayGeometry::angular_information`]:
-//! - ULA: `G = 2π² · M(M² − 1)/12 · sin² φ` (the cos φ bound of BEYOND.md §6 over sin² φ);
+//! - ULA: `G = 2π² · M(M² − 1)/12 · sin² φ` (the cos φ bound of docs/angles.md over sin² φ);
 //! - UCA: `G = (2πr/λ)² · M`, the same in every direction (Σ_m sin²(φ − γ_m) = M/2 for M ≥ 3).
 
 use crate::params::ArrayKind;

@@ -2,14 +2,14 @@
 //!
 //! With a² = C/d⁴ (C the radar constant of [`LinkBudget`]) and R samples:
 //! - eq. (20), the paper's bound for *real* noise: `Var(d̂) ≥ d² σ² / (4 a² R) = d⁶ σ² / (4 C R)`;
-//! - for the *circular complex* noise the model actually has (MODEL.md, errata 1), the Fisher
+//! - for the *circular complex* noise the model actually has (docs/model.md, complex noise), the Fisher
 //!   information per sample doubles: `Var(d̂) ≥ d⁶ σ² / (8 C R)`, which the RSS estimator
 //!   attains at high SNR.
 //!
 //! The edge server uses eq. (20) evaluated at an estimated range (the eCRLB) for its weights;
 //! only ratios of weights matter there, so the factor 2 changes no result.
 //!
-//! Beyond the paper (BEYOND.md §3-4): the ToA bound of the per-subcarrier echo,
+//! Beyond the paper (docs/beyond.md): the ToA bound of the per-subcarrier echo,
 //! `Var(d̂) ≥ c² σ² / (32π² Σ_m |b_m|² S_f)` with b_m = a·α_m and S_f the pilots' frequency
 //! spread (∝ d⁴), and the moments of the noise-free RSS range d̂ = d·G^(−1/4) under flat fading,
 //! G = (1/M) Σ_m |α_m|², that the fading-aware weights and the bias correction use.
@@ -41,7 +41,7 @@ pub fn range_std_delta_method(link: &LinkBudget, d_m: f64, samples: u64) -> f64 
     d_m / (4.0 * (samples as f64).sqrt()) * (2.0 / snr + 1.0 / (snr * snr)).sqrt()
 }
 
-/// The ToA CRLB of the range (BEYOND.md §3), m², at true range `d_m` for an echo whose channel
+/// The ToA CRLB of the range (docs/beyond.md), m², at true range `d_m` for an echo whose channel
 /// energy over the antennas is `antenna_gain_sum` = Σ_m |α_m|² (M under AWGN) and pilots of
 /// frequency spread `s_f` = Σ_k L_k (f_k − f̄)² (Hz²): `c² σ² / (32π² a² Σ|α_m|² S_f)` with
 /// a² = C/d⁴, so ∝ d⁴.
@@ -76,7 +76,7 @@ pub fn crlb_range(ranging: Ranging, link: &LinkBudget, d_m: f64, samples: u64, r
 /// part, and a bound of +∞ would make a one-AP problem singular instead of merely bad).
 pub const UNIFORM_BEARING_VARIANCE: f64 = PI * PI / 3.0;
 
-/// How much of the echo is coherent across the antennas (BEYOND.md §6): the specular power
+/// How much of the echo is coherent across the antennas (docs/angles.md): the specular power
 /// fraction c² (1 under AWGN, κ/(κ+1) under Rician, 0 under Rayleigh) and the diffuse
 /// fraction s² = 1 − c², independent across antennas.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -92,7 +92,7 @@ pub struct Coherence {
 /// ([`crate::array::ArrayGeometry::angular_information`]), capped at
 /// [`UNIFORM_BEARING_VARIANCE`].
 ///
-/// With all of the echo coherent (AWGN: c² = 1, s² = 0) this is BEYOND.md §6's bound,
+/// With all of the echo coherent (AWGN: c² = 1, s² = 0) this is docs/angles.md's bound,
 /// σ²/(Σ_k L_k |b_k|² · G). Under Rician fading the diffuse part σ_s·g_m is, across the
 /// antennas, one more white complex Gaussian term of power s²·a² per RE that the pilots sum
 /// coherently (it is constant over the subcarriers): after the coherent sum over the R REs of
@@ -107,7 +107,7 @@ pub fn crlb_angle(link: &LinkBudget, d_m: f64, res: f64, coherence: Coherence, i
 
 /// Adds the information of a bearing from anchor `s` about a position `q` to `fim`:
 /// `g gᵀ / var` with `g = (−sin θ, cos θ)/‖q − s‖`, the gradient of the bearing θ = ∠(q − s)
-/// (the unit vector perpendicular to the line of sight over the range, BEYOND.md §6). Anchors
+/// (the unit vector perpendicular to the line of sight over the range, docs/angles.md). Anchors
 /// within 1 nm of `q` are skipped.
 pub fn add_bearing_information(fim: &mut Sym2, q: Point, s: Point, var: f64) {
     let v = q - s;
@@ -141,7 +141,7 @@ pub fn ln_gamma(x: f64) -> f64 {
 }
 
 /// E[G^(−s)] for G = (1/M) Σ_m |α_m|² over `antennas` independent unit-power fading draws
-/// (BEYOND.md §4), 0 < s < M; `None` for frequency-selective fading (and outside 0 < s < M).
+/// (docs/beyond.md), 0 < s < M; `None` for frequency-selective fading (and outside 0 < s < M).
 ///
 /// AWGN: 1. Rayleigh: G ~ Gamma(M, 1/M), `E[G^(−s)] = Γ(M − s) M^s / Γ(M)`. Rician(κ): from the
 /// Laplace transform of S = Σ|α_m|², `E[e^(−tS)] = (1 + tσ²)^(−M) exp(−tMμ²/(1 + tσ²))` with
@@ -180,7 +180,7 @@ pub fn fading_inverse_moment(fading: FadingKind, rician_k: f64, antennas: u32, s
 }
 
 /// The noise-free fading error of RSS ranging: (E[d̂/d], Var(d̂/d)) = (E[G^(−1/4)],
-/// E[G^(−1/2)] − E[G^(−1/4)]²) for d̂ = d·G^(−1/4) (BEYOND.md §4); `None` for frequency-selective
+/// E[G^(−1/2)] − E[G^(−1/4)]²) for d̂ = d·G^(−1/4) (docs/beyond.md); `None` for frequency-selective
 /// fading.
 pub fn rss_fading_moments(fading: FadingKind, rician_k: f64, antennas: u32) -> Option<(f64, f64)> {
     let mean = fading_inverse_moment(fading, rician_k, antennas, 0.25)?;
@@ -272,10 +272,10 @@ mod tests {
         let by_hand = 1e12 * sigma2 * (4.0 * std::f64::consts::PI).powi(3) / (4.0 * 168.0 * p * 0.03 * 0.03);
         let value = ecrlb(&link, Point::new(100.0, 0.0), Point::new(0.0, 0.0), 168);
         assert!((value / by_hand - 1.0).abs() < 1e-12, "{value} vs {by_hand}");
-        // MODEL.md: √CRLB of eq. (20) at 100 m is 0.99 m; the complex bound is 0.70 m.
+        // docs/model.md: √CRLB of eq. (20) at 100 m is 0.99 m; the complex bound is 0.70 m.
         assert!((value.sqrt() - 0.99).abs() < 0.01, "{}", value.sqrt());
         assert!((crlb_range_complex(&link, 100.0, 168).sqrt() - 0.70).abs() < 0.01);
-        // the estimator's std at high SNR approaches the complex bound (MODEL.md: 0.71 m)
+        // the estimator's std at high SNR approaches the complex bound (docs/model.md: 0.71 m)
         assert!((range_std_delta_method(&link, 100.0, 168) - 0.71).abs() < 0.01);
     }
 
@@ -303,7 +303,7 @@ mod tests {
     }
 
     #[test]
-    fn toa_bound_of_beyond_md_section_3() {
+    fn toa_bound_matches_its_closed_form() {
         // At 50 m, M = 1, one RB of REs: about 1.6 m (contiguous, β ≈ 52 kHz) vs 1.6 cm (comb
         // L = 1 over 106 RBs, β ≈ 5.09 MHz).
         use crate::params::{FrameParams, PilotKind};
@@ -337,7 +337,7 @@ mod tests {
     }
 
     #[test]
-    fn fading_moments_of_beyond_md_section_4() {
+    fn fading_moments_match_their_closed_forms() {
         // M = 1 Rayleigh: E[d̂] = Γ(3/4) d = 1.225 d (a 22 % bias), std 0.52 d
         let (mean, var) = rss_fading_moments(FadingKind::Rayleigh, 7.0, 1).unwrap();
         assert!((mean - 1.2254).abs() < 1e-4 && (var.sqrt() - 0.520_39).abs() < 1e-5, "{mean} {var}");

@@ -165,11 +165,11 @@ pub struct Diagnostics {
     pub no_feasible_subset: u32,
     /// Random subsets redrawn because their APs were collinear.
     pub collinear_redraws: u32,
-    /// ToA ranges more than 5 √CRLB from the true range (BEYOND.md §3). Counted by the world,
+    /// ToA ranges more than 5 √CRLB from the true range (docs/beyond.md). Counted by the world,
     /// which knows the truth (the Monte Carlo engine adds them; the edge server cannot).
     pub toa_outliers: u32,
     /// Estimates (one per iteration) that another solution fitted as well and nothing
-    /// resolved: the mirror of a linear array (BEYOND.md §6).
+    /// resolved: the mirror of a linear array (docs/angles.md).
     #[serde(default)]
     pub ambiguous_estimates: u32,
     /// Runs whose final estimate is ambiguous (0 or 1 per run).
@@ -656,7 +656,7 @@ impl Session<'_> {
     }
 
     /// Senses the current plan and turns the reports into observations: the latest
-    /// occasion's, or every occasion's so far (`estimator.fuse = "all"`, BEYOND.md §5).
+    /// occasion's, or every occasion's so far (`estimator.fuse = "all"`, docs/beyond.md).
     fn sense<W: RangeSource>(&mut self, world: &mut W) -> Result<()> {
         self.sensed = self.record.then(|| self.run.plan.clone());
         self.diag = std::mem::take(&mut self.run.pending);
@@ -701,7 +701,7 @@ impl Session<'_> {
         }
         let j = run.out.iterations + 1;
         // an ambiguous estimate is resolved by an earlier unambiguous one: the solution nearer
-        // to it is taken (BEYOND.md §6); with none, the estimate is flagged
+        // to it is taken (docs/angles.md); with none, the estimate is flagged
         let (position, ambiguous) = match (est.alternative, run.previous) {
             (None, _) => (est.position(), false),
             (Some(alt), Some(prev)) if !run.previous_ambiguous => {
@@ -758,7 +758,7 @@ mod tests {
     use super::*;
     use crate::geometry::Area;
     use crate::params::EstimatorParams;
-    use crate::selection::{BranchAndBound, Exhaustive};
+    use crate::selection::BranchAndBound;
     use rand::SeedableRng;
     use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -806,17 +806,11 @@ mod tests {
     fn noise_free_algorithm1_converges_on_the_target() {
         let aps = grid_aps();
         let target = Point::new(83.0, 121.0);
-        let estimator = estimator();
-        for selector in [&BranchAndBound as &dyn Selector, &Exhaustive] {
-            let server = EdgeServer {
-                aps: &aps,
-                k: 3,
-                selector,
-                full_rank_tol: 1e-12,
-                estimator: &estimator,
-                weights: WeightModel::paper(),
-                axes: &[],
-            };
+        for selector in [SelectorKind::BranchAndBound, SelectorKind::Exhaustive] {
+            let mut scenario = Scenario::default();
+            scenario.selection.selector = selector;
+            let model = ServerModel::new(&scenario).unwrap();
+            let server = model.server(&aps, &[]);
             let mut world = NoiseFree { aps: aps.clone(), target, plans: vec![] };
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
             let out = server.run(&Method::proposed(1), 10, &mut world, &mut rng, true).unwrap();

@@ -16,7 +16,7 @@ pub fn rbs_per_iteration(k: usize, rbs_per_ap: u32) -> u64 {
 /// taken from the `F · N_RB` RBs of the frame: `iterations · ρ / (F · N_RB)`.
 ///
 /// With `iterations = J_max` this is the loss when the whole sensing budget is reserved
-/// (MODEL.md; K = 3: 2.83 % at T_L = 0, 0.283 % at T_L = 5). With the iterations actually
+/// (docs/model.md; K = 3: 2.83 % at T_L = 0, 0.283 % at T_L = 5). With the iterations actually
 /// used it is the loss when the RBs of unused iterations are released after convergence.
 /// Per iteration, `ρ / (F_S · N_RB)` is eq. (8)'s loss within the iteration's slots.
 pub fn throughput_loss(frame: &FrameParams, rho: u64, iterations: u32) -> f64 {
@@ -37,7 +37,7 @@ pub fn free_space_gain(wavelength_m: f64, d_m: f64) -> f64 {
 ///
 /// `users[n]` are the U users of AP n. Each AP serves its users on orthogonal shares
 /// B = B_T / U of the band; user i of AP n is interfered by every other AP j ≠ n, which serves
-/// its own i-th user on the same share, at power `p_j |h_{j,u}|²` (MODEL.md).
+/// its own i-th user on the same share, at power `p_j |h_{j,u}|²` (docs/model.md).
 pub fn downlink_sum_rate(aps: &[Point], users: &[Vec<Point>], radio: &RadioParams) -> f64 {
     let u_max = users.iter().map(Vec::len).max().unwrap_or(0);
     if u_max == 0 {

@@ -20,9 +20,9 @@
 //! communication side (throughput loss, sum-rate); [`pilots`] places the pilot REs on the
 //! carrier and [`bounds`] holds the Cramér–Rao bounds, both shared by the two sides.
 //! [`scenario::Scenario::default()`] is the paper's configuration (with the choices of
-//! `MODEL.md` where the paper is ambiguous).
+//! docs/model.md where the paper is ambiguous).
 //!
-//! Beyond the paper (`BEYOND.md`), every addition is a parameter whose default is the paper:
+//! Beyond the paper (docs/beyond.md), every addition is a parameter whose default is the paper:
 //! time-of-arrival and hybrid ranging from the per-subcarrier echo ([`sensing::echo`],
 //! [`sensing::toa`]), comb pilot layouts, tapped-delay-line channels ([`channel::tdl`]), fusion
 //! of every report of a trial and fading-aware weights ([`weights`]).

@@ -1,4 +1,4 @@
-//! Pilot layouts (BEYOND.md §1): where the R = 168·r pilot REs of an AP with r RBs sit on the
+//! Pilot layouts (docs/beyond.md): where the R = 168·r pilot REs of an AP with r RBs sit on the
 //! carrier. Counted in REs the throughput loss (eq. 8) does not depend on the layout; the delay
 //! resolution does.
 //!
@@ -113,7 +113,7 @@ impl PilotLayout {
         f64::from(self.spacing) * self.subcarrier_spacing_hz
     }
 
-    /// S_f = Σ_k L_k (f_k − f̄)² = L (sΔf)² n (n² − 1)/12, Hz² (BEYOND.md §3).
+    /// S_f = Σ_k L_k (f_k − f̄)² = L (sΔf)² n (n² − 1)/12, Hz² (docs/beyond.md).
     pub fn frequency_spread_hz2(&self) -> f64 {
         let n = f64::from(self.subcarriers);
         f64::from(self.symbols) * self.step_hz().powi(2) * n * (n * n - 1.0) / 12.0
@@ -160,7 +160,7 @@ mod tests {
     }
 
     #[test]
-    fn the_numbers_of_beyond_md_section_1() {
+    fn the_layouts_of_one_rb_have_their_tabulated_bandwidths_and_ranges() {
         // contiguous: 12 subcarriers × 14 symbols per RB, 10 km unambiguous
         let c = layout(PilotKind::Contiguous, 1, 1).unwrap();
         assert_eq!((c.subcarriers, c.spacing, c.symbols, c.res()), (12, 1, 14, 168));

@@ -46,7 +46,7 @@ impl SensingPlan {
 }
 
 /// One subnetwork's range measurement: the RSS range of eq. (5) and, when the AP also
-/// measured the delay of its echo (ToA or hybrid ranging, BEYOND.md §3), the ToA range.
+/// measured the delay of its echo (ToA or hybrid ranging, docs/beyond.md), the ToA range.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RangeReport {
     /// Index n of the reporting subnetwork.
@@ -61,7 +61,7 @@ pub struct RangeReport {
     /// The ToA range from the same pilots, when measured.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub toa: Option<ToaReport>,
-    /// The angle of arrival from the array, when measured (BEYOND.md §6).
+    /// The angle of arrival from the array, when measured (docs/angles.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub aoa: Option<AoaReport>,
 }
@@ -73,7 +73,7 @@ impl RangeReport {
     }
 }
 
-/// A time-of-arrival range (BEYOND.md §3) and what the edge server needs to weigh it.
+/// A time-of-arrival range (docs/beyond.md) and what the edge server needs to weigh it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ToaReport {
     /// d̂ = c·τ̂/2, m.
@@ -83,7 +83,7 @@ pub struct ToaReport {
     pub rms_bandwidth_hz: f64,
 }
 
-/// An angle of arrival (BEYOND.md §6), as bearings in the common frame of the AP positions
+/// An angle of arrival (docs/angles.md), as bearings in the common frame of the AP positions
 /// (the AP knows its array's axis and turns its local angle into a bearing).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AoaReport {

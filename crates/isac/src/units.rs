@@ -42,7 +42,7 @@ mod tests {
 
     #[test]
     fn noise_over_one_subcarrier() {
-        // −174 dBm/Hz over 15 kHz = −132.24 dBm (MODEL.md).
+        // −174 dBm/Hz over 15 kHz = −132.24 dBm (docs/model.md).
         let n = noise_power_watts(-174.0, 15e3, 0.0);
         assert!((watts_to_dbm(n) + 132.239_087_409_443_2).abs() < 1e-9);
     }

@@ -1,10 +1,10 @@
-//! The edge server's weights for every ranging (eqs. 12 and 14; BEYOND.md §3-5): the variance
+//! The edge server's weights for every ranging (eqs. 12 and 14; docs/beyond.md): the variance
 //! it attributes to a report (the WLS of P2) and to a candidate subnetwork at the current
 //! estimate (the WGDOP of P1.1). Part of the edge server: it sees reports, never the target.
 //!
 //! | ranging | `weights = "paper"` | `weights = "fading_aware"` |
 //! |---|---|---|
-//! | RSS | eCRLB ∝ d̂⁶ (the paper's) | c_M·d̂² + eCRLB(d̂), c_M = Var(d̂/d) of the fading (BEYOND.md §4) |
+//! | RSS | eCRLB ∝ d̂⁶ (the paper's) | c_M·d̂² + eCRLB(d̂), c_M = Var(d̂/d) of the fading (docs/beyond.md) |
 //! | ToA | ToA bound at d̂ ∝ d̂⁴ | ToA bound at the echo power the AP measured, P̂ = C/d̂_RSS⁴ |
 //! | hybrid | both, fused per AP: d̄ = (d̂_RSS/v_RSS + d̂_ToA/v_ToA)/(1/v_RSS + 1/v_ToA), weight 1/v_RSS + 1/v_ToA | the same with the fading-aware variances |
 //!
@@ -14,7 +14,7 @@
 //!
 //! Whenever two kinds of variance meet (hybrid ranging, or a fading term beside a noise
 //! bound), the absolute variances matter: they are the complex-noise bounds of `bounds`
-//! (MODEL.md errata 1), which the estimators attain. The paper's weights (RSS, eCRLB, no bias
+//! (docs/model.md, complex noise), which the estimators attain. The paper's weights (RSS, eCRLB, no bias
 //! correction) are computed exactly as before, so the paper's results do not change.
 //!
 //! Fading-aware weights and the bias correction ([`BiasCorrection::FadingMean`]: RSS ranges
@@ -49,7 +49,7 @@ pub struct WeightModel {
     pub antennas: u32,
     /// The pilot grid of the planned layouts.
     grid: PilotGrid,
-    /// The APs' array, when the ranging measures angles (BEYOND.md §6).
+    /// The APs' array, when the ranging measures angles (docs/angles.md).
     pub array: Option<ArrayGeometry>,
     /// The coherent and diffuse power fractions of the channel, which the bearing variances
     /// need: the edge server is assumed to know the channel's K-factor (as the fading-aware

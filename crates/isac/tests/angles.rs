@@ -1,4 +1,4 @@
-//! Angles (BEYOND.md §6): the array's AoA estimate against its Cramér–Rao bound, noise-free
+//! Angles (docs/angles.md): the array's AoA estimate against its Cramér–Rao bound, noise-free
 //! localisation with K = 1 and 2, the mirror ambiguity of a ULA, and the selection with angle
 //! terms (exact solvers against each other, baselines never better). Fixed seeds; tolerances
 //! from the estimators' own standard errors. Run with

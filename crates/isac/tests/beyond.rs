@@ -1,4 +1,4 @@
-//! Validation beyond the paper (BEYOND.md): ToA ranging against its Cramér–Rao bound, the
+//! Validation beyond the paper (docs/beyond.md): ToA ranging against its Cramér–Rao bound, the
 //! ratio of the layouts' accuracies against their RMS bandwidths, the outlier threshold, the
 //! multipath bias of the delay estimators, and the fading moments of RSS ranges against
 //! simulation. Fixed seeds; tolerances from the estimators' own standard errors. Run with
@@ -72,7 +72,7 @@ mod toa {
 
     #[test]
     fn range_rmse_attains_the_toa_crlb_at_high_snr() {
-        // BEYOND.md §3: var(d̂) ≥ c²σ²/(32π² Σ|b_m|² S_f); the sample RMSE of n draws has a
+        // docs/beyond.md: var(d̂) ≥ c²σ²/(32π² Σ|b_m|² S_f); the sample RMSE of n draws has a
         // relative standard error of 1/√(2n) = 1.1 % at n = 4000
         let n = 4000;
         for pilots in [PilotKind::Contiguous, PilotKind::Comb] {
@@ -241,7 +241,7 @@ mod fading_moments {
     }
 
     #[test]
-    fn the_moments_of_beyond_md_section_4_match_simulation() {
+    fn the_rss_fading_moments_match_simulation() {
         // E[d̂/d] = E[G^(−1/4)] within 4 SE, for Rayleigh and Rician(7), M = 1, 4, 16. The
         // variance E[G^(−1/2)] − E[G^(−1/4)]² within 4 SE of the sample variance where that SE
         // exists (E[G^(−1)] < ∞, i.e. M ≥ 2); for M = 1 its fourth moment is infinite, so the

@@ -236,7 +236,7 @@ mod beyond {
 
     #[test]
     fn fusing_every_report_does_not_worsen_the_median() {
-        // BEYOND.md §5: a WLS over every report can only add information. At 2000 trials the
+        // docs/beyond.md: a WLS over every report can only add information. At 2000 trials the
         // medians of fuse = "all" stay below those of "latest" up to the latter's CI.
         for (fading, ranging, pilots) in [
             (FadingKind::Rayleigh, Ranging::Rss, PilotKind::Contiguous),
@@ -278,7 +278,7 @@ mod paper_claims {
 
     #[test]
     fn proposed_reaches_centimetres_within_three_iterations() {
-        // Section IV: "for J_max = 3, ... around 6.7 cm and 6.1 cm"; MODEL.md: median ≈ 1 cm.
+        // Section IV: "for J_max = 3, ... around 6.7 cm and 6.1 cm"; docs/model.md: medians ≈ 1 cm.
         for c in fig3(3000, vec![3, 5, 10]).iter().filter(|c| c.method.starts_with("Proposed")) {
             assert!(c.error.median < 0.02, "{} at J_max = {}: median {}", c.method, c.j_max, c.error.median);
             assert!(c.error.mean < 0.3, "{} at J_max = {}: mean {}", c.method, c.j_max, c.error.mean);
@@ -309,7 +309,8 @@ mod paper_claims {
     #[test]
     fn fading_errors_are_near_the_paper() {
         // Fig. 4a: Rayleigh 3.5 / 1.2 m and Rician 1.5 / 0.6 m at M = 8 / 64. The tolerance is
-        // 35 % of the paper's value plus twice our CI half-width (MODEL.md: ~27 % above on average).
+        // 35 % of the paper's value plus twice our CI half-width (at 10⁵ trials we measure 3.61 / 1.23
+        // and 1.70 / 0.598 m, docs/model.md).
         for (fading, m, paper) in [
             (FadingKind::Rayleigh, 8, 3.5),
             (FadingKind::Rayleigh, 64, 1.2),

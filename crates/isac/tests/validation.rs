@@ -197,7 +197,7 @@ mod ranging {
 
     #[test]
     fn range_rmse_is_within_ten_percent_of_the_complex_noise_crlb_at_high_snr() {
-        // MODEL.md errata 1: Var(d̂) ≥ d²σ²/(8a²R), half of eq. (20), with R → M·R_n
+        // docs/model.md, complex noise: Var(d̂) ≥ d²σ²/(8a²R), half of eq. (20), with R → M·R_n
         for (d, m) in [(20.0, 1u32), (40.0, 1), (60.0, 1), (60.0, 8)] {
             let s = sensor(FadingKind::Awgn, m, Sampler::Exact);
             let mut r = rng(7);
@@ -337,7 +337,7 @@ mod estimator_exactness {
         }
         assert_eq!(misses[0], 0, "the multi-start WLS never misses without noise");
         assert_eq!(misses[3], 0, "the linearised LS start is exact without noise");
-        // MODEL.md: a fixed single start lands in a wrong minimum in 20-45 % of trials
+        // docs/model.md: a fixed single start lands in a wrong minimum in 20-45 % of trials
         for k in [1, 2, 4] {
             assert!(rate(k) > 0.05 && rate(k) < 0.6, "{:?}: {}", policies[k], rate(k));
         }

@@ -71,7 +71,7 @@ fn one_point_is_pinned() {
 
 #[test]
 fn beyond_the_paper_points_are_pinned() {
-    // BEYOND.md: ToA on a comb under Rayleigh fading with every report fused, and the hybrid
+    // docs/beyond.md: ToA on a comb under Rayleigh fading with every report fused, and the hybrid
     // ranging with fading-aware weights under Rician fading (seed 3, 200 trials each)
     use isac::params::{Fuse, PilotKind, Ranging, WeightsKind};
     let mut s = Scenario::default();
@@ -96,7 +96,7 @@ fn beyond_the_paper_points_are_pinned() {
 
 #[test]
 fn angle_points_are_pinned() {
-    // BEYOND.md §6: ToA + AoA with UCAs of 8 under Rician fading at K = 2, and RSS + AoA with
+    // docs/angles.md: ToA + AoA with UCAs of 8 under Rician fading at K = 2, and RSS + AoA with
     // ULAs of 8 under AWGN at K = 1 (whose first estimates are often ambiguous), seed 5
     use isac::params::{ArrayKind, PilotKind, Ranging};
     assert_eq!(trial_rng(1, 0, 0, Purpose::Arrays).next_u64(), PIN_ARRAYS_STREAM);

@@ -1,9 +1,9 @@
 //! The sensing channel: radar equation (eq. 3, in [`crate::params::LinkBudget`]) and the
 //! small-scale fading α of Section IV (AWGN, Rayleigh, Rician with K-factor κ).
 //!
-//! Fading is **block fading** (MODEL.md): one α per (AP, antenna), constant over the REs of
+//! Fading is **block fading** (docs/model.md): one α per (AP, antenna), constant over the REs of
 //! one sensing occasion, independent across antennas, redrawn at every sensing iteration.
-//! The frequency-selective channel of BEYOND.md §2 is a tapped delay line of [`tdl`], drawn by
+//! The frequency-selective channel of docs/beyond.md is a tapped delay line of [`tdl`], drawn by
 //! the per-subcarrier echo ([`crate::sensing::echo`]).
 
 pub mod tdl;
@@ -130,7 +130,7 @@ impl Fading {
     }
 }
 
-/// The coherent and diffuse power fractions of the channel across the antennas (BEYOND.md §6):
+/// The coherent and diffuse power fractions of the channel across the antennas (docs/angles.md):
 /// AWGN all coherent, Rician κ/(κ+1) coherent, Rayleigh none; a tapped delay line its
 /// specular (LOS) taps' share of the power.
 pub fn coherence(p: &ChannelParams) -> Coherence {

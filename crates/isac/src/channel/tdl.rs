@@ -1,5 +1,5 @@
 //! Tapped-delay-line profiles of 3GPP TR 38.901 Section 7.7.2 (Tables 7.7.2-1 to 7.7.2-5), as
-//! data (`TDL.md`): normalised delays (× the RMS delay spread DS, Section 7.7.3) and powers.
+//! data (docs/multipath.md): normalised delays (× the RMS delay spread DS, Section 7.7.3) and powers.
 //!
 //! TDL-D and TDL-E are line-of-sight profiles: their first tap is split into a specular (LOS)
 //! part and a Rayleigh part at the same delay 0. Every other tap is Rayleigh. The powers are

@@ -1,4 +1,4 @@
-//! P2 with bearings (BEYOND.md §6): weighted least squares over range residuals and wrapped
+//! P2 with bearings (docs/angles.md): weighted least squares over range residuals and wrapped
 //! bearing residuals, by the same projected, line-searched Gauss-Newton from the same
 //! multi-start set (`WlsEstimator::push_starts`), plus the polar points of each AP's own range
 //! and bearing after the grid ([`polar_starts`]).

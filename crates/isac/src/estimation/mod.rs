@@ -7,7 +7,7 @@
 //! the rows `(q − s_n)/‖q − s_n‖` (eq. 11) until `‖Δq‖ ≤ ε` or I_max iterations (eq. 17).
 //!
 //! With K = 3 ranges the cost has local minima (mirror solutions); Gauss-Newton from one
-//! arbitrary point lands in a wrong one in 20-45 % of trials even without noise (MODEL.md).
+//! arbitrary point lands in a wrong one in 20-45 % of trials even without noise (docs/model.md).
 //! The default, [`StartKind::MultiStart`], is the global minimiser: Gauss-Newton from the
 //! linearised LS solution, the previous estimate, the centroid of the sensing APs and a g × g
 //! grid over the area; the lowest cost wins. Estimates are clipped to the area.
@@ -29,7 +29,7 @@ mod lockstep;
 
 use lockstep::Solve;
 
-/// Ranges below this are floored in the Gauss-Newton Jacobian (MODEL.md).
+/// Ranges below this are floored in the Gauss-Newton Jacobian (docs/model.md).
 pub const MIN_JACOBIAN_RANGE_M: f64 = 1e-12;
 
 /// A start that wanders farther than this many area diagonals from the area's centre is
@@ -47,7 +47,7 @@ pub struct Observation {
     pub weight: f64,
 }
 
-/// One weighted bearing observation of P2 (BEYOND.md §6): the bearing of the target from
+/// One weighted bearing observation of P2 (docs/angles.md): the bearing of the target from
 /// `anchor`, with the mirror candidate of a linear array.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BearingObservation {
@@ -280,7 +280,7 @@ impl WlsEstimator {
         3 + (self.params.grid as usize).pow(2)
     }
 
-    /// Appends the Gauss-Newton starts of a problem to `starts`, in the order of MODEL.md and
+    /// Appends the Gauss-Newton starts of a problem to `starts`, in the order of docs/model.md and
     /// projected as `s` projects.
     ///
     /// With bearings (module `bearing`) two measurements of any kind suffice, the centroid is

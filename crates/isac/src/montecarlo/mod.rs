@@ -37,7 +37,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 pub const CHUNK_TRIALS: u64 = 256;
 
 /// Trials whose runs of a method advance together, so that their P2 solves share the rounds
-/// of one lock-step batch ([`WlsEstimator::estimate_batch`]). Results do not depend on it.
+/// of one lock-step batch ([`crate::estimation::WlsEstimator::estimate_batch`]). Results do not depend on it.
 pub const BATCH_TRIALS: usize = 64;
 
 /// What to simulate at one point.

@@ -20,7 +20,7 @@ pub enum FadingKind {
     /// Unit-power Rician with K-factor [`ChannelParams::rician_k`].
     Rician,
     /// Frequency-selective: a 3GPP TR 38.901 tapped delay line ([`ChannelParams::tdl_profile`],
-    /// [`ChannelParams::delay_spread_ns`]) whose first tap is the direct echo (BEYOND.md §2).
+    /// [`ChannelParams::delay_spread_ns`]) whose first tap is the direct echo (docs/beyond.md).
     Tdl,
 }
 
@@ -41,7 +41,7 @@ impl FadingKind {
     }
 }
 
-/// The tapped-delay-line profiles of TR 38.901 Tables 7.7.2-1 to 7.7.2-5 (TDL.md).
+/// The tapped-delay-line profiles of TR 38.901 Tables 7.7.2-1 to 7.7.2-5 (docs/multipath.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum TdlProfile {
     /// TDL-A, NLOS, 23 taps.

@@ -22,7 +22,7 @@ pub struct DeploymentParams {
     pub user_radius_min_m: f64,
     /// Outer radius of the users' annulus, m. Paper: 6.
     pub user_radius_max_m: f64,
-    /// Geometry of each AP's M receive antennas (BEYOND.md §6). It matters only when angles
+    /// Geometry of each AP's M receive antennas (docs/angles.md). It matters only when angles
     /// are measured (`sensing.ranging = "rss_aoa" | "toa_aoa"`).
     pub array: ArrayKind,
     /// How the array of each AP is turned: a uniformly random axis per AP (drawn from a
@@ -31,7 +31,7 @@ pub struct DeploymentParams {
     pub array_orientation: ArrayOrientation,
 }
 
-/// The receive array of every AP (BEYOND.md §6).
+/// The receive array of every AP (docs/angles.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ArrayKind {

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "snake_case")]
 pub enum StartKind {
     /// Global minimiser: a grid of starts, the centroid, the linearised LS solution and the
-    /// previous estimate; the lowest cost wins (MODEL.md default).
+    /// previous estimate; the lowest cost wins (docs/model.md default).
     MultiStart,
     /// The centre of the area.
     AreaCentre,
@@ -21,7 +21,7 @@ pub enum StartKind {
     Previous,
 }
 
-/// Which reports the WLS of P2 fuses (BEYOND.md §5).
+/// Which reports the WLS of P2 fuses (docs/beyond.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Fuse {
@@ -31,7 +31,7 @@ pub enum Fuse {
     All,
 }
 
-/// The variances behind the WLS and WGDOP weights (eqs. 12, 14; BEYOND.md §4).
+/// The variances behind the WLS and WGDOP weights (eqs. 12, 14; docs/beyond.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum WeightsKind {
@@ -50,14 +50,14 @@ pub enum WeightsKind {
 pub struct EstimatorParams {
     /// Initialisation of Gauss-Newton.
     pub start: StartKind,
-    /// Multi-start grid size g (g × g starts over the area). MODEL.md: 5.
+    /// Multi-start grid size g (g × g starts over the area). docs/model.md: 5.
     pub grid: u32,
-    /// I_max, Gauss-Newton iterations per start. MODEL.md: 50.
+    /// I_max, Gauss-Newton iterations per start. docs/model.md: 50.
     pub max_iterations: u32,
-    /// ε, step-size threshold of convergence, m. MODEL.md: 1e-6.
+    /// ε, step-size threshold of convergence, m. docs/model.md: 1e-6.
     pub tolerance_m: f64,
     /// Keep the iterates in the deployment area (projected Gauss-Newton: every iterate is
-    /// clipped to the area). MODEL.md: estimates are clipped to the area.
+    /// clipped to the area). docs/model.md: estimates are clipped to the area.
     pub clip_to_area: bool,
     /// Backtracking on the step of eq. (16): halve it until the WLS cost does not increase
     /// (damped Gauss-Newton; `false` is the paper's undamped update of eq. 17).
@@ -70,7 +70,7 @@ pub struct EstimatorParams {
     pub weights: WeightsKind,
     /// With angles: an estimate is ambiguous when another local solution farther than
     /// [`EstimatorParams::ambiguity_distance_m`] fits the reports within this much χ² of it
-    /// (the ULA mirror that nothing resolves, BEYOND.md §6).
+    /// (the ULA mirror that nothing resolves, docs/angles.md).
     pub ambiguity_chi2: f64,
     /// With angles: solutions nearer to each other than this are one solution, m.
     pub ambiguity_distance_m: f64,

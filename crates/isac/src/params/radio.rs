@@ -21,7 +21,7 @@ pub struct RadioParams {
     pub rx_gain_dbi: f64,
     /// Thermal noise power spectral density, dBm/Hz. Paper: −174.
     pub noise_psd_dbm_per_hz: f64,
-    /// Receiver noise figure, dB (not in the paper; MODEL.md: 0).
+    /// Receiver noise figure, dB (not in the paper; docs/model.md: 0).
     pub noise_figure_db: f64,
     /// Subcarrier spacing, Hz: the noise bandwidth of one resource element. Paper: 15 kHz.
     pub subcarrier_spacing_hz: f64,
@@ -51,7 +51,7 @@ impl RadioParams {
         dbm_to_watts(self.tx_power_dbm)
     }
 
-    /// σ² of one resource element: N0 · Δf · NF, W (MODEL.md: ≈ −132.2 dBm).
+    /// σ² of one resource element: N0 · Δf · NF, W (docs/model.md: ≈ −132.2 dBm).
     pub fn noise_per_re_w(&self) -> f64 {
         noise_power_watts(self.noise_psd_dbm_per_hz, self.subcarrier_spacing_hz, self.noise_figure_db)
     }

@@ -8,13 +8,13 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Sampler {
-    /// Exact distributional sampler: O(1) draws per AP (MODEL.md, noncentral chi-square).
+    /// Exact distributional sampler: O(1) draws per AP (docs/model.md, noncentral chi-square).
     Exact,
     /// Reference: every antenna's α and every RE's noise drawn one by one, O(M·R) per AP.
     PerRe,
 }
 
-/// Which measurement of the echo the ranges come from (BEYOND.md §3).
+/// Which measurement of the echo the ranges come from (docs/beyond.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Ranging {
@@ -24,9 +24,9 @@ pub enum Ranging {
     Toa,
     /// Both from the same pilots, fused per AP by their variances.
     Hybrid,
-    /// The RSS range and the angle of arrival measured by the array (BEYOND.md §6).
+    /// The RSS range and the angle of arrival measured by the array (docs/angles.md).
     RssAoa,
-    /// The ToA range and the angle of arrival measured by the array (BEYOND.md §6).
+    /// The ToA range and the angle of arrival measured by the array (docs/angles.md).
     ToaAoa,
 }
 
@@ -62,7 +62,7 @@ impl Ranging {
     }
 }
 
-/// Where an AP's pilot REs sit on the carrier (BEYOND.md §1).
+/// Where an AP's pilot REs sit on the carrier (docs/beyond.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PilotKind {
@@ -72,7 +72,7 @@ pub enum PilotKind {
     Comb,
 }
 
-/// How the delay is taken from the delay spectrum Λ(τ) (BEYOND.md §3).
+/// How the delay is taken from the delay spectrum Λ(τ) (docs/beyond.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ToaEstimatorKind {
@@ -83,7 +83,7 @@ pub enum ToaEstimatorKind {
     FirstPath,
 }
 
-/// Correction of the fading bias of RSS ranges (BEYOND.md §4).
+/// Correction of the fading bias of RSS ranges (docs/beyond.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum BiasCorrection {
@@ -94,14 +94,14 @@ pub enum BiasCorrection {
     FadingMean,
 }
 
-/// Ranging measurement (eqs. 4-5; BEYOND.md §1-4).
+/// Ranging measurement (eqs. 4-5; docs/beyond.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SensingParams {
     /// Sampler of the received energy (RSS) and of the per-subcarrier echo (ToA).
     pub sampler: Sampler,
     /// A noise-dominated estimate P̂ ≤ 0 is floored to this fraction of σ² (and counted), so
-    /// that eq. (5) gives a large but finite range. MODEL.md: a tiny positive power.
+    /// that eq. (5) gives a large but finite range. docs/model.md: a tiny positive power.
     pub rss_floor_rel_noise: f64,
     /// Which measurement the ranges come from. Paper: RSS.
     pub ranging: Ranging,

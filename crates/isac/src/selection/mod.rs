@@ -10,7 +10,7 @@
 //! `det = Σ_{i<j} w_i w_j (u_i × u_j)²`, so it is accurate even when the weights span many
 //! orders of magnitude (they do: d⁻⁶). A subset is feasible when
 //! `det > tol · Σ_{i<j} w_i w_j`, i.e. the weighted mean of sin² of its pair angles exceeds
-//! `tol` (a relative tolerance: exactly collinear subsets are infeasible, MODEL.md).
+//! `tol` (a relative tolerance: exactly collinear subsets are infeasible, docs/model.md).
 //!
 //! [`Exhaustive`] enumerates all C(N, K) subsets (the paper's method, the reference);
 //! [`BranchAndBound`] returns the same subset without enumerating. Both evaluate a subset with
@@ -37,7 +37,7 @@ pub const MIN_RANGE_M: f64 = 1e-9;
 
 /// The per-subnetwork terms of `Hᵀ W H` at one estimate (eqs. 11-12), with relative weights.
 ///
-/// With angles (BEYOND.md §6, [`Candidates::update_with_angles`]) subnetwork n adds the
+/// With angles (docs/angles.md, [`Candidates::update_with_angles`]) subnetwork n adds the
 /// rank-two term `w_n u_n u_nᵀ + wb_n v_n v_nᵀ` of its range and its bearing, v_n = u_n turned
 /// by 90° (the bearing's gradient is v_n / d̃_n; its weight wb_n = 1/(d̃_n² var θ̂_n)). The
 /// criterion stays tr((Σ_n A_n)⁻¹) of the summed Fisher information, and WGDOP is its
@@ -147,7 +147,7 @@ impl Candidates {
         self.reference_d6 = 0.0;
     }
 
-    /// The terms of ranges and bearings (BEYOND.md §6): `variances(n, d̃, θ̃)` gives the range
+    /// The terms of ranges and bearings (docs/angles.md): `variances(n, d̃, θ̃)` gives the range
     /// and bearing variances (m², rad²) of candidate n at distance d̃ and bearing θ̃ of the
     /// estimate from it; w_n = 1/var_r and wb_n = 1/(d̃² var_θ), both divided by the largest
     /// of all (candidates nearer than [`MIN_RANGE_M`] and non-finite or non-positive variances

@@ -1,4 +1,4 @@
-//! Angle of arrival from the per-subcarrier echo of the M-antenna array (BEYOND.md §6).
+//! Angle of arrival from the per-subcarrier echo of the M-antenna array (docs/angles.md).
 //!
 //! With one unknown complex gain per subcarrier (the delay is not known to the angle search)
 //! and white noise, the maximum-likelihood direction maximises the beam-scan spectrum
@@ -7,7 +7,7 @@
 //! `Λ(φ) = Σ_m R_mm + 2 Re Σ_{m<m'} R_{mm'} e^{j(θ_{m'} − θ_m)}`:
 //! - **ULA**: θ_{m'} − θ_m = −π (m' − m) u with u = cos φ, so Λ is a trigonometric polynomial in u
 //!   with the lag sums `r_l = Σ_m R_{m+l,m}` as coefficients, `Λ(u) = r_0 + 2 Re Σ_{l≥1} r_l e^{jπ l u}`
-//!   (BEYOND.md's `Σ_k |Σ_m Y e^{+jπ m u}|²`), O(M) per evaluation; u is searched over one
+//!   (the beam-scan spectrum `Σ_k |Σ_m Y e^{+jπ m u}|²` of docs/angles.md), O(M) per evaluation; u is searched over one
 //!   period [−1, 1) (λ/2 spacing: u = ±1, the two endfire directions, are the same to it);
 //! - **UCA**: O(M²) per evaluation, φ searched over [0, 2π).
 //!

@@ -1,4 +1,4 @@
-//! The per-subcarrier echo (BEYOND.md §2), the measurement behind ToA ranging.
+//! The per-subcarrier echo (docs/beyond.md), the measurement behind ToA ranging.
 //!
 //! On pilot subcarrier k (offset f_k from the carrier centre), symbol l and antenna m, with a
 //! known unit-modulus pilot x, `y·x* = a·β_m(f_k)·e^{−j2π f_k τ} + z` with τ = 2d/c (the
@@ -91,7 +91,7 @@ pub struct Echo {
 
 impl Echo {
     /// Puts the steering phases θ_m (rad, one per antenna) on the coherent part of the next
-    /// echoes (BEYOND.md §6): all of it under AWGN, the specular part under Rician fading (one
+    /// echoes (docs/angles.md): all of it under AWGN, the specular part under Rician fading (one
     /// uniform phase common to all antennas, drawn at antenna 0, times e^{jθ_m}) and the
     /// specular tap of a TDL-D/E line; the diffuse parts stay independent across antennas.
     /// Every antenna's |β_m(f)|² keeps its law (the steering rotates a specular part whose

@@ -1,8 +1,8 @@
-//! Mono-static ranging: pilots → echo → range reports (eqs. 2-5; BEYOND.md §1-3).
+//! Mono-static ranging: pilots → echo → range reports (eqs. 2-5; docs/beyond.md).
 //!
 //! Over one sensing occasion, subnetwork n receives on each of M antennas and R_n pilot REs
 //! `y = a·α_m + z` (eq. 2) with a = √(p G_t G_r σ_rcs λ² / ((4π)³ d⁴)) and z ~ CN(0, σ²)
-//! (MODEL.md: circular complex noise). Eq. (4) estimates the echo power,
+//! (docs/model.md: circular complex noise). Eq. (4) estimates the echo power,
 //! `P̂ = (1/(M R_n)) Σ |y|² − σ²`, and eq. (5) inverts the radar equation.
 //!
 //! RSS ranging under flat fading draws the received energy exactly with O(1) work per AP (the
@@ -32,7 +32,7 @@ use std::f64::consts::FRAC_PI_2;
 use std::sync::{Arc, RwLock};
 use toa::{DelaySearch, ToaScratch};
 
-/// A ToA range farther than this many √CRLB from the true range is an outlier (BEYOND.md §3).
+/// A ToA range farther than this many √CRLB from the true range is an outlier (docs/beyond.md).
 pub const OUTLIER_SIGMAS: f64 = 5.0;
 
 /// A ULA's cos φ̂ within this many of its standard deviations of ±1 may have aliased to the
@@ -86,7 +86,7 @@ pub struct Sensor {
     /// Grid points of the delay search per pilot subcarrier (at least).
     pub toa_oversampling: u32,
     /// The angle search of the APs' array (its geometry and grid, prepared once), when the
-    /// ranging measures angles (BEYOND.md §6): the steering phases enter the echo only then
+    /// ranging measures angles (docs/angles.md): the steering phases enter the echo only then
     /// (the range-only statistics do not depend on per-antenna phases, so leaving them out
     /// changes no law and keeps those rangings' draws as they were).
     angle_search: Option<Arc<aoa::AngleSearch>>,
@@ -225,7 +225,7 @@ impl Sensor {
 
     /// One range report of subnetwork `ap` at true range `d_m` from the per-subcarrier echo of
     /// `rbs` RBs of pilots: the RSS range from the echo's energy (eqs. 4-5) and, with ToA or
-    /// hybrid ranging, the ToA range c·τ̂/2 (BEYOND.md §3); with the events only the world can
+    /// hybrid ranging, the ToA range c·τ̂/2 (docs/beyond.md); with the events only the world can
     /// tell (a ToA outlier).
     /// With angles, the target is broadside to the AP's array ([`Look::broadside`]); see
     /// [`Sensor::measure_echo_at`].
@@ -240,7 +240,7 @@ impl Sensor {
         self.measure_echo_at(ap, Look::broadside(d_m), rbs, rng, scratch)
     }
 
-    /// [`Sensor::measure_echo`] of a target at `look`; with angles (BEYOND.md §6) the array's
+    /// [`Sensor::measure_echo`] of a target at `look`; with angles (docs/angles.md) the array's
     /// steering phases of the target's direction are on the coherent part of the echo and the
     /// report carries the ML bearing ([`aoa`]).
     pub fn measure_echo_at<R: Rng + ?Sized>(
@@ -552,7 +552,7 @@ mod tests {
 
     #[test]
     fn range_variance_attains_the_complex_noise_crlb_at_high_snr() {
-        // MODEL.md errata 1: Var(d̂) → d²σ²/(8a²R), half of eq. (20), at high SNR.
+        // docs/model.md, complex noise: Var(d̂) → d²σ²/(8a²R), half of eq. (20), at high SNR.
         for (d, m) in [(30.0, 1u32), (45.0, 4)] {
             let s = sensor(FadingKind::Awgn, m, Sampler::Exact);
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(31);

@@ -1,4 +1,4 @@
-//! Time-of-arrival ranging (BEYOND.md §3): the maximum-likelihood delay of the per-subcarrier
+//! Time-of-arrival ranging (docs/beyond.md): the maximum-likelihood delay of the per-subcarrier
 //! echo and the range d̂ = c·τ̂/2.
 //!
 //! With one unknown complex gain per antenna (flat fading), the ML delay maximises the delay
