@@ -107,4 +107,13 @@ pub(crate) mod check {
     pub fn at_least(name: &str, x: u64, min: u64) -> Result<()> {
         if x >= min { Ok(()) } else { Err(Error::invalid(name, x, format!("must be >= {min}"))) }
     }
+
+    /// `x` does not exceed the parameter `other` = `limit` (errors name `name` and `other`).
+    pub fn not_above(name: &str, x: u64, other: &str, limit: u64) -> Result<()> {
+        if x <= limit {
+            Ok(())
+        } else {
+            Err(Error::invalid(name, x, format!("must not exceed {other} = {limit}")))
+        }
+    }
 }

@@ -71,13 +71,7 @@ impl Scenario {
         } else {
             check::at_least("selection.k", s.k as u64, 3)?;
         }
-        if s.k > d.n_aps {
-            return Err(Error::invalid(
-                "selection.k",
-                s.k,
-                format!("must not exceed deployment.n_aps = {}", d.n_aps),
-            ));
-        }
+        check::not_above("selection.k", s.k as u64, "deployment.n_aps", d.n_aps as u64)?;
         s.validate()?;
         if s.selector == SelectorKind::Exhaustive {
             let subsets = binomial(d.n_aps as u64, s.k as u64);

@@ -100,13 +100,12 @@ impl FrameParams {
             check::positive("frame.budget_ms", b)?;
         }
         check::at_least("frame.slots_per_iteration", self.slots_per_iteration as u64, 1)?;
-        if self.slots_per_iteration > self.slots_per_frame {
-            return Err(Error::invalid(
-                "frame.slots_per_iteration",
-                self.slots_per_iteration,
-                format!("must not exceed frame.slots_per_frame = {}", self.slots_per_frame),
-            ));
-        }
+        check::not_above(
+            "frame.slots_per_iteration",
+            self.slots_per_iteration.into(),
+            "frame.slots_per_frame",
+            self.slots_per_frame.into(),
+        )?;
         self.j_max().map(|_| ())
     }
 }
