@@ -40,6 +40,7 @@ impl Scenario {
     pub fn validate(&self) -> Result<()> {
         self.deployment.validate()?;
         self.radio.validate()?;
+        self.radio.link_budget().check()?;
         self.channel.validate()?;
         let (d, r) = (&self.deployment, &self.radio);
         self.frame.validate()?;

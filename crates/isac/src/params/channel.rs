@@ -131,7 +131,30 @@ pub struct LinkBudget {
     pub noise_w: f64,
 }
 
+impl RadioParams {
+    /// The sensing link budget (eqs. 3, 5 and 20) of these radio parameters:
+    /// [`LinkBudget::of`] them. (It lives with the channel: the radar equation is channel
+    /// physics, and the radio parameters know nothing of it.)
+    pub fn link_budget(&self) -> LinkBudget {
+        LinkBudget::of(self)
+    }
+}
+
 impl LinkBudget {
+    /// Checks that the budget is representable: a radar constant and a noise power that are
+    /// normal floating-point numbers. Errors name `radio` (the powers and gains behind it).
+    pub fn check(&self) -> Result<()> {
+        if self.radar_constant.is_normal() && self.noise_w.is_normal() {
+            Ok(())
+        } else {
+            Err(Error::invalid(
+                "radio",
+                format!("radar constant {:e} W m^4, noise {:e} W", self.radar_constant, self.noise_w),
+                "the link budget over- or underflows; check the powers and gains",
+            ))
+        }
+    }
+
     /// The radar equation of eq. (3) for the radio parameters `r`: the radar constant
     /// p G_t G_r σ_rcs λ² / (4π)³ and the noise per resource element N0 · Δf · NF.
     pub fn of(r: &RadioParams) -> LinkBudget {

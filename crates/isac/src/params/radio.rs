@@ -1,7 +1,6 @@
 //! Radio parameters (Table I): powers, gains, noise and the carrier.
 
-use super::channel::LinkBudget;
-use crate::error::{Error, Result, check};
+use crate::error::{Result, check};
 use crate::units::{dbm_to_watts, noise_power_watts};
 use serde::{Deserialize, Serialize};
 
@@ -55,11 +54,6 @@ impl RadioParams {
     pub fn noise_per_re_w(&self) -> f64 {
         noise_power_watts(self.noise_psd_dbm_per_hz, self.subcarrier_spacing_hz, self.noise_figure_db)
     }
-
-    /// The sensing link budget (eqs. 3, 5 and 20): [`LinkBudget::of`] these parameters.
-    pub fn link_budget(&self) -> LinkBudget {
-        LinkBudget::of(self)
-    }
 }
 
 impl RadioParams {
@@ -76,15 +70,6 @@ impl RadioParams {
         check::non_negative("radio.noise_figure_db", r.noise_figure_db)?;
         check::positive("radio.subcarrier_spacing_hz", r.subcarrier_spacing_hz)?;
         check::positive("radio.bandwidth_hz", r.bandwidth_hz)?;
-        let link = r.link_budget();
-        if !(link.radar_constant.is_normal() && link.noise_w.is_normal()) {
-            return Err(Error::invalid(
-                "radio",
-                format!("radar constant {:e} W m^4, noise {:e} W", link.radar_constant, link.noise_w),
-                "the link budget over- or underflows; check the powers and gains",
-            ));
-        }
-
         Ok(())
     }
 }
