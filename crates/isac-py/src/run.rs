@@ -152,7 +152,8 @@ fn drive(
             return Err(e);
         }
         let (done, total) = (observer.done.load(Ordering::Relaxed), observer.total.load(Ordering::Relaxed));
-        if let Some(cb) = &progress
+        // the total is known once the run has planned its groups: no call before it
+        if let Some(cb) = progress.as_ref().filter(|_| total > 0)
             && let Err(e) = cb.call1(py, (done, total))
         {
             stop(py, worker, &cancel);
