@@ -300,9 +300,7 @@ pub struct ServerModel {
     pub estimator: WlsEstimator,
     /// The variances behind the weights (`estimator.weights`, `sensing.ranging`, …).
     pub weights: WeightModel,
-    /// RBs of the sensing period that K APs share: F_S slots × N_RB.
-    period_rbs: u64,
-    /// The scenario's pilots, for the layout check of a planned RB count.
+    /// The scenario it was built from (its frame and pilots check a planned RB count).
     scenario: Scenario,
 }
 
@@ -310,14 +308,12 @@ impl ServerModel {
     /// The edge server of `scenario`, which is validated first (errors name the parameter).
     pub fn new(scenario: &Scenario) -> Result<ServerModel> {
         scenario.validate()?;
-        let f = &scenario.frame;
         Ok(ServerModel {
             k: scenario.selection.k,
             selector: scenario.selection.selector,
             full_rank_tol: scenario.selection.full_rank_rel_tol,
             estimator: WlsEstimator::new(scenario.estimator.clone(), scenario.deployment.area()),
             weights: WeightModel::new(scenario)?,
-            period_rbs: u64::from(f.slots_per_iteration) * u64::from(f.n_rb),
             scenario: scenario.clone(),
         })
     }
@@ -375,14 +371,16 @@ impl ServerModel {
     /// (F_S slots of N_RB RBs) and the pilot layout exists and fits the channel. Errors name
     /// `rbs_per_ap` (or the pilot parameter at fault).
     pub fn check_rbs_per_ap(&self, rbs_per_ap: u32) -> Result<()> {
-        let most = self.period_rbs / self.k as u64;
+        let f = &self.scenario.frame;
+        let period_rbs = u64::from(f.slots_per_iteration) * u64::from(f.n_rb);
+        let most = period_rbs / self.k as u64;
         if rbs_per_ap == 0 || u64::from(rbs_per_ap) > most {
             return Err(Error::invalid(
                 "rbs_per_ap",
                 rbs_per_ap,
                 format!(
                     "must lie in 1..={most} (K = {} APs share the {} RBs of one sensing period)",
-                    self.k, self.period_rbs
+                    self.k, period_rbs
                 ),
             ));
         }
@@ -657,13 +655,15 @@ impl Session<'_> {
 
     /// Senses the current plan and turns the reports into observations: the latest
     /// occasion's, or every occasion's so far (`estimator.fuse = "all"`, docs/beyond.md).
+    /// Nothing of the session changes before the reports are taken (a source's error or a
+    /// refused report leaves the occasion to be sensed again).
     fn sense<W: RangeSource>(&mut self, world: &mut W) -> Result<()> {
-        self.sensed = self.record.then(|| self.run.plan.clone());
-        self.diag = std::mem::take(&mut self.run.pending);
         let scratch = &mut self.run.scratch;
         scratch.reports.clear();
         world.sense(&self.run.plan, &mut scratch.reports)?;
         self.server.weights.check_reports(&scratch.reports)?;
+        self.sensed = self.record.then(|| self.run.plan.clone());
+        self.diag = std::mem::take(&mut self.run.pending);
         self.diag.floored_reports += scratch.reports.iter().filter(|r| r.floored).count() as u32;
         let fused = match self.server.estimator.params.fuse {
             Fuse::Latest => &scratch.reports,
@@ -932,5 +932,13 @@ mod tests {
         let mut session = srv.session(&m, 10, &mut rng, false).unwrap();
         let e = session.observe(&mut Given(reports.to_vec())).err().unwrap();
         assert!(e.to_string().contains("ToA range"), "{e}");
+        // the refused occasion is sensed again: the same plan, and the run goes on
+        let plan = session.plan().unwrap().clone();
+        let exact: Vec<RangeReport> =
+            plan.subset.iter().map(|&n| RangeReport::rss(n, aps[n].distance(target), 168)).collect();
+        let problem = session.observe(&mut Given(exact)).unwrap().unwrap();
+        let estimate = model.estimator.solve(&problem).unwrap();
+        session.conclude(estimate, &mut rng).unwrap();
+        assert_eq!(session.outcome().iterations, 1);
     }
 }

@@ -42,8 +42,8 @@ impl Scenario {
         self.radio.validate()?;
         self.radio.link_budget().check()?;
         self.channel.validate()?;
-        let (d, r) = (&self.deployment, &self.radio);
         self.frame.validate()?;
+        let (d, r) = (&self.deployment, &self.radio);
         let grid_bw = self.frame.n_rb as f64 * self.frame.subcarriers_per_rb as f64 * r.subcarrier_spacing_hz;
         if grid_bw > r.bandwidth_hz * (1.0 + 1e-9) {
             return Err(Error::invalid(
