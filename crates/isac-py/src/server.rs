@@ -353,7 +353,6 @@ fn method(py: Python<'_>, name: &str, rbs_per_ap: u32) -> PyResult<Method> {
 #[pyclass(module = "isac._isac", name = "EdgeServer", frozen)]
 pub struct PyEdgeServer {
     parts: ServerParts,
-    scenario: Scenario,
     overrides: toml::Table,
 }
 
@@ -394,7 +393,7 @@ impl PyEdgeServer {
         let model = errors::lib(py, ServerModel::new(&scenario))?;
         errors::lib(py, model.check_aps(&aps, &axes))?;
         let parts = ServerParts { model, aps, axes };
-        Ok(PyEdgeServer { parts, scenario, overrides: table })
+        Ok(PyEdgeServer { parts, overrides: table })
     }
 
     /// `rbs_per_ap` RBs of pilots for each of K APs fit one sensing period and the pilot layout
@@ -415,10 +414,11 @@ impl PyEdgeServer {
     /// The physical WGDOP of a selection of `c`, m.
     fn wgdop_m(&self, c: &Candidates, rel: f64, rbs: u32) -> f64 {
         if self.parts.model.weights.is_paper() {
-            let samples = u64::from(self.scenario.channel.antennas)
-                * u64::from(self.scenario.frame.res_per_rb())
+            let model = &self.parts.model;
+            let samples = u64::from(model.weights.antennas)
+                * u64::from(model.scenario().frame.res_per_rb())
                 * u64::from(rbs);
-            c.wgdop_m(rel, &self.scenario.radio.link_budget(), samples)
+            c.wgdop_m(rel, &model.weights.link, samples)
         } else {
             c.wgdop_from_variances_m(rel)
         }
@@ -457,7 +457,7 @@ impl PyEdgeServer {
     /// The resolved scenario, as JSON text.
     #[getter]
     fn scenario_json(&self) -> PyResult<String> {
-        serde_json::to_string(&self.scenario)
+        serde_json::to_string(self.parts.model.scenario())
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))
     }
 
@@ -612,11 +612,11 @@ impl PyEdgeServer {
         let m = self::method(py, method, rbs_per_ap)?;
         let j_max = match j_max {
             Some(j) => j,
-            None => errors::lib(py, self.scenario.frame.j_max())?,
+            None => errors::lib(py, self.parts.model.scenario().frame.j_max())?,
         };
         // the checks of a Monte Carlo point with this method and budget (J_max, the RBs of
         // each occasion, the pilot layout)
-        let mut checked = self.scenario.clone();
+        let mut checked = self.parts.model.scenario().clone();
         checked.frame.j_max = Some(j_max);
         errors::lib(py, PointSpec::new(checked, vec![m.clone()]).validate())?;
         let mut rng = trial_rng(seed, stream, trial, Purpose::Server);
@@ -735,9 +735,6 @@ impl PySession {
     /// plans the next occasion; returns the step.
     fn submit(&mut self, py: Python<'_>, reports: &Bound<'_, PyAny>) -> PyResult<Step> {
         let given: Vec<RangeReport> = self::reports(py, reports)?.iter().map(Report::to_lib).collect();
-        // a report the server would not fuse whole is refused (the library's check, which the
-        // session also makes): say so before the session takes the occasion
-        errors::lib(py, self.cell.borrow_owner().parts.model.weights.check_reports(&given))?;
         let rng = &mut self.rng;
         let step = self.cell.with_dependent_mut(|owner, session| -> isac::Result<Option<Step>> {
             let mut world = Given(given);
