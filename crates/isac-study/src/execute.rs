@@ -143,8 +143,6 @@ pub struct Invocation {
     pub report: Option<String>,
     /// Where `report.md` was written (with an output directory).
     pub report_path: Option<PathBuf>,
-    /// Worker threads.
-    pub threads: usize,
 }
 
 impl Invocation {
@@ -255,7 +253,7 @@ impl ExperimentRun {
     fn section(&self) -> report::Section<'_> {
         report::Section {
             exp: &self.exp,
-            outcomes: self.outcomes.clone(),
+            outcomes: &self.outcomes,
             elapsed_s: self.elapsed_s,
             seed: self.seed,
             trials: self.trials,
@@ -372,6 +370,13 @@ pub fn check_output_dir(out: &Path) -> Result<()> {
 /// experiment's tables, sidecars and plots, or its part file when sharded, and `report.md`
 /// when `opts.always_report` or an experiment has tables for it.
 pub fn execute(jobs: Vec<Job>, opts: &RunOptions, observer: &dyn Observer) -> Result<Invocation> {
+    let invocation = run_jobs(jobs, opts, observer);
+    observer.finish();
+    invocation
+}
+
+/// [`execute`] but for the observer's [`Observer::finish`].
+fn run_jobs(jobs: Vec<Job>, opts: &RunOptions, observer: &dyn Observer) -> Result<Invocation> {
     opts.check()?;
     for job in &jobs {
         for w in job.exp.warnings() {
@@ -416,8 +421,7 @@ pub fn execute(jobs: Vec<Job>, opts: &RunOptions, observer: &dyn Observer) -> Re
         observer.experiment(exp.name());
         let started = Instant::now();
         let mut run = GroupRun { sharing: &mut sharing, experiment: e, opts, pool: &pool, observer, cancel };
-        let computed = compute_groups(groups, &header, &mut run, &mut computed_groups);
-        let (results, resumed, shared) = computed.inspect_err(|_| observer.finish())?;
+        let (results, resumed, shared) = compute_groups(groups, &header, &mut run, &mut computed_groups)?;
         let elapsed_s = started.elapsed().as_secs_f64();
         let outcomes = runner::summarise(&exp, groups, &results);
         let mut done = ExperimentRun {
@@ -444,7 +448,7 @@ pub fn execute(jobs: Vec<Job>, opts: &RunOptions, observer: &dyn Observer) -> Re
                 parts::write(&path, &header, &done.results)?;
                 done.written.push(path);
             } else {
-                done.written = done.write_outputs(out).inspect_err(|_| observer.finish())?;
+                done.written = done.write_outputs(out)?;
             }
             for k in 0..groups.len() {
                 let _ = std::fs::remove_file(checkpoint_path(out, &header, k));
@@ -459,12 +463,11 @@ pub fn execute(jobs: Vec<Job>, opts: &RunOptions, observer: &dyn Observer) -> Re
         }
         runs.push(done);
     }
-    observer.finish();
     if let Some(out) = &opts.out {
         let _ = std::fs::remove_dir(out.join(".isac-checkpoints"));
     }
     let wants_report = opts.always_report || runs.iter().any(|r| has_report(&r.exp));
-    let report = (opts.shard.is_none() && wants_report).then(|| report_text(&runs, threads, &opts.command));
+    let report = (opts.shard.is_none() && wants_report).then(|| report_text(&runs));
     let mut report_path = None;
     if let (Some(out), Some(text)) = (&opts.out, &report) {
         let path = out.join("report.md");
@@ -472,7 +475,7 @@ pub fn execute(jobs: Vec<Job>, opts: &RunOptions, observer: &dyn Observer) -> Re
         observer.message(&format!("  wrote {}", path.display()));
         report_path = Some(path);
     }
-    Ok(Invocation { runs, report, report_path, threads })
+    Ok(Invocation { runs, report, report_path })
 }
 
 /// "`name`: P points x T trials in S s (…)", the line printed after each experiment.
@@ -562,14 +565,11 @@ fn compute_groups(
             );
         }
     }
-    if cancel_requested(run.cancel) {
+    // groups resumed or shared compute nothing that would notice a cancellation
+    if run.cancel.load(Ordering::Relaxed) {
         bail!(Kind::Interrupted, "the run was cancelled");
     }
     Ok((results, resumed, shared))
-}
-
-fn cancel_requested(cancel: &AtomicBool) -> bool {
-    cancel.load(Ordering::Relaxed)
 }
 
 /// Whether an experiment has tables for `report.md` (paper quotes, reach or compare entries).
@@ -578,10 +578,11 @@ fn has_report(exp: &Experiment) -> bool {
     !(f.paper.is_empty() && f.reach.is_empty() && f.compare.is_empty())
 }
 
-/// `report.md` of `runs`.
-fn report_text(runs: &[ExperimentRun], threads: usize, command: &[String]) -> String {
+/// `report.md` of `runs` (which share their thread count and command line).
+fn report_text(runs: &[ExperimentRun]) -> String {
     let sections: Vec<_> = runs.iter().map(ExperimentRun::section).collect();
-    report::markdown(&sections, threads, &command.join(" "))
+    let (threads, command) = runs.first().map_or((0, String::new()), |r| (r.threads, r.command.join(" ")));
+    report::markdown(&sections, threads, &command)
 }
 
 /// Verifies every part (format version, length, checksum, header against payload), checks
@@ -682,6 +683,18 @@ pub fn merge(
     command: &[String],
     observer: &dyn Observer,
 ) -> Result<Invocation> {
+    let invocation = merge_into(paths, out, command, observer);
+    observer.finish();
+    invocation
+}
+
+/// [`merge`] but for the observer's [`Observer::finish`].
+fn merge_into(
+    paths: &[PathBuf],
+    out: Option<&Path>,
+    command: &[String],
+    observer: &dyn Observer,
+) -> Result<Invocation> {
     let started = Instant::now();
     let mut runs = merge_parts(paths)?;
     if let Some(out) = out {
@@ -697,7 +710,7 @@ pub fn merge(
             }
         }
     }
-    let report = runs.iter().any(|r| has_report(&r.exp)).then(|| report_text(&runs, 0, command));
+    let report = runs.iter().any(|r| has_report(&r.exp)).then(|| report_text(&runs));
     let mut report_path = None;
     if let (Some(out), Some(text)) = (out, &report) {
         let path = out.join("report.md");
@@ -705,5 +718,5 @@ pub fn merge(
         observer.message(&format!("  wrote {}", path.display()));
         report_path = Some(path);
     }
-    Ok(Invocation { runs, report, report_path, threads: 0 })
+    Ok(Invocation { runs, report, report_path })
 }

@@ -251,7 +251,7 @@ pub struct Section<'a> {
     /// The experiment.
     pub exp: &'a Experiment,
     /// Its results.
-    pub outcomes: Vec<PointOutcome>,
+    pub outcomes: &'a [PointOutcome],
     /// Its wall time, s.
     pub elapsed_s: f64,
     /// The seed it ran with.
@@ -294,10 +294,10 @@ pub fn markdown(sections: &[Section<'_>], threads: usize, command: &str) -> Stri
         }
         let _ = writeln!(md, "## {} ({:.1} s)\n", section_title(s.exp), s.elapsed_s);
         for r in &f.reach {
-            reach_markdown(&mut md, s.exp, &s.outcomes, r);
+            reach_markdown(&mut md, s.exp, s.outcomes, r);
         }
         for c in &f.compare {
-            compare_markdown(&mut md, &s.outcomes, c);
+            compare_markdown(&mut md, s.outcomes, c);
         }
     }
     md
@@ -320,7 +320,7 @@ fn paper_markdown(md: &mut String, sections: &[Section<'_>]) {
     );
     let mut all: Vec<Row> = Vec::new();
     for s in sections {
-        let rows = rows(s.exp, &s.outcomes);
+        let rows = rows(s.exp, s.outcomes);
         if rows.is_empty() {
             continue;
         }
