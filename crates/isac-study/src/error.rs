@@ -123,35 +123,25 @@ impl From<isac::Error> for Error {
     }
 }
 
-impl From<std::io::Error> for Error {
-    fn from(e: std::io::Error) -> Self {
-        Error::internal(e)
-    }
+/// The errors of the crates the study machinery uses are internal unless a caller says
+/// otherwise ([`Context::bad_input`], [`Error::with_kind`]).
+macro_rules! internal_from {
+    ($($source:ty),+ $(,)?) => {
+        $(impl From<$source> for Error {
+            fn from(e: $source) -> Self {
+                Error::internal(e)
+            }
+        })+
+    };
 }
 
-impl From<serde_json::Error> for Error {
-    fn from(e: serde_json::Error) -> Self {
-        Error::internal(e)
-    }
-}
-
-impl From<postcard::Error> for Error {
-    fn from(e: postcard::Error) -> Self {
-        Error::internal(e)
-    }
-}
-
-impl From<toml::ser::Error> for Error {
-    fn from(e: toml::ser::Error) -> Self {
-        Error::internal(e)
-    }
-}
-
-impl From<rayon::ThreadPoolBuildError> for Error {
-    fn from(e: rayon::ThreadPoolBuildError) -> Self {
-        Error::internal(e)
-    }
-}
+internal_from!(
+    std::io::Error,
+    serde_json::Error,
+    postcard::Error,
+    toml::ser::Error,
+    rayon::ThreadPoolBuildError
+);
 
 /// Context for results, as `anyhow::Context` gives it, keeping the error's kind.
 pub trait Context<T> {

@@ -520,21 +520,13 @@ fn schema() -> toml::Table {
 /// Every scenario parameter: its dotted path and its default (`None` for the optional ones,
 /// absent by default: `frame.budget_ms` and `frame.j_max`), in the schema's order.
 pub fn parameters() -> Vec<(String, Option<toml::Value>)> {
-    let defaults = toml::Table::try_from(Scenario::default()).unwrap_or_default();
+    let defaults: BTreeMap<String, toml::Value> =
+        leaves(&toml::Table::try_from(Scenario::default()).unwrap_or_default()).into_iter().collect();
     leaves(&schema())
         .into_iter()
         .map(|(path, _)| {
-            let mut level = &defaults;
-            let mut value = None;
-            let parts: Vec<&str> = path.split('.').collect();
-            for (i, part) in parts.iter().enumerate() {
-                match level.get(*part) {
-                    Some(toml::Value::Table(t)) if i + 1 < parts.len() => level = t,
-                    Some(v) if i + 1 == parts.len() => value = Some(v.clone()),
-                    _ => break,
-                }
-            }
-            (path, value)
+            let default = defaults.get(&path).cloned();
+            (path, default)
         })
         .collect()
 }

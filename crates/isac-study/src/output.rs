@@ -9,8 +9,6 @@ use serde_json::json;
 use std::fmt::Write as _;
 use std::path::Path;
 
-pub use crate::experiment::METRICS;
-
 /// A value with an optional 90 % interval.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Value {

@@ -286,11 +286,8 @@ pub fn check_against_groups(part: &Part, groups: &[crate::runner::Group], path: 
                 r.methods
             );
         }
-        let mut budgets = g.spec.j_values.clone();
-        budgets.sort_unstable();
-        let mut held = r.j_values.clone();
-        held.sort_unstable();
-        if held != budgets {
+        // a group's results hold its budgets in its own order (computed or restricted to it)
+        if r.j_values != g.spec.j_values {
             bail!(
                 Kind::Incompatible,
                 "{}: the payload of group {k} holds budgets {:?}, the experiment's group has {:?}",

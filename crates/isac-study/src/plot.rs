@@ -243,11 +243,11 @@ pub fn figure(exp: &Experiment, plot: &PlotEntry, outcomes: &[PointOutcome]) -> 
                 bail!("plot `{}`: x = `{x}` is not a swept parameter", plot.name);
             }
             for name in &plot.y {
-                if !crate::output::METRICS.contains(&name.as_str()) {
+                if !crate::experiment::METRICS.contains(&name.as_str()) {
                     bail!(
                         "plot `{}`: unknown metric `{name}` (one of {:?})",
                         plot.name,
-                        crate::output::METRICS
+                        crate::experiment::METRICS
                     );
                 }
             }
