@@ -230,9 +230,20 @@ mod reproduce {
         assert!(out.status.success(), "{}", stderr(&out));
         fn nulls_ok(v: &serde_json::Value, key: &str) -> bool {
             match v {
-                serde_json::Value::Null => {
-                    ["budget_ms", "j_max", "values", "range", "plot", "label", "x"].contains(&key)
-                }
+                serde_json::Value::Null => [
+                    "budget_ms",
+                    "j_max",
+                    "numerology",
+                    "music_subband",
+                    "music_decimation",
+                    "max_range_m",
+                    "values",
+                    "range",
+                    "plot",
+                    "label",
+                    "x",
+                ]
+                .contains(&key),
                 serde_json::Value::Number(n) => n.as_f64().is_some_and(f64::is_finite),
                 serde_json::Value::Array(a) => a.iter().all(|x| nulls_ok(x, key)),
                 serde_json::Value::Object(o) => o.iter().all(|(k, x)| nulls_ok(x, k)),
@@ -409,6 +420,38 @@ mod bad_input {
         assert_rejected(
             &run_file("os", "[scenario]\nsensing.toa_oversampling = 0"),
             "sensing.toa_oversampling",
+        );
+        // the first-path estimators and the numerology (docs/multipath.md)
+        let music = "[scenario]\nsensing.ranging = \"toa\"\nsensing.pilots = \"comb\"\nsensing.toa_estimator = \"music\"\n";
+        let window = "sensing.toa_estimator = \"windowed_first_path\"\nsensing.toa_window = \"hamming\"";
+        assert_rejected(&run_file("win", &format!("[scenario]\n{window}")), "did you mean `hann`?");
+        assert_rejected(
+            &run_file("sub-long", &format!("{music}sensing.music_subband = 169")),
+            "sensing.music_subband",
+        );
+        assert_rejected(
+            &run_file("sub-short", &format!("{music}sensing.music_subband = 6\nsensing.music_order = 6")),
+            "sensing.music_subband",
+        );
+        assert_rejected(
+            &run_file("order", &format!("{music}sensing.music_subband = 160\nsensing.music_order = 10")),
+            "sensing.music_order",
+        );
+        assert_rejected(&run_file("order-rule", &format!("{music}sensing.music_order = \"bic\"")), "mdl");
+        assert_rejected(&run_file("mu", "[scenario]\nradio.numerology = 4"), "radio.numerology");
+        assert_rejected(&run_file("nrb", "[scenario]\nradio.numerology = 1\nframe.n_rb = 274"), "frame.n_rb");
+        assert_rejected(&run_file("nrb0", "[scenario]\nframe.n_rb = 107"), "frame.n_rb");
+        assert_rejected(
+            &run_file("bw", "[scenario]\nradio.numerology = 3\nradio.bandwidth_hz = 20e6"),
+            "radio.bandwidth_hz",
+        );
+        assert_rejected(
+            &run_file("slot", "[scenario]\nradio.numerology = 0\nframe.sensing_ms = 0.5"),
+            "frame.sensing_ms",
+        );
+        assert_rejected(
+            &run_file("scs", "[scenario]\nradio.numerology = 1\nradio.subcarrier_spacing_hz = 15e3"),
+            "radio.subcarrier_spacing_hz",
         );
     }
 

@@ -431,6 +431,9 @@ pub struct Point {
     pub scenario: Scenario,
     /// Its J_max.
     pub j_max: u32,
+    /// The methods at this point: the experiment's, with the RBs per AP of a sweep of
+    /// [`METHOD_RBS`] (labels unchanged).
+    pub methods: Vec<Method>,
 }
 
 impl Point {
@@ -514,6 +517,10 @@ fn schema() -> toml::Table {
     let mut full = Scenario::default();
     full.frame.budget_ms = Some(full.frame.frame_ms);
     full.frame.j_max = Some(10);
+    full.radio.numerology = Some(0);
+    full.sensing.music_subband = Some(2);
+    full.sensing.music_decimation = Some(1);
+    full.sensing.max_range_m = Some(1.0);
     toml::Table::try_from(full).unwrap_or_default()
 }
 
@@ -615,7 +622,9 @@ pub fn scenario_from(overrides: &toml::Table) -> Result<Scenario> {
     let with = |overrides: &toml::Table| {
         let mut table = defaults.clone();
         merge(&mut table, overrides);
-        toml::Value::Table(table).try_into::<Scenario>()
+        let mut scenario = toml::Value::Table(table).try_into::<Scenario>()?;
+        scenario.follow_numerology(|path| lookup(overrides, path).is_some());
+        Ok::<Scenario, toml::de::Error>(scenario)
     };
     with(overrides).map_err(|e| {
         // name the parameter: the first override that fails on its own
@@ -630,6 +639,19 @@ pub fn scenario_from(overrides: &toml::Table) -> Result<Scenario> {
         }
         .context("in [scenario]")
     })
+}
+
+/// The value at dotted `path` of a table, if there is one.
+fn lookup<'a>(table: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
+    let (head, rest) = match path.split_once('.') {
+        Some((h, r)) => (h, Some(r)),
+        None => (path, None),
+    };
+    match (table.get(head)?, rest) {
+        (v, None) => Some(v),
+        (toml::Value::Table(t), Some(r)) => lookup(t, r),
+        _ => None,
+    }
 }
 
 /// The (dotted path, value) leaves of a table.
@@ -664,7 +686,7 @@ impl Experiment {
         }
         for s in &file.sweep {
             match &s.variants {
-                None => check_parameter_path(&s.parameter)
+                None => check_sweep_path(&s.parameter)
                     .with_context(|| format!("in [[sweep]] `{}`", s.parameter))?,
                 Some(variants) => check_variants(&s.parameter, variants, &file.sweep)?,
             }
@@ -755,11 +777,17 @@ impl Experiment {
                 let at: Vec<String> = values.iter().map(|(n, v)| format!("{n} = {v}")).collect();
                 format!("at sweep point {}", at.join(", "))
             };
+            let mut point_methods = methods.clone();
+            if let Some(rbs) = take_method_rbs(&mut overrides).with_context(describe)? {
+                for m in &mut point_methods {
+                    m.rbs_per_ap = rbs;
+                }
+            }
             let scenario = scenario_from(&overrides).with_context(describe)?;
-            let spec = isac::montecarlo::PointSpec::new(scenario.clone(), methods.clone());
+            let spec = isac::montecarlo::PointSpec::new(scenario.clone(), point_methods.clone());
             spec.validate().with_context(describe)?;
             let j_max = scenario.frame.j_max()?;
-            points.push(Point { index, values, scenario, j_max });
+            points.push(Point { index, values, scenario, j_max, methods: point_methods });
         }
         Ok(Experiment { file, source, base, methods, points })
     }
@@ -778,7 +806,7 @@ impl Experiment {
     pub fn warnings(&self) -> Vec<String> {
         let mut out: Vec<String> = Vec::new();
         for p in &self.points {
-            let spec = isac::montecarlo::PointSpec::new(p.scenario.clone(), self.methods.clone());
+            let spec = isac::montecarlo::PointSpec::new(p.scenario.clone(), p.methods.clone());
             let rbs = spec.rbs_per_ap().unwrap_or_default();
             for w in p.scenario.warnings(&rbs) {
                 if !out.contains(&w) {
@@ -787,6 +815,29 @@ impl Experiment {
             }
         }
         out
+    }
+}
+
+/// The one sweepable parameter that is not the scenario's: every method's RBs per AP (ρ/K) at
+/// the point (a study that needs more pilots on some carriers than on others).
+pub const METHOD_RBS: &str = "method.rbs_per_ap";
+
+/// `path`, a scenario parameter or [`METHOD_RBS`].
+fn check_sweep_path(path: &str) -> Result<()> {
+    if path == METHOD_RBS { Ok(()) } else { check_parameter_path(path) }
+}
+
+/// Takes [`METHOD_RBS`] out of a point's overrides: the RBs per AP its methods use, if given.
+fn take_method_rbs(overrides: &mut toml::Table) -> Result<Option<u32>> {
+    let Some(toml::Value::Table(method)) = overrides.get_mut("method") else { return Ok(None) };
+    let value = method.remove("rbs_per_ap");
+    if method.is_empty() {
+        overrides.remove("method");
+    }
+    match value {
+        None => Ok(None),
+        Some(toml::Value::Integer(r)) if (1..=i64::from(u32::MAX)).contains(&r) => Ok(Some(r as u32)),
+        Some(other) => bail!("`{METHOD_RBS}` = {other}: RBs per AP must be an integer >= 1"),
     }
 }
 
@@ -806,7 +857,7 @@ fn check_variants(name: &str, variants: &[Variant], sweeps: &[SweepEntry]) -> Re
     }
     for v in variants {
         for (path, _) in v.assignments() {
-            check_parameter_path(&path).with_context(|| format!("{place}, variant \"{}\"", v.label))?;
+            check_sweep_path(&path).with_context(|| format!("{place}, variant \"{}\"", v.label))?;
             if sweeps.iter().any(|s| s.variants.is_none() && s.parameter == path) {
                 bail!(
                     "{place}, variant \"{}\": `{path}` is also swept by its own [[sweep]]; set it in one place",

@@ -289,7 +289,7 @@ pub fn sidecar(
                 "values": pt.values.iter().map(|(n, v)| (n.clone(), toml_to_json(v))).collect::<serde_json::Map<_, _>>(),
                 "j_max": pt.j_max,
                 "scenario": pt.scenario,
-                "pilots": pilots_json(exp, pt),
+                "pilots": pilots_json(pt),
             })
         })
         .collect();
@@ -320,8 +320,8 @@ pub fn sidecar(
 
 /// The pilot layout of every RB count an AP gets at a point (docs/beyond.md): subcarriers,
 /// spacing, symbols, RMS bandwidth and unambiguous range.
-fn pilots_json(exp: &Experiment, pt: &crate::experiment::Point) -> serde_json::Value {
-    let spec = isac::montecarlo::PointSpec::new(pt.scenario.clone(), exp.methods.clone());
+fn pilots_json(pt: &crate::experiment::Point) -> serde_json::Value {
+    let spec = isac::montecarlo::PointSpec::new(pt.scenario.clone(), pt.methods.clone());
     let layouts: Vec<_> = spec
         .rbs_per_ap()
         .unwrap_or_default()

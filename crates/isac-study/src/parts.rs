@@ -392,7 +392,8 @@ mod tests {
         let exp = Experiment::parse("[experiment]\nname = \"t\"\ntrials = 4\n", "test").unwrap();
         let mut header = Header::new(&exp, None, 1, 4, (0, 1));
         header.groups = vec![0];
-        let spec = isac::montecarlo::PointSpec::new(exp.points[0].scenario.clone(), exp.methods.clone());
+        let spec =
+            isac::montecarlo::PointSpec::new(exp.points[0].scenario.clone(), exp.points[0].methods.clone());
         let r = isac::montecarlo::run_point(
             &spec,
             &isac::montecarlo::RunConfig { seed: 1, stream: 0, trials: 0..4 },

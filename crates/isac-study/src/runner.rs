@@ -62,7 +62,7 @@ pub fn groups(exp: &Experiment) -> Vec<Group> {
                 g.members.push(i);
             }
             None => {
-                let mut spec = PointSpec::new(p.scenario.clone(), exp.methods.clone());
+                let mut spec = PointSpec::new(p.scenario.clone(), p.methods.clone());
                 spec.j_values = vec![p.j_max];
                 spec.sum_rate = meta.sum_rate;
                 spec.peb = meta.peb;

@@ -9,7 +9,7 @@ use divan::Bencher;
 use isac::edge_server::Method;
 use isac::geometry::Point;
 use isac::montecarlo::{PointRunner, PointSpec};
-use isac::params::{FadingKind, PilotKind, Ranging, Sampler};
+use isac::params::{FadingKind, MusicOrder, PilotKind, Ranging, Sampler, ToaEstimatorKind};
 use isac::scenario::Scenario;
 use isac::selection::{BranchAndBound, Candidates, Exhaustive, Selector};
 use isac::sensing::{EchoScratch, Sensor};
@@ -283,6 +283,77 @@ mod sensing {
     #[divan::bench(args = [1, 64])]
     fn toa_comb_tdl(bencher: Bencher, antennas: u32) {
         bench_toa(bencher, &toa_sensor(antennas, PilotKind::Comb, FadingKind::Tdl));
+    }
+
+    /// The delay estimate alone (docs/first-path.md), by estimator, of one echo of the comb
+    /// L = 1 (168 subcarriers) under TDL-A at 30 ns, 120 m: `peak` is the baseline of the
+    /// same run. Args: (estimator, M).
+    fn delay_fixture(kind: ToaEstimatorKind, antennas: u32) -> (Sensor, EchoScratch) {
+        let mut s = toa_sensor(antennas, PilotKind::Comb, FadingKind::Tdl);
+        s.toa.kind = kind;
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let mut scratch = EchoScratch::default();
+        s.measure_echo(0, 120.0, 1, &mut rng, &mut scratch).unwrap();
+        (s, scratch)
+    }
+
+    const ESTIMATORS: [(&str, u32); 8] = [
+        ("peak", 1),
+        ("first_path", 1),
+        ("windowed", 1),
+        ("music", 1),
+        ("peak", 8),
+        ("first_path", 8),
+        ("windowed", 8),
+        ("music", 8),
+    ];
+
+    fn kind(name: &str) -> ToaEstimatorKind {
+        match name {
+            "peak" => ToaEstimatorKind::Peak,
+            "first_path" => ToaEstimatorKind::FirstPath,
+            "windowed" => ToaEstimatorKind::WindowedFirstPath,
+            _ => ToaEstimatorKind::Music,
+        }
+    }
+
+    #[divan::bench(args = ESTIMATORS)]
+    fn delay_estimate(bencher: Bencher, &(name, antennas): &(&str, u32)) {
+        let (s, mut scratch) = delay_fixture(kind(name), antennas);
+        let layout = s.layout(1).unwrap();
+        let search = isac::sensing::toa::DelaySearch::new(&layout, s.toa_oversampling);
+        let mut toa = isac::sensing::toa::ToaScratch::default();
+        let echo = std::mem::take(&mut scratch.echo);
+        bencher.bench_local(|| isac::sensing::toa::estimate_delay(&echo, &layout, &search, &s.toa, &mut toa));
+    }
+
+    /// Where MUSIC's time goes: the smoothed covariance, its real transform, the
+    /// eigendecomposition and the signal vectors (`music_subspace`), against the 112 × 112 real
+    /// symmetric eigendecomposition alone (`music_eigen`); the rest of `delay_estimate(music)` is
+    /// the pseudo-spectrum's FFT search and refinement.
+    #[divan::bench(args = [1, 8])]
+    fn music_subspace(bencher: Bencher, antennas: u32) {
+        let (_, scratch) = delay_fixture(ToaEstimatorKind::Music, antennas);
+        let mut music = isac::sensing::music::MusicScratch::default();
+        let mut rows = Vec::new();
+        let e = &scratch.echo;
+        bencher.bench_local(|| {
+            isac::sensing::music::signal_subspace(
+                &e.y,
+                e.antennas,
+                e.subcarriers,
+                112,
+                MusicOrder::Mdl,
+                &mut music,
+                &mut rows,
+            )
+        });
+    }
+
+    #[divan::bench]
+    fn music_eigen(bencher: Bencher) {
+        let c = faer::Mat::<f64>::from_fn(112, 112, |i, j| 1.0 / (1.0 + (i as f64 - j as f64).abs()));
+        bencher.bench_local(|| c.self_adjoint_eigen(faer::Side::Lower).map(|e| e.S().column_vector()[0]));
     }
 
     /// The angle of arrival of one AP's echo (docs/angles.md) alone: the spatial covariance, the

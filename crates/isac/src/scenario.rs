@@ -10,6 +10,7 @@
 
 use crate::channel::tdl::max_normalised_delay;
 use crate::error::{Error, Result, check};
+use crate::params::radio::Numerology;
 use crate::params::selection::binomial;
 use crate::params::*;
 use crate::pilots::PilotLayout;
@@ -43,6 +44,7 @@ impl Scenario {
         self.radio.link_budget().check()?;
         self.channel.validate()?;
         self.frame.validate()?;
+        self.validate_numerology()?;
         let (d, r) = (&self.deployment, &self.radio);
         let grid_bw = self.frame.n_rb as f64 * self.frame.subcarriers_per_rb as f64 * r.subcarrier_spacing_hz;
         if grid_bw > r.bandwidth_hz * (1.0 + 1e-9) {
@@ -91,6 +93,102 @@ impl Scenario {
         self.estimator.validate()?;
         self.validate_angles()?;
         self.validate_pilots(1)
+    }
+
+    /// τ_max, the latest delay a first-path search considers (docs/multipath.md): the round trip
+    /// of `sensing.max_range_m` (absent: the area's diagonal) plus the channel's longest tap, s.
+    pub fn max_delay_s(&self) -> f64 {
+        let d = &self.deployment;
+        let range = self.sensing.max_range_m.unwrap_or_else(|| d.area_width_m.hypot(d.area_height_m));
+        2.0 * range / crate::units::SPEED_OF_LIGHT + self.channel_tail_s()
+    }
+
+    /// The channel's longest tap after the direct echo, s: 0 for flat fading.
+    pub fn channel_tail_s(&self) -> f64 {
+        match self.channel.fading {
+            FadingKind::Tdl => {
+                max_normalised_delay(self.channel.tdl_profile) * self.channel.delay_spread_ns * 1e-9
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// Fills in what `radio.numerology` = μ fixes, for every parameter the user did not give
+    /// (`given(dotted path)` is false): Δf = 15·2^μ kHz, the frame's 10·2^μ slots, the sensing
+    /// time T_s of F_S slots, the carrier of [`Numerology::default_bandwidth_hz`] and its largest
+    /// N_RB. Parameters the user gave are kept, and [`Scenario::validate`] checks them against μ.
+    /// Without a numerology nothing changes. (The front ends call this; they know what was given.)
+    pub fn follow_numerology(&mut self, given: impl Fn(&str) -> bool) {
+        let Some(mu) = self.radio.numerology else { return };
+        let nu = Numerology(mu.min(crate::params::radio::MAX_NUMEROLOGY));
+        let (r, f) = (&mut self.radio, &mut self.frame);
+        if !given("radio.subcarrier_spacing_hz") {
+            r.subcarrier_spacing_hz = nu.subcarrier_spacing_hz();
+        }
+        if !given("radio.bandwidth_hz") {
+            r.bandwidth_hz = nu.default_bandwidth_hz();
+        }
+        if !given("frame.n_rb")
+            && let Some(max) = r.max_rbs()
+        {
+            f.n_rb = max;
+        }
+        if !given("frame.slots_per_frame") {
+            f.slots_per_frame = (f.frame_ms / nu.slot_ms()).round().clamp(1.0, f64::from(u32::MAX)) as u32;
+        }
+        if !given("frame.sensing_ms") {
+            f.sensing_ms = f64::from(f.slots_per_iteration) * nu.slot_ms();
+        }
+    }
+
+    /// Checks the grid against the numerology (docs/multipath.md): with `radio.numerology` = μ
+    /// the frame holds 10·2^μ slots of 1/2^μ ms and the F_S slots of an iteration fit its sensing
+    /// time T_s; on an NR carrier N_RB is at most the carrier's (TS 38.101 Table 5.3.2-1).
+    fn validate_numerology(&self) -> Result<()> {
+        let (r, f) = (&self.radio, &self.frame);
+        if let Some(mu) = r.numerology {
+            let nu = Numerology(mu);
+            let slots = f.frame_ms / nu.slot_ms();
+            if (slots - f64::from(f.slots_per_frame)).abs() > 1e-9 * slots {
+                return Err(Error::invalid(
+                    "frame.slots_per_frame",
+                    f.slots_per_frame,
+                    format!(
+                        "radio.numerology = {mu} has slots of {} ms: a frame of {} ms holds {slots} of them (leave it out)",
+                        nu.slot_ms(),
+                        f.frame_ms
+                    ),
+                ));
+            }
+            let needed = f64::from(f.slots_per_iteration) * nu.slot_ms();
+            if needed > f.sensing_ms * (1.0 + 1e-9) {
+                return Err(Error::invalid(
+                    "frame.sensing_ms",
+                    f.sensing_ms,
+                    format!(
+                        "the F_S = {} slot(s) of {} ms of a sensing iteration (radio.numerology = {mu}) do not fit \
+                         T_s = {} ms",
+                        f.slots_per_iteration,
+                        nu.slot_ms(),
+                        f.sensing_ms
+                    ),
+                ));
+            }
+        }
+        if let Some(max) = r.max_rbs()
+            && f.n_rb > max
+        {
+            return Err(Error::invalid(
+                "frame.n_rb",
+                f.n_rb,
+                format!(
+                    "an NR carrier of {} MHz at {} kHz has at most {max} RBs",
+                    r.bandwidth_hz / 1e6,
+                    r.subcarrier_spacing_hz / 1e3
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// Checks what angle measurement needs: an array of at least 2 antennas (3 for a UCA), and
@@ -143,6 +241,9 @@ impl Scenario {
                 ),
             ));
         }
+        if self.sensing.ranging.uses_toa() && self.sensing.toa_estimator == ToaEstimatorKind::Music {
+            self.validate_music(&layout, rbs)?;
+        }
         if self.channel.fading == FadingKind::Tdl {
             let c = &self.channel;
             let reach = max_normalised_delay(c.tdl_profile) * c.delay_spread_ns * 1e-9;
@@ -158,6 +259,72 @@ impl Scenario {
                         reach * 1e9,
                         period * 1e9,
                         rbs
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks MUSIC's sub-band and model order against the layout of `rbs` RBs: P within the
+    /// n pilot subcarriers and above the order, and a fixed order within the snapshots.
+    fn validate_music(&self, layout: &PilotLayout, rbs: u32) -> Result<()> {
+        let n = layout.subcarriers as usize;
+        let sn = &self.sensing;
+        if let Some(p) = sn.music_subband
+            && p as usize > n
+        {
+            return Err(Error::invalid(
+                "sensing.music_subband",
+                p,
+                format!("longer than the {n} pilot subcarriers of the layout ({rbs} RB(s) per AP)"),
+            ));
+        }
+        let d = crate::params::sensing::music_decimation(
+            sn.music_decimation,
+            n,
+            layout.step_hz(),
+            self.channel_tail_s(),
+        );
+        let (rows, n) = (self.channel.antennas as usize * d, n / d);
+        if let Some(p) = sn.music_subband
+            && p as usize > n
+        {
+            return Err(Error::invalid(
+                "sensing.music_subband",
+                p,
+                format!("longer than the {n} subcarriers of MUSIC's sub-combs (D = {d}; {rbs} RB(s) per AP)"),
+            ));
+        }
+        if n < 3 {
+            return Err(Error::invalid(
+                "sensing.music_decimation",
+                d,
+                format!("leaves sub-combs of {n} subcarriers: MUSIC needs at least 3"),
+            ));
+        }
+        let p = crate::params::sensing::music_subband(sn.music_subband, n);
+        if let MusicOrder::Paths(q) = sn.music_order {
+            if p <= q as usize {
+                return Err(Error::invalid(
+                    "sensing.music_subband",
+                    p,
+                    format!(
+                        "a sub-band of P = {p} subcarriers cannot hold sensing.music_order = {q} paths and a noise \
+                         subspace: P must be at least {}",
+                        q + 1
+                    ),
+                ));
+            }
+            let snapshots = crate::params::sensing::music_snapshots(rows, n, p);
+            if q as usize > snapshots {
+                return Err(Error::invalid(
+                    "sensing.music_order",
+                    q,
+                    format!(
+                        "more paths than the {snapshots} snapshots of the smoothing allow ({rows} antennas and \
+                         sub-combs × (n − P + 1) = {} sub-bands): lower it or shorten sensing.music_subband",
+                        n + 1 - p
                     ),
                 ));
             }

@@ -21,7 +21,9 @@ pub use estimator::{EstimatorParams, Fuse, StartKind, WeightsKind};
 pub use frame::FrameParams;
 pub use radio::RadioParams;
 pub use selection::{SelectionParams, SelectorKind};
-pub use sensing::{BiasCorrection, PilotKind, Ranging, Sampler, SensingParams, ToaEstimatorKind};
+pub use sensing::{
+    BiasCorrection, MusicOrder, PilotKind, Ranging, Sampler, SensingParams, Taper, ToaEstimatorKind,
+};
 
 /// Largest RMS delay spread accepted, ns.
 pub const MAX_DELAY_SPREAD_NS: f64 = 100_000.0;

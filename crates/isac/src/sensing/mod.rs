@@ -13,6 +13,7 @@
 
 pub mod aoa;
 pub mod echo;
+pub mod music;
 pub mod toa;
 
 use crate::array::{ArrayGeometry, wrap_angle};
@@ -21,7 +22,7 @@ use crate::channel::tdl;
 use crate::channel::{Complex, Fading, complex_gaussian, gamma_unit};
 use crate::deployment::Deployment;
 use crate::error::Result;
-use crate::params::{FadingKind, FrameParams, LinkBudget, PilotKind, Ranging, Sampler, ToaEstimatorKind};
+use crate::params::{FadingKind, FrameParams, LinkBudget, PilotKind, Ranging, Sampler};
 use crate::pilots::PilotLayout;
 use crate::report::{AoaReport, RangeReport, RangeSource, SensingPlan, ToaReport};
 use crate::scenario::Scenario;
@@ -30,7 +31,7 @@ use echo::{Echo, EchoChannel, PilotTables};
 use rand::Rng;
 use std::f64::consts::FRAC_PI_2;
 use std::sync::{Arc, RwLock};
-use toa::{DelaySearch, ToaScratch};
+use toa::{DelaySearch, ToaConfig, ToaScratch};
 
 /// A ToA range farther than this many √CRLB from the true range is an outlier (docs/beyond.md).
 pub const OUTLIER_SIGMAS: f64 = 5.0;
@@ -79,10 +80,8 @@ pub struct Sensor {
     pub frame: FrameParams,
     /// Δf, Hz.
     pub subcarrier_spacing_hz: f64,
-    /// Delay estimator.
-    pub toa_estimator: ToaEstimatorKind,
-    /// Threshold of the first-path estimator below the maximum, dB.
-    pub first_path_threshold_db: f64,
+    /// The delay estimator and its settings.
+    pub toa: ToaConfig,
     /// Grid points of the delay search per pilot subcarrier (at least).
     pub toa_oversampling: u32,
     /// The angle search of the APs' array (its geometry and grid, prepared once), when the
@@ -178,8 +177,18 @@ impl Sensor {
             comb_symbols: s.sensing.comb_symbols,
             frame: s.frame.clone(),
             subcarrier_spacing_hz: s.radio.subcarrier_spacing_hz,
-            toa_estimator: s.sensing.toa_estimator,
-            first_path_threshold_db: s.sensing.first_path_threshold_db,
+            toa: ToaConfig {
+                kind: s.sensing.toa_estimator,
+                threshold_db: s.sensing.first_path_threshold_db,
+                taper: s.sensing.toa_window,
+                music_subband: s.sensing.music_subband,
+                music_order: s.sensing.music_order,
+                music_decimation: s.sensing.music_decimation,
+                max_delay_s: s.max_delay_s(),
+                channel_tail_s: s.channel_tail_s(),
+                noise_w: link.noise_w,
+                false_alarm: s.sensing.first_path_false_alarm,
+            },
             toa_oversampling: s.sensing.toa_oversampling,
             angle_search: array.map(|a| Arc::new(aoa::AngleSearch::new(a))),
             layouts: LayoutCache::default(),
@@ -299,14 +308,7 @@ impl Sensor {
             });
         }
         if self.ranging.uses_toa() {
-            let est = toa::estimate_delay(
-                echo,
-                layout,
-                &prepared.search,
-                self.toa_estimator,
-                self.first_path_threshold_db,
-                &mut scratch.toa,
-            );
+            let est = toa::estimate_delay(echo, layout, &prepared.search, &self.toa, &mut scratch.toa);
             let range_m = (SPEED_OF_LIGHT * est.delay_s / 2.0).max(MIN_SENSING_RANGE_M);
             let gain = echo.channel_gain * antennas as f64;
             let crlb = crlb_range_toa(&self.link, d, gain, layout.frequency_spread_hz2());
@@ -471,7 +473,7 @@ impl<R: Rng> RangeSource for SimulatedWorld<'_, R> {
 mod tests {
     use super::*;
     use crate::montecarlo::stats::Summary;
-    use crate::params::{FadingKind, TdlProfile};
+    use crate::params::{FadingKind, TdlProfile, ToaEstimatorKind};
     use crate::test_support::{ks_two_sample, ks_two_sample_critical};
     use rand::SeedableRng;
     use rand_xoshiro::Xoshiro256PlusPlus;
@@ -599,11 +601,16 @@ mod tests {
         let mut scratch = EchoScratch::default();
         for (pilots, l) in [(PilotKind::Contiguous, 1), (PilotKind::Comb, 1), (PilotKind::Comb, 7)] {
             for (fading, m) in [(FadingKind::Awgn, 1), (FadingKind::Rician, 3), (FadingKind::Rayleigh, 2)] {
-                for estimator in [ToaEstimatorKind::Peak, ToaEstimatorKind::FirstPath] {
+                for estimator in [
+                    ToaEstimatorKind::Peak,
+                    ToaEstimatorKind::FirstPath,
+                    ToaEstimatorKind::WindowedFirstPath,
+                    ToaEstimatorKind::Music,
+                ] {
                     for sampler in [Sampler::Exact, Sampler::PerRe] {
                         let mut s = toa_sensor(fading, m, pilots, l, sampler);
                         s.link.noise_w = 0.0;
-                        s.toa_estimator = estimator;
+                        s.toa.kind = estimator;
                         for d in [0.7, 23.0, 141.4, 282.8] {
                             let (r, ev) = s.measure_echo(0, d, 1, &mut rng, &mut scratch).unwrap();
                             let toa = r.toa.unwrap();

@@ -17,11 +17,20 @@
 //! grid makes every later evaluation of Λ, Λ' and Λ'' cost O(n) whatever M.
 //!
 //! Under multipath the strongest peak of Λ lies at a later, stronger path: a biased range. The
-//! first-path estimator takes instead the earliest peak within X dB of the maximum, looking back
-//! up to half the unambiguous interval from the strongest one.
+//! first-path estimators (docs/multipath.md) take instead the earliest peak within D dB of the
+//! strongest, and search only the causal delays [0, τ_max] (τ_max from the area and the
+//! channel, [`ToaConfig::max_delay_s`]): no echo arrives before the transmission, so a peak is
+//! never looked for "before" zero around the period, and a refined delay is never negative.
+//! - **first path**: on Λ itself (rectangular window, −13.3 dB sidelobes);
+//! - **windowed first path**: on Λ_w of the tapered Y, `Λ_w(τ) = Σ_m |Σ_k w_k Y_{m,k} e^{+j2π f_k τ}|²`;
+//! - **MUSIC**: on the pseudo-spectrum `1/(P − S(τ))` with `S(τ) = ‖E_sᴴ a(τ)‖²` the power of
+//!   the steering vector in the signal subspace ([`super::music`]). S is a delay spectrum of the
+//!   signal eigenvectors as if they were antennas, so the same grid, autocorrelation and
+//!   refinement find its peaks; the threshold D applies to the refined heights 1/(P − S).
 
 use super::echo::Echo;
-use crate::params::ToaEstimatorKind;
+use super::music::{self, MusicScratch};
+use crate::params::{MusicOrder, Taper, ToaEstimatorKind};
 use crate::pilots::PilotLayout;
 use rustfft::num_complex::Complex64;
 use rustfft::{Fft, FftPlanner};
@@ -73,6 +82,63 @@ pub struct ToaScratch {
     spectrum: Vec<f64>,
     /// R_k, k = 0..n − 1.
     autocorrelation: Vec<Complex64>,
+    /// The tapered Y, or the signal eigenvectors (rows of the spectrum a first path is sought in).
+    rows: Vec<Complex64>,
+    /// The echo's sub-combs of MUSIC, rows of n/D subcarriers.
+    decimated: Vec<Complex64>,
+    /// R_k of the rectangular Λ while MUSIC's S is in the other buffers.
+    detection: Vec<Complex64>,
+    music: MusicScratch,
+}
+
+/// The delay estimator of ToA ranging and its settings (`sensing.*`, docs/multipath.md).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToaConfig {
+    /// Which estimator.
+    pub kind: ToaEstimatorKind,
+    /// D, the first-path threshold below the strongest peak, dB.
+    pub threshold_db: f64,
+    /// Taper of the windowed first path.
+    pub taper: Taper,
+    /// P of MUSIC (absent: round(2n/3)).
+    pub music_subband: Option<u32>,
+    /// MUSIC's model order.
+    pub music_order: MusicOrder,
+    /// D, MUSIC's decimation into interleaved sub-combs (absent: [`music::decimation`]'s choice).
+    pub music_decimation: Option<u32>,
+    /// τ_max, the latest delay a first-path search considers, s (∞: the whole period).
+    pub max_delay_s: f64,
+    /// The channel's longest tap after the first, s (0 for flat fading): what a decimated
+    /// MUSIC's period must exceed.
+    pub channel_tail_s: f64,
+    /// σ², the receiver's noise power per RE, W: the noise floor of the spectra.
+    pub noise_w: f64,
+    /// The probability that noise alone puts a first-path candidate above the detection
+    /// threshold somewhere in the causal window ([`detection_threshold`]).
+    pub false_alarm: f64,
+}
+
+impl ToaConfig {
+    /// The peak estimator (the ML delay under flat fading).
+    pub fn peak() -> Self {
+        ToaConfig {
+            kind: ToaEstimatorKind::Peak,
+            threshold_db: 10.0,
+            taper: Taper::Hann,
+            music_subband: None,
+            music_order: MusicOrder::Mdl,
+            music_decimation: None,
+            max_delay_s: f64::INFINITY,
+            channel_tail_s: 0.0,
+            noise_w: 0.0,
+            false_alarm: 1e-3,
+        }
+    }
+
+    /// `kind` with the threshold `threshold_db` and the other settings at their defaults.
+    pub fn of(kind: ToaEstimatorKind, threshold_db: f64) -> Self {
+        ToaConfig { kind, threshold_db, ..ToaConfig::peak() }
+    }
 }
 
 /// The delay estimate of one echo.
@@ -125,9 +191,8 @@ fn spectrum_at(r: &[Complex64], w: f64, tau: f64) -> (f64, f64, f64) {
 /// replaced by a bisection of the bracket when it would leave it or Λ is not concave there;
 /// done when a Newton step is below the tolerance (it is then taken: quadratic convergence
 /// leaves an error of the order of its square).
-fn refine(r: &[Complex64], layout: &PilotLayout, centre: f64, h: f64) -> DelayEstimate {
-    let tol = REFINE_TOLERANCE * layout.main_lobe_s();
-    let w = TAU * layout.step_hz();
+fn refine(r: &[Complex64], lobe: Lobe, centre: f64, h: f64) -> DelayEstimate {
+    let Lobe { w, tol } = lobe;
     let (mut lo, mut hi) = (centre - h, centre + h);
     let mut tau = centre;
     let (mut value, mut slope, mut curvature) = spectrum_at(r, w, tau);
@@ -160,20 +225,290 @@ fn refine(r: &[Complex64], layout: &PilotLayout, centre: f64, h: f64) -> DelayEs
     }
 }
 
-/// The delay estimate of `echo` (pilots `layout`) by `kind`; `threshold_db` is the
-/// first-path estimator's threshold below the maximum.
+/// The angular step and the refinement's tolerance of a spectrum over `width` subcarriers.
+#[derive(Debug, Clone, Copy)]
+struct Lobe {
+    /// 2π sΔf, rad/s.
+    w: f64,
+    /// [`REFINE_TOLERANCE`] of the main lobe 2/(width·sΔf), s.
+    tol: f64,
+}
+
+impl Lobe {
+    fn of(layout: &PilotLayout) -> Self {
+        Lobe { w: TAU * layout.step_hz(), tol: REFINE_TOLERANCE * layout.main_lobe_s() }
+    }
+}
+
+/// The delay estimate of `echo` (pilots `layout`) by the estimator of `config`.
 pub fn estimate_delay(
     echo: &Echo,
     layout: &PilotLayout,
     search: &DelaySearch,
-    kind: ToaEstimatorKind,
+    config: &ToaConfig,
+    scratch: &mut ToaScratch,
+) -> DelayEstimate {
+    let full = Spectrum::of(layout, echo.subcarriers, 1, None);
+    let causal = (0.0, config.max_delay_s.min(layout.unambiguous_delay_s()) + layout.main_lobe_s());
+    let n = echo.subcarriers;
+    // the noise floor of Λ (or Λ_w) at one delay: Gamma(M) with mean M·L·σ²·Σw²
+    let cells = (causal.1 - causal.0) * n as f64 * layout.step_hz();
+    let gamma = detection_threshold(echo.antennas, cells, config.false_alarm);
+    let noise =
+        |sum_w2: f64| gamma * echo.antennas as f64 * f64::from(echo.symbols) * config.noise_w * sum_w2;
+    match config.kind {
+        ToaEstimatorKind::Peak => peak_delay(echo, layout, search, scratch),
+        ToaEstimatorKind::FirstPath => {
+            grid_spectrum(&echo.y, n, search, scratch);
+            autocorrelation(n, search, scratch);
+            let detect = Detection { own: true, level: noise(n as f64), lobe: full.lobe };
+            first_path(&full, search, causal, config.threshold_db, &detect, scratch)
+        }
+        ToaEstimatorKind::WindowedFirstPath => {
+            let mut rows = std::mem::take(&mut scratch.rows);
+            rows.clear();
+            for m in 0..echo.antennas {
+                rows.extend(echo.antenna(m).iter().enumerate().map(|(k, y)| y * config.taper.weight(k, n)));
+            }
+            grid_spectrum(&rows, n, search, scratch);
+            scratch.rows = rows;
+            autocorrelation(n, search, scratch);
+            let sum_w2: f64 = (0..n).map(|k| config.taper.weight(k, n).powi(2)).sum();
+            let detect = Detection { own: true, level: noise(sum_w2), lobe: full.lobe };
+            first_path(&full, search, causal, config.threshold_db, &detect, scratch)
+        }
+        ToaEstimatorKind::Music => {
+            let detect = Detection { own: false, level: noise(n as f64), lobe: full.lobe };
+            music_first_path(echo, layout, search, config, (&full, &detect), causal, scratch)
+        }
+    }
+}
+
+/// γ, the multiple of the noise mean a first-path candidate's spectrum must exceed: the
+/// spectrum of noise alone at one delay is Gamma(M, mean) (a sum of M exponentials), and with
+/// `cells` independent delay cells in the window, `cells · Q(M, γ) = false_alarm` (Q the upper
+/// regularised gamma function, `e^{−γ} Σ_{k<M} γ^k/k!` for whole M), solved by bisection.
+pub fn detection_threshold(antennas: usize, cells: f64, false_alarm: f64) -> f64 {
+    let tail = |x: f64| {
+        let (mut term, mut sum) = (1.0, 1.0);
+        for k in 1..antennas.max(1) {
+            term *= x / k as f64;
+            sum += term;
+        }
+        (-x).exp() * sum
+    };
+    let target = false_alarm / cells.max(1.0);
+    let (mut lo, mut hi) = (0.0, 4.0 * antennas.max(1) as f64 + 800.0);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if tail(mid) > target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    hi
+}
+
+/// The noise floor a first-path candidate must clear (docs/first-path.md): the rectangular (or
+/// tapered) spectrum at its delay above `level`. `own`: that spectrum is the one searched (in
+/// the scratch); otherwise (MUSIC) it is the rectangular Λ kept in `scratch.detection`.
+#[derive(Debug, Clone, Copy)]
+struct Detection {
+    own: bool,
+    level: f64,
+    lobe: Lobe,
+}
+
+/// MUSIC's first path. On a long comb the subspace is taken on D interleaved sub-combs of
+/// n/D subcarriers each ([`music::decimation`]): every sub-comb spans the whole carrier (the
+/// resolution stays) and counts as M more snapshots, at 1/D³ of the eigendecomposition's cost,
+/// but its pseudo-spectrum repeats every 1/(D sΔf). The window it is searched in is then one
+/// period ending just after the strongest peak of the full comb's spectrum Λ in the causal
+/// window: the first path precedes the strongest by less than the channel's longest tap, which
+/// the period exceeds by construction.
+fn music_first_path(
+    echo: &Echo,
+    layout: &PilotLayout,
+    search: &DelaySearch,
+    config: &ToaConfig,
+    (full, detect): (&Spectrum, &Detection),
+    causal: (f64, f64),
+    scratch: &mut ToaScratch,
+) -> DelayEstimate {
+    let n = echo.subcarriers;
+    // the rectangular Λ, for the strongest peak and the noise test of MUSIC's candidates
+    grid_spectrum(&echo.y, n, search, scratch);
+    autocorrelation(n, search, scratch);
+    scratch.detection.clone_from(&scratch.autocorrelation);
+    let own = Detection { own: true, ..*detect };
+    let d = music::decimation(config.music_decimation, n, layout.step_hz(), config.channel_tail_s);
+    let width = n / d;
+    let p = music::subband(config.music_subband, width);
+    let mut data = std::mem::take(&mut scratch.decimated);
+    data.clear();
+    for m in 0..echo.antennas {
+        let y = echo.antenna(m);
+        for o in 0..d {
+            data.extend((0..width).map(|k| y[o + d * k]));
+        }
+    }
+    let mut rows = std::mem::take(&mut scratch.rows);
+    let subspace = music::signal_subspace(
+        &data,
+        echo.antennas * d,
+        width,
+        p,
+        config.music_order,
+        &mut scratch.music,
+        &mut rows,
+    );
+    scratch.decimated = data;
+    let estimate = match subspace {
+        Some(_) => {
+            let window = if d == 1 {
+                causal
+            } else {
+                // the strongest peak of the full comb's Λ in the causal window
+                let strongest = first_path(full, search, causal, f64::INFINITY, &own, scratch).delay_s;
+                let period = 1.0 / (d as f64 * layout.step_hz());
+                let end = strongest + layout.main_lobe_s();
+                ((end - period + layout.main_lobe_s()).max(0.0), end)
+            };
+            grid_spectrum(&rows, p, search, scratch);
+            autocorrelation(p, search, scratch);
+            let spectrum = Spectrum::of(layout, p, d, Some(p as f64));
+            first_path(&spectrum, search, window, config.threshold_db, detect, scratch)
+        }
+        // the eigensolver did not converge (not seen on finite data): the rectangular first
+        // path of the same echo (its Λ is still in the scratch)
+        None => first_path(full, search, causal, config.threshold_db, &own, scratch),
+    };
+    scratch.rows = rows;
+    estimate
+}
+
+/// A delay spectrum on the grid of a [`DelaySearch`]: over `width` subcarriers `decimation`
+/// pilot subcarriers apart (its period 1/(decimation·sΔf)); `music = Some(P)` when it is MUSIC's
+/// S(τ), whose heights are 1/(P − S).
+#[derive(Debug, Clone, Copy)]
+struct Spectrum {
+    period_s: f64,
+    lobe: Lobe,
+    music: Option<f64>,
+}
+
+impl Spectrum {
+    fn of(layout: &PilotLayout, width: usize, decimation: usize, music: Option<f64>) -> Self {
+        let step = layout.step_hz() * decimation as f64;
+        let main_lobe_s = 2.0 / (width as f64 * step);
+        Spectrum {
+            period_s: 1.0 / step,
+            lobe: Lobe { w: TAU * step, tol: REFINE_TOLERANCE * main_lobe_s },
+            music,
+        }
+    }
+}
+
+/// The first path of the spectrum in `scratch` (grid and autocorrelation computed): the
+/// earliest local maximum in `window` (s, shorter than the spectrum's period, from 0 or later)
+/// whose refined height is within `threshold_db` of the strongest refined one there (∞: the
+/// strongest); a peak refining to a negative delay is passed over, and the strongest is clamped at 0.
+fn first_path(
+    spectrum: &Spectrum,
+    search: &DelaySearch,
+    window: (f64, f64),
     threshold_db: f64,
+    detect: &Detection,
+    scratch: &ToaScratch,
+) -> DelayEstimate {
+    let len = search.len;
+    let h = spectrum.period_s / len as f64;
+    let (p, r) = (&scratch.spectrum, &scratch.autocorrelation[..]);
+    // bins are counted from delay 0 without wrapping (the spectrum is periodic: bin q is
+    // p[q mod len]); the window holds less than one period
+    let wrap = len - 1;
+    let at = |q: usize| p[q & wrap];
+    let is_peak = |q: usize| at(q) > at((q + wrap) & wrap) && at(q) >= at(q + 1);
+    let first = (window.0 / h).floor().max(0.0) as usize;
+    let last = ((window.1 / h).ceil() as usize).clamp(first, first + len - 1);
+    let height = |e: &DelayEstimate| match spectrum.music {
+        // 1/(P − S), with S ≤ P up to rounding
+        Some(width) => 1.0 / (width - e.spectrum).max(width * 1e-15),
+        None => e.spectrum,
+    };
+    let mut candidates: Vec<(f64, usize)> = Vec::with_capacity(PEAK_CANDIDATES + 1);
+    for q in (first..=last).filter(|&q| is_peak(q)) {
+        if candidates.len() < PEAK_CANDIDATES || at(q) > candidates[candidates.len() - 1].0 {
+            let place = candidates.partition_point(|c| c.0 >= at(q));
+            candidates.insert(place, (at(q), q));
+            candidates.truncate(PEAK_CANDIDATES);
+        }
+    }
+    if candidates.is_empty() {
+        // no local maximum in the window (a flat spectrum, or one rising past its end): its
+        // largest grid value
+        let q = (first..=last).max_by(|&a, &b| at(a).total_cmp(&at(b))).unwrap_or(first);
+        candidates.push((at(q), q));
+    }
+    let causal = |mut e: DelayEstimate| {
+        e.delay_s = e.delay_s.max(0.0);
+        e
+    };
+    let floor = candidates[0].0 * CANDIDATE_WINDOW;
+    let mut best = DelayEstimate { delay_s: 0.0, spectrum: f64::NEG_INFINITY };
+    let mut best_bin = first;
+    for &(_, q) in candidates.iter().filter(|c| c.0 >= floor) {
+        let refined = refine(r, spectrum.lobe, q as f64 * h, h);
+        if refined.spectrum > best.spectrum {
+            best = refined;
+            best_bin = q;
+        }
+    }
+    if threshold_db.is_infinite() {
+        return causal(best);
+    }
+    let threshold = height(&best) * 10f64.powf(-threshold_db / 10.0);
+    // the grid can sit below a peak of the spectrum by its scalloping (< 1 dB at 2 points per
+    // subcarrier): screen with that margin on the spectrum, decide on the refined height
+    let screen = match spectrum.music {
+        Some(width) => (width - 1.0 / threshold) * 10f64.powf(-0.1),
+        None => threshold * 10f64.powf(-0.1),
+    };
+    // a candidate must also stand above the noise: a noise peak within D dB of a weak
+    // strongest path would otherwise be a range of a few metres from a far AP
+    let detected = |e: &DelayEstimate| {
+        if detect.own {
+            e.spectrum >= detect.level
+        } else {
+            spectrum_at(&scratch.detection, detect.lobe.w, e.delay_s).0 >= detect.level
+        }
+    };
+    let screen = if detect.own { screen.max(detect.level * 10f64.powf(-0.1)) } else { screen };
+    for q in first..best_bin {
+        if at(q) >= screen && is_peak(q) {
+            let refined = refine(r, spectrum.lobe, q as f64 * h, h);
+            // a peak that refines to before the transmission is not a path (the sidelobe or a
+            // noise peak of an early one): the search goes on
+            if height(&refined) >= threshold && refined.delay_s >= 0.0 && detected(&refined) {
+                return refined;
+            }
+        }
+    }
+    causal(best)
+}
+
+/// The peak estimator: the maximum of Λ over the unambiguous interval.
+fn peak_delay(
+    echo: &Echo,
+    layout: &PilotLayout,
+    search: &DelaySearch,
     scratch: &mut ToaScratch,
 ) -> DelayEstimate {
     let len = search.len;
     let period = layout.unambiguous_delay_s();
     let h = period / len as f64;
-    grid_spectrum(echo, search, scratch);
+    grid_spectrum(&echo.y, echo.subcarriers, search, scratch);
     autocorrelation(echo.subcarriers, search, scratch);
     let (p, r) = (&scratch.spectrum, &scratch.autocorrelation[..]);
     // len is a power of two: indices wrap with a mask
@@ -193,48 +528,30 @@ pub fn estimate_delay(
         candidates.push((p[0], 0));
     }
     let mut best = DelayEstimate { delay_s: 0.0, spectrum: f64::NEG_INFINITY };
-    let mut best_bin = 0;
     // a local maximum more than 3 dB below the best one on the grid cannot overtake it: the
     // grid sits below a peak of Λ by less than 1 dB at 2 or more points per subcarrier
     let floor = candidates[0].0 * CANDIDATE_WINDOW;
     for &(_, q) in candidates.iter().filter(|c| c.0 >= floor) {
-        let refined = refine(r, layout, q as f64 * h, h);
+        let refined = refine(r, Lobe::of(layout), q as f64 * h, h);
         if refined.spectrum > best.spectrum {
             best = refined;
-            best_bin = q;
-        }
-    }
-    if kind == ToaEstimatorKind::FirstPath {
-        let threshold = best.spectrum * 10f64.powf(-threshold_db / 10.0);
-        // the grid can sit below a peak by the scalloping of the grid (< 1 dB at 2 points
-        // per subcarrier): screen with that margin, decide on the refined value
-        let screen = threshold * 10f64.powf(-0.1);
-        for back in (1..len / 2).rev() {
-            let q = (best_bin + len - back) & wrap;
-            if p[q] >= screen && is_peak(q) {
-                let refined = refine(r, layout, q as f64 * h, h);
-                if refined.spectrum >= threshold {
-                    best = refined;
-                    break;
-                }
-            }
         }
     }
     best.delay_s = best.delay_s.rem_euclid(period);
     best
 }
 
-/// Λ on the grid τ_q = q/(len·sΔf): the inverse FFT of each antenna's zero-padded Y, squared
-/// and summed over the antennas, into `scratch.spectrum`.
-fn grid_spectrum(echo: &Echo, search: &DelaySearch, scratch: &mut ToaScratch) {
+/// Λ on the grid τ_q = q/(len·sΔf): the inverse FFT of each row (an antenna's Y, of `width`
+/// subcarriers) zero-padded, squared and summed over the rows, into `scratch.spectrum`.
+fn grid_spectrum(rows: &[Complex64], width: usize, search: &DelaySearch, scratch: &mut ToaScratch) {
     let len = search.len;
     scratch.spectrum.clear();
     scratch.spectrum.resize(len, 0.0);
     let need = search.inverse.get_inplace_scratch_len().max(search.forward.get_inplace_scratch_len());
     scratch.fft.resize(need, Complex64::new(0.0, 0.0));
-    for m in 0..echo.antennas {
+    for row in rows.chunks_exact(width.max(1)) {
         scratch.buffer.clear();
-        scratch.buffer.extend_from_slice(echo.antenna(m));
+        scratch.buffer.extend_from_slice(row);
         scratch.buffer.resize(len, Complex64::new(0.0, 0.0));
         search.inverse.process_with_scratch(&mut scratch.buffer, &mut scratch.fft);
         for (s, x) in scratch.spectrum.iter_mut().zip(&scratch.buffer) {
@@ -254,4 +571,20 @@ fn autocorrelation(n: usize, search: &DelaySearch, scratch: &mut ToaScratch) {
     let scale = 1.0 / len as f64;
     scratch.autocorrelation.clear();
     scratch.autocorrelation.extend(scratch.buffer[..n].iter().map(|x| x * scale));
+}
+
+/// The high-SNR variance of the windowed delay estimate of one path relative to the bound, on
+/// a uniform layout of `n` subcarriers (docs/multipath.md): maximising `|Σ_k w_k Y_k e^{jωkτ}|²`
+/// gives `Var τ̂ = σ² Σ w_k² u_k² / (2|a|² ω² (Σ w_k u_k²)²)`, u_k = k − (n − 1)/2, against the
+/// bound's `σ² / (2|a|² ω² Σ u_k²)`: the ratio `Σw²u² · Σu² / (Σwu²)²` (1 for w = 1).
+pub fn taper_variance_ratio(taper: Taper, n: usize) -> f64 {
+    let centre = (n as f64 - 1.0) / 2.0;
+    let (mut w2u2, mut u2, mut wu2) = (0.0, 0.0, 0.0);
+    for k in 0..n {
+        let (w, u) = (taper.weight(k, n), k as f64 - centre);
+        w2u2 += w * w * u * u;
+        u2 += u * u;
+        wu2 += w * u * u;
+    }
+    w2u2 * u2 / (wu2 * wu2)
 }

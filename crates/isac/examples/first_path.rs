@@ -1,0 +1,229 @@
+//! The first-path delay estimators measured on single links (docs/multipath.md):
+//!
+//! 1. flat AWGN at high SNR: each estimator's range RMSE against √CRLB (the windowed one also
+//!    against its taper's computed loss), M = 1 and 8, and the SNR below which outliers begin;
+//! 2. resolution: how often the first of two paths Δτ apart, the second 13.4 dB stronger, is
+//!    found, against Δτ·B;
+//! 3. per-link bias and RMSE under TDL-A and TDL-D at 10/30/100 ns on 20, 100 and 400 MHz.
+//!
+//! `cargo run --release -p isac --example first_path [-- --trials N] [--part 1|2|3]`
+
+// a measurement program on layouts it builds itself: a failed layout is a bug, shown by the panic
+#![allow(clippy::expect_used)]
+
+use isac::bounds::crlb_range_toa;
+use isac::channel::tdl::Tap;
+use isac::params::{FadingKind, PilotKind, Ranging, Taper, TdlProfile, ToaEstimatorKind};
+use isac::scenario::Scenario;
+use isac::sensing::echo::EchoChannel;
+use isac::sensing::toa::taper_variance_ratio;
+use isac::sensing::{EchoScratch, Sensor};
+use isac::units::SPEED_OF_LIGHT;
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// An estimator of the tables: its kind, taper and threshold.
+#[derive(Clone, Copy)]
+struct Estimator {
+    name: &'static str,
+    kind: ToaEstimatorKind,
+    taper: Taper,
+}
+
+const ESTIMATORS: [Estimator; 5] = [
+    Estimator { name: "peak", kind: ToaEstimatorKind::Peak, taper: Taper::Hann },
+    Estimator { name: "first path", kind: ToaEstimatorKind::FirstPath, taper: Taper::Hann },
+    Estimator { name: "windowed (Hann)", kind: ToaEstimatorKind::WindowedFirstPath, taper: Taper::Hann },
+    Estimator {
+        name: "windowed (Blackman)",
+        kind: ToaEstimatorKind::WindowedFirstPath,
+        taper: Taper::Blackman,
+    },
+    Estimator { name: "MUSIC (MDL)", kind: ToaEstimatorKind::Music, taper: Taper::Hann },
+];
+
+fn comb(carrier: Option<u32>) -> Scenario {
+    let mut s = Scenario::default();
+    s.sensing.ranging = Ranging::Toa;
+    s.sensing.pilots = PilotKind::Comb;
+    s.sensing.comb_symbols = 1;
+    if let Some(mu) = carrier {
+        s.radio.numerology = Some(mu);
+        s.follow_numerology(|_| false);
+    }
+    s
+}
+
+fn sensor(s: &Scenario, e: Estimator, threshold_db: f64) -> Sensor {
+    let mut s = s.clone();
+    s.sensing.toa_estimator = e.kind;
+    s.sensing.toa_window = e.taper;
+    s.sensing.first_path_threshold_db = threshold_db;
+    Sensor::new(&s)
+}
+
+/// The range errors of `n` echoes at range `d`.
+fn errors(sensor: &Sensor, d: f64, rbs: u32, n: usize, seed: u64) -> Vec<f64> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut scratch = EchoScratch::default();
+    (0..n)
+        .map(|_| {
+            let (r, _) = sensor.measure_echo(0, d, rbs, &mut rng, &mut scratch).expect("a valid layout");
+            r.toa.expect("ToA ranging").range_m - d
+        })
+        .collect()
+}
+
+fn rms(x: &[f64]) -> f64 {
+    (x.iter().map(|e| e * e).sum::<f64>() / x.len() as f64).sqrt()
+}
+
+/// The range at which the total echo SNR over the layout's REs and M antennas is `snr_db`.
+fn range_at_snr(sensor: &Sensor, res: u64, snr_db: f64) -> f64 {
+    let per_re = 10f64.powf(snr_db / 10.0) / (res as f64 * f64::from(sensor.antennas));
+    (sensor.link.radar_constant / (sensor.link.noise_w * per_re)).powf(0.25)
+}
+
+fn part_awgn(trials: usize) {
+    println!("## 1. Flat AWGN at high SNR (comb L = 1, 1 RB, 20 MHz; total SNR 30 dB)\n");
+    println!("| estimator | M | RMSE/√CRLB | predicted | outliers begin below (total SNR, dB) |");
+    println!("|---|---|---|---|---|");
+    for m in [1u32, 8] {
+        let mut s = comb(None);
+        s.channel.fading = FadingKind::Awgn;
+        s.channel.antennas = m;
+        for e in ESTIMATORS {
+            let sn = sensor(&s, e, 10.0);
+            let layout = sn.layout(1).expect("layout");
+            let d = range_at_snr(&sn, layout.res(), 30.0);
+            let crlb = crlb_range_toa(&sn.link, d, f64::from(m), layout.frequency_spread_hz2()).sqrt();
+            let ratio = rms(&errors(&sn, d, 1, trials, 11)) / crlb;
+            let predicted = match e.kind {
+                ToaEstimatorKind::WindowedFirstPath => {
+                    format!("{:.3}", taper_variance_ratio(e.taper, layout.subcarriers as usize).sqrt())
+                }
+                ToaEstimatorKind::Music => "≈1.32 (smoothing, P = 2n/3)".into(),
+                _ => "1".into(),
+            };
+            // the outlier threshold: the highest total SNR (2 dB steps) at which more than
+            // 1 % of the ranges miss by more than 5 times the high-SNR RMSE
+            let mut threshold = None;
+            for snr in (0..=30).rev().step_by(2) {
+                let d = range_at_snr(&sn, layout.res(), snr as f64);
+                let crlb = crlb_range_toa(&sn.link, d, f64::from(m), layout.frequency_spread_hz2()).sqrt();
+                let errs = errors(&sn, d, 1, trials.min(2000), 12 + snr as u64);
+                let out = errs.iter().filter(|x| x.abs() > 5.0 * ratio * crlb).count();
+                if out as f64 > 0.01 * errs.len() as f64 {
+                    threshold = Some(snr);
+                    break;
+                }
+            }
+            let threshold = threshold.map_or("below 0".to_string(), |t| format!("{t}"));
+            println!("| {} | {m} | {ratio:.3} | {predicted} | {threshold} |", e.name);
+        }
+    }
+    println!();
+}
+
+fn part_resolution(trials: usize) {
+    println!(
+        "## 2. Resolution: two paths Δτ apart, the second 13.4 dB stronger (comb L = 1, 20 MHz, M = 1, D = 20 dB)\n"
+    );
+    let s = comb(None);
+    let probe = Sensor::new(&s);
+    let layout = probe.layout(1).expect("layout");
+    // B, the span of the comb
+    let b = f64::from(layout.subcarriers) * layout.step_hz();
+    print!("| estimator |");
+    let spans = [0.5, 1.0, 1.5, 2.0, 4.0];
+    for x in spans {
+        print!(" Δτ·B = {x} |");
+    }
+    println!("\n|---|---|---|---|---|---|");
+    for e in ESTIMATORS {
+        print!("| {} |", e.name);
+        for x in spans {
+            let dt = x / b;
+            let mut sn = sensor(&s, e, 20.0);
+            let strong = 10f64.powf(13.4 / 20.0);
+            sn.echo_channel = EchoChannel::Tdl(vec![
+                Tap { delay_s: 0.0, amplitude: 1.0, specular: true },
+                Tap { delay_s: dt, amplitude: strong, specular: true },
+            ]);
+            let d = range_at_snr(&sn, layout.res(), 40.0);
+            let half = SPEED_OF_LIGHT * dt / 4.0;
+            let errs = errors(&sn, d, 1, trials, 21);
+            let hit = errs.iter().filter(|x| x.abs() < half).count() as f64 / errs.len() as f64;
+            print!(" {hit:.3} |");
+        }
+        println!();
+    }
+    println!("\n(detected: the range within half the separation of the first path; total SNR 40 dB)\n");
+}
+
+fn part_links(trials: usize) {
+    println!("## 3. Per-link bias and RMSE (m) under TDL at 30 m, M = 1, comb L = 1 (total SNR ≥ 40 dB)\n");
+    println!("| profile | DS (ns) | carrier | RBs | estimator | D (dB) | bias | RMSE | median abs |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for (mu, label) in [(None, "20 MHz"), (Some(1), "100 MHz"), (Some(3), "400 MHz")] {
+        for profile in [TdlProfile::A, TdlProfile::D] {
+            for ds in [10.0, 30.0, 100.0] {
+                let mut s = comb(mu);
+                s.channel.fading = FadingKind::Tdl;
+                s.channel.tdl_profile = profile;
+                s.channel.delay_spread_ns = ds;
+                // the fewest RBs whose unambiguous delay holds the area and the channel
+                let rbs = (1..=32)
+                    .find(|&r| {
+                        s.validate_pilots(r).is_ok()
+                            && s.pilot_layout(r).is_ok_and(|l| l.unambiguous_delay_s() > s.max_delay_s())
+                    })
+                    .unwrap_or(1);
+                for e in ESTIMATORS {
+                    for threshold in [10.0, 20.0] {
+                        if e.kind == ToaEstimatorKind::Peak && threshold > 10.0 {
+                            continue;
+                        }
+                        if e.kind == ToaEstimatorKind::Music
+                            && s.pilot_layout(rbs).is_ok_and(|l| l.subcarriers > 400)
+                        {
+                            println!(
+                                "| TDL-{profile:?} | {ds} | {label} | {rbs} | {} | {threshold} | (n > 400: not run) | | |",
+                                e.name
+                            );
+                            continue;
+                        }
+                        let sn = sensor(&s, e, threshold);
+                        let errs = errors(&sn, 30.0, rbs, trials, 31);
+                        let bias = errs.iter().sum::<f64>() / errs.len() as f64;
+                        let mut abs: Vec<f64> = errs.iter().map(|x| x.abs()).collect();
+                        abs.sort_by(f64::total_cmp);
+                        let median = abs[abs.len() / 2];
+                        println!(
+                            "| TDL-{profile:?} | {ds} | {label} | {rbs} | {} | {threshold} | {bias:.3} | {:.3} | {median:.3} |",
+                            e.name,
+                            rms(&errs)
+                        );
+                    }
+                }
+            }
+        }
+    }
+    println!();
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let value = |flag: &str| args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1)).cloned();
+    let trials: usize = value("--trials").and_then(|t| t.parse().ok()).unwrap_or(4000);
+    let part: Option<u32> = value("--part").and_then(|p| p.parse().ok());
+    if part.is_none_or(|p| p == 1) {
+        part_awgn(trials);
+    }
+    if part.is_none_or(|p| p == 2) {
+        part_resolution(trials);
+    }
+    if part.is_none_or(|p| p == 3) {
+        part_links(trials);
+    }
+}
