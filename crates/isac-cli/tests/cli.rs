@@ -424,7 +424,11 @@ mod bad_input {
         // the first-path estimators and the numerology (docs/multipath.md)
         let music = "[scenario]\nsensing.ranging = \"toa\"\nsensing.pilots = \"comb\"\nsensing.toa_estimator = \"music\"\n";
         let window = "sensing.toa_estimator = \"windowed_first_path\"\nsensing.toa_window = \"hamming\"";
-        assert_rejected(&run_file("win", &format!("[scenario]\n{window}")), "did you mean `hann`?");
+        assert_rejected(&run_file("win", &format!("[scenario]\n{window}")), "sensing.toa_window");
+        assert_rejected(
+            &run_file("win2", "[scenario]\nsensing.toa_window = \"han\""),
+            "did you mean `hann`?",
+        );
         assert_rejected(
             &run_file("sub-long", &format!("{music}sensing.music_subband = 169")),
             "sensing.music_subband",
@@ -434,10 +438,23 @@ mod bad_input {
             "sensing.music_subband",
         );
         assert_rejected(
-            &run_file("order", &format!("{music}sensing.music_subband = 160\nsensing.music_order = 10")),
+            &run_file(
+                "order",
+                &format!(
+                    "{music}sensing.music_decimation = 1\nsensing.music_subband = 160\nsensing.music_order = 10"
+                ),
+            ),
             "sensing.music_order",
         );
         assert_rejected(&run_file("order-rule", &format!("{music}sensing.music_order = \"bic\"")), "mdl");
+        assert_rejected(
+            &run_file("dec", &format!("{music}sensing.music_decimation = 100")),
+            "sensing.music_decimation",
+        );
+        assert_rejected(
+            &run_file("fa", "[scenario]\nsensing.first_path_false_alarm = 1.5"),
+            "sensing.first_path_false_alarm",
+        );
         assert_rejected(&run_file("mu", "[scenario]\nradio.numerology = 4"), "radio.numerology");
         assert_rejected(&run_file("nrb", "[scenario]\nradio.numerology = 1\nframe.n_rb = 274"), "frame.n_rb");
         assert_rejected(&run_file("nrb0", "[scenario]\nframe.n_rb = 107"), "frame.n_rb");

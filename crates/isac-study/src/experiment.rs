@@ -937,5 +937,29 @@ mod tests {
             bad("[[sweep]]\nparameter = \"channel.antennas\"\nvalues = [1, 0]").contains("channel.antennas")
         );
         assert!(bad("[[sweep]]\nparameter = \"frame.j_max\"\nvalues = []").contains("frame.j_max"));
+        assert!(
+            bad("[[sweep]]\nparameter = \"method.rbs_per_ap\"\nvalues = [0]").contains("method.rbs_per_ap")
+        );
+        assert!(bad("[[sweep]]\nparameter = \"method.rbs_per_app\"\nvalues = [1]").contains("method"));
+    }
+
+    #[test]
+    fn the_methods_rbs_per_ap_is_a_sweep_axis() {
+        // a variant sets the carrier and the RBs its pilots need together; the labels stay
+        let src = "[experiment]\nname = \"t\"\n[scenario]\nsensing.ranging = \"toa\"\nsensing.pilots = \"comb\"\n\
+                   [[method]]\npreset = \"proposed\"\nrbs_per_ap = 3\n\
+                   [[sweep]]\nparameter = \"carrier\"\nvariants = [\
+                   { label = \"20\" }, { label = \"400\", set = { \"radio.numerology\" = 3, \"method.rbs_per_ap\" = 7 } }]";
+        let e = Experiment::parse(src, "test").unwrap();
+        let rbs: Vec<u32> = e.points.iter().map(|p| p.methods[0].rbs_per_ap).collect();
+        assert_eq!(rbs, [3, 7]);
+        assert!(e.points.iter().all(|p| p.methods[0].label == e.methods[0].label));
+        assert_eq!(e.points[1].scenario.frame.n_rb, 264);
+        // and as a sweep of its own
+        let plain = "[experiment]\nname = \"t\"\n[[method]]\npreset = \"proposed\"\n\
+                     [[sweep]]\nparameter = \"method.rbs_per_ap\"\nvalues = [1, 2]";
+        let e = Experiment::parse(plain, "test").unwrap();
+        let rbs: Vec<u32> = e.points.iter().map(|p| p.methods[0].rbs_per_ap).collect();
+        assert_eq!(rbs, [1, 2]);
     }
 }

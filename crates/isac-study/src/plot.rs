@@ -98,8 +98,12 @@ pub fn param_label(name: &str, v: &toml::Value) -> String {
         "channel.tdl_profile" => format!("TDL-{text}"),
         "sensing.toa_estimator" => match text.as_str() {
             "first_path" => "first path".into(),
+            "windowed_first_path" => "windowed".into(),
+            "music" => "MUSIC".into(),
             _ => text,
         },
+        "sensing.first_path_threshold_db" => format!("D = {text} dB"),
+        "method.rbs_per_ap" => format!("{text} RB/AP"),
         // a sweep of variants (its name has no dot): the variant's label says it all
         _ if !name.contains('.') => text,
         _ => format!("{} = {text}", name.rsplit('.').next().unwrap_or(name)),
@@ -121,6 +125,8 @@ fn numeric(v: &toml::Value) -> Option<f64> {
     match v {
         toml::Value::Integer(i) => Some(*i as f64),
         toml::Value::Float(f) => Some(*f),
+        // a variants axis whose labels are numbers (`carrier_mhz = "400"`)
+        toml::Value::String(s) => s.parse().ok().filter(|x: &f64| x.is_finite()),
         _ => None,
     }
 }

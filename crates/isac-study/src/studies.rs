@@ -6,8 +6,9 @@ use crate::execute::Job;
 use crate::experiment::Experiment;
 use crate::{Error, Result};
 
-/// The shipped experiment files: one per figure of the paper, four for the study beyond it.
-pub const CONFIGS: [(&str, &str); 7] = [
+/// The shipped experiment files: one per figure of the paper, four for the study beyond it,
+/// one for the first-path estimators on wide carriers.
+pub const CONFIGS: [(&str, &str); 8] = [
     ("fig3", include_str!("../../../configs/fig3.toml")),
     ("fig4", include_str!("../../../configs/fig4.toml")),
     ("fig5", include_str!("../../../configs/fig5.toml")),
@@ -15,6 +16,7 @@ pub const CONFIGS: [(&str, &str); 7] = [
     ("beyond_tdl", include_str!("../../../configs/beyond_tdl.toml")),
     ("beyond_aoa", include_str!("../../../configs/beyond_aoa.toml")),
     ("beyond_select", include_str!("../../../configs/beyond_select.toml")),
+    ("multipath", include_str!("../../../configs/multipath.toml")),
 ];
 
 /// A `reproduce` target: its name, what it reproduces, and the (experiment file, plot) pairs it
@@ -30,7 +32,7 @@ pub struct Target {
 }
 
 /// Every `reproduce` target, in the order the help lists them.
-pub const TARGETS: [Target; 7] = [
+pub const TARGETS: [Target; 8] = [
     Target {
         name: "fig3",
         about: "Fig. 3: error vs. J_max under AWGN, the proposed method and the benchmarks",
@@ -58,6 +60,12 @@ pub const TARGETS: [Target; 7] = [
         about: "Beyond the paper: ToA, pilot layouts and fusion in fading, multipath, angles of arrival and \
                 selection baselines (docs/beyond.md, docs/angles.md)",
         jobs: &[("beyond", None), ("beyond_tdl", None), ("beyond_aoa", None), ("beyond_select", None)],
+    },
+    Target {
+        name: "multipath",
+        about: "Beyond the paper: first-path estimators (first path, windowed, MUSIC) on 20, 100 and 400 MHz \
+                carriers under TDL-A and TDL-D (docs/first-path.md)",
+        jobs: &[("multipath", None)],
     },
 ];
 

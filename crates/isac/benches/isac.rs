@@ -327,22 +327,31 @@ mod sensing {
         bencher.bench_local(|| isac::sensing::toa::estimate_delay(&echo, &layout, &search, &s.toa, &mut toa));
     }
 
-    /// Where MUSIC's time goes: the smoothed covariance, its real transform, the
-    /// eigendecomposition and the signal vectors (`music_subspace`), against the 112 × 112 real
-    /// symmetric eigendecomposition alone (`music_eigen`); the rest of `delay_estimate(music)` is
-    /// the pseudo-spectrum's FFT search and refinement.
+    /// Where MUSIC's time goes on the 168-subcarrier comb, which it takes as D = 2 interleaved
+    /// sub-combs of 84 (sub-bands of P = 56): `music_subspace` is the smoothed covariance, its
+    /// real transform, the eigendecomposition and the signal vectors; `music_eigen(P)` the P × P
+    /// real symmetric eigendecomposition alone (P = 112: what one comb of 168 would cost); the
+    /// rest of `delay_estimate(music)` is the rectangular spectrum (for the noise test), the
+    /// pseudo-spectrum's FFT search and the refinement.
     #[divan::bench(args = [1, 8])]
     fn music_subspace(bencher: Bencher, antennas: u32) {
         let (_, scratch) = delay_fixture(ToaEstimatorKind::Music, antennas);
+        let e = &scratch.echo;
+        let (d, width) = (2, e.subcarriers / 2);
+        let mut data = Vec::new();
+        for m in 0..e.antennas {
+            for o in 0..d {
+                data.extend((0..width).map(|k| e.antenna(m)[o + d * k]));
+            }
+        }
         let mut music = isac::sensing::music::MusicScratch::default();
         let mut rows = Vec::new();
-        let e = &scratch.echo;
         bencher.bench_local(|| {
             isac::sensing::music::signal_subspace(
-                &e.y,
-                e.antennas,
-                e.subcarriers,
-                112,
+                &data,
+                e.antennas * d,
+                width,
+                56,
                 MusicOrder::Mdl,
                 &mut music,
                 &mut rows,
@@ -350,9 +359,15 @@ mod sensing {
         });
     }
 
-    #[divan::bench]
-    fn music_eigen(bencher: Bencher) {
-        let c = faer::Mat::<f64>::from_fn(112, 112, |i, j| 1.0 / (1.0 + (i as f64 - j as f64).abs()));
+    #[divan::bench(args = [56, 112])]
+    fn music_eigen(bencher: Bencher, p: usize) {
+        // a smoothed covariance of the TDL-A echo's sub-combs
+        let (_, scratch) = delay_fixture(ToaEstimatorKind::Music, 1);
+        let y = scratch.echo.antenna(0);
+        let c = faer::Mat::<f64>::from_fn(p, p, |i, j| {
+            (0..168 - p).map(|s| (y[s + i] * y[s + j].conj()).re).sum::<f64>()
+                + if i == j { 1e-3 } else { 0.0 }
+        });
         bencher.bench_local(|| c.self_adjoint_eigen(faer::Side::Lower).map(|e| e.S().column_vector()[0]));
     }
 

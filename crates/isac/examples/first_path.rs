@@ -22,24 +22,32 @@ use isac::units::SPEED_OF_LIGHT;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-/// An estimator of the tables: its kind, taper and threshold.
+/// An estimator of the tables: its kind, taper and MUSIC's decimation.
 #[derive(Clone, Copy)]
 struct Estimator {
     name: &'static str,
     kind: ToaEstimatorKind,
     taper: Taper,
+    /// MUSIC's decimation (None: the default, two sub-combs of 84 on one RB's comb).
+    decimation: Option<u32>,
 }
 
-const ESTIMATORS: [Estimator; 5] = [
-    Estimator { name: "peak", kind: ToaEstimatorKind::Peak, taper: Taper::Hann },
-    Estimator { name: "first path", kind: ToaEstimatorKind::FirstPath, taper: Taper::Hann },
-    Estimator { name: "windowed (Hann)", kind: ToaEstimatorKind::WindowedFirstPath, taper: Taper::Hann },
+const fn estimator(name: &'static str, kind: ToaEstimatorKind, taper: Taper) -> Estimator {
+    Estimator { name, kind, taper, decimation: None }
+}
+
+const ESTIMATORS: [Estimator; 6] = [
+    estimator("peak", ToaEstimatorKind::Peak, Taper::Hann),
+    estimator("first path", ToaEstimatorKind::FirstPath, Taper::Hann),
+    estimator("windowed (Hann)", ToaEstimatorKind::WindowedFirstPath, Taper::Hann),
+    estimator("windowed (Blackman)", ToaEstimatorKind::WindowedFirstPath, Taper::Blackman),
+    estimator("MUSIC (MDL)", ToaEstimatorKind::Music, Taper::Hann),
     Estimator {
-        name: "windowed (Blackman)",
-        kind: ToaEstimatorKind::WindowedFirstPath,
-        taper: Taper::Blackman,
+        name: "MUSIC (MDL), one comb",
+        kind: ToaEstimatorKind::Music,
+        taper: Taper::Hann,
+        decimation: Some(1),
     },
-    Estimator { name: "MUSIC (MDL)", kind: ToaEstimatorKind::Music, taper: Taper::Hann },
 ];
 
 fn comb(carrier: Option<u32>) -> Scenario {
@@ -58,6 +66,7 @@ fn sensor(s: &Scenario, e: Estimator, threshold_db: f64) -> Sensor {
     let mut s = s.clone();
     s.sensing.toa_estimator = e.kind;
     s.sensing.toa_window = e.taper;
+    s.sensing.music_decimation = e.decimation;
     s.sensing.first_path_threshold_db = threshold_db;
     Sensor::new(&s)
 }
@@ -102,7 +111,7 @@ fn part_awgn(trials: usize) {
                 ToaEstimatorKind::WindowedFirstPath => {
                     format!("{:.3}", taper_variance_ratio(e.taper, layout.subcarriers as usize).sqrt())
                 }
-                ToaEstimatorKind::Music => "≈1.32 (smoothing, P = 2n/3)".into(),
+                ToaEstimatorKind::Music => "≈1.32 (the smoothing's loss)".into(),
                 _ => "1".into(),
             };
             // the outlier threshold: the highest total SNR (2 dB steps) at which more than
@@ -179,18 +188,9 @@ fn part_links(trials: usize) {
                             && s.pilot_layout(r).is_ok_and(|l| l.unambiguous_delay_s() > s.max_delay_s())
                     })
                     .unwrap_or(1);
-                for e in ESTIMATORS {
+                for e in ESTIMATORS.into_iter().filter(|e| e.decimation.is_none()) {
                     for threshold in [10.0, 20.0] {
                         if e.kind == ToaEstimatorKind::Peak && threshold > 10.0 {
-                            continue;
-                        }
-                        if e.kind == ToaEstimatorKind::Music
-                            && s.pilot_layout(rbs).is_ok_and(|l| l.subcarriers > 400)
-                        {
-                            println!(
-                                "| TDL-{profile:?} | {ds} | {label} | {rbs} | {} | {threshold} | (n > 400: not run) | | |",
-                                e.name
-                            );
                             continue;
                         }
                         let sn = sensor(&s, e, threshold);

@@ -92,7 +92,10 @@ impl Scenario {
 
         self.estimator.validate()?;
         self.validate_angles()?;
-        self.validate_pilots(1)
+        // one RB has the comb's widest spacing: its layout existing and holding K APs is
+        // necessary for any RB count (whether the channel aliases depends on the count, which
+        // the methods give: [`Scenario::validate_pilots`])
+        self.validate_layout(&self.pilot_layout(1)?, 1)
     }
 
     /// τ_max, the latest delay a first-path search considers (docs/multipath.md): the round trip
@@ -227,23 +230,7 @@ impl Scenario {
     /// unambiguous delay. Errors name the parameter.
     pub fn validate_pilots(&self, rbs: u32) -> Result<()> {
         let layout = self.pilot_layout(rbs)?;
-        let k = self.selection.k as u64;
-        if self.sensing.pilots == PilotKind::Comb && layout.capacity(&self.frame) < k {
-            return Err(Error::invalid(
-                "sensing.comb_symbols",
-                self.sensing.comb_symbols,
-                format!(
-                    "the comb of {} subcarriers × {} symbols ({rbs} RB(s) per AP) has room for {} APs on disjoint REs, \
-                     fewer than K = {k}",
-                    layout.subcarriers,
-                    layout.symbols,
-                    layout.capacity(&self.frame)
-                ),
-            ));
-        }
-        if self.sensing.ranging.uses_toa() && self.sensing.toa_estimator == ToaEstimatorKind::Music {
-            self.validate_music(&layout, rbs)?;
-        }
+        self.validate_layout(&layout, rbs)?;
         if self.channel.fading == FadingKind::Tdl {
             let c = &self.channel;
             let reach = max_normalised_delay(c.tdl_profile) * c.delay_spread_ns * 1e-9;
@@ -262,6 +249,29 @@ impl Scenario {
                     ),
                 ));
             }
+        }
+        Ok(())
+    }
+
+    /// Checks the layout of `rbs` RBs on its own: room for K APs on disjoint REs, and MUSIC's
+    /// sub-band and order.
+    fn validate_layout(&self, layout: &PilotLayout, rbs: u32) -> Result<()> {
+        let k = self.selection.k as u64;
+        if self.sensing.pilots == PilotKind::Comb && layout.capacity(&self.frame) < k {
+            return Err(Error::invalid(
+                "sensing.comb_symbols",
+                self.sensing.comb_symbols,
+                format!(
+                    "the comb of {} subcarriers × {} symbols ({rbs} RB(s) per AP) has room for {} APs on disjoint REs, \
+                     fewer than K = {k}",
+                    layout.subcarriers,
+                    layout.symbols,
+                    layout.capacity(&self.frame)
+                ),
+            ));
+        }
+        if self.sensing.ranging.uses_toa() && self.sensing.toa_estimator == ToaEstimatorKind::Music {
+            self.validate_music(layout, rbs)?;
         }
         Ok(())
     }
@@ -371,6 +381,24 @@ impl Scenario {
                          is {range:.1} m, shorter than the {diagonal:.1} m diagonal of the area: ToA ranges beyond it wrap around",
                         layout.subcarriers, layout.spacing
                     ));
+                }
+            }
+        }
+        if let (ToaEstimatorKind::Music, Some(d)) =
+            (self.sensing.toa_estimator, self.sensing.music_decimation)
+        {
+            for &r in rbs {
+                if let Ok(layout) = self.pilot_layout(r) {
+                    let period = 1.0 / (f64::from(d) * layout.step_hz());
+                    if period <= 2.0 * self.channel_tail_s() {
+                        out.push(format!(
+                            "sensing.music_decimation = {d}: the sub-combs' pseudo-spectrum repeats every {:.1} ns \
+                             ({r} RB(s) per AP), within twice the channel's {:.1} ns tail: late paths \
+                             alias before early ones",
+                            period * 1e9,
+                            self.channel_tail_s() * 1e9
+                        ));
+                    }
                 }
             }
         }

@@ -172,16 +172,24 @@ fn the_numerology_sets_the_grid_and_the_frame() {
     assert!((comb1.unambiguous_range_m() - 69.4).abs() < 0.1, "{}", comb1.unambiguous_range_m());
     let comb2 = isac::pilots::PilotLayout::new(PilotKind::Comb, 1, 2, &s.frame, 120e3).unwrap();
     assert!((comb2.rms_bandwidth_hz() / 104.8e6 - 1.0).abs() < 0.01, "{}", comb2.rms_bandwidth_hz());
-    // μ = 1 at 100 MHz: 273 RBs; β of two RBs of comb REs: 336 subcarriers 9 apart (the
-    // largest whole spacing on 3276), a span of 90.7 MHz, β = 26.19 MHz (not the 27.6 MHz a
-    // span of 95.6 MHz would give: the comb's spacing is a whole number of subcarriers)
+    // μ = 1 at 100 MHz: 273 RBs. One RB of comb REs: 168 subcarriers 19 apart, β = 27.6 MHz and
+    // 263 m; two RBs: 336 subcarriers 9 apart (the largest whole spacing on 3276), β = 26.2 MHz
+    // and 555 m; at 400 MHz seven RBs: 1176 subcarriers 2 apart, β = 81.5 MHz and 625 m
     let mut s1 = Scenario::default();
     s1.radio.numerology = Some(1);
     s1.follow_numerology(|_| false);
     s1.validate().unwrap();
     assert_eq!((s1.frame.n_rb, s1.frame.slots_per_frame), (273, 20));
-    let c = isac::pilots::PilotLayout::new(PilotKind::Comb, 1, 2, &s1.frame, 30e3).unwrap();
-    assert!((c.rms_bandwidth_hz() / 26.19e6 - 1.0).abs() < 0.001, "{}", c.rms_bandwidth_hz());
+    for (frame, spacing, rbs, beta, range) in [
+        (&s1.frame, 30e3, 1, 27.64e6, 263.0),
+        (&s1.frame, 30e3, 2, 26.19e6, 555.2),
+        (&s.frame, 120e3, 1, 104.7e6, 69.4),
+        (&s.frame, 120e3, 7, 81.5e6, 624.6),
+    ] {
+        let c = isac::pilots::PilotLayout::new(PilotKind::Comb, 1, rbs, frame, spacing).unwrap();
+        assert!((c.rms_bandwidth_hz() / beta - 1.0).abs() < 0.002, "{rbs} RB: {}", c.rms_bandwidth_hz());
+        assert!((c.unambiguous_range_m() - range).abs() < 0.1, "{rbs} RB: {}", c.unambiguous_range_m());
+    }
     // what the user gives is kept and checked: 100 RBs of a 400 MHz carrier
     let mut given = Scenario::default();
     given.radio.numerology = Some(3);

@@ -214,7 +214,7 @@ pub struct SensingParams {
     pub music_order: MusicOrder,
     /// D, MUSIC on D interleaved sub-combs of n/D subcarriers (each spans the carrier; their
     /// pseudo-spectrum repeats every 1/(D sΔf)). Absent: the smallest D bringing a sub-comb to
-    /// 168 subcarriers whose period still exceeds the channel's longest tap.
+    /// 84 subcarriers whose period still exceeds the channel's longest tap.
     pub music_decimation: Option<u32>,
     /// The largest range a first-path search considers, m: delays from 0 to 2·max_range/c plus
     /// the channel's longest tap are searched (no echo arrives before the transmission, none
@@ -282,12 +282,19 @@ impl SensingParams {
     }
 }
 
-/// P, MUSIC's sub-band length on a layout of `n` pilot subcarriers: `given`, or round(2n/3),
-/// within 2..=n.
+/// P, MUSIC's sub-band length on (sub-)combs of `n` subcarriers: `given`, or round(2n/3) up to
+/// [`MUSIC_MAX_SUBBAND`]; within 2..=n.
 pub fn music_subband(given: Option<u32>, n: usize) -> usize {
-    let p = given.map(|p| p as usize).unwrap_or_else(|| (2.0 * n as f64 / 3.0).round() as usize);
+    let p = given
+        .map(|p| p as usize)
+        .unwrap_or_else(|| ((2.0 * n as f64 / 3.0).round() as usize).min(MUSIC_MAX_SUBBAND));
     p.clamp(2.min(n), n)
 }
+
+/// The longest default sub-band: the eigendecomposition costs O(P³) (about 1 ms at 112). On a
+/// sub-comb longer than 168 subcarriers (a wide carrier under a long channel) MUSIC's aperture
+/// is then P·D·sΔf rather than 2/3 of the carrier.
+pub const MUSIC_MAX_SUBBAND: usize = 112;
 
 /// Independent snapshots of MUSIC's spatial smoothing, M·(n − P + 1).
 pub fn music_snapshots(antennas: usize, n: usize, p: usize) -> usize {
@@ -296,19 +303,21 @@ pub fn music_snapshots(antennas: usize, n: usize, p: usize) -> usize {
 
 /// D, the decimation of a comb of `n` subcarriers `step_hz` apart into interleaved sub-combs:
 /// `given`, or the smallest D that brings a sub-comb to at most [`MUSIC_SUBCOMB`] subcarriers
-/// while its period 1/(D·step) stays above the channel's tail plus two main lobes of the full
-/// comb (a late path must not alias before an early one); at least 1, and a sub-comb keeps at
-/// least 24 subcarriers.
+/// while its period T = 1/(D·step) stays at least twice the channel's tail `tail_s` (its longest tap)
+/// plus four main lobes of the full comb, so that the window MUSIC searches (T less the tail
+/// and two lobes, ending at the strongest path) holds the first path and no alias of any path
+/// (docs/first-path.md); at least 1, and a sub-comb keeps at least 24 subcarriers.
 pub fn music_decimation(given: Option<u32>, n: usize, step_hz: f64, tail_s: f64) -> usize {
     if let Some(d) = given {
         return (d as usize).clamp(1, n.max(1));
     }
-    let guard = tail_s + 4.0 / (n as f64 * step_hz);
+    let guard = 2.0 * tail_s + 8.0 / (n as f64 * step_hz);
     let widest = ((1.0 / (guard * step_hz)).floor() as usize).max(1);
     let wanted = n.div_ceil(MUSIC_SUBCOMB);
     wanted.min(widest).min((n / 24).max(1)).max(1)
 }
 
-/// The sub-comb length a decimated MUSIC aims at (its eigendecomposition of P = 2/3 of it
-/// costs about 0.5 ms).
-pub const MUSIC_SUBCOMB: usize = 168;
+/// The sub-comb length a decimated MUSIC aims at: the 168 subcarriers of one RB's comb become
+/// two sub-combs of 84, whose P = 56 eigendecomposition costs a quarter of P = 112's, with the
+/// same accuracy and a finer resolution (docs/first-path.md).
+pub const MUSIC_SUBCOMB: usize = 84;

@@ -206,17 +206,17 @@ mod tests {
 
     #[test]
     fn the_decimation_keeps_the_channel_within_a_period() {
-        // 168 subcarriers: none needed
-        assert_eq!(decimation(None, 168, 105e3, 300e-9), 1);
-        // 1176 subcarriers 240 kHz apart (400 MHz): 7 for 168 each, when the tail allows it
-        assert_eq!(decimation(None, 1176, 240e3, 30e-9), 7);
-        // TDL-A at 100 ns reaches 966 ns: the period 1/(D·240 kHz) must exceed it, so D = 4
+        // 168 subcarriers: two sub-combs of 84
+        assert_eq!(decimation(None, 168, 105e3, 300e-9), 2);
+        // 1176 subcarriers 240 kHz apart (400 MHz): 14 of 84 each, when the tail allows it
+        assert_eq!(decimation(None, 1176, 240e3, 30e-9), 14);
+        // a tail of 966 ns: the period 1/(D·240 kHz) must be at least twice it (and four
+        // lobes), so D = 2
         let d = decimation(None, 1176, 240e3, 966e-9);
-        assert!(
-            1.0 / (d as f64 * 240e3) > 966e-9
-                && 1.0 / ((d + 1) as f64 * 240e3) < 966e-9 + 4.0 / (1176.0 * 240e3) + 1e-12,
-            "{d}"
-        );
+        assert_eq!(d, 2);
+        assert!(1.0 / (d as f64 * 240e3) > 2.0 * 966e-9 && 1.0 / ((d + 1) as f64 * 240e3) < 2.0 * 966e-9);
+        // a short comb is not cut below 24 subcarriers
+        assert_eq!(decimation(None, 48, 1e6, 0.0), 1);
         assert_eq!(decimation(Some(3), 1176, 240e3, 966e-9), 3);
     }
 }

@@ -88,6 +88,8 @@ pub struct ToaScratch {
     decimated: Vec<Complex64>,
     /// R_k of the rectangular Λ while MUSIC's S is in the other buffers.
     detection: Vec<Complex64>,
+    /// The weights of the last taper used, and for which (taper, n).
+    taper: (Option<(Taper, usize)>, Vec<f64>),
     music: MusicScratch,
 }
 
@@ -109,7 +111,8 @@ pub struct ToaConfig {
     /// τ_max, the latest delay a first-path search considers, s (∞: the whole period).
     pub max_delay_s: f64,
     /// The channel's longest tap after the first, s (0 for flat fading): what a decimated
-    /// MUSIC's period must exceed.
+    /// MUSIC's period must leave room for (twice: MUSIC's peaks do not scale with a path's
+    /// power, so even a weak late tap must not alias into the window).
     pub channel_tail_s: f64,
     /// σ², the receiver's noise power per RE, W: the noise floor of the spectra.
     pub noise_w: f64,
@@ -265,15 +268,20 @@ pub fn estimate_delay(
             first_path(&full, search, causal, config.threshold_db, &detect, scratch)
         }
         ToaEstimatorKind::WindowedFirstPath => {
+            // the taper's weights, computed once per (taper, n)
+            if scratch.taper.0 != Some((config.taper, n)) {
+                let w: Vec<f64> = (0..n).map(|k| config.taper.weight(k, n)).collect();
+                scratch.taper = (Some((config.taper, n)), w);
+            }
             let mut rows = std::mem::take(&mut scratch.rows);
             rows.clear();
             for m in 0..echo.antennas {
-                rows.extend(echo.antenna(m).iter().enumerate().map(|(k, y)| y * config.taper.weight(k, n)));
+                rows.extend(echo.antenna(m).iter().zip(&scratch.taper.1).map(|(y, w)| y * w));
             }
             grid_spectrum(&rows, n, search, scratch);
             scratch.rows = rows;
             autocorrelation(n, search, scratch);
-            let sum_w2: f64 = (0..n).map(|k| config.taper.weight(k, n).powi(2)).sum();
+            let sum_w2: f64 = scratch.taper.1.iter().map(|w| w * w).sum();
             let detect = Detection { own: true, level: noise(sum_w2), lobe: full.lobe };
             first_path(&full, search, causal, config.threshold_db, &detect, scratch)
         }
@@ -320,13 +328,14 @@ struct Detection {
     lobe: Lobe,
 }
 
-/// MUSIC's first path. On a long comb the subspace is taken on D interleaved sub-combs of
-/// n/D subcarriers each ([`music::decimation`]): every sub-comb spans the whole carrier (the
-/// resolution stays) and counts as M more snapshots, at 1/D³ of the eigendecomposition's cost,
-/// but its pseudo-spectrum repeats every 1/(D sΔf). The window it is searched in is then one
-/// period ending just after the strongest peak of the full comb's spectrum Λ in the causal
-/// window: the first path precedes the strongest by less than the channel's longest tap, which
-/// the period exceeds by construction.
+/// MUSIC's first path. The subspace is taken on D interleaved sub-combs of n/D subcarriers each
+/// ([`music::decimation`]): every sub-comb spans the whole carrier (the resolution stays) and
+/// counts as M more snapshots, at 1/D³ of the eigendecomposition's cost, but its
+/// pseudo-spectrum repeats every T = 1/(D sΔf). The window it is searched in then ends just
+/// after the strongest peak of the full comb's spectrum Λ in the causal window and is T less
+/// the channel's longest tap and two main lobes long: the first path precedes the
+/// strongest by at most the tail, and no alias of a path falls in it as T is at least twice
+/// the tail plus four lobes.
 fn music_first_path(
     echo: &Echo,
     layout: &PilotLayout,
@@ -371,9 +380,13 @@ fn music_first_path(
             } else {
                 // the strongest peak of the full comb's Λ in the causal window
                 let strongest = first_path(full, search, causal, f64::INFINITY, &own, scratch).delay_s;
+                // one period less the channel's tail and two main lobes, ending
+                // just after the strongest: it holds the first path (at most a tail earlier)
+                // and no alias of any path (the period is at least twice the tail, four lobes)
                 let period = 1.0 / (d as f64 * layout.step_hz());
-                let end = strongest + layout.main_lobe_s();
-                ((end - period + layout.main_lobe_s()).max(0.0), end)
+                let lobe = layout.main_lobe_s();
+                let end = strongest + lobe;
+                ((end - (period - config.channel_tail_s - 2.0 * lobe)).max(0.0), end)
             };
             grid_spectrum(&rows, p, search, scratch);
             autocorrelation(p, search, scratch);
