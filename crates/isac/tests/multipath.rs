@@ -77,8 +77,8 @@ fn each_estimator_attains_its_bound_times_its_known_loss_at_high_snr() {
             };
             println!("M = {m}, {kind:?} {taper:?}: RMSE/√CRLB = {ratio:.4} (expected {expected:.4})");
             // MUSIC's 1.75 is an approximation of the smoothing loss (an independent simulation
-            // gives 1.28-1.35 in RMSE): a wider band for it
-            let band = if kind == ToaEstimatorKind::Music { 0.06 } else { tolerance };
+            // gives 1.28-1.35 in RMSE): 3 % more for it
+            let band = if kind == ToaEstimatorKind::Music { tolerance + 0.03 } else { tolerance };
             assert!(
                 (ratio / expected - 1.0).abs() < band,
                 "M = {m}, {kind:?} {taper:?}: {ratio} vs {expected}"
