@@ -524,6 +524,11 @@ mod bad_input {
         let dir = temp_dir("args");
         let out = isac(&["reproduce", "fig3", "--trials", "0", "--out", dir.to_str().unwrap()]);
         assert_rejected(&out, "--trials");
+        // a size the machine cannot hold is refused up front, naming the count (not an abort)
+        let out = isac(&["reproduce", "fig3", "--trials", "1000000000000", "--out", dir.to_str().unwrap()]);
+        assert_rejected(&out, "invalid argument `trials` (--trials) = 1000000000000");
+        assert!(stderr(&out).contains("trials per point fit"), "{}", stderr(&out));
+        assert!(!dir.join("fig3.csv").exists(), "nothing was written");
         let out = isac(&["run", "/nonexistent/exp.toml"]);
         assert_rejected(&out, "/nonexistent/exp.toml");
         let out = isac(&["reproduce", "fig9"]);

@@ -170,6 +170,11 @@ def test_bad_input_names_the_parameter_as_the_cli_does(cli: Path, tmp_path: Path
         isac.run({"experiment": {"name": "t"}, "scenario": {"sensing": {"pilots": "comb", "comb_symbols": 5}}})
     with pytest.raises(isac.InvalidParameterError, match="trials"):
         isac.reproduce("fig3", trials=0)
+    # a size the machine cannot hold is refused up front, naming the count: not an abort
+    with pytest.raises(isac.InvalidParameterError, match=r"`trials` \(--trials\) = 1000000000000"):
+        isac.reproduce("fig3", trials=10**12)
+    with pytest.raises(isac.InvalidParameterError, match="trials per point fit"):
+        isac.run(DENSE, trials=10**12)
     for kw in ({"trials": -1}, {"seed": -1}, {"threads": -2}, {"trials": 2**64}):
         with pytest.raises(isac.InvalidParameterError, match=next(iter(kw))):
             isac.reproduce("fig3", **kw)
