@@ -1042,6 +1042,96 @@ mod edge_server_on_reports {
         assert!(String::from_utf8_lossy(&text.stdout).contains("estimate: (70.0000, 60.0000) m"));
     }
 
+    /// Reports from a user's own deployment: the feasible region is the APs' (or the user's),
+    /// never the simulation's default 200 × 200 m; an estimate on its boundary and reports
+    /// inconsistent with their variances are flagged; a range no target in the region can
+    /// give is refused, naming the report.
+    #[test]
+    fn real_deployments_are_localized_in_their_own_region_and_bad_fits_are_flagged() {
+        let dir = temp_dir("realdeploy");
+        let body = |aps: &[(f64, f64)], ranges: &[f64], extra: &str| {
+            let aps_json: Vec<String> =
+                aps.iter().map(|(x, y)| format!("{{\"x\": {x}, \"y\": {y}}}")).collect();
+            let reps: Vec<String> = ranges
+                .iter()
+                .enumerate()
+                .map(|(i, d)| format!("{{\"ap\": {i}, \"range_m\": {d}, \"samples\": 168}}"))
+                .collect();
+            format!("{{\"aps\": [{}], \"reports\": [{}]{extra}}}", aps_json.join(", "), reps.join(", "))
+        };
+        let exact = |aps: &[(f64, f64)], t: (f64, f64)| -> Vec<f64> {
+            aps.iter().map(|a| (a.0 - t.0).hypot(a.1 - t.1)).collect()
+        };
+        let run = |name: &str, text: String| {
+            let f = dir.join(name);
+            std::fs::write(&f, text).unwrap();
+            isac(&["localize", f.to_str().unwrap(), "--json"])
+        };
+        let json = |out: &Output| -> serde_json::Value {
+            assert!(out.status.success(), "{}", stderr(out));
+            serde_json::from_slice(&out.stdout).unwrap()
+        };
+        // APs in [300, 600]², a target at (451, 448): the paper's area would pin it at (200, 200)
+        let far = [(300.0, 300.0), (600.0, 320.0), (450.0, 600.0), (320.0, 580.0), (580.0, 560.0)];
+        for (name, aps, target) in [
+            ("far.json", &far[..], (451.0, 448.0)),
+            ("origin.json", &[(-50.0, -40.0), (60.0, -30.0), (10.0, 70.0), (-40.0, 50.0)][..], (-20.0, 10.0)),
+        ] {
+            let v = json(&run(name, body(aps, &exact(aps, target), "")));
+            let (x, y) = (v["estimate"]["x"].as_f64().unwrap(), v["estimate"]["y"].as_f64().unwrap());
+            assert!((x - target.0).abs() < 1e-6 && (y - target.1).abs() < 1e-6, "{name}: ({x}, {y})");
+            assert_eq!(v["on_boundary"], false, "{name}");
+            assert_eq!(v["fit"]["consistent"], true, "{name}");
+            assert!(v["warnings"].as_array().unwrap().is_empty(), "{name}: {}", v["warnings"]);
+        }
+        // a region that excludes the target: the estimate ends on its boundary, and says so
+        let out = run(
+            "fenced.json",
+            body(
+                &far,
+                &exact(&far, (451.0, 448.0)),
+                ", \"region\": {\"x_min\": 0, \"x_max\": 400, \"y_min\": 0, \"y_max\": 400}",
+            ),
+        );
+        let v = json(&out);
+        assert_eq!(v["on_boundary"], true);
+        assert!(v["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("boundary")));
+        let f = dir.join("fenced.json");
+        let text = String::from_utf8_lossy(&isac(&["localize", f.to_str().unwrap()]).stdout).to_string();
+        assert!(text.contains("ON THE REGION'S BOUNDARY"), "{text}");
+        // three mutually inconsistent 1 m ranges: a fit, but flagged, the worst report named
+        let tri = [(0.0, 0.0), (100.0, 0.0), (0.0, 100.0)];
+        let v = json(&run("inconsistent.json", body(&tri, &[1.0, 1.0, 1.0], "")));
+        assert_eq!(v["fit"]["consistent"], false);
+        assert!(v["fit"]["p_value"].as_f64().unwrap() < 1e-3);
+        let w = v["warnings"].as_array().unwrap();
+        assert!(
+            w.iter().any(|w| w.as_str().unwrap().contains("inconsistent")
+                && w.as_str().unwrap().contains("the worst is AP")),
+            "{w:?}"
+        );
+        // exact ranges pass the same test (χ² ≈ 0)
+        let v = json(&run("exact.json", body(&tri, &exact(&tri, (30.0, 40.0)), "")));
+        assert_eq!(v["fit"]["consistent"], true);
+        // one range of 10⁹ m among exact ones: bad input, naming the report
+        let mut ranges = exact(&far, (451.0, 448.0));
+        ranges[3] = 1e9;
+        let out = run("huge.json", body(&far, &ranges, ""));
+        assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+        assert!(stderr(&out).contains("reports[3].range_m"), "{}", stderr(&out));
+        // a malformed region is bad input, naming it
+        let out = run(
+            "badregion.json",
+            body(
+                &far,
+                &exact(&far, (451.0, 448.0)),
+                ", \"region\": {\"x_min\": 5, \"x_max\": 1, \"y_min\": 0, \"y_max\": 9}",
+            ),
+        );
+        assert_eq!(out.status.code(), Some(2));
+        assert!(stderr(&out).contains("`region`"), "{}", stderr(&out));
+    }
+
     #[test]
     fn collinear_reporting_aps_are_flagged_as_ambiguous() {
         let dir = temp_dir("collinear");

@@ -546,15 +546,20 @@ impl PyEdgeServer {
     }
 
     /// P2 on `reports` (`Report`s or dicts with `ap`, `range_m` or `rss_dbm`, `samples`), as
-    /// `isac localize` does it: the estimate, its covariance and error ellipse, the residuals
-    /// and the next WGDOP-optimal subset, as a dict (the keys of `isac localize --json`).
-    #[pyo3(signature = (reports, previous=None, k=None))]
+    /// `isac localize` does it: the estimate, its covariance and error ellipse, the residuals,
+    /// the goodness of fit, the feasible region and the next WGDOP-optimal subset, as a dict
+    /// (the keys of `isac localize --json`). `region` = (x_min, x_max, y_min, y_max) in metres
+    /// bounds the target (default: the APs' bounding box widened by its diagonal); its
+    /// warnings are also issued as `UserWarning`s.
+    #[pyo3(signature = (reports, previous=None, k=None, *, region=None, fit_false_alarm=None))]
     fn localize(
         &self,
         py: Python<'_>,
         reports: &Bound<'_, PyAny>,
         previous: Option<&Bound<'_, PyAny>>,
         k: Option<usize>,
+        region: Option<(f64, f64, f64, f64)>,
+        fit_false_alarm: Option<f64>,
     ) -> PyResult<Py<PyAny>> {
         let args = report_args(py, reports, &["ap", "range_m", "rss_dbm", "samples"])?;
         let mut input_reports = Vec::with_capacity(args.len());
@@ -588,8 +593,21 @@ impl PyEdgeServer {
             k: Some(k.unwrap_or(self.parts.model.k)),
             previous_estimate: previous,
             scenario: self.overrides.clone(),
+            region: region.map(|(x_min, x_max, y_min, y_max)| isac_study::localize::Region {
+                x_min,
+                x_max,
+                y_min,
+                y_max,
+            }),
+            fit_false_alarm,
         };
         let l = isac_study::localize::localize_input(&input, None).map_err(|e| errors::bad_input(py, &e))?;
+        // what `isac localize` prints as warnings (an estimate on the region's boundary,
+        // reports inconsistent with their variances, …) are UserWarnings too; the dict has them
+        for w in &l.warnings {
+            let text = std::ffi::CString::new(w.replace('\0', " ")).unwrap_or_default();
+            PyErr::warn(py, &py.get_type::<pyo3::exceptions::PyUserWarning>(), &text, 1)?;
+        }
         let json = isac_study::localize::to_json(&l).map_err(|e| errors::from_study(py, &e))?;
         Ok(PyModule::import(py, "json")?.getattr("loads")?.call1((json,))?.unbind())
     }

@@ -159,6 +159,31 @@ def test_localize_equals_isac_localize_on_the_example(cli: Path, tmp_path: Path)
     assert got == expected
 
 
+def test_localize_on_a_real_deployment_finds_and_flags() -> None:
+    # APs spread over [300, 600] m: the region is theirs, not the simulation's 200 x 200 m
+    aps = [(300.0, 300.0), (600.0, 320.0), (450.0, 600.0), (320.0, 580.0), (580.0, 560.0)]
+    target = (451.0, 448.0)
+    reports = [{"ap": i, "range_m": float(np.hypot(a[0] - target[0], a[1] - target[1]))} for i, a in enumerate(aps)]
+    server = isac.EdgeServer(aps, k=3)
+    got = server.localize(reports)
+    assert abs(got["estimate"]["x"] - 451.0) < 1e-6 and abs(got["estimate"]["y"] - 448.0) < 1e-6
+    assert got["fit"]["consistent"] and not got["on_boundary"] and got["warnings"] == []
+    # a region that excludes the target: the estimate is on its boundary, a field and a warning
+    with pytest.warns(UserWarning, match="boundary"):
+        fenced = server.localize(reports, region=(0.0, 400.0, 0.0, 400.0))
+    assert fenced["on_boundary"] and fenced["region"] == {"x_min": 0.0, "x_max": 400.0, "y_min": 0.0, "y_max": 400.0}
+    # inconsistent reports: a warning naming the worst, and the field
+    tri = isac.EdgeServer([(0.0, 0.0), (100.0, 0.0), (0.0, 100.0)], k=3)
+    with pytest.warns(UserWarning, match="inconsistent with their variances"):
+        bad = tri.localize([{"ap": i, "range_m": 1.0} for i in range(3)])
+    assert not bad["fit"]["consistent"] and bad["fit"]["p_value"] < 1e-3
+    # a range no target in the region can give is bad input, naming the report
+    huge = list(reports)
+    huge[3] = {"ap": 3, "range_m": 1e9}
+    with pytest.raises(isac.InvalidParameterError, match=r"reports\[3\]\.range_m"):
+        server.localize(huge)
+
+
 def test_select_and_its_batched_form_agree() -> None:
     rng = np.random.default_rng(1)
     aps = rng.uniform(0, 200, size=(40, 2))

@@ -47,6 +47,81 @@ pub struct Input {
     /// Overrides of the paper's scenario (link budget, estimator, …).
     #[serde(default)]
     pub scenario: toml::Table,
+    /// The feasible region of the target, m (default: the area the scenario gives explicitly,
+    /// else the APs' bounding box widened by its diagonal on every side: [`Region::around`]).
+    #[serde(default)]
+    pub region: Option<Region>,
+    /// The false-alarm level of the goodness-of-fit test (default [`FIT_FALSE_ALARM`]).
+    #[serde(default)]
+    pub fit_false_alarm: Option<f64>,
+}
+
+/// The default false-alarm level of the χ² test of the residuals.
+pub const FIT_FALSE_ALARM: f64 = 1e-3;
+
+/// An axis-aligned rectangle of the plane, m.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    /// Smallest x, m.
+    pub x_min: f64,
+    /// Largest x, m.
+    pub x_max: f64,
+    /// Smallest y, m.
+    pub y_min: f64,
+    /// Largest y, m.
+    pub y_max: f64,
+}
+
+impl Region {
+    /// The APs' bounding box widened on every side by its diagonal (at least 1 m): a target
+    /// the APs can range lies within it unless it is farther from all of them than they are
+    /// from each other.
+    pub fn around(aps: &[Point]) -> Region {
+        let fold = |f: fn(&Point) -> f64, min: bool| {
+            aps.iter().map(f).fold(if min { f64::INFINITY } else { f64::NEG_INFINITY }, |a, b| {
+                if min { a.min(b) } else { a.max(b) }
+            })
+        };
+        let (x0, x1) = (fold(|p| p.x, true), fold(|p| p.x, false));
+        let (y0, y1) = (fold(|p| p.y, true), fold(|p| p.y, false));
+        let margin = (x1 - x0).hypot(y1 - y0).max(1.0);
+        Region { x_min: x0 - margin, x_max: x1 + margin, y_min: y0 - margin, y_max: y1 + margin }
+    }
+
+    /// Checks that the region is a finite rectangle of positive size, naming `region`.
+    fn check(&self) -> Result<()> {
+        let r = self;
+        let finite =
+            [r.x_min, r.x_max, r.y_min, r.y_max].iter().all(|v| v.is_finite() && v.abs() <= MAX_RANGE_M);
+        if !finite || r.x_min >= r.x_max || r.y_min >= r.y_max {
+            bail!(
+                "invalid parameter `region` = [{}, {}] × [{}, {}] m: needs finite x_min < x_max and y_min < y_max \
+                 within ±{MAX_RANGE_M:e} m",
+                r.x_min,
+                r.x_max,
+                r.y_min,
+                r.y_max
+            );
+        }
+        Ok(())
+    }
+
+    /// The farthest point of the region from `p`, m.
+    fn farthest_from(&self, p: Point) -> f64 {
+        let dx = (p.x - self.x_min).abs().max((p.x - self.x_max).abs());
+        let dy = (p.y - self.y_min).abs().max((p.y - self.y_max).abs());
+        dx.hypot(dy)
+    }
+
+    /// Whether `p` lies on the region's boundary (within a millionth of its diagonal).
+    fn on_boundary(&self, p: Point) -> bool {
+        let eps = 1e-6 * (self.x_max - self.x_min).hypot(self.y_max - self.y_min);
+        (p.x - self.x_min).abs() <= eps
+            || (p.x - self.x_max).abs() <= eps
+            || (p.y - self.y_min).abs() <= eps
+            || (p.y - self.y_max).abs() <= eps
+    }
 }
 
 /// One AP's report: a range or an RSS, and the samples behind it.
@@ -82,8 +157,37 @@ pub struct Localization {
     pub next_subset: Vec<usize>,
     /// Its WGDOP, m.
     pub next_wgdop_m: f64,
+    /// The feasible region the estimate was confined to, m.
+    pub region: Region,
+    /// Where the region came from.
+    pub region_source: String,
+    /// The estimate lies on the region's boundary: the reports put the target outside it, or
+    /// they are inconsistent; the estimate is not a stationary point of the fit.
+    pub on_boundary: bool,
+    /// The goodness of fit of the residuals against their variances.
+    pub fit: Fit,
     /// Things the user should know (e.g. an ambiguous geometry).
     pub warnings: Vec<String>,
+}
+
+/// The χ² test of the normalised residuals: Σ (r_n/σ_n)² against χ² with N − 2 degrees of
+/// freedom (two coordinates fitted).
+#[derive(Debug, Serialize)]
+pub struct Fit {
+    /// Σ (r_n/σ_n)².
+    pub chi2: f64,
+    /// N − 2.
+    pub dof: usize,
+    /// P(χ²_dof ≥ chi2): small when the reports are inconsistent with their variances.
+    pub p_value: f64,
+    /// The false-alarm level the p-value is held to.
+    pub false_alarm: f64,
+    /// p_value ≥ false_alarm.
+    pub consistent: bool,
+    /// The AP of the largest |r/σ|.
+    pub worst_ap: usize,
+    /// Its r/σ.
+    pub worst_normalised: f64,
 }
 
 /// A 1-σ error ellipse.
@@ -162,7 +266,15 @@ fn parse_csv(text: &str) -> Result<Input> {
             .map_err(|_| err!("line {n}, field `samples`: `{}` is not a count", f[5].trim()))?;
         reports.push(ReportIn { ap, range_m, rss_dbm, samples });
     }
-    Ok(Input { aps, reports, k: None, previous_estimate: None, scenario: toml::Table::new() })
+    Ok(Input {
+        aps,
+        reports,
+        k: None,
+        previous_estimate: None,
+        scenario: toml::Table::new(),
+        region: None,
+        fit_false_alarm: None,
+    })
 }
 
 fn parse(text: &str, csv: bool) -> Result<Input> {
@@ -178,8 +290,9 @@ pub const MIN_RANGE_M: f64 = 1e-6;
 /// Longest range a report may give, m.
 pub const MAX_RANGE_M: f64 = 1e9;
 
-/// Converts the reports to ranges and checks them against the APs.
-fn reports(input: &Input, s: &Scenario) -> Result<Vec<RangeReport>> {
+/// Converts the reports to ranges and checks them against the APs and the region: a range
+/// beyond twice the farthest point of the region from its AP belongs to no target in it.
+fn reports(input: &Input, s: &Scenario, region: &Region, source: &str) -> Result<Vec<RangeReport>> {
     let link = s.radio.link_budget();
     let mut out = Vec::with_capacity(input.reports.len());
     for (i, r) in input.reports.iter().enumerate() {
@@ -212,6 +325,18 @@ fn reports(input: &Input, s: &Scenario) -> Result<Vec<RangeReport>> {
             (Some(_), Some(_)) => bail!("reports[{i}]: give `range_m` or `rss_dbm`, not both"),
             (None, None) => bail!("reports[{i}]: needs `range_m` or `rss_dbm`"),
         };
+        let reach = 2.0 * region.farthest_from(input.aps[r.ap]);
+        if range_m > reach {
+            let field = if r.range_m.is_some() { "range_m" } else { "rss_dbm" };
+            bail!(
+                "{} gives a range of {range_m:e} m from AP {}: more than twice the {:.1} m to the farthest point of \
+                 the region ({source}), so no target in it; a wrong report (give `region` if the target may lie \
+                 farther out)",
+                at(field),
+                r.ap,
+                reach / 2.0
+            );
+        }
         out.push(RangeReport::rss(r.ap, range_m, r.samples));
     }
     Ok(out)
@@ -250,11 +375,47 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
     if k < 3 || k > input.aps.len() {
         bail!("invalid parameter `k` = {k}: must lie in 3..={} (the number of APs)", input.aps.len());
     }
-    let reports = reports(input, &scenario)?;
+    // the feasible region: the user's, or the scenario's area when the user gave it, or one
+    // around the APs (never the simulation's default area)
+    let given_area = ["area_width_m", "area_height_m"].iter().any(|key| {
+        input.scenario.get("deployment").and_then(|d| d.as_table()).is_some_and(|d| d.contains_key(*key))
+    });
+    let (region, source) = match input.region {
+        Some(r) => {
+            r.check()?;
+            (r, "given".to_string())
+        }
+        None if given_area => {
+            let d = &scenario.deployment;
+            (
+                Region { x_min: 0.0, x_max: d.area_width_m, y_min: 0.0, y_max: d.area_height_m },
+                "the scenario's deployment area".to_string(),
+            )
+        }
+        None if input.aps.is_empty() => bail!("no APs: `aps` must list the APs that may report"),
+        None => {
+            let r = Region::around(&input.aps);
+            let margin = r.x_min - input.aps.iter().map(|p| p.x).fold(f64::INFINITY, f64::min);
+            (r, format!("the APs' bounding box widened by its diagonal, {:.1} m, on every side", -margin))
+        }
+    };
+    let false_alarm = input.fit_false_alarm.unwrap_or(FIT_FALSE_ALARM);
+    if !(false_alarm > 0.0 && false_alarm < 1.0) {
+        bail!("invalid parameter `fit_false_alarm` = {false_alarm}: must lie strictly between 0 and 1");
+    }
+    let reports = reports(input, &scenario, &region, &source)?;
     if reports.len() < 3 {
         bail!("{} report(s): at least 3 are needed for a position", reports.len());
     }
-    let mut model = ServerModel::new(&scenario).context("in `scenario`")?;
+    // the estimator works on [0, w] × [0, h]: the APs, the previous estimate and the estimate
+    // are shifted by the region's corner (ranges do not change)
+    let corner = Point::new(region.x_min, region.y_min);
+    let shift = |p: Point| Point::new(p.x - corner.x, p.y - corner.y);
+    let shifted: Vec<Point> = input.aps.iter().map(|&p| shift(p)).collect();
+    let mut local = scenario.clone();
+    local.deployment.area_width_m = region.x_max - region.x_min;
+    local.deployment.area_height_m = region.y_max - region.y_min;
+    let mut model = ServerModel::new(&local).context("in `scenario`")?;
     model.k = k;
     if !model.weights.is_paper() {
         bail!(
@@ -262,9 +423,10 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
              estimator.weights = \"paper\" and sensing.bias_correction = \"none\""
         );
     }
-    let server = model.server(&input.aps, &[]);
-    let est = server.localize(&reports, input.previous_estimate)?;
-    let q = est.position();
+    let server = model.server(&shifted, &[]);
+    let est = server.localize(&reports, input.previous_estimate.map(shift))?;
+    let q = Point::new(est.position().x + corner.x, est.position().y + corner.y);
+    let on_boundary = region.on_boundary(q);
     let link = scenario.radio.link_budget();
     let variances: Vec<f64> =
         reports.iter().map(|r| crlb_range_complex(&link, r.range_m, r.samples)).collect();
@@ -295,6 +457,38 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
     if cov.is_none() {
         warnings.push("the Fisher information is singular at the estimate: no covariance".into());
     }
+    // goodness of fit: Σ (r/σ)² against χ² with N − 2 degrees of freedom
+    let chi2: f64 = residuals.iter().map(|r| (r.residual_m / r.sigma_m).powi(2)).sum();
+    let dof = residuals.len() - 2;
+    let p_value = isac::montecarlo::stats::chi2_survival(chi2, dof);
+    let worst = residuals
+        .iter()
+        .max_by(|a, b| (a.residual_m / a.sigma_m).abs().total_cmp(&(b.residual_m / b.sigma_m).abs()))
+        .map_or((0, 0.0), |r| (r.ap, r.residual_m / r.sigma_m));
+    let fit = Fit {
+        chi2,
+        dof,
+        p_value,
+        false_alarm,
+        consistent: p_value >= false_alarm,
+        worst_ap: worst.0,
+        worst_normalised: worst.1,
+    };
+    if on_boundary {
+        warnings.push(format!(
+            "the estimate lies on the boundary of the feasible region ({source}: [{:.1}, {:.1}] × [{:.1}, {:.1}] m): \
+             the reports put the target outside it, or they are inconsistent; it is not a fit of the reports \
+             (widen `region` if the target may lie outside)",
+            region.x_min, region.x_max, region.y_min, region.y_max
+        ));
+    }
+    if !fit.consistent {
+        warnings.push(format!(
+            "the reports are inconsistent with their variances: χ² = {chi2:.4e} on {dof} degree(s) of freedom, \
+             p = {p_value:.3e} below the false-alarm level {false_alarm}; the worst is AP {} (residual {:+.3e} σ)",
+            worst.0, worst.1
+        ));
+    }
     let candidates = Candidates::at(&input.aps, q);
     let selection = server.selector.select(&candidates, k, server.full_rank_tol)?;
     let samples = reports.iter().map(|r| r.samples).max().unwrap_or(1);
@@ -311,6 +505,10 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
         residuals,
         next_subset: selection.subset,
         next_wgdop_m,
+        region,
+        region_source: source,
+        on_boundary,
+        fit,
         warnings,
     })
 }
@@ -322,8 +520,14 @@ fn length(x: f64) -> String {
 
 /// Human-readable text of a localization.
 pub fn text(l: &Localization) -> String {
+    let flags = match (l.on_boundary, l.fit.consistent) {
+        (false, true) => String::new(),
+        (true, true) => "; ON THE REGION'S BOUNDARY".into(),
+        (false, false) => "; REPORTS INCONSISTENT".into(),
+        (true, false) => "; ON THE REGION'S BOUNDARY, REPORTS INCONSISTENT".into(),
+    };
     let mut s = format!(
-        "estimate: ({:.4}, {:.4}) m   [WLS cost {:.3e}; {}]\n",
+        "estimate: ({:.4}, {:.4}) m   [WLS cost {:.3e}; {}{flags}]\n",
         l.estimate.x, l.estimate.y, l.cost, l.stop
     );
     match (&l.covariance, &l.ellipse) {
@@ -353,6 +557,18 @@ pub fn text(l: &Localization) -> String {
             r.residual_m / r.sigma_m
         );
     }
+    s += &format!(
+        "fit: chi2 = {:.4e} on {} degree(s) of freedom, p = {:.3e} ({} at the false-alarm level {})\n",
+        l.fit.chi2,
+        l.fit.dof,
+        l.fit.p_value,
+        if l.fit.consistent { "consistent" } else { "inconsistent" },
+        l.fit.false_alarm
+    );
+    s += &format!(
+        "region: [{:.1}, {:.1}] x [{:.1}, {:.1}] m ({})\n",
+        l.region.x_min, l.region.x_max, l.region.y_min, l.region.y_max, l.region_source
+    );
     s += &format!(
         "next subset (WGDOP-optimal at the estimate): {:?}, WGDOP {:.4} m\n",
         l.next_subset, l.next_wgdop_m

@@ -162,6 +162,9 @@ class EdgeServer:
         reports: Sequence[ReportLike],
         previous: Optional[PointLike] = None,
         k: Optional[int] = None,
+        *,
+        region: Optional[Tuple[float, float, float, float]] = None,
+        fit_false_alarm: Optional[float] = None,
     ) -> Dict[str, Any]: ...
     def session(
         self,
