@@ -182,7 +182,7 @@ pub fn ln_gamma(a: f64) -> f64 {
 /// Q(a, x) = Γ(a, x)/Γ(a), the upper regularised incomplete gamma function (a > 0, x ≥ 0): its
 /// series below x = a + 1, its continued fraction (modified Lentz) above.
 pub fn gamma_q(a: f64, x: f64) -> f64 {
-    if !(x > 0.0) {
+    if x.is_nan() || x <= 0.0 {
         return 1.0;
     }
     let log_prefactor = -x + a * x.ln() - ln_gamma(a);
