@@ -113,6 +113,10 @@ pub struct Report {
     /// The estimate lies near a linear array's endfire: the bearings turned by π are candidates too.
     #[pyo3(get)]
     pub endfire_alias: bool,
+    /// The variance of the range, m², when the reporter knows it: it replaces the edge server's
+    /// model in the weights, the covariance and the fit.
+    #[pyo3(get)]
+    pub variance_m2: Option<f64>,
 }
 
 #[pymethods]
@@ -120,7 +124,7 @@ impl Report {
     #[new]
     #[pyo3(signature = (
         ap, range_m, samples=168, *, floored=false, toa_range_m=None, rms_bandwidth_hz=None,
-        bearing_rad=None, mirror_rad=None, angular_information=None, endfire_alias=false
+        bearing_rad=None, mirror_rad=None, angular_information=None, endfire_alias=false, variance_m2=None
     ))]
     #[allow(clippy::too_many_arguments)] // the keyword arguments of one Python constructor
     fn new(
@@ -134,6 +138,7 @@ impl Report {
         mirror_rad: Option<f64>,
         angular_information: Option<f64>,
         endfire_alias: bool,
+        variance_m2: Option<f64>,
     ) -> Self {
         Report {
             ap,
@@ -146,6 +151,7 @@ impl Report {
             mirror_rad,
             angular_information,
             endfire_alias,
+            variance_m2,
         }
     }
 
@@ -161,7 +167,8 @@ impl Report {
             }
             _ => String::new(),
         };
-        format!("Report(ap={}, range_m={}, samples={}{toa}{aoa})", self.ap, self.range_m, self.samples)
+        let var = self.variance_m2.map_or(String::new(), |v| format!(", variance_m2={v}"));
+        format!("Report(ap={}, range_m={}, samples={}{toa}{aoa}{var})", self.ap, self.range_m, self.samples)
     }
 }
 
@@ -178,6 +185,7 @@ impl Report {
             mirror_rad: r.aoa.and_then(|a| a.mirror_rad),
             angular_information: r.aoa.map(|a| a.angular_information),
             endfire_alias: r.aoa.is_some_and(|a| a.endfire_alias),
+            variance_m2: r.variance_m2,
         }
     }
 
@@ -202,6 +210,7 @@ impl Report {
             floored: self.floored,
             toa,
             aoa,
+            variance_m2: self.variance_m2,
         }
     }
 }
@@ -283,6 +292,7 @@ fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Report>> {
         "mirror_rad",
         "angular_information",
         "endfire_alias",
+        "variance_m2",
     ];
     report_args(py, obj, &keys)?
         .into_iter()
@@ -299,6 +309,7 @@ fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Report>> {
                 mirror_rad: d.get("mirror_rad")?,
                 angular_information: d.get("angular_information")?,
                 endfire_alias: d.get("endfire_alias")?.unwrap_or(false),
+                variance_m2: d.get("variance_m2")?,
             }),
         })
         .collect()
@@ -561,7 +572,7 @@ impl PyEdgeServer {
         region: Option<(f64, f64, f64, f64)>,
         fit_false_alarm: Option<f64>,
     ) -> PyResult<Py<PyAny>> {
-        let args = report_args(py, reports, &["ap", "range_m", "rss_dbm", "samples"])?;
+        let args = report_args(py, reports, &["ap", "range_m", "rss_dbm", "samples", "variance_m2"])?;
         let mut input_reports = Vec::with_capacity(args.len());
         for (i, arg) in args.into_iter().enumerate() {
             input_reports.push(match arg {
@@ -576,13 +587,20 @@ impl PyEdgeServer {
                             .into(),
                         ));
                     }
-                    isac_study::localize::ReportIn { ap: r.ap, range_m: Some(r.range_m), rss_dbm: None, samples: r.samples }
+                    isac_study::localize::ReportIn {
+                        ap: r.ap,
+                        range_m: Some(r.range_m),
+                        rss_dbm: None,
+                        samples: r.samples,
+                        variance_m2: r.variance_m2,
+                    }
                 }
                 ReportArg::Dict(d) => isac_study::localize::ReportIn {
                     ap: d.need("ap")?,
                     range_m: d.get("range_m")?,
                     rss_dbm: d.get("rss_dbm")?,
                     samples: d.get("samples")?.unwrap_or(168),
+                    variance_m2: d.get("variance_m2")?,
                 },
             });
         }

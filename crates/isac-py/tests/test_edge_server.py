@@ -177,6 +177,14 @@ def test_localize_on_a_real_deployment_finds_and_flags() -> None:
     with pytest.warns(UserWarning, match="inconsistent with their variances"):
         bad = tri.localize([{"ap": i, "range_m": 1.0} for i in range(3)])
     assert not bad["fit"]["consistent"] and bad["fit"]["p_value"] < 1e-3
+    # your own variances: the σ of every residual and the ellipse follow them
+    own = server.localize([isac.Report(r["ap"], r["range_m"], variance_m2=4e-4) for r in reports])
+    assert all(abs(r["sigma_m"] - 0.02) < 1e-15 for r in own["residuals"])
+    assert repr(isac.Report(0, 5.0, variance_m2=4e-4)).endswith("variance_m2=0.0004)")
+    same = server.localize([dict(r, variance_m2=4e-4) for r in reports])
+    assert same == own
+    with pytest.raises(isac.InvalidParameterError, match=r"reports\[0\]\.variance_m2"):
+        server.localize([dict(r, variance_m2=-1.0) for r in reports])
     # a range no target in the region can give is bad input, naming the report
     huge = list(reports)
     huge[3] = {"ap": 3, "range_m": 1e9}

@@ -5,7 +5,7 @@
 //! ```json
 //! {
 //!   "aps": [{"x": 0.0, "y": 0.0}, {"x": 100.0, "y": 0.0}, {"x": 0.0, "y": 100.0}],
-//!   "reports": [{"ap": 0, "range_m": 50.0, "samples": 168},
+//!   "reports": [{"ap": 0, "range_m": 50.0, "samples": 168, "variance_m2": 0.0004},
 //!               {"ap": 1, "rss_dbm": -121.3, "samples": 168}],
 //!   "k": 3,
 //!   "previous_estimate": {"x": 40.0, "y": 30.0},
@@ -136,6 +136,11 @@ pub struct ReportIn {
     pub rss_dbm: Option<f64>,
     /// M·R_n.
     pub samples: u64,
+    /// The variance of the range, m², when the reporter knows it (its own channel model): it
+    /// then replaces the paper's eCRLB in the weights, the covariance, the ellipse, the fit and
+    /// the next subset's WGDOP.
+    #[serde(default)]
+    pub variance_m2: Option<f64>,
 }
 
 /// Everything the edge server can say about one set of reports.
@@ -264,7 +269,7 @@ fn parse_csv(text: &str) -> Result<Input> {
             .trim()
             .parse()
             .map_err(|_| err!("line {n}, field `samples`: `{}` is not a count", f[5].trim()))?;
-        reports.push(ReportIn { ap, range_m, rss_dbm, samples });
+        reports.push(ReportIn { ap, range_m, rss_dbm, samples, variance_m2: None });
     }
     Ok(Input {
         aps,
@@ -337,7 +342,12 @@ fn reports(input: &Input, s: &Scenario, region: &Region, source: &str) -> Result
                 reach / 2.0
             );
         }
-        out.push(RangeReport::rss(r.ap, range_m, r.samples));
+        if let Some(v) = r.variance_m2
+            && !(v.is_finite() && v > 0.0)
+        {
+            bail!("{} = {v}: the variance of a range must be a finite number > 0 (m²)", at("variance_m2"));
+        }
+        out.push(RangeReport { variance_m2: r.variance_m2, ..RangeReport::rss(r.ap, range_m, r.samples) });
     }
     Ok(out)
 }
@@ -428,8 +438,9 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
     let q = Point::new(est.position().x + corner.x, est.position().y + corner.y);
     let on_boundary = region.on_boundary(q);
     let link = scenario.radio.link_budget();
-    let variances: Vec<f64> =
-        reports.iter().map(|r| crlb_range_complex(&link, r.range_m, r.samples)).collect();
+    // the variances behind the weights: the reporter's when given, else the paper's eCRLB
+    let model: Vec<f64> = reports.iter().map(|r| crlb_range_complex(&link, r.range_m, r.samples)).collect();
+    let variances: Vec<f64> = reports.iter().zip(&model).map(|(r, &m)| r.variance_m2.unwrap_or(m)).collect();
     let fim = range_fisher_information(q, reports.iter().zip(&variances).map(|(r, &v)| (input.aps[r.ap], v)));
     let cov = invertible(&fim).map(|det| fim.inverse_with_det(det));
     let residuals: Vec<Residual> = reports
@@ -492,7 +503,11 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
     let candidates = Candidates::at(&input.aps, q);
     let selection = server.selector.select(&candidates, k, server.full_rank_tol)?;
     let samples = reports.iter().map(|r| r.samples).max().unwrap_or(1);
-    let next_wgdop_m = candidates.wgdop_m(selection.wgdop_sq_rel, &link, samples);
+    // with the reporters' own variances, the model's WGDOP of the next subset is scaled by
+    // their mean ratio to the model's (the only calibration of the model the reports give)
+    let scale = reports.iter().zip(&model).zip(&variances).map(|((_, m), v)| v / m).sum::<f64>()
+        / reports.len() as f64;
+    let next_wgdop_m = candidates.wgdop_m(selection.wgdop_sq_rel, &link, samples) * scale.sqrt();
     Ok(Localization {
         estimate: q,
         cost: est.best.cost,

@@ -64,12 +64,17 @@ pub struct RangeReport {
     /// The angle of arrival from the array, when measured (docs/angles.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub aoa: Option<AoaReport>,
+    /// The variance of the range P2 uses from this report, m², when the reporter knows it (its
+    /// own channel model or calibration): it then replaces the edge server's model of it in the
+    /// weights, the covariance and the goodness of fit (docs/localize.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variance_m2: Option<f64>,
 }
 
 impl RangeReport {
     /// An RSS report (the paper's): range `range_m` (m) from `samples` = M·R_n samples.
     pub fn rss(ap: usize, range_m: f64, samples: u64) -> Self {
-        RangeReport { ap, range_m, samples, floored: false, toa: None, aoa: None }
+        RangeReport { ap, range_m, samples, floored: false, toa: None, aoa: None, variance_m2: None }
     }
 }
 

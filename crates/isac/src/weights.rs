@@ -199,8 +199,23 @@ impl WeightModel {
         }
     }
 
-    /// The range P2 uses from `report` and the variance it is weighed by, m and m².
+    /// The range P2 uses from `report` and the variance it is weighed by, m and m²: the
+    /// report's own variance when it carries one ([`RangeReport::variance_m2`]), else the
+    /// model's.
     pub fn report_range(&self, report: &RangeReport) -> Result<(f64, f64)> {
+        let (range, model) = self.model_range(report)?;
+        match report.variance_m2 {
+            None => Ok((range, model)),
+            Some(v) if v.is_finite() && v > 0.0 => Ok((range, v)),
+            Some(v) => Err(Error::InvalidReport(format!(
+                "subnetwork {}: variance_m2 = {v}: the variance of a range must be a finite number > 0",
+                report.ap
+            ))),
+        }
+    }
+
+    /// The range P2 uses from `report` and the model's variance of it, m and m².
+    fn model_range(&self, report: &RangeReport) -> Result<(f64, f64)> {
         let samples = report.samples;
         let rss = report.range_m / self.rss_bias;
         let ranging = self.ranging.range_kind();
@@ -337,7 +352,8 @@ impl WeightModel {
         reports: &[RangeReport],
         out: &mut Vec<Observation>,
     ) -> Result<()> {
-        if self.is_paper() {
+        // the paper's weights (eq. 14), unless a report brings its own variance
+        if self.is_paper() && reports.iter().all(|r| r.variance_m2.is_none()) {
             return WlsEstimator::observations(aps, reports, out);
         }
         out.clear();
@@ -461,6 +477,7 @@ mod tests {
             floored: false,
             toa: Some(ToaReport { range_m: toa, rms_bandwidth_hz: beta }),
             aoa: None,
+            variance_m2: None,
         }
     }
 

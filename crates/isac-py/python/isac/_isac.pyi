@@ -68,7 +68,9 @@ class Report:
     samples; from ToA or hybrid ranging, the ToA range c·τ̂/2 (m) of pilots of RMS
     bandwidth `rms_bandwidth_hz`; with angles (`"rss_aoa"`, `"toa_aoa"`), the bearing (rad),
     a linear array's mirror candidate, the array's angular information G(φ̂) (rad⁻²) and
-    whether the estimate lies near its endfire (the bearings turned by π are candidates too)."""
+    whether the estimate lies near its endfire (the bearings turned by π are candidates too);
+    `variance_m2`, the variance of the range (m²) when the reporter knows it, which then
+    replaces the edge server's model of it."""
 
     ap: int
     range_m: float
@@ -80,6 +82,7 @@ class Report:
     mirror_rad: Optional[float]
     angular_information: Optional[float]
     endfire_alias: bool
+    variance_m2: Optional[float]
     def __init__(
         self,
         ap: int,
@@ -93,6 +96,7 @@ class Report:
         mirror_rad: Optional[float] = None,
         angular_information: Optional[float] = None,
         endfire_alias: bool = False,
+        variance_m2: Optional[float] = None,
     ) -> None: ...
 
 class Plan:

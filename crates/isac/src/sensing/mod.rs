@@ -290,6 +290,7 @@ impl Sensor {
             floored: rss.floored,
             toa: None,
             aoa: None,
+            variance_m2: None,
         };
         let mut events = MeasurementEvents::default();
         if let Some(search) = &self.angle_search {
@@ -404,6 +405,7 @@ impl Sensor {
             floored: rss.floored,
             toa: None,
             aoa: None,
+            variance_m2: None,
         }
     }
 }
