@@ -20,6 +20,15 @@ pub struct Run(ExperimentRun);
 
 #[pymethods]
 impl Run {
+    /// A run is not pickled yet: its per-trial results are large and travel as files (part
+    /// files, verified when read); the tables pickle as pandas or plain lists.
+    fn __reduce__(&self) -> PyResult<()> {
+        Err(pyo3::exceptions::PyTypeError::new_err(
+            "an isac run result cannot be pickled yet: write it with isac.run(..., out=...) (or as a shard's part \
+             file) and read it back with isac.merge, or pickle its tables (result.table, result.to_pandas())",
+        ))
+    }
+
     /// The experiment's name.
     #[getter]
     fn name(&self) -> &str {

@@ -170,6 +170,20 @@ impl Report {
         let var = self.variance_m2.map_or(String::new(), |v| format!(", variance_m2={v}"));
         format!("Report(ap={}, range_m={}, samples={}{toa}{aoa}{var})", self.ap, self.range_m, self.samples)
     }
+
+    /// Pickle and copy: the constructor's arguments.
+    fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<((usize, f64, u64), Bound<'py, PyDict>)> {
+        let kw = PyDict::new(py);
+        kw.set_item("floored", self.floored)?;
+        kw.set_item("toa_range_m", self.toa_range_m)?;
+        kw.set_item("rms_bandwidth_hz", self.rms_bandwidth_hz)?;
+        kw.set_item("bearing_rad", self.bearing_rad)?;
+        kw.set_item("mirror_rad", self.mirror_rad)?;
+        kw.set_item("angular_information", self.angular_information)?;
+        kw.set_item("endfire_alias", self.endfire_alias)?;
+        kw.set_item("variance_m2", self.variance_m2)?;
+        Ok(((self.ap, self.range_m, self.samples), kw))
+    }
 }
 
 impl Report {
@@ -337,6 +351,11 @@ impl Plan {
     fn __repr__(&self) -> String {
         format!("Plan(subset={:?}, rbs_per_ap={})", self.subset, self.rbs_per_ap)
     }
+
+    /// Pickle and copy: the constructor's arguments.
+    fn __getnewargs__(&self) -> (Vec<usize>, u32) {
+        (self.subset.clone(), self.rbs_per_ap)
+    }
 }
 
 /// The method of a name (`proposed`, `benchmark1`, `benchmark2`, `benchmark3`).
@@ -457,6 +476,19 @@ impl PyEdgeServer {
     fn aps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let rows: Vec<Vec<f64>> = self.parts.aps.iter().map(|p| vec![p.x, p.y]).collect();
         PyArray2::from_vec2(py, &rows).map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
+    }
+
+    /// Pickle and copy: an edge server is its APs, K, its scenario's overrides and the arrays'
+    /// axes (it keeps no state between calls), rebuilt by the constructor.
+    #[allow(clippy::type_complexity)] // the constructor's arguments
+    fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<((Vec<(f64, f64)>,), Bound<'py, PyDict>)> {
+        let kw = PyDict::new(py);
+        kw.set_item("k", self.parts.model.k)?;
+        let text =
+            toml::to_string(&self.overrides).map_err(|e| errors::from_study(py, &isac_study::err!("{e}")))?;
+        kw.set_item("scenario", text)?;
+        kw.set_item("axes", self.parts.axes.clone())?;
+        Ok(((self.parts.aps.iter().map(|p| (p.x, p.y)).collect(),), kw))
     }
 
     /// K, the subset size.
@@ -734,6 +766,48 @@ pub struct Step {
 
 #[pymethods]
 impl Step {
+    #[new]
+    #[pyo3(signature = (subset, estimate, fused, cost, stop, iteration, converged_at=None, ambiguous=false))]
+    #[allow(clippy::too_many_arguments)] // the fields of one Python value class
+    fn new(
+        subset: Vec<usize>,
+        estimate: (f64, f64),
+        fused: (f64, f64),
+        cost: f64,
+        stop: String,
+        iteration: u32,
+        converged_at: Option<u32>,
+        ambiguous: bool,
+    ) -> Self {
+        Step { subset, estimate, fused, cost, stop, iteration, converged_at, ambiguous }
+    }
+
+    /// Pickle and copy: the constructor's arguments.
+    #[allow(clippy::type_complexity)] // the fields of one Python value class
+    fn __getnewargs__(&self) -> (Vec<usize>, (f64, f64), (f64, f64), f64, String, u32, Option<u32>, bool) {
+        (
+            self.subset.clone(),
+            self.estimate,
+            self.fused,
+            self.cost,
+            self.stop.clone(),
+            self.iteration,
+            self.converged_at,
+            self.ambiguous,
+        )
+    }
+
+    fn __eq__(&self, other: &Self) -> bool {
+        self.subset == other.subset
+            && self.estimate == other.estimate
+            && self.fused == other.fused
+            && self.cost.to_bits() == other.cost.to_bits()
+            && self.stop == other.stop
+            && self.iteration == other.iteration
+            && self.converged_at == other.converged_at
+            && self.ambiguous == other.ambiguous
+    }
+
     fn __repr__(&self) -> String {
         let converged = self.converged_at.map_or("None".to_string(), |c| c.to_string());
         format!(
@@ -752,6 +826,15 @@ pub struct PySession {
 
 #[pymethods]
 impl PySession {
+    /// A session is not pickled: it is a run in progress (its random subsets drawn so far, the
+    /// reports it fused), tied to the edge server that started it.
+    fn __reduce__(&self) -> PyResult<()> {
+        Err(pyo3::exceptions::PyTypeError::new_err(
+            "an isac Session cannot be pickled or copied: it is a run in progress tied to its EdgeServer; pickle \
+             the EdgeServer (and the steps so far, which pickle) and start a new session from it",
+        ))
+    }
+
     /// The plan of the next sensing occasion, or `None` when the run is over.
     #[getter]
     fn plan(&self) -> Option<Plan> {
@@ -848,6 +931,15 @@ pub struct PyWorld {
 
 #[pymethods]
 impl PyWorld {
+    /// A world is not pickled: its random stream advances with every sensing occasion, and a
+    /// copy would repeat or diverge from it.
+    fn __reduce__(&self) -> PyResult<()> {
+        Err(pyo3::exceptions::PyTypeError::new_err(
+            "an isac World cannot be pickled or copied: its random stream advances with every sensing occasion; \
+             recreate it with World(scenario, seed=…, trial=…, stream=…), which draws the same deployment and reports",
+        ))
+    }
+
     #[new]
     #[pyo3(signature = (scenario=None, *, seed=1, trial=0, stream=0))]
     fn new(

@@ -268,3 +268,30 @@ def test_toa_reports_are_fused_by_a_toa_server_and_never_dropped() -> None:
         rss_session.submit([{"ap": a, "range": 50.0} for a in plan.subset])
     with pytest.raises(isac.InvalidReportError, match="unknown key `sample`"):
         rss_server.localize([{"ap": a, "range_m": 50.0, "sample": 168} for a in range(3)])
+
+
+def test_value_classes_and_the_edge_server_pickle_and_copy() -> None:
+    import copy
+    import pickle
+
+    report = isac.Report(2, 41.5, 336, toa_range_m=41.4, rms_bandwidth_hz=5e6, variance_m2=1e-4)
+    plan = isac.Plan([0, 3, 5], 2)
+    for value in (report, plan):
+        assert pickle.loads(pickle.dumps(value)) == value
+        assert copy.copy(value) == value and copy.deepcopy(value) == value
+    aps = [(0.0, 0.0), (100.0, 0.0), (0.0, 100.0), (100.0, 100.0)]
+    server = isac.EdgeServer(aps, k=3, scenario={"radio": {"tx_power_dbm": 20.0}})
+    again = pickle.loads(pickle.dumps(server))
+    assert again.k == 3 and again.scenario_json == server.scenario_json
+    assert np.array_equal(again.aps, server.aps)
+    assert again.select((30.0, 40.0)) == server.select((30.0, 40.0))
+    session = server.session("proposed", seed=1)
+    step = session.submit([{"ap": ap, "range_m": 50.0} for ap in session.plan.subset])
+    assert pickle.loads(pickle.dumps(step)) == step and copy.copy(step) == step
+    # what holds a run in progress or a random stream says why it does not pickle
+    with pytest.raises(TypeError, match="run in progress"):
+        pickle.dumps(session)
+    with pytest.raises(TypeError, match="random stream"):
+        copy.copy(isac.World(seed=1))
+    with pytest.raises(TypeError, match="cannot be pickled yet"):
+        pickle.dumps(isac.run(ROOT / "examples" / "dense.toml", trials=4))

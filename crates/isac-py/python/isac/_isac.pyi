@@ -120,6 +120,17 @@ class Step:
     iteration: int
     converged_at: Optional[int]
     ambiguous: bool
+    def __init__(
+        self,
+        subset: List[int],
+        estimate: Tuple[float, float],
+        fused: Tuple[float, float],
+        cost: float,
+        stop: str,
+        iteration: int,
+        converged_at: Optional[int] = None,
+        ambiguous: bool = False,
+    ) -> None: ...
 
 class Session:
     """A run of Algorithm 1 (or a benchmark) driven one sensing occasion at a time."""
