@@ -251,6 +251,10 @@ pub fn estimate_delay(
     config: &ToaConfig,
     scratch: &mut ToaScratch,
 ) -> DelayEstimate {
+    if config.kind == ToaEstimatorKind::Peak {
+        // the ML delay: no causal window, no noise test (its threshold costs a bisection)
+        return peak_delay(echo, layout, search, scratch);
+    }
     let full = Spectrum::of(layout, echo.subcarriers, 1, None);
     let causal = (0.0, config.max_delay_s.min(layout.unambiguous_delay_s()) + layout.main_lobe_s());
     let n = echo.subcarriers;
