@@ -471,7 +471,7 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
     // goodness of fit: Σ (r/σ)² against χ² with N − 2 degrees of freedom
     let chi2: f64 = residuals.iter().map(|r| (r.residual_m / r.sigma_m).powi(2)).sum();
     let dof = residuals.len() - 2;
-    let p_value = isac::montecarlo::stats::chi2_survival(chi2, dof);
+    let p_value = isac::bounds::chi2_survival(chi2, dof);
     let worst = residuals
         .iter()
         .max_by(|a, b| (a.residual_m / a.sigma_m).abs().total_cmp(&(b.residual_m / b.sigma_m).abs()))

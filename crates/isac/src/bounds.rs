@@ -140,6 +140,57 @@ pub fn ln_gamma(x: f64) -> f64 {
     0.5 * (2.0 * PI).ln() + (x + 0.5) * t.ln() - t + sum.ln()
 }
 
+/// Q(a, x) = Γ(a, x)/Γ(a), the upper regularised incomplete gamma function (a > 0, x ≥ 0): its
+/// series below x = a + 1, its continued fraction (modified Lentz) above.
+pub fn gamma_q(a: f64, x: f64) -> f64 {
+    if x.is_nan() || x <= 0.0 {
+        return 1.0;
+    }
+    let log_prefactor = -x + a * x.ln() - ln_gamma(a);
+    if x < a + 1.0 {
+        let (mut term, mut sum, mut n) = (1.0 / a, 1.0 / a, a);
+        for _ in 0..1000 {
+            n += 1.0;
+            term *= x / n;
+            sum += term;
+            if term.abs() < sum.abs() * 1e-16 {
+                break;
+            }
+        }
+        (1.0 - sum * log_prefactor.exp()).clamp(0.0, 1.0)
+    } else {
+        let tiny = 1e-300;
+        let mut b = x + 1.0 - a;
+        let mut c = 1.0 / tiny;
+        let mut d = 1.0 / b;
+        let mut h = d;
+        for i in 1..1000 {
+            let an = -(i as f64) * (i as f64 - a);
+            b += 2.0;
+            d = an * d + b;
+            if d.abs() < tiny {
+                d = tiny;
+            }
+            c = b + an / c;
+            if c.abs() < tiny {
+                c = tiny;
+            }
+            d = 1.0 / d;
+            let delta = d * c;
+            h *= delta;
+            if (delta - 1.0).abs() < 1e-16 {
+                break;
+            }
+        }
+        (log_prefactor.exp() * h).clamp(0.0, 1.0)
+    }
+}
+
+/// P(χ²_dof ≥ x), the survival function of the chi-square law with `dof` ≥ 1 degrees of freedom.
+pub fn chi2_survival(x: f64, dof: usize) -> f64 {
+    gamma_q(dof.max(1) as f64 / 2.0, x / 2.0)
+}
+
 /// E[G^(−s)] for G = (1/M) Σ_m |α_m|² over `antennas` independent unit-power fading draws
 /// (docs/beyond.md), 0 < s < M; `None` for frequency-selective fading (and outside 0 < s < M).
 ///
@@ -261,6 +312,45 @@ pub fn position_error_bound(link: &LinkBudget, aps: &[Point], target: Point, sam
 mod tests {
     use super::*;
     use crate::params::RadioParams;
+
+    #[test]
+    fn the_chi_square_tail_has_its_tabulated_values() {
+        // the 5 % and 0.1 % points of χ²_1, χ²_2, χ²_5, χ²_30
+        for (x, dof, p) in [
+            (3.841_458_820_694_124, 1, 0.05),
+            (10.827_566_170_662_733, 1, 0.001),
+            (5.991_464_547_107_979, 2, 0.05),
+            (11.070_497_693_516_351, 5, 0.05),
+            (43.772_971_825_742_19, 30, 0.05),
+        ] {
+            let got = chi2_survival(x, dof);
+            assert!((got / p - 1.0).abs() < 1e-9, "χ²_{dof} at {x}: {got} vs {p}");
+        }
+        // even dof: Q(m, y) = e^{−y} Σ_{k<m} y^k/k! exactly (dof = 30: m = 15)
+        for x in [5.0, 20.0, 29.0, 31.0, 59.703_066_461_166_5, 120.0] {
+            let y: f64 = x / 2.0;
+            let (mut term, mut sum) = (1.0, 1.0);
+            for k in 1..15 {
+                term *= y / k as f64;
+                sum += term;
+            }
+            let exact = (-y).exp() * sum;
+            assert!(
+                (chi2_survival(x, 30) / exact - 1.0).abs() < 1e-10,
+                "{x}: {} vs {exact}",
+                chi2_survival(x, 30)
+            );
+        }
+        // χ²_2 is exponential: exp(−x/2), on both sides of the series/fraction switch
+        for x in [0.1, 1.0, 2.9, 3.1, 20.0, 200.0] {
+            assert!((chi2_survival(x, 2) / (-x / 2.0f64).exp() - 1.0).abs() < 1e-12, "{x}");
+        }
+        assert_eq!(chi2_survival(0.0, 3), 1.0);
+        assert!(chi2_survival(1e6, 3) == 0.0);
+        // Γ(5) = 24, Γ(1/2) = √π
+        assert!((ln_gamma(5.0) - 24f64.ln()).abs() < 1e-13);
+        assert!((ln_gamma(0.5) - std::f64::consts::PI.sqrt().ln()).abs() < 1e-13);
+    }
 
     #[test]
     fn ecrlb_formula_by_hand() {

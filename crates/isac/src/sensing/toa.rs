@@ -30,6 +30,7 @@
 
 use super::echo::Echo;
 use super::music::{self, MusicScratch};
+use crate::bounds::gamma_q;
 use crate::params::{MusicOrder, Taper, ToaEstimatorKind};
 use crate::pilots::PilotLayout;
 use rustfft::num_complex::Complex64;
@@ -299,21 +300,14 @@ pub fn estimate_delay(
 /// γ, the multiple of the noise mean a first-path candidate's spectrum must exceed: the
 /// spectrum of noise alone at one delay is Gamma(M, mean) (a sum of M exponentials), and with
 /// `cells` independent delay cells in the window, `cells · Q(M, γ) = false_alarm` (Q the upper
-/// regularised gamma function, `e^{−γ} Σ_{k<M} γ^k/k!` for whole M), solved by bisection.
+/// regularised gamma function, [`gamma_q`]), solved by bisection.
 pub fn detection_threshold(antennas: usize, cells: f64, false_alarm: f64) -> f64 {
-    let tail = |x: f64| {
-        let (mut term, mut sum) = (1.0, 1.0);
-        for k in 1..antennas.max(1) {
-            term *= x / k as f64;
-            sum += term;
-        }
-        (-x).exp() * sum
-    };
+    let m = antennas.max(1) as f64;
     let target = false_alarm / cells.max(1.0);
-    let (mut lo, mut hi) = (0.0, 4.0 * antennas.max(1) as f64 + 800.0);
+    let (mut lo, mut hi) = (0.0, 4.0 * m + 800.0);
     for _ in 0..100 {
         let mid = 0.5 * (lo + hi);
-        if tail(mid) > target {
+        if gamma_q(m, mid) > target {
             lo = mid;
         } else {
             hi = mid;
