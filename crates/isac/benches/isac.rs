@@ -321,10 +321,11 @@ mod sensing {
     fn delay_estimate(bencher: Bencher, &(name, antennas): &(&str, u32)) {
         let (s, mut scratch) = delay_fixture(kind(name), antennas);
         let layout = s.layout(1).unwrap();
-        let search = isac::sensing::toa::DelaySearch::new(&layout, s.toa_oversampling);
+        let search =
+            isac::sensing::toa::DelaySearch::new(&layout, s.toa_oversampling, &s.toa, antennas as usize);
         let mut toa = isac::sensing::toa::ToaScratch::default();
         let echo = std::mem::take(&mut scratch.echo);
-        bencher.bench_local(|| isac::sensing::toa::estimate_delay(&echo, &layout, &search, &s.toa, &mut toa));
+        bencher.bench_local(|| isac::sensing::toa::estimate_delay(&echo, &search, &mut toa));
     }
 
     /// Where MUSIC's time goes on the 168-subcarrier comb, which it takes as D = 2 interleaved

@@ -80,7 +80,8 @@ pub struct Sensor {
     pub frame: FrameParams,
     /// Δf, Hz.
     pub subcarrier_spacing_hz: f64,
-    /// The delay estimator and its settings.
+    /// The delay estimator and its settings (read when a layout is first prepared, as the
+    /// oversampling and the channel are: set them before the first measurement).
     pub toa: ToaConfig,
     /// Grid points of the delay search per pilot subcarrier (at least).
     pub toa_oversampling: u32,
@@ -221,7 +222,7 @@ impl Sensor {
         let layout = self.layout(rbs)?;
         let prepared = Arc::new(Prepared {
             tables: PilotTables::new(layout, &self.echo_channel),
-            search: DelaySearch::new(&layout, self.toa_oversampling),
+            search: DelaySearch::new(&layout, self.toa_oversampling, &self.toa, self.antennas as usize),
         });
         if let Ok(mut v) = self.layouts.0.write() {
             if let Some(p) = find(&v) {
@@ -309,7 +310,7 @@ impl Sensor {
             });
         }
         if self.ranging.uses_toa() {
-            let est = toa::estimate_delay(echo, layout, &prepared.search, &self.toa, &mut scratch.toa);
+            let est = toa::estimate_delay(echo, &prepared.search, &mut scratch.toa);
             let range_m = (SPEED_OF_LIGHT * est.delay_s / 2.0).max(MIN_SENSING_RANGE_M);
             let gain = echo.channel_gain * antennas as f64;
             let crlb = crlb_range_toa(&self.link, d, gain, layout.frequency_spread_hz2());

@@ -50,13 +50,34 @@ const REFINE_TOLERANCE: f64 = 1e-9;
 /// Steps of the refinement at most (bisection halves the bracket 2⁶⁰ times before this).
 const REFINE_STEPS: usize = 60;
 
-/// The grid search of one pilot layout: inverse and forward FFTs of a power-of-two length.
+/// The delay estimator of one pilot layout: its inverse and forward FFTs of a power-of-two
+/// length, and what a first-path estimator needs of the layout, computed once.
 #[derive(Clone)]
 pub struct DelaySearch {
     inverse: Arc<dyn Fft<f64>>,
     forward: Arc<dyn Fft<f64>>,
     /// Grid points over the unambiguous interval (at least 2n).
     pub len: usize,
+    /// The pilots it searches.
+    pub layout: PilotLayout,
+    /// The estimator and its settings.
+    pub config: ToaConfig,
+    /// The first-path estimators' per-layout data (`None` for the peak estimator).
+    first_path: Option<FirstPathPlan>,
+}
+
+/// What a first-path estimator needs of a layout ([`DelaySearch::new`]).
+#[derive(Debug, Clone)]
+struct FirstPathPlan {
+    /// The causal window: 0 to τ_max (at most the period) plus one main lobe, s.
+    causal: (f64, f64),
+    /// The noise test's level of the spectrum a candidate must clear: γ times the mean of the
+    /// spectrum of noise alone, M·L·σ²·Σw² (w = 1 but for the windowed estimator's taper).
+    level: f64,
+    /// The taper's weights (the windowed estimator's; empty otherwise).
+    taper: Vec<f64>,
+    /// MUSIC's decimation D and sub-band P (on the sub-combs of n/D subcarriers).
+    music: (usize, usize),
 }
 
 impl std::fmt::Debug for DelaySearch {
@@ -66,12 +87,37 @@ impl std::fmt::Debug for DelaySearch {
 }
 
 impl DelaySearch {
-    /// The search of `layout` with at least `oversampling` grid points per pilot subcarrier
-    /// (and at least 2, which the autocorrelation needs).
-    pub fn new(layout: &PilotLayout, oversampling: u32) -> Self {
+    /// The estimator `config` on `layout` received by `antennas` antennas, with at least
+    /// `oversampling` grid points per pilot subcarrier (and at least 2, which the
+    /// autocorrelation needs).
+    pub fn new(layout: &PilotLayout, oversampling: u32, config: &ToaConfig, antennas: usize) -> Self {
         let len = (layout.subcarriers as usize * oversampling.max(2) as usize).next_power_of_two().max(8);
         let mut planner = FftPlanner::new();
-        DelaySearch { inverse: planner.plan_fft_inverse(len), forward: planner.plan_fft_forward(len), len }
+        let first_path = (config.kind != ToaEstimatorKind::Peak).then(|| {
+            let n = layout.subcarriers as usize;
+            let causal = (0.0, config.max_delay_s.min(layout.unambiguous_delay_s()) + layout.main_lobe_s());
+            let taper: Vec<f64> = if config.kind == ToaEstimatorKind::WindowedFirstPath {
+                (0..n).map(|k| config.taper.weight(k, n)).collect()
+            } else {
+                Vec::new()
+            };
+            let sum_w2 = if taper.is_empty() { n as f64 } else { taper.iter().map(|w| w * w).sum() };
+            // the spectrum of noise alone at one delay: Gamma(M) with mean M·L·σ²·Σw²
+            let cells = (causal.1 - causal.0) * n as f64 * layout.step_hz();
+            let gamma = detection_threshold(antennas, cells, config.false_alarm);
+            let level = gamma * antennas as f64 * f64::from(layout.symbols) * config.noise_w * sum_w2;
+            let d = music::decimation(config.music_decimation, n, layout.step_hz(), config.channel_tail_s);
+            let p = music::subband(config.music_subband, n / d);
+            FirstPathPlan { causal, level, taper, music: (d, p) }
+        });
+        DelaySearch {
+            inverse: planner.plan_fft_inverse(len),
+            forward: planner.plan_fft_forward(len),
+            len,
+            layout: *layout,
+            config: *config,
+            first_path,
+        }
     }
 }
 
@@ -89,8 +135,6 @@ pub struct ToaScratch {
     decimated: Vec<Complex64>,
     /// R_k of the rectangular Λ while MUSIC's S is in the other buffers.
     detection: Vec<Complex64>,
-    /// The weights of the last taper used, and for which (taper, n).
-    taper: (Option<(Taper, usize)>, Vec<f64>),
     music: MusicScratch,
 }
 
@@ -120,29 +164,6 @@ pub struct ToaConfig {
     /// The probability that noise alone puts a first-path candidate above the detection
     /// threshold somewhere in the causal window ([`detection_threshold`]).
     pub false_alarm: f64,
-}
-
-impl ToaConfig {
-    /// The peak estimator (the ML delay under flat fading).
-    pub fn peak() -> Self {
-        ToaConfig {
-            kind: ToaEstimatorKind::Peak,
-            threshold_db: 10.0,
-            taper: Taper::Hann,
-            music_subband: None,
-            music_order: MusicOrder::Mdl,
-            music_decimation: None,
-            max_delay_s: f64::INFINITY,
-            channel_tail_s: 0.0,
-            noise_w: 0.0,
-            false_alarm: 1e-3,
-        }
-    }
-
-    /// `kind` with the threshold `threshold_db` and the other settings at their defaults.
-    pub fn of(kind: ToaEstimatorKind, threshold_db: f64) -> Self {
-        ToaConfig { kind, threshold_db, ..ToaConfig::peak() }
-    }
 }
 
 /// The delay estimate of one echo.
@@ -238,61 +259,35 @@ struct Lobe {
     tol: f64,
 }
 
-impl Lobe {
-    fn of(layout: &PilotLayout) -> Self {
-        Lobe { w: TAU * layout.step_hz(), tol: REFINE_TOLERANCE * layout.main_lobe_s() }
-    }
-}
-
-/// The delay estimate of `echo` (pilots `layout`) by the estimator of `config`.
-pub fn estimate_delay(
-    echo: &Echo,
-    layout: &PilotLayout,
-    search: &DelaySearch,
-    config: &ToaConfig,
-    scratch: &mut ToaScratch,
-) -> DelayEstimate {
-    if config.kind == ToaEstimatorKind::Peak {
-        // the ML delay: no causal window, no noise test (its threshold costs a bisection)
-        return peak_delay(echo, layout, search, scratch);
-    }
+/// The delay estimate of `echo` by the estimator of `search` (on its layout).
+pub fn estimate_delay(echo: &Echo, search: &DelaySearch, scratch: &mut ToaScratch) -> DelayEstimate {
+    let layout = &search.layout;
+    let Some(plan) = &search.first_path else {
+        // the ML delay: no causal window, no noise test
+        return peak_delay(echo, search, scratch);
+    };
+    let config = &search.config;
     let full = Spectrum::of(layout, echo.subcarriers, 1, None);
-    let causal = (0.0, config.max_delay_s.min(layout.unambiguous_delay_s()) + layout.main_lobe_s());
     let n = echo.subcarriers;
-    // the noise floor of Λ (or Λ_w) at one delay: Gamma(M) with mean M·L·σ²·Σw²
-    let cells = (causal.1 - causal.0) * n as f64 * layout.step_hz();
-    let gamma = detection_threshold(echo.antennas, cells, config.false_alarm);
-    let noise =
-        |sum_w2: f64| gamma * echo.antennas as f64 * f64::from(echo.symbols) * config.noise_w * sum_w2;
+    let detect =
+        Detection { own: config.kind != ToaEstimatorKind::Music, level: plan.level, lobe: full.lobe };
     match config.kind {
-        ToaEstimatorKind::Peak => peak_delay(echo, layout, search, scratch),
-        ToaEstimatorKind::FirstPath => {
-            grid_spectrum(&echo.y, n, search, scratch);
-            autocorrelation(n, search, scratch);
-            let detect = Detection { own: true, level: noise(n as f64), lobe: full.lobe };
-            first_path(&full, search, causal, config.threshold_db, &detect, scratch)
-        }
+        ToaEstimatorKind::Music => music_first_path(echo, search, plan, (&full, &detect), scratch),
         ToaEstimatorKind::WindowedFirstPath => {
-            // the taper's weights, computed once per (taper, n)
-            if scratch.taper.0 != Some((config.taper, n)) {
-                let w: Vec<f64> = (0..n).map(|k| config.taper.weight(k, n)).collect();
-                scratch.taper = (Some((config.taper, n)), w);
-            }
             let mut rows = std::mem::take(&mut scratch.rows);
             rows.clear();
             for m in 0..echo.antennas {
-                rows.extend(echo.antenna(m).iter().zip(&scratch.taper.1).map(|(y, w)| y * w));
+                rows.extend(echo.antenna(m).iter().zip(&plan.taper).map(|(y, w)| y * w));
             }
             grid_spectrum(&rows, n, search, scratch);
             scratch.rows = rows;
             autocorrelation(n, search, scratch);
-            let sum_w2: f64 = scratch.taper.1.iter().map(|w| w * w).sum();
-            let detect = Detection { own: true, level: noise(sum_w2), lobe: full.lobe };
-            first_path(&full, search, causal, config.threshold_db, &detect, scratch)
+            first_path(&full, search, plan.causal, config.threshold_db, &detect, scratch)
         }
-        ToaEstimatorKind::Music => {
-            let detect = Detection { own: false, level: noise(n as f64), lobe: full.lobe };
-            music_first_path(echo, layout, search, config, (&full, &detect), causal, scratch)
+        _ => {
+            grid_spectrum(&echo.y, n, search, scratch);
+            autocorrelation(n, search, scratch);
+            first_path(&full, search, plan.causal, config.threshold_db, &detect, scratch)
         }
     }
 }
@@ -336,22 +331,20 @@ struct Detection {
 /// the tail plus four lobes.
 fn music_first_path(
     echo: &Echo,
-    layout: &PilotLayout,
     search: &DelaySearch,
-    config: &ToaConfig,
+    plan: &FirstPathPlan,
     (full, detect): (&Spectrum, &Detection),
-    causal: (f64, f64),
     scratch: &mut ToaScratch,
 ) -> DelayEstimate {
+    let (layout, config, causal) = (&search.layout, &search.config, plan.causal);
     let n = echo.subcarriers;
     // the rectangular Λ, for the strongest peak and the noise test of MUSIC's candidates
     grid_spectrum(&echo.y, n, search, scratch);
     autocorrelation(n, search, scratch);
     scratch.detection.clone_from(&scratch.autocorrelation);
     let own = Detection { own: true, ..*detect };
-    let d = music::decimation(config.music_decimation, n, layout.step_hz(), config.channel_tail_s);
+    let (d, p) = plan.music;
     let width = n / d;
-    let p = music::subband(config.music_subband, width);
     let mut data = std::mem::take(&mut scratch.decimated);
     data.clear();
     for m in 0..echo.antennas {
@@ -510,12 +503,9 @@ fn first_path(
 }
 
 /// The peak estimator: the maximum of Λ over the unambiguous interval.
-fn peak_delay(
-    echo: &Echo,
-    layout: &PilotLayout,
-    search: &DelaySearch,
-    scratch: &mut ToaScratch,
-) -> DelayEstimate {
+fn peak_delay(echo: &Echo, search: &DelaySearch, scratch: &mut ToaScratch) -> DelayEstimate {
+    let layout = &search.layout;
+    let lobe = Spectrum::of(layout, echo.subcarriers, 1, None).lobe;
     let len = search.len;
     let period = layout.unambiguous_delay_s();
     let h = period / len as f64;
@@ -543,7 +533,7 @@ fn peak_delay(
     // grid sits below a peak of Λ by less than 1 dB at 2 or more points per subcarrier
     let floor = candidates[0].0 * CANDIDATE_WINDOW;
     for &(_, q) in candidates.iter().filter(|c| c.0 >= floor) {
-        let refined = refine(r, Lobe::of(layout), q as f64 * h, h);
+        let refined = refine(r, lobe, q as f64 * h, h);
         if refined.spectrum > best.spectrum {
             best = refined;
         }
