@@ -233,7 +233,7 @@ impl Scenario {
         self.validate_layout(&layout, rbs)?;
         if self.channel.fading == FadingKind::Tdl {
             let c = &self.channel;
-            let reach = max_normalised_delay(c.tdl_profile) * c.delay_spread_ns * 1e-9;
+            let reach = self.channel_tail_s();
             let period = layout.unambiguous_delay_s();
             if reach >= period {
                 return Err(Error::invalid(
@@ -281,15 +281,6 @@ impl Scenario {
     fn validate_music(&self, layout: &PilotLayout, rbs: u32) -> Result<()> {
         let n = layout.subcarriers as usize;
         let sn = &self.sensing;
-        if let Some(p) = sn.music_subband
-            && p as usize > n
-        {
-            return Err(Error::invalid(
-                "sensing.music_subband",
-                p,
-                format!("longer than the {n} pilot subcarriers of the layout ({rbs} RB(s) per AP)"),
-            ));
-        }
         let d = crate::params::sensing::music_decimation(
             sn.music_decimation,
             n,
@@ -303,7 +294,10 @@ impl Scenario {
             return Err(Error::invalid(
                 "sensing.music_subband",
                 p,
-                format!("longer than the {n} subcarriers of MUSIC's sub-combs (D = {d}; {rbs} RB(s) per AP)"),
+                format!(
+                    "longer than the {n} subcarriers of MUSIC's sub-combs (D = {d} of the layout's {}; {rbs} RB(s) per AP)",
+                    layout.subcarriers
+                ),
             ));
         }
         if n < 3 {
