@@ -74,19 +74,17 @@ pub struct Region {
 }
 
 impl Region {
-    /// The APs' bounding box widened on every side by its diagonal (at least 1 m): a target
-    /// the APs can range lies within it unless it is farther from all of them than they are
-    /// from each other.
-    pub fn around(aps: &[Point]) -> Region {
-        let fold = |f: fn(&Point) -> f64, min: bool| {
-            aps.iter().map(f).fold(if min { f64::INFINITY } else { f64::NEG_INFINITY }, |a, b| {
-                if min { a.min(b) } else { a.max(b) }
-            })
-        };
-        let (x0, x1) = (fold(|p| p.x, true), fold(|p| p.x, false));
-        let (y0, y1) = (fold(|p| p.y, true), fold(|p| p.y, false));
+    /// The APs' bounding box widened on every side by its diagonal (at least 1 m), and that
+    /// margin, m: a target the APs can range lies within it unless it is farther from all of
+    /// them than they are from each other.
+    pub fn around(aps: &[Point]) -> (Region, f64) {
+        let (mut x0, mut x1, mut y0, mut y1) =
+            (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for p in aps {
+            (x0, x1, y0, y1) = (x0.min(p.x), x1.max(p.x), y0.min(p.y), y1.max(p.y));
+        }
         let margin = (x1 - x0).hypot(y1 - y0).max(1.0);
-        Region { x_min: x0 - margin, x_max: x1 + margin, y_min: y0 - margin, y_max: y1 + margin }
+        (Region { x_min: x0 - margin, x_max: x1 + margin, y_min: y0 - margin, y_max: y1 + margin }, margin)
     }
 
     /// Checks that the region is a finite rectangle of positive size, naming `region`.
@@ -404,9 +402,8 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
         }
         None if input.aps.is_empty() => bail!("no APs: `aps` must list the APs that may report"),
         None => {
-            let r = Region::around(&input.aps);
-            let margin = r.x_min - input.aps.iter().map(|p| p.x).fold(f64::INFINITY, f64::min);
-            (r, format!("the APs' bounding box widened by its diagonal, {:.1} m, on every side", -margin))
+            let (r, margin) = Region::around(&input.aps);
+            (r, format!("the APs' bounding box widened by its diagonal, {margin:.1} m, on every side"))
         }
     };
     let false_alarm = input.fit_false_alarm.unwrap_or(FIT_FALSE_ALARM);
