@@ -90,7 +90,7 @@ fn rms(x: &[f64]) -> f64 {
 /// The range at which the total echo SNR over the layout's REs and M antennas is `snr_db`.
 fn range_at_snr(sensor: &Sensor, res: u64, snr_db: f64) -> f64 {
     let per_re = 10f64.powf(snr_db / 10.0) / (res as f64 * f64::from(sensor.antennas));
-    (sensor.link.radar_constant / (sensor.link.noise_w * per_re)).powf(0.25)
+    sensor.link.range_from_power(sensor.link.noise_w * per_re)
 }
 
 fn part_awgn(trials: usize) {

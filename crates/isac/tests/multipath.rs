@@ -45,7 +45,7 @@ fn rms(x: &[f64]) -> f64 {
 /// The range at which the echo's total SNR (over the R REs and M antennas) is `snr_db`.
 fn range_at_snr(s: &Sensor, res: u64, snr_db: f64) -> f64 {
     let per_re = 10f64.powf(snr_db / 10.0) / (res as f64 * f64::from(s.antennas));
-    (s.link.radar_constant / (s.link.noise_w * per_re)).powf(0.25)
+    s.link.range_from_power(s.link.noise_w * per_re)
 }
 
 #[test]
