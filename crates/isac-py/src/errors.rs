@@ -6,7 +6,7 @@ use isac_study::{Error, Kind};
 use pyo3::prelude::*;
 
 /// The Python class of an error, by name, from `isac._errors`.
-fn raise(py: Python<'_>, class: &str, message: String) -> PyErr {
+pub fn raise(py: Python<'_>, class: &str, message: String) -> PyErr {
     let made = PyModule::import(py, "isac._errors")
         .and_then(|m| m.getattr(class))
         .and_then(|cls| cls.call1((message.clone(),)));

@@ -8,6 +8,7 @@
 // the crate's own code has none (`grep unsafe crates/isac-py/src` finds only this comment).
 #![allow(unsafe_code)]
 
+mod convert;
 mod errors;
 mod run;
 mod server;
@@ -87,12 +88,16 @@ fn merge(py: Python<'_>, paths: Vec<PathBuf>, out: Option<PathBuf>) -> PyResult<
     run::merge(py, paths, out)
 }
 
-/// The TOML text of an experiment given as a dict (serialised as JSON by the caller).
+/// The TOML text of an experiment given as a dict (serialised as JSON by the caller, numpy
+/// values as numbers by `_plain`).
 #[pyfunction]
 fn toml_from_json(py: Python<'_>, json: &str) -> PyResult<String> {
     let table: toml::Table = serde_json::from_str(json).map_err(|e| {
         errors::bad_input(py, &isac_study::err!("the experiment dict is not a table of TOML values: {e}"))
     })?;
+    // dotted keys (`{"channel.antennas": 4}`) mean what they mean in TOML
+    let table = isac_study::experiment::expand_dotted_keys(table)
+        .map_err(|e| errors::bad_input(py, &e.context("in the experiment dict")))?;
     toml::to_string(&table)
         .map_err(|e| errors::bad_input(py, &isac_study::err!("the experiment dict cannot be TOML: {e}")))
 }
@@ -114,6 +119,7 @@ fn _isac(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(merge, m)?)?;
     m.add_function(wrap_pyfunction!(toml_from_json, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
+    m.add_function(wrap_pyfunction!(convert::_plain, m)?)?;
     m.add_class::<run::Run>()?;
     m.add_class::<server::PyEdgeServer>()?;
     m.add_class::<server::PySession>()?;

@@ -20,12 +20,11 @@ pub struct Run(ExperimentRun);
 
 #[pymethods]
 impl Run {
-    /// A run is not pickled yet: its per-trial results are large and travel as files (part
-    /// files, verified when read); the tables pickle as pandas or plain lists.
+    /// The extension's run is not pickled itself: `isac.RunResult`, which wraps it, pickles
+    /// (its outputs as text and, when sharded, its part file).
     fn __reduce__(&self) -> PyResult<()> {
         Err(pyo3::exceptions::PyTypeError::new_err(
-            "an isac run result cannot be pickled yet: write it with isac.run(..., out=...) (or as a shard's part \
-             file) and read it back with isac.merge, or pickle its tables (result.table, result.to_pandas())",
+            "isac._isac.Run is not pickled itself: pickle the isac.RunResult that isac.run returns",
         ))
     }
 

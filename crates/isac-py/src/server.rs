@@ -5,35 +5,55 @@
 //! draws in that trial: the world's and the edge server's random streams are the engine's, so
 //! a session driven by `World.sense` is the trial of `isac trace`, report for report.
 
-use crate::errors;
+use crate::{convert, errors};
 use isac::deployment::Deployment;
 use isac::edge_server::{EdgeServer, Method, ServerModel, Session};
 use isac::geometry::Point;
 use isac::montecarlo::seeding::{Purpose, TrialRng, trial_rng};
 use isac::montecarlo::{PointSpec, trial_deployment};
+use isac::params::channel::LinkBudget;
 use isac::report::{AoaReport, RangeReport, RangeSource, SensingPlan, ToaReport};
 use isac::scenario::Scenario;
 use isac::selection::Candidates;
 use isac::sensing::{Sensor, SimulatedWorld};
-use numpy::{PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
+use isac::units::dbm_to_watts;
+use isac_study::localize::Region;
+use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
 use self_cell::self_cell;
 
-/// Scenario overrides from Python: `None`, TOML text or a dict (as JSON).
+/// Scenario overrides from Python: `None`, TOML text or a dict (as JSON; numpy values become
+/// numbers, dotted keys nested tables, as in TOML).
 pub fn overrides(py: Python<'_>, scenario: Option<&Bound<'_, PyAny>>) -> PyResult<toml::Table> {
     let Some(obj) = scenario.filter(|o| !o.is_none()) else { return Ok(toml::Table::new()) };
     let parsed = if let Ok(text) = obj.extract::<String>() {
         toml::from_str::<toml::Table>(&text).map_err(|e| isac_study::err!("the scenario is not TOML: {e}"))
     } else if obj.is_instance_of::<PyDict>() {
-        let json: String = PyModule::import(py, "json")?.getattr("dumps")?.call1((obj,))?.extract()?;
+        let json = json_of(py, obj)?;
         serde_json::from_str::<toml::Table>(&json)
             .map_err(|e| isac_study::err!("the scenario dict is not a table of parameters: {e}"))
+            .and_then(isac_study::experiment::expand_dotted_keys)
     } else {
         Err(isac_study::err!("the scenario must be None, TOML text or a dict"))
     };
-    parsed.map_err(|e| errors::bad_input(py, &e))
+    parsed.map_err(|e| errors::bad_input(py, &e.context("in `scenario`")))
+}
+
+/// `json.dumps(obj)` with numpy values as plain numbers ([`convert::_plain`]); a value JSON
+/// cannot hold is bad input.
+pub fn json_of(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<String> {
+    let kw = PyDict::new(py);
+    kw.set_item("default", pyo3::wrap_pyfunction!(convert::_plain, py)?)?;
+    kw.set_item("allow_nan", false)?;
+    let dumped = PyModule::import(py, "json")?.getattr("dumps")?.call((obj,), Some(&kw));
+    match dumped {
+        Ok(text) => text.extract(),
+        Err(e) => {
+            Err(errors::bad_input(py, &isac_study::err!("the dict cannot be parameters: {}", e.value(py))))
+        }
+    }
 }
 
 /// The scenario of overrides (the paper's defaults for the rest), validated.
@@ -42,40 +62,24 @@ pub fn scenario(py: Python<'_>, table: &toml::Table) -> PyResult<Scenario> {
         .map_err(|e| errors::bad_input(py, &e.context("in `scenario`")))
 }
 
-/// Points from an (N, 2) array or a sequence of (x, y).
+/// Points from an (N, 2) array-like, m (`what` names the parameter).
 fn points(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Point>> {
-    let bad =
-        |detail: String| errors::bad_input(py, &isac_study::err!("invalid parameter `{what}`: {detail}"));
-    let pts: Vec<Point> = if let Ok(a) = obj.extract::<PyReadonlyArray2<'_, f64>>() {
-        if a.shape()[1] != 2 {
-            return Err(bad(format!("an array of shape (N, 2) is needed, not {:?}", a.shape())));
-        }
-        let v = a.as_array();
-        (0..v.nrows()).map(|i| Point::new(v[[i, 0]], v[[i, 1]])).collect()
-    } else if let Ok(v) = obj.extract::<Vec<(f64, f64)>>() {
-        v.into_iter().map(|(x, y)| Point::new(x, y)).collect()
-    } else {
-        return Err(bad("give an (N, 2) array or a sequence of (x, y) pairs, in m".into()));
-    };
-    if let Some((i, p)) = pts.iter().enumerate().find(|(_, p)| !p.is_finite()) {
-        return Err(bad(format!("point {i} = ({}, {}) is not finite", p.x, p.y)));
-    }
-    Ok(pts)
+    convert::points(obj, what).map_err(|b| b.param(py))
 }
 
-/// One point (x, y), m.
+/// One point (x, y), m: any length-2 array-like.
 fn point(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Point> {
-    let (x, y): (f64, f64) = obj.extract().map_err(|_| {
-        errors::bad_input(py, &isac_study::err!("invalid parameter `{what}`: give (x, y) in m"))
-    })?;
-    let p = Point::new(x, y);
-    if !p.is_finite() {
-        return Err(errors::bad_input(
-            py,
-            &isac_study::err!("invalid parameter `{what}` = ({x}, {y}): not finite"),
-        ));
-    }
-    Ok(p)
+    convert::point(obj, what).map_err(|b| b.param(py))
+}
+
+/// A count argument (`None`: absent).
+fn count_arg<T>(
+    py: Python<'_>,
+    obj: Option<&Bound<'_, PyAny>>,
+    what: &str,
+    f: impl Fn(&Bound<'_, PyAny>, &str) -> Result<T, convert::Bad>,
+) -> PyResult<Option<T>> {
+    obj.filter(|o| !o.is_none()).map(|o| f(o, what).map_err(|b| b.param(py))).transpose()
 }
 
 /// One subnetwork's measurement, as the edge server receives it: the RSS range of eq. (5) and,
@@ -123,36 +127,44 @@ pub struct Report {
 impl Report {
     #[new]
     #[pyo3(signature = (
-        ap, range_m, samples=168, *, floored=false, toa_range_m=None, rms_bandwidth_hz=None,
+        ap, range_m, samples=None, *, floored=false, toa_range_m=None, rms_bandwidth_hz=None,
         bearing_rad=None, mirror_rad=None, angular_information=None, endfire_alias=false, variance_m2=None
     ))]
     #[allow(clippy::too_many_arguments)] // the keyword arguments of one Python constructor
     fn new(
-        ap: usize,
-        range_m: f64,
-        samples: u64,
+        py: Python<'_>,
+        ap: &Bound<'_, PyAny>,
+        range_m: &Bound<'_, PyAny>,
+        samples: Option<&Bound<'_, PyAny>>,
         floored: bool,
-        toa_range_m: Option<f64>,
-        rms_bandwidth_hz: Option<f64>,
-        bearing_rad: Option<f64>,
-        mirror_rad: Option<f64>,
-        angular_information: Option<f64>,
+        toa_range_m: Option<&Bound<'_, PyAny>>,
+        rms_bandwidth_hz: Option<&Bound<'_, PyAny>>,
+        bearing_rad: Option<&Bound<'_, PyAny>>,
+        mirror_rad: Option<&Bound<'_, PyAny>>,
+        angular_information: Option<&Bound<'_, PyAny>>,
         endfire_alias: bool,
-        variance_m2: Option<f64>,
-    ) -> Self {
-        Report {
-            ap,
-            range_m,
+        variance_m2: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let real = |o: Option<&Bound<'_, PyAny>>, name: &str| -> PyResult<Option<f64>> {
+            o.filter(|o| !o.is_none()).map(|o| convert::real(o, name).map_err(|b| b.report(py))).transpose()
+        };
+        let samples = match samples.filter(|o| !o.is_none()) {
+            Some(o) => convert::count(o, "samples", u64::MAX).map_err(|b| b.report(py))?,
+            None => DEFAULT_SAMPLES,
+        };
+        Ok(Report {
+            ap: convert::count_usize(ap, "ap").map_err(|b| b.report(py))?,
+            range_m: convert::real(range_m, "range_m").map_err(|b| b.report(py))?,
             samples,
             floored,
-            toa_range_m,
-            rms_bandwidth_hz,
-            bearing_rad,
-            mirror_rad,
-            angular_information,
+            toa_range_m: real(toa_range_m, "toa_range_m")?,
+            rms_bandwidth_hz: real(rms_bandwidth_hz, "rms_bandwidth_hz")?,
+            bearing_rad: real(bearing_rad, "bearing_rad")?,
+            mirror_rad: real(mirror_rad, "mirror_rad")?,
+            angular_information: real(angular_information, "angular_information")?,
             endfire_alias,
-            variance_m2,
-        }
+            variance_m2: real(variance_m2, "variance_m2")?,
+        })
     }
 
     fn __repr__(&self) -> String {
@@ -242,18 +254,51 @@ struct ReportDict<'py> {
 }
 
 impl<'py> ReportDict<'py> {
-    /// The value of `key`, if present.
-    fn get<T: pyo3::conversion::FromPyObjectOwned<'py>>(&self, key: &str) -> PyResult<Option<T>> {
-        self.d.get_item(key)?.map(|v| v.extract::<T>().map_err(Into::into)).transpose()
+    /// The value of `key`, if present and not `None`.
+    fn item(&self, key: &str) -> PyResult<Option<Bound<'py, PyAny>>> {
+        Ok(self.d.get_item(key)?.filter(|v| !v.is_none()))
     }
 
-    /// The value of `key`, which must be present.
-    fn need<T: pyo3::conversion::FromPyObjectOwned<'py>>(&self, key: &str) -> PyResult<T> {
-        self.get(key)?.ok_or_else(|| {
-            errors::bad_input(self.d.py(), &isac_study::err!("reports[{}]: needs `{key}`", self.i))
-        })
+    /// `reports[i].key`, for messages.
+    fn name(&self, key: &str) -> String {
+        format!("reports[{}].{key}", self.i)
+    }
+
+    /// A count field.
+    fn count(&self, key: &str, max: u64) -> PyResult<Option<u64>> {
+        let py = self.d.py();
+        self.item(key)?
+            .map(|v| convert::count(&v, &self.name(key), max).map_err(|b| b.report(py)))
+            .transpose()
+    }
+
+    /// A real field.
+    fn real(&self, key: &str) -> PyResult<Option<f64>> {
+        let py = self.d.py();
+        self.item(key)?.map(|v| convert::real(&v, &self.name(key)).map_err(|b| b.report(py))).transpose()
+    }
+
+    /// A flag field.
+    fn flag(&self, key: &str) -> PyResult<Option<bool>> {
+        let py = self.d.py();
+        self.item(key)?.map(|v| convert::flag(&v, &self.name(key)).map_err(|b| b.report(py))).transpose()
+    }
+
+    /// The AP of the report, which must be present.
+    fn ap(&self) -> PyResult<usize> {
+        self.count("ap", usize::MAX as u64)?.map(|v| v as usize).ok_or_else(|| self.missing("ap"))
+    }
+
+    fn missing(&self, key: &str) -> PyErr {
+        errors::from_library(
+            self.d.py(),
+            &isac::Error::InvalidReport(format!("reports[{}]: needs `{key}`", self.i)),
+        )
     }
 }
+
+/// The samples of a report that does not say (one RB of the paper's pilots: M·R_n = 168).
+const DEFAULT_SAMPLES: u64 = 168;
 
 /// The items of a `reports` argument (`Report`s, or dicts with only `allowed` keys: a
 /// misspelt key is an error, not a silent default).
@@ -270,9 +315,9 @@ fn report_args<'py>(
             continue;
         }
         let Ok(d) = item.cast_into::<PyDict>() else {
-            return Err(errors::bad_input(
+            return Err(errors::from_library(
                 py,
-                &isac_study::err!("reports[{i}]: give an isac.Report or a dict"),
+                &isac::Error::InvalidReport(format!("reports[{i}]: give an isac.Report or a dict")),
             ));
         };
         for key in d.keys() {
@@ -293,11 +338,14 @@ fn report_args<'py>(
     Ok(out)
 }
 
-/// Reports for a session: `Report`s or dicts with the same fields.
-fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Report>> {
+/// Reports for a session: `Report`s or dicts with the same fields, where `rss_dbm` (the
+/// received echo power, dBm) may stand for `range_m` (eq. 5 inverted by `link`, as
+/// `EdgeServer.localize` does).
+fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>, link: &LinkBudget) -> PyResult<Vec<Report>> {
     let keys = [
         "ap",
         "range_m",
+        "rss_dbm",
         "samples",
         "floored",
         "toa_range_m",
@@ -313,17 +361,30 @@ fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Vec<Report>> {
         .map(|arg| match arg {
             ReportArg::Report(r) => Ok(r),
             ReportArg::Dict(d) => Ok(Report {
-                ap: d.need("ap")?,
-                range_m: d.need("range_m")?,
-                samples: d.get("samples")?.unwrap_or(168),
-                floored: d.get("floored")?.unwrap_or(false),
-                toa_range_m: d.get("toa_range_m")?,
-                rms_bandwidth_hz: d.get("rms_bandwidth_hz")?,
-                bearing_rad: d.get("bearing_rad")?,
-                mirror_rad: d.get("mirror_rad")?,
-                angular_information: d.get("angular_information")?,
-                endfire_alias: d.get("endfire_alias")?.unwrap_or(false),
-                variance_m2: d.get("variance_m2")?,
+                ap: d.ap()?,
+                range_m: match (d.real("range_m")?, d.real("rss_dbm")?) {
+                    (Some(r), None) => r,
+                    (None, Some(p)) => link.range_from_power(dbm_to_watts(p)),
+                    (Some(_), Some(_)) => {
+                        return Err(errors::from_library(
+                            py,
+                            &isac::Error::InvalidReport(format!(
+                                "reports[{}]: give `range_m` or `rss_dbm`, not both",
+                                d.i
+                            )),
+                        ));
+                    }
+                    (None, None) => return Err(d.missing("range_m` or `rss_dbm")),
+                },
+                samples: d.count("samples", u64::MAX)?.unwrap_or(DEFAULT_SAMPLES),
+                floored: d.flag("floored")?.unwrap_or(false),
+                toa_range_m: d.real("toa_range_m")?,
+                rms_bandwidth_hz: d.real("rms_bandwidth_hz")?,
+                bearing_rad: d.real("bearing_rad")?,
+                mirror_rad: d.real("mirror_rad")?,
+                angular_information: d.real("angular_information")?,
+                endfire_alias: d.flag("endfire_alias")?.unwrap_or(false),
+                variance_m2: d.real("variance_m2")?,
             }),
         })
         .collect()
@@ -344,8 +405,18 @@ pub struct Plan {
 #[pymethods]
 impl Plan {
     #[new]
-    fn new(subset: Vec<usize>, rbs_per_ap: u32) -> Self {
-        Plan { subset, rbs_per_ap }
+    fn new(py: Python<'_>, subset: &Bound<'_, PyAny>, rbs_per_ap: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let mut aps = Vec::new();
+        let items = subset.try_iter().map_err(|_| {
+            convert::Bad::Type("`subset`: a sequence of AP indices is needed".into()).param(py)
+        })?;
+        for (i, item) in items.enumerate() {
+            aps.push(convert::count_usize(&item?, &format!("subset[{i}]")).map_err(|b| b.param(py))?);
+        }
+        Ok(Plan {
+            subset: aps,
+            rbs_per_ap: convert::count_u32(rbs_per_ap, "rbs_per_ap").map_err(|b| b.param(py))?,
+        })
     }
 
     fn __repr__(&self) -> String {
@@ -384,21 +455,47 @@ fn method(py: Python<'_>, name: &str, rbs_per_ap: u32) -> PyResult<Method> {
 pub struct PyEdgeServer {
     parts: ServerParts,
     overrides: toml::Table,
+    /// The region the user gave (`region=`), if any.
+    given_region: Option<Region>,
+    /// The resolved scenario, as given (the model's has the region's size as its area).
+    scenario: Scenario,
 }
 
 /// What an [`EdgeServer`] borrows, owned: the library's [`ServerModel`] of the scenario and the
 /// APs, kept by the Python edge server and copied into each session it starts.
+///
+/// The estimator confines the target to [0, w] × [0, h] (the model's area); the feasible region
+/// is that rectangle moved to `corner`, so the library sees the APs shifted by −corner and the
+/// estimates come back shifted by +corner (ranges and selections do not change; with the
+/// region of a simulated world, corner = (0, 0) and nothing moves).
 #[derive(Clone)]
 struct ServerParts {
     model: ServerModel,
+    /// s_n as the user gave them, m.
     aps: Vec<Point>,
+    /// s_n − corner, m: what the library sees.
+    local_aps: Vec<Point>,
     /// ψ_n, the arrays' axes, rad (angles measured; empty: all along x).
     axes: Vec<f64>,
+    /// The feasible region of the target, m.
+    region: Region,
+    /// Where it came from (given, the scenario's area, around the APs).
+    region_source: String,
 }
 
 impl ServerParts {
     fn server(&self) -> EdgeServer<'_> {
-        self.model.server(&self.aps, &self.axes)
+        self.model.server(&self.local_aps, &self.axes)
+    }
+
+    /// A point of the library's frame in the user's.
+    fn to_user(&self, p: Point) -> (f64, f64) {
+        (p.x + self.region.x_min, p.y + self.region.y_min)
+    }
+
+    /// A point of the user's frame in the library's.
+    fn to_local(&self, p: Point) -> Point {
+        Point::new(p.x - self.region.x_min, p.y - self.region.y_min)
     }
 }
 
@@ -409,6 +506,7 @@ impl PyEdgeServer {
         k: Option<usize>,
         axes: Vec<f64>,
         table: toml::Table,
+        given_region: Option<Region>,
     ) -> PyResult<Self> {
         let mut t = table.clone();
         let n = aps.len() as i64;
@@ -420,10 +518,20 @@ impl PyEdgeServer {
                 .map_err(|e| errors::bad_input(py, &e))?;
         }
         let scenario = scenario(py, &t)?;
-        let model = errors::lib(py, ServerModel::new(&scenario))?;
+        // the feasible region, as `localize` finds it: the user's, the scenario's area when the
+        // scenario gave it, else around the APs (never the simulation's default area)
+        let (region, region_source) =
+            isac_study::localize::feasible_region(given_region, &table, &scenario, &aps)
+                .map_err(|e| errors::bad_input(py, &e))?;
+        let mut local = scenario.clone();
+        // the estimator's box is [0, w] × [0, h]: the region, moved to the origin
+        local.deployment.area_width_m = region.x_max - region.x_min;
+        local.deployment.area_height_m = region.y_max - region.y_min;
+        let model = errors::lib(py, ServerModel::new(&local))?;
         errors::lib(py, model.check_aps(&aps, &axes))?;
-        let parts = ServerParts { model, aps, axes };
-        Ok(PyEdgeServer { parts, overrides: table })
+        let local_aps = aps.iter().map(|p| Point::new(p.x - region.x_min, p.y - region.y_min)).collect();
+        let parts = ServerParts { model, aps, local_aps, axes, region, region_source };
+        Ok(PyEdgeServer { parts, overrides: table, given_region, scenario })
     }
 
     /// `rbs_per_ap` RBs of pilots for each of K APs fit one sensing period and the pilot layout
@@ -432,8 +540,8 @@ impl PyEdgeServer {
         errors::lib(py, self.parts.model.check_rbs_per_ap(rbs_per_ap))
     }
 
-    /// P1.1 at `q` with `rbs` planned RBs per AP (the terms in `c`): the subset and its
-    /// physical WGDOP, m.
+    /// P1.1 at `q` (the library's frame) with `rbs` planned RBs per AP (the terms in `c`): the
+    /// subset and its physical WGDOP, m.
     fn select_at(&self, q: Point, rbs: u32, c: &mut Candidates) -> isac::Result<(Vec<usize>, f64)> {
         let server = self.parts.server();
         server.candidates(q, rbs, c)?;
@@ -455,20 +563,41 @@ impl PyEdgeServer {
     }
 }
 
+/// A region given as (x_min, x_max, y_min, y_max), m.
+fn region_arg(py: Python<'_>, obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Region>> {
+    let Some(obj) = obj.filter(|o| !o.is_none()) else { return Ok(None) };
+    let v = convert::reals(obj, "region").map_err(|b| b.param(py))?;
+    let [x_min, x_max, y_min, y_max] = v[..] else {
+        return Err(convert::Bad::Value(format!(
+            "`region`: (x_min, x_max, y_min, y_max) in m is needed, not {} numbers",
+            v.len()
+        ))
+        .param(py));
+    };
+    Ok(Some(Region { x_min, x_max, y_min, y_max }))
+}
+
 #[pymethods]
 impl PyEdgeServer {
     #[new]
-    #[pyo3(signature = (aps, k=None, *, scenario=None, axes=None))]
+    #[pyo3(signature = (aps, k=None, *, scenario=None, axes=None, region=None))]
     fn new(
         py: Python<'_>,
         aps: &Bound<'_, PyAny>,
-        k: Option<usize>,
+        k: Option<&Bound<'_, PyAny>>,
         scenario: Option<&Bound<'_, PyAny>>,
-        axes: Option<Vec<f64>>,
+        axes: Option<&Bound<'_, PyAny>>,
+        region: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let aps = points(py, aps, "aps")?;
+        let k = count_arg(py, k, "k", convert::count_usize)?;
+        let axes = match axes.filter(|a| !a.is_none()) {
+            Some(a) => convert::reals(a, "axes").map_err(|b| b.param(py))?,
+            None => Vec::new(),
+        };
+        let region = region_arg(py, region)?;
         let table = overrides(py, scenario)?;
-        PyEdgeServer::build(py, aps, k, axes.unwrap_or_default(), table)
+        PyEdgeServer::build(py, aps, k, axes, table, region)
     }
 
     /// s_n, the AP positions, m, shape (N, 2).
@@ -488,7 +617,24 @@ impl PyEdgeServer {
             toml::to_string(&self.overrides).map_err(|e| errors::from_study(py, &isac_study::err!("{e}")))?;
         kw.set_item("scenario", text)?;
         kw.set_item("axes", self.parts.axes.clone())?;
+        kw.set_item("region", self.given_region.map(|r| (r.x_min, r.x_max, r.y_min, r.y_max)))?;
         Ok(((self.parts.aps.iter().map(|p| (p.x, p.y)).collect(),), kw))
+    }
+
+    /// The feasible region of the target (x_min, x_max, y_min, y_max), m: the one given, the
+    /// scenario's deployment area when the scenario set it, else the APs' bounding box widened
+    /// by its diagonal. Sessions confine their estimates to it; `localize` too, unless given
+    /// its own.
+    #[getter]
+    fn region(&self) -> (f64, f64, f64, f64) {
+        let r = self.parts.region;
+        (r.x_min, r.x_max, r.y_min, r.y_max)
+    }
+
+    /// Where [`region`](Self::region) came from.
+    #[getter]
+    fn region_source(&self) -> &str {
+        &self.parts.region_source
     }
 
     /// K, the subset size.
@@ -500,53 +646,38 @@ impl PyEdgeServer {
     /// The resolved scenario, as JSON text.
     #[getter]
     fn scenario_json(&self) -> PyResult<String> {
-        serde_json::to_string(self.parts.model.scenario())
+        serde_json::to_string(&self.scenario)
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))
     }
 
     /// P1.1 at `estimate` (x, y): the WGDOP-optimal K-subset and its WGDOP, m (eqs. 10-13),
     /// with `rbs_per_ap` planned RBs of pilots per AP.
-    #[pyo3(signature = (estimate, rbs_per_ap=1))]
+    #[pyo3(signature = (estimate, rbs_per_ap=None))]
     fn select(
         &self,
         py: Python<'_>,
         estimate: &Bound<'_, PyAny>,
-        rbs_per_ap: u32,
+        rbs_per_ap: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<(Vec<usize>, f64)> {
-        let q = point(py, estimate, "estimate")?;
-        self.check_rbs(py, rbs_per_ap)?;
-        errors::lib(py, self.select_at(q, rbs_per_ap, &mut Candidates::default()))
+        let q = self.parts.to_local(point(py, estimate, "estimate")?);
+        let rbs = count_arg(py, rbs_per_ap, "rbs_per_ap", convert::count_u32)?.unwrap_or(1);
+        self.check_rbs(py, rbs)?;
+        errors::lib(py, self.select_at(q, rbs, &mut Candidates::default()))
     }
 
-    /// P1.1 at each row of `estimates` (shape (n, 2)), off the GIL and on all cores: the
-    /// subsets (n, K) and their WGDOP (n,), m. A row with no feasible subset gets −1s and NaN.
-    #[pyo3(signature = (estimates, rbs_per_ap=1))]
+    /// P1.1 at each row of `estimates` (an (n, 2) array-like), off the GIL and on all cores:
+    /// the subsets (n, K) and their WGDOP (n,), m. A row with no feasible subset gets −1s and
+    /// NaN.
+    #[pyo3(signature = (estimates, rbs_per_ap=None))]
     fn select_batch<'py>(
         &self,
         py: Python<'py>,
-        estimates: PyReadonlyArray2<'py, f64>,
-        rbs_per_ap: u32,
+        estimates: &Bound<'py, PyAny>,
+        rbs_per_ap: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<SubsetsAndWgdop<'py>> {
-        if estimates.shape()[1] != 2 {
-            return Err(errors::bad_input(
-                py,
-                &isac_study::err!("invalid parameter `estimates`: shape (n, 2) is needed"),
-            ));
-        }
-        let qs: Vec<Point> = {
-            let v = estimates.as_array();
-            (0..v.nrows()).map(|i| Point::new(v[[i, 0]], v[[i, 1]])).collect()
-        };
-        if let Some((i, q)) = qs.iter().enumerate().find(|(_, q)| !q.is_finite()) {
-            return Err(errors::bad_input(
-                py,
-                &isac_study::err!(
-                    "invalid parameter `estimates`: row {i} = ({}, {}) is not finite",
-                    q.x,
-                    q.y
-                ),
-            ));
-        }
+        let qs: Vec<Point> =
+            points(py, estimates, "estimates")?.into_iter().map(|q| self.parts.to_local(q)).collect();
+        let rbs_per_ap = count_arg(py, rbs_per_ap, "rbs_per_ap", convert::count_u32)?.unwrap_or(1);
         self.check_rbs(py, rbs_per_ap)?;
         let k = self.parts.model.k;
         // rows in chunks over the rayon pool; each row's result does not depend on the split
@@ -588,21 +719,21 @@ impl PyEdgeServer {
         Ok((numpy::IntoPyArray::into_pyarray(subsets, py), PyArray1::from_vec(py, wgdop)))
     }
 
-    /// P2 on `reports` (`Report`s or dicts with `ap`, `range_m` or `rss_dbm`, `samples`), as
-    /// `isac localize` does it: the estimate, its covariance and error ellipse, the residuals,
-    /// the goodness of fit, the feasible region and the next WGDOP-optimal subset, as a dict
-    /// (the keys of `isac localize --json`). `region` = (x_min, x_max, y_min, y_max) in metres
-    /// bounds the target (default: the APs' bounding box widened by its diagonal); its
-    /// warnings are also issued as `UserWarning`s.
+    /// P2 on `reports` (`Report`s or dicts with `ap`, `range_m` or `rss_dbm`, `samples`,
+    /// `variance_m2`), as `isac localize` does it: the estimate, its covariance and error
+    /// ellipse, the residuals, the goodness of fit, the feasible region and the next
+    /// WGDOP-optimal subset, as a dict (the keys of `isac localize --json`). `region` =
+    /// (x_min, x_max, y_min, y_max) in metres bounds the target (default: the edge server's
+    /// region); its warnings are also issued as `UserWarning`s.
     #[pyo3(signature = (reports, previous=None, k=None, *, region=None, fit_false_alarm=None))]
     fn localize(
         &self,
         py: Python<'_>,
         reports: &Bound<'_, PyAny>,
         previous: Option<&Bound<'_, PyAny>>,
-        k: Option<usize>,
-        region: Option<(f64, f64, f64, f64)>,
-        fit_false_alarm: Option<f64>,
+        k: Option<&Bound<'_, PyAny>>,
+        region: Option<&Bound<'_, PyAny>>,
+        fit_false_alarm: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Py<PyAny>> {
         let args = report_args(py, reports, &["ap", "range_m", "rss_dbm", "samples", "variance_m2"])?;
         let mut input_reports = Vec::with_capacity(args.len());
@@ -610,13 +741,12 @@ impl PyEdgeServer {
             input_reports.push(match arg {
                 ReportArg::Report(r) => {
                     if r.toa_range_m.is_some() || r.rms_bandwidth_hz.is_some() {
-                        return Err(errors::bad_input(
+                        return Err(errors::from_library(
                             py,
                             &isac::Error::InvalidReport(format!(
                                 "reports[{i}]: localize fuses RSS ranges with the paper's weights (as `isac localize`); \
                                  a report with a ToA part goes to a session (EdgeServer.session) instead"
-                            ))
-                            .into(),
+                            )),
                         ));
                     }
                     isac_study::localize::ReportIn {
@@ -628,27 +758,27 @@ impl PyEdgeServer {
                     }
                 }
                 ReportArg::Dict(d) => isac_study::localize::ReportIn {
-                    ap: d.need("ap")?,
-                    range_m: d.get("range_m")?,
-                    rss_dbm: d.get("rss_dbm")?,
-                    samples: d.get("samples")?.unwrap_or(168),
-                    variance_m2: d.get("variance_m2")?,
+                    ap: d.ap()?,
+                    range_m: d.real("range_m")?,
+                    rss_dbm: d.real("rss_dbm")?,
+                    samples: d.count("samples", u64::MAX)?.unwrap_or(DEFAULT_SAMPLES),
+                    variance_m2: d.real("variance_m2")?,
                 },
             });
         }
         let previous = previous.filter(|p| !p.is_none()).map(|p| point(py, p, "previous")).transpose()?;
+        let k = count_arg(py, k, "k", convert::count_usize)?;
+        let fit_false_alarm = fit_false_alarm
+            .filter(|o| !o.is_none())
+            .map(|o| convert::real(o, "fit_false_alarm").map_err(|b| b.param(py)))
+            .transpose()?;
         let input = isac_study::localize::Input {
             aps: self.parts.aps.clone(),
             reports: input_reports,
             k: Some(k.unwrap_or(self.parts.model.k)),
             previous_estimate: previous,
             scenario: self.overrides.clone(),
-            region: region.map(|(x_min, x_max, y_min, y_max)| isac_study::localize::Region {
-                x_min,
-                x_max,
-                y_min,
-                y_max,
-            }),
+            region: region_arg(py, region)?.or(self.given_region),
             fit_false_alarm,
         };
         let l = isac_study::localize::localize_input(&input, None).map_err(|e| errors::bad_input(py, &e))?;
@@ -659,26 +789,36 @@ impl PyEdgeServer {
             PyErr::warn(py, &py.get_type::<pyo3::exceptions::PyUserWarning>(), &text, 1)?;
         }
         let json = isac_study::localize::to_json(&l).map_err(|e| errors::from_study(py, &e))?;
-        Ok(PyModule::import(py, "json")?.getattr("loads")?.call1((json,))?.unbind())
+        let out = PyModule::import(py, "json")?.getattr("loads")?.call1((json,))?;
+        // a point is (x, y) here as everywhere else in Python (the JSON's {"x", "y"})
+        out.set_item("estimate", (l.estimate.x, l.estimate.y))?;
+        Ok(out.unbind())
     }
 
     /// A run of Algorithm 1 (or a benchmark) driven one sensing occasion at a time: its
     /// `plan` says which APs sense; `submit` takes their reports. Seeded with (seed, trial,
     /// stream), it draws its random subsets as the Monte Carlo engine does in that trial.
-    #[pyo3(signature = (method="proposed", *, seed=1, trial=0, stream=0, j_max=None, rbs_per_ap=1))]
+    #[pyo3(signature = (method="proposed", *, seed=None, trial=None, stream=None, j_max=None, rbs_per_ap=None))]
     #[allow(clippy::too_many_arguments)] // the keyword arguments of one Python method
     fn session(
         &self,
         py: Python<'_>,
         method: &str,
-        seed: u64,
-        trial: u64,
-        stream: u64,
-        j_max: Option<u32>,
-        rbs_per_ap: u32,
+        seed: Option<&Bound<'_, PyAny>>,
+        trial: Option<&Bound<'_, PyAny>>,
+        stream: Option<&Bound<'_, PyAny>>,
+        j_max: Option<&Bound<'_, PyAny>>,
+        rbs_per_ap: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySession> {
+        let u64_arg = |o, name| count_arg(py, o, name, |v, n| convert::count(v, n, u64::MAX));
+        let (seed, trial, stream) = (
+            u64_arg(seed, "seed")?.unwrap_or(1),
+            u64_arg(trial, "trial")?.unwrap_or(0),
+            u64_arg(stream, "stream")?.unwrap_or(0),
+        );
+        let rbs_per_ap = count_arg(py, rbs_per_ap, "rbs_per_ap", convert::count_u32)?.unwrap_or(1);
         let m = self::method(py, method, rbs_per_ap)?;
-        let j_max = match j_max {
+        let j_max = match count_arg(py, j_max, "j_max", convert::count_u32)? {
             Some(j) => j,
             None => errors::lib(py, self.parts.model.scenario().frame.j_max())?,
         };
@@ -692,11 +832,20 @@ impl PyEdgeServer {
         let cell =
             SessionCell::try_new(owner, |o| o.parts.server().session(&o.method, j_max, &mut rng, false))
                 .map_err(|e| errors::from_library(py, &e))?;
-        Ok(PySession { cell, rng })
+        Ok(PySession { cell, rng, steps: Vec::new() })
     }
 
     fn __repr__(&self) -> String {
-        format!("EdgeServer(N={}, k={})", self.parts.aps.len(), self.parts.model.k)
+        let r = self.parts.region;
+        format!(
+            "EdgeServer(N={}, k={}, region=({}, {}, {}, {}))",
+            self.parts.aps.len(),
+            self.parts.model.k,
+            r.x_min,
+            r.x_max,
+            r.y_min,
+            r.y_max
+        )
     }
 }
 
@@ -762,12 +911,18 @@ pub struct Step {
     /// one of two; docs/angles.md).
     #[pyo3(get)]
     pub ambiguous: bool,
+    /// The iteration's estimate lies on the boundary of the edge server's feasible region
+    /// (`EdgeServer.region`): the reports put the target outside it, or they are inconsistent.
+    #[pyo3(get)]
+    pub on_boundary: bool,
 }
 
 #[pymethods]
 impl Step {
     #[new]
-    #[pyo3(signature = (subset, estimate, fused, cost, stop, iteration, converged_at=None, ambiguous=false))]
+    #[pyo3(signature = (
+        subset, estimate, fused, cost, stop, iteration, converged_at=None, ambiguous=false, on_boundary=false
+    ))]
     #[allow(clippy::too_many_arguments)] // the fields of one Python value class
     fn new(
         subset: Vec<usize>,
@@ -778,13 +933,16 @@ impl Step {
         iteration: u32,
         converged_at: Option<u32>,
         ambiguous: bool,
+        on_boundary: bool,
     ) -> Self {
-        Step { subset, estimate, fused, cost, stop, iteration, converged_at, ambiguous }
+        Step { subset, estimate, fused, cost, stop, iteration, converged_at, ambiguous, on_boundary }
     }
 
     /// Pickle and copy: the constructor's arguments.
     #[allow(clippy::type_complexity)] // the fields of one Python value class
-    fn __getnewargs__(&self) -> (Vec<usize>, (f64, f64), (f64, f64), f64, String, u32, Option<u32>, bool) {
+    fn __getnewargs__(
+        &self,
+    ) -> (Vec<usize>, (f64, f64), (f64, f64), f64, String, u32, Option<u32>, bool, bool) {
         (
             self.subset.clone(),
             self.estimate,
@@ -794,6 +952,7 @@ impl Step {
             self.iteration,
             self.converged_at,
             self.ambiguous,
+            self.on_boundary,
         )
     }
 
@@ -806,13 +965,27 @@ impl Step {
             && self.iteration == other.iteration
             && self.converged_at == other.converged_at
             && self.ambiguous == other.ambiguous
+            && self.on_boundary == other.on_boundary
     }
 
     fn __repr__(&self) -> String {
         let converged = self.converged_at.map_or("None".to_string(), |c| c.to_string());
+        let flags = match (self.ambiguous, self.on_boundary) {
+            (false, false) => "",
+            (true, false) => ", ambiguous",
+            (false, true) => ", on_boundary",
+            (true, true) => ", ambiguous, on_boundary",
+        };
         format!(
-            "Step(iteration={}, subset={:?}, estimate=({:.4}, {:.4}), converged_at={converged})",
-            self.iteration, self.subset, self.estimate.0, self.estimate.1
+            "Step(iteration={}, subset={:?}, estimate=({:.4}, {:.4}), fused=({:.4}, {:.4}), stop={}, \
+             converged_at={converged}{flags})",
+            self.iteration,
+            self.subset,
+            self.estimate.0,
+            self.estimate.1,
+            self.fused.0,
+            self.fused.1,
+            self.stop
         )
     }
 }
@@ -822,6 +995,8 @@ impl Step {
 pub struct PySession {
     cell: SessionCell,
     rng: TrialRng,
+    /// Every step so far, in the user's frame.
+    steps: Vec<Step>,
 }
 
 #[pymethods]
@@ -850,10 +1025,12 @@ impl PySession {
         self.cell.borrow_dependent().plan().is_none()
     }
 
-    /// Takes the reports of the current plan (one per AP of `plan.subset`), solves P2 and
-    /// plans the next occasion; returns the step.
+    /// Takes the reports of the current plan (one per AP of `plan.subset`: `Report`s, or dicts
+    /// of their fields, with `rss_dbm` in place of `range_m` if you like), solves P2 and plans
+    /// the next occasion; returns the step.
     fn submit(&mut self, py: Python<'_>, reports: &Bound<'_, PyAny>) -> PyResult<Step> {
-        let given: Vec<RangeReport> = self::reports(py, reports)?.iter().map(Report::to_lib).collect();
+        let link = self.cell.borrow_owner().parts.model.scenario().radio.link_budget();
+        let given: Vec<RangeReport> = self::reports(py, reports, &link)?.iter().map(Report::to_lib).collect();
         let rng = &mut self.rng;
         let step = self.cell.with_dependent_mut(|owner, session| -> isac::Result<Option<Step>> {
             let mut world = Given(given);
@@ -861,11 +1038,14 @@ impl PySession {
             let est = owner.parts.model.estimator.solve(&problem)?;
             session.conclude(est, rng)?;
             let out = session.outcome();
-            let last = out.steps.last();
-            Ok(last.map(|s| Step {
+            let parts = &owner.parts;
+            Ok(out.steps.last().map(|s| Step {
                 subset: s.subset.clone(),
-                estimate: (s.estimate.x, s.estimate.y),
-                fused: (s.fused.x, s.fused.y),
+                on_boundary: parts
+                    .region
+                    .on_boundary(Point::new(parts.to_user(s.estimate).0, parts.to_user(s.estimate).1)),
+                estimate: parts.to_user(s.estimate),
+                fused: parts.to_user(s.fused),
                 cost: est.best.cost,
                 stop: format!("{:?}", est.best.stop),
                 iteration: out.iterations,
@@ -873,15 +1053,17 @@ impl PySession {
                 ambiguous: s.ambiguous,
             }))
         });
-        errors::lib(py, step)?
-            .ok_or_else(|| errors::bad_input(py, &isac_study::err!("submit: the run is over (plan is None)")))
+        let step = errors::lib(py, step)?.ok_or_else(|| {
+            errors::bad_input(py, &isac_study::err!("submit: the run is over (plan is None)"))
+        })?;
+        self.steps.push(step.clone());
+        Ok(step)
     }
 
     /// The final estimate so far (x, y), m: the method's fusion of the iterations.
     #[getter]
     fn estimate(&self) -> Option<(f64, f64)> {
-        let out = self.cell.borrow_dependent().outcome();
-        out.steps.last().map(|s| (s.fused.x, s.fused.y))
+        self.steps.last().map(|s| s.fused)
     }
 
     /// Sensing iterations used so far.
@@ -896,16 +1078,21 @@ impl PySession {
         self.cell.borrow_dependent().outcome().converged_at
     }
 
-    /// Every step so far.
+    /// Every step so far (`Step`s, as `submit` returned them).
     #[getter]
-    fn steps(&self) -> Vec<StepTuple> {
-        self.cell
-            .borrow_dependent()
-            .outcome()
-            .steps
-            .iter()
-            .map(|s| (s.subset.clone(), (s.estimate.x, s.estimate.y), (s.fused.x, s.fused.y)))
-            .collect()
+    fn steps(&self) -> Vec<Step> {
+        self.steps.clone()
+    }
+
+    fn __repr__(&self) -> String {
+        let owner = self.cell.borrow_owner();
+        let estimate = self.estimate().map_or("None".to_string(), |(x, y)| format!("({x:.4}, {y:.4})"));
+        let state = if self.done() { "done" } else { "running" };
+        format!(
+            "Session({}, iterations={}, estimate={estimate}, {state})",
+            owner.method.label,
+            self.iterations()
+        )
     }
 }
 
@@ -914,9 +1101,6 @@ const SELECT_CHUNK: usize = 1024;
 
 /// The subsets (n, K) and WGDOPs (n,) of [`PyEdgeServer::select_batch`].
 type SubsetsAndWgdop<'py> = (Bound<'py, PyArray2<i64>>, Bound<'py, PyArray1<f64>>);
-
-/// One step of a session as Python sees it: (subset, estimate (x, y) m, fused (x, y) m).
-type StepTuple = (Vec<usize>, (f64, f64), (f64, f64));
 
 /// The simulated world of one Monte Carlo trial: the deployment (APs and the target) drawn as
 /// the engine draws trial `trial` of `seed`, and the sensing of its scenario.
@@ -941,14 +1125,20 @@ impl PyWorld {
     }
 
     #[new]
-    #[pyo3(signature = (scenario=None, *, seed=1, trial=0, stream=0))]
+    #[pyo3(signature = (scenario=None, *, seed=None, trial=None, stream=None))]
     fn new(
         py: Python<'_>,
         scenario: Option<&Bound<'_, PyAny>>,
-        seed: u64,
-        trial: u64,
-        stream: u64,
+        seed: Option<&Bound<'_, PyAny>>,
+        trial: Option<&Bound<'_, PyAny>>,
+        stream: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let u64_arg = |o, name| count_arg(py, o, name, |v, n| convert::count(v, n, u64::MAX));
+        let (seed, trial, stream) = (
+            u64_arg(seed, "seed")?.unwrap_or(1),
+            u64_arg(trial, "trial")?.unwrap_or(0),
+            u64_arg(stream, "stream")?.unwrap_or(0),
+        );
         let table = overrides(py, scenario)?;
         let s = self::scenario(py, &table)?;
         errors::lib(py, s.validate())?;
@@ -997,12 +1187,15 @@ impl PyWorld {
 
     /// The edge server of this world: its APs and its scenario's parameters.
     fn edge_server(&self, py: Python<'_>) -> PyResult<PyEdgeServer> {
+        // the world's deployment area is the feasible region (the engine's estimator's)
+        let d = &self.scenario.deployment;
         PyEdgeServer::build(
             py,
             self.deployment.aps.clone(),
             Some(self.scenario.selection.k),
             self.deployment.axes.clone(),
             self.overrides.clone(),
+            Some(Region { x_min: 0.0, x_max: d.area_width_m, y_min: 0.0, y_max: d.area_height_m }),
         )
     }
 

@@ -156,7 +156,9 @@ def test_localize_equals_isac_localize_on_the_example(cli: Path, tmp_path: Path)
     aps = [(a["x"], a["y"]) for a in given["aps"]]
     server = isac.EdgeServer(aps, k=given.get("k"), scenario=given.get("scenario"))
     got = server.localize(given["reports"], previous=None)
-    assert got == expected
+    # the keys of `isac localize --json`, with the estimate a point (x, y) as everywhere in Python
+    assert got["estimate"] == (expected["estimate"]["x"], expected["estimate"]["y"])
+    assert {**got, "estimate": expected["estimate"]} == expected
 
 
 def test_localize_on_a_real_deployment_finds_and_flags() -> None:
@@ -166,7 +168,7 @@ def test_localize_on_a_real_deployment_finds_and_flags() -> None:
     reports = [{"ap": i, "range_m": float(np.hypot(a[0] - target[0], a[1] - target[1]))} for i, a in enumerate(aps)]
     server = isac.EdgeServer(aps, k=3)
     got = server.localize(reports)
-    assert abs(got["estimate"]["x"] - 451.0) < 1e-6 and abs(got["estimate"]["y"] - 448.0) < 1e-6
+    assert abs(got["estimate"][0] - 451.0) < 1e-6 and abs(got["estimate"][1] - 448.0) < 1e-6
     assert got["fit"]["consistent"] and not got["on_boundary"] and got["warnings"] == []
     # a region that excludes the target: the estimate is on its boundary, a field and a warning
     with pytest.warns(UserWarning, match="boundary"):
@@ -183,13 +185,48 @@ def test_localize_on_a_real_deployment_finds_and_flags() -> None:
     assert repr(isac.Report(0, 5.0, variance_m2=4e-4)).endswith("variance_m2=0.0004)")
     same = server.localize([dict(r, variance_m2=4e-4) for r in reports])
     assert same == own
-    with pytest.raises(isac.InvalidParameterError, match=r"reports\[0\]\.variance_m2"):
+    with pytest.raises(isac.InvalidReportError, match=r"reports\[0\]\.variance_m2"):
         server.localize([dict(r, variance_m2=-1.0) for r in reports])
     # a range no target in the region can give is bad input, naming the report
     huge = list(reports)
     huge[3] = {"ap": 3, "range_m": 1e9}
-    with pytest.raises(isac.InvalidParameterError, match=r"reports\[3\]\.range_m"):
+    with pytest.raises(isac.InvalidReportError, match=r"reports\[3\]\.range_m"):
         server.localize(huge)
+
+
+@pytest.mark.parametrize(
+    "aps, target",
+    [
+        ([(300.0, 300.0), (600.0, 320.0), (450.0, 600.0), (320.0, 580.0), (580.0, 560.0)], (451.0, 448.0)),
+        ([(-50.0, -40.0), (40.0, -50.0), (50.0, 45.0), (-45.0, 50.0), (0.0, 5.0)], (-20.0, 10.0)),
+    ],
+    ids=["aps-far-from-the-origin", "aps-around-the-origin"],
+)
+def test_sessions_and_localize_solve_on_the_aps_region(aps: Any, target: Any) -> None:
+    # before: (200, 200), (0, 0) or (0, 49.5), the simulation's default area; now the target
+    server = isac.EdgeServer(aps, k=3)
+    x0, x1, y0, y1 = server.region
+    assert x0 < min(a[0] for a in aps) and x1 > max(a[0] for a in aps) and "bounding box" in server.region_source
+    exact = [{"ap": i, "range_m": math.dist(a, target)} for i, a in enumerate(aps)]
+    assert np.allclose(server.localize(exact)["estimate"], target, atol=1e-6)
+    for method in ("proposed", "benchmark2"):
+        session = server.session(method, seed=1, j_max=4)
+        while not session.done:
+            plan = session.plan
+            assert plan is not None
+            step = session.submit([exact[ap] for ap in plan.subset])
+            assert not step.on_boundary
+        assert session.estimate is not None and np.allclose(session.estimate, target, atol=1e-4)
+    # a region that fences the target out: the session's step says so
+    fenced = isac.EdgeServer(aps, k=3, region=(target[0] + 5, target[0] + 100, target[1] - 50, target[1] + 50))
+    session = fenced.session("proposed", seed=1, j_max=1)
+    plan = session.plan
+    assert plan is not None
+    assert session.submit([exact[ap] for ap in plan.subset]).on_boundary
+    # and pickling keeps the region given
+    import pickle
+
+    assert pickle.loads(pickle.dumps(fenced)).region == fenced.region
 
 
 def test_select_and_its_batched_form_agree() -> None:
@@ -293,5 +330,36 @@ def test_value_classes_and_the_edge_server_pickle_and_copy() -> None:
         pickle.dumps(session)
     with pytest.raises(TypeError, match="random stream"):
         copy.copy(isac.World(seed=1))
-    with pytest.raises(TypeError, match="cannot be pickled yet"):
-        pickle.dumps(isac.run(ROOT / "examples" / "dense.toml", trials=4))
+    # a session's steps are Steps, and pickle
+    assert session.steps == [step] and pickle.loads(pickle.dumps(session.steps)) == [step]
+
+
+def test_run_results_pickle_and_an_unpickled_shard_still_merges(tmp_path: Path) -> None:
+    import copy
+    import pickle
+
+    exp = {"experiment": {"name": "p", "trials": 60}, "sweep": [{"parameter": "selection.k", "values": [3, 4]}]}
+    whole = isac.run(exp)
+    again = pickle.loads(pickle.dumps(whole))
+    assert again.csv() == whole.csv() and again.provenance == whole.provenance
+    assert (again.name, again.trials, again.seed, again.shard, again.plots) == (
+        whole.name, whole.trials, whole.seed, whole.shard, whole.plots
+    )
+    assert again.columns == whole.columns and repr(again) == repr(whole)
+    assert copy.deepcopy(again).csv() == whole.csv()
+    # a shard pickled (e.g. returned by a multiprocessing worker) writes the same part file,
+    # and the parts merge into the unsharded run, bit for bit
+    paths = []
+    for i in range(2):
+        shard = pickle.loads(pickle.dumps(isac.run(exp, shard=(i, 2))))
+        assert shard.shard == (i, 2)
+        paths.append(tmp_path / f"p{i}.part")
+        shard.write_part(paths[-1])
+    assert isac.merge(paths)[0].csv() == whole.csv()
+    # a Reproduction pickles with its runs
+    rep = pickle.loads(pickle.dumps(isac.reproduce("fig3", trials=50)))
+    assert rep.csv("fig3") == isac.reproduce("fig3", trials=50).csv("fig3")
+    with pytest.raises(KeyError, match="plots"):
+        again.csv("nope")
+    with pytest.raises(TypeError, match="RunResult"):
+        pickle.dumps(whole._run)

@@ -41,6 +41,10 @@ subset: List[int]
 w: float
 subset, w = server.select((1.0, 2.0), rbs_per_ap=1)
 subsets, wgdops = server.select_batch(np.zeros((3, 2)))
+subset, w = server.select(np.array([1, 2]))
+subsets, wgdops = server.select_batch([[1, 2], [3, 4]], rbs_per_ap=np.int64(1))
+region: Tuple[float, float, float, float] = server.region
+fenced = isac.EdgeServer([(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)], k=np.int64(3), region=(0.0, 1.0, 0.0, 1.0))
 loc: Dict[str, Any] = server.localize([isac.Report(0, 1.0)], previous=(1.0, 1.0), k=3)
 s: isac.Session = server.session("proposed", seed=1, trial=0, stream=0, j_max=3, rbs_per_ap=1)
 plan: Optional[isac.Plan] = s.plan
@@ -48,13 +52,15 @@ step: isac.Step = s.submit([isac.Report(0, 1.0, 168, toa_range_m=1.0, rms_bandwi
 fields: Tuple[List[int], Tuple[float, float], Tuple[float, float], float, str, int, Optional[int]] = (
     step.subset, step.estimate, step.fused, step.cost, step.stop, step.iteration, step.converged_at)
 est: Optional[Tuple[float, float]] = s.estimate
+steps: List[isac.Step] = s.steps
+edge: bool = step.on_boundary
 done: bool = s.done
 its: int = s.iterations
 world = isac.World({"channel": {"fading": "rician"}}, seed=1, trial=0, stream=0)
 target: Tuple[float, float] = world.target
 reports: List[isac.Report] = world.sense(isac.Plan([0, 1, 2], 1))
 ws: isac.EdgeServer = world.edge_server()
-errors: Tuple[type, ...] = (isac.IsacError, isac.InvalidParameterError, isac.InvalidReportError,
+errors: Tuple[type, ...] = (isac.IsacError, isac.InvalidParameterError, isac.InvalidReportError, isac.InvalidTypeError,
                             isac.IncompatibleError, isac.NumericalError, isac.InternalError)
 '''
 

@@ -500,6 +500,61 @@ pub fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) -> Resu
     Ok(())
 }
 
+/// A table whose keys may be dotted (`{"channel.antennas": 4}`, as a dict from Python or JSON
+/// spells TOML's dotted keys) as the nested table TOML means by them (`[channel] antennas = 4`),
+/// at every depth (tables inside arrays too). A parameter given twice (dotted and nested, or
+/// a value where a section is needed) is an error naming it.
+pub fn expand_dotted_keys(given: toml::Table) -> Result<toml::Table> {
+    fn value(v: toml::Value, at: &str) -> Result<toml::Value> {
+        Ok(match v {
+            toml::Value::Table(t) => toml::Value::Table(table(t, at)?),
+            toml::Value::Array(items) => toml::Value::Array(
+                items
+                    .into_iter()
+                    .enumerate()
+                    .map(|(i, v)| value(v, &format!("{at}[{i}]")))
+                    .collect::<Result<_>>()?,
+            ),
+            other => other,
+        })
+    }
+    fn insert(dst: &mut toml::Table, parts: &[&str], v: toml::Value, full: &str) -> Result<()> {
+        let Some((first, rest)) = parts.split_first() else {
+            bail!("parameter `{full}` has an empty component");
+        };
+        if first.is_empty() {
+            bail!("parameter `{full}` has an empty component");
+        }
+        if rest.is_empty() {
+            return match (dst.get_mut(*first), v) {
+                (None, v) => {
+                    dst.insert(first.to_string(), v);
+                    Ok(())
+                }
+                (Some(toml::Value::Table(old)), toml::Value::Table(new)) => new
+                    .into_iter()
+                    .try_for_each(|(k, v)| insert(old, &[k.as_str()], v, &format!("{full}.{k}"))),
+                _ => bail!("parameter `{full}` is given twice (as a dotted key and inside its section)"),
+            };
+        }
+        match dst.entry(first.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new())) {
+            toml::Value::Table(t) => insert(t, rest, v, full),
+            _ => bail!("parameter `{full}`: `{first}` is given as a value, not as a section"),
+        }
+    }
+    fn table(t: toml::Table, at: &str) -> Result<toml::Table> {
+        let mut out = toml::Table::new();
+        for (k, v) in t {
+            let full = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+            let v = value(v, &full)?;
+            let parts: Vec<&str> = k.split('.').collect();
+            insert(&mut out, &parts, v, &full)?;
+        }
+        Ok(out)
+    }
+    table(given, "")
+}
+
 /// Merges `overrides` into `base` recursively.
 fn merge(base: &mut toml::Table, overrides: &toml::Table) {
     for (k, v) in overrides {
@@ -892,6 +947,33 @@ pub fn matches(point: &Point, filter: &BTreeMap<String, toml::Value>) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dotted_keys_mean_the_nested_tables_toml_means() {
+        let dotted: toml::Table = serde_json::from_str(
+            r#"{"channel.antennas": 4, "channel": {"fading": "rayleigh"}, "frame": {"radio.x": 1},
+                "method": [{"name": "proposed", "a.b": 2}]}"#,
+        )
+        .unwrap();
+        let nested: toml::Table = toml::from_str(
+            "channel.antennas = 4\nchannel.fading = \"rayleigh\"\nframe.radio.x = 1\n[[method]]\nname = \"proposed\"\na.b = 2\n",
+        )
+        .unwrap();
+        assert_eq!(expand_dotted_keys(dotted).unwrap(), nested);
+        // a parameter given twice, or a value where a section is needed, is an error naming it
+        for (json, named) in [
+            (r#"{"channel": {"antennas": 2}, "channel.antennas": 4}"#, "channel.antennas"),
+            (r#"{"channel": 3, "channel.antennas": 4}"#, "channel.antennas"),
+            (r#"{"channel..antennas": 4}"#, "channel..antennas"),
+        ] {
+            let e = expand_dotted_keys(serde_json::from_str(json).unwrap()).unwrap_err();
+            assert!(format!("{e:#}").contains(named), "{e:#}");
+        }
+        // and the paper's scenario, dotted, is the paper's scenario
+        let paper: toml::Table = serde_json::from_str(r#"{"selection.k": 3, "frame.j_max": 10}"#).unwrap();
+        let s = scenario_from(&expand_dotted_keys(paper).unwrap()).unwrap();
+        assert_eq!((s.selection.k, s.frame.j_max), (3, Some(10)));
+    }
 
     #[test]
     fn grid_sweeps_expand_in_order() {

@@ -88,7 +88,7 @@ impl Region {
     }
 
     /// Checks that the region is a finite rectangle of positive size, naming `region`.
-    fn check(&self) -> Result<()> {
+    pub fn check(&self) -> Result<()> {
         let r = self;
         let finite =
             [r.x_min, r.x_max, r.y_min, r.y_max].iter().all(|v| v.is_finite() && v.abs() <= MAX_RANGE_M);
@@ -113,7 +113,7 @@ impl Region {
     }
 
     /// Whether `p` lies on the region's boundary (within a millionth of its diagonal).
-    fn on_boundary(&self, p: Point) -> bool {
+    pub fn on_boundary(&self, p: Point) -> bool {
         let eps = 1e-6 * (self.x_max - self.x_min).hypot(self.y_max - self.y_min);
         (p.x - self.x_min).abs() <= eps
             || (p.x - self.x_max).abs() <= eps
@@ -288,6 +288,38 @@ fn parse(text: &str, csv: bool) -> Result<Input> {
     }
 }
 
+/// The feasible region of a target ranged by `aps`, and where it came from: `given` (checked),
+/// else the scenario's deployment area when `overrides` set it, else the APs' bounding box
+/// widened by its diagonal ([`Region::around`]), never the simulation's default area.
+pub fn feasible_region(
+    given: Option<Region>,
+    overrides: &toml::Table,
+    scenario: &Scenario,
+    aps: &[Point],
+) -> Result<(Region, String)> {
+    let given_area = ["area_width_m", "area_height_m"].iter().any(|key| {
+        overrides.get("deployment").and_then(|d| d.as_table()).is_some_and(|d| d.contains_key(*key))
+    });
+    Ok(match given {
+        Some(r) => {
+            r.check()?;
+            (r, "given".to_string())
+        }
+        None if given_area => {
+            let d = &scenario.deployment;
+            (
+                Region { x_min: 0.0, x_max: d.area_width_m, y_min: 0.0, y_max: d.area_height_m },
+                "the scenario's deployment area".to_string(),
+            )
+        }
+        None if aps.is_empty() => bail!("no APs: `aps` must list the APs that may report"),
+        None => {
+            let (r, margin) = Region::around(aps);
+            (r, format!("the APs' bounding box widened by its diagonal, {margin:.1} m, on every side"))
+        }
+    })
+}
+
 /// Shortest range a report may give, m.
 pub const MIN_RANGE_M: f64 = 1e-6;
 /// Longest range a report may give, m.
@@ -301,37 +333,45 @@ fn reports(input: &Input, s: &Scenario, region: &Region, source: &str) -> Result
     for (i, r) in input.reports.iter().enumerate() {
         let at = |field: &str| format!("reports[{i}].{field}");
         if r.ap >= input.aps.len() {
-            bail!("{} = {}: there are only {} APs", at("ap"), r.ap, input.aps.len());
+            bail!(Kind::InvalidReport, "{} = {}: there are only {} APs", at("ap"), r.ap, input.aps.len());
         }
         if out.iter().any(|o: &RangeReport| o.ap == r.ap) {
-            bail!("{} = {}: this AP reported twice", at("ap"), r.ap);
+            bail!(Kind::InvalidReport, "{} = {}: this AP reported twice", at("ap"), r.ap);
         }
         if r.samples == 0 {
-            bail!("{} = 0: must be >= 1", at("samples"));
+            bail!(Kind::InvalidReport, "{} = 0: must be >= 1", at("samples"));
         }
         let plausible = |d: f64| (MIN_RANGE_M..=MAX_RANGE_M).contains(&d);
         let range_m = match (r.range_m, r.rss_dbm) {
             (Some(d), None) if plausible(d) => d,
             (Some(d), None) => {
-                bail!("{} = {d}: must lie in [{MIN_RANGE_M:e}, {MAX_RANGE_M:e}] m", at("range_m"))
+                bail!(
+                    Kind::InvalidReport,
+                    "{} = {d}: must lie in [{MIN_RANGE_M:e}, {MAX_RANGE_M:e}] m",
+                    at("range_m")
+                )
             }
             (None, Some(p)) => {
                 let d = link.range_from_power(dbm_to_watts(p));
                 if !plausible(d) {
                     bail!(
+                        Kind::InvalidReport,
                         "{} = {p}: gives a range of {d:e} m by eq. (5), outside [{MIN_RANGE_M:e}, {MAX_RANGE_M:e}] m",
                         at("rss_dbm")
                     );
                 }
                 d
             }
-            (Some(_), Some(_)) => bail!("reports[{i}]: give `range_m` or `rss_dbm`, not both"),
-            (None, None) => bail!("reports[{i}]: needs `range_m` or `rss_dbm`"),
+            (Some(_), Some(_)) => {
+                bail!(Kind::InvalidReport, "reports[{i}]: give `range_m` or `rss_dbm`, not both")
+            }
+            (None, None) => bail!(Kind::InvalidReport, "reports[{i}]: needs `range_m` or `rss_dbm`"),
         };
         let reach = 2.0 * region.farthest_from(input.aps[r.ap]);
         if range_m > reach {
             let field = if r.range_m.is_some() { "range_m" } else { "rss_dbm" };
             bail!(
+                Kind::InvalidReport,
                 "{} gives a range of {range_m:e} m from AP {}: more than twice the {:.1} m to the farthest point of \
                  the region ({source}), so no target in it; a wrong report (give `region` if the target may lie \
                  farther out)",
@@ -343,7 +383,11 @@ fn reports(input: &Input, s: &Scenario, region: &Region, source: &str) -> Result
         if let Some(v) = r.variance_m2
             && !(v.is_finite() && v > 0.0)
         {
-            bail!("{} = {v}: the variance of a range must be a finite number > 0 (m²)", at("variance_m2"));
+            bail!(
+                Kind::InvalidReport,
+                "{} = {v}: the variance of a range must be a finite number > 0 (m²)",
+                at("variance_m2")
+            );
         }
         out.push(RangeReport { variance_m2: r.variance_m2, ..RangeReport::rss(r.ap, range_m, r.samples) });
     }
@@ -370,7 +414,9 @@ pub fn localize_text(text: &str, csv: bool, k: Option<usize>) -> Result<Localiza
 
 /// Localizes the reports of `input`; `k` overrides its subset size.
 pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
-    let scenario = scenario_from(&input.scenario).context("in `scenario`")?;
+    // dotted keys (`{"channel.antennas": 4}`) mean what they mean in TOML
+    let overrides = crate::experiment::expand_dotted_keys(input.scenario.clone()).context("in `scenario`")?;
+    let scenario = scenario_from(&overrides).context("in `scenario`")?;
     for (i, p) in input.aps.iter().enumerate() {
         if !(p.is_finite() && p.x.abs() <= MAX_RANGE_M && p.y.abs() <= MAX_RANGE_M) {
             bail!("aps[{i}] = ({}, {}): coordinates must be finite and within ±{MAX_RANGE_M:e} m", p.x, p.y);
@@ -383,36 +429,14 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
     if k < 3 || k > input.aps.len() {
         bail!("invalid parameter `k` = {k}: must lie in 3..={} (the number of APs)", input.aps.len());
     }
-    // the feasible region: the user's, or the scenario's area when the user gave it, or one
-    // around the APs (never the simulation's default area)
-    let given_area = ["area_width_m", "area_height_m"].iter().any(|key| {
-        input.scenario.get("deployment").and_then(|d| d.as_table()).is_some_and(|d| d.contains_key(*key))
-    });
-    let (region, source) = match input.region {
-        Some(r) => {
-            r.check()?;
-            (r, "given".to_string())
-        }
-        None if given_area => {
-            let d = &scenario.deployment;
-            (
-                Region { x_min: 0.0, x_max: d.area_width_m, y_min: 0.0, y_max: d.area_height_m },
-                "the scenario's deployment area".to_string(),
-            )
-        }
-        None if input.aps.is_empty() => bail!("no APs: `aps` must list the APs that may report"),
-        None => {
-            let (r, margin) = Region::around(&input.aps);
-            (r, format!("the APs' bounding box widened by its diagonal, {margin:.1} m, on every side"))
-        }
-    };
+    let (region, source) = feasible_region(input.region, &overrides, &scenario, &input.aps)?;
     let false_alarm = input.fit_false_alarm.unwrap_or(FIT_FALSE_ALARM);
     if !(false_alarm > 0.0 && false_alarm < 1.0) {
         bail!("invalid parameter `fit_false_alarm` = {false_alarm}: must lie strictly between 0 and 1");
     }
     let reports = reports(input, &scenario, &region, &source)?;
     if reports.len() < 3 {
-        bail!("{} report(s): at least 3 are needed for a position", reports.len());
+        bail!(Kind::InvalidReport, "{} report(s): at least 3 are needed for a position", reports.len());
     }
     // the estimator works on [0, w] × [0, h]: the APs, the previous estimate and the estimate
     // are shifted by the region's corner (ranges do not change)

@@ -21,6 +21,8 @@ from __future__ import annotations
 import csv as _csv
 import io as _io
 import json as _json
+import numbers as _numbers
+import operator as _operator
 import os as _os
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
@@ -32,6 +34,7 @@ from ._errors import (
     InternalError,
     InvalidParameterError,
     InvalidReportError,
+    InvalidTypeError,
     IsacError,
     NumericalError,
 )
@@ -47,9 +50,14 @@ class RunResult:
     """The results of one experiment: its tidy table (one row per point × method, the columns
     of the ``isac`` command's CSV files), the resolved configuration and the provenance."""
 
-    def __init__(self, run: _isac.Run) -> None:
+    def __init__(self, run: Union[_isac.Run, "_Snapshot"]) -> None:
         self._run = run
         self._tables: Dict[Optional[str], Dict[str, _np.ndarray]] = {}
+
+    def __reduce__(self) -> Tuple[Any, Tuple[Dict[str, Any]]]:
+        """Pickle and copy: the run's tables and sidecars as text (its every output, bit for
+        bit), and for a sharded run its part file, so that an unpickled shard still merges."""
+        return (_unpickle_run, (_snapshot_state(self),))
 
     @property
     def name(self) -> str:
@@ -140,6 +148,89 @@ class RunResult:
         return f"RunResult({self.name!r}, trials={self.trials}, seed={self.seed}{shard})"
 
 
+_SNAPSHOT_VERSION = 1
+
+
+def _snapshot_state(result: RunResult) -> Dict[str, Any]:
+    run = result._run
+    if isinstance(run, _Snapshot):
+        return run.state
+    names: List[Optional[str]] = [None, *run.plot_names]
+    state: Dict[str, Any] = {
+        "version": _SNAPSHOT_VERSION,
+        "isac": __version__,
+        "name": run.name,
+        "trials": run.trials,
+        "seed": run.seed,
+        "shard": run.shard,
+        "elapsed_s": run.elapsed_s,
+        "plot_names": run.plot_names,
+        "selected_plots": run.selected_plots,
+        "source": run.source,
+        "csv": {n: run.csv(n) for n in names},
+        "sidecar": {n: run.sidecar(n) for n in names},
+        "part": None,
+    }
+    if run.shard is not None:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as d:
+            path = _os.path.join(d, "part")
+            sha256 = run.write_part(path)
+            with open(path, "rb") as f:
+                state["part"] = (f.read(), sha256)
+    return state
+
+
+def _unpickle_run(state: Dict[str, Any]) -> RunResult:
+    if state.get("version") != _SNAPSHOT_VERSION:
+        raise IncompatibleError(
+            f"this pickled RunResult has format {state.get('version')!r}; isac {__version__} reads "
+            f"format {_SNAPSHOT_VERSION} (re-run or re-pickle it with this version)"
+        )
+    return RunResult(_Snapshot(state))
+
+
+class _Snapshot:
+    """What an unpickled :class:`RunResult` answers from: the run's outputs as they were
+    pickled (the same interface as the extension's ``Run``)."""
+
+    def __init__(self, state: Dict[str, Any]) -> None:
+        self.state = state
+
+    def __getattr__(self, name: str) -> Any:
+        state = self.__dict__.get("state", {})
+        if name in ("name", "trials", "seed", "elapsed_s", "plot_names", "selected_plots", "source"):
+            return state[name]
+        if name == "shard":
+            shard = state["shard"]
+            return None if shard is None else tuple(shard)
+        raise AttributeError(name)
+
+    def _text(self, kind: str, plot: Optional[str]) -> str:
+        texts: Dict[Optional[str], str] = self.state[kind]
+        if plot not in texts:
+            raise KeyError(f"`{plot}`: the plots of `{self.state['name']}` are {self.state['plot_names']}")
+        return texts[plot]
+
+    def csv(self, plot: Optional[str] = None) -> str:
+        return self._text("csv", plot)
+
+    def sidecar(self, plot: Optional[str] = None) -> str:
+        return self._text("sidecar", plot)
+
+    def write_part(self, path: str) -> str:
+        part = self.state["part"]
+        if part is None:
+            raise ValueError("write_part: this run is not sharded (run it with shard=(i, n))")
+        data, sha256 = part
+        tmp = f"{path}.tmp{_os.getpid()}"
+        with open(tmp, "wb") as f:
+            f.write(data)
+        _os.replace(tmp, path)
+        return str(sha256)
+
+
 def _columns(text: str) -> Dict[str, _np.ndarray]:
     """CSV text as numpy columns (int64, float64 with NaN for empty fields, or str)."""
     rows = list(_csv.reader(_io.StringIO(text)))
@@ -191,24 +282,55 @@ def _progress(progress: Progress, label: str) -> Optional[Callable[[int, int], A
     return update
 
 
-def _counts(**values: Any) -> None:
-    """Integer arguments (trials, seed, threads, shard) within 0..2^64; a wrong type stays a
-    TypeError (as Python has it), a value out of range is an InvalidParameterError."""
+def _count(name: str, v: Any) -> int:
+    """An integer argument: an int or any integral number (numpy integers), not a bool; in
+    0..2^64."""
+    if isinstance(v, bool) or not isinstance(v, _numbers.Integral):
+        try:
+            if isinstance(v, bool):
+                raise TypeError
+            v = _operator.index(v)
+        except TypeError:
+            raise InvalidTypeError(
+                f"invalid parameter `{name}` = {v!r}: an integer is needed, not {type(v).__name__}"
+            ) from None
+    i = int(v)
+    if not 0 <= i < 2**64:
+        raise InvalidParameterError(f"invalid parameter `{name}` = {i}: must lie in 0..2^64")
+    return i
+
+
+def _counts(**values: Any) -> Dict[str, Any]:
+    """The integer arguments (trials, seed, threads, shard) as ints, checked (:func:`_count`);
+    a shard is any pair (i, n)."""
+    out: Dict[str, Any] = {}
     for name, value in values.items():
-        items = value if isinstance(value, tuple) else (value,)
-        for v in items:
-            if v is None:
-                continue
-            if isinstance(v, bool) or not isinstance(v, int):
-                raise TypeError(f"{name}: an int is needed, not {type(v).__name__}")
-            if not 0 <= v < 2**64:
-                raise InvalidParameterError(f"invalid argument `{name}` = {value}: must lie in 0..2^64")
+        if value is None:
+            out[name] = None
+        elif name == "shard":
+            if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+                raise InvalidTypeError(f"invalid parameter `shard` = {value!r}: a pair (i, n) is needed")
+            out[name] = (_count("shard", value[0]), _count("shard", value[1]))
+        else:
+            out[name] = _count(name, value)
+    return out
+
+
+def _check_progress(progress: Any) -> None:
+    if not (progress is None or isinstance(progress, bool) or callable(progress)):
+        raise InvalidTypeError(
+            f"invalid parameter `progress` = {progress!r}: None, True, False or a callable progress(done, total)"
+        )
 
 
 def _source(experiment: Experiment) -> Tuple[str, str]:
     """(TOML text, origin) of an experiment given as a path, TOML text or a dict."""
     if isinstance(experiment, Mapping):
-        return _isac.toml_from_json(_json.dumps(experiment)), "the experiment dict"
+        try:
+            text = _json.dumps(experiment, default=_isac._plain, allow_nan=False)
+        except (TypeError, ValueError) as e:
+            raise InvalidParameterError(f"the experiment dict cannot be parameters: {e}") from None
+        return _isac.toml_from_json(text), "the experiment dict"
     # TOML text has a key = value (or several lines); a path has neither
     if isinstance(experiment, _os.PathLike) or (
         isinstance(experiment, str) and "\n" not in experiment and "=" not in experiment
@@ -255,12 +377,11 @@ def run(
     outputs are written there as ``isac run --out`` writes them. The trials run without the GIL;
     Ctrl-C cancels the run (``KeyboardInterrupt``). ``progress`` is a callable
     ``progress(done, total)`` (called on this thread), or ``True`` for a tqdm bar."""
-    _counts(trials=trials, seed=seed, threads=threads, shard=shard)
+    n = _counts(trials=trials, seed=seed, threads=threads, shard=shard)
+    _check_progress(progress)
     source, origin = _source(experiment)
     cb = _progress(progress, "isac")
-    runs, _report, _written, warnings = _isac.run_source(
-        source, origin, trials=trials, seed=seed, threads=threads, shard=shard, progress=cb, out=_out(out)
-    )
+    runs, _report, _written, warnings = _isac.run_source(source, origin, progress=cb, out=_out(out), **n)
     _warn(warnings)
     return RunResult(runs[0])
 
@@ -309,11 +430,10 @@ def reproduce(
     ``fig5b``, ``all``, ``beyond``) with the shipped experiment files, exactly as
     ``isac reproduce`` does: the same tables and ``report.md`` (:attr:`Reproduction.report`),
     written into ``out`` when given. ``result.csv(target)`` is then ``<target>.csv``."""
-    _counts(trials=trials, seed=seed, threads=threads)
+    n = _counts(trials=trials, seed=seed, threads=threads)
+    _check_progress(progress)
     cb = _progress(progress, target)
-    runs, report, written, warnings = _isac.reproduce(
-        target, trials=trials, seed=seed, threads=threads, progress=cb, out=_out(out)
-    )
+    runs, report, written, warnings = _isac.reproduce(target, progress=cb, out=_out(out), **n)
     _warn(warnings)
     return Reproduction(target, [RunResult(r) for r in runs], report, [_os.fspath(w) for w in written])
 
@@ -349,6 +469,7 @@ __all__ = [
     "InternalError",
     "InvalidParameterError",
     "InvalidReportError",
+    "InvalidTypeError",
     "IsacError",
     "NumericalError",
     "Plan",

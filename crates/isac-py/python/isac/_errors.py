@@ -2,7 +2,10 @@
 
 Bad input (a parameter outside its range, an unknown key, a malformed report) raises a
 subclass of both :class:`IsacError` and :class:`ValueError`, with the message the ``isac``
-command prints (the parameter named). Numerical outcomes and internal errors have their own
+command prints (the parameter named); a parameter of the wrong type is an
+:class:`InvalidTypeError`, which is also a ``TypeError``. Whatever is wrong inside a report
+(a field's type or value, an AP that did not sense) is an :class:`InvalidReportError`, in
+``EdgeServer.localize`` and ``Session.submit`` alike. Numerical outcomes and internal errors have their own
 classes. A panic in the Rust code reaches Python as ``pyo3_runtime.PanicException``.
 """
 
@@ -15,6 +18,11 @@ class IsacError(Exception):
 
 class InvalidParameterError(IsacError, ValueError):
     """A parameter is outside its allowed range, or unknown (the message names it)."""
+
+
+class InvalidTypeError(InvalidParameterError, TypeError):
+    """A parameter of the wrong type (a bool where a count is meant, text where a number is);
+    both an :class:`InvalidParameterError` and a ``TypeError``."""
 
 
 class InvalidReportError(IsacError, ValueError):
@@ -36,6 +44,7 @@ class InternalError(IsacError, RuntimeError):
 __all__ = [
     "IsacError",
     "InvalidParameterError",
+    "InvalidTypeError",
     "InvalidReportError",
     "IncompatibleError",
     "NumericalError",

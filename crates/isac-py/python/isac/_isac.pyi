@@ -9,7 +9,12 @@ __version__: str
 
 ScenarioLike = Union[None, str, Dict[str, Any]]
 ReportLike = Union["Report", Dict[str, Any]]
-PointLike = Tuple[float, float]
+# a point: (x, y) in m, or any length-2 array-like of numbers (a list, a numpy array)
+PointLike = Union[Tuple[float, float], Sequence[float], npt.NDArray[Any]]
+# points: an (N, 2) array-like (an array of any numeric dtype, a list of pairs, a DataFrame)
+PointsLike = Union[npt.ArrayLike, Sequence[PointLike]]
+Count = Union[int, np.integer[Any]]
+Real = Union[float, int, np.floating[Any], np.integer[Any]]
 
 class Run:
     """The per-trial results of one experiment and how they were computed."""
@@ -61,6 +66,7 @@ def config(name: str) -> str: ...
 def configs() -> List[str]: ...
 def merge(paths: List[str], *, out: Optional[str] = None) -> Outcome: ...
 def toml_from_json(json: str) -> str: ...
+def _plain(obj: Any) -> Any: ...
 def _panic_for_tests() -> None: ...
 
 class Report:
@@ -85,18 +91,18 @@ class Report:
     variance_m2: Optional[float]
     def __init__(
         self,
-        ap: int,
-        range_m: float,
-        samples: int = 168,
+        ap: Count,
+        range_m: Real,
+        samples: Optional[Count] = None,
         *,
         floored: bool = False,
-        toa_range_m: Optional[float] = None,
-        rms_bandwidth_hz: Optional[float] = None,
-        bearing_rad: Optional[float] = None,
-        mirror_rad: Optional[float] = None,
-        angular_information: Optional[float] = None,
+        toa_range_m: Optional[Real] = None,
+        rms_bandwidth_hz: Optional[Real] = None,
+        bearing_rad: Optional[Real] = None,
+        mirror_rad: Optional[Real] = None,
+        angular_information: Optional[Real] = None,
         endfire_alias: bool = False,
-        variance_m2: Optional[float] = None,
+        variance_m2: Optional[Real] = None,
     ) -> None: ...
 
 class Plan:
@@ -104,13 +110,14 @@ class Plan:
 
     subset: List[int]
     rbs_per_ap: int
-    def __init__(self, subset: List[int], rbs_per_ap: int) -> None: ...
+    def __init__(self, subset: Union[Sequence[Count], npt.NDArray[np.integer[Any]]], rbs_per_ap: Count) -> None: ...
 
 class Step:
     """One sensing occasion of a session: the subset that sensed, the WLS estimate (m), the
     method's fused estimate (m), the WLS cost, the Gauss-Newton stop reason, the iteration and
     the iteration of convergence (Algorithm 1), if any; with angles, whether the estimate is
-    ambiguous (another solution fits as well and nothing resolved it)."""
+    ambiguous (another solution fits as well and nothing resolved it); whether the estimate
+    lies on the boundary of the edge server's feasible region (`EdgeServer.region`)."""
 
     subset: List[int]
     estimate: Tuple[float, float]
@@ -120,6 +127,7 @@ class Step:
     iteration: int
     converged_at: Optional[int]
     ambiguous: bool
+    on_boundary: bool
     def __init__(
         self,
         subset: List[int],
@@ -130,6 +138,7 @@ class Step:
         iteration: int,
         converged_at: Optional[int] = None,
         ambiguous: bool = False,
+        on_boundary: bool = False,
     ) -> None: ...
 
 class Session:
@@ -147,56 +156,71 @@ class Session:
     @property
     def converged_at(self) -> Optional[int]: ...
     @property
-    def steps(self) -> List[Tuple[List[int], Tuple[float, float], Tuple[float, float]]]: ...
+    def steps(self) -> List[Step]: ...
 
 class EdgeServer:
     """The edge server: subset selection (P1.1) and WLS fusion (P2) over the reports of APs at
     known positions `aps` ((N, 2), m), with a scenario's parameters (the paper's by default);
-    with angles, `axes` are the axes ψ_n of the APs' arrays (rad; default: all along x)."""
+    with angles, `axes` are the axes ψ_n of the APs' arrays (rad; default: all along x);
+    `region` = (x_min, x_max, y_min, y_max), m, the feasible region of the target (default:
+    the scenario's deployment area when it sets one, else the APs' bounding box widened by its
+    diagonal)."""
 
     def __init__(
         self,
-        aps: Union[npt.ArrayLike, Sequence[PointLike]],
-        k: Optional[int] = None,
+        aps: PointsLike,
+        k: Optional[Count] = None,
         *,
         scenario: ScenarioLike = None,
-        axes: Optional[Sequence[float]] = None,
+        axes: Optional[Union[Sequence[Real], npt.NDArray[Any]]] = None,
+        region: Optional[Sequence[Real]] = None,
     ) -> None: ...
+    @property
+    def region(self) -> Tuple[float, float, float, float]: ...
+    @property
+    def region_source(self) -> str: ...
     @property
     def aps(self) -> npt.NDArray[np.float64]: ...
     @property
     def k(self) -> int: ...
     @property
     def scenario_json(self) -> str: ...
-    def select(self, estimate: PointLike, rbs_per_ap: int = 1) -> Tuple[List[int], float]: ...
+    def select(self, estimate: PointLike, rbs_per_ap: Optional[Count] = None) -> Tuple[List[int], float]: ...
     def select_batch(
-        self, estimates: npt.NDArray[np.float64], rbs_per_ap: int = 1
+        self, estimates: PointsLike, rbs_per_ap: Optional[Count] = None
     ) -> Tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]: ...
     def localize(
         self,
         reports: Sequence[ReportLike],
         previous: Optional[PointLike] = None,
-        k: Optional[int] = None,
+        k: Optional[Count] = None,
         *,
-        region: Optional[Tuple[float, float, float, float]] = None,
-        fit_false_alarm: Optional[float] = None,
+        region: Optional[Sequence[Real]] = None,
+        fit_false_alarm: Optional[Real] = None,
     ) -> Dict[str, Any]: ...
     def session(
         self,
         method: str = "proposed",
         *,
-        seed: int = 1,
-        trial: int = 0,
-        stream: int = 0,
-        j_max: Optional[int] = None,
-        rbs_per_ap: int = 1,
+        seed: Optional[Count] = None,
+        trial: Optional[Count] = None,
+        stream: Optional[Count] = None,
+        j_max: Optional[Count] = None,
+        rbs_per_ap: Optional[Count] = None,
     ) -> Session: ...
 
 class World:
     """The simulated world of trial `trial` of `seed`: the deployment and the sensing of a
     scenario (the paper's by default); it knows the true target."""
 
-    def __init__(self, scenario: ScenarioLike = None, *, seed: int = 1, trial: int = 0, stream: int = 0) -> None: ...
+    def __init__(
+        self,
+        scenario: ScenarioLike = None,
+        *,
+        seed: Optional[Count] = None,
+        trial: Optional[Count] = None,
+        stream: Optional[Count] = None,
+    ) -> None: ...
     @property
     def aps(self) -> npt.NDArray[np.float64]: ...
     @property
