@@ -7,6 +7,7 @@
 2. `EdgeServer.select` called from a Python loop at N = 40, K = 3, estimates drawn uniformly
    in the area, against the native selection time that `isac bench-select` measures on the
    same machine.
+   The same at estimates given as numpy rows (coerced with numpy.asarray) instead of tuples.
 3. `EdgeServer.select_batch` on numpy arrays of estimates.
 
     python crates/isac-py/bench/bench.py [--trials 100000] [--repeats 3] [--isac target/release/isac]
@@ -87,6 +88,17 @@ def main() -> None:
     print(f"   {', '.join(f'{r:,.0f}' for r in rates)} calls/s (median {rate:,.0f}/s, {1e6 / rate:.2f} us per call)")
     print(f"   native (isac bench-select, branch-and-bound, mean {float(m.group(2)):.3f} us): {native_rate:,.0f}/s;"
           f" Python / native = {rate / native_rate:.3f}")
+
+    arrays = list(est[: len(points) // 10])  # each row a length-2 numpy array
+    arates = []
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        for p in arrays:
+            select(p)
+        arates.append(len(arrays) / (time.perf_counter() - t0))
+    arate = statistics.median(arates)
+    print(f"   at numpy rows (np.ndarray of shape (2,)), {len(arrays)} calls: median {arate:,.0f}/s;"
+          f" rows / tuples = {arate / rate:.3f}")
 
     brates = []
     for _ in range(args.repeats):
