@@ -90,15 +90,20 @@ def main() -> None:
           f" Python / native = {rate / native_rate:.3f}")
 
     arrays = list(est[: len(points) // 10])  # each row a length-2 numpy array
-    arates = []
-    for _ in range(args.repeats):
-        t0 = time.perf_counter()
-        for p in arrays:
-            select(p)
-        arates.append(len(arrays) / (time.perf_counter() - t0))
-    arate = statistics.median(arates)
-    print(f"   at numpy rows (np.ndarray of shape (2,)), {len(arrays)} calls: median {arate:,.0f}/s;"
-          f" rows / tuples = {arate / rate:.3f}")
+    try:
+        select(arrays[0])
+    except Exception as e:  # a build before numpy-native input refused them
+        print(f"   at numpy rows: refused by this build ({type(e).__name__})")
+    else:
+        arates = []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            for p in arrays:
+                select(p)
+            arates.append(len(arrays) / (time.perf_counter() - t0))
+        arate = statistics.median(arates)
+        print(f"   at numpy rows (np.ndarray of shape (2,)), {len(arrays)} calls: median {arate:,.0f}/s;"
+              f" rows / tuples = {arate / rate:.3f}")
 
     brates = []
     for _ in range(args.repeats):

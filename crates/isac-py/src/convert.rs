@@ -144,6 +144,13 @@ pub fn point(obj: &Bound<'_, PyAny>, name: &str) -> Result<Point, Bad> {
         .and_then(|t| t.extract::<(f64, f64)>().ok())
     {
         Some((x, y)) if !obj.get_item(0).is_ok_and(|v| v.is_instance_of::<PyBool>()) => Point::new(x, y),
+        // a float64 row of an array, without the copy of numpy.asarray
+        _ if let Ok(a) = obj.extract::<PyReadonlyArray1<'_, f64>>()
+            && a.len() == 2 =>
+        {
+            let v = a.as_array();
+            Point::new(v[0], v[1])
+        }
         _ => {
             let a = as_float_array(obj, name, NEED)?;
             let a = a
