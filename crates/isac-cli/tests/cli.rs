@@ -237,6 +237,11 @@ mod reproduce {
                     "music_subband",
                     "music_decimation",
                     "max_range_m",
+                    "clutter_density",
+                    "clutter_size_m",
+                    "clutter_height_m",
+                    "ap_height_m",
+                    "target_height_m",
                     "values",
                     "range",
                     "plot",
@@ -259,8 +264,10 @@ mod reproduce {
             }
             files += 1;
             let text = std::fs::read_to_string(&path).unwrap();
+            // words are split at what is not a letter, digit or `_` (so that a key such as
+            // `inf_los` is one word, not a non-finite number)
             let bad = text
-                .split(|c: char| !c.is_ascii_alphanumeric())
+                .split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
                 .find(|t| ["nan", "inf", "infinity"].contains(&t.to_ascii_lowercase().as_str()));
             assert_eq!(bad, None, "{} contains `{}`", path.display(), bad.unwrap_or_default());
             if ext == "json" {
@@ -726,7 +733,7 @@ mod experiments {
         forged.extend_from_slice(&body[split..]);
         let digest = Sha256::digest(&forged);
         let len = forged.len() as u64;
-        forged.extend_from_slice(b"ISACEND\x02");
+        forged.extend_from_slice(b"ISACEND\x03");
         forged.extend_from_slice(&len.to_le_bytes());
         forged.extend_from_slice(&digest);
         std::fs::write(path, forged).unwrap();

@@ -576,6 +576,11 @@ fn schema() -> toml::Table {
     full.sensing.music_subband = Some(2);
     full.sensing.music_decimation = Some(1);
     full.sensing.max_range_m = Some(1.0);
+    full.deployment.ap_height_m = Some(1.5);
+    full.deployment.target_height_m = Some(1.5);
+    full.channel.clutter_density = Some(0.2);
+    full.channel.clutter_size_m = Some(10.0);
+    full.channel.clutter_height_m = Some(2.0);
     toml::Table::try_from(full).unwrap_or_default()
 }
 

@@ -143,17 +143,26 @@ fn uses_aoa(exp: &Experiment) -> bool {
     exp.points.iter().any(|p| p.scenario.sensing.ranging.uses_aoa())
 }
 
+/// Whether any point of `exp` is a factory hall (its tables then count the reports in LOS).
+fn uses_hall(exp: &Experiment) -> bool {
+    exp.points.iter().any(|p| p.scenario.channel.fading == isac::params::FadingKind::Inf)
+}
+
 /// One row per point × method with every statistic (and the ToA outliers when the experiment
 /// measures delays).
 pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
     let toa = uses_toa(exp);
     let aoa = uses_aoa(exp);
+    let hall = uses_hall(exp);
     let columns: Vec<&str> = STAT_COLUMNS
         .iter()
         .copied()
         .chain(toa.then_some("toa_outliers"))
         .chain(aoa.then_some("ambiguous_final"))
         .chain(aoa.then_some("ambiguous_estimates"))
+        .chain(hall.then_some("sensed_reports"))
+        .chain(hall.then_some("los_reports"))
+        .chain(hall.then_some("los_fraction"))
         .collect();
     let mut out = header_line(exp, &columns);
     for o in outcomes {
@@ -206,6 +215,12 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
             if aoa {
                 row.push(d.ambiguous_final.to_string());
                 row.push(d.ambiguous_estimates.to_string());
+            }
+            if hall {
+                row.push(d.sensed_reports.to_string());
+                row.push(d.los_reports.to_string());
+                let fraction = f64::from(d.los_reports) / f64::from(d.sensed_reports.max(1));
+                row.push(if d.sensed_reports > 0 { fraction.to_string() } else { String::new() });
             }
             out.push_str(&row.join(","));
             out.push('\n');

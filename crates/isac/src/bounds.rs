@@ -205,7 +205,7 @@ pub fn fading_inverse_moment(fading: FadingKind, rician_k: f64, antennas: u32, s
     }
     match fading {
         FadingKind::Awgn => Some(1.0),
-        FadingKind::Tdl => None,
+        FadingKind::Tdl | FadingKind::Inf => None,
         FadingKind::Rayleigh => Some((ln_gamma(m - s) - ln_gamma(m) + s * m.ln()).exp()),
         FadingKind::Rician => {
             let sigma2 = 1.0 / (rician_k + 1.0);

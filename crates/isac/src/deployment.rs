@@ -1,5 +1,6 @@
 //! Random drops of the APs, the target and the users (Section IV).
 
+use crate::channel::inf::{Hall, Link};
 use crate::geometry::Point;
 use crate::params::{ArrayOrientation, DeploymentParams};
 use rand::{Rng, RngExt};
@@ -15,6 +16,10 @@ pub struct Deployment {
     /// axis along x. Known to the edge server as well as to the world (an AP knows how it is
     /// mounted).
     pub axes: Vec<f64>,
+    /// The AP-target links of a factory hall (`channel.fading = "inf"`, docs/factory.md), one
+    /// per AP, drawn per trial ([`Deployment::draw_links`]); empty otherwise. The world's truth:
+    /// the edge server never sees them.
+    pub links: Vec<Link>,
 }
 
 impl Deployment {
@@ -22,7 +27,7 @@ impl Deployment {
     pub fn random<R: Rng + ?Sized>(params: &DeploymentParams, rng: &mut R) -> Self {
         let aps = (0..params.n_aps).map(|_| uniform_point(params, rng)).collect();
         let target = uniform_point(params, rng);
-        Deployment { aps, target, axes: Vec::new() }
+        Deployment { aps, target, axes: Vec::new(), links: Vec::new() }
     }
 
     /// Turns the arrays as `params.array_orientation` says: ψ_n uniform in [0, 2π) from `rng`
@@ -35,6 +40,12 @@ impl Deployment {
             }
             ArrayOrientation::XAxis => vec![0.0; self.aps.len()],
         };
+    }
+
+    /// Draws the link of every AP to the target in `hall` from `rng` (a stream of its own, so
+    /// that the positions and axes do not change).
+    pub fn draw_links<R: Rng + ?Sized>(&mut self, hall: &Hall, rng: &mut R) {
+        self.links = (0..self.aps.len()).map(|n| hall.draw_link(self.range(n), rng)).collect();
     }
 
     /// ψ_n of AP `n`, rad (0 when the arrays were not turned).

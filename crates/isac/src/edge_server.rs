@@ -175,6 +175,13 @@ pub struct Diagnostics {
     /// Runs whose final estimate is ambiguous (0 or 1 per run).
     #[serde(default)]
     pub ambiguous_final: u32,
+    /// Reports the world sensed from the per-subcarrier echo (counted by the world).
+    #[serde(default)]
+    pub sensed_reports: u32,
+    /// Of those, reports over a factory hall's links in line of sight (docs/factory.md;
+    /// counted by the world, which knows the links).
+    #[serde(default)]
+    pub los_reports: u32,
 }
 
 impl Diagnostics {
@@ -188,6 +195,8 @@ impl Diagnostics {
         self.toa_outliers += o.toa_outliers;
         self.ambiguous_estimates += o.ambiguous_estimates;
         self.ambiguous_final += o.ambiguous_final;
+        self.sensed_reports += o.sensed_reports;
+        self.los_reports += o.los_reports;
     }
 }
 

@@ -92,17 +92,47 @@ impl Scenario {
 
         self.estimator.validate()?;
         self.validate_angles()?;
+        self.validate_hall()?;
         // one RB has the comb's widest spacing: its layout existing and holding K APs is
         // necessary for any RB count (whether the channel aliases depends on the count, which
         // the methods give: [`Scenario::validate_pilots`])
         self.validate_layout(&self.pilot_layout(1)?, 1)
     }
 
+    /// The heights of a factory hall (docs/factory.md): only with `channel.fading = "inf"`, the
+    /// APs and the target between the floor and the ceiling.
+    fn validate_hall(&self) -> Result<()> {
+        let d = &self.deployment;
+        let heights = [("deployment.ap_height_m", d.ap_height_m), ("deployment.target_height_m", d.target_height_m)];
+        let Some(hall) = crate::channel::inf::Hall::of(self) else {
+            if let Some((name, _)) = heights.iter().find(|(_, h)| h.is_some()) {
+                return Err(Error::invalid(*name, "given", "heights describe the factory hall: only with channel.fading = \"inf\""));
+            }
+            return Ok(());
+        };
+        let ceiling = self.channel.hall_height_m;
+        for (name, h) in [("deployment.ap_height_m", hall.ap_height_m), ("deployment.target_height_m", hall.target_height_m)] {
+            if !(h.is_finite() && (0.0..=ceiling).contains(&h)) {
+                return Err(Error::invalid(
+                    name,
+                    h,
+                    format!("must lie between the floor (0 m) and the ceiling (channel.hall_height_m = {ceiling} m)"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// τ_max, the latest delay a first-path search considers (docs/multipath.md): the round trip
     /// of `sensing.max_range_m` (absent: the area's diagonal) plus the channel's longest tap, s.
     pub fn max_delay_s(&self) -> f64 {
         let d = &self.deployment;
-        let range = self.sensing.max_range_m.unwrap_or_else(|| d.area_width_m.hypot(d.area_height_m));
+        // the diagonal, in 3-D in a factory hall
+        let diagonal = match crate::channel::inf::Hall::of(self) {
+            Some(h) => d.area_width_m.hypot(d.area_height_m).hypot(h.height_offset_m()),
+            None => d.area_width_m.hypot(d.area_height_m),
+        };
+        let range = self.sensing.max_range_m.unwrap_or(diagonal);
         2.0 * range / crate::units::SPEED_OF_LIGHT + self.channel_tail_s()
     }
 
@@ -112,6 +142,7 @@ impl Scenario {
             FadingKind::Tdl => {
                 max_normalised_delay(self.channel.tdl_profile) * self.channel.delay_spread_ns * 1e-9
             }
+            FadingKind::Inf => crate::channel::inf::Hall::of(self).map_or(0.0, |h| h.channel_tail_s()),
             _ => 0.0,
         }
     }
@@ -246,6 +277,22 @@ impl Scenario {
                         reach * 1e9,
                         period * 1e9,
                         rbs
+                    ),
+                ));
+            }
+        }
+        if self.channel.fading == FadingKind::Inf {
+            let reach = self.channel_tail_s();
+            let period = layout.unambiguous_delay_s();
+            if reach >= period {
+                return Err(Error::invalid(
+                    "channel.inf_subscenario",
+                    self.channel.inf_subscenario.name(),
+                    format!(
+                        "the hall's echoes reach {:.1} ns after the first (docs/factory.md), beyond the {:.1} ns \
+                         unambiguous delay of the pilots ({rbs} RB(s) per AP): the multipath would alias",
+                        reach * 1e9,
+                        period * 1e9,
                     ),
                 ));
             }

@@ -56,7 +56,15 @@ pub struct WeightModel {
     /// weights assume the fading law), because without it a bearing under Rayleigh fading, a
     /// uniform guess, would be weighed as if it were exact.
     pub coherence: Coherence,
+    /// h_AP − h_UT of a factory hall (docs/factory.md), m; 0 elsewhere. The edge server knows
+    /// the heights (the APs' mounting, the target's class) and takes the horizontal range
+    /// √(d̂² − Δh²) of every report, its variance scaled by (d̂/d_h)².
+    pub height_offset_m: f64,
 }
+
+/// The largest factor by which the horizontal projection of a range inflates its variance (a
+/// range shorter than the height offset carries no horizontal information).
+pub const MAX_PROJECTION_INFLATION: f64 = 1e6;
 
 /// What the edge server knows of the pilots it plans: their layout and the resource grid.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -102,6 +110,7 @@ impl WeightModel {
             },
             array: None,
             coherence: Coherence { specular: 1.0, diffuse: 0.0 },
+            height_offset_m: 0.0,
         }
     }
 
@@ -172,6 +181,7 @@ impl WeightModel {
             rss_fading_rel_var: rel_var,
             link: s.radio.link_budget(),
             antennas: c.antennas,
+            height_offset_m: crate::channel::inf::Hall::of(s).map_or(0.0, |h| h.height_offset_m()),
             grid: PilotGrid {
                 pilots: s.sensing.pilots,
                 comb_symbols: s.sensing.comb_symbols,
@@ -187,7 +197,22 @@ impl WeightModel {
 
     /// The paper's weights, computed as the paper's path always computed them.
     pub fn is_paper(&self) -> bool {
-        self.ranging == Ranging::Rss && self.kind == WeightsKind::Paper && self.rss_bias == 1.0
+        self.ranging == Ranging::Rss
+            && self.kind == WeightsKind::Paper
+            && self.rss_bias == 1.0
+            && self.height_offset_m == 0.0
+    }
+
+    /// A 3-D range `d` (m) and its variance as the horizontal range and its variance, when the
+    /// APs and the target are at different heights (docs/factory.md); unchanged otherwise.
+    pub fn horizontal(&self, d: f64, variance: f64) -> (f64, f64) {
+        let h = self.height_offset_m;
+        if h == 0.0 {
+            return (d, variance);
+        }
+        let floor = d / MAX_PROJECTION_INFLATION.sqrt();
+        let d_h = (d * d - h * h).max(0.0).sqrt().max(floor);
+        (d_h, variance * (d / d_h).powi(2))
     }
 
     /// Variance of an RSS range `d` (already bias-corrected) from `samples` samples, m².
@@ -205,8 +230,8 @@ impl WeightModel {
     pub fn report_range(&self, report: &RangeReport) -> Result<(f64, f64)> {
         let (range, model) = self.model_range(report)?;
         match report.variance_m2 {
-            None => Ok((range, model)),
-            Some(v) if v.is_finite() && v > 0.0 => Ok((range, v)),
+            None => Ok(self.horizontal(range, model)),
+            Some(v) if v.is_finite() && v > 0.0 => Ok(self.horizontal(range, v)),
             Some(v) => Err(Error::InvalidReport(format!(
                 "subnetwork {}: variance_m2 = {v}: the variance of a range must be a finite number > 0",
                 report.ap
@@ -388,7 +413,15 @@ impl WeightModel {
 
     /// The variance of a range by this model's ranging from a candidate at distance `d` with
     /// the pilots `p`, m² (the WGDOP weight of eq. 12 is its inverse).
-    fn variance_at(&self, d: f64, p: &Planned) -> f64 {
+    fn variance_at(&self, d_h: f64, p: &Planned) -> f64 {
+        // the 3-D range of a candidate at horizontal distance d_h; its variance, horizontal
+        let d = if self.height_offset_m == 0.0 { d_h } else { d_h.hypot(self.height_offset_m) };
+        let v = self.variance_3d(d, p);
+        if self.height_offset_m == 0.0 { v } else { v * (d / d_h.max(d / MAX_PROJECTION_INFLATION.sqrt())).powi(2) }
+    }
+
+    /// [`WeightModel::variance_at`] of a 3-D range `d`.
+    fn variance_3d(&self, d: f64, p: &Planned) -> f64 {
         let rss = || self.rss_variance(d, p.samples);
         let toa = || crlb_range_toa_report(&self.link, d, p.samples, p.rms_bandwidth_hz);
         match self.ranging.range_kind() {

@@ -4,8 +4,10 @@
 //! Fading is **block fading** (docs/model.md): one α per (AP, antenna), constant over the REs of
 //! one sensing occasion, independent across antennas, redrawn at every sensing iteration.
 //! The frequency-selective channel of docs/beyond.md is a tapped delay line of [`tdl`], drawn by
-//! the per-subcarrier echo ([`crate::sensing::echo`]).
+//! the per-subcarrier echo ([`crate::sensing::echo`]); the factory hall's ([`inf`], docs/factory.md)
+//! is drawn per link and trial.
 
+pub mod inf;
 pub mod tdl;
 
 use crate::bounds::Coherence;
@@ -85,7 +87,7 @@ impl Fading {
             FadingKind::Rician => Fading::Rician { k_factor: p.rician_k },
             // frequency-selective: the per-subcarrier echo draws the taps; a flat draw of the
             // whole band has unit power gain on average
-            FadingKind::Tdl => Fading::Rayleigh,
+            FadingKind::Tdl | FadingKind::Inf => Fading::Rayleigh,
         }
     }
 
@@ -143,6 +145,9 @@ pub fn coherence(p: &ChannelParams) -> Coherence {
             .filter(|t| t.specular)
             .map(|t| t.amplitude * t.amplitude)
             .sum(),
+        // the factory's links differ: the edge server assumes a LOS link at the median K
+        // (docs/factory.md), whose direct echo, specular both ways, carries (K/(K+1))²
+        FadingKind::Inf => inf::median_direct_share(),
     };
     Coherence { specular, diffuse: (1.0 - specular).max(0.0) }
 }

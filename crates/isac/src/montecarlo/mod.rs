@@ -521,6 +521,9 @@ pub fn trial_deployment(scenario: &Scenario, seed: u64, stream: u64, trial: u64)
     if scenario.sensing.ranging.uses_aoa() {
         d.orient(params, &mut trial_rng(seed, stream, trial, Purpose::Arrays));
     }
+    if let Some(hall) = crate::channel::inf::Hall::of(scenario) {
+        d.draw_links(&hall, &mut trial_rng(seed, stream, trial, Purpose::Links));
+    }
     d
 }
 
@@ -528,8 +531,11 @@ pub fn trial_deployment(scenario: &Scenario, seed: u64, stream: u64, trial: u64)
 /// (so that truncated outcomes keep exactly their own) and to the run's total.
 fn add_world_events(outcome: &mut Outcome, events: &[OccasionEvents]) {
     for (step, e) in outcome.steps.iter_mut().zip(events) {
-        step.diagnostics.toa_outliers += e.toa_outliers;
-        outcome.diagnostics.toa_outliers += e.toa_outliers;
+        for d in [&mut step.diagnostics, &mut outcome.diagnostics] {
+            d.toa_outliers += e.toa_outliers;
+            d.sensed_reports += e.reports;
+            d.los_reports += e.los_reports;
+        }
     }
 }
 

@@ -27,6 +27,8 @@ pub enum Purpose {
     /// The orientation of the APs' arrays (angles measured only; a stream of its own so that
     /// the deployment's positions do not change).
     Arrays = 5,
+    /// The AP-target links of a factory hall (docs/factory.md; a stream of its own).
+    Links = 6,
 }
 
 /// SplitMix64 finaliser: a bijective 64-bit mixer.

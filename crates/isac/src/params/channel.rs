@@ -3,6 +3,9 @@
 //! which both the world and the edge server know.
 
 use super::MAX_DELAY_SPREAD_NS;
+
+/// The highest hall `channel.hall_height_m` may describe, m.
+pub const MAX_HALL_HEIGHT_M: f64 = 1000.0;
 use super::radio::RadioParams;
 use crate::error::{Error, Result, check};
 use crate::units::db_to_linear;
@@ -22,6 +25,10 @@ pub enum FadingKind {
     /// Frequency-selective: a 3GPP TR 38.901 tapped delay line ([`ChannelParams::tdl_profile`],
     /// [`ChannelParams::delay_spread_ns`]) whose first tap is the direct echo (docs/beyond.md).
     Tdl,
+    /// The indoor factory (docs/factory.md): per AP-target link and trial, a line-of-sight
+    /// state, the excess path loss and shadowing of NLOS links, and a random cluster-delay
+    /// profile (TR 38.901 InF, [`ChannelParams::inf_subscenario`]), crossed twice by the echo.
+    Inf,
 }
 
 impl FadingKind {
@@ -32,12 +39,83 @@ impl FadingKind {
             FadingKind::Rayleigh => "rayleigh",
             FadingKind::Rician => "rician",
             FadingKind::Tdl => "tdl",
+            FadingKind::Inf => "inf",
         }
     }
 
     /// Flat (frequency-nonselective) fading: one α per antenna for all subcarriers.
     pub fn is_flat(self) -> bool {
-        self != FadingKind::Tdl
+        !matches!(self, FadingKind::Tdl | FadingKind::Inf)
+    }
+}
+
+/// The indoor-factory sub-scenarios of TR 38.901 Table 7.2-4 (docs/factory.md): sparse or
+/// dense clutter, low or high APs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InfSubscenario {
+    /// InF-SL: sparse clutter (r = 0.2, d_c = 10 m, h_c = 2 m), low APs (1.5 m).
+    Sl,
+    /// InF-DL: dense clutter (r = 0.6, d_c = 2 m, h_c = 6 m), low APs (1.5 m).
+    Dl,
+    /// InF-SH: sparse clutter, high APs (8 m).
+    Sh,
+    /// InF-DH: dense clutter, high APs (8 m).
+    Dh,
+}
+
+impl InfSubscenario {
+    /// Lower-case name, as in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            InfSubscenario::Sl => "sl",
+            InfSubscenario::Dl => "dl",
+            InfSubscenario::Sh => "sh",
+            InfSubscenario::Dh => "dh",
+        }
+    }
+
+    /// Dense clutter (DL, DH).
+    pub fn dense(self) -> bool {
+        matches!(self, InfSubscenario::Dl | InfSubscenario::Dh)
+    }
+
+    /// High APs (SH, DH): above the clutter.
+    pub fn high(self) -> bool {
+        matches!(self, InfSubscenario::Sh | InfSubscenario::Dh)
+    }
+
+    /// (r, d_c m, h_c m) of Table 7.2-4: clutter density, size and height.
+    pub fn clutter(self) -> (f64, f64, f64) {
+        if self.dense() { (0.6, 2.0, 6.0) } else { (0.2, 10.0, 2.0) }
+    }
+
+    /// The AP height of Table 7.2-4, m.
+    pub fn ap_height_m(self) -> f64 {
+        if self.high() { 8.0 } else { 1.5 }
+    }
+}
+
+/// The line-of-sight state of the links of `fading = "inf"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LosMode {
+    /// Drawn per link and trial with probability P_LOS(d_2D) (TR 38.901 Table 7.4.2-1).
+    Drawn,
+    /// Every link in LOS (clutter that blocks nothing).
+    Los,
+    /// Every link blocked.
+    Nlos,
+}
+
+impl LosMode {
+    /// Lower-case name, as in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            LosMode::Drawn => "drawn",
+            LosMode::Los => "los",
+            LosMode::Nlos => "nlos",
+        }
     }
 }
 
@@ -89,6 +167,21 @@ pub struct ChannelParams {
     /// RMS delay spread DS of `fading = "tdl"`, ns: tap delays are the profile's normalised
     /// delays × DS (TR 38.901 Section 7.7.3; 10 ns very short, 30 ns short, 100 ns nominal).
     pub delay_spread_ns: f64,
+    /// The indoor-factory sub-scenario of `fading = "inf"` (TR 38.901 Table 7.2-4).
+    pub inf_subscenario: InfSubscenario,
+    /// The hall's height H, m (the hall's floor is the deployment area). TR 38.901: 10.
+    pub hall_height_m: f64,
+    /// r, the clutter density of `fading = "inf"` in [0, 1) (default: the sub-scenario's; 0
+    /// gives a hall where every link is in LOS).
+    pub clutter_density: Option<f64>,
+    /// d_c, the clutter size, m (default: the sub-scenario's).
+    pub clutter_size_m: Option<f64>,
+    /// h_c, the clutter height, m (default: the sub-scenario's).
+    pub clutter_height_m: Option<f64>,
+    /// The LOS state of the links of `fading = "inf"`: drawn by P_LOS, or forced.
+    pub inf_los: LosMode,
+    /// Log-normal shadowing of the links of `fading = "inf"` (σ_SF of TR 38.901 Table 7.4.1-1).
+    pub inf_shadowing: bool,
 }
 
 impl Default for ChannelParams {
@@ -99,6 +192,13 @@ impl Default for ChannelParams {
             antennas: 1,
             tdl_profile: TdlProfile::A,
             delay_spread_ns: 30.0,
+            inf_subscenario: InfSubscenario::Sl,
+            hall_height_m: 10.0,
+            clutter_density: None,
+            clutter_size_m: None,
+            clutter_height_m: None,
+            inf_los: LosMode::Drawn,
+            inf_shadowing: true,
         }
     }
 }
@@ -117,8 +217,45 @@ impl ChannelParams {
                 format!("must not exceed {MAX_DELAY_SPREAD_NS} ns (TR 38.901 lists 10 to 1000 ns)"),
             ));
         }
-
+        check::positive("channel.hall_height_m", c.hall_height_m)?;
+        if c.hall_height_m > MAX_HALL_HEIGHT_M {
+            return Err(Error::invalid("channel.hall_height_m", c.hall_height_m, format!("at most {MAX_HALL_HEIGHT_M} m")));
+        }
+        if let Some(r) = c.clutter_density
+            && !(0.0..1.0).contains(&r)
+        {
+            return Err(Error::invalid("channel.clutter_density", r, "must lie in [0, 1)"));
+        }
+        if let Some(d) = c.clutter_size_m {
+            check::positive("channel.clutter_size_m", d)?;
+        }
+        if let Some(h) = c.clutter_height_m {
+            check::non_negative("channel.clutter_height_m", h)?;
+            if h > c.hall_height_m {
+                return Err(Error::invalid(
+                    "channel.clutter_height_m",
+                    h,
+                    format!("above the hall's height, channel.hall_height_m = {} m", c.hall_height_m),
+                ));
+            }
+        }
+        if c.fading != FadingKind::Inf {
+            let inf_only = [
+                ("channel.clutter_density", c.clutter_density.is_some()),
+                ("channel.clutter_size_m", c.clutter_size_m.is_some()),
+                ("channel.clutter_height_m", c.clutter_height_m.is_some()),
+            ];
+            if let Some((name, _)) = inf_only.iter().find(|(_, given)| *given) {
+                return Err(Error::invalid(*name, "given", "describes the factory hall: only with channel.fading = \"inf\""));
+            }
+        }
         Ok(())
+    }
+
+    /// (r, d_c, h_c): the clutter of `fading = "inf"`, the sub-scenario's where not given.
+    pub fn clutter(&self) -> (f64, f64, f64) {
+        let (r, d, h) = self.inf_subscenario.clutter();
+        (self.clutter_density.unwrap_or(r), self.clutter_size_m.unwrap_or(d), self.clutter_height_m.unwrap_or(h))
     }
 }
 

@@ -29,6 +29,11 @@ pub struct DeploymentParams {
     /// stream of its own, so the positions of today's deployments do not change), or every
     /// axis along x.
     pub array_orientation: ArrayOrientation,
+    /// The APs' height above the floor, m, under `channel.fading = "inf"` (default: the
+    /// sub-scenario's, 1.5 for low and 8 for high APs). Ranges are then 3-D.
+    pub ap_height_m: Option<f64>,
+    /// The target's height above the floor, m, under `channel.fading = "inf"` (default 1.5).
+    pub target_height_m: Option<f64>,
 }
 
 /// The receive array of every AP (docs/angles.md).
@@ -72,6 +77,8 @@ impl Default for DeploymentParams {
             user_radius_max_m: 6.0,
             array: ArrayKind::Ula,
             array_orientation: ArrayOrientation::Random,
+            ap_height_m: None,
+            target_height_m: None,
         }
     }
 }

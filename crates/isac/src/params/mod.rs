@@ -15,7 +15,7 @@ pub mod radio;
 pub mod selection;
 pub mod sensing;
 
-pub use channel::{ChannelParams, FadingKind, LinkBudget, TdlProfile};
+pub use channel::{ChannelParams, FadingKind, InfSubscenario, LinkBudget, LosMode, TdlProfile};
 pub use deployment::{ArrayKind, ArrayOrientation, DeploymentParams};
 pub use estimator::{EstimatorParams, Fuse, StartKind, WeightsKind};
 pub use frame::FrameParams;

@@ -11,6 +11,8 @@
 //! - **Frequency-selective** ([`EchoChannel::Tdl`]): β_m(f) = Σ_i g_{m,i} e^{−j2π f τ_i}, a
 //!   TR 38.901 tapped delay line with τ_1 = 0 the direct echo, g_{m,i} ~ CN(0, p_i) (a LOS tap:
 //!   √p_i with a uniform phase), independent across antennas, redrawn every occasion.
+//! - **The factory's link, twice** ([`EchoChannel::TwoWay`], docs/factory.md): β_m(f) =
+//!   H_tx(f)·H_m(f) over the link's own clusters; E|β_m|² = 1.
 //!
 //! [`sample_exact`] draws Y directly (exact in distribution, O(M·n) for n pilot subcarriers),
 //! together with the energy Σ|y|² that RSS needs: `Σ|y|² = Σ_{m,k} |Y_{m,k}|²/L + σ²·Γ(M n (L−1))`
@@ -32,6 +34,20 @@ pub enum EchoChannel {
     Flat(Fading),
     /// β_m(f) = Σ_i g_{m,i} e^{−j2π f τ_i}: the taps of a scaled, normalised profile.
     Tdl(Vec<Tap>),
+    /// The factory's link crossed twice (docs/factory.md): β_m(f) = H_tx(f)·H_m(f), each a
+    /// one-way response Σ_n g_n e^{−j2π f τ_n} over the link's clusters with Rayleigh
+    /// coefficients of its own (the AP's transmit element, and receive antenna m), and in LOS
+    /// the same specular ray at delay 0 both ways (coherent across the array). The taps are
+    /// the link's, drawn per trial ([`crate::channel::inf::Link::taps`]); an empty list is
+    /// the marker a sensor carries before a link is given.
+    TwoWay(Vec<Tap>),
+}
+
+impl Default for EchoChannel {
+    /// AWGN: the flat channel of unit gain.
+    fn default() -> Self {
+        EchoChannel::Flat(Fading::Awgn)
+    }
 }
 
 /// What sampling the echo of one layout needs, computed once: the pilot frequencies and, for a
@@ -51,7 +67,8 @@ impl PilotTables {
     pub fn new(layout: PilotLayout, channel: &EchoChannel) -> Self {
         let frequencies_hz: Vec<f64> = (0..layout.subcarriers).map(|i| layout.frequency_hz(i)).collect();
         let tap_phases = match channel {
-            EchoChannel::Flat(_) => Vec::new(),
+            // the factory's taps differ per link: their phases are computed per echo
+            EchoChannel::Flat(_) | EchoChannel::TwoWay(_) => Vec::new(),
             EchoChannel::Tdl(taps) => taps
                 .iter()
                 .flat_map(|t| {
@@ -87,6 +104,10 @@ pub struct Echo {
     steering: Vec<Complex64>,
     /// The uniform phases of the specular parts, drawn at antenna 0 and common to all.
     specular_phases: Vec<f64>,
+    /// `e^{−j2π f_k τ_c}` of the two-way channel's taps (tap-major), a buffer.
+    cluster_phases: Vec<Complex64>,
+    /// H_tx(f_k) of the two-way channel, drawn at antenna 0, a buffer.
+    tx_response: Vec<Complex64>,
 }
 
 impl Echo {
@@ -178,6 +199,36 @@ impl Echo {
                 self.response.fill(alpha);
                 n as f64 * alpha.norm_sqr()
             }
+            EchoChannel::TwoWay(taps) => {
+                if m == 0 {
+                    self.prepare_two_way(tables, taps, rng);
+                }
+                // H_m: the receive antenna's own Rayleigh coefficients on the same clusters, the
+                // specular ray with a phase common to the array (times the steering)
+                if m == 0 && steer.is_some() {
+                    self.specular_phases.push(TAU * rng.random::<f64>());
+                }
+                self.response.fill(Complex64::new(0.0, 0.0));
+                for (t, tap) in taps.iter().enumerate() {
+                    let g = if tap.specular {
+                        match steer {
+                            None => Complex64::from_polar(tap.amplitude, TAU * rng.random::<f64>()),
+                            Some(e) => Complex64::from_polar(tap.amplitude, self.specular_phases[0]) * e,
+                        }
+                    } else {
+                        let z = complex_gaussian(1.0, rng);
+                        Complex64::new(tap.amplitude * z.re, tap.amplitude * z.im)
+                    };
+                    let phases = &self.cluster_phases[t * n..(t + 1) * n];
+                    for (b, p) in self.response.iter_mut().zip(phases) {
+                        *b += g * p;
+                    }
+                }
+                for (b, h) in self.response.iter_mut().zip(&self.tx_response) {
+                    *b *= h;
+                }
+                self.response.iter().map(|b| b.norm_sqr()).sum()
+            }
             EchoChannel::Tdl(taps) => {
                 self.response.fill(Complex64::new(0.0, 0.0));
                 let mut specular = 0;
@@ -203,6 +254,43 @@ impl Echo {
                     }
                 }
                 self.response.iter().map(|b| b.norm_sqr()).sum()
+            }
+        }
+    }
+}
+
+impl Echo {
+    /// The two-way channel's per-echo part, drawn at antenna 0: its taps' phases on the pilots
+    /// and H_tx, the response from the AP's transmit element (Rayleigh coefficients of its own,
+    /// the specular ray with a uniform phase).
+    fn prepare_two_way<R: Rng + ?Sized>(&mut self, tables: &PilotTables, taps: &[Tap], rng: &mut R) {
+        let n = self.subcarriers;
+        self.cluster_phases.clear();
+        let step_hz = tables.layout.step_hz();
+        for tap in taps {
+            // a phasor recursion over f_k = f_0 + k sΔf, anchored exactly every 64 subcarriers
+            let step = Complex64::from_polar(1.0, -TAU * step_hz * tap.delay_s);
+            let mut phase = Complex64::new(1.0, 0.0);
+            for (k, f) in tables.frequencies_hz.iter().enumerate() {
+                if k % 64 == 0 {
+                    phase = Complex64::from_polar(1.0, -TAU * f * tap.delay_s);
+                }
+                self.cluster_phases.push(phase);
+                phase *= step;
+            }
+        }
+        self.tx_response.clear();
+        self.tx_response.resize(n, Complex64::new(0.0, 0.0));
+        for (t, tap) in taps.iter().enumerate() {
+            let g = if tap.specular {
+                Complex64::from_polar(tap.amplitude, TAU * rng.random::<f64>())
+            } else {
+                let z = complex_gaussian(1.0, rng);
+                Complex64::new(tap.amplitude * z.re, tap.amplitude * z.im)
+            };
+            let phases = &self.cluster_phases[t * n..(t + 1) * n];
+            for (b, p) in self.tx_response.iter_mut().zip(phases) {
+                *b += g * p;
             }
         }
     }

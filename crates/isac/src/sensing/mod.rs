@@ -18,6 +18,7 @@ pub mod toa;
 
 use crate::array::{ArrayGeometry, wrap_angle};
 use crate::bounds::crlb_range_toa;
+use crate::channel::inf::{Hall, Link};
 use crate::channel::tdl;
 use crate::channel::{Complex, Fading, complex_gaussian, gamma_unit};
 use crate::deployment::Deployment;
@@ -85,6 +86,8 @@ pub struct Sensor {
     pub toa: ToaConfig,
     /// Grid points of the delay search per pilot subcarrier (at least).
     pub toa_oversampling: u32,
+    /// The factory hall (`channel.fading = "inf"`): its heights make the ranges 3-D.
+    pub hall: Option<Hall>,
     /// The angle search of the APs' array (its geometry and grid, prepared once), when the
     /// ranging measures angles (docs/angles.md): the steering phases enter the echo only then
     /// (the range-only statistics do not depend on per-antenna phases, so leaving them out
@@ -123,6 +126,8 @@ impl PartialEq for LayoutCache {
 pub struct EchoScratch {
     /// The last echo drawn.
     pub echo: Echo,
+    /// The channel of the last link given (a buffer).
+    channel: EchoChannel,
     toa: ToaScratch,
     aoa: aoa::AoaScratch,
 }
@@ -163,6 +168,8 @@ impl Sensor {
             FadingKind::Tdl => {
                 EchoChannel::Tdl(tdl::taps(s.channel.tdl_profile, s.channel.delay_spread_ns * 1e-9))
             }
+            // each link's own taps are given with it (Sensor::measure_echo_link)
+            FadingKind::Inf => EchoChannel::TwoWay(Vec::new()),
             _ => EchoChannel::Flat(fading),
         };
         Sensor {
@@ -192,6 +199,7 @@ impl Sensor {
             },
             toa_oversampling: s.sensing.toa_oversampling,
             angle_search: array.map(|a| Arc::new(aoa::AngleSearch::new(a))),
+            hall: Hall::of(s),
             layouts: LayoutCache::default(),
         }
     }
@@ -200,7 +208,9 @@ impl Sensor {
     /// hybrid ranging, or a frequency-selective channel. Otherwise RSS is drawn exactly with
     /// O(1) work per AP ([`Sensor::measure`]).
     pub fn uses_echo(&self) -> bool {
-        self.ranging.uses_toa() || self.array().is_some() || matches!(self.echo_channel, EchoChannel::Tdl(_))
+        self.ranging.uses_toa()
+            || self.array().is_some()
+            || matches!(self.echo_channel, EchoChannel::Tdl(_) | EchoChannel::TwoWay(_))
     }
 
     /// The APs' array, when the ranging measures angles.
@@ -261,6 +271,22 @@ impl Sensor {
         rng: &mut R,
         scratch: &mut EchoScratch,
     ) -> Result<(RangeReport, MeasurementEvents)> {
+        self.measure_echo_link(ap, look, None, rbs, rng, scratch)
+    }
+
+    /// [`Sensor::measure_echo_at`] over a factory hall's `link` (docs/factory.md): the echo
+    /// crosses it twice ([`EchoChannel::TwoWay`]), with its loss beyond the radar equation on
+    /// the amplitude and, when it is blocked, its excess delay both ways on the round trip;
+    /// `look.range_m` is the 3-D range. Without a link, the sensor's own channel.
+    pub fn measure_echo_link<R: Rng + ?Sized>(
+        &self,
+        ap: usize,
+        look: Look,
+        link: Option<&Link>,
+        rbs: u32,
+        rng: &mut R,
+        scratch: &mut EchoScratch,
+    ) -> Result<(RangeReport, MeasurementEvents)> {
         let prepared = self.prepared(rbs)?;
         let layout = &prepared.tables.layout;
         let d = look.range_m.max(MIN_SENSING_RANGE_M);
@@ -270,9 +296,10 @@ impl Sensor {
             None => scratch.echo.unsteer(),
         }
         let antennas = self.antennas as usize;
+        let (loss, excess_s) = link.map_or((1.0, 0.0), |l| (l.amplitude_factor(), l.excess_delay_s));
         let spec = echo::EchoSpec {
-            amplitude: self.amplitude(d),
-            tau_s: 2.0 * d / SPEED_OF_LIGHT,
+            amplitude: self.amplitude(d) * loss,
+            tau_s: 2.0 * (d / SPEED_OF_LIGHT + excess_s),
             noise_w: self.link.noise_w,
             antennas,
         };
@@ -281,7 +308,13 @@ impl Sensor {
             Sampler::PerRe => echo::sample_per_re,
         };
         let echo = &mut scratch.echo;
-        sample(echo, &prepared.tables, &self.echo_channel, &spec, rng);
+        match link {
+            Some(l) => {
+                scratch.channel = EchoChannel::TwoWay(l.taps.clone());
+                sample(echo, &prepared.tables, &scratch.channel, &spec, rng);
+            }
+            None => sample(echo, &prepared.tables, &self.echo_channel, &spec, rng),
+        }
         let samples = self.antennas as u64 * layout.res();
         let rss = self.floor(echo.energy() / samples as f64 - self.link.noise_w);
         let mut report = RangeReport {
@@ -416,6 +449,10 @@ impl Sensor {
 pub struct OccasionEvents {
     /// ToA ranges more than [`OUTLIER_SIGMAS`] √CRLB from the true range.
     pub toa_outliers: u32,
+    /// Reports of the occasion.
+    pub reports: u32,
+    /// Reports over a link in line of sight (a factory hall's; 0 elsewhere).
+    pub los_reports: u32,
 }
 
 /// The simulated world of one trial: a deployment, the sensor and the world's random stream.
@@ -448,15 +485,24 @@ impl<R: Rng> RangeSource for SimulatedWorld<'_, R> {
             let mut events = OccasionEvents::default();
             for &n in &plan.subset {
                 let dep = self.deployment;
-                let look = Look { range_m: dep.range(n), bearing_rad: dep.bearing(n), axis_rad: dep.axis(n) };
-                let (report, ev) = self.sensor.measure_echo_at(
+                // in a factory hall, the link of the trial and the 3-D range
+                let link = dep.links.get(n);
+                let range_m = match &self.sensor.hall {
+                    Some(hall) => hall.range_3d(dep.range(n)),
+                    None => dep.range(n),
+                };
+                let look = Look { range_m, bearing_rad: dep.bearing(n), axis_rad: dep.axis(n) };
+                let (report, ev) = self.sensor.measure_echo_link(
                     n,
                     look,
+                    link,
                     plan.rbs_per_ap,
                     &mut self.rng,
                     &mut self.scratch,
                 )?;
                 events.toa_outliers += u32::from(ev.toa_outlier);
+                events.reports += 1;
+                events.los_reports += u32::from(link.is_some_and(|l| l.los));
                 out.push(report);
             }
             self.events.push(events);

@@ -1,0 +1,196 @@
+//! Validation of the indoor-factory channel (docs/factory.md) by simulation: the echo's mean
+//! power is the radar equation's (E|β|² = 1 over the links' random profiles, the direct echo's
+//! share (K/(K+1))² in LOS), the large-scale loss of blocked links, the world's LOS counts and
+//! 3-D ranges, and the range bias of blocked links: the first-path estimators late by about
+//! c·Δτ, the peak about one delay spread later. Fixed seeds; tolerances from the estimates' own
+//! standard errors. `cargo test --release -p isac --test factory -- --nocapture` prints the
+//! measured values.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
+
+use isac::channel::inf::{Hall, Link};
+use isac::deployment::Deployment;
+use isac::montecarlo::trial_deployment;
+use isac::params::{FadingKind, InfSubscenario, LosMode, PilotKind, Ranging, ToaEstimatorKind};
+use isac::report::{RangeSource, SensingPlan};
+use isac::scenario::Scenario;
+use isac::sensing::echo::{Echo, EchoChannel, EchoSpec, PilotTables, sample_exact};
+use isac::sensing::{EchoScratch, Look, Sensor, SimulatedWorld};
+use isac::units::SPEED_OF_LIGHT;
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+fn hall_scenario(sub: InfSubscenario, los: LosMode) -> Scenario {
+    let mut s = Scenario::default();
+    s.channel.fading = FadingKind::Inf;
+    s.channel.inf_subscenario = sub;
+    s.channel.inf_los = los;
+    s.deployment.area_width_m = 120.0;
+    s.deployment.area_height_m = 60.0;
+    s.sensing.ranging = Ranging::Toa;
+    s.sensing.pilots = PilotKind::Comb;
+    s
+}
+
+fn mean_se(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let v = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0);
+    (m, (v / n).sqrt())
+}
+
+fn median(mut x: Vec<f64>) -> f64 {
+    x.sort_by(f64::total_cmp);
+    x[x.len() / 2]
+}
+
+#[test]
+fn the_echo_keeps_the_radar_equations_mean_power() {
+    // E|β_m(f)|² = E|H_tx|²·E|H_m|² = 1 over the links' profiles and the Rayleigh draws, so the
+    // mean echo power is the radar equation's times the link's large-scale factor; in LOS the
+    // direct echo (specular both ways) carries (K/(K+1))² of it on average over the links
+    for los in [LosMode::Los, LosMode::Nlos] {
+        let s = hall_scenario(InfSubscenario::Sl, los);
+        let hall = Hall::of(&s).unwrap();
+        let sensor = Sensor::new(&s);
+        let layout = sensor.layout(1).unwrap();
+        let tables = PilotTables::new(layout, &EchoChannel::TwoWay(Vec::new()));
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(21);
+        let mut echo = Echo::default();
+        let (mut gains, mut direct) = (Vec::new(), Vec::new());
+        for _ in 0..20_000 {
+            let link = hall.draw_link(25.0, &mut rng);
+            // the specular ray's K_R/(K_R + 1), squared for both ways, only grows when the
+            // clusters 25 dB below the strongest are dropped and the rest renormalised
+            if let Some(k_db) = link.k_factor_db {
+                let k = 10f64.powf(k_db / 10.0);
+                assert!(link.direct_share() >= (k / (k + 1.0)).powi(2) * (1.0 - 1e-12));
+            }
+            direct.push(link.direct_share());
+            let spec = EchoSpec { amplitude: 1.0, tau_s: 1e-7, noise_w: 1e-30, antennas: 2 };
+            sample_exact(&mut echo, &tables, &EchoChannel::TwoWay(link.taps), &spec, &mut rng);
+            gains.push(echo.channel_gain);
+        }
+        let (g, se) = mean_se(&gains);
+        println!("{los:?}: E|β|² = {g:.4} ± {se:.4}; mean direct share {:.4}", mean_se(&direct).0);
+        assert!((g - 1.0).abs() < 4.0 * se, "{los:?}: E|β|² = {g} ± {se}");
+        if los == LosMode::Nlos {
+            assert!(direct.iter().all(|&d| d == 0.0));
+        } else {
+            assert!(direct.iter().all(|&d| d > 0.0 && d < 1.0));
+        }
+    }
+}
+
+#[test]
+fn the_world_counts_los_reports_and_ranges_in_3d() {
+    // a high-AP hall: every report over a link the deployment drew, the LOS count its own, the
+    // echo's delay the 3-D round trip (a noise-free comb at 400 MHz-like resolution is not
+    // needed: the peak of a LOS link with a strong specular ray lands near 2·d_3D/c)
+    let mut s = hall_scenario(InfSubscenario::Sh, LosMode::Drawn);
+    s.deployment.n_aps = 12;
+    s.selection.k = 3;
+    let sensor = Sensor::new(&s);
+    let (mut reports, mut los) = (0u32, 0u32);
+    for trial in 0..200 {
+        let d: Deployment = trial_deployment(&s, 5, 0, trial);
+        assert_eq!(d.links.len(), d.aps.len());
+        let expect = d.links.iter().take(3).filter(|l| l.los).count() as u32;
+        let mut world = SimulatedWorld::new(&d, &sensor, Xoshiro256PlusPlus::seed_from_u64(trial));
+        let mut out = Vec::new();
+        world.sense(&SensingPlan { subset: vec![0, 1, 2], rbs_per_ap: 1 }, &mut out).unwrap();
+        let e = world.events[0];
+        assert_eq!((e.reports, e.los_reports), (3, expect));
+        reports += e.reports;
+        los += e.los_reports;
+    }
+    let fraction = f64::from(los) / f64::from(reports);
+    println!("SH: {los} of {reports} reports in LOS ({fraction:.3})");
+    assert!(fraction > 0.8, "SH with high APs sees over most clutter: {fraction}");
+    // the deployment's links are a stream of their own: the positions are the flat channel's
+    let mut flat = s.clone();
+    flat.channel.fading = FadingKind::Awgn;
+    let (a, b) = (trial_deployment(&s, 5, 0, 7), trial_deployment(&flat, 5, 0, 7));
+    assert_eq!((a.aps, a.target), (b.aps, b.target));
+    assert!(b.links.is_empty());
+}
+
+/// ToA range errors (reported range − true 3-D range) of blocked links at `d` m, and the links'
+/// c·Δτ, with `kind` on the 100 MHz carrier (μ = 1, 273 RBs, a comb of 2 RBs' REs).
+fn nlos_errors(kind: ToaEstimatorKind, d: f64, n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut s = hall_scenario(InfSubscenario::Dl, LosMode::Nlos);
+    s.radio.numerology = Some(1);
+    s.follow_numerology(|_| false);
+    s.sensing.toa_estimator = kind;
+    s.sensing.first_path_threshold_db = 20.0;
+    s.sensing.toa_window = isac::params::Taper::Hann;
+    s.radio.tx_power_dbm = 40.0; // high SNR: the bias is the channel's, not the noise's
+    s.validate().unwrap();
+    let hall = Hall::of(&s).unwrap();
+    let sensor = Sensor::new(&s);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(31);
+    let mut scratch = EchoScratch::default();
+    let (mut errors, mut excess) = (Vec::new(), Vec::new());
+    for _ in 0..n {
+        let link: Link = hall.draw_link(d, &mut rng);
+        let r3 = hall.range_3d(d);
+        let look = Look { range_m: r3, bearing_rad: 0.0, axis_rad: 0.0 };
+        let (report, _) = sensor.measure_echo_link(0, look, Some(&link), 2, &mut rng, &mut scratch).unwrap();
+        errors.push(report.toa.unwrap().range_m - r3);
+        excess.push(SPEED_OF_LIGHT * link.excess_delay_s);
+    }
+    (errors, excess)
+}
+
+#[test]
+fn blocked_links_bias_first_paths_by_the_excess_delay_and_the_peak_by_a_delay_spread_more() {
+    // at 30 m in InF-DL, every link blocked: the earliest echo is 2Δτ late, so a first-path
+    // range is late by about c·Δτ (median 9.5 m); the strongest echo comes about one delay
+    // spread (c·DS ≈ 17 m one way at V/S = 4) later still
+    let n = 1500;
+    let (peak, excess) = nlos_errors(ToaEstimatorKind::Peak, 30.0, n);
+    let (first, _) = nlos_errors(ToaEstimatorKind::WindowedFirstPath, 30.0, n);
+    let (m_peak, m_first, m_excess) = (median(peak.clone()), median(first.clone()), median(excess.clone()));
+    println!("NLOS at 30 m, 100 MHz: median c·Δτ {m_excess:.2} m; median bias: peak {m_peak:.2} m, windowed first path {m_first:.2} m");
+    // the median of c·Δτ is 9.49 m (lg Δτ ~ N(−7.5, 0.4)); its sample median within 10 %
+    assert!((m_excess / (SPEED_OF_LIGHT * 10f64.powf(-7.5)) - 1.0).abs() < 0.1, "{m_excess}");
+    // a first path is never much earlier than the first echo, and late by about c·Δτ
+    let early = first.iter().zip(&excess).filter(|(e, x)| **e < **x - 3.0).count() as f64 / n as f64;
+    assert!(early < 0.05, "{early} of the first-path ranges are earlier than c·Δτ − 3 m");
+    assert!(m_first > 0.9 * m_excess && m_first < m_excess + 10.0, "first path {m_first} vs c·Δτ {m_excess}");
+    // the peak is later still, by a delay spread or so
+    assert!(m_peak > m_first + 3.0, "peak {m_peak} vs first path {m_first}");
+}
+
+#[test]
+fn bad_hall_input_names_the_parameter() {
+    let cases: Vec<(Box<dyn Fn(&mut Scenario)>, &str)> = vec![
+        (Box::new(|s| s.deployment.ap_height_m = Some(12.0)), "deployment.ap_height_m"),
+        (Box::new(|s| s.deployment.target_height_m = Some(-1.0)), "deployment.target_height_m"),
+        (Box::new(|s| s.channel.clutter_density = Some(1.0)), "channel.clutter_density"),
+        (Box::new(|s| s.channel.clutter_height_m = Some(11.0)), "channel.clutter_height_m"),
+        (Box::new(|s| s.channel.hall_height_m = 0.0), "channel.hall_height_m"),
+        (Box::new(|s| s.channel.clutter_size_m = Some(-2.0)), "channel.clutter_size_m"),
+        (
+            Box::new(|s| {
+                s.channel.fading = FadingKind::Rayleigh;
+                s.deployment.ap_height_m = Some(3.0);
+            }),
+            "deployment.ap_height_m",
+        ),
+        (
+            Box::new(|s| {
+                s.channel.fading = FadingKind::Awgn;
+                s.channel.clutter_density = Some(0.3);
+            }),
+            "channel.clutter_density",
+        ),
+    ];
+    for (set, name) in cases {
+        let mut s = hall_scenario(InfSubscenario::Sl, LosMode::Drawn);
+        set(&mut s);
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.contains(name), "{name}: {e}");
+    }
+    hall_scenario(InfSubscenario::Dh, LosMode::Drawn).validate().unwrap();
+}
