@@ -143,6 +143,19 @@ fn uses_aoa(exp: &Experiment) -> bool {
     exp.points.iter().any(|p| p.scenario.sensing.ranging.uses_aoa())
 }
 
+/// 3GPP's reporting points of the error with their 90 % CIs (order statistics), in the tables of
+/// a factory hall (docs/factory.md).
+const PERCENTILE_COLUMNS: &[&str] = &[
+    "error_p67_m",
+    "error_p67_ci90_lo_m",
+    "error_p67_ci90_hi_m",
+    "error_p80_m",
+    "error_p80_ci90_lo_m",
+    "error_p80_ci90_hi_m",
+    "error_p90_ci90_lo_m",
+    "error_p90_ci90_hi_m",
+];
+
 /// Whether any point of `exp` is a factory hall (its tables then count the reports in LOS).
 fn uses_hall(exp: &Experiment) -> bool {
     exp.points.iter().any(|p| p.scenario.channel.fading == isac::params::FadingKind::Inf)
@@ -163,6 +176,7 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
         .chain(hall.then_some("sensed_reports"))
         .chain(hall.then_some("los_reports"))
         .chain(hall.then_some("los_fraction"))
+        .chain(hall.then_some(PERCENTILE_COLUMNS).into_iter().flatten().copied())
         .collect();
     let mut out = header_line(exp, &columns);
     for o in outcomes {
@@ -221,6 +235,11 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
                 row.push(d.los_reports.to_string());
                 let fraction = f64::from(d.los_reports) / f64::from(d.sensed_reports.max(1));
                 row.push(if d.sensed_reports > 0 { fraction.to_string() } else { String::new() });
+                for (p, (lo, hi)) in [(e.p67, e.p67_ci90), (e.p80, e.p80_ci90)] {
+                    row.extend([p.to_string(), lo.to_string(), hi.to_string()]);
+                }
+                // the 90th percentile itself is a column of every table (error_p90_m)
+                row.extend([e.p90_ci90.0.to_string(), e.p90_ci90.1.to_string()]);
             }
             out.push_str(&row.join(","));
             out.push('\n');

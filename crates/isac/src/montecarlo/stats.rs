@@ -32,6 +32,17 @@ pub struct Summary {
     pub p90: f64,
     /// 99th percentile.
     pub p99: f64,
+    /// 67th percentile (3GPP's reporting points: 50, 67, 80, 90 %).
+    pub p67: f64,
+    /// 80th percentile.
+    pub p80: f64,
+    /// The distribution-free 90 % CIs (order statistics) of the 67th, 80th and 90th
+    /// percentiles, (lo, hi) each.
+    pub p67_ci90: (f64, f64),
+    /// The 80th percentile's 90 % CI.
+    pub p80_ci90: (f64, f64),
+    /// The 90th percentile's 90 % CI.
+    pub p90_ci90: (f64, f64),
     /// Smallest value.
     pub min: f64,
     /// Largest value.
@@ -54,6 +65,11 @@ impl Summary {
                 median_ci90_hi: 0.0,
                 p90: 0.0,
                 p99: 0.0,
+                p67: 0.0,
+                p80: 0.0,
+                p67_ci90: (0.0, 0.0),
+                p80_ci90: (0.0, 0.0),
+                p90_ci90: (0.0, 0.0),
                 min: 0.0,
                 max: 0.0,
             };
@@ -77,6 +93,11 @@ impl Summary {
             median_ci90_hi: sorted[hi],
             p90: quantile_sorted(&sorted, 0.9),
             p99: quantile_sorted(&sorted, 0.99),
+            p67: quantile_sorted(&sorted, 0.67),
+            p80: quantile_sorted(&sorted, 0.8),
+            p67_ci90: quantile_ci(&sorted, 0.67),
+            p80_ci90: quantile_ci(&sorted, 0.8),
+            p90_ci90: quantile_ci(&sorted, 0.9),
             min: sorted[0],
             max: sorted[n - 1],
         }
@@ -98,6 +119,21 @@ pub fn quantile_sorted(sorted: &[f64], p: f64) -> f64 {
     let i = h.floor() as usize;
     let frac = h - i as f64;
     if i + 1 < n { sorted[i] + frac * (sorted[i + 1] - sorted[i]) } else { sorted[n - 1] }
+}
+
+/// The distribution-free 90 % CI of quantile `q` of sorted data: the order statistics of ranks
+/// n·q ∓ z₉₀·√(n q (1 − q)) (1-based, rounded outwards, clamped to the sample): the number of
+/// samples below the true quantile is Binomial(n, q), here in its normal approximation.
+pub fn quantile_ci(sorted: &[f64], q: f64) -> (f64, f64) {
+    let n = sorted.len();
+    if n == 0 {
+        return (0.0, 0.0);
+    }
+    let centre = n as f64 * q;
+    let half = Z90 * (n as f64 * q * (1.0 - q)).sqrt();
+    let lo = ((centre - half).floor().max(1.0) as usize - 1).min(n - 1);
+    let hi = ((centre + half).ceil() as usize).clamp(1, n) - 1;
+    (sorted[lo], sorted[hi])
 }
 
 /// 0-based ranks bracketing the median with ≥ 90 % coverage (normal approximation of the
@@ -157,6 +193,29 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_percentiles_cis_cover_the_true_quantiles_nine_times_in_ten() {
+        // Exp(1): the q-quantile is −ln(1 − q). Over 2000 samples of 400, each CI covers it in
+        // a fraction whose standard error is √(0.9·0.1/2000) = 0.0067; the order-statistic
+        // interval rounds outwards, so its coverage is at least 90 % and a little more
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(12);
+        let reps = 2000;
+        let mut covered = [0usize; 3];
+        for _ in 0..reps {
+            let xs: Vec<f64> = (0..400).map(|_| -(1.0 - rng.random::<f64>()).ln()).collect();
+            let s = Summary::of(&xs);
+            for (i, ((lo, hi), q)) in [(s.p67_ci90, 0.67), (s.p80_ci90, 0.8), (s.p90_ci90, 0.9)].into_iter().enumerate() {
+                let truth = -(1.0f64 - q).ln();
+                covered[i] += usize::from(lo <= truth && truth <= hi);
+            }
+        }
+        for (c, q) in covered.iter().zip([0.67, 0.8, 0.9]) {
+            let f = *c as f64 / reps as f64;
+            assert!(f > 0.9 - 4.0 * 0.0067 && f < 0.96, "p{q}: coverage {f}");
+        }
+    }
+
+    #[test]
     fn summary_of_a_known_sample() {
         let xs: Vec<f64> = (1..=101).map(f64::from).collect();
         let s = Summary::of(&xs);
@@ -165,6 +224,10 @@ mod tests {
         assert_eq!((s.min, s.max), (1.0, 101.0));
         assert_eq!(s.p90, 91.0);
         assert_eq!(s.p99, 100.0);
+        assert_eq!((s.p67, s.p80), (68.0, 81.0));
+        for ((lo, hi), p) in [(s.p67_ci90, s.p67), (s.p80_ci90, s.p80), (s.p90_ci90, s.p90)] {
+            assert!(lo < p && p < hi, "{lo} {p} {hi}");
+        }
         let std = (xs.iter().map(|x| (x - 51.0_f64).powi(2)).sum::<f64>() / 100.0).sqrt();
         assert!((s.std - std).abs() < 1e-12);
         assert!((s.ci90_hi - s.mean - Z90 * std / 101f64.sqrt()).abs() < 1e-12);
