@@ -39,10 +39,18 @@ RSS_AOA_ULA_K1 = {
 }
 
 
+INF_SH_TOA = {
+    "channel": {"fading": "inf", "inf_subscenario": "sh"},
+    "deployment": {"area_width_m": 120.0, "area_height_m": 60.0},
+    "sensing": {"ranging": "toa", "pilots": "comb"},
+    "frame": {"j_max": 5},
+}
+
+
 @pytest.mark.parametrize(
     "scenario",
-    [None, TOA_RAYLEIGH, TOA_AOA_ULA, RSS_AOA_ULA_K1],
-    ids=["paper", "toa-comb-rayleigh", "toa-aoa-ula-k2", "rss-aoa-ula-k1"],
+    [None, TOA_RAYLEIGH, TOA_AOA_ULA, RSS_AOA_ULA_K1, INF_SH_TOA],
+    ids=["paper", "toa-comb-rayleigh", "toa-aoa-ula-k2", "rss-aoa-ula-k1", "factory-sh-toa"],
 )
 def test_a_session_driven_by_world_is_the_cli_trace_of_the_same_trial(
     cli: Path, tmp_path: Path, scenario: Optional[Dict[str, Any]]
@@ -90,6 +98,24 @@ def test_a_session_driven_by_world_is_the_cli_trace_of_the_same_trial(
     assert session.plan is None and session.done
     assert session.estimate == (trace["final_estimate"]["x"], trace["final_estimate"]["y"])
     assert session.converged_at == trace["converged_at"]
+
+
+def test_a_factory_hall_from_python_names_its_bad_parameters() -> None:
+    # the hall's parameters reach World and EdgeServer as every parameter does; bad ones name
+    # themselves (an AP above the ceiling, a target below the floor, heights without a hall)
+    hall = {"channel": {"fading": "inf", "inf_subscenario": "dl"}, "deployment": {"area_width_m": 120.0, "area_height_m": 60.0}}
+    world = isac.World(hall, seed=1)
+    assert world.aps.shape == (40, 2)
+    for bad, named in [
+        ({"deployment.ap_height_m": 12.0}, "deployment.ap_height_m"),
+        ({"deployment.target_height_m": -1.0}, "deployment.target_height_m"),
+        ({"channel.inf_subscenario": "xl"}, "inf_subscenario"),
+        ({"channel.clutter_density": 1.5}, "channel.clutter_density"),
+    ]:
+        with pytest.raises(isac.InvalidParameterError, match=named):
+            isac.World({**hall, **bad})
+    with pytest.raises(isac.InvalidParameterError, match="deployment.ap_height_m"):
+        isac.EdgeServer([(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)], scenario={"deployment": {"ap_height_m": 3.0}})
 
 
 def test_angles_need_their_arrays_and_flag_the_mirror() -> None:

@@ -103,20 +103,30 @@ impl Scenario {
     /// APs and the target between the floor and the ceiling.
     fn validate_hall(&self) -> Result<()> {
         let d = &self.deployment;
-        let heights = [("deployment.ap_height_m", d.ap_height_m), ("deployment.target_height_m", d.target_height_m)];
+        let heights =
+            [("deployment.ap_height_m", d.ap_height_m), ("deployment.target_height_m", d.target_height_m)];
         let Some(hall) = crate::channel::inf::Hall::of(self) else {
             if let Some((name, _)) = heights.iter().find(|(_, h)| h.is_some()) {
-                return Err(Error::invalid(*name, "given", "heights describe the factory hall: only with channel.fading = \"inf\""));
+                return Err(Error::invalid(
+                    *name,
+                    "given",
+                    "heights describe the factory hall: only with channel.fading = \"inf\"",
+                ));
             }
             return Ok(());
         };
         let ceiling = self.channel.hall_height_m;
-        for (name, h) in [("deployment.ap_height_m", hall.ap_height_m), ("deployment.target_height_m", hall.target_height_m)] {
+        for (name, h) in [
+            ("deployment.ap_height_m", hall.ap_height_m),
+            ("deployment.target_height_m", hall.target_height_m),
+        ] {
             if !(h.is_finite() && (0.0..=ceiling).contains(&h)) {
                 return Err(Error::invalid(
                     name,
                     h,
-                    format!("must lie between the floor (0 m) and the ceiling (channel.hall_height_m = {ceiling} m)"),
+                    format!(
+                        "must lie between the floor (0 m) and the ceiling (channel.hall_height_m = {ceiling} m)"
+                    ),
                 ));
             }
         }

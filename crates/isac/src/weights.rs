@@ -417,7 +417,11 @@ impl WeightModel {
         // the 3-D range of a candidate at horizontal distance d_h; its variance, horizontal
         let d = if self.height_offset_m == 0.0 { d_h } else { d_h.hypot(self.height_offset_m) };
         let v = self.variance_3d(d, p);
-        if self.height_offset_m == 0.0 { v } else { v * (d / d_h.max(d / MAX_PROJECTION_INFLATION.sqrt())).powi(2) }
+        if self.height_offset_m == 0.0 {
+            v
+        } else {
+            v * (d / d_h.max(d / MAX_PROJECTION_INFLATION.sqrt())).powi(2)
+        }
     }
 
     /// [`WeightModel::variance_at`] of a 3-D range `d`.

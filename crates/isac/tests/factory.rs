@@ -151,7 +151,9 @@ fn blocked_links_bias_first_paths_by_the_excess_delay_and_the_peak_by_a_delay_sp
     let (peak, excess) = nlos_errors(ToaEstimatorKind::Peak, 30.0, n);
     let (first, _) = nlos_errors(ToaEstimatorKind::WindowedFirstPath, 30.0, n);
     let (m_peak, m_first, m_excess) = (median(peak.clone()), median(first.clone()), median(excess.clone()));
-    println!("NLOS at 30 m, 100 MHz: median c·Δτ {m_excess:.2} m; median bias: peak {m_peak:.2} m, windowed first path {m_first:.2} m");
+    println!(
+        "NLOS at 30 m, 100 MHz: median c·Δτ {m_excess:.2} m; median bias: peak {m_peak:.2} m, windowed first path {m_first:.2} m"
+    );
     // the median of c·Δτ is 9.49 m (lg Δτ ~ N(−7.5, 0.4)); its sample median within 10 %
     assert!((m_excess / (SPEED_OF_LIGHT * 10f64.powf(-7.5)) - 1.0).abs() < 0.1, "{m_excess}");
     // a first path is never much earlier than the first echo, and late by about c·Δτ
@@ -162,9 +164,12 @@ fn blocked_links_bias_first_paths_by_the_excess_delay_and_the_peak_by_a_delay_sp
     assert!(m_peak > m_first + 3.0, "peak {m_peak} vs first path {m_first}");
 }
 
+/// A change to a scenario, and the parameter its error must name.
+type BadCase = (Box<dyn Fn(&mut Scenario)>, &'static str);
+
 #[test]
 fn bad_hall_input_names_the_parameter() {
-    let cases: Vec<(Box<dyn Fn(&mut Scenario)>, &str)> = vec![
+    let cases: Vec<BadCase> = vec![
         (Box::new(|s| s.deployment.ap_height_m = Some(12.0)), "deployment.ap_height_m"),
         (Box::new(|s| s.deployment.target_height_m = Some(-1.0)), "deployment.target_height_m"),
         (Box::new(|s| s.channel.clutter_density = Some(1.0)), "channel.clutter_density"),

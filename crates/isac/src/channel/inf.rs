@@ -188,7 +188,11 @@ impl Hall {
     /// lg(30·V/S + 32) − 9.44, 0.19.
     pub fn lg_delay_spread(&self, los: bool) -> (f64, f64) {
         let vs = self.volume_over_surface_m;
-        if los { ((26.0 * vs + 14.0).log10() - 9.35, 0.15) } else { ((30.0 * vs + 32.0).log10() - 9.44, 0.19) }
+        if los {
+            ((26.0 * vs + 14.0).log10() - 9.35, 0.15)
+        } else {
+            ((30.0 * vs + 32.0).log10() - 9.44, 0.19)
+        }
     }
 
     /// 2L/c, the cap of the excess delay, s.
@@ -204,7 +208,8 @@ impl Hall {
         let excess = lg_quantile(LG_EXCESS_DELAY, 3.09).min(self.excess_delay_cap_s());
         let (mu, _) = self.lg_delay_spread(false);
         let r_tau = 3.0;
-        let decay = CLUSTER_FLOOR_DB * std::f64::consts::LN_10 / 10.0 * r_tau / (r_tau - 1.0) * 10f64.powf(mu);
+        let decay =
+            CLUSTER_FLOOR_DB * std::f64::consts::LN_10 / 10.0 * r_tau / (r_tau - 1.0) * 10f64.powf(mu);
         2.0 * (excess + decay)
     }
 
@@ -224,7 +229,8 @@ impl Hall {
         let k_db = los.then(|| K_DB.0 + K_DB.1 * normal(rng));
         let (r_tau, zeta) = if los { (2.7, 4.0) } else { (3.0, 3.0) };
         // delays τ'_n = −r_τ DS ln X_n, sorted, from the first
-        let mut delays: Vec<f64> = (0..CLUSTERS).map(|_| -r_tau * ds * (1.0 - rng.random::<f64>()).ln()).collect();
+        let mut delays: Vec<f64> =
+            (0..CLUSTERS).map(|_| -r_tau * ds * (1.0 - rng.random::<f64>()).ln()).collect();
         delays.sort_by(f64::total_cmp);
         let first = delays[0];
         delays.iter_mut().for_each(|t| *t -= first);
@@ -247,7 +253,11 @@ impl Hall {
             delays.iter_mut().for_each(|t| *t /= c_tau);
         }
         // drop the clusters 25 dB below the strongest (the first counts with the specular ray)
-        let strongest = powers.iter().enumerate().map(|(i, p)| if i == 0 { p + specular } else { *p }).fold(0.0, f64::max);
+        let strongest = powers
+            .iter()
+            .enumerate()
+            .map(|(i, p)| if i == 0 { p + specular } else { *p })
+            .fold(0.0, f64::max);
         let floor = strongest * 10f64.powf(-CLUSTER_FLOOR_DB / 10.0);
         let kept: Vec<(f64, f64)> = delays
             .iter()
@@ -261,21 +271,18 @@ impl Hall {
         if specular > 0.0 {
             taps.push(Tap { delay_s: 0.0, amplitude: (specular / total).sqrt(), specular: true });
         }
-        taps.extend(kept.iter().map(|&(t, p)| Tap { delay_s: t, amplitude: (p / total).sqrt(), specular: false }));
+        taps.extend(kept.iter().map(|&(t, p)| Tap {
+            delay_s: t,
+            amplitude: (p / total).sqrt(),
+            specular: false,
+        }));
         let excess_delay_s = if los {
             0.0
         } else {
             let (mu, sigma) = LG_EXCESS_DELAY;
             10f64.powf(mu + sigma * normal(rng)).min(self.excess_delay_cap_s())
         };
-        Link {
-            los,
-            loss_db: excess_pl + shadow,
-            delay_spread_s: ds,
-            k_factor_db: k_db,
-            excess_delay_s,
-            taps,
-        }
+        Link { los, loss_db: excess_pl + shadow, delay_spread_s: ds, k_factor_db: k_db, excess_delay_s, taps }
     }
 }
 

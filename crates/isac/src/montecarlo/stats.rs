@@ -204,7 +204,9 @@ mod tests {
         for _ in 0..reps {
             let xs: Vec<f64> = (0..400).map(|_| -(1.0 - rng.random::<f64>()).ln()).collect();
             let s = Summary::of(&xs);
-            for (i, ((lo, hi), q)) in [(s.p67_ci90, 0.67), (s.p80_ci90, 0.8), (s.p90_ci90, 0.9)].into_iter().enumerate() {
+            for (i, ((lo, hi), q)) in
+                [(s.p67_ci90, 0.67), (s.p80_ci90, 0.8), (s.p90_ci90, 0.9)].into_iter().enumerate()
+            {
                 let truth = -(1.0f64 - q).ln();
                 covered[i] += usize::from(lo <= truth && truth <= hi);
             }

@@ -219,7 +219,11 @@ impl ChannelParams {
         }
         check::positive("channel.hall_height_m", c.hall_height_m)?;
         if c.hall_height_m > MAX_HALL_HEIGHT_M {
-            return Err(Error::invalid("channel.hall_height_m", c.hall_height_m, format!("at most {MAX_HALL_HEIGHT_M} m")));
+            return Err(Error::invalid(
+                "channel.hall_height_m",
+                c.hall_height_m,
+                format!("at most {MAX_HALL_HEIGHT_M} m"),
+            ));
         }
         if let Some(r) = c.clutter_density
             && !(0.0..1.0).contains(&r)
@@ -246,7 +250,11 @@ impl ChannelParams {
                 ("channel.clutter_height_m", c.clutter_height_m.is_some()),
             ];
             if let Some((name, _)) = inf_only.iter().find(|(_, given)| *given) {
-                return Err(Error::invalid(*name, "given", "describes the factory hall: only with channel.fading = \"inf\""));
+                return Err(Error::invalid(
+                    *name,
+                    "given",
+                    "describes the factory hall: only with channel.fading = \"inf\"",
+                ));
             }
         }
         Ok(())
@@ -255,7 +263,11 @@ impl ChannelParams {
     /// (r, d_c, h_c): the clutter of `fading = "inf"`, the sub-scenario's where not given.
     pub fn clutter(&self) -> (f64, f64, f64) {
         let (r, d, h) = self.inf_subscenario.clutter();
-        (self.clutter_density.unwrap_or(r), self.clutter_size_m.unwrap_or(d), self.clutter_height_m.unwrap_or(h))
+        (
+            self.clutter_density.unwrap_or(r),
+            self.clutter_size_m.unwrap_or(d),
+            self.clutter_height_m.unwrap_or(h),
+        )
     }
 }
 
