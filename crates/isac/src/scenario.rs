@@ -99,13 +99,19 @@ impl Scenario {
         self.validate_layout(&self.pilot_layout(1)?, 1)
     }
 
+    /// The factory hall of `channel.fading = "inf"` (docs/factory.md): its clutter, heights and
+    /// the deployment area as its floor; `None` for any other fading.
+    pub fn hall(&self) -> Option<crate::channel::inf::Hall> {
+        crate::channel::inf::Hall::new(&self.channel, &self.deployment, self.radio.wavelength_m)
+    }
+
     /// The heights of a factory hall (docs/factory.md): only with `channel.fading = "inf"`, the
     /// APs and the target between the floor and the ceiling.
     fn validate_hall(&self) -> Result<()> {
         let d = &self.deployment;
         let heights =
             [("deployment.ap_height_m", d.ap_height_m), ("deployment.target_height_m", d.target_height_m)];
-        let Some(hall) = crate::channel::inf::Hall::of(self) else {
+        let Some(hall) = self.hall() else {
             if let Some((name, _)) = heights.iter().find(|(_, h)| h.is_some()) {
                 return Err(Error::invalid(
                     *name,
@@ -138,7 +144,7 @@ impl Scenario {
     pub fn max_delay_s(&self) -> f64 {
         let d = &self.deployment;
         // the diagonal, in 3-D in a factory hall
-        let diagonal = match crate::channel::inf::Hall::of(self) {
+        let diagonal = match self.hall() {
             Some(h) => d.area_width_m.hypot(d.area_height_m).hypot(h.height_offset_m()),
             None => d.area_width_m.hypot(d.area_height_m),
         };
@@ -152,7 +158,7 @@ impl Scenario {
             FadingKind::Tdl => {
                 max_normalised_delay(self.channel.tdl_profile) * self.channel.delay_spread_ns * 1e-9
             }
-            FadingKind::Inf => crate::channel::inf::Hall::of(self).map_or(0.0, |h| h.channel_tail_s()),
+            FadingKind::Inf => self.hall().map_or(0.0, |h| h.channel_tail_s()),
             _ => 0.0,
         }
     }

@@ -181,7 +181,7 @@ impl WeightModel {
             rss_fading_rel_var: rel_var,
             link: s.radio.link_budget(),
             antennas: c.antennas,
-            height_offset_m: crate::channel::inf::Hall::of(s).map_or(0.0, |h| h.height_offset_m()),
+            height_offset_m: s.hall().map_or(0.0, |h| h.height_offset_m()),
             grid: PilotGrid {
                 pilots: s.sensing.pilots,
                 comb_symbols: s.sensing.comb_symbols,

@@ -8,7 +8,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
 
-use isac::channel::inf::{Hall, Link};
+use isac::channel::inf::Link;
 use isac::deployment::Deployment;
 use isac::montecarlo::trial_deployment;
 use isac::params::{FadingKind, InfSubscenario, LosMode, PilotKind, Ranging, ToaEstimatorKind};
@@ -51,7 +51,7 @@ fn the_echo_keeps_the_radar_equations_mean_power() {
     // direct echo (specular both ways) carries (K/(K+1))² of it on average over the links
     for los in [LosMode::Los, LosMode::Nlos] {
         let s = hall_scenario(InfSubscenario::Sl, los);
-        let hall = Hall::of(&s).unwrap();
+        let hall = s.hall().unwrap();
         let sensor = Sensor::new(&s);
         let layout = sensor.layout(1).unwrap();
         let tables = PilotTables::new(layout, &EchoChannel::TwoWay(Vec::new()));
@@ -126,7 +126,7 @@ fn nlos_errors(kind: ToaEstimatorKind, d: f64, n: usize) -> (Vec<f64>, Vec<f64>)
     s.sensing.toa_window = isac::params::Taper::Hann;
     s.radio.tx_power_dbm = 40.0; // high SNR: the bias is the channel's, not the noise's
     s.validate().unwrap();
-    let hall = Hall::of(&s).unwrap();
+    let hall = s.hall().unwrap();
     let sensor = Sensor::new(&s);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(31);
     let mut scratch = EchoScratch::default();

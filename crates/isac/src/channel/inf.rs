@@ -10,8 +10,7 @@
 //! not move within a localization; a link's state holds for every occasion of the trial).
 
 use crate::channel::tdl::Tap;
-use crate::params::{InfSubscenario, LosMode};
-use crate::scenario::Scenario;
+use crate::params::{ChannelParams, DeploymentParams, InfSubscenario, LosMode};
 use crate::units::SPEED_OF_LIGHT;
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, StandardNormal};
@@ -100,24 +99,25 @@ fn lg_quantile((mu, sigma): (f64, f64), z: f64) -> f64 {
 }
 
 impl Hall {
-    /// The hall of a scenario with `channel.fading = "inf"`; `None` otherwise.
-    pub fn of(s: &Scenario) -> Option<Hall> {
-        if s.channel.fading != crate::params::FadingKind::Inf {
+    /// The hall of `channel.fading = "inf"` with the deployment's area as its floor and the
+    /// carrier of wavelength `wavelength_m`; `None` for any other fading
+    /// ([`crate::scenario::Scenario::hall`]).
+    pub fn new(c: &ChannelParams, d: &DeploymentParams, wavelength_m: f64) -> Option<Hall> {
+        if c.fading != crate::params::FadingKind::Inf {
             return None;
         }
-        let c = &s.channel;
         let (r, d_c, h_c) = c.clutter();
-        let (l, w, h) = (s.deployment.area_width_m, s.deployment.area_height_m, c.hall_height_m);
+        let (l, w, h) = (d.area_width_m, d.area_height_m, c.hall_height_m);
         Some(Hall {
             sub: c.inf_subscenario,
             clutter_density: r,
             clutter_size_m: d_c,
             clutter_height_m: h_c,
-            ap_height_m: s.deployment.ap_height_m.unwrap_or(c.inf_subscenario.ap_height_m()),
-            target_height_m: s.deployment.target_height_m.unwrap_or(DEFAULT_TARGET_HEIGHT_M),
+            ap_height_m: d.ap_height_m.unwrap_or(c.inf_subscenario.ap_height_m()),
+            target_height_m: d.target_height_m.unwrap_or(DEFAULT_TARGET_HEIGHT_M),
             length_m: l.max(w),
             volume_over_surface_m: l * w * h / (2.0 * (l * w + l * h + w * h)),
-            carrier_ghz: SPEED_OF_LIGHT / s.radio.wavelength_m / 1e9,
+            carrier_ghz: SPEED_OF_LIGHT / wavelength_m / 1e9,
             los: c.inf_los,
             shadowing: c.inf_shadowing,
         })
@@ -293,6 +293,7 @@ pub const DEFAULT_TARGET_HEIGHT_M: f64 = 1.5;
 mod tests {
     use super::*;
     use crate::params::FadingKind;
+    use crate::scenario::Scenario;
     use crate::test_support::{ks_one_sample, normal_cdf};
     use rand::SeedableRng;
     use rand_xoshiro::Xoshiro256PlusPlus;
@@ -303,7 +304,7 @@ mod tests {
         s.channel.inf_subscenario = sub;
         s.deployment.area_width_m = l;
         s.deployment.area_height_m = w;
-        Hall::of(&s).unwrap()
+        s.hall().unwrap()
     }
 
     #[test]
@@ -364,6 +365,24 @@ mod tests {
                 assert!(stat < crit, "lg Δτ: KS {stat} ≥ {crit}");
                 assert!(links.iter().all(|l| l.k_factor_db.is_none() && l.taps.iter().all(|t| !t.specular)));
             }
+            // the RMS delay spread of the generated profile comes out below the drawn DS (the
+            // 25 dB drop, and in LOS the specular ray): measured and printed, the ratio of
+            // medians bounded loosely (an independent simulation: 0.79 in LOS, 0.96 in NLOS)
+            let rms: Vec<f64> = links
+                .iter()
+                .map(|l| {
+                    let m1: f64 = l.taps.iter().map(|t| t.amplitude.powi(2) * t.delay_s).sum();
+                    let m2: f64 = l.taps.iter().map(|t| t.amplitude.powi(2) * t.delay_s.powi(2)).sum();
+                    (m2 - m1 * m1).max(0.0).sqrt()
+                })
+                .collect();
+            let median = |mut v: Vec<f64>| {
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
+            let ratio = median(rms) / median(links.iter().map(|l| l.delay_spread_s).collect());
+            println!("{mode:?}: median RMS DS of the profiles / median drawn DS = {ratio:.3}");
+            assert!(ratio > 0.3 && ratio < 1.2, "{mode:?}: {ratio}");
             // every profile: unit power, the first arrival at 0, nothing 25 dB below the strongest
             for l in &links {
                 let total: f64 = l.taps.iter().map(|t| t.amplitude * t.amplitude).sum();

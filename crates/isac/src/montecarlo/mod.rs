@@ -521,7 +521,7 @@ pub fn trial_deployment(scenario: &Scenario, seed: u64, stream: u64, trial: u64)
     if scenario.sensing.ranging.uses_aoa() {
         d.orient(params, &mut trial_rng(seed, stream, trial, Purpose::Arrays));
     }
-    if let Some(hall) = crate::channel::inf::Hall::of(scenario) {
+    if let Some(hall) = scenario.hall() {
         d.draw_links(&hall, &mut trial_rng(seed, stream, trial, Purpose::Links));
     }
     d

@@ -199,7 +199,7 @@ impl Sensor {
             },
             toa_oversampling: s.sensing.toa_oversampling,
             angle_search: array.map(|a| Arc::new(aoa::AngleSearch::new(a))),
-            hall: Hall::of(s),
+            hall: s.hall(),
             layouts: LayoutCache::default(),
         }
     }
