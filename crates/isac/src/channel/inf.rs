@@ -309,7 +309,7 @@ mod tests {
 
     #[test]
     fn p_los_at_ten_metres_is_the_tables() {
-        // FACTORY.md §2's examples at d_2D = 10 m: SL 0.80, DL 0.010, SH 0.98, DH 0.042
+        // TR 38.901 Table 7.4.2-1 at d_2D = 10 m (docs/factory.md): SL 0.80, DL 0.010, SH 0.98, DH 0.042
         for (sub, want) in [
             (InfSubscenario::Sl, 0.80),
             (InfSubscenario::Dl, 0.010),
