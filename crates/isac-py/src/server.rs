@@ -915,13 +915,18 @@ pub struct Step {
     /// (`EdgeServer.region`): the reports put the target outside it, or they are inconsistent.
     #[pyo3(get)]
     pub on_boundary: bool,
+    /// The APs whose ranges this iteration's solve excluded (`estimator.nlos =
+    /// "residual_test"`) or found beyond c (`"huber"`, `"tukey"`) as blocked.
+    #[pyo3(get)]
+    pub excluded: Vec<usize>,
 }
 
 #[pymethods]
 impl Step {
     #[new]
     #[pyo3(signature = (
-        subset, estimate, fused, cost, stop, iteration, converged_at=None, ambiguous=false, on_boundary=false
+        subset, estimate, fused, cost, stop, iteration, converged_at=None, ambiguous=false, on_boundary=false,
+        excluded=Vec::new()
     ))]
     #[allow(clippy::too_many_arguments)] // the fields of one Python value class
     fn new(
@@ -934,15 +939,27 @@ impl Step {
         converged_at: Option<u32>,
         ambiguous: bool,
         on_boundary: bool,
+        excluded: Vec<usize>,
     ) -> Self {
-        Step { subset, estimate, fused, cost, stop, iteration, converged_at, ambiguous, on_boundary }
+        Step {
+            subset,
+            estimate,
+            fused,
+            cost,
+            stop,
+            iteration,
+            converged_at,
+            ambiguous,
+            on_boundary,
+            excluded,
+        }
     }
 
     /// Pickle and copy: the constructor's arguments.
     #[allow(clippy::type_complexity)] // the fields of one Python value class
     fn __getnewargs__(
         &self,
-    ) -> (Vec<usize>, (f64, f64), (f64, f64), f64, String, u32, Option<u32>, bool, bool) {
+    ) -> (Vec<usize>, (f64, f64), (f64, f64), f64, String, u32, Option<u32>, bool, bool, Vec<usize>) {
         (
             self.subset.clone(),
             self.estimate,
@@ -953,6 +970,7 @@ impl Step {
             self.converged_at,
             self.ambiguous,
             self.on_boundary,
+            self.excluded.clone(),
         )
     }
 
@@ -966,6 +984,7 @@ impl Step {
             && self.converged_at == other.converged_at
             && self.ambiguous == other.ambiguous
             && self.on_boundary == other.on_boundary
+            && self.excluded == other.excluded
     }
 
     fn __repr__(&self) -> String {
@@ -976,9 +995,11 @@ impl Step {
             (false, true) => ", on_boundary",
             (true, true) => ", ambiguous, on_boundary",
         };
+        let excluded =
+            if self.excluded.is_empty() { String::new() } else { format!(", excluded={:?}", self.excluded) };
         format!(
             "Step(iteration={}, subset={:?}, estimate=({:.4}, {:.4}), fused=({:.4}, {:.4}), stop={}, \
-             converged_at={converged}{flags})",
+             converged_at={converged}{flags}{excluded})",
             self.iteration,
             self.subset,
             self.estimate.0,
@@ -1051,6 +1072,7 @@ impl PySession {
                 iteration: out.iterations,
                 converged_at: out.converged_at,
                 ambiguous: s.ambiguous,
+                excluded: s.excluded.clone(),
             }))
         });
         let step = errors::lib(py, step)?.ok_or_else(|| {

@@ -100,6 +100,26 @@ def test_a_session_driven_by_world_is_the_cli_trace_of_the_same_trial(
     assert session.converged_at == trace["converged_at"]
 
 
+def test_a_late_range_is_excluded_and_the_step_says_which() -> None:
+    # five APs all sensing, AP 2's range 5 m late (500 σ of the reports' own 1 cm): the residual
+    # test of estimator.nlos excludes it, the step names it, the estimate is the target
+    aps = [(10.0, 10.0), (110.0, 15.0), (60.0, 55.0), (15.0, 50.0), (105.0, 45.0)]
+    target = (52.0, 31.0)
+    server = isac.EdgeServer(aps, k=5, scenario={"estimator.nlos": "residual_test", "deployment": {"area_width_m": 120.0, "area_height_m": 60.0}})
+    session = server.session("benchmark1", seed=1, j_max=1)
+    plan = session.plan
+    assert plan is not None
+    reports = [
+        isac.Report(ap, math.dist(aps[ap], target) + (5.0 if ap == 2 else 0.0), variance_m2=1e-4) for ap in plan.subset
+    ]
+    step = session.submit(reports)
+    assert step.excluded == [2] and "excluded=[2]" in repr(step)
+    assert math.dist(step.estimate, target) < 0.01
+    import pickle
+
+    assert pickle.loads(pickle.dumps(step)) == step
+
+
 def test_a_factory_hall_from_python_names_its_bad_parameters() -> None:
     # the hall's parameters reach World and EdgeServer as every parameter does; bad ones name
     # themselves (an AP above the ceiling, a target below the floor, heights without a hall)

@@ -581,6 +581,7 @@ fn schema() -> toml::Table {
     full.channel.clutter_density = Some(0.2);
     full.channel.clutter_size_m = Some(10.0);
     full.channel.clutter_height_m = Some(2.0);
+    full.estimator.robust_tuning = Some(1.345);
     toml::Table::try_from(full).unwrap_or_default()
 }
 

@@ -156,6 +156,19 @@ const PERCENTILE_COLUMNS: &[&str] = &[
     "error_p90_ci90_hi_m",
 ];
 
+/// The handling of blocked links in the tables of a factory hall: the edge server's exclusions,
+/// and the world's truth about them (docs/factory.md): NLOS reports excluded and kept, LOS
+/// reports excluded, the detection rate (NLOS excluded over NLOS) and the false-alarm rate
+/// (LOS excluded over LOS).
+const NLOS_COLUMNS: &[&str] = &[
+    "excluded_reports",
+    "nlos_excluded",
+    "nlos_kept",
+    "los_excluded",
+    "nlos_detection",
+    "los_false_exclusion",
+];
+
 /// Whether any point of `exp` is a factory hall (its tables then count the reports in LOS).
 fn uses_hall(exp: &Experiment) -> bool {
     exp.points.iter().any(|p| p.scenario.channel.fading == isac::params::FadingKind::Inf)
@@ -176,6 +189,7 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
         .chain(hall.then_some("sensed_reports"))
         .chain(hall.then_some("los_reports"))
         .chain(hall.then_some("los_fraction"))
+        .chain(hall.then_some(NLOS_COLUMNS).into_iter().flatten().copied())
         .chain(hall.then_some(PERCENTILE_COLUMNS).into_iter().flatten().copied())
         .collect();
     let mut out = header_line(exp, &columns);
@@ -235,6 +249,17 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
                 row.push(d.los_reports.to_string());
                 let fraction = f64::from(d.los_reports) / f64::from(d.sensed_reports.max(1));
                 row.push(if d.sensed_reports > 0 { fraction.to_string() } else { String::new() });
+                let ratio = |a: u32, b: u32| {
+                    if b > 0 { (f64::from(a) / f64::from(b)).to_string() } else { String::new() }
+                };
+                row.extend([
+                    d.excluded_reports.to_string(),
+                    d.nlos_excluded.to_string(),
+                    d.nlos_kept.to_string(),
+                    d.los_excluded.to_string(),
+                    ratio(d.nlos_excluded, d.nlos_excluded + d.nlos_kept),
+                    ratio(d.los_excluded, d.los_reports),
+                ]);
                 for (p, (lo, hi)) in [(e.p67, e.p67_ci90), (e.p80, e.p80_ci90)] {
                     row.extend([p.to_string(), lo.to_string(), hi.to_string()]);
                 }

@@ -15,7 +15,7 @@
 use crate::error::{Error, Result};
 use crate::estimation::{BearingObservation, Estimate, Observation, Problem, StopReason, WlsEstimator};
 use crate::geometry::Point;
-use crate::params::{Fuse, SelectorKind, StartKind};
+use crate::params::{Fuse, NlosMode, SelectorKind, StartKind};
 use crate::report::{RangeReport, RangeSource, SensingPlan};
 use crate::scenario::Scenario;
 use crate::selection::{Candidates, Selection, Selector, random_subset_attempts_with, selector};
@@ -182,6 +182,20 @@ pub struct Diagnostics {
     /// counted by the world, which knows the links).
     #[serde(default)]
     pub los_reports: u32,
+    /// Ranges the edge server excluded or downweighted as blocked (`estimator.nlos`): the
+    /// residual test's exclusions, Huber's and Tukey's residuals beyond c.
+    #[serde(default)]
+    pub excluded_reports: u32,
+    /// Of a factory hall's reports over blocked links, those excluded in their own occasion's
+    /// solve (counted by the world).
+    #[serde(default)]
+    pub nlos_excluded: u32,
+    /// Reports over blocked links kept.
+    #[serde(default)]
+    pub nlos_kept: u32,
+    /// Reports over links in LOS excluded (the false alarms).
+    #[serde(default)]
+    pub los_excluded: u32,
 }
 
 impl Diagnostics {
@@ -197,8 +211,15 @@ impl Diagnostics {
         self.ambiguous_final += o.ambiguous_final;
         self.sensed_reports += o.sensed_reports;
         self.los_reports += o.los_reports;
+        self.excluded_reports += o.excluded_reports;
+        self.nlos_excluded += o.nlos_excluded;
+        self.nlos_kept += o.nlos_kept;
+        self.los_excluded += o.los_excluded;
     }
 }
+
+/// Iterations of the robust IRLS (`estimator.nlos = "huber" | "tukey"`) at most.
+pub const ROBUST_ITERATIONS: usize = 20;
 
 /// What the edge server knows after one sensing iteration.
 #[derive(Debug, Clone, PartialEq)]
@@ -212,6 +233,9 @@ pub struct Step {
     /// The iteration's estimate is ambiguous: another solution fits as well and no earlier
     /// unambiguous estimate tells them apart ([`Estimate::alternative`]).
     pub ambiguous: bool,
+    /// The APs whose ranges this iteration's solve excluded or downweighted as blocked
+    /// (`estimator.nlos`; with fuse-all an AP may stand for an earlier occasion's report).
+    pub excluded: Vec<usize>,
     /// Degenerate events of this iteration (including drawing its subset).
     pub diagnostics: Diagnostics,
 }
@@ -702,8 +726,10 @@ impl Session<'_> {
             ));
         }
         self.awaiting_estimate = false;
+        let (est, excluded) = self.robust(est)?;
         let (server, method, run) = (&self.server, self.method, &mut self.run);
         let mut diag = std::mem::take(&mut self.diag);
+        diag.excluded_reports += excluded.len() as u32;
         diag.singular_starts += est.singular_starts;
         if est.best.stop != StopReason::Converged {
             diag.wls_not_converged += 1;
@@ -741,7 +767,14 @@ impl Session<'_> {
         };
         run.out.diagnostics.add(&diag);
         run.out.diagnostics.ambiguous_final = u32::from(ambiguous);
-        run.out.steps.push(Step { subset, estimate: position, fused, ambiguous, diagnostics: diag });
+        run.out.steps.push(Step {
+            subset,
+            estimate: position,
+            fused,
+            ambiguous,
+            excluded,
+            diagnostics: diag,
+        });
         run.out.estimate = fused;
         if let Some(plan) = self.sensed.take() {
             let reports = run.scratch.reports.clone();
@@ -749,6 +782,101 @@ impl Session<'_> {
         }
         self.stopped = stop;
         Ok(())
+    }
+
+    /// The handling of blocked links (`estimator.nlos`, docs/factory.md) on the estimate of the
+    /// current observations: the estimate it ends with, and the APs of the ranges it excluded
+    /// (residual test) or found beyond c (Huber, Tukey). Ranges only; the normalised residual
+    /// of range n is (d̂_n − ‖q̂ − s_n‖)/σ_n with σ_n² the variance behind its weight.
+    fn robust(&self, est: Estimate) -> Result<(Estimate, Vec<usize>)> {
+        let params = &self.server.estimator.params;
+        let scratch = &self.run.scratch;
+        if params.nlos == NlosMode::None || !scratch.bearings.is_empty() {
+            return Ok((est, Vec::new()));
+        }
+        let reports = match params.fuse {
+            Fuse::Latest => &scratch.reports,
+            Fuse::All => &scratch.all_reports,
+        };
+        let obs = &scratch.observations;
+        let sigma: Vec<f64> = reports
+            .iter()
+            .map(|r| self.server.weights.report_range(r).map(|(_, v)| v.sqrt()))
+            .collect::<Result<_>>()?;
+        let residual = |q: Point, i: usize| (obs[i].range - q.distance(obs[i].anchor)) / sigma[i];
+        let start = if self.method.warm_start && self.run.previous.is_some() {
+            StartKind::Previous
+        } else {
+            params.start
+        };
+        let solve = |weights: &[f64], start: StartKind, previous: Option<Point>| -> Result<Estimate> {
+            let max = weights.iter().copied().fold(0.0, f64::max);
+            let sub: Vec<Observation> = obs
+                .iter()
+                .zip(weights)
+                .filter(|(_, w)| **w > 0.0)
+                .map(|(o, w)| Observation { weight: w / max, ..*o })
+                .collect();
+            self.server.estimator.solve(&Problem::ranges(&sub, start, previous))
+        };
+        let n = obs.len();
+        match params.nlos {
+            NlosMode::None => Ok((est, Vec::new())),
+            NlosMode::ResidualTest => {
+                let (mut est, mut kept) = (est, vec![true; n]);
+                loop {
+                    let live: Vec<usize> = (0..n).filter(|&i| kept[i]).collect();
+                    let q = est.position();
+                    let chi2: f64 = live.iter().map(|&i| residual(q, i).powi(2)).sum();
+                    if live.len() < 4
+                        || crate::bounds::chi2_survival(chi2, live.len() - 2) >= params.nlos_false_alarm
+                    {
+                        break;
+                    }
+                    let worst = live
+                        .iter()
+                        .copied()
+                        .max_by(|&a, &b| residual(q, a).abs().total_cmp(&residual(q, b).abs()));
+                    let Some(worst) = worst else { break };
+                    kept[worst] = false;
+                    let weights: Vec<f64> =
+                        obs.iter().zip(&kept).map(|(o, k)| if *k { o.weight } else { 0.0 }).collect();
+                    est = solve(&weights, start, self.run.previous)?;
+                }
+                Ok((est, (0..n).filter(|&i| !kept[i]).map(|i| reports[i].ap).collect()))
+            }
+            NlosMode::Huber | NlosMode::Tukey => {
+                let c = params.robust_tuning.unwrap_or(params.nlos.default_tuning());
+                let huber_c =
+                    if params.nlos == NlosMode::Huber { c } else { NlosMode::Huber.default_tuning() };
+                let huber = |u: f64| if u.abs() <= huber_c { 1.0 } else { huber_c / u.abs() };
+                let tukey = |u: f64| if u.abs() < c { (1.0 - (u / c).powi(2)).powi(2) } else { 0.0 };
+                // IRLS from the WLS estimate; Tukey's biweight, which redescends to 0 and so cannot
+                // leave an estimate that every residual disagrees with, starts from Huber's
+                let irls = |mut est: Estimate, psi: &dyn Fn(f64) -> f64| -> Result<Estimate> {
+                    for _ in 0..ROBUST_ITERATIONS {
+                        let q = est.position();
+                        let weights: Vec<f64> = (0..n).map(|i| obs[i].weight * psi(residual(q, i))).collect();
+                        if weights.iter().filter(|w| **w > 0.0).count() < 3 {
+                            break;
+                        }
+                        let next = solve(&weights, StartKind::Previous, Some(q))?;
+                        let moved = next.position().distance(q);
+                        est = next;
+                        if moved < params.tolerance_m {
+                            break;
+                        }
+                    }
+                    Ok(est)
+                };
+                let mut est = irls(est, &huber)?;
+                if params.nlos == NlosMode::Tukey {
+                    est = irls(est, &tukey)?;
+                }
+                let q = est.position();
+                Ok((est, (0..n).filter(|&i| residual(q, i).abs() > c).map(|i| reports[i].ap).collect()))
+            }
+        }
     }
 
     /// The outcome of the run so far, without ending the session.

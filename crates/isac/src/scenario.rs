@@ -93,10 +93,39 @@ impl Scenario {
         self.estimator.validate()?;
         self.validate_angles()?;
         self.validate_hall()?;
+        self.validate_nlos()?;
         // one RB has the comb's widest spacing: its layout existing and holding K APs is
         // necessary for any RB count (whether the channel aliases depends on the count, which
         // the methods give: [`Scenario::validate_pilots`])
         self.validate_layout(&self.pilot_layout(1)?, 1)
+    }
+
+    /// The handling of blocked links needs a range to spare (more than the two unknowns and
+    /// one to test) and ranges alone.
+    fn validate_nlos(&self) -> Result<()> {
+        let e = &self.estimator;
+        if e.nlos == crate::params::NlosMode::None {
+            return Ok(());
+        }
+        if self.sensing.ranging.uses_aoa() {
+            return Err(Error::invalid(
+                "estimator.nlos",
+                e.nlos.name(),
+                "tests and reweighs ranges alone: not with the angle rangings (rss_aoa, toa_aoa)",
+            ));
+        }
+        if self.selection.k < 4 && e.fuse == crate::params::Fuse::Latest {
+            return Err(Error::invalid(
+                "estimator.nlos",
+                e.nlos.name(),
+                format!(
+                    "needs more ranges than the two unknowns and one to test: selection.k = {} gives {} per \
+                     occasion; use K >= 4 or estimator.fuse = \"all\"",
+                    self.selection.k, self.selection.k
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// The factory hall of `channel.fading = "inf"` (docs/factory.md): its clutter, heights and

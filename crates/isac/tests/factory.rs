@@ -199,3 +199,120 @@ fn bad_hall_input_names_the_parameter() {
     }
     hall_scenario(InfSubscenario::Dh, LosMode::Drawn).validate().unwrap();
 }
+
+/// Exact ranges with a 1 cm σ that the reports carry, one AP's range late by `bias` m (a
+/// blocked link's excess path).
+struct Biased {
+    aps: Vec<isac::geometry::Point>,
+    target: isac::geometry::Point,
+    late_ap: usize,
+    bias: f64,
+}
+
+impl RangeSource for Biased {
+    fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<isac::report::RangeReport>) -> isac::Result<()> {
+        for &n in &plan.subset {
+            let d = self.aps[n].distance(self.target) + if n == self.late_ap { self.bias } else { 0.0 };
+            out.push(isac::report::RangeReport {
+                variance_m2: Some(1e-4),
+                ..isac::report::RangeReport::rss(n, d, 168)
+            });
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn the_residual_test_and_the_robust_estimators_set_a_late_range_aside() {
+    // five APs all sensing, one range 5 m late (500 σ): the paper's WLS is pulled by it; the
+    // residual test excludes exactly that AP and lands on the target; Huber and Tukey flag it
+    // and come far closer than the WLS
+    use isac::edge_server::{Method, ServerModel};
+    use isac::geometry::Point;
+    use isac::params::NlosMode;
+    let aps: Vec<Point> = [(10.0, 10.0), (110.0, 15.0), (60.0, 55.0), (15.0, 50.0), (105.0, 45.0)]
+        .iter()
+        .map(|&(x, y)| Point::new(x, y))
+        .collect();
+    let target = Point::new(52.0, 31.0);
+    let mut errors = Vec::new();
+    for mode in [NlosMode::None, NlosMode::ResidualTest, NlosMode::Huber, NlosMode::Tukey] {
+        let mut s = Scenario::default();
+        s.deployment.area_width_m = 120.0;
+        s.deployment.area_height_m = 60.0;
+        s.deployment.n_aps = 5;
+        s.selection.k = 5;
+        s.estimator.nlos = mode;
+        let model = ServerModel::new(&s).unwrap();
+        let server = model.server(&aps, &[]);
+        let method = Method::benchmark1();
+        let mut world = Biased { aps: aps.clone(), target, late_ap: 2, bias: 5.0 };
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let out = server.run(&method, 1, &mut world, &mut rng, false).unwrap();
+        let step = &out.steps[0];
+        let error = out.estimate.distance(target);
+        println!("{}: error {error:.4} m, excluded {:?}", mode.name(), step.excluded);
+        match mode {
+            NlosMode::None => assert!(step.excluded.is_empty() && error > 0.5),
+            NlosMode::ResidualTest => {
+                assert_eq!(step.excluded, vec![2]);
+                assert!(error < 0.01, "{error}");
+                assert_eq!(out.diagnostics.excluded_reports, 1);
+            }
+            _ => assert!(step.excluded.contains(&2)),
+        }
+        errors.push(error);
+    }
+    assert!(errors[2] < 0.5 * errors[0] && errors[3] < 0.5 * errors[0], "{errors:?}");
+    // consistent reports pass the residual test untouched
+    let mut s = Scenario::default();
+    s.deployment.n_aps = 5;
+    s.selection.k = 5;
+    s.estimator.nlos = NlosMode::ResidualTest;
+    let model = ServerModel::new(&s).unwrap();
+    let mut world = Biased { aps: aps.clone(), target, late_ap: 2, bias: 0.0 };
+    let out = model
+        .server(&aps, &[])
+        .run(&Method::benchmark1(), 1, &mut world, &mut Xoshiro256PlusPlus::seed_from_u64(1), false)
+        .unwrap();
+    assert!(out.steps[0].excluded.is_empty() && out.estimate.distance(target) < 1e-3);
+}
+
+#[test]
+fn the_world_tells_the_exclusions_of_blocked_and_clear_links_apart() {
+    // InF-SL, K = 4, the residual test: every report of every occasion is blocked-and-excluded,
+    // blocked-and-kept, clear-and-excluded or clear-and-kept, and the edge server's exclusions
+    // are the world's excluded ones (the latest occasion is fused alone)
+    use isac::edge_server::Method;
+    use isac::montecarlo::{PointSpec, RunConfig, run_point};
+    use isac::params::NlosMode;
+    let mut s = hall_scenario(InfSubscenario::Sl, LosMode::Drawn);
+    s.selection.k = 4;
+    s.frame.j_max = Some(4);
+    s.estimator.nlos = NlosMode::ResidualTest;
+    s.radio.numerology = Some(1);
+    s.follow_numerology(|_| false);
+    let spec = PointSpec::new(s, vec![Method::proposed(2)]);
+    let result = run_point(&spec, &RunConfig { seed: 3, stream: 0, trials: 0..200 }, &|_| {}).unwrap();
+    let d = result.summaries(&spec).last().unwrap().diagnostics;
+    println!("{d:?}");
+    assert!(d.sensed_reports > 0 && d.los_reports < d.sensed_reports);
+    assert_eq!(d.nlos_excluded + d.nlos_kept, d.sensed_reports - d.los_reports);
+    assert_eq!(d.excluded_reports, d.nlos_excluded + d.los_excluded);
+    assert!(d.los_excluded <= d.los_reports && d.nlos_excluded > 0);
+}
+
+#[test]
+fn the_nlos_options_need_a_range_to_spare_and_ranges_alone() {
+    use isac::params::{Fuse, NlosMode};
+    let mut s = hall_scenario(InfSubscenario::Sl, LosMode::Drawn);
+    s.estimator.nlos = NlosMode::Huber;
+    let e = s.validate().unwrap_err().to_string();
+    assert!(e.contains("estimator.nlos") && e.contains("K >= 4"), "{e}");
+    s.estimator.fuse = Fuse::All;
+    s.validate().unwrap();
+    s.sensing.ranging = Ranging::ToaAoa;
+    s.channel.antennas = 4;
+    let e = s.validate().unwrap_err().to_string();
+    assert!(e.contains("estimator.nlos") && e.contains("angle"), "{e}");
+}

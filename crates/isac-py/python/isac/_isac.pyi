@@ -117,7 +117,8 @@ class Step:
     method's fused estimate (m), the WLS cost, the Gauss-Newton stop reason, the iteration and
     the iteration of convergence (Algorithm 1), if any; with angles, whether the estimate is
     ambiguous (another solution fits as well and nothing resolved it); whether the estimate
-    lies on the boundary of the edge server's feasible region (`EdgeServer.region`)."""
+    lies on the boundary of the edge server's feasible region (`EdgeServer.region`); the APs whose
+    ranges the handling of blocked links (`estimator.nlos`) excluded or found beyond c."""
 
     subset: List[int]
     estimate: Tuple[float, float]
@@ -128,6 +129,7 @@ class Step:
     converged_at: Optional[int]
     ambiguous: bool
     on_boundary: bool
+    excluded: List[int]
     def __init__(
         self,
         subset: List[int],
@@ -139,6 +141,7 @@ class Step:
         converged_at: Optional[int] = None,
         ambiguous: bool = False,
         on_boundary: bool = False,
+        excluded: Optional[List[int]] = None,
     ) -> None: ...
 
 class Session:

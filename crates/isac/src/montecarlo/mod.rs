@@ -18,6 +18,7 @@ pub mod stats;
 use crate::bounds::{
     crlb_angle, crlb_range, position_error_bound, position_error_bound_angles, position_error_bound_with,
 };
+use crate::channel::inf::Link;
 use crate::deployment::{Deployment, drop_users};
 use crate::edge_server::{Diagnostics, EdgeServer, Method, Outcome, ServerModel, Session};
 use crate::error::{Error, Result};
@@ -314,7 +315,7 @@ impl<'a> PointRunner<'a> {
             &mut self.key(trial, Purpose::Server),
             record,
         )?;
-        add_world_events(&mut outcome, &world.events);
+        add_world_events(&mut outcome, &world.events, &world.deployment.links);
         Ok(outcome)
     }
 
@@ -474,7 +475,7 @@ impl<'a> PointRunner<'a> {
             .map(|(session, world)| {
                 session.map(|s| {
                     let mut outcome = s.finish();
-                    add_world_events(&mut outcome, &world.events);
+                    add_world_events(&mut outcome, &world.events, &world.deployment.links);
                     outcome
                 })
             })
@@ -529,12 +530,27 @@ pub fn trial_deployment(scenario: &Scenario, seed: u64, stream: u64, trial: u64)
 
 /// Adds the world's truth-based counts of each sensing occasion to the step it belongs to
 /// (so that truncated outcomes keep exactly their own) and to the run's total.
-fn add_world_events(outcome: &mut Outcome, events: &[OccasionEvents]) {
+/// In a factory hall (`links` of the deployment, one per AP), also classifies each occasion's
+/// reports by the truth: over blocked links excluded or kept, over LOS links excluded.
+fn add_world_events(outcome: &mut Outcome, events: &[OccasionEvents], links: &[Link]) {
     for (step, e) in outcome.steps.iter_mut().zip(events) {
+        let (mut nlos_excluded, mut nlos_kept, mut los_excluded) = (0, 0, 0);
+        for link in step.subset.iter().filter_map(|&ap| links.get(ap).map(|l| (ap, l))) {
+            let (ap, l) = link;
+            match (l.los, step.excluded.contains(&ap)) {
+                (false, true) => nlos_excluded += 1,
+                (false, false) => nlos_kept += 1,
+                (true, true) => los_excluded += 1,
+                (true, false) => {}
+            }
+        }
         for d in [&mut step.diagnostics, &mut outcome.diagnostics] {
             d.toa_outliers += e.toa_outliers;
             d.sensed_reports += e.reports;
             d.los_reports += e.los_reports;
+            d.nlos_excluded += nlos_excluded;
+            d.nlos_kept += nlos_kept;
+            d.los_excluded += los_excluded;
         }
     }
 }

@@ -44,6 +44,44 @@ pub enum WeightsKind {
     FadingAware,
 }
 
+/// How the edge server treats ranges that disagree with their variances: blocked links
+/// (docs/factory.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NlosMode {
+    /// Every range trusted with its weight (the paper's WLS).
+    None,
+    /// The χ² test of the normalised residuals at `estimator.nlos_false_alarm`: while it fails
+    /// and more than 3 ranges remain, the worst is excluded and P2 solved again.
+    ResidualTest,
+    /// Huber's M-estimator by iteratively re-weighted least squares (tuning c, in σ).
+    Huber,
+    /// Tukey's biweight by iteratively re-weighted least squares (tuning c, in σ), started
+    /// from Huber's solution (a redescending estimator needs a start near the truth).
+    Tukey,
+}
+
+impl NlosMode {
+    /// Lower-case name, as in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            NlosMode::None => "none",
+            NlosMode::ResidualTest => "residual_test",
+            NlosMode::Huber => "huber",
+            NlosMode::Tukey => "tukey",
+        }
+    }
+
+    /// The tuning constant c of the robust modes when not given: 1.345 (Huber) and 4.685
+    /// (Tukey), 95 % efficiency under Gaussian residuals.
+    pub fn default_tuning(self) -> f64 {
+        match self {
+            NlosMode::Tukey => 4.685,
+            _ => 1.345,
+        }
+    }
+}
+
 /// Gauss-Newton WLS (P2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -74,6 +112,15 @@ pub struct EstimatorParams {
     pub ambiguity_chi2: f64,
     /// With angles: solutions nearer to each other than this are one solution, m.
     pub ambiguity_distance_m: f64,
+    /// Blocked links (docs/factory.md): the residual test with exclusion, or a robust
+    /// M-estimator. Needs more ranges than the two unknowns and one to test: K ≥ 4, or
+    /// `estimator.fuse = "all"`; ranges only (not with angles).
+    pub nlos: NlosMode,
+    /// The false-alarm level of the residual test: the probability that consistent reports
+    /// fail it.
+    pub nlos_false_alarm: f64,
+    /// c of Huber or Tukey, in σ of the normalised residual (absent: 1.345 and 4.685).
+    pub robust_tuning: Option<f64>,
 }
 
 impl Default for EstimatorParams {
@@ -90,6 +137,9 @@ impl Default for EstimatorParams {
             weights: WeightsKind::Paper,
             ambiguity_chi2: 1.0,
             ambiguity_distance_m: 0.1,
+            nlos: NlosMode::None,
+            nlos_false_alarm: 1e-3,
+            robust_tuning: None,
         }
     }
 }
@@ -104,6 +154,10 @@ impl EstimatorParams {
         check::unit_open("estimator.singular_rel_tol", e.singular_rel_tol)?;
         check::positive("estimator.ambiguity_chi2", e.ambiguity_chi2)?;
         check::positive("estimator.ambiguity_distance_m", e.ambiguity_distance_m)?;
+        check::unit_open("estimator.nlos_false_alarm", e.nlos_false_alarm)?;
+        if let Some(c) = e.robust_tuning {
+            check::positive("estimator.robust_tuning", c)?;
+        }
         Ok(())
     }
 }

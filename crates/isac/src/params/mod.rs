@@ -17,7 +17,7 @@ pub mod sensing;
 
 pub use channel::{ChannelParams, FadingKind, InfSubscenario, LinkBudget, LosMode, TdlProfile};
 pub use deployment::{ArrayKind, ArrayOrientation, DeploymentParams};
-pub use estimator::{EstimatorParams, Fuse, StartKind, WeightsKind};
+pub use estimator::{EstimatorParams, Fuse, NlosMode, StartKind, WeightsKind};
 pub use frame::FrameParams;
 pub use radio::RadioParams;
 pub use selection::{SelectionParams, SelectorKind};
