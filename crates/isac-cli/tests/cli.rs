@@ -242,6 +242,7 @@ mod reproduce {
                     "clutter_height_m",
                     "ap_height_m",
                     "target_height_m",
+                    "robust_tuning",
                     "values",
                     "range",
                     "plot",
