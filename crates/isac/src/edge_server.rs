@@ -449,6 +449,8 @@ struct RunState {
     sum: Point,
     /// Degenerate events to charge to the next iteration (drawing its subset).
     pending: Diagnostics,
+    /// The APs whose ranges were excluded so far (avoided by LOS-aware selection).
+    avoided: Vec<usize>,
     scratch: Scratch,
     out: Outcome,
 }
@@ -462,6 +464,7 @@ impl RunState {
             previous_ambiguous: false,
             sum: Point::default(),
             pending: Diagnostics::default(),
+            avoided: Vec::new(),
             scratch: Scratch::default(),
             out: Outcome {
                 estimate: Point::default(),
@@ -563,6 +566,14 @@ impl<'a> EdgeServer<'a> {
         diag: &mut Diagnostics,
     ) -> Result<(Option<Selection>, bool)> {
         self.candidates(estimate, run.plan.rbs_per_ap, &mut run.scratch.candidates)?;
+        // LOS-aware selection avoids the APs whose ranges were excluded earlier in the run
+        if self.weights.los_law.is_some() {
+            for &ap in &run.avoided {
+                if let Some(w) = run.scratch.candidates.w.get_mut(ap) {
+                    *w = 0.0;
+                }
+            }
+        }
         let sel = match self.selector.select(&run.scratch.candidates, self.k, self.full_rank_tol) {
             Ok(sel) => sel,
             Err(Error::NoFeasibleSubset(_)) => {
@@ -728,6 +739,11 @@ impl Session<'_> {
         self.awaiting_estimate = false;
         let (est, excluded) = self.robust(est)?;
         let (server, method, run) = (&self.server, self.method, &mut self.run);
+        for &ap in &excluded {
+            if !run.avoided.contains(&ap) {
+                run.avoided.push(ap);
+            }
+        }
         let mut diag = std::mem::take(&mut self.diag);
         diag.excluded_reports += excluded.len() as u32;
         diag.singular_starts += est.singular_starts;

@@ -103,6 +103,13 @@ impl Scenario {
     /// The handling of blocked links needs a range to spare (more than the two unknowns and
     /// one to test) and ranges alone.
     fn validate_nlos(&self) -> Result<()> {
+        if self.selection.los_aware && self.channel.fading != FadingKind::Inf {
+            return Err(Error::invalid(
+                "selection.los_aware",
+                true,
+                "weighs candidates by a factory hall's P_LOS: only with channel.fading = \"inf\"",
+            ));
+        }
         let e = &self.estimator;
         if e.nlos == crate::params::NlosMode::None {
             return Ok(());

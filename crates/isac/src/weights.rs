@@ -60,7 +60,15 @@ pub struct WeightModel {
     /// the heights (the APs' mounting, the target's class) and takes the horizontal range
     /// √(d̂² − Δh²) of every report, its variance scaled by (d̂/d_h)².
     pub height_offset_m: f64,
+    /// σ_floor² of a ToA range, m² (`estimator.toa_floor_m` squared), added to its bound.
+    pub toa_floor_m2: f64,
+    /// The hall whose P_LOS(d̃) scales each candidate's information (`selection.los_aware`).
+    pub los_law: Option<crate::channel::inf::Hall>,
 }
+
+/// The smallest P_LOS that LOS-aware selection divides a candidate's variance by (a candidate
+/// the hall all but hides keeps a finite, tiny weight).
+pub const MIN_LOS_PROBABILITY: f64 = 1e-9;
 
 /// The largest factor by which the horizontal projection of a range inflates its variance (a
 /// range shorter than the height offset carries no horizontal information).
@@ -111,6 +119,8 @@ impl WeightModel {
             array: None,
             coherence: Coherence { specular: 1.0, diffuse: 0.0 },
             height_offset_m: 0.0,
+            toa_floor_m2: 0.0,
+            los_law: None,
         }
     }
 
@@ -182,6 +192,8 @@ impl WeightModel {
             link: s.radio.link_budget(),
             antennas: c.antennas,
             height_offset_m: s.hall().map_or(0.0, |h| h.height_offset_m()),
+            toa_floor_m2: s.estimator.toa_floor_m * s.estimator.toa_floor_m,
+            los_law: if s.selection.los_aware { s.hall() } else { None },
             grid: PilotGrid {
                 pilots: s.sensing.pilots,
                 comb_symbols: s.sensing.comb_symbols,
@@ -201,6 +213,7 @@ impl WeightModel {
             && self.kind == WeightsKind::Paper
             && self.rss_bias == 1.0
             && self.height_offset_m == 0.0
+            && self.los_law.is_none()
     }
 
     /// A 3-D range `d` (m) and its variance as the horizontal range and its variance, when the
@@ -269,7 +282,7 @@ impl WeightModel {
             WeightsKind::Paper => toa.range_m,
             WeightsKind::FadingAware => report.range_m,
         };
-        let v_toa = crlb_range_toa_report(&self.link, at, samples, toa.rms_bandwidth_hz);
+        let v_toa = crlb_range_toa_report(&self.link, at, samples, toa.rms_bandwidth_hz) + self.toa_floor_m2;
         match ranging {
             Ranging::Toa => Ok((toa.range_m, v_toa)),
             _ => {
@@ -416,18 +429,21 @@ impl WeightModel {
     fn variance_at(&self, d_h: f64, p: &Planned) -> f64 {
         // the 3-D range of a candidate at horizontal distance d_h; its variance, horizontal
         let d = if self.height_offset_m == 0.0 { d_h } else { d_h.hypot(self.height_offset_m) };
-        let v = self.variance_3d(d, p);
-        if self.height_offset_m == 0.0 {
-            v
-        } else {
-            v * (d / d_h.max(d / MAX_PROJECTION_INFLATION.sqrt())).powi(2)
+        let mut v = self.variance_3d(d, p);
+        if self.height_offset_m != 0.0 {
+            v *= (d / d_h.max(d / MAX_PROJECTION_INFLATION.sqrt())).powi(2);
         }
+        // LOS-aware selection: the expected information P_LOS(d̃)·J(d̃)
+        if let Some(hall) = &self.los_law {
+            v /= hall.p_los(d_h).max(MIN_LOS_PROBABILITY);
+        }
+        v
     }
 
     /// [`WeightModel::variance_at`] of a 3-D range `d`.
     fn variance_3d(&self, d: f64, p: &Planned) -> f64 {
         let rss = || self.rss_variance(d, p.samples);
-        let toa = || crlb_range_toa_report(&self.link, d, p.samples, p.rms_bandwidth_hz);
+        let toa = || crlb_range_toa_report(&self.link, d, p.samples, p.rms_bandwidth_hz) + self.toa_floor_m2;
         match self.ranging.range_kind() {
             Ranging::Rss | Ranging::RssAoa => rss(),
             Ranging::Toa | Ranging::ToaAoa => toa(),

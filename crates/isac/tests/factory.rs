@@ -316,3 +316,50 @@ fn the_nlos_options_need_a_range_to_spare_and_ranges_alone() {
     let e = s.validate().unwrap_err().to_string();
     assert!(e.contains("estimator.nlos") && e.contains("angle"), "{e}");
 }
+
+#[test]
+fn los_aware_selection_weighs_by_p_los_and_avoids_the_excluded() {
+    use isac::edge_server::{Method, ServerModel};
+    use isac::geometry::Point;
+    use isac::params::NlosMode;
+    use isac::weights::WeightModel;
+    // each candidate's variance is divided by P_LOS(d̃): its information is P_LOS·J
+    let mut s = hall_scenario(InfSubscenario::Dl, LosMode::Drawn);
+    let plain = WeightModel::new(&s).unwrap();
+    s.selection.los_aware = true;
+    let aware = WeightModel::new(&s).unwrap();
+    let hall = s.hall().unwrap();
+    for d in [1.0, 5.0, 20.0] {
+        let (a, b) = (plain.planned_variance(d, 1).unwrap(), aware.planned_variance(d, 1).unwrap());
+        assert!((b * hall.p_los(d) / a - 1.0).abs() < 1e-12, "at {d} m: {a} vs {b}");
+    }
+    // an AP whose range was excluded is not chosen again: six APs, K = 4, AP 2's range late
+    let aps: Vec<Point> =
+        [(10.0, 10.0), (110.0, 15.0), (60.0, 55.0), (15.0, 50.0), (105.0, 45.0), (60.0, 5.0)]
+            .iter()
+            .map(|&(x, y)| Point::new(x, y))
+            .collect();
+    let target = Point::new(52.0, 31.0);
+    s.deployment.n_aps = 6;
+    s.selection.k = 4;
+    s.estimator.nlos = NlosMode::ResidualTest;
+    s.sensing.ranging = Ranging::Rss;
+    let model = ServerModel::new(&s).unwrap();
+    let server = model.server(&aps, &[]);
+    let method = Method::proposed(1);
+    let mut checked = 0;
+    for seed in 0..40 {
+        let mut world = Biased { aps: aps.clone(), target, late_ap: 2, bias: 5.0 };
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let out = server.run(&method, 3, &mut world, &mut rng, false).unwrap();
+        if out.steps[0].excluded == vec![2] {
+            checked += 1;
+            assert!(out.steps[1..].iter().all(|st| !st.subset.contains(&2)), "seed {seed}: {:?}", out.steps);
+        }
+    }
+    assert!(checked > 0, "no run excluded AP 2 in its first occasion");
+    // and it needs a hall
+    let mut flat = Scenario::default();
+    flat.selection.los_aware = true;
+    assert!(flat.validate().unwrap_err().to_string().contains("selection.los_aware"));
+}

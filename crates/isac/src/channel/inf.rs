@@ -28,7 +28,7 @@ pub const K_DB: (f64, f64) = (7.0, 8.0);
 pub const LG_EXCESS_DELAY: (f64, f64) = (-7.5, 0.4);
 
 /// The hall of `channel.fading = "inf"` and what the world draws of its links.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hall {
     /// The sub-scenario.
     pub sub: InfSubscenario,

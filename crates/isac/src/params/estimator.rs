@@ -121,6 +121,10 @@ pub struct EstimatorParams {
     pub nlos_false_alarm: f64,
     /// c of Huber or Tukey, in σ of the normalised residual (absent: 1.345 and 4.685).
     pub robust_tuning: Option<f64>,
+    /// A floor under the standard deviation of a ToA range, m, added in quadrature to the
+    /// noise bound behind its weight: the multipath bias the bound does not see
+    /// (docs/factory.md). 0: the bound alone.
+    pub toa_floor_m: f64,
 }
 
 impl Default for EstimatorParams {
@@ -140,6 +144,7 @@ impl Default for EstimatorParams {
             nlos: NlosMode::None,
             nlos_false_alarm: 1e-3,
             robust_tuning: None,
+            toa_floor_m: 0.0,
         }
     }
 }
@@ -158,6 +163,7 @@ impl EstimatorParams {
         if let Some(c) = e.robust_tuning {
             check::positive("estimator.robust_tuning", c)?;
         }
+        check::non_negative("estimator.toa_floor_m", e.toa_floor_m)?;
         Ok(())
     }
 }

@@ -41,11 +41,20 @@ pub struct SelectionParams {
     /// Relative tolerance of the full-rank constraint (eq. 13): a subset is feasible when
     /// det(HᵀWH) > tol · Σ_{i<j} w_i w_j, i.e. its weighted mean sin² of pair angles exceeds tol.
     pub full_rank_rel_tol: f64,
+    /// LOS-aware selection in a factory hall (docs/factory.md): each candidate's information
+    /// is P_LOS(d̃)·J(d̃) (the edge server is assumed to know the hall's law), and the APs whose
+    /// ranges were excluded earlier in the run are avoided. Needs `channel.fading = "inf"`.
+    pub los_aware: bool,
 }
 
 impl Default for SelectionParams {
     fn default() -> Self {
-        SelectionParams { k: 3, selector: SelectorKind::BranchAndBound, full_rank_rel_tol: 1e-12 }
+        SelectionParams {
+            k: 3,
+            selector: SelectorKind::BranchAndBound,
+            full_rank_rel_tol: 1e-12,
+            los_aware: false,
+        }
     }
 }
 
