@@ -1058,6 +1058,8 @@ impl PySession {
             let Some(problem) = session.observe(&mut world)? else { return Ok(None) };
             let est = owner.parts.model.estimator.solve(&problem)?;
             session.conclude(est, rng)?;
+            // the estimate the occasion ended with (after estimator.nlos, if any)
+            let est = session.last_estimate().copied().unwrap_or(est);
             let out = session.outcome();
             let parts = &owner.parts;
             Ok(out.steps.last().map(|s| Step {

@@ -115,6 +115,8 @@ def test_a_late_range_is_excluded_and_the_step_says_which() -> None:
     step = session.submit(reports)
     assert step.excluded == [2] and "excluded=[2]" in repr(step)
     assert math.dist(step.estimate, target) < 0.01
+    # the step's cost is that of the solve it ended with: the consistent ranges, fitted exactly
+    assert step.cost < 1e-9 and step.stop == "Converged"
     import pickle
 
     assert pickle.loads(pickle.dumps(step)) == step

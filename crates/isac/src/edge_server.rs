@@ -552,6 +552,7 @@ impl<'a> EdgeServer<'a> {
             diag: Diagnostics::default(),
             stopped: false,
             awaiting_estimate: false,
+            last_estimate: None,
             run,
         })
     }
@@ -662,6 +663,8 @@ pub struct Session<'s> {
     stopped: bool,
     /// The reports of the occasion being processed are in, its estimate not yet.
     awaiting_estimate: bool,
+    /// The estimate the last [`Session::conclude`] ended with (after `estimator.nlos`).
+    last_estimate: Option<Estimate>,
     run: RunState,
 }
 
@@ -738,6 +741,7 @@ impl Session<'_> {
         }
         self.awaiting_estimate = false;
         let (est, excluded) = self.robust(est)?;
+        self.last_estimate = Some(est);
         let (server, method, run) = (&self.server, self.method, &mut self.run);
         for &ap in &excluded {
             if !run.avoided.contains(&ap) {
@@ -893,6 +897,13 @@ impl Session<'_> {
                 Ok((est, (0..n).filter(|&i| residual(q, i).abs() > c).map(|i| reports[i].ap).collect()))
             }
         }
+    }
+
+    /// The P2 solution the last occasion ended with: the estimate given to
+    /// [`Session::conclude`], or what the handling of blocked links made of it
+    /// (`estimator.nlos`); `None` before the first.
+    pub fn last_estimate(&self) -> Option<&Estimate> {
+        self.last_estimate.as_ref()
     }
 
     /// The outcome of the run so far, without ending the session.
