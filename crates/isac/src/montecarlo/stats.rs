@@ -81,7 +81,7 @@ impl Summary {
         let half = Z90 * std / (n as f64).sqrt();
         let mut sorted = xs.to_vec();
         sorted.sort_by(f64::total_cmp);
-        let (lo, hi) = median_ci_ranks(n);
+        let (lo, hi) = quantile_ci_ranks(n, 0.5);
         Summary {
             n: n as u64,
             mean,
@@ -121,26 +121,23 @@ pub fn quantile_sorted(sorted: &[f64], p: f64) -> f64 {
     if i + 1 < n { sorted[i] + frac * (sorted[i + 1] - sorted[i]) } else { sorted[n - 1] }
 }
 
-/// The distribution-free 90 % CI of quantile `q` of sorted data: the order statistics of ranks
-/// n·q ∓ z₉₀·√(n q (1 − q)) (1-based, rounded outwards, clamped to the sample): the number of
-/// samples below the true quantile is Binomial(n, q), here in its normal approximation.
+/// The distribution-free 90 % CI of quantile `q` of sorted data: the order statistics of
+/// [`quantile_ci_ranks`].
 pub fn quantile_ci(sorted: &[f64], q: f64) -> (f64, f64) {
-    let n = sorted.len();
-    if n == 0 {
+    if sorted.is_empty() {
         return (0.0, 0.0);
     }
-    let centre = n as f64 * q;
-    let half = Z90 * (n as f64 * q * (1.0 - q)).sqrt();
-    let lo = ((centre - half).floor().max(1.0) as usize - 1).min(n - 1);
-    let hi = ((centre + half).ceil() as usize).clamp(1, n) - 1;
+    let (lo, hi) = quantile_ci_ranks(sorted.len(), q);
     (sorted[lo], sorted[hi])
 }
 
-/// 0-based ranks bracketing the median with ≥ 90 % coverage (normal approximation of the
-/// binomial, clamped to the sample).
-fn median_ci_ranks(n: usize) -> (usize, usize) {
-    let centre = n as f64 / 2.0;
-    let half = Z90 * (n as f64).sqrt() / 2.0;
+/// 0-based ranks bracketing quantile `q` of n ≥ 1 samples with ≥ 90 % coverage: n·q ∓
+/// z₉₀·√(n q (1 − q)) (1-based), rounded outwards and clamped to the sample. The number of
+/// samples below the true quantile is Binomial(n, q), here in its normal approximation. (For the
+/// median, q = 1/2, these are the ranks n/2 ∓ z₉₀·√n/2, to the bit: the factors are powers of 2.)
+pub fn quantile_ci_ranks(n: usize, q: f64) -> (usize, usize) {
+    let centre = n as f64 * q;
+    let half = Z90 * (n as f64 * q * (1.0 - q)).sqrt();
     let lo = (centre - half).floor().max(1.0) as usize - 1;
     let hi = ((centre + half).ceil() as usize).clamp(1, n) - 1;
     (lo.min(n - 1), hi)
@@ -246,7 +243,7 @@ mod tests {
     fn median_ci_covers_ninety_percent() {
         // exact binomial coverage of ranks (lo, hi) for n = 1000
         let n = 1000usize;
-        let (lo, hi) = median_ci_ranks(n);
+        let (lo, hi) = quantile_ci_ranks(n, 0.5);
         // P(lo < #below ≤ hi) = Σ_{k=lo+1}^{hi} C(n,k)/2^n, by the recursion C(n,k) = C(n,k−1)(n−k+1)/k
         let mut p = 0.5f64.powi(n as i32);
         let mut coverage = 0.0;
