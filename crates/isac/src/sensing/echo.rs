@@ -148,18 +148,8 @@ impl Echo {
         self.symbols = tables.layout.symbols;
         self.y.clear();
         self.y.reserve(antennas * n);
-        // e^{−j2π f_k τ} with f_k = f_0 + k sΔf: a phasor recursion, anchored exactly every
-        // 64 subcarriers (its error stays at the rounding of a few products)
         self.delay_phase.clear();
-        let step = Complex64::from_polar(1.0, -TAU * tables.layout.step_hz() * tau_s);
-        let mut phase = Complex64::new(1.0, 0.0);
-        for (k, f) in tables.frequencies_hz.iter().enumerate() {
-            if k % 64 == 0 {
-                phase = Complex64::from_polar(1.0, -TAU * f * tau_s);
-            }
-            self.delay_phase.push(phase);
-            phase *= step;
-        }
+        push_delay_phases(&mut self.delay_phase, tables, tau_s);
         self.response.resize(n, Complex64::new(0.0, 0.0));
     }
 
@@ -216,8 +206,7 @@ impl Echo {
                             Some(e) => Complex64::from_polar(tap.amplitude, self.specular_phases[0]) * e,
                         }
                     } else {
-                        let z = complex_gaussian(1.0, rng);
-                        Complex64::new(tap.amplitude * z.re, tap.amplitude * z.im)
+                        rayleigh(tap.amplitude, rng)
                     };
                     let phases = &self.cluster_phases[t * n..(t + 1) * n];
                     for (b, p) in self.response.iter_mut().zip(phases) {
@@ -245,8 +234,7 @@ impl Echo {
                             }
                         }
                     } else {
-                        let z = complex_gaussian(1.0, rng);
-                        Complex64::new(tap.amplitude * z.re, tap.amplitude * z.im)
+                        rayleigh(tap.amplitude, rng)
                     };
                     let phases = &tables.tap_phases[t * n..(t + 1) * n];
                     for (b, p) in self.response.iter_mut().zip(phases) {
@@ -266,18 +254,8 @@ impl Echo {
     fn prepare_two_way<R: Rng + ?Sized>(&mut self, tables: &PilotTables, taps: &[Tap], rng: &mut R) {
         let n = self.subcarriers;
         self.cluster_phases.clear();
-        let step_hz = tables.layout.step_hz();
         for tap in taps {
-            // a phasor recursion over f_k = f_0 + k sΔf, anchored exactly every 64 subcarriers
-            let step = Complex64::from_polar(1.0, -TAU * step_hz * tap.delay_s);
-            let mut phase = Complex64::new(1.0, 0.0);
-            for (k, f) in tables.frequencies_hz.iter().enumerate() {
-                if k % 64 == 0 {
-                    phase = Complex64::from_polar(1.0, -TAU * f * tap.delay_s);
-                }
-                self.cluster_phases.push(phase);
-                phase *= step;
-            }
+            push_delay_phases(&mut self.cluster_phases, tables, tap.delay_s);
         }
         self.tx_response.clear();
         self.tx_response.resize(n, Complex64::new(0.0, 0.0));
@@ -285,8 +263,7 @@ impl Echo {
             let g = if tap.specular {
                 Complex64::from_polar(tap.amplitude, TAU * rng.random::<f64>())
             } else {
-                let z = complex_gaussian(1.0, rng);
-                Complex64::new(tap.amplitude * z.re, tap.amplitude * z.im)
+                rayleigh(tap.amplitude, rng)
             };
             let phases = &self.cluster_phases[t * n..(t + 1) * n];
             for (b, p) in self.tx_response.iter_mut().zip(phases) {
@@ -294,6 +271,27 @@ impl Echo {
             }
         }
     }
+}
+
+/// Appends `e^{−j2π f_k τ}` on the pilots of `tables` to `out`: with f_k = f_0 + k sΔf, a
+/// phasor recursion anchored exactly every 64 subcarriers (its error stays at the rounding of a
+/// few products).
+fn push_delay_phases(out: &mut Vec<Complex64>, tables: &PilotTables, tau_s: f64) {
+    let step = Complex64::from_polar(1.0, -TAU * tables.layout.step_hz() * tau_s);
+    let mut phase = Complex64::new(1.0, 0.0);
+    for (k, f) in tables.frequencies_hz.iter().enumerate() {
+        if k % 64 == 0 {
+            phase = Complex64::from_polar(1.0, -TAU * f * tau_s);
+        }
+        out.push(phase);
+        phase *= step;
+    }
+}
+
+/// g ~ CN(0, amplitude²): a Rayleigh tap's coefficient.
+fn rayleigh<R: Rng + ?Sized>(amplitude: f64, rng: &mut R) -> Complex64 {
+    let z = complex_gaussian(1.0, rng);
+    Complex64::new(amplitude * z.re, amplitude * z.im)
 }
 
 /// What one echo is made of: the target's amplitude and delay, the noise and the antennas.
