@@ -180,10 +180,8 @@ impl Scenario {
     pub fn max_delay_s(&self) -> f64 {
         let d = &self.deployment;
         // the diagonal, in 3-D in a factory hall
-        let diagonal = match self.hall() {
-            Some(h) => d.area_width_m.hypot(d.area_height_m).hypot(h.height_offset_m()),
-            None => d.area_width_m.hypot(d.area_height_m),
-        };
+        let diagonal = d.area_width_m.hypot(d.area_height_m);
+        let diagonal = self.hall().map_or(diagonal, |h| diagonal.hypot(h.height_offset_m()));
         let range = self.sensing.max_range_m.unwrap_or(diagonal);
         2.0 * range / crate::units::SPEED_OF_LIGHT + self.channel_tail_s()
     }

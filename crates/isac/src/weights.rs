@@ -70,6 +70,12 @@ pub struct WeightModel {
 /// the hall all but hides keeps a finite, tiny weight).
 pub const MIN_LOS_PROBABILITY: f64 = 1e-9;
 
+/// (d/d_h)², the factor by which taking the horizontal part d_h of a 3-D range d inflates its
+/// variance, at most [`MAX_PROJECTION_INFLATION`].
+fn projection_inflation(d: f64, d_h: f64) -> f64 {
+    (d / d_h.max(d / MAX_PROJECTION_INFLATION.sqrt())).powi(2)
+}
+
 /// The largest factor by which the horizontal projection of a range inflates its variance (a
 /// range shorter than the height offset carries no horizontal information).
 pub const MAX_PROJECTION_INFLATION: f64 = 1e6;
@@ -223,9 +229,8 @@ impl WeightModel {
         if h == 0.0 {
             return (d, variance);
         }
-        let floor = d / MAX_PROJECTION_INFLATION.sqrt();
-        let d_h = (d * d - h * h).max(0.0).sqrt().max(floor);
-        (d_h, variance * (d / d_h).powi(2))
+        let d_h = (d * d - h * h).max(0.0).sqrt();
+        (d_h.max(d / MAX_PROJECTION_INFLATION.sqrt()), variance * projection_inflation(d, d_h))
     }
 
     /// Variance of an RSS range `d` (already bias-corrected) from `samples` samples, m².
@@ -431,7 +436,7 @@ impl WeightModel {
         let d = if self.height_offset_m == 0.0 { d_h } else { d_h.hypot(self.height_offset_m) };
         let mut v = self.variance_3d(d, p);
         if self.height_offset_m != 0.0 {
-            v *= (d / d_h.max(d / MAX_PROJECTION_INFLATION.sqrt())).powi(2);
+            v *= projection_inflation(d, d_h);
         }
         // LOS-aware selection: the expected information P_LOS(d̃)·J(d̃)
         if let Some(hall) = &self.los_law {

@@ -11,7 +11,7 @@
 
 use crate::channel::tdl::Tap;
 use crate::params::{ChannelParams, DeploymentParams, InfSubscenario, LosMode};
-use crate::units::SPEED_OF_LIGHT;
+use crate::units::{SPEED_OF_LIGHT, db_to_linear};
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, StandardNormal};
 
@@ -76,7 +76,7 @@ pub struct Link {
 impl Link {
     /// 10^(−2·loss/20): the echo's amplitude factor beyond the radar equation (both ways).
     pub fn amplitude_factor(&self) -> f64 {
-        10f64.powf(-self.loss_db / 10.0)
+        db_to_linear(-self.loss_db)
     }
 
     /// The power of the direct echo (specular both ways) in the echo's mean power.
@@ -89,7 +89,7 @@ impl Link {
 /// The share of the echo power that the edge server, for the angles' weights, takes to be
 /// coherent across the array: a LOS link at the median K (7 dB), specular both ways.
 pub fn median_direct_share() -> f64 {
-    let k = 10f64.powf(K_DB.0 / 10.0);
+    let k = db_to_linear(K_DB.0);
     (k / (k + 1.0)).powi(2)
 }
 
@@ -237,7 +237,7 @@ impl Hall {
         // powers exp(−τ (r_τ − 1)/(r_τ DS)) 10^(−Z/10), Z ~ N(0, ζ²), normalised
         let mut powers: Vec<f64> = delays
             .iter()
-            .map(|t| (-t * (r_tau - 1.0) / (r_tau * ds)).exp() * 10f64.powf(-zeta * normal(rng) / 10.0))
+            .map(|t| (-t * (r_tau - 1.0) / (r_tau * ds)).exp() * db_to_linear(-zeta * normal(rng)))
             .collect();
         let total: f64 = powers.iter().sum();
         powers.iter_mut().for_each(|p| *p /= total);
@@ -245,7 +245,7 @@ impl Hall {
         if let Some(k_db) = k_db {
             // the specular ray joins the first cluster; every cluster scaled by 1/(K_R + 1);
             // the delays (not the powers) scaled by C_τ
-            let k = 10f64.powf(k_db / 10.0);
+            let k = db_to_linear(k_db);
             specular = k / (k + 1.0);
             powers.iter_mut().for_each(|p| *p /= k + 1.0);
             let kc = k_db.clamp(-20.0, 40.0);
@@ -258,7 +258,7 @@ impl Hall {
             .enumerate()
             .map(|(i, p)| if i == 0 { p + specular } else { *p })
             .fold(0.0, f64::max);
-        let floor = strongest * 10f64.powf(-CLUSTER_FLOOR_DB / 10.0);
+        let floor = strongest * db_to_linear(-CLUSTER_FLOOR_DB);
         let kept: Vec<(f64, f64)> = delays
             .iter()
             .zip(&powers)

@@ -535,8 +535,7 @@ pub fn trial_deployment(scenario: &Scenario, seed: u64, stream: u64, trial: u64)
 fn add_world_events(outcome: &mut Outcome, events: &[OccasionEvents], links: &[Link]) {
     for (step, e) in outcome.steps.iter_mut().zip(events) {
         let (mut nlos_excluded, mut nlos_kept, mut los_excluded) = (0, 0, 0);
-        for link in step.subset.iter().filter_map(|&ap| links.get(ap).map(|l| (ap, l))) {
-            let (ap, l) = link;
+        for (ap, l) in step.subset.iter().filter_map(|&ap| links.get(ap).map(|l| (ap, l))) {
             match (l.los, step.excluded.contains(&ap)) {
                 (false, true) => nlos_excluded += 1,
                 (false, false) => nlos_kept += 1,

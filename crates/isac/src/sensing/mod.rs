@@ -310,7 +310,13 @@ impl Sensor {
         let echo = &mut scratch.echo;
         match link {
             Some(l) => {
-                scratch.channel = EchoChannel::TwoWay(l.taps.clone());
+                // the link's taps into the scratch's channel, whose buffer is reused
+                if let EchoChannel::TwoWay(taps) = &mut scratch.channel {
+                    taps.clear();
+                    taps.extend_from_slice(&l.taps);
+                } else {
+                    scratch.channel = EchoChannel::TwoWay(l.taps.clone());
+                }
                 sample(echo, &prepared.tables, &scratch.channel, &spec, rng);
             }
             None => sample(echo, &prepared.tables, &self.echo_channel, &spec, rng),
