@@ -66,18 +66,21 @@ pub fn count(obj: &Bound<'_, PyAny>, name: &str, max: u64) -> Result<u64, Bad> {
             }
         }
     };
-    let out_of_range = || {
-        let range = if max == u64::MAX {
-            "an integer >= 0 is needed".to_string()
-        } else {
-            format!("must lie in 0..={max}")
+    let out_of_range = |negative: bool| {
+        let range = match (negative, max == u64::MAX) {
+            (true, _) => "an integer >= 0 is needed".to_string(),
+            (false, true) => "must be below 2^64".to_string(),
+            (false, false) => format!("must lie in 0..={max}"),
         };
         Bad::Value(format!("`{name}` = {}: {range}", shown(obj)))
     };
     match int.extract::<i64>() {
-        Ok(v) if v < 0 => Err(out_of_range()),
-        Ok(v) => u64::try_from(v).ok().filter(|&v| v <= max).ok_or_else(out_of_range),
-        Err(_) => int.extract::<u64>().ok().filter(|&v| v <= max).ok_or_else(out_of_range),
+        Ok(v) if v < 0 => Err(out_of_range(true)),
+        Ok(v) => u64::try_from(v).ok().filter(|&v| v <= max).ok_or_else(|| out_of_range(false)),
+        Err(_) => {
+            let negative = int.lt(0).unwrap_or(false);
+            int.extract::<u64>().ok().filter(|&v| v <= max).ok_or_else(|| out_of_range(negative))
+        }
     }
 }
 

@@ -26,15 +26,16 @@ fn run_source(
     py: Python<'_>,
     source: &str,
     origin: &str,
-    trials: Option<u64>,
-    seed: Option<u64>,
-    threads: Option<usize>,
-    shard: Option<(u64, u64)>,
+    trials: Option<&Bound<'_, PyAny>>,
+    seed: Option<&Bound<'_, PyAny>>,
+    threads: Option<&Bound<'_, PyAny>>,
+    shard: Option<&Bound<'_, PyAny>>,
     progress: Option<Py<PyAny>>,
     out: Option<PathBuf>,
 ) -> PyResult<run::Outcome> {
+    let args = run::Args::from_python(py, trials, seed, threads, shard, out)?;
     let exp = run::parse(py, source, origin)?;
-    run::run(py, exp, run::Args { trials, seed, threads, shard, out }, progress)
+    run::run(py, exp, args, progress)
 }
 
 /// Runs a `reproduce` target (the names of `targets()`, the table `isac reproduce` uses):
@@ -44,13 +45,14 @@ fn run_source(
 fn reproduce(
     py: Python<'_>,
     target: &str,
-    trials: Option<u64>,
-    seed: Option<u64>,
-    threads: Option<usize>,
+    trials: Option<&Bound<'_, PyAny>>,
+    seed: Option<&Bound<'_, PyAny>>,
+    threads: Option<&Bound<'_, PyAny>>,
     progress: Option<Py<PyAny>>,
     out: Option<PathBuf>,
 ) -> PyResult<run::Outcome> {
-    run::reproduce(py, target, run::Args { trials, seed, threads, shard: None, out }, progress)
+    let args = run::Args::from_python(py, trials, seed, threads, None, out)?;
+    run::reproduce(py, target, args, progress)
 }
 
 /// A `reproduce` target for Python: (name, what it reproduces, [(experiment file, plot or None)]).

@@ -4,7 +4,7 @@
 //! waits without the GIL, checking for Ctrl-C (which cancels the run) and reporting progress
 //! every 50 ms.
 
-use crate::errors;
+use crate::{convert, errors};
 use isac_study::execute::{self, ExperimentRun, Job, Observer, RunOptions};
 use isac_study::experiment::Experiment;
 use pyo3::prelude::*;
@@ -195,6 +195,44 @@ pub struct Args {
 }
 
 impl Args {
+    /// The arguments of a Python call: counts as [`crate::convert::count`] takes them (any
+    /// integral number, not a bool), each error naming its parameter; `shard` a pair (i, n).
+    pub fn from_python(
+        py: Python<'_>,
+        trials: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+        threads: Option<&Bound<'_, PyAny>>,
+        shard: Option<&Bound<'_, PyAny>>,
+        out: Option<PathBuf>,
+    ) -> PyResult<Self> {
+        let count = |o: Option<&Bound<'_, PyAny>>, name: &str| -> PyResult<Option<u64>> {
+            o.filter(|o| !o.is_none())
+                .map(|o| convert::count(o, name, u64::MAX).map_err(|b| b.param(py)))
+                .transpose()
+        };
+        let shard = match shard.filter(|o| !o.is_none()) {
+            None => None,
+            Some(pair) => {
+                let items: Vec<Bound<'_, PyAny>> = match pair.try_iter() {
+                    Ok(it) if !pair.is_instance_of::<pyo3::types::PyString>() => {
+                        it.collect::<PyResult<_>>()?
+                    }
+                    _ => Vec::new(),
+                };
+                let [i, n] = &items[..] else {
+                    return Err(convert::Bad::Type(format!(
+                        "`shard` = {}: a pair (i, n) is needed",
+                        pair.repr().map(|r| r.to_string()).unwrap_or_default()
+                    ))
+                    .param(py));
+                };
+                Some((count(Some(i), "shard")?.unwrap_or(0), count(Some(n), "shard")?.unwrap_or(0)))
+            }
+        };
+        let threads = count(threads, "threads")?.map(|t| usize::try_from(t).unwrap_or(usize::MAX));
+        Ok(Args { trials: count(trials, "trials")?, seed: count(seed, "seed")?, threads, shard, out })
+    }
+
     fn options(self, command: Vec<String>, always_report: bool) -> RunOptions {
         RunOptions {
             trials: self.trials,

@@ -82,6 +82,19 @@ fn count_arg<T>(
     obj.filter(|o| !o.is_none()).map(|o| f(o, what).map_err(|b| b.param(py))).transpose()
 }
 
+/// (seed, trial, stream) of a trial's random streams, from Python (defaults 1, 0, 0).
+fn trial_key(
+    py: Python<'_>,
+    seed: Option<&Bound<'_, PyAny>>,
+    trial: Option<&Bound<'_, PyAny>>,
+    stream: Option<&Bound<'_, PyAny>>,
+) -> PyResult<(u64, u64, u64)> {
+    let key = |o, name, default| {
+        Ok::<u64, PyErr>(count_arg(py, o, name, |v, n| convert::count(v, n, u64::MAX))?.unwrap_or(default))
+    };
+    Ok((key(seed, "seed", 1)?, key(trial, "trial", 0)?, key(stream, "stream", 0)?))
+}
+
 /// One subnetwork's measurement, as the edge server receives it: the RSS range of eq. (5) and,
 /// from ToA or hybrid ranging, the ToA range of the same pilots.
 #[pyclass(module = "isac._isac", name = "Report", frozen, eq, from_py_object)]
@@ -810,12 +823,7 @@ impl PyEdgeServer {
         j_max: Option<&Bound<'_, PyAny>>,
         rbs_per_ap: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySession> {
-        let u64_arg = |o, name| count_arg(py, o, name, |v, n| convert::count(v, n, u64::MAX));
-        let (seed, trial, stream) = (
-            u64_arg(seed, "seed")?.unwrap_or(1),
-            u64_arg(trial, "trial")?.unwrap_or(0),
-            u64_arg(stream, "stream")?.unwrap_or(0),
-        );
+        let (seed, trial, stream) = trial_key(py, seed, trial, stream)?;
         let rbs_per_ap = count_arg(py, rbs_per_ap, "rbs_per_ap", convert::count_u32)?.unwrap_or(1);
         let m = self::method(py, method, rbs_per_ap)?;
         let j_max = match count_arg(py, j_max, "j_max", convert::count_u32)? {
@@ -1157,12 +1165,7 @@ impl PyWorld {
         trial: Option<&Bound<'_, PyAny>>,
         stream: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let u64_arg = |o, name| count_arg(py, o, name, |v, n| convert::count(v, n, u64::MAX));
-        let (seed, trial, stream) = (
-            u64_arg(seed, "seed")?.unwrap_or(1),
-            u64_arg(trial, "trial")?.unwrap_or(0),
-            u64_arg(stream, "stream")?.unwrap_or(0),
-        );
+        let (seed, trial, stream) = trial_key(py, seed, trial, stream)?;
         let table = overrides(py, scenario)?;
         let s = self::scenario(py, &table)?;
         errors::lib(py, s.validate())?;

@@ -21,8 +21,6 @@ from __future__ import annotations
 import csv as _csv
 import io as _io
 import json as _json
-import numbers as _numbers
-import operator as _operator
 import os as _os
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
@@ -282,40 +280,6 @@ def _progress(progress: Progress, label: str) -> Optional[Callable[[int, int], A
     return update
 
 
-def _count(name: str, v: Any) -> int:
-    """An integer argument: an int or any integral number (numpy integers), not a bool; in
-    0..2^64."""
-    if isinstance(v, bool) or not isinstance(v, _numbers.Integral):
-        try:
-            if isinstance(v, bool):
-                raise TypeError
-            v = _operator.index(v)
-        except TypeError:
-            raise InvalidTypeError(
-                f"invalid parameter `{name}` = {v!r}: an integer is needed, not {type(v).__name__}"
-            ) from None
-    i = int(v)
-    if not 0 <= i < 2**64:
-        raise InvalidParameterError(f"invalid parameter `{name}` = {i}: must lie in 0..2^64")
-    return i
-
-
-def _counts(**values: Any) -> Dict[str, Any]:
-    """The integer arguments (trials, seed, threads, shard) as ints, checked (:func:`_count`);
-    a shard is any pair (i, n)."""
-    out: Dict[str, Any] = {}
-    for name, value in values.items():
-        if value is None:
-            out[name] = None
-        elif name == "shard":
-            if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
-                raise InvalidTypeError(f"invalid parameter `shard` = {value!r}: a pair (i, n) is needed")
-            out[name] = (_count("shard", value[0]), _count("shard", value[1]))
-        else:
-            out[name] = _count(name, value)
-    return out
-
-
 def _check_progress(progress: Any) -> None:
     if not (progress is None or isinstance(progress, bool) or callable(progress)):
         raise InvalidTypeError(
@@ -377,11 +341,13 @@ def run(
     outputs are written there as ``isac run --out`` writes them. The trials run without the GIL;
     Ctrl-C cancels the run (``KeyboardInterrupt``). ``progress`` is a callable
     ``progress(done, total)`` (called on this thread), or ``True`` for a tqdm bar."""
-    n = _counts(trials=trials, seed=seed, threads=threads, shard=shard)
+    # the counts are checked by the extension (any integral number, not a bool; errors name them)
     _check_progress(progress)
     source, origin = _source(experiment)
     cb = _progress(progress, "isac")
-    runs, _report, _written, warnings = _isac.run_source(source, origin, progress=cb, out=_out(out), **n)
+    runs, _report, _written, warnings = _isac.run_source(
+        source, origin, trials=trials, seed=seed, threads=threads, shard=shard, progress=cb, out=_out(out)
+    )
     _warn(warnings)
     return RunResult(runs[0])
 
@@ -430,10 +396,11 @@ def reproduce(
     ``fig5b``, ``all``, ``beyond``) with the shipped experiment files, exactly as
     ``isac reproduce`` does: the same tables and ``report.md`` (:attr:`Reproduction.report`),
     written into ``out`` when given. ``result.csv(target)`` is then ``<target>.csv``."""
-    n = _counts(trials=trials, seed=seed, threads=threads)
     _check_progress(progress)
     cb = _progress(progress, target)
-    runs, report, written, warnings = _isac.reproduce(target, progress=cb, out=_out(out), **n)
+    runs, report, written, warnings = _isac.reproduce(
+        target, trials=trials, seed=seed, threads=threads, progress=cb, out=_out(out)
+    )
     _warn(warnings)
     return Reproduction(target, [RunResult(r) for r in runs], report, [_os.fspath(w) for w in written])
 
