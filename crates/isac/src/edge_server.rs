@@ -570,7 +570,8 @@ impl<'a> EdgeServer<'a> {
         // LOS-aware selection avoids the APs whose ranges were excluded earlier in the run
         if self.weights.los_law.is_some() {
             for &ap in &run.avoided {
-                if let Some(w) = run.scratch.candidates.w.get_mut(ap) {
+                let c = &mut run.scratch.candidates;
+                for w in [c.w.get_mut(ap), c.wb.get_mut(ap)].into_iter().flatten() {
                     *w = 0.0;
                 }
             }
@@ -805,41 +806,69 @@ impl Session<'_> {
     }
 
     /// The handling of blocked links (`estimator.nlos`, docs/factory.md) on the estimate of the
-    /// current observations: the estimate it ends with, and the APs of the ranges it excluded
-    /// (residual test) or found beyond c (Huber, Tukey). Ranges only; the normalised residual
-    /// of range n is (d̂_n − ‖q̂ − s_n‖)/σ_n with σ_n² the variance behind its weight.
+    /// current observations: the estimate it ends with, and the APs of the reports it excluded
+    /// (residual test) or found beyond c (Huber, Tukey). The normalised residual of range n is
+    /// (d̂_n − ‖q̂ − s_n‖)/σ_n with σ_n² the variance behind its weight; with angles, the
+    /// bearing's is wrap(θ̂_n − ∠(q̂ − s_n))/σ_θ,n, and a report (its range and its bearing: one
+    /// link) is excluded as a whole.
     fn robust(&self, est: Estimate) -> Result<(Estimate, Vec<usize>)> {
         let params = &self.server.estimator.params;
-        let scratch = &self.run.scratch;
-        if params.nlos == NlosMode::None || !scratch.bearings.is_empty() {
+        if params.nlos == NlosMode::None {
             return Ok((est, Vec::new()));
         }
+        let scratch = &self.run.scratch;
         let reports = match params.fuse {
             Fuse::Latest => &scratch.reports,
             Fuse::All => &scratch.all_reports,
         };
-        let obs = &scratch.observations;
+        let (obs, bearings) = (&scratch.observations, &scratch.bearings);
+        let angles = !bearings.is_empty();
+        // σ of each range and, with angles, of each bearing (its weight is 1/σ² over the
+        // problem's χ² scale)
         let sigma: Vec<f64> = reports
             .iter()
             .map(|r| self.server.weights.report_range(r).map(|(_, v)| v.sqrt()))
             .collect::<Result<_>>()?;
-        let residual = |q: Point, i: usize| (obs[i].range - q.distance(obs[i].anchor)) / sigma[i];
+        let sigma_b: Vec<f64> =
+            bearings.iter().map(|b| 1.0 / (b.weight * scratch.chi2_scale).sqrt()).collect();
+        let u_range = |q: Point, i: usize| (obs[i].range - q.distance(obs[i].anchor)) / sigma[i];
+        let u_bearing =
+            |q: Point, i: usize| crate::estimation::bearing_residual(&bearings[i], q) / sigma_b[i];
+        // a report's squared normalised residual: its range's, plus its bearing's
+        let u2 =
+            |q: Point, i: usize| u_range(q, i).powi(2) + if angles { u_bearing(q, i).powi(2) } else { 0.0 };
+        // measurements per report
+        let per = if angles { 2 } else { 1 };
         let start = if self.method.warm_start && self.run.previous.is_some() {
             StartKind::Previous
         } else {
             params.start
         };
-        let solve = |weights: &[f64], start: StartKind, previous: Option<Point>| -> Result<Estimate> {
-            let max = weights.iter().copied().fold(0.0, f64::max);
-            let sub: Vec<Observation> = obs
-                .iter()
-                .zip(weights)
-                .filter(|(_, w)| **w > 0.0)
-                .map(|(o, w)| Observation { weight: w / max, ..*o })
-                .collect();
-            self.server.estimator.solve(&Problem::ranges(&sub, start, previous))
+        // P2 again with the ranges' and the bearings' weights multiplied by `wr` and `wb`
+        // (reports with both zero left out), all divided by the largest
+        let solve = |wr: &[f64], wb: &[f64], start: StartKind, previous: Option<Point>| -> Result<Estimate> {
+            let max = wr.iter().chain(wb).copied().fold(0.0, f64::max);
+            let live = |i: &usize| wr[*i] > 0.0 || wb.get(*i).is_some_and(|w| *w > 0.0);
+            let idx: Vec<usize> = (0..obs.len()).filter(live).collect();
+            let sub: Vec<Observation> =
+                idx.iter().map(|&i| Observation { weight: wr[i] / max, ..obs[i] }).collect();
+            let sub_b: Vec<BearingObservation> = if angles {
+                idx.iter().map(|&i| BearingObservation { weight: wb[i] / max, ..bearings[i] }).collect()
+            } else {
+                Vec::new()
+            };
+            self.server.estimator.solve(&Problem {
+                obs: &sub,
+                start,
+                previous,
+                bearings: &sub_b,
+                chi2_scale: scratch.chi2_scale * max,
+            })
         };
         let n = obs.len();
+        let bearing_weights = |keep: &dyn Fn(usize) -> f64| -> Vec<f64> {
+            if angles { (0..n).map(|i| bearings[i].weight * keep(i)).collect() } else { Vec::new() }
+        };
         match params.nlos {
             NlosMode::None => Ok((est, Vec::new())),
             NlosMode::ResidualTest => {
@@ -847,21 +876,21 @@ impl Session<'_> {
                 loop {
                     let live: Vec<usize> = (0..n).filter(|&i| kept[i]).collect();
                     let q = est.position();
-                    let chi2: f64 = live.iter().map(|&i| residual(q, i).powi(2)).sum();
-                    if live.len() < 4
-                        || crate::bounds::chi2_survival(chi2, live.len() - 2) >= params.nlos_false_alarm
+                    let chi2: f64 = live.iter().map(|&i| u2(q, i)).sum();
+                    // one report less must still leave a degree of freedom to test
+                    let spare = per * live.len().saturating_sub(1) >= 3;
+                    if !spare
+                        || crate::bounds::chi2_survival(chi2, per * live.len() - 2) >= params.nlos_false_alarm
                     {
                         break;
                     }
-                    let worst = live
-                        .iter()
-                        .copied()
-                        .max_by(|&a, &b| residual(q, a).abs().total_cmp(&residual(q, b).abs()));
+                    let worst = live.iter().copied().max_by(|&a, &b| u2(q, a).total_cmp(&u2(q, b)));
                     let Some(worst) = worst else { break };
                     kept[worst] = false;
-                    let weights: Vec<f64> =
+                    let wr: Vec<f64> =
                         obs.iter().zip(&kept).map(|(o, k)| if *k { o.weight } else { 0.0 }).collect();
-                    est = solve(&weights, start, self.run.previous)?;
+                    let wb = bearing_weights(&|i| f64::from(u8::from(kept[i])));
+                    est = solve(&wr, &wb, start, self.run.previous)?;
                 }
                 Ok((est, (0..n).filter(|&i| !kept[i]).map(|i| reports[i].ap).collect()))
             }
@@ -871,16 +900,19 @@ impl Session<'_> {
                     if params.nlos == NlosMode::Huber { c } else { NlosMode::Huber.default_tuning() };
                 let huber = |u: f64| if u.abs() <= huber_c { 1.0 } else { huber_c / u.abs() };
                 let tukey = |u: f64| if u.abs() < c { (1.0 - (u / c).powi(2)).powi(2) } else { 0.0 };
-                // IRLS from the WLS estimate; Tukey's biweight, which redescends to 0 and so cannot
-                // leave an estimate that every residual disagrees with, starts from Huber's
+                // IRLS from the WLS estimate, each range and each bearing reweighed by ψ(u)/u of
+                // its own residual; Tukey's biweight, which redescends to 0 and so cannot leave
+                // an estimate that every residual disagrees with, starts from Huber's
                 let irls = |mut est: Estimate, psi: &dyn Fn(f64) -> f64| -> Result<Estimate> {
                     for _ in 0..ROBUST_ITERATIONS {
                         let q = est.position();
-                        let weights: Vec<f64> = (0..n).map(|i| obs[i].weight * psi(residual(q, i))).collect();
-                        if weights.iter().filter(|w| **w > 0.0).count() < 3 {
+                        let wr: Vec<f64> = (0..n).map(|i| obs[i].weight * psi(u_range(q, i))).collect();
+                        let wb = bearing_weights(&|i| psi(u_bearing(q, i)));
+                        let measurements = wr.iter().chain(&wb).filter(|w| **w > 0.0).count();
+                        if measurements < 3 {
                             break;
                         }
-                        let next = solve(&weights, StartKind::Previous, Some(q))?;
+                        let next = solve(&wr, &wb, StartKind::Previous, Some(q))?;
                         let moved = next.position().distance(q);
                         est = next;
                         if moved < params.tolerance_m {
@@ -894,7 +926,8 @@ impl Session<'_> {
                     est = irls(est, &tukey)?;
                 }
                 let q = est.position();
-                Ok((est, (0..n).filter(|&i| residual(q, i).abs() > c).map(|i| reports[i].ap).collect()))
+                let beyond = |i: usize| u_range(q, i).abs() > c || (angles && u_bearing(q, i).abs() > c);
+                Ok((est, (0..n).filter(|&i| beyond(i)).map(|i| reports[i].ap).collect()))
             }
         }
     }

@@ -100,8 +100,8 @@ impl Scenario {
         self.validate_layout(&self.pilot_layout(1)?, 1)
     }
 
-    /// The handling of blocked links needs a range to spare (more than the two unknowns and
-    /// one to test) and ranges alone.
+    /// The handling of blocked links needs a report to spare: more measurements than the two
+    /// unknowns and one to test once a report is set aside.
     fn validate_nlos(&self) -> Result<()> {
         if self.selection.los_aware && self.channel.fading != FadingKind::Inf {
             return Err(Error::invalid(
@@ -114,21 +114,20 @@ impl Scenario {
         if e.nlos == crate::params::NlosMode::None {
             return Ok(());
         }
-        if self.sensing.ranging.uses_aoa() {
-            return Err(Error::invalid(
-                "estimator.nlos",
-                e.nlos.name(),
-                "tests and reweighs ranges alone: not with the angle rangings (rss_aoa, toa_aoa)",
-            ));
-        }
-        if self.selection.k < 4 && e.fuse == crate::params::Fuse::Latest {
+        // a range per report, and a bearing with the angle rangings: the occasion's reports
+        // must leave a degree of freedom after one of them is set aside
+        let (per, needed) = if self.sensing.ranging.uses_aoa() { (2, 3) } else { (1, 4) };
+        if self.selection.k < needed && e.fuse == crate::params::Fuse::Latest {
             return Err(Error::invalid(
                 "estimator.nlos",
                 e.nlos.name(),
                 format!(
-                    "needs more ranges than the two unknowns and one to test: selection.k = {} gives {} per \
-                     occasion; use K >= 4 or estimator.fuse = \"all\"",
-                    self.selection.k, self.selection.k
+                    "needs more measurements than the two unknowns and one to test after one report is set \
+                     aside: selection.k = {} gives {} per occasion ({} per report); use K >= {needed} or \
+                     estimator.fuse = \"all\"",
+                    self.selection.k,
+                    per * self.selection.k,
+                    if per == 2 { "a range and a bearing" } else { "a range" }
                 ),
             ));
         }

@@ -493,7 +493,12 @@ impl WeightModel {
                 out.update_with_angles(aps, estimate, |n, d, bearing| {
                     let axis = axes.get(n).copied().unwrap_or(0.0);
                     let info = array.angular_information(bearing - axis);
-                    (self.variance_at(d, &planned), crlb_angle(&self.link, d, res, self.coherence, info))
+                    // LOS-aware selection: a blocked link brings no bearing either
+                    let los = self.los_law.as_ref().map_or(1.0, |h| h.p_los(d).max(MIN_LOS_PROBABILITY));
+                    (
+                        self.variance_at(d, &planned),
+                        crlb_angle(&self.link, d, res, self.coherence, info) / los,
+                    )
                 });
             }
         }

@@ -278,6 +278,93 @@ fn the_residual_test_and_the_robust_estimators_set_a_late_range_aside() {
     assert!(out.steps[0].excluded.is_empty() && out.estimate.distance(target) < 1e-3);
 }
 
+/// [`Biased`] with angles: every report carries its exact bearing but the late AP's, which is
+/// off by `turn` rad (a blocked link's echo comes from elsewhere).
+struct BiasedWithAngles {
+    ranges: Biased,
+    turn: f64,
+}
+
+impl RangeSource for BiasedWithAngles {
+    fn sense(&mut self, plan: &SensingPlan, out: &mut Vec<isac::report::RangeReport>) -> isac::Result<()> {
+        let from = out.len();
+        self.ranges.sense(plan, out)?;
+        for r in &mut out[from..] {
+            let v = self.ranges.target - self.ranges.aps[r.ap];
+            let turn = if r.ap == self.ranges.late_ap { self.turn } else { 0.0 };
+            r.samples *= 4;
+            r.aoa = Some(isac::report::AoaReport {
+                bearing_rad: v.y.atan2(v.x) + turn,
+                mirror_rad: None,
+                angular_information: 4.0,
+                endfire_alias: false,
+            });
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn with_angles_a_blocked_report_is_set_aside_range_and_bearing() {
+    // the five APs of the test above with a UCA of 4: AP 2's range 5 m late and its bearing
+    // 0.2 rad off; three reports already leave a degree of freedom once one is set aside, so
+    // the residual test lands on the target with K = 3 as with K = 5
+    use isac::edge_server::{Method, ServerModel};
+    use isac::geometry::Point;
+    use isac::params::NlosMode;
+    let aps: Vec<Point> = [(10.0, 10.0), (110.0, 15.0), (60.0, 55.0), (15.0, 50.0), (105.0, 45.0)]
+        .iter()
+        .map(|&(x, y)| Point::new(x, y))
+        .collect();
+    let target = Point::new(52.0, 31.0);
+    for (k, subset) in [(5, vec![0, 1, 2, 3, 4]), (3, vec![0, 1, 2])] {
+        for mode in [NlosMode::None, NlosMode::ResidualTest, NlosMode::Huber, NlosMode::Tukey] {
+            let mut s = Scenario::default();
+            s.deployment.area_width_m = 120.0;
+            s.deployment.area_height_m = 60.0;
+            s.deployment.n_aps = 5;
+            s.deployment.array = isac::params::ArrayKind::Uca;
+            s.channel.antennas = 4;
+            s.sensing.ranging = Ranging::RssAoa;
+            s.selection.k = k;
+            s.estimator.nlos = mode;
+            s.validate().unwrap();
+            let model = ServerModel::new(&s).unwrap();
+            let axes = vec![0.0; 5];
+            let server = model.server(&aps, &axes);
+            let mut world = BiasedWithAngles {
+                ranges: Biased { aps: aps.clone(), target, late_ap: 2, bias: 5.0 },
+                turn: 0.2,
+            };
+            let method = Method::benchmark1();
+            let mut session =
+                server.session(&method, 1, &mut Xoshiro256PlusPlus::seed_from_u64(1), false).unwrap();
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(2);
+            while let Some(problem) = session.observe(&mut world).unwrap() {
+                assert_eq!(problem.bearings.len(), k);
+                let est = model.estimator.solve(&problem).unwrap();
+                session.conclude(est, &mut rng).unwrap();
+            }
+            let out = session.finish();
+            let step = &out.steps[0];
+            assert_eq!(step.subset.len(), subset.len());
+            let error = out.estimate.distance(target);
+            println!("K = {k}, {}: error {error:.4} m, excluded {:?}", mode.name(), step.excluded);
+            match mode {
+                NlosMode::None => assert!(step.excluded.is_empty() && error > 0.1, "{error}"),
+                NlosMode::ResidualTest => {
+                    assert_eq!(step.excluded, vec![2]);
+                    assert!(error < 0.01, "{error}");
+                }
+                // with three reports Huber's down-weighting is not enough (one bad report in
+                // three has the leverage to drag it: 5.4 m here); with five it is
+                _ if k == 5 => assert!(step.excluded.contains(&2) && error < 0.5, "{error}"),
+                _ => {}
+            }
+        }
+    }
+}
+
 #[test]
 fn the_world_tells_the_exclusions_of_blocked_and_clear_links_apart() {
     // InF-SL, K = 4, the residual test: every report of every occasion is blocked-and-excluded,
@@ -303,7 +390,7 @@ fn the_world_tells_the_exclusions_of_blocked_and_clear_links_apart() {
 }
 
 #[test]
-fn the_nlos_options_need_a_range_to_spare_and_ranges_alone() {
+fn the_nlos_options_need_a_report_to_spare() {
     use isac::params::{Fuse, NlosMode};
     let mut s = hall_scenario(InfSubscenario::Sl, LosMode::Drawn);
     s.estimator.nlos = NlosMode::Huber;
@@ -311,10 +398,15 @@ fn the_nlos_options_need_a_range_to_spare_and_ranges_alone() {
     assert!(e.contains("estimator.nlos") && e.contains("K >= 4"), "{e}");
     s.estimator.fuse = Fuse::All;
     s.validate().unwrap();
+    // with angles a report is a range and a bearing: K = 3 leaves a degree of freedom once one
+    // is set aside, K = 2 does not
     s.sensing.ranging = Ranging::ToaAoa;
     s.channel.antennas = 4;
+    s.estimator.fuse = Fuse::Latest;
+    s.validate().unwrap();
+    s.selection.k = 2;
     let e = s.validate().unwrap_err().to_string();
-    assert!(e.contains("estimator.nlos") && e.contains("angle"), "{e}");
+    assert!(e.contains("estimator.nlos") && e.contains("K >= 3"), "{e}");
 }
 
 #[test]
