@@ -243,6 +243,7 @@ mod reproduce {
                     "ap_height_m",
                     "target_height_m",
                     "robust_tuning",
+                    "los_ratio_min",
                     "values",
                     "range",
                     "plot",

@@ -12,7 +12,7 @@ use isac::geometry::Point;
 use isac::montecarlo::seeding::{Purpose, TrialRng, trial_rng};
 use isac::montecarlo::{PointSpec, trial_deployment};
 use isac::params::channel::LinkBudget;
-use isac::report::{AoaReport, RangeReport, RangeSource, SensingPlan, ToaReport};
+use isac::report::{AoaReport, EchoFeatures, RangeReport, RangeSource, SensingPlan, ToaReport};
 use isac::scenario::Scenario;
 use isac::selection::Candidates;
 use isac::sensing::{Sensor, SimulatedWorld};
@@ -134,6 +134,13 @@ pub struct Report {
     /// model in the weights, the covariance and the fit.
     #[pyo3(get)]
     pub variance_m2: Option<f64>,
+    /// The first path's share of the echo's energy, in [0, 1] (`sensing.echo_features`).
+    #[pyo3(get)]
+    pub first_path_ratio: Option<f64>,
+    /// The RMS delay spread of the echo's delay profile after its first path, s
+    /// (`sensing.echo_features`).
+    #[pyo3(get)]
+    pub delay_spread_s: Option<f64>,
 }
 
 #[pymethods]
@@ -141,7 +148,8 @@ impl Report {
     #[new]
     #[pyo3(signature = (
         ap, range_m, samples=None, *, floored=false, toa_range_m=None, rms_bandwidth_hz=None,
-        bearing_rad=None, mirror_rad=None, angular_information=None, endfire_alias=false, variance_m2=None
+        bearing_rad=None, mirror_rad=None, angular_information=None, endfire_alias=false, variance_m2=None,
+        first_path_ratio=None, delay_spread_s=None
     ))]
     #[allow(clippy::too_many_arguments)] // the keyword arguments of one Python constructor
     fn new(
@@ -157,6 +165,8 @@ impl Report {
         angular_information: Option<&Bound<'_, PyAny>>,
         endfire_alias: bool,
         variance_m2: Option<&Bound<'_, PyAny>>,
+        first_path_ratio: Option<&Bound<'_, PyAny>>,
+        delay_spread_s: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let real = |o: Option<&Bound<'_, PyAny>>, name: &str| -> PyResult<Option<f64>> {
             o.filter(|o| !o.is_none()).map(|o| convert::real(o, name).map_err(|b| b.report(py))).transpose()
@@ -177,7 +187,10 @@ impl Report {
             angular_information: real(angular_information, "angular_information")?,
             endfire_alias,
             variance_m2: real(variance_m2, "variance_m2")?,
-        })
+            first_path_ratio: real(first_path_ratio, "first_path_ratio")?,
+            delay_spread_s: real(delay_spread_s, "delay_spread_s")?,
+        }
+        .with_features_checked(py, "")?)
     }
 
     fn __repr__(&self) -> String {
@@ -193,7 +206,14 @@ impl Report {
             _ => String::new(),
         };
         let var = self.variance_m2.map_or(String::new(), |v| format!(", variance_m2={v}"));
-        format!("Report(ap={}, range_m={}, samples={}{toa}{aoa}{var})", self.ap, self.range_m, self.samples)
+        let features = match (self.first_path_ratio, self.delay_spread_s) {
+            (Some(r), Some(ds)) => format!(", first_path_ratio={r}, delay_spread_s={ds}"),
+            _ => String::new(),
+        };
+        format!(
+            "Report(ap={}, range_m={}, samples={}{toa}{aoa}{var}{features})",
+            self.ap, self.range_m, self.samples
+        )
     }
 
     /// Pickle and copy: the constructor's arguments.
@@ -207,11 +227,29 @@ impl Report {
         kw.set_item("angular_information", self.angular_information)?;
         kw.set_item("endfire_alias", self.endfire_alias)?;
         kw.set_item("variance_m2", self.variance_m2)?;
+        kw.set_item("first_path_ratio", self.first_path_ratio)?;
+        kw.set_item("delay_spread_s", self.delay_spread_s)?;
         Ok(((self.ap, self.range_m, self.samples), kw))
     }
 }
 
 impl Report {
+    /// The echo features come as a pair (`first_path_ratio` and `delay_spread_s`): one alone
+    /// is an error naming the other (`at` prefixes the names, e.g. `reports[2].`).
+    fn with_features_checked(self, py: Python<'_>, at: &str) -> PyResult<Self> {
+        let missing = match (self.first_path_ratio, self.delay_spread_s) {
+            (Some(_), None) => "delay_spread_s",
+            (None, Some(_)) => "first_path_ratio",
+            _ => return Ok(self),
+        };
+        Err(errors::from_library(
+            py,
+            &isac::Error::InvalidReport(format!(
+                "`{at}{missing}` is missing: the echo features come as a pair (first_path_ratio and delay_spread_s)"
+            )),
+        ))
+    }
+
     fn from_lib(r: &RangeReport) -> Self {
         Report {
             ap: r.ap,
@@ -225,6 +263,8 @@ impl Report {
             angular_information: r.aoa.map(|a| a.angular_information),
             endfire_alias: r.aoa.is_some_and(|a| a.endfire_alias),
             variance_m2: r.variance_m2,
+            first_path_ratio: r.features.map(|f| f.first_path_ratio),
+            delay_spread_s: r.features.map(|f| f.delay_spread_s),
         }
     }
 
@@ -250,6 +290,12 @@ impl Report {
             toa,
             aoa,
             variance_m2: self.variance_m2,
+            features: match (self.first_path_ratio, self.delay_spread_s) {
+                (Some(first_path_ratio), Some(delay_spread_s)) => {
+                    Some(EchoFeatures { first_path_ratio, delay_spread_s })
+                }
+                _ => None,
+            },
         }
     }
 }
@@ -368,6 +414,8 @@ fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>, link: &LinkBudget) -> PyResul
         "angular_information",
         "endfire_alias",
         "variance_m2",
+        "first_path_ratio",
+        "delay_spread_s",
     ];
     report_args(py, obj, &keys)?
         .into_iter()
@@ -398,7 +446,10 @@ fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>, link: &LinkBudget) -> PyResul
                 angular_information: d.real("angular_information")?,
                 endfire_alias: d.flag("endfire_alias")?.unwrap_or(false),
                 variance_m2: d.real("variance_m2")?,
-            }),
+                first_path_ratio: d.real("first_path_ratio")?,
+                delay_spread_s: d.real("delay_spread_s")?,
+            }
+            .with_features_checked(py, &format!("reports[{}].", d.i))?),
         })
         .collect()
 }

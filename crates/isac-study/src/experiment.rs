@@ -265,14 +265,23 @@ impl SweepEntry {
 }
 
 /// `[[reach]]`: for each group of points, the cheapest one whose mean (and, separately,
-/// median) error is below `threshold_m` with its whole 90 % CI.
+/// median) error is below `threshold_m` with its whole 90 % CI; or, with `goals`, the cheapest
+/// one that meets each goal.
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReachEntry {
     /// Section title.
     pub title: String,
-    /// The error target, m.
-    pub threshold_m: f64,
+    /// The error target, m: the goals "mean below it" and "median below it".
+    #[serde(default)]
+    pub threshold_m: Option<f64>,
+    /// Goals, each a column: the metrics that must all be below their bounds with their whole
+    /// 90 % CI (instead of `threshold_m`).
+    #[serde(default)]
+    pub goals: Vec<Goal>,
+    /// Metrics shown beside each point found (e.g. `los_fraction`).
+    #[serde(default)]
+    pub show: Vec<String>,
     /// Swept parameters whose combinations make the rows.
     pub per: Vec<String>,
     /// Swept parameters in order of cost: points are tried by ascending values of the first,
@@ -281,6 +290,32 @@ pub struct ReachEntry {
     /// Only the points whose parameters take these values.
     #[serde(default)]
     pub filter: BTreeMap<String, toml::Value>,
+}
+
+/// One goal of a `[[reach]]` table: every metric of `below` under its bound.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Goal {
+    /// The column's title.
+    pub label: String,
+    /// metric (see [`METRICS`]) → the bound it must be below.
+    pub below: BTreeMap<String, f64>,
+}
+
+impl ReachEntry {
+    /// The goals: those given, or the mean's and the median's below `threshold_m`.
+    pub fn goals(&self) -> Vec<Goal> {
+        match self.threshold_m {
+            Some(t) if self.goals.is_empty() => ["mean", "median"]
+                .iter()
+                .map(|m| Goal {
+                    label: format!("{m} below the target"),
+                    below: BTreeMap::from([(format!("error_{m}"), t)]),
+                })
+                .collect(),
+            _ => self.goals.clone(),
+        }
+    }
 }
 
 /// `[[compare]]`: the values of two settings of one swept parameter, point by point.
@@ -459,6 +494,12 @@ pub const METRICS: &[&str] = &[
     "peb_mean",
     "toa_outliers_per_trial",
     "ambiguous_fraction",
+    "error_p67",
+    "error_p80",
+    "los_fraction",
+    "nlos_detection",
+    "los_false_exclusion",
+    "excluded_per_trial",
 ];
 
 /// A resolved experiment.
@@ -474,6 +515,14 @@ pub struct Experiment {
     pub methods: Vec<Method>,
     /// The grid.
     pub points: Vec<Point>,
+}
+
+impl Experiment {
+    /// The values of the swept parameter `name` in the order of its sweep (a variant sweep's
+    /// labels); `None` when it is not swept.
+    pub fn sweep_values(&self, name: &str) -> Option<Vec<toml::Value>> {
+        self.file.sweep.iter().find(|s| s.parameter == name).and_then(|s| s.values().ok())
+    }
 }
 
 /// Largest number of points of one experiment's grid.
@@ -582,6 +631,7 @@ fn schema() -> toml::Table {
     full.channel.clutter_size_m = Some(10.0);
     full.channel.clutter_height_m = Some(2.0);
     full.estimator.robust_tuning = Some(1.345);
+    full.estimator.los_ratio_min = Some(0.5);
     toml::Table::try_from(full).unwrap_or_default()
 }
 
@@ -788,8 +838,35 @@ impl Experiment {
             for k in r.per.iter().chain(&r.cheapest).chain(r.filter.keys()) {
                 must_be_swept(k, &place)?;
             }
-            if !(r.threshold_m.is_finite() && r.threshold_m > 0.0) {
-                bail!("{place}: threshold_m = {} must be a finite number > 0", r.threshold_m);
+            match (r.threshold_m, r.goals.is_empty()) {
+                (Some(t), true) if !(t.is_finite() && t > 0.0) => {
+                    bail!("{place}: threshold_m = {t} must be a finite number > 0")
+                }
+                (Some(_), true) => {}
+                (Some(_), false) => bail!("{place}: give `threshold_m` or `goals`, not both"),
+                (None, true) => bail!("{place}: needs `threshold_m` or a non-empty `goals` list"),
+                (None, false) => {}
+            }
+            for g in &r.goals {
+                if g.below.is_empty() {
+                    bail!("{place}: goal \"{}\" has no metric in `below`", g.label);
+                }
+                for (m, bound) in &g.below {
+                    if !METRICS.contains(&m.as_str()) {
+                        bail!("{place}: goal \"{}\": unknown metric `{m}` (one of {:?})", g.label, METRICS);
+                    }
+                    if !(bound.is_finite() && *bound > 0.0) {
+                        bail!(
+                            "{place}: goal \"{}\": the bound of `{m}` = {bound} must be a finite number > 0",
+                            g.label
+                        );
+                    }
+                }
+            }
+            for m in &r.show {
+                if !METRICS.contains(&m.as_str()) {
+                    bail!("{place}: `show`: unknown metric `{m}` (one of {:?})", METRICS);
+                }
             }
         }
         for c in &file.compare {

@@ -30,7 +30,10 @@ pub fn metric(o: &PointOutcome, c: &CellSummary, name: &str) -> Option<Value> {
     Some(match name {
         "error_mean" => Value { value: e.mean, ci: Some((e.ci90_lo, e.ci90_hi)) },
         "error_median" => Value { value: e.median, ci: Some((e.median_ci90_lo, e.median_ci90_hi)) },
-        "error_p90" => Value::exact(e.p90),
+        // the percentiles' CIs are distribution-free, from order statistics (stats::quantile_ci)
+        "error_p67" => Value { value: e.p67, ci: Some(e.p67_ci90) },
+        "error_p80" => Value { value: e.p80, ci: Some(e.p80_ci90) },
+        "error_p90" => Value { value: e.p90, ci: Some(e.p90_ci90) },
         "error_p99" => Value::exact(e.p99),
         "iterations_mean" => Value::exact(c.iterations_mean),
         "converged_fraction" => Value::exact(c.converged_fraction),
@@ -45,6 +48,17 @@ pub fn metric(o: &PointOutcome, c: &CellSummary, name: &str) -> Option<Value> {
         "peb_mean" if c.peb_mean > 0.0 => Value::exact(c.peb_mean),
         "toa_outliers_per_trial" => Value::exact(c.diagnostics.toa_outliers as f64 / e.n.max(1) as f64),
         "ambiguous_fraction" => Value::exact(c.diagnostics.ambiguous_final as f64 / e.n.max(1) as f64),
+        // a factory hall's counts, from the world's truth (docs/factory.md)
+        "los_fraction" | "nlos_detection" | "los_false_exclusion" | "excluded_per_trial" => {
+            let d = &c.diagnostics;
+            let ratio = |a: u32, b: u32| (b > 0).then(|| f64::from(a) / f64::from(b));
+            Value::exact(match name {
+                "los_fraction" => ratio(d.los_reports, d.sensed_reports)?,
+                "nlos_detection" => ratio(d.nlos_excluded, d.nlos_excluded + d.nlos_kept)?,
+                "los_false_exclusion" => ratio(d.los_excluded, d.los_reports)?,
+                _ => f64::from(d.excluded_reports) / e.n.max(1) as f64,
+            })
+        }
         _ => return None,
     })
 }

@@ -388,22 +388,47 @@ fn labels_of(o: &PointOutcome, names: &[String]) -> String {
     names.iter().filter_map(|n| o.point.value(n).map(|v| param_label(n, v))).collect::<Vec<_>>().join(", ")
 }
 
-/// Orders TOML values: numbers by value, anything else equal (so the grid's order stays).
-fn value_order(a: Option<&toml::Value>, b: Option<&toml::Value>) -> std::cmp::Ordering {
+/// Orders the values of one swept parameter: numbers by value, anything else by its place in
+/// the sweep (`order`, the sweep's values).
+fn value_order(
+    a: Option<&toml::Value>,
+    b: Option<&toml::Value>,
+    order: &[toml::Value],
+) -> std::cmp::Ordering {
     let num = |v: Option<&toml::Value>| match v {
         Some(toml::Value::Integer(i)) => Some(*i as f64),
         Some(toml::Value::Float(f)) => Some(*f),
         _ => None,
     };
+    let place = |v: Option<&toml::Value>| v.and_then(|v| order.iter().position(|o| same_value(o, v)));
     match (num(a), num(b)) {
         (Some(x), Some(y)) => x.total_cmp(&y),
-        _ => std::cmp::Ordering::Equal,
+        _ => place(a).cmp(&place(b)),
     }
 }
 
-/// One `[[reach]]` table: per group of `per` values and method, the cheapest point (in the
-/// order of `cheapest`) whose mean and whose median are below the threshold with their whole
-/// 90 % CI, or the best point when none is.
+/// A metric's value as a table shows it: metres for errors, a plain number otherwise.
+fn fmt_metric(name: &str, v: &Value) -> String {
+    if name.starts_with("error_") || name.starts_with("peb_") {
+        fmt_metres(v)
+    } else {
+        fmt_value(v, metric_is_fraction(name))
+    }
+}
+
+/// A metric's short name in a table cell (`error_p90` → `p90`).
+fn metric_short(name: &str) -> &str {
+    name.strip_prefix("error_").unwrap_or(name)
+}
+
+/// A point of a `[[reach]]` group under one goal: the point, its values of the goal's metrics,
+/// and its worst metric's upper CI bound over that metric's bound.
+type GoalRow<'a> = (&'a PointOutcome, Vec<(&'a String, Value)>, f64);
+
+/// One `[[reach]]` table: per group of `per` values and method, for each goal, the cheapest
+/// point (in the order of `cheapest`) whose goal metrics are all below their bounds with their
+/// whole 90 % CI, or the best point when none is. With `threshold_m` the goals are the mean's
+/// and the median's below it.
 fn reach_markdown(
     md: &mut String,
     exp: &Experiment,
@@ -419,43 +444,105 @@ fn reach_markdown(
             None => groups.push(vec![o]),
         }
     }
-    let threshold = r.threshold_m;
+    let goals = r.goals();
     let _ = writeln!(md, "### {}\n", r.title);
-    let _ = writeln!(
-        md,
-        "Per {}: the cheapest point (fewest {} first) whose mean, and whose median, is below {} with its \
-         whole 90 % confidence interval; otherwise the best point of the range studied.\n",
-        r.per.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(" and "),
-        r.cheapest.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", then "),
-        fmt_metres(&Value { value: threshold, ci: None })
-    );
+    let per = r.per.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(" and ");
+    let cheapest = r.cheapest.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", then ");
+    match r.threshold_m {
+        Some(threshold) if r.goals.is_empty() => {
+            let _ = writeln!(
+                md,
+                "Per {per}: the cheapest point (fewest {cheapest} first) whose mean, and whose median, is below {} \
+                 with its whole 90 % confidence interval; otherwise the best point of the range studied.\n",
+                fmt_metres(&Value { value: threshold, ci: None })
+            );
+        }
+        _ => {
+            let _ = writeln!(
+                md,
+                "Per {per}, for each goal: the cheapest point ({cheapest} in the order of their sweeps, the first \
+                 listed first) whose metrics of the goal are all below their bounds with their whole 90 % \
+                 confidence interval; otherwise the best point of the range studied (the lowest upper CI bound of \
+                 the goal's worst metric, relative to its bound).\n"
+            );
+            for g in &goals {
+                let terms: Vec<String> = g
+                    .below
+                    .iter()
+                    .map(|(m, b)| format!("`{m}` < {}", fmt_metric(m, &Value { value: *b, ci: None })))
+                    .collect();
+                let _ = writeln!(md, "- {}: {}", g.label, terms.join(" and "));
+            }
+            md.push('\n');
+        }
+    }
+    let orders: Vec<Vec<toml::Value>> =
+        r.cheapest.iter().map(|n| exp.sweep_values(n).unwrap_or_default()).collect();
     let methods = exp.methods.len() > 1;
     let mut header: Vec<String> = r.per.clone();
     if methods {
         header.push("method".into());
     }
-    header.extend(["mean below the target".to_string(), "median below the target".to_string()]);
+    header.extend(goals.iter().map(|g| g.label.clone()));
     let _ = writeln!(md, "| {} |", header.join(" | "));
     let _ = writeln!(md, "|{}", "---|".repeat(header.len()));
     for g in &mut groups {
         g.sort_by(|a, b| {
-            r.cheapest.iter().fold(std::cmp::Ordering::Equal, |acc, n| {
-                acc.then_with(|| value_order(a.point.value(n), b.point.value(n)))
+            r.cheapest.iter().zip(&orders).fold(std::cmp::Ordering::Equal, |acc, (n, order)| {
+                acc.then_with(|| value_order(a.point.value(n), b.point.value(n), order))
             })
         });
         for (mi, m) in exp.methods.iter().enumerate() {
-            let cell = |name: &str| -> String {
-                let values: Vec<(&PointOutcome, Value)> = g
+            let cell = |goal: &crate::experiment::Goal| -> String {
+                // each point's values of the goal's metrics, and how far the worst of them is
+                // from its bound (its upper CI bound over the bound)
+                let rows: Vec<GoalRow<'_>> = g
                     .iter()
-                    .filter_map(|o| o.cells.get(mi).and_then(|c| metric(o, c, name)).map(|v| (*o, v)))
+                    .filter_map(|o| {
+                        let c = o.cells.get(mi)?;
+                        let values: Vec<(&String, Value)> = goal
+                            .below
+                            .keys()
+                            .map(|name| metric(o, c, name).map(|v| (name, v)))
+                            .collect::<Option<_>>()?;
+                        let worst = values
+                            .iter()
+                            .map(|(name, v)| v.ci.map_or(v.value, |c| c.1) / goal.below[*name])
+                            .fold(f64::NEG_INFINITY, f64::max);
+                        Some((*o, values, worst))
+                    })
                     .collect();
-                let reached = values.iter().find(|(_, v)| v.ci.map_or(v.value, |c| c.1) < threshold);
-                match reached {
-                    Some((o, v)) => format!("{}: {}", labels_of(o, &r.cheapest), fmt_metres(v)),
-                    None => match values.iter().min_by(|a, b| a.1.value.total_cmp(&b.1.value)) {
-                        Some((o, v)) => format!(
+                let text = |o: &PointOutcome, values: &[(&String, Value)]| -> String {
+                    let shown = r.show.iter().filter_map(|name| {
+                        let v = metric(o, o.cells.get(mi)?, name)?;
+                        Some(format!("{name} {}", fmt_metric(name, &v)))
+                    });
+                    if goal.below.len() == 1 && r.show.is_empty() {
+                        return values
+                            .iter()
+                            .map(|(name, v)| fmt_metric(name, v))
+                            .collect::<Vec<_>>()
+                            .join("");
+                    }
+                    values
+                        .iter()
+                        .map(|(name, v)| format!("{} {}", metric_short(name), fmt_metric(name, v)))
+                        .chain(shown)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                };
+                match rows.iter().find(|(_, _, worst)| *worst < 1.0) {
+                    Some((o, values, _)) => format!("{}: {}", labels_of(o, &r.cheapest), text(o, values)),
+                    None => match rows.iter().min_by(|a, b| {
+                        if goal.below.len() == 1 {
+                            a.1[0].1.value.total_cmp(&b.1[0].1.value)
+                        } else {
+                            a.2.total_cmp(&b.2)
+                        }
+                    }) {
+                        Some((o, values, _)) => format!(
                             "not reached in the range studied (best: {} at {})",
-                            fmt_metres(v),
+                            text(o, values),
                             labels_of(o, &r.cheapest)
                         ),
                         None => "no data".into(),
@@ -470,8 +557,7 @@ fn reach_markdown(
             if methods {
                 row.push(m.label.clone());
             }
-            row.push(cell("error_mean"));
-            row.push(cell("error_median"));
+            row.extend(goals.iter().map(cell));
             let _ = writeln!(md, "| {} |", row.join(" | "));
         }
     }

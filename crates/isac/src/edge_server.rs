@@ -813,7 +813,7 @@ impl Session<'_> {
     /// link) is excluded as a whole.
     fn robust(&self, est: Estimate) -> Result<(Estimate, Vec<usize>)> {
         let params = &self.server.estimator.params;
-        if params.nlos == NlosMode::None {
+        if params.nlos == NlosMode::None && params.los_ratio_min.is_none() {
             return Ok((est, Vec::new()));
         }
         let scratch = &self.run.scratch;
@@ -869,10 +869,37 @@ impl Session<'_> {
         let bearing_weights = |keep: &dyn Fn(usize) -> f64| -> Vec<f64> {
             if angles { (0..n).map(|i| bearings[i].weight * keep(i)).collect() } else { Vec::new() }
         };
+        let mask_weights = |kept: &[bool]| -> Vec<f64> {
+            obs.iter().zip(kept).map(|(o, k)| if *k { o.weight } else { 0.0 }).collect()
+        };
+        // the APs' own verdicts (`estimator.los_ratio_min`): the reports whose echo's first
+        // path carries too little of its energy are set aside, the lowest ratio first, while a
+        // fix remains (3 ranges, or 2 reports with bearings)
+        let mut kept = vec![true; n];
+        let mut est = est;
+        if let Some(min) = params.los_ratio_min {
+            let ratio = |i: usize| reports[i].features.map_or(f64::INFINITY, |f| f.first_path_ratio);
+            let mut low: Vec<usize> = (0..n).filter(|&i| ratio(i) < min).collect();
+            low.sort_by(|&a, &b| ratio(a).total_cmp(&ratio(b)));
+            let fix = if angles { 2 } else { 3 };
+            let mut live = n;
+            for i in low {
+                if live <= fix {
+                    break;
+                }
+                kept[i] = false;
+                live -= 1;
+            }
+            if live < n {
+                let wb = bearing_weights(&|i| f64::from(u8::from(kept[i])));
+                est = solve(&mask_weights(&kept), &wb, start, self.run.previous)?;
+            }
+        }
+        let set_aside =
+            |kept: &[bool]| (0..n).filter(|&i| !kept[i]).map(|i| reports[i].ap).collect::<Vec<_>>();
         match params.nlos {
-            NlosMode::None => Ok((est, Vec::new())),
+            NlosMode::None => Ok((est, set_aside(&kept))),
             NlosMode::ResidualTest => {
-                let (mut est, mut kept) = (est, vec![true; n]);
                 loop {
                     let live: Vec<usize> = (0..n).filter(|&i| kept[i]).collect();
                     let q = est.position();
@@ -887,12 +914,10 @@ impl Session<'_> {
                     let worst = live.iter().copied().max_by(|&a, &b| u2(q, a).total_cmp(&u2(q, b)));
                     let Some(worst) = worst else { break };
                     kept[worst] = false;
-                    let wr: Vec<f64> =
-                        obs.iter().zip(&kept).map(|(o, k)| if *k { o.weight } else { 0.0 }).collect();
                     let wb = bearing_weights(&|i| f64::from(u8::from(kept[i])));
-                    est = solve(&wr, &wb, start, self.run.previous)?;
+                    est = solve(&mask_weights(&kept), &wb, start, self.run.previous)?;
                 }
-                Ok((est, (0..n).filter(|&i| !kept[i]).map(|i| reports[i].ap).collect()))
+                Ok((est, set_aside(&kept)))
             }
             NlosMode::Huber | NlosMode::Tukey => {
                 let c = params.robust_tuning.unwrap_or(params.nlos.default_tuning());
@@ -906,8 +931,10 @@ impl Session<'_> {
                 let irls = |mut est: Estimate, psi: &dyn Fn(f64) -> f64| -> Result<Estimate> {
                     for _ in 0..ROBUST_ITERATIONS {
                         let q = est.position();
-                        let wr: Vec<f64> = (0..n).map(|i| obs[i].weight * psi(u_range(q, i))).collect();
-                        let wb = bearing_weights(&|i| psi(u_bearing(q, i)));
+                        let on = |i: usize| f64::from(u8::from(kept[i]));
+                        let wr: Vec<f64> =
+                            (0..n).map(|i| obs[i].weight * on(i) * psi(u_range(q, i))).collect();
+                        let wb = bearing_weights(&|i| on(i) * psi(u_bearing(q, i)));
                         let measurements = wr.iter().chain(&wb).filter(|w| **w > 0.0).count();
                         if measurements < 3 {
                             break;
@@ -926,7 +953,8 @@ impl Session<'_> {
                     est = irls(est, &tukey)?;
                 }
                 let q = est.position();
-                let beyond = |i: usize| u_range(q, i).abs() > c || (angles && u_bearing(q, i).abs() > c);
+                let beyond =
+                    |i: usize| !kept[i] || u_range(q, i).abs() > c || (angles && u_bearing(q, i).abs() > c);
                 Ok((est, (0..n).filter(|&i| beyond(i)).map(|i| reports[i].ap).collect()))
             }
         }

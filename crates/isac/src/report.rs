@@ -69,13 +69,39 @@ pub struct RangeReport {
     /// weights, the covariance and the goodness of fit (docs/localize.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub variance_m2: Option<f64>,
+    /// Features of the echo the AP measured with its range (`sensing.echo_features`,
+    /// docs/factory.md), when it reports them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub features: Option<EchoFeatures>,
 }
 
 impl RangeReport {
     /// An RSS report (the paper's): range `range_m` (m) from `samples` = M·R_n samples.
     pub fn rss(ap: usize, range_m: f64, samples: u64) -> Self {
-        RangeReport { ap, range_m, samples, floored: false, toa: None, aoa: None, variance_m2: None }
+        RangeReport {
+            ap,
+            range_m,
+            samples,
+            floored: false,
+            toa: None,
+            aoa: None,
+            variance_m2: None,
+            features: None,
+        }
     }
+}
+
+/// What an AP can tell of its own echo's channel from its delay profile (docs/factory.md): a
+/// line of sight shows as a first path that carries most of the energy and a short profile.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EchoFeatures {
+    /// The share of the echo's energy in its first path, in [0, 1]: the delay spectrum at the
+    /// first-path delay over n times the echo's energy, both less their noise means (1 for a
+    /// single path).
+    pub first_path_ratio: f64,
+    /// The RMS delay spread of the delay profile after the first path, s: over the cells of
+    /// the delay grid whose spectrum clears the noise, weighted by their power above it.
+    pub delay_spread_s: f64,
 }
 
 /// A time-of-arrival range (docs/beyond.md) and what the edge server needs to weigh it.

@@ -111,6 +111,26 @@ impl Scenario {
             ));
         }
         let e = &self.estimator;
+        if self.sensing.echo_features && !self.sensing.ranging.uses_toa() {
+            return Err(Error::invalid(
+                "sensing.echo_features",
+                true,
+                format!(
+                    "the features come from the echo's delay profile: a ToA ranging is needed (sensing.ranging = \
+                     \"{}\")",
+                    self.sensing.ranging.name()
+                ),
+            ));
+        }
+        if let Some(r) = e.los_ratio_min
+            && !self.sensing.echo_features
+        {
+            return Err(Error::invalid(
+                "estimator.los_ratio_min",
+                r,
+                "judges the reports by their echo features: needs sensing.echo_features = true",
+            ));
+        }
         if e.nlos == crate::params::NlosMode::None {
             return Ok(());
         }

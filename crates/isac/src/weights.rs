@@ -156,6 +156,19 @@ impl WeightModel {
                 ranging.name()
             )));
         }
+        for r in reports {
+            if let Some(f) = r.features
+                && !((0.0..=1.0).contains(&f.first_path_ratio)
+                    && f.delay_spread_s.is_finite()
+                    && f.delay_spread_s >= 0.0)
+            {
+                return Err(Error::InvalidReport(format!(
+                    "subnetwork {}: echo features with first_path_ratio = {} (in [0, 1]) and delay_spread_s = {} \
+                     (a finite number >= 0, s)",
+                    r.ap, f.first_path_ratio, f.delay_spread_s
+                )));
+            }
+        }
         Ok(())
     }
 
@@ -541,6 +554,7 @@ mod tests {
             toa: Some(ToaReport { range_m: toa, rms_bandwidth_hz: beta }),
             aoa: None,
             variance_m2: None,
+            features: None,
         }
     }
 

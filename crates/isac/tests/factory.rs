@@ -198,6 +198,30 @@ fn bad_hall_input_names_the_parameter() {
         assert!(e.contains(name), "{name}: {e}");
     }
     hall_scenario(InfSubscenario::Dh, LosMode::Drawn).validate().unwrap();
+    // the echo features: from a ToA ranging's delay profile, and used only when reported
+    let cases: Vec<BadCase> = vec![
+        (
+            Box::new(|s| {
+                s.sensing.echo_features = true;
+                s.sensing.ranging = Ranging::Rss;
+            }),
+            "sensing.echo_features",
+        ),
+        (Box::new(|s| s.estimator.los_ratio_min = Some(0.3)), "estimator.los_ratio_min"),
+        (
+            Box::new(|s| {
+                s.sensing.echo_features = true;
+                s.estimator.los_ratio_min = Some(1.5);
+            }),
+            "estimator.los_ratio_min",
+        ),
+    ];
+    for (set, name) in cases {
+        let mut s = hall_scenario(InfSubscenario::Sl, LosMode::Drawn);
+        set(&mut s);
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.contains(name), "{name}: {e}");
+    }
 }
 
 /// Exact ranges with a 1 cm σ that the reports carry, one AP's range late by `bias` m (a
@@ -387,6 +411,27 @@ fn the_world_tells_the_exclusions_of_blocked_and_clear_links_apart() {
     assert_eq!(d.nlos_excluded + d.nlos_kept, d.sensed_reports - d.los_reports);
     assert_eq!(d.excluded_reports, d.nlos_excluded + d.los_excluded);
     assert!(d.los_excluded <= d.los_reports && d.nlos_excluded > 0);
+    // the APs' own verdicts, by the first-path ratio of their echoes at 400 MHz, and nothing
+    // else: many blocked reports are set aside and few clear ones
+    let mut s = spec.scenario.clone();
+    s.estimator.nlos = NlosMode::None;
+    s.radio.numerology = Some(3);
+    s.follow_numerology(|_| false);
+    s.sensing.toa_estimator = ToaEstimatorKind::WindowedFirstPath;
+    s.sensing.first_path_threshold_db = 20.0;
+    s.sensing.echo_features = true;
+    s.estimator.los_ratio_min = Some(0.3);
+    let spec = PointSpec::new(s, vec![Method::proposed(7)]);
+    let result = run_point(&spec, &RunConfig { seed: 3, stream: 0, trials: 0..200 }, &|_| {}).unwrap();
+    let d = result.summaries(&spec).last().unwrap().diagnostics;
+    let detection = f64::from(d.nlos_excluded) / f64::from(d.nlos_excluded + d.nlos_kept);
+    let false_exclusion = f64::from(d.los_excluded) / f64::from(d.los_reports);
+    println!("features at 0.3: {d:?}: detection {detection:.3}, false exclusion {false_exclusion:.3}");
+    assert_eq!(d.excluded_reports, d.nlos_excluded + d.los_excluded);
+    // K = 4 keeps a fix of 3: at most one report in four goes per occasion, which caps the
+    // detection (1.7 of the 4 are blocked on average here); the classifier alone finds 98 % of
+    // the blocked links at 20 m (the test above)
+    assert!(detection > 0.35 && false_exclusion < 0.15, "{detection} {false_exclusion}");
 }
 
 #[test]
@@ -454,4 +499,81 @@ fn los_aware_selection_weighs_by_p_los_and_avoids_the_excluded() {
     let mut flat = Scenario::default();
     flat.selection.los_aware = true;
     assert!(flat.validate().unwrap_err().to_string().contains("selection.los_aware"));
+}
+
+/// The echo features of `n` links at `d` m in InF-`sub` with the LOS state forced, on the
+/// 400 MHz carrier (μ = 3, a comb of 7 RBs' REs), the windowed first path at D = 20 dB.
+fn features(sub: InfSubscenario, los: LosMode, d: f64, n: usize) -> Vec<isac::report::EchoFeatures> {
+    let mut s = hall_scenario(sub, los);
+    s.radio.numerology = Some(3);
+    s.follow_numerology(|_| false);
+    s.sensing.toa_estimator = ToaEstimatorKind::WindowedFirstPath;
+    s.sensing.first_path_threshold_db = 20.0;
+    s.sensing.echo_features = true;
+    s.validate().unwrap();
+    let hall = s.hall().unwrap();
+    let sensor = Sensor::new(&s);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(41);
+    let mut scratch = EchoScratch::default();
+    (0..n)
+        .map(|_| {
+            let link: Link = hall.draw_link(d, &mut rng);
+            let look = Look { range_m: hall.range_3d(d), bearing_rad: 0.0, axis_rad: 0.0 };
+            let (report, _) =
+                sensor.measure_echo_link(0, look, Some(&link), 7, &mut rng, &mut scratch).unwrap();
+            report.features.unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn the_echo_features_are_one_and_zero_for_a_single_path_and_tell_blocked_links_apart() {
+    // one path (AWGN, high SNR): the first path carries all the energy and the profile has no
+    // spread beyond the main lobe of its taper
+    let mut s = Scenario::default();
+    s.sensing.ranging = Ranging::Toa;
+    s.sensing.pilots = PilotKind::Comb;
+    s.sensing.echo_features = true;
+    s.radio.tx_power_dbm = 60.0;
+    s.validate().unwrap();
+    let sensor = Sensor::new(&s);
+    let lobe = sensor.layout(1).unwrap().main_lobe_s();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+    let mut scratch = EchoScratch::default();
+    for d in [5.0, 40.0, 120.0] {
+        let look = Look { range_m: d, bearing_rad: 0.0, axis_rad: 0.0 };
+        let (report, _) = sensor.measure_echo_link(0, look, None, 1, &mut rng, &mut scratch).unwrap();
+        let f = report.features.unwrap();
+        println!("one path at {d} m: {f:?} (main lobe {lobe:.3e} s)");
+        assert!(f.first_path_ratio > 0.99, "{f:?}");
+        // the floor is the taper's main lobe itself: 0.29 of 2/(n·sΔf) here
+        assert!(f.delay_spread_s < 0.35 * lobe, "{f:?}");
+    }
+    // in a hall, 400 MHz at 20 m: a blocked link's first path carries a small share of its
+    // echo and its profile is long; a clear link's first path (the specular ray both ways)
+    // carries most of it
+    let n = 600;
+    let ratio_median =
+        |f: &[isac::report::EchoFeatures]| median(f.iter().map(|x| x.first_path_ratio).collect());
+    let spread_median =
+        |f: &[isac::report::EchoFeatures]| median(f.iter().map(|x| x.delay_spread_s).collect());
+    let los = features(InfSubscenario::Sl, LosMode::Los, 20.0, n);
+    let nlos = features(InfSubscenario::Sl, LosMode::Nlos, 20.0, n);
+    let (r_los, r_nlos) = (ratio_median(&los), ratio_median(&nlos));
+    let (s_los, s_nlos) = (spread_median(&los), spread_median(&nlos));
+    // at a threshold of 0.3: the share of each state called blocked
+    let below = |f: &[isac::report::EchoFeatures], t: f64| {
+        f.iter().filter(|x| x.first_path_ratio < t).count() as f64 / f.len() as f64
+    };
+    println!(
+        "InF-SL at 20 m, 400 MHz: median first-path ratio LOS {r_los:.3}, NLOS {r_nlos:.3}; median delay spread \
+         LOS {s_los:.3e} s, NLOS {s_nlos:.3e} s; below 0.3: LOS {:.3}, NLOS {:.3}",
+        below(&los, 0.3),
+        below(&nlos, 0.3)
+    );
+    assert!(r_los > 0.4 && r_nlos < 0.5 * r_los, "{r_los} vs {r_nlos}");
+    // the delay spread tells them apart far less (51 vs 66 ns here): within 30 dB of its
+    // strongest cell a clear link's profile holds its clusters too
+    assert!(s_nlos > 1.1 * s_los, "{s_los} vs {s_nlos}");
+    assert!(below(&nlos, 0.3) > 0.7 && below(&los, 0.3) < 0.3);
 }

@@ -34,8 +34,17 @@ use stats::{IterationHistogram, Summary};
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// Trials per parallel work unit. Results do not depend on it.
+/// Trials per parallel work unit at most. Results do not depend on it.
 pub const CHUNK_TRIALS: u64 = 256;
+
+/// The trials per work unit for `trials` trials on `threads` threads: [`CHUNK_TRIALS`], or
+/// fewer, so that a point of a few hundred trials still gives every thread two units (whole
+/// lock-step batches of [`BATCH_TRIALS`], at least one). Results do not depend on it.
+pub fn chunk_trials(trials: u64, threads: usize) -> u64 {
+    let batch = BATCH_TRIALS as u64;
+    let units = 2 * threads.max(1) as u64;
+    trials.div_ceil(units).div_ceil(batch).max(1).saturating_mul(batch).min(CHUNK_TRIALS)
+}
 
 /// Trials whose runs of a method advance together, so that their P2 solves share the rounds
 /// of one lock-step batch ([`crate::estimation::WlsEstimator::estimate_batch`]). Results do not depend on it.
@@ -560,7 +569,7 @@ pub fn run_point(spec: &PointSpec, cfg: &RunConfig, progress: &(dyn Fn(u64) + Sy
 }
 
 /// [`run_point`] that gives up with [`Error::Interrupted`] once `cancel` is set (checked
-/// before each chunk of [`CHUNK_TRIALS`] trials starts). The results of a run that is not
+/// before each chunk of [`chunk_trials`] trials starts). The results of a run that is not
 /// cancelled are those of [`run_point`].
 pub fn run_point_cancellable(
     spec: &PointSpec,
@@ -569,9 +578,10 @@ pub fn run_point_cancellable(
     cancel: &AtomicBool,
 ) -> Result<PointResult> {
     let runner = PointRunner::new(spec, cfg.seed, cfg.stream)?;
+    let chunk = chunk_trials(cfg.trials.end - cfg.trials.start, rayon::current_num_threads());
     let chunks: Vec<Range<u64>> = (cfg.trials.start..cfg.trials.end)
-        .step_by(CHUNK_TRIALS as usize)
-        .map(|a| a..(a + CHUNK_TRIALS).min(cfg.trials.end))
+        .step_by(chunk as usize)
+        .map(|a| a..(a + chunk).min(cfg.trials.end))
         .collect();
     let parts: Vec<Result<PointResult>> = chunks
         .into_par_iter()

@@ -125,6 +125,10 @@ pub struct EstimatorParams {
     /// noise bound behind its weight: the multipath bias the bound does not see
     /// (docs/factory.md). 0: the bound alone.
     pub toa_floor_m: f64,
+    /// Reports whose echo features (`sensing.echo_features`) give a first-path ratio below
+    /// this are taken as blocked and set aside before `estimator.nlos` acts (while enough
+    /// remain); absent: the features are not used (docs/factory.md).
+    pub los_ratio_min: Option<f64>,
 }
 
 impl Default for EstimatorParams {
@@ -145,6 +149,7 @@ impl Default for EstimatorParams {
             nlos_false_alarm: 1e-3,
             robust_tuning: None,
             toa_floor_m: 0.0,
+            los_ratio_min: None,
         }
     }
 }
@@ -164,6 +169,9 @@ impl EstimatorParams {
             check::positive("estimator.robust_tuning", c)?;
         }
         check::non_negative("estimator.toa_floor_m", e.toa_floor_m)?;
+        if let Some(r) = e.los_ratio_min {
+            check::unit_open("estimator.los_ratio_min", r)?;
+        }
         Ok(())
     }
 }

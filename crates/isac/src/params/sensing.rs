@@ -225,6 +225,10 @@ pub struct SensingParams {
     pub toa_oversampling: u32,
     /// Correction of the RSS ranges for the fading bias.
     pub bias_correction: BiasCorrection,
+    /// The AP reports features of its echo with its range: the first path's share of the
+    /// energy and the delay spread ([`crate::report::EchoFeatures`], docs/factory.md). ToA
+    /// rangings only.
+    pub echo_features: bool,
 }
 
 impl Default for SensingParams {
@@ -245,6 +249,7 @@ impl Default for SensingParams {
             max_range_m: None,
             toa_oversampling: 2,
             bias_correction: BiasCorrection::None,
+            echo_features: false,
         }
     }
 }

@@ -88,6 +88,8 @@ pub struct Sensor {
     pub toa_oversampling: u32,
     /// The factory hall (`channel.fading = "inf"`): its heights make the ranges 3-D.
     pub hall: Option<Hall>,
+    /// Reports carry the features of their echo (`sensing.echo_features`; ToA rangings).
+    pub echo_features: bool,
     /// The angle search of the APs' array (its geometry and grid, prepared once), when the
     /// ranging measures angles (docs/angles.md): the steering phases enter the echo only then
     /// (the range-only statistics do not depend on per-antenna phases, so leaving them out
@@ -200,6 +202,7 @@ impl Sensor {
             toa_oversampling: s.sensing.toa_oversampling,
             angle_search: array.map(|a| Arc::new(aoa::AngleSearch::new(a))),
             hall: s.hall(),
+            echo_features: s.sensing.echo_features,
             layouts: LayoutCache::default(),
         }
     }
@@ -331,6 +334,7 @@ impl Sensor {
             toa: None,
             aoa: None,
             variance_m2: None,
+            features: None,
         };
         let mut events = MeasurementEvents::default();
         if let Some(search) = &self.angle_search {
@@ -355,6 +359,10 @@ impl Sensor {
             let crlb = crlb_range_toa(&self.link, d, gain, layout.frequency_spread_hz2());
             events.toa_outlier = (range_m - d).abs() > OUTLIER_SIGMAS * crlb.sqrt();
             report.toa = Some(ToaReport { range_m, rms_bandwidth_hz: layout.rms_bandwidth_hz() });
+            if self.echo_features {
+                report.features =
+                    Some(toa::echo_features(echo, &prepared.search, &mut scratch.toa, est.delay_s));
+            }
         }
         Ok((report, events))
     }
@@ -446,6 +454,7 @@ impl Sensor {
             toa: None,
             aoa: None,
             variance_m2: None,
+            features: None,
         }
     }
 }

@@ -292,6 +292,83 @@ pub fn estimate_delay(echo: &Echo, search: &DelaySearch, scratch: &mut ToaScratc
     }
 }
 
+/// The dynamic range of the delay profile behind the delay-spread feature, dB: cells further
+/// below the strongest are left out (the taper's far sidelobes).
+const PROFILE_RANGE_DB: f64 = 30.0;
+
+/// The features of `echo` an AP reports with its range (`sensing.echo_features`,
+/// [`EchoFeatures`], docs/factory.md), at its first-path delay `first_path_s`, from the
+/// untapered spectrum Λ(τ) = Σ_m |Σ_k Y_{m,k} e^{jωkτ}|² of `search`'s layout:
+/// - the first-path ratio (Λ(τ̂) − μ)/(n·(Σ|Y|² − μ)), clamped to [0, 1], where μ = M·n·L·σ² is
+///   the mean of Λ and of Σ|Y|² under noise alone (the ratio is 1 for a single path);
+/// - the RMS delay spread of the Hann-tapered spectrum Λ_w on the grid cells from τ̂ − one main
+///   lobe to τ̂ + the causal window (cyclically) whose Λ_w clears both γ·μ_w (the detection
+///   threshold over the window's cells at the first-path false-alarm level; μ_w = M·L·σ²·Σw²)
+///   and the strongest cell less [`PROFILE_RANGE_DB`], weighted by Λ_w − μ_w.
+pub fn echo_features(
+    echo: &Echo,
+    search: &DelaySearch,
+    scratch: &mut ToaScratch,
+    first_path_s: f64,
+) -> crate::report::EchoFeatures {
+    let layout = &search.layout;
+    let config = &search.config;
+    let n = echo.subcarriers;
+    let w = TAU * layout.step_hz();
+    let noise = echo.antennas as f64 * n as f64 * f64::from(layout.symbols) * config.noise_w;
+    // Λ(τ̂), exactly
+    let step = Complex64::from_polar(1.0, w * first_path_s);
+    let mut at_first = 0.0;
+    for m in 0..echo.antennas {
+        let (mut sum, mut e) = (Complex64::new(0.0, 0.0), Complex64::new(1.0, 0.0));
+        for (k, y) in echo.antenna(m).iter().enumerate() {
+            if k % ANCHOR_EVERY == 0 {
+                e = Complex64::from_polar(1.0, w * k as f64 * first_path_s);
+            }
+            sum += y * e;
+            e *= step;
+        }
+        at_first += sum.norm_sqr();
+    }
+    let energy: f64 = echo.y.iter().map(|y| y.norm_sqr()).sum::<f64>() - noise;
+    let ratio = if energy > 0.0 { ((at_first - noise) / (n as f64 * energy)).clamp(0.0, 1.0) } else { 0.0 };
+    // the delay profile on the grid, through a Hann taper (its sidelobes, −31.5 dB and
+    // falling fast, would otherwise spread a single path over the whole period)
+    let mut rows = std::mem::take(&mut scratch.rows);
+    rows.clear();
+    let mut sum_w2 = 0.0;
+    for k in 0..n {
+        sum_w2 += Taper::Hann.weight(k, n).powi(2);
+    }
+    for m in 0..echo.antennas {
+        rows.extend(echo.antenna(m).iter().enumerate().map(|(k, y)| y * Taper::Hann.weight(k, n)));
+    }
+    grid_spectrum(&rows, n, search, scratch);
+    scratch.rows = rows;
+    let noise = noise / n as f64 * sum_w2;
+    let period = layout.unambiguous_delay_s();
+    let window = config.max_delay_s.min(period);
+    let lead = layout.main_lobe_s();
+    let cells = (window * n as f64 * layout.step_hz()).max(1.0);
+    let strongest = scratch.spectrum.iter().copied().fold(0.0, f64::max);
+    let level = (detection_threshold(echo.antennas, cells, config.false_alarm) * noise)
+        .max(strongest * 10f64.powf(-PROFILE_RANGE_DB / 10.0));
+    let cell_s = period / search.len as f64;
+    let (mut p0, mut p1, mut p2) = (0.0, 0.0, 0.0);
+    for (g, &lambda) in scratch.spectrum.iter().enumerate() {
+        let lag = (g as f64 * cell_s - first_path_s + lead).rem_euclid(period) - lead;
+        if lag > window || lambda <= level {
+            continue;
+        }
+        let p = lambda - noise;
+        p0 += p;
+        p1 += p * lag;
+        p2 += p * lag * lag;
+    }
+    let spread = if p0 > 0.0 { (p2 / p0 - (p1 / p0).powi(2)).max(0.0).sqrt() } else { 0.0 };
+    crate::report::EchoFeatures { first_path_ratio: ratio, delay_spread_s: spread }
+}
+
 /// γ, the multiple of the noise mean a first-path candidate's spectrum must exceed: the
 /// spectrum of noise alone at one delay is Gamma(M, mean) (a sum of M exponentials), and with
 /// `cells` independent delay cells in the window, `cells · Q(M, γ) = false_alarm` (Q the upper
