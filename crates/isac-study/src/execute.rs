@@ -181,7 +181,7 @@ impl ExperimentRun {
     }
 
     /// The tidy table as CSV text: every point × method (`plot = None`), or the table of one
-    /// plot (its filter; a CDF table for an iterations CDF), as written to `<name>.csv`.
+    /// plot (its filter; a CDF table for an iterations or error CDF), as written to `<name>.csv`.
     pub fn csv(&self, plot: Option<&str>) -> Result<String> {
         let Some(name) = plot else {
             return Ok(output::points_csv(&self.exp, &self.outcomes.iter().collect::<Vec<_>>()));
@@ -191,6 +191,7 @@ impl ExperimentRun {
         Ok(match entry.kind {
             PlotKind::Line => output::points_csv(&self.exp, &shown),
             PlotKind::IterationsCdf => output::iterations_csv(&self.exp, &shown),
+            PlotKind::ErrorCdf => output::error_cdf_csv(&self.exp, &shown),
         })
     }
 

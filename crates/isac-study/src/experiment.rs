@@ -359,6 +359,8 @@ pub enum PlotKind {
     Line,
     /// CDF of the iterations to convergence, one curve per series.
     IterationsCdf,
+    /// CDF of the localization error, one curve per series (x: the error, m).
+    ErrorCdf,
 }
 
 /// `[[plot]]`.

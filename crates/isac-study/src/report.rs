@@ -416,6 +416,16 @@ fn fmt_metric(name: &str, v: &Value) -> String {
     }
 }
 
+/// A metric's name in a table cell's text (`los_fraction` → `LOS fraction`).
+fn metric_name(name: &str) -> String {
+    match name {
+        "los_fraction" => "LOS fraction".into(),
+        "nlos_detection" => "NLOS detection".into(),
+        "los_false_exclusion" => "LOS false exclusion".into(),
+        other => metric_short(other).replace('_', " "),
+    }
+}
+
 /// A metric's short name in a table cell (`error_p90` → `p90`).
 fn metric_short(name: &str) -> &str {
     name.strip_prefix("error_").unwrap_or(name)
@@ -515,7 +525,7 @@ fn reach_markdown(
                 let text = |o: &PointOutcome, values: &[(&String, Value)]| -> String {
                     let shown = r.show.iter().filter_map(|name| {
                         let v = metric(o, o.cells.get(mi)?, name)?;
-                        Some(format!("{name} {}", fmt_metric(name, &v)))
+                        Some(format!("{} {}", metric_name(name), fmt_metric(name, &v)))
                     });
                     if goal.below.len() == 1 && r.show.is_empty() {
                         return values

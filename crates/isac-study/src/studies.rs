@@ -7,8 +7,8 @@ use crate::experiment::Experiment;
 use crate::{Error, Result};
 
 /// The shipped experiment files: one per figure of the paper, four for the study beyond it,
-/// one for the first-path estimators on wide carriers.
-pub const CONFIGS: [(&str, &str); 8] = [
+/// one for the first-path estimators on wide carriers, one for the factory hall.
+pub const CONFIGS: [(&str, &str); 9] = [
     ("fig3", include_str!("../../../configs/fig3.toml")),
     ("fig4", include_str!("../../../configs/fig4.toml")),
     ("fig5", include_str!("../../../configs/fig5.toml")),
@@ -17,6 +17,7 @@ pub const CONFIGS: [(&str, &str); 8] = [
     ("beyond_aoa", include_str!("../../../configs/beyond_aoa.toml")),
     ("beyond_select", include_str!("../../../configs/beyond_select.toml")),
     ("multipath", include_str!("../../../configs/multipath.toml")),
+    ("factory", include_str!("../../../configs/factory.toml")),
 ];
 
 /// A `reproduce` target: its name, what it reproduces, and the (experiment file, plot) pairs it
@@ -32,7 +33,7 @@ pub struct Target {
 }
 
 /// Every `reproduce` target, in the order the help lists them.
-pub const TARGETS: [Target; 8] = [
+pub const TARGETS: [Target; 9] = [
     Target {
         name: "fig3",
         about: "Fig. 3: error vs. J_max under AWGN, the proposed method and the benchmarks",
@@ -66,6 +67,12 @@ pub const TARGETS: [Target; 8] = [
         about: "Beyond the paper: first-path estimators (first path, windowed, MUSIC) on 20, 100 and 400 MHz \
                 carriers under TDL-A and TDL-D (docs/first-path.md)",
         jobs: &[("multipath", None)],
+    },
+    Target {
+        name: "factory",
+        about: "Beyond the paper: the four TR 38.901 factory halls, carriers, rangings and the edge server's \
+                handling of blocked links, with \"Reaching the targets in a factory\" (docs/factory.md)",
+        jobs: &[("factory", None)],
     },
 ];
 

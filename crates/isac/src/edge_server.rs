@@ -914,8 +914,13 @@ impl Session<'_> {
                     let worst = live.iter().copied().max_by(|&a, &b| u2(q, a).total_cmp(&u2(q, b)));
                     let Some(worst) = worst else { break };
                     kept[worst] = false;
-                    let wb = bearing_weights(&|i| f64::from(u8::from(kept[i])));
-                    est = solve(&mask_weights(&kept), &wb, start, self.run.previous)?;
+                    // P2 again without it, from the estimate it pulled and from the linearised
+                    // LS of the rest, the lower cost winning (a full multi-start per exclusion
+                    // costs more than the rest of the occasion when many ranges are late)
+                    let (wr, wb) = (mask_weights(&kept), bearing_weights(&|i| f64::from(u8::from(kept[i]))));
+                    let near = solve(&wr, &wb, StartKind::Previous, Some(q))?;
+                    let fresh = solve(&wr, &wb, StartKind::LinearLs, None)?;
+                    est = if fresh.best.cost < near.best.cost { fresh } else { near };
                 }
                 Ok((est, set_aside(&kept)))
             }

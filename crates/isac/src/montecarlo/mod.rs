@@ -611,6 +611,8 @@ pub struct CellSummary {
     pub method: String,
     /// Localisation error ‖q̂* − q‖, m.
     pub error: Summary,
+    /// The error's CDF: its quantiles at the levels (i + ½)/[`stats::CDF_POINTS`], m.
+    pub error_cdf: Vec<f64>,
     /// Mean sensing iterations used.
     pub iterations_mean: f64,
     /// Iterations to convergence.
@@ -637,10 +639,12 @@ impl CellSummary {
         let rbs = rbs_per_iteration(scenario.selection.k, method.rbs_per_occasion(j_max));
         let released: f64 =
             cell.iterations.iter().map(|&i| throughput_loss(&scenario.frame, rbs, i as u32)).sum::<f64>() / n;
+        let (error, error_cdf) = Summary::of_with_cdf(&cell.errors);
         CellSummary {
             j_max,
             method: method.label.clone(),
-            error: Summary::of(&cell.errors),
+            error,
+            error_cdf,
             iterations_mean: cell.iterations.iter().map(|&i| i as f64).sum::<f64>() / n,
             iterations: IterationHistogram::of(&cell.converged_at, j_max),
             converged_fraction: cell.converged_at.iter().filter(|&&c| c > 0).count() as f64 / n,

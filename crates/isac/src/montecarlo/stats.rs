@@ -9,6 +9,9 @@ use serde::{Deserialize, Serialize};
 /// z quantile of the two-sided 90 % normal interval.
 pub const Z90: f64 = 1.644_853_626_951_472_2;
 
+/// The levels of a sample's CDF table ([`Summary::of_with_cdf`]).
+pub const CDF_POINTS: usize = 100;
+
 /// Summary statistics of a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
@@ -52,9 +55,15 @@ pub struct Summary {
 impl Summary {
     /// Summarises `xs` (finite values). An empty sample gives all zeros with n = 0.
     pub fn of(xs: &[f64]) -> Summary {
+        Summary::of_with_cdf(xs).0
+    }
+
+    /// [`Summary::of`] and the sample's quantiles at the [`CDF_POINTS`] levels
+    /// q_i = (i + ½)/[`CDF_POINTS`] (the CDF's table; empty for an empty sample), from one sort.
+    pub fn of_with_cdf(xs: &[f64]) -> (Summary, Vec<f64>) {
         let n = xs.len();
         if n == 0 {
-            return Summary {
+            return (Summary {
                 n: 0,
                 mean: 0.0,
                 std: 0.0,
@@ -72,7 +81,7 @@ impl Summary {
                 p90_ci90: (0.0, 0.0),
                 min: 0.0,
                 max: 0.0,
-            };
+            }, Vec::new());
         }
         let mean = xs.iter().sum::<f64>() / n as f64;
         let var =
@@ -82,7 +91,8 @@ impl Summary {
         let mut sorted = xs.to_vec();
         sorted.sort_by(f64::total_cmp);
         let (lo, hi) = quantile_ci_ranks(n, 0.5);
-        Summary {
+        let cdf = (0..CDF_POINTS).map(|i| quantile_sorted(&sorted, (i as f64 + 0.5) / CDF_POINTS as f64)).collect();
+        let summary = Summary {
             n: n as u64,
             mean,
             std,
@@ -100,7 +110,8 @@ impl Summary {
             p90_ci90: quantile_ci(&sorted, 0.9),
             min: sorted[0],
             max: sorted[n - 1],
-        }
+        };
+        (summary, cdf)
     }
 
     /// Whether `value` lies in the 90 % CI of the mean.
