@@ -140,6 +140,47 @@ def test_a_factory_hall_from_python_names_its_bad_parameters() -> None:
         isac.EdgeServer([(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)], scenario={"deployment": {"ap_height_m": 3.0}})
 
 
+def test_echo_features_travel_in_reports_and_set_blocked_ones_aside() -> None:
+    # a hall at 400 MHz whose APs report their echo features; the edge server of the same
+    # scenario sets aside the reports whose first path carries less than 0.3 of the echo
+    hall = {
+        "channel": {"fading": "inf", "inf_subscenario": "sl"},
+        "deployment": {"area_width_m": 120.0, "area_height_m": 60.0},
+        "radio": {"numerology": 3},
+        "sensing": {"ranging": "toa", "pilots": "comb", "toa_estimator": "windowed_first_path", "echo_features": True},
+        "selection": {"k": 6},
+        "estimator": {"los_ratio_min": 0.3},
+    }
+    set_aside = 0
+    for trial in range(6):
+        world = isac.World(hall, seed=4, trial=trial)
+        server = world.edge_server()
+        session = server.session("benchmark1", seed=4, trial=trial, j_max=1, rbs_per_ap=7)
+        plan = session.plan
+        assert plan is not None
+        reports = world.sense(plan)
+        for r in reports:
+            assert r.first_path_ratio is not None and 0.0 <= r.first_path_ratio <= 1.0
+            assert r.delay_spread_s is not None and r.delay_spread_s >= 0.0
+            assert "first_path_ratio=" in repr(r)
+            import pickle
+
+            assert pickle.loads(pickle.dumps(r)) == r
+        low = sorted(r.ap for r in reports if r.first_path_ratio < 0.3)
+        step = session.submit(reports)
+        # the lowest ratios go first while 3 ranges remain
+        assert set(step.excluded) <= set(low) and len(step.excluded) == min(len(low), len(reports) - 3)
+        set_aside += len(step.excluded)
+    assert set_aside > 0
+    # the features come as a pair, and a ratio outside [0, 1] is refused
+    with pytest.raises(isac.InvalidReportError, match="delay_spread_s"):
+        isac.Report(0, 10.0, first_path_ratio=0.5)
+    with pytest.raises(isac.InvalidReportError, match=r"reports\[0\]\.first_path_ratio"):
+        server.session("benchmark1", seed=1, j_max=1).submit([{"ap": 0, "range_m": 10.0, "delay_spread_s": 1e-8}])
+    with pytest.raises(isac.InvalidParameterError, match="estimator.los_ratio_min"):
+        isac.EdgeServer(world.aps, scenario={**hall, "sensing": {**hall["sensing"], "echo_features": False}})
+
+
 def test_angles_need_their_arrays_and_flag_the_mirror() -> None:
     # one AP with a ULA: the first estimate has two mirror solutions unless the area rules one
     # out; the session flags it instead of guessing silently

@@ -234,6 +234,13 @@ impl ExperimentRun {
             return Ok(written);
         }
         let only = self.plots.as_deref();
+        if exp.file.experiment.table && only.is_none() {
+            let csv = dir.join(format!("{}.csv", exp.name()));
+            write_atomic(&csv, self.csv(None)?.as_bytes())?;
+            let json = dir.join(format!("{}.json", exp.name()));
+            write_atomic(&json, output::sidecar(&prov, exp.name(), None)?.as_bytes())?;
+            written.extend([csv, json]);
+        }
         let plots: Vec<&PlotEntry> =
             exp.file.plots.iter().filter(|p| only.is_none_or(|o| o.contains(&p.name))).collect();
         if let Some(o) = only.filter(|o| o.len() != plots.len()) {
@@ -316,11 +323,16 @@ fn output_names(job: &Job, shard: Option<(u64, u64)>) -> Vec<String> {
         );
         stems
     } else {
-        exp.file
-            .plots
-            .iter()
-            .filter(|p| job.plots.as_ref().is_none_or(|only| only.contains(&p.name)))
-            .map(|p| p.name.clone())
+        let table = (exp.file.experiment.table && job.plots.is_none()).then(|| exp.name().to_string());
+        table
+            .into_iter()
+            .chain(
+                exp.file
+                    .plots
+                    .iter()
+                    .filter(|p| job.plots.as_ref().is_none_or(|only| only.contains(&p.name)))
+                    .map(|p| p.name.clone()),
+            )
             .collect()
     };
     stems.iter().flat_map(|s| ["csv", "json", "svg", "png"].map(|e| format!("{s}.{e}"))).collect()

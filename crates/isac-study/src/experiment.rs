@@ -87,6 +87,10 @@ pub struct Meta {
     /// Compute the position error bound of the final subset per trial.
     #[serde(default)]
     pub peb: bool,
+    /// Write the table of every point (`<name>.csv` and its sidecar) beside the plots' own
+    /// tables (an experiment without plots always writes it).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub table: bool,
 }
 
 fn default_trials() -> u64 {

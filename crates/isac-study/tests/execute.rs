@@ -123,3 +123,80 @@ fn parts_made_in_memory_are_checked_against_their_payload() {
     assert!(format!("{:#}", lie.check_payload().unwrap_err()).contains("inconsistent"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn reach_goals_and_error_cdfs_come_from_the_points_own_numbers() {
+    // two values of K on a small hall; goals on the median and on p90 with a shown metric, and
+    // an error CDF plot
+    let text = r#"
+[experiment]
+name = "goals"
+trials = 300
+seed = 2
+
+[scenario]
+deployment.n_aps = 12
+deployment.area_width_m = 60.0
+deployment.area_height_m = 60.0
+channel.fading = "inf"
+channel.inf_subscenario = "sh"
+channel.inf_los = "los"
+
+[[method]]
+preset = "proposed"
+
+[[sweep]]
+parameter = "selection.k"
+values = [4, 3]
+
+[[plot]]
+name = "cdf"
+kind = "error_cdf"
+
+[[reach]]
+title = "Goals"
+per = []
+cheapest = ["selection.k"]
+show = ["los_fraction"]
+goals = [
+  { label = "median below 1 km", below = { error_median = 1000.0 } },
+  { label = "p90 below 1 nm", below = { error_p90 = 1e-9, error_median = 1000.0 } },
+]
+"#;
+    let exp = Experiment::parse(text, "test").unwrap();
+    let opts = RunOptions { threads: Some(2), always_report: true, ..RunOptions::default() };
+    let inv = execute::execute(vec![Job { exp, plots: None }], &opts, &Recorder::default()).unwrap();
+    let run = &inv.runs[0];
+    let report = inv.report.as_deref().unwrap();
+    // the cheapest K first (3, though the sweep lists 4 first); a goal nothing meets names the
+    // best point instead
+    let row = report.lines().find(|l| l.contains("K = 3: median")).unwrap_or_else(|| panic!("{report}"));
+    assert!(row.contains("LOS fraction 1"), "{row}");
+    assert!(row.contains("not reached in the range studied (best: p90"), "{row}");
+    // the CDF table: 100 levels per point, the quantiles non-decreasing, the median level's
+    // neighbours bracketing the point's median
+    let csv = run.csv(Some("cdf")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 1 + 2 * 100, "{}", lines[0]);
+    for (o, chunk) in run.outcomes.iter().zip(lines[1..].chunks(100)) {
+        let errors: Vec<f64> = chunk.iter().map(|l| l.rsplit(',').next().unwrap().parse().unwrap()).collect();
+        assert!(errors.windows(2).all(|w| w[0] <= w[1]));
+        let median = o.cells[0].error.median;
+        assert!(errors[49] <= median && median <= errors[50], "{} {median} {}", errors[49], errors[50]);
+    }
+    // a goal needs a known metric and a positive bound, and the table one kind of goal
+    for bad in [
+        "goals = [{ label = \"x\", below = { error_p95 = 1.0 } }]",
+        "goals = [{ label = \"x\", below = { error_p90 = -1.0 } }]",
+        "goals = [{ label = \"x\", below = {} }]",
+        "threshold_m = 0.1\ngoals = [{ label = \"x\", below = { error_p90 = 1.0 } }]",
+        "",
+    ] {
+        let text = format!(
+            "[experiment]\nname = \"g\"\n[[sweep]]\nparameter = \"selection.k\"\nvalues = [3]\n[[reach]]\ntitle = \"t\"\n\
+             per = []\ncheapest = [\"selection.k\"]\n{bad}\n"
+        );
+        let e = Experiment::parse(&text, "test").unwrap_err().to_string();
+        assert!(e.contains("reach \"t\""), "{bad}: {e}");
+    }
+}

@@ -76,7 +76,9 @@ class Report:
     a linear array's mirror candidate, the array's angular information G(φ̂) (rad⁻²) and
     whether the estimate lies near its endfire (the bearings turned by π are candidates too);
     `variance_m2`, the variance of the range (m²) when the reporter knows it, which then
-    replaces the edge server's model of it."""
+    replaces the edge server's model of it; with `sensing.echo_features`, the echo's
+    `first_path_ratio` (the first path's share of its energy, in [0, 1]) and
+    `delay_spread_s` (s), given as a pair."""
 
     ap: int
     range_m: float
@@ -89,6 +91,8 @@ class Report:
     angular_information: Optional[float]
     endfire_alias: bool
     variance_m2: Optional[float]
+    first_path_ratio: Optional[float]
+    delay_spread_s: Optional[float]
     def __init__(
         self,
         ap: Count,
@@ -103,6 +107,8 @@ class Report:
         angular_information: Optional[Real] = None,
         endfire_alias: bool = False,
         variance_m2: Optional[Real] = None,
+        first_path_ratio: Optional[Real] = None,
+        delay_spread_s: Optional[Real] = None,
     ) -> None: ...
 
 class Plan:

@@ -63,25 +63,28 @@ impl Summary {
     pub fn of_with_cdf(xs: &[f64]) -> (Summary, Vec<f64>) {
         let n = xs.len();
         if n == 0 {
-            return (Summary {
-                n: 0,
-                mean: 0.0,
-                std: 0.0,
-                ci90_lo: 0.0,
-                ci90_hi: 0.0,
-                median: 0.0,
-                median_ci90_lo: 0.0,
-                median_ci90_hi: 0.0,
-                p90: 0.0,
-                p99: 0.0,
-                p67: 0.0,
-                p80: 0.0,
-                p67_ci90: (0.0, 0.0),
-                p80_ci90: (0.0, 0.0),
-                p90_ci90: (0.0, 0.0),
-                min: 0.0,
-                max: 0.0,
-            }, Vec::new());
+            return (
+                Summary {
+                    n: 0,
+                    mean: 0.0,
+                    std: 0.0,
+                    ci90_lo: 0.0,
+                    ci90_hi: 0.0,
+                    median: 0.0,
+                    median_ci90_lo: 0.0,
+                    median_ci90_hi: 0.0,
+                    p90: 0.0,
+                    p99: 0.0,
+                    p67: 0.0,
+                    p80: 0.0,
+                    p67_ci90: (0.0, 0.0),
+                    p80_ci90: (0.0, 0.0),
+                    p90_ci90: (0.0, 0.0),
+                    min: 0.0,
+                    max: 0.0,
+                },
+                Vec::new(),
+            );
         }
         let mean = xs.iter().sum::<f64>() / n as f64;
         let var =
@@ -91,7 +94,8 @@ impl Summary {
         let mut sorted = xs.to_vec();
         sorted.sort_by(f64::total_cmp);
         let (lo, hi) = quantile_ci_ranks(n, 0.5);
-        let cdf = (0..CDF_POINTS).map(|i| quantile_sorted(&sorted, (i as f64 + 0.5) / CDF_POINTS as f64)).collect();
+        let cdf =
+            (0..CDF_POINTS).map(|i| quantile_sorted(&sorted, (i as f64 + 0.5) / CDF_POINTS as f64)).collect();
         let summary = Summary {
             n: n as u64,
             mean,

@@ -113,8 +113,9 @@ pub struct EstimatorParams {
     /// With angles: solutions nearer to each other than this are one solution, m.
     pub ambiguity_distance_m: f64,
     /// Blocked links (docs/factory.md): the residual test with exclusion, or a robust
-    /// M-estimator. Needs more ranges than the two unknowns and one to test: K ≥ 4, or
-    /// `estimator.fuse = "all"`; ranges only (not with angles).
+    /// M-estimator. Needs a report to spare, more measurements than the two unknowns and one
+    /// to test once one is set aside: K ≥ 4 with ranges alone, K ≥ 3 with angles, or
+    /// `estimator.fuse = "all"`.
     pub nlos: NlosMode,
     /// The false-alarm level of the residual test: the probability that consistent reports
     /// fail it.
