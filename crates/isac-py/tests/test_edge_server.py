@@ -175,8 +175,17 @@ def test_echo_features_travel_in_reports_and_set_blocked_ones_aside() -> None:
     # the features come as a pair, and a ratio outside [0, 1] is refused
     with pytest.raises(isac.InvalidReportError, match="delay_spread_s"):
         isac.Report(0, 10.0, first_path_ratio=0.5)
+    session = server.session("benchmark1", seed=1, j_max=1, rbs_per_ap=7)
     with pytest.raises(isac.InvalidReportError, match=r"reports\[0\]\.first_path_ratio"):
-        server.session("benchmark1", seed=1, j_max=1).submit([{"ap": 0, "range_m": 10.0, "delay_spread_s": 1e-8}])
+        session.submit([{"ap": 0, "range_m": 10.0, "delay_spread_s": 1e-8}])
+    plan = session.plan
+    assert plan is not None
+    bad = [
+        isac.Report(ap, 10.0, 7 * 168, toa_range_m=10.0, rms_bandwidth_hz=1e8, first_path_ratio=1.5, delay_spread_s=0.0)
+        for ap in plan.subset
+    ]
+    with pytest.raises(isac.InvalidReportError, match="first_path_ratio = 1.5"):
+        session.submit(bad)
     with pytest.raises(isac.InvalidParameterError, match="estimator.los_ratio_min"):
         isac.EdgeServer(world.aps, scenario={**hall, "sensing": {**hall["sensing"], "echo_features": False}})
 

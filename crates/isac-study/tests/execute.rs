@@ -172,7 +172,10 @@ goals = [
     // best point instead
     let row = report.lines().find(|l| l.contains("K = 3: median")).unwrap_or_else(|| panic!("{report}"));
     assert!(row.contains("LOS fraction 1"), "{row}");
-    assert!(row.contains("not reached in the range studied (best: p90"), "{row}");
+    assert!(
+        row.contains("not reached in the range studied (best: median") && row.contains(", p90 "),
+        "{row}"
+    );
     // the CDF table: 100 levels per point, the quantiles non-decreasing, the median level's
     // neighbours bracketing the point's median
     let csv = run.csv(Some("cdf")).unwrap();

@@ -334,6 +334,7 @@ mod tests {
                 let los = (0..n).filter(|_| h.draw_link(d, &mut rng).los).count() as f64 / n as f64;
                 let p = h.p_los(d);
                 let se = (p * (1.0 - p) / n as f64).sqrt().max(1e-4);
+                println!("{sub:?} at {d} m: LOS fraction {los:.4}, P_LOS {p:.4} (SE {se:.4})");
                 assert!((los - p).abs() < 4.0 * se, "{sub:?} at {d} m: {los} vs {p}");
             }
         }
@@ -353,15 +354,21 @@ mod tests {
             let (mu, sigma) = h.lg_delay_spread(los);
             let lg_ds: Vec<f64> = links.iter().map(|l| l.delay_spread_s.log10()).collect();
             let (stat, crit) = ks_one_sample(&lg_ds, normal_cdf(mu, sigma));
+            println!("lg DS {mode:?} against N({mu:.3}, {sigma}): KS {stat:.4} (critical {crit:.4})");
             assert!(stat < crit, "lg DS {mode:?}: KS {stat} ≥ {crit}");
             if los {
                 let k: Vec<f64> = links.iter().map(|l| l.k_factor_db.unwrap()).collect();
                 let (stat, crit) = ks_one_sample(&k, normal_cdf(K_DB.0, K_DB.1));
+                println!("K_dB against N({}, {}): KS {stat:.4} (critical {crit:.4})", K_DB.0, K_DB.1);
                 assert!(stat < crit, "K: KS {stat} ≥ {crit}");
                 assert!(links.iter().all(|l| l.excess_delay_s == 0.0 && l.taps[0].specular));
             } else {
                 let lg_dt: Vec<f64> = links.iter().map(|l| l.excess_delay_s.log10()).collect();
                 let (stat, crit) = ks_one_sample(&lg_dt, normal_cdf(LG_EXCESS_DELAY.0, LG_EXCESS_DELAY.1));
+                println!(
+                    "lg Δτ against N({}, {}): KS {stat:.4} (critical {crit:.4})",
+                    LG_EXCESS_DELAY.0, LG_EXCESS_DELAY.1
+                );
                 assert!(stat < crit, "lg Δτ: KS {stat} ≥ {crit}");
                 assert!(links.iter().all(|l| l.k_factor_db.is_none() && l.taps.iter().all(|t| !t.specular)));
             }
