@@ -175,7 +175,7 @@ impl Report {
             Some(o) => convert::count(o, "samples", u64::MAX).map_err(|b| b.report(py))?,
             None => DEFAULT_SAMPLES,
         };
-        Ok(Report {
+        Report {
             ap: convert::count_usize(ap, "ap").map_err(|b| b.report(py))?,
             range_m: convert::real(range_m, "range_m").map_err(|b| b.report(py))?,
             samples,
@@ -190,7 +190,7 @@ impl Report {
             first_path_ratio: real(first_path_ratio, "first_path_ratio")?,
             delay_spread_s: real(delay_spread_s, "delay_spread_s")?,
         }
-        .with_features_checked(py, "")?)
+        .with_features_checked(py, "")
     }
 
     fn __repr__(&self) -> String {
