@@ -37,13 +37,16 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// Trials per parallel work unit at most. Results do not depend on it.
 pub const CHUNK_TRIALS: u64 = 256;
 
-/// The trials per work unit for `trials` trials on `threads` threads: [`CHUNK_TRIALS`], or
-/// fewer, so that a point of a few hundred trials still gives every thread two units (whole
-/// lock-step batches of [`BATCH_TRIALS`], at least one). Results do not depend on it.
-pub fn chunk_trials(trials: u64, threads: usize) -> u64 {
+/// Work units a point is split into at least, when its trials allow (whole batches).
+const MIN_CHUNKS: u64 = 8;
+
+/// The trials per work unit of a point of `trials` trials: [`CHUNK_TRIALS`], or fewer, so
+/// that a point of a few hundred trials still makes [`MIN_CHUNKS`] units for the threads to
+/// share (whole lock-step batches of [`BATCH_TRIALS`], at least one). It depends on the trial
+/// count alone, never on the threads; results do not depend on it either.
+pub fn chunk_trials(trials: u64) -> u64 {
     let batch = BATCH_TRIALS as u64;
-    let units = 2 * threads.max(1) as u64;
-    trials.div_ceil(units).div_ceil(batch).max(1).saturating_mul(batch).min(CHUNK_TRIALS)
+    trials.div_ceil(MIN_CHUNKS).div_ceil(batch).max(1).saturating_mul(batch).min(CHUNK_TRIALS)
 }
 
 /// Trials whose runs of a method advance together, so that their P2 solves share the rounds
@@ -578,7 +581,7 @@ pub fn run_point_cancellable(
     cancel: &AtomicBool,
 ) -> Result<PointResult> {
     let runner = PointRunner::new(spec, cfg.seed, cfg.stream)?;
-    let chunk = chunk_trials(cfg.trials.end - cfg.trials.start, rayon::current_num_threads());
+    let chunk = chunk_trials(cfg.trials.end - cfg.trials.start);
     let chunks: Vec<Range<u64>> = (cfg.trials.start..cfg.trials.end)
         .step_by(chunk as usize)
         .map(|a| a..(a + chunk).min(cfg.trials.end))
@@ -680,6 +683,17 @@ mod tests {
     use crate::params::{
         BiasCorrection, FadingKind, Fuse, PilotKind, StartKind, ToaEstimatorKind, WeightsKind,
     };
+
+    #[test]
+    fn work_units_are_whole_batches_and_split_small_points() {
+        let batch = BATCH_TRIALS as u64;
+        for trials in [0, 1, 63, 64, 65, 256, 400, 511, 512, 2048, 100_000, u64::MAX] {
+            let c = chunk_trials(trials);
+            assert!(c >= batch && c <= CHUNK_TRIALS && c % batch == 0, "{trials}: {c}");
+        }
+        // a point of 256 or 400 trials makes at least 4 units; a large one keeps 256 each
+        assert_eq!((chunk_trials(256), chunk_trials(400), chunk_trials(100_000)), (64, 64, 256));
+    }
 
     /// One trial run on its own, method by method and budget by budget, with
     /// [`EdgeServer::run`] and one P2 solve at a time: the definition that
