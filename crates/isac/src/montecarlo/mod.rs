@@ -689,7 +689,7 @@ mod tests {
         let batch = BATCH_TRIALS as u64;
         for trials in [0, 1, 63, 64, 65, 256, 400, 511, 512, 2048, 100_000, u64::MAX] {
             let c = chunk_trials(trials);
-            assert!(c >= batch && c <= CHUNK_TRIALS && c % batch == 0, "{trials}: {c}");
+            assert!(c >= batch && c <= CHUNK_TRIALS && c.is_multiple_of(batch), "{trials}: {c}");
         }
         // a point of 256 or 400 trials makes at least 4 units; a large one keeps 256 each
         assert_eq!((chunk_trials(256), chunk_trials(400), chunk_trials(100_000)), (64, 64, 256));
