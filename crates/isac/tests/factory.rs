@@ -246,19 +246,21 @@ impl RangeSource for Biased {
     }
 }
 
+/// Five APs around a target in a 120 × 60 m hall, no three of them collinear.
+fn five_aps() -> (Vec<isac::geometry::Point>, isac::geometry::Point) {
+    use isac::geometry::Point;
+    let aps = [(10.0, 10.0), (110.0, 15.0), (60.0, 55.0), (15.0, 50.0), (105.0, 45.0)];
+    (aps.iter().map(|&(x, y)| Point::new(x, y)).collect(), Point::new(52.0, 31.0))
+}
+
 #[test]
 fn the_residual_test_and_the_robust_estimators_set_a_late_range_aside() {
     // five APs all sensing, one range 5 m late (500 σ): the paper's WLS is pulled by it; the
     // residual test excludes exactly that AP and lands on the target; Huber and Tukey flag it
     // and come far closer than the WLS
     use isac::edge_server::{Method, ServerModel};
-    use isac::geometry::Point;
     use isac::params::NlosMode;
-    let aps: Vec<Point> = [(10.0, 10.0), (110.0, 15.0), (60.0, 55.0), (15.0, 50.0), (105.0, 45.0)]
-        .iter()
-        .map(|&(x, y)| Point::new(x, y))
-        .collect();
-    let target = Point::new(52.0, 31.0);
+    let (aps, target) = five_aps();
     let mut errors = Vec::new();
     for mode in [NlosMode::None, NlosMode::ResidualTest, NlosMode::Huber, NlosMode::Tukey] {
         let mut s = Scenario::default();
@@ -334,13 +336,8 @@ fn with_angles_a_blocked_report_is_set_aside_range_and_bearing() {
     // 0.2 rad off; three reports already leave a degree of freedom once one is set aside, so
     // the residual test lands on the target with K = 3 as with K = 5
     use isac::edge_server::{Method, ServerModel};
-    use isac::geometry::Point;
     use isac::params::NlosMode;
-    let aps: Vec<Point> = [(10.0, 10.0), (110.0, 15.0), (60.0, 55.0), (15.0, 50.0), (105.0, 45.0)]
-        .iter()
-        .map(|&(x, y)| Point::new(x, y))
-        .collect();
-    let target = Point::new(52.0, 31.0);
+    let (aps, target) = five_aps();
     for (k, subset) in [(5, vec![0, 1, 2, 3, 4]), (3, vec![0, 1, 2])] {
         for mode in [NlosMode::None, NlosMode::ResidualTest, NlosMode::Huber, NlosMode::Tukey] {
             let mut s = Scenario::default();
