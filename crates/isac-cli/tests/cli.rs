@@ -580,11 +580,13 @@ mod readme {
         let shim = r#"
 set -euo pipefail
 small() {
-  local args=() have=0
+  local args=() have=0 n=24
+  # the factory study has 600 points of costly reports: one trial each
+  if [ "${1:-} ${2:-}" = "reproduce factory" ]; then n=1; fi
   while [ $# -gt 0 ]; do
-    if [ "$1" = "--trials" ]; then args+=("--trials" "24"); shift 2; have=1; else args+=("$1"); shift; fi
+    if [ "$1" = "--trials" ]; then args+=("--trials" "$n"); shift 2; have=1; else args+=("$1"); shift; fi
   done
-  case "${args[0]}" in run|reproduce|bench-select) [ $have = 1 ] || args+=("--trials" "24");; esac
+  case "${args[0]}" in run|reproduce|bench-select) [ $have = 1 ] || args+=("--trials" "$n");; esac
   "$ISAC" "${args[@]}"
 }
 cargo() {
