@@ -193,6 +193,7 @@ goals = [
         "goals = [{ label = \"x\", below = { error_p90 = -1.0 } }]",
         "goals = [{ label = \"x\", below = {} }]",
         "threshold_m = 0.1\ngoals = [{ label = \"x\", below = { error_p90 = 1.0 } }]",
+        "threshold_m = 0.1\nshow = [\"los_fractoin\"]",
         "",
     ] {
         let text = format!(
