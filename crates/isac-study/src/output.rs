@@ -288,12 +288,11 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
 }
 
 /// The CDF of the localization error, one row per point × method × level of the table
-/// ([`isac::montecarlo::stats::CDF_POINTS`] levels (i + ½)/n: the error below which that
-/// fraction of the trials lies).
+/// (the levels of [`isac::montecarlo::stats::cdf_level`]: the error below which that fraction
+/// of the trials lies).
 pub fn error_cdf_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
     let columns = ["j_max", "method", "trials", "cdf", "error_m"];
     let mut out = header_line(exp, &columns);
-    let n = isac::montecarlo::stats::CDF_POINTS;
     for o in outcomes {
         for c in &o.cells {
             for (i, e) in c.error_cdf.iter().enumerate() {
@@ -302,7 +301,7 @@ pub fn error_cdf_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
                     c.j_max.to_string(),
                     csv_field(&c.method),
                     c.error.n.to_string(),
-                    ((i as f64 + 0.5) / n as f64).to_string(),
+                    isac::montecarlo::stats::cdf_level(i).to_string(),
                     e.to_string(),
                 ]);
                 let _ = writeln!(out, "{}", row.join(","));

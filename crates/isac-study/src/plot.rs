@@ -286,11 +286,11 @@ pub fn figure(exp: &Experiment, plot: &PlotEntry, outcomes: &[PointOutcome]) -> 
             }
         }
         PlotKind::ErrorCdf => {
-            let levels = c_levels();
             for o in &shown {
                 for c in &o.cells {
                     let label = series_label(exp, o, &c.method, None, &vary);
-                    for (&e, &q) in c.error_cdf.iter().zip(&levels) {
+                    for (i, &e) in c.error_cdf.iter().enumerate() {
+                        let q = isac::montecarlo::stats::cdf_level(i);
                         // a log axis cannot show an error of 0 (an exact fix)
                         if !plot.log_x || e > 0.0 {
                             push(label.clone(), 0, label.clone(), (e, q, None));
@@ -318,12 +318,6 @@ pub fn figure(exp: &Experiment, plot: &PlotEntry, outcomes: &[PointOutcome]) -> 
         series,
         references: plot.reference.iter().map(|r| (r.y * plot.y_scale, r.label.clone())).collect(),
     })
-}
-
-/// The levels of a cell's error CDF table ([`isac::montecarlo::stats::Summary::of_with_cdf`]).
-fn c_levels() -> Vec<f64> {
-    let n = isac::montecarlo::stats::CDF_POINTS;
-    (0..n).map(|i| (i as f64 + 0.5) / n as f64).collect()
 }
 
 fn ranges(fig: &Figure) -> ((f64, f64), (f64, f64)) {

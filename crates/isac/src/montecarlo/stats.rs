@@ -12,6 +12,11 @@ pub const Z90: f64 = 1.644_853_626_951_472_2;
 /// The levels of a sample's CDF table ([`Summary::of_with_cdf`]).
 pub const CDF_POINTS: usize = 100;
 
+/// The level of entry `i` of a CDF table: (i + ½)/[`CDF_POINTS`].
+pub fn cdf_level(i: usize) -> f64 {
+    (i as f64 + 0.5) / CDF_POINTS as f64
+}
+
 /// Summary statistics of a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
@@ -94,8 +99,7 @@ impl Summary {
         let mut sorted = xs.to_vec();
         sorted.sort_by(f64::total_cmp);
         let (lo, hi) = quantile_ci_ranks(n, 0.5);
-        let cdf =
-            (0..CDF_POINTS).map(|i| quantile_sorted(&sorted, (i as f64 + 0.5) / CDF_POINTS as f64)).collect();
+        let cdf = (0..CDF_POINTS).map(|i| quantile_sorted(&sorted, cdf_level(i))).collect();
         let summary = Summary {
             n: n as u64,
             mean,
