@@ -221,12 +221,17 @@ impl ExperimentRun {
         let exp = &self.exp;
         let prov = self.provenance();
         let mut written = Vec::new();
-        if exp.file.plots.is_empty() {
+        // the table of every point and its sidecar
+        let table = |written: &mut Vec<PathBuf>| -> Result<()> {
             let csv = dir.join(format!("{}.csv", exp.name()));
             write_atomic(&csv, self.csv(None)?.as_bytes())?;
             let json = dir.join(format!("{}.json", exp.name()));
             write_atomic(&json, output::sidecar(&prov, exp.name(), None)?.as_bytes())?;
             written.extend([csv, json]);
+            Ok(())
+        };
+        if exp.file.plots.is_empty() {
+            table(&mut written)?;
             for plot in plot::default_plots(exp, &self.outcomes) {
                 let fig = plot::figure(exp, &plot, &self.outcomes)?;
                 written.extend(plot::write(&fig, dir, &plot.name)?);
@@ -235,11 +240,7 @@ impl ExperimentRun {
         }
         let only = self.plots.as_deref();
         if exp.file.experiment.table && only.is_none() {
-            let csv = dir.join(format!("{}.csv", exp.name()));
-            write_atomic(&csv, self.csv(None)?.as_bytes())?;
-            let json = dir.join(format!("{}.json", exp.name()));
-            write_atomic(&json, output::sidecar(&prov, exp.name(), None)?.as_bytes())?;
-            written.extend([csv, json]);
+            table(&mut written)?;
         }
         let plots: Vec<&PlotEntry> =
             exp.file.plots.iter().filter(|p| only.is_none_or(|o| o.contains(&p.name))).collect();

@@ -49,16 +49,10 @@ pub fn metric(o: &PointOutcome, c: &CellSummary, name: &str) -> Option<Value> {
         "toa_outliers_per_trial" => Value::exact(c.diagnostics.toa_outliers as f64 / e.n.max(1) as f64),
         "ambiguous_fraction" => Value::exact(c.diagnostics.ambiguous_final as f64 / e.n.max(1) as f64),
         // a factory hall's counts, from the world's truth (docs/factory.md)
-        "los_fraction" | "nlos_detection" | "los_false_exclusion" | "excluded_per_trial" => {
-            let d = &c.diagnostics;
-            let ratio = |a: u32, b: u32| (b > 0).then(|| f64::from(a) / f64::from(b));
-            Value::exact(match name {
-                "los_fraction" => ratio(d.los_reports, d.sensed_reports)?,
-                "nlos_detection" => ratio(d.nlos_excluded, d.nlos_excluded + d.nlos_kept)?,
-                "los_false_exclusion" => ratio(d.los_excluded, d.los_reports)?,
-                _ => f64::from(d.excluded_reports) / e.n.max(1) as f64,
-            })
-        }
+        "los_fraction" => Value::exact(c.diagnostics.los_fraction()?),
+        "nlos_detection" => Value::exact(c.diagnostics.nlos_detection()?),
+        "los_false_exclusion" => Value::exact(c.diagnostics.los_false_exclusion()?),
+        "excluded_per_trial" => Value::exact(f64::from(c.diagnostics.excluded_reports) / e.n.max(1) as f64),
         _ => return None,
     })
 }
@@ -259,20 +253,18 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
                 row.push(d.ambiguous_estimates.to_string());
             }
             if hall {
-                row.push(d.sensed_reports.to_string());
-                row.push(d.los_reports.to_string());
-                let fraction = f64::from(d.los_reports) / f64::from(d.sensed_reports.max(1));
-                row.push(if d.sensed_reports > 0 { fraction.to_string() } else { String::new() });
-                let ratio = |a: u32, b: u32| {
-                    if b > 0 { (f64::from(a) / f64::from(b)).to_string() } else { String::new() }
-                };
+                // a share without reports to count is an empty cell
+                let cell = |r: Option<f64>| r.map_or(String::new(), |x| x.to_string());
                 row.extend([
+                    d.sensed_reports.to_string(),
+                    d.los_reports.to_string(),
+                    cell(d.los_fraction()),
                     d.excluded_reports.to_string(),
                     d.nlos_excluded.to_string(),
                     d.nlos_kept.to_string(),
                     d.los_excluded.to_string(),
-                    ratio(d.nlos_excluded, d.nlos_excluded + d.nlos_kept),
-                    ratio(d.los_excluded, d.los_reports),
+                    cell(d.nlos_detection()),
+                    cell(d.los_false_exclusion()),
                 ]);
                 for (p, (lo, hi)) in [(e.p67, e.p67_ci90), (e.p80, e.p80_ci90)] {
                     row.extend([p.to_string(), lo.to_string(), hi.to_string()]);

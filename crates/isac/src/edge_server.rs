@@ -216,6 +216,27 @@ impl Diagnostics {
         self.nlos_kept += o.nlos_kept;
         self.los_excluded += o.los_excluded;
     }
+
+    /// The share of the sensed reports over links in LOS; `None` before any was sensed.
+    pub fn los_fraction(&self) -> Option<f64> {
+        ratio(self.los_reports, self.sensed_reports)
+    }
+
+    /// The share of the blocked reports the edge server set aside (by the world's truth);
+    /// `None` without a blocked report.
+    pub fn nlos_detection(&self) -> Option<f64> {
+        ratio(self.nlos_excluded, self.nlos_excluded + self.nlos_kept)
+    }
+
+    /// The share of the reports in LOS the edge server set aside; `None` without one.
+    pub fn los_false_exclusion(&self) -> Option<f64> {
+        ratio(self.los_excluded, self.los_reports)
+    }
+}
+
+/// a / b, or `None` when b = 0.
+fn ratio(a: u32, b: u32) -> Option<f64> {
+    (b > 0).then(|| f64::from(a) / f64::from(b))
 }
 
 /// Iterations of the robust IRLS (`estimator.nlos = "huber" | "tukey"`) at most.
@@ -869,8 +890,10 @@ impl Session<'_> {
         let bearing_weights = |keep: &dyn Fn(usize) -> f64| -> Vec<f64> {
             if angles { (0..n).map(|i| bearings[i].weight * keep(i)).collect() } else { Vec::new() }
         };
-        let mask_weights = |kept: &[bool]| -> Vec<f64> {
-            obs.iter().zip(kept).map(|(o, k)| if *k { o.weight } else { 0.0 }).collect()
+        // the ranges' and the bearings' weights of the kept reports
+        let mask_weights = |kept: &[bool]| -> (Vec<f64>, Vec<f64>) {
+            let wr = obs.iter().zip(kept).map(|(o, k)| if *k { o.weight } else { 0.0 }).collect();
+            (wr, bearing_weights(&|i| f64::from(u8::from(kept[i]))))
         };
         // the APs' own verdicts (`estimator.los_ratio_min`): the reports whose echo's first
         // path carries too little of its energy are set aside, the lowest ratio first, while a
@@ -891,8 +914,8 @@ impl Session<'_> {
                 live -= 1;
             }
             if live < n {
-                let wb = bearing_weights(&|i| f64::from(u8::from(kept[i])));
-                est = solve(&mask_weights(&kept), &wb, start, self.run.previous)?;
+                let (wr, wb) = mask_weights(&kept);
+                est = solve(&wr, &wb, start, self.run.previous)?;
             }
         }
         let set_aside =
@@ -917,7 +940,7 @@ impl Session<'_> {
                     // P2 again without it, from the estimate it pulled and from the linearised
                     // LS of the rest, the lower cost winning (a full multi-start per exclusion
                     // costs more than the rest of the occasion when many ranges are late)
-                    let (wr, wb) = (mask_weights(&kept), bearing_weights(&|i| f64::from(u8::from(kept[i]))));
+                    let (wr, wb) = mask_weights(&kept);
                     let near = solve(&wr, &wb, StartKind::Previous, Some(q))?;
                     let fresh = solve(&wr, &wb, StartKind::LinearLs, None)?;
                     est = if fresh.best.cost < near.best.cost { fresh } else { near };

@@ -190,16 +190,7 @@ fn bad_hall_input_names_the_parameter() {
             }),
             "channel.clutter_density",
         ),
-    ];
-    for (set, name) in cases {
-        let mut s = hall_scenario(InfSubscenario::Sl, LosMode::Drawn);
-        set(&mut s);
-        let e = s.validate().unwrap_err().to_string();
-        assert!(e.contains(name), "{name}: {e}");
-    }
-    hall_scenario(InfSubscenario::Dh, LosMode::Drawn).validate().unwrap();
-    // the echo features: from a ToA ranging's delay profile, and used only when reported
-    let cases: Vec<BadCase> = vec![
+        // the echo features: from a ToA ranging's delay profile, and used only when reported
         (
             Box::new(|s| {
                 s.sensing.echo_features = true;
@@ -222,6 +213,7 @@ fn bad_hall_input_names_the_parameter() {
         let e = s.validate().unwrap_err().to_string();
         assert!(e.contains(name), "{name}: {e}");
     }
+    hall_scenario(InfSubscenario::Dh, LosMode::Drawn).validate().unwrap();
 }
 
 /// Exact ranges with a 1 cm σ that the reports carry, one AP's range late by `bias` m (a
