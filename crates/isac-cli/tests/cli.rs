@@ -533,11 +533,26 @@ mod bad_input {
         let dir = temp_dir("args");
         let out = isac(&["reproduce", "fig3", "--trials", "0", "--out", dir.to_str().unwrap()]);
         assert_rejected(&out, "--trials");
-        // a size the machine cannot hold is refused up front, naming the count (not an abort)
-        let out = isac(&["reproduce", "fig3", "--trials", "1000000000000", "--out", dir.to_str().unwrap()]);
+        // a size the machine cannot hold is refused up front, naming the count (not an abort):
+        // every trial's values kept up to 10^13 trials (streaming statistics need no check)
+        let file = dir.join("huge.toml");
+        std::fs::write(&file, "[experiment]\nname = \"huge\"\nexact_trials = 10000000000000\n").unwrap();
+        let out = isac(&[
+            "run",
+            file.to_str().unwrap(),
+            "--trials",
+            "1000000000000",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
         assert_rejected(&out, "invalid argument `trials` (--trials) = 1000000000000");
         assert!(stderr(&out).contains("trials per point fit"), "{}", stderr(&out));
-        assert!(!dir.join("fig3.csv").exists(), "nothing was written");
+        assert!(!dir.join("huge.csv").exists(), "nothing was written");
+        let out = isac(&["run", file.to_str().unwrap(), "--trials", "10", "--out", dir.to_str().unwrap()]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        // the sketch's accuracy is checked before any work
+        std::fs::write(&file, "[experiment]\nname = \"huge\"\nsketch_accuracy = 0.7\n").unwrap();
+        assert_rejected(&isac(&["run", file.to_str().unwrap()]), "experiment.sketch_accuracy");
         let out = isac(&["run", "/nonexistent/exp.toml"]);
         assert_rejected(&out, "/nonexistent/exp.toml");
         let out = isac(&["reproduce", "fig9"]);
@@ -690,6 +705,63 @@ mod experiments {
         }
     }
 
+    /// examples/dense.toml with streaming statistics at any trial count (`exact_trials = 0`).
+    fn streaming_dense(dir: &Path) -> PathBuf {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/dense.toml");
+        let text = std::fs::read_to_string(file).unwrap().replacen(
+            "[experiment]",
+            "[experiment]\nexact_trials = 0",
+            1,
+        );
+        let path = dir.join("dense-streaming.toml");
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    #[test]
+    fn streaming_statistics_give_the_same_bytes_for_any_threads_shards_and_resumes() {
+        let src = temp_dir("stream-src");
+        let file = streaming_dense(&src);
+        let run = |dir: &Path, extra: &[&str]| {
+            let mut args =
+                vec!["run", file.to_str().unwrap(), "--trials", "300", "--out", dir.to_str().unwrap()];
+            args.extend_from_slice(extra);
+            let out = isac(&args);
+            assert!(out.status.success() || extra.contains(&"--stop-after-groups"), "{}", stderr(&out));
+            out
+        };
+        let whole = temp_dir("stream-whole");
+        run(&whole, &["--threads", "2"]);
+        let sidecar = read(&whole, "dense.json");
+        assert!(
+            sidecar.contains("\"storage\": \"streaming\"")
+                && sidecar.contains("\"relative_accuracy\": 0.001")
+        );
+        let one = temp_dir("stream-one");
+        run(&one, &["--threads", "1"]);
+        assert_eq!(read(&whole, "dense.csv"), read(&one, "dense.csv"), "1 and 2 threads");
+        // shards whose boundaries cut the 64-trial leaves (300 / 3 = 100), merged
+        let parts = temp_dir("stream-parts");
+        let files: Vec<String> = (0..3)
+            .map(|i| {
+                run(&parts, &["--shard", &format!("{i}/3")]);
+                parts.join(format!("dense.part-{i}-of-3")).to_str().unwrap().to_string()
+            })
+            .collect();
+        let merged = temp_dir("stream-merged");
+        let mut args: Vec<&str> = vec!["merge"];
+        args.extend(files.iter().map(String::as_str));
+        args.extend(["--out", merged.to_str().unwrap()]);
+        let out = isac(&args);
+        assert!(out.status.success(), "{}", stderr(&out));
+        assert_eq!(read(&whole, "dense.csv"), read(&merged, "dense.csv"), "3 shards merged");
+        // an interrupted run resumed from its checkpoints (which carry the sketches)
+        let resumed = temp_dir("stream-resumed");
+        run(&resumed, &["--stop-after-groups", "2"]);
+        run(&resumed, &["--resume"]);
+        assert_eq!(read(&whole, "dense.csv"), read(&resumed, "dense.csv"), "resumed");
+    }
+
     #[test]
     fn merge_refuses_parts_that_do_not_belong_together() {
         let a = temp_dir("mixa");
@@ -737,7 +809,7 @@ mod experiments {
         forged.extend_from_slice(&body[split..]);
         let digest = Sha256::digest(&forged);
         let len = forged.len() as u64;
-        forged.extend_from_slice(b"ISACEND\x03");
+        forged.extend_from_slice(b"ISACEND\x04");
         forged.extend_from_slice(&len.to_le_bytes());
         forged.extend_from_slice(&digest);
         std::fs::write(path, forged).unwrap();

@@ -103,6 +103,26 @@ def test_shards_merge_into_the_unsharded_run(cli: Path, tmp_path: Path) -> None:
     assert [p["file"] for p in merged.provenance["merged_from"]] == [p.name for p in paths]
 
 
+def test_streaming_statistics_are_the_clis_and_merge_from_shards(cli: Path, tmp_path: Path) -> None:
+    # every trial's values kept up to exact_trials; above it, streaming statistics (a sketch)
+    text = DENSE.read_text().replace("[experiment]", "[experiment]\nexact_trials = 0", 1)
+    f = tmp_path / "dense.toml"
+    f.write_text(text)
+    out = run_cli(cli, ["run", str(f), "--trials", "200", "--out", str(tmp_path / "c")], tmp_path)
+    assert out.returncode == 0, out.stderr
+    whole = isac.run(text, trials=200, threads=1)
+    assert whole.csv() == (tmp_path / "c" / "dense.csv").read_text()
+    assert whole.provenance["statistics"]["storage"] == "streaming"
+    assert isac.run(DENSE, trials=200).provenance["statistics"]["storage"] == "exact"
+    paths = []
+    for i in range(2):
+        path = tmp_path / f"dense.part-{i}-of-2"
+        isac.run(text, trials=200, shard=(i, 2)).write_part(path)
+        paths.append(path)
+    (merged,) = isac.merge(paths)
+    assert merged.csv() == whole.csv()
+
+
 def test_pandas_and_the_progress_callback() -> None:
     pandas = pytest.importorskip("pandas")
     calls = []
@@ -170,11 +190,15 @@ def test_bad_input_names_the_parameter_as_the_cli_does(cli: Path, tmp_path: Path
         isac.run({"experiment": {"name": "t"}, "scenario": {"sensing": {"pilots": "comb", "comb_symbols": 5}}})
     with pytest.raises(isac.InvalidParameterError, match="trials"):
         isac.reproduce("fig3", trials=0)
-    # a size the machine cannot hold is refused up front, naming the count: not an abort
+    # a size the machine cannot hold is refused up front, naming the count: not an abort (with
+    # every trial's values kept: streaming statistics, above exact_trials, need no check)
+    huge = {"experiment": {"name": "huge", "exact_trials": 10**13}}
     with pytest.raises(isac.InvalidParameterError, match=r"`trials` \(--trials\) = 1000000000000"):
-        isac.reproduce("fig3", trials=10**12)
+        isac.run(huge, trials=10**12)
     with pytest.raises(isac.InvalidParameterError, match="trials per point fit"):
-        isac.run(DENSE, trials=10**12)
+        isac.run(huge, trials=10**12)
+    with pytest.raises(isac.InvalidParameterError, match="experiment.sketch_accuracy"):
+        isac.run({"experiment": {"name": "t", "sketch_accuracy": 0.0}})
     for kw in ({"trials": -1}, {"seed": -1}, {"threads": -2}, {"trials": 2**64}):
         with pytest.raises(isac.InvalidParameterError, match=next(iter(kw))):
             isac.reproduce("fig3", **kw)

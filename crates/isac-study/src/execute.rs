@@ -12,7 +12,7 @@ use crate::output::{PartChecksum, Provenance, write_atomic};
 use crate::runner::PointOutcome;
 use crate::{Context, Error, Result, bail, err};
 use crate::{output, parts, plot, report, runner};
-use isac::montecarlo::PointResult;
+use isac::montecarlo::{PointResult, RunConfig, Storage};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -415,16 +415,20 @@ fn run_jobs(jobs: Vec<Job>, opts: &RunOptions, observer: &dyn Observer) -> Resul
         })
         .sum();
     observer.start(total);
+    let storages: Vec<Storage> =
+        jobs.iter().map(|j| j.exp.file.experiment.storage(trials_of(&j.exp))).collect::<Result<_>>()?;
     let plan: Vec<_> = jobs
         .iter()
         .zip(&all_groups)
-        .map(|(j, g)| {
-            (g.as_slice(), seed_of(&j.exp), parts::shard_range(trials_of(&j.exp), shard.0, shard.1))
+        .zip(&storages)
+        .map(|((j, g), &storage)| {
+            (g.as_slice(), seed_of(&j.exp), parts::shard_range(trials_of(&j.exp), shard.0, shard.1), storage)
         })
         .collect();
     check_memory(
         &jobs,
         &all_groups,
+        &storages,
         |e| parts::shard_range(trials_of(e), shard.0, shard.1),
         opts,
         available_memory(),
@@ -441,10 +445,12 @@ fn run_jobs(jobs: Vec<Job>, opts: &RunOptions, observer: &dyn Observer) -> Resul
         let mut header = parts::Header::new(&exp, job.plots.clone(), seed, trials, shard);
         observer.experiment(exp.name());
         let started = Instant::now();
-        let mut run = GroupRun { sharing: &mut sharing, experiment: e, opts, pool: &pool, observer, cancel };
-        let (results, resumed, shared) = compute_groups(groups, &header, &mut run, &mut computed_groups)?;
+        let storage = storages[e];
+        let mut run =
+            GroupRun { sharing: &mut sharing, experiment: e, opts, pool: &pool, observer, cancel, storage };
+        let (results, outcomes, resumed, shared) =
+            compute_groups(&exp, groups, &header, &mut run, &mut computed_groups)?;
         let elapsed_s = started.elapsed().as_secs_f64();
-        let outcomes = runner::summarise(&exp, groups, &results);
         let mut done = ExperimentRun {
             plots: job.plots,
             results,
@@ -525,9 +531,10 @@ fn summary_line(run: &ExperimentRun, groups: usize, header: &parts::Header) -> S
     )
 }
 
-/// Bytes of per-trial results one trial of `group` keeps until its experiment's tables are made:
-/// per (budget, method) cell the error (8), iterations and convergence (2 + 2) and the cycle
-/// flag (1), the PEB (8) when asked for; the sum-rate (8) per trial when asked for.
+/// Bytes of per-trial results one trial of `group` keeps until it is summarised (every value
+/// kept, [`Storage::Exact`]): per (budget, method) cell the error (8), iterations and
+/// convergence (2 + 2) and the cycle flag (1), the PEB (8) when asked for; the sum-rate (8) per
+/// trial when asked for. Streaming statistics keep none.
 fn bytes_per_trial(group: &runner::Group) -> u128 {
     let spec = &group.spec;
     let cells = (spec.budgets().map_or(1, |b| b.len()) * spec.methods.len()) as u128;
@@ -552,6 +559,7 @@ pub fn available_memory() -> Option<u128> {
 fn check_memory(
     jobs: &[Job],
     groups: &[Vec<runner::Group>],
+    storages: &[Storage],
     range: impl Fn(&Experiment) -> std::ops::Range<u64>,
     opts: &RunOptions,
     available: Option<u128>,
@@ -560,7 +568,9 @@ fn check_memory(
     let need: Vec<(u128, u64, &str)> = jobs
         .iter()
         .zip(groups)
-        .map(|(j, g)| {
+        .zip(storages)
+        .filter(|(_, storage)| **storage == Storage::Exact)
+        .map(|((j, g), _)| {
             let r = range(&j.exp);
             let trials = r.end - r.start;
             (g.iter().map(bytes_per_trial).sum::<u128>() * u128::from(trials) * 2, trials, j.exp.name())
@@ -595,43 +605,60 @@ struct GroupRun<'a> {
     pool: &'a rayon::ThreadPool,
     observer: &'a dyn Observer,
     cancel: &'a AtomicBool,
+    /// How the experiment's results keep their trials.
+    storage: Storage,
 }
 
 /// Every group of one experiment: loaded from its checkpoint when resuming and it has one,
 /// else computed, or taken from an earlier experiment's computation (and checkpointed when
-/// there is an output directory). Returns the results, how many were resumed and how many
-/// shared.
+/// there is an output directory), and summarised at once. Returns the results (kept only for
+/// a part file or when [`RunOptions::keep_results`] asks: otherwise a group's per-trial results
+/// are dropped once summarised, so that an experiment holds one group's at a time), the
+/// outcomes in point order, how many groups were resumed and how many shared.
 fn compute_groups(
+    exp: &Experiment,
     groups: &[runner::Group],
     header: &parts::Header,
     run: &mut GroupRun<'_>,
     computed: &mut usize,
-) -> Result<(Vec<PointResult>, usize, usize)> {
-    let mut results = Vec::with_capacity(groups.len());
+) -> Result<(Vec<PointResult>, Vec<runner::PointOutcome>, usize, usize)> {
+    let mut results = Vec::new();
+    let mut outcomes = Vec::with_capacity(exp.points.len());
     let (mut resumed, mut shared) = (0, 0);
     let (opts, observer) = (run.opts, run.observer);
+    let keep = opts.keep_results || opts.shard.is_some();
+    let mut done = |r: PointResult, group: &runner::Group, results: &mut Vec<PointResult>| {
+        outcomes.extend(runner::summarise_group(exp, group, &r));
+        if keep {
+            results.push(r);
+        }
+    };
     for (k, group) in groups.iter().enumerate() {
         let ckpt = opts.out.as_ref().map(|out| checkpoint_path(out, header, k));
         let resumable = ckpt.as_ref().filter(|_| opts.resume);
         if let Some(r) = resumable.and_then(|p| load_checkpoint(p, header, k, observer)) {
             observer.advance(r.trials.end - r.trials.start);
-            results.push(r);
+            done(r, group, &mut results);
             resumed += 1;
             continue;
         }
-        let range = header.trial_range.clone();
+        let cfg = RunConfig {
+            seed: header.seed,
+            stream: group.stream,
+            trials: header.trial_range.clone(),
+            storage: run.storage,
+        };
         let (pool, cancel) = (run.pool, run.cancel);
         let (r, was_shared) = run.sharing.results((run.experiment, k), group, |spec| {
             let progress = |n| observer.advance(n);
-            pool.install(|| {
-                runner::compute_cancellable(spec, group.stream, range.clone(), header.seed, &progress, cancel)
-            })
+            pool.install(|| runner::compute_cancellable(spec, &cfg, &progress, cancel))
         })?;
         if let Some(ckpt) = &ckpt {
             let one = parts::Header { groups: vec![k], ..header.clone() };
             parts::write(ckpt, &one, std::slice::from_ref(&r))?;
         }
-        results.push(r);
+        done(r, group, &mut results);
+        let range = cfg.trials;
         if was_shared {
             observer.advance(range.end - range.start);
             shared += 1;
@@ -652,7 +679,8 @@ fn compute_groups(
     if run.cancel.load(Ordering::Relaxed) {
         bail!(Kind::Interrupted, "the run was cancelled");
     }
-    Ok((results, resumed, shared))
+    let outcomes = runner::in_point_order(exp, outcomes);
+    Ok((results, outcomes, resumed, shared))
 }
 
 /// Whether an experiment has tables for `report.md` (paper quotes, reach or compare entries).
@@ -824,8 +852,9 @@ mod tests {
         let opts = RunOptions::default();
         let at = |trials: u64| move |_: &Experiment| 0..trials;
         // 1 MB holds 20 164 trials of it
-        assert!(check_memory(&jobs, &groups, at(20_000), &opts, Some(1 << 20)).is_ok());
-        let err = check_memory(&jobs, &groups, at(30_000), &opts, Some(1 << 20)).unwrap_err();
+        assert!(check_memory(&jobs, &groups, &[Storage::Exact], at(20_000), &opts, Some(1 << 20)).is_ok());
+        let err =
+            check_memory(&jobs, &groups, &[Storage::Exact], at(30_000), &opts, Some(1 << 20)).unwrap_err();
         assert_eq!(err.kind(), crate::Kind::InvalidParameter);
         let text = format!("{err:#}");
         assert!(
@@ -833,7 +862,10 @@ mod tests {
             "{text}"
         );
         // unknown memory: no check; and 10^12 trials overflow nothing
-        assert!(check_memory(&jobs, &groups, at(u64::MAX), &opts, None).is_ok());
-        assert!(check_memory(&jobs, &groups, at(u64::MAX), &opts, Some(u128::from(u64::MAX))).is_err());
+        assert!(check_memory(&jobs, &groups, &[Storage::Exact], at(u64::MAX), &opts, None).is_ok());
+        assert!(
+            check_memory(&jobs, &groups, &[Storage::Exact], at(u64::MAX), &opts, Some(u128::from(u64::MAX)))
+                .is_err()
+        );
     }
 }

@@ -91,10 +91,35 @@ pub struct Meta {
     /// tables (an experiment without plots always writes it).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub table: bool,
+    /// Keep every trial's values (exact statistics) when the run has at most this many trials
+    /// per point; above it, streaming statistics in memory independent of the trials: exact
+    /// counts, mergeable moments, and quantiles from a sketch of relative accuracy
+    /// `sketch_accuracy` (`isac::montecarlo::Storage`).
+    #[serde(default = "default_exact_trials")]
+    pub exact_trials: u64,
+    /// The quantile sketch's relative accuracy α: every quantile, CI end and CDF entry of a
+    /// streaming run is within α·value of the exact one.
+    #[serde(default = "default_sketch_accuracy")]
+    pub sketch_accuracy: f64,
 }
 
 fn default_trials() -> u64 {
     100_000
+}
+
+fn default_exact_trials() -> u64 {
+    isac::montecarlo::DEFAULT_EXACT_TRIALS
+}
+
+fn default_sketch_accuracy() -> f64 {
+    isac::montecarlo::sketch::DEFAULT_RELATIVE_ACCURACY
+}
+
+impl Meta {
+    /// How a run of `trials` trials per point keeps its results.
+    pub fn storage(&self, trials: u64) -> Result<isac::montecarlo::Storage> {
+        Ok(isac::montecarlo::Storage::for_run(trials, self.exact_trials, self.sketch_accuracy)?)
+    }
 }
 
 fn default_seed() -> u64 {
@@ -790,6 +815,7 @@ impl Experiment {
         if file.experiment.trials == 0 {
             bail!("invalid parameter `experiment.trials` = 0: must be >= 1");
         }
+        file.experiment.storage(file.experiment.trials)?;
         let base = scenario_from(&file.scenario)?;
         let methods = if file.methods.is_empty() {
             vec![Method::proposed(1)]

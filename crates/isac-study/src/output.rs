@@ -400,11 +400,26 @@ pub fn sidecar(
         "points": points,
         "config_source": exp.source,
         "random_streams": "xoshiro256++ per (seed, stream, trial, purpose); stream 0 = common random numbers across points",
+        "statistics": statistics_json(&exp.file.experiment, p.trials),
     });
     if !p.parts.is_empty() {
         doc["merged_from"] = serde_json::to_value(&p.parts)?;
     }
     Ok(serde_json::to_string_pretty(&doc)?)
+}
+
+/// How the statistics were computed: from every trial's values, or streaming, with the
+/// sketch's bound.
+fn statistics_json(meta: &crate::experiment::Meta, trials: u64) -> serde_json::Value {
+    match meta.storage(trials) {
+        Ok(isac::montecarlo::Storage::Streaming { relative_accuracy }) => json!({
+            "storage": "streaming",
+            "exact_trials": meta.exact_trials,
+            "relative_accuracy": relative_accuracy,
+            "bound": "every median, percentile, percentile CI end and error-CDF entry is within relative_accuracy x its value of the one every trial's values give; means, standard deviations and their CIs are exact to rounding (mergeable moments); counts, fractions and histograms are exact",
+        }),
+        _ => json!({ "storage": "exact", "exact_trials": meta.exact_trials }),
+    }
 }
 
 /// The pilot layout of every RB count an AP gets at a point (docs/beyond.md): subcarriers,

@@ -1,10 +1,10 @@
 //! Raw per-trial results on disk: shard outputs (`isac run --shard I/N`, combined by
 //! `isac merge`) and the checkpoints that make an interrupted run resumable.
 //!
-//! A part file (format version 2) is one JSON header line (what was run: the format, the
+//! A part file (format version 4) is one JSON header line (what was run: the format, the
 //! experiment's source text, its configuration hash, seed, trials, shard), the postcard
 //! encoding of the raw per-trial results of some of its point groups, and a 48-byte end
-//! marker: `ISACEND\x03`, the number of bytes before the marker (u64, little-endian) and their
+//! marker: `ISACEND\x04`, the number of bytes before the marker (u64, little-endian) and their
 //! SHA-256. [`read`] verifies all of it before it decodes anything, so a file that was cut
 //! short, extended, corrupted or written by another format version is refused with what is
 //! wrong, never merged or resumed. Merging concatenates trial ranges in order, so merged
@@ -21,13 +21,13 @@ use std::ops::Range;
 use std::path::Path;
 
 /// Format tag of the header: the part-file format and its version.
-const FORMAT: &str = "isac-part-3";
+const FORMAT: &str = "isac-part-4";
 
 /// The prefix of every version's format tag.
 const FORMAT_PREFIX: &str = "isac-part-";
 
 /// First bytes of the end marker (the last byte is the format version).
-const END_MAGIC: &[u8; 8] = b"ISACEND\x03";
+const END_MAGIC: &[u8; 8] = b"ISACEND\x04";
 
 /// Bytes of the end marker: magic, length, SHA-256.
 const END_LEN: usize = 8 + 8 + 32;
@@ -80,6 +80,8 @@ pub fn config_hash(exp: &Experiment) -> String {
         "independent_points": m.independent_points,
         "sum_rate": m.sum_rate,
         "peb": m.peb,
+        "exact_trials": m.exact_trials,
+        "sketch_accuracy": m.sketch_accuracy,
         "methods": exp.methods,
         "points": exp.points.iter().map(|p| &p.scenario).collect::<Vec<_>>(),
     });
@@ -395,12 +397,8 @@ mod tests {
         header.groups = vec![0];
         let spec =
             isac::montecarlo::PointSpec::new(exp.points[0].scenario.clone(), exp.points[0].methods.clone());
-        let r = isac::montecarlo::run_point(
-            &spec,
-            &isac::montecarlo::RunConfig { seed: 1, stream: 0, trials: 0..4 },
-            &|_| {},
-        )
-        .unwrap();
+        let r = isac::montecarlo::run_point(&spec, &isac::montecarlo::RunConfig::new(1, 0, 0..4), &|_| {})
+            .unwrap();
         let path = dir.join("t.part-0-of-1");
         write(&path, &header, &[r]).unwrap();
         (path, header)
@@ -435,9 +433,9 @@ mod tests {
         std::fs::write(&path, &longer).unwrap();
         assert!(error(&path).contains("truncated at byte"), "{}", error(&path));
         // another format version
-        let text = String::from_utf8_lossy(&good).replacen("isac-part-3", "isac-part-2", 1).into_bytes();
+        let text = String::from_utf8_lossy(&good).replacen("isac-part-4", "isac-part-3", 1).into_bytes();
         std::fs::write(&path, &text).unwrap();
-        assert!(error(&path).contains("format version 2 unsupported"), "{}", error(&path));
+        assert!(error(&path).contains("format version 3 unsupported"), "{}", error(&path));
         // not a part file at all
         std::fs::write(&path, b"hello\nworld").unwrap();
         assert!(error(&path).contains("not an isac part file"), "{}", error(&path));

@@ -7,7 +7,7 @@ use crate::Result;
 use crate::experiment::{Experiment, Point};
 use isac::edge_server::Method;
 use isac::montecarlo::stats::Summary;
-use isac::montecarlo::{CellSummary, PointResult, PointSpec, RunConfig, run_point_cancellable};
+use isac::montecarlo::{CellSummary, PointResult, PointSpec, RunConfig, Storage, run_point_cancellable};
 use isac::params::FrameParams;
 use isac::scenario::Scenario;
 use std::collections::HashMap;
@@ -74,45 +74,65 @@ pub fn groups(exp: &Experiment) -> Vec<Group> {
     groups.into_iter().map(|(_, g)| g).collect()
 }
 
-/// Runs trials `trials` of `spec` (a group's, or its widened one) in the group's stream.
+/// Runs trials `trials` of `spec` (a group's, or its widened one) in the group's stream, its
+/// results kept as `storage` says.
 pub fn compute(
     spec: &PointSpec,
     stream: u64,
     trials: Range<u64>,
     seed: u64,
+    storage: Storage,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<PointResult> {
-    compute_cancellable(spec, stream, trials, seed, progress, &AtomicBool::new(false))
+    compute_cancellable(spec, &RunConfig { seed, stream, trials, storage }, progress, &AtomicBool::new(false))
 }
 
-/// [`compute`] that gives up once `cancel` is set (the Python front end's Ctrl-C); the same
-/// results when it is not.
+/// [`compute`] of `cfg` that gives up once `cancel` is set (the Python front end's Ctrl-C);
+/// the same results when it is not.
 pub fn compute_cancellable(
     spec: &PointSpec,
-    stream: u64,
-    trials: Range<u64>,
-    seed: u64,
+    cfg: &RunConfig,
     progress: &(dyn Fn(u64) + Sync),
     cancel: &AtomicBool,
 ) -> Result<PointResult> {
-    Ok(run_point_cancellable(spec, &RunConfig { seed, stream, trials }, progress, cancel)?)
+    Ok(run_point_cancellable(spec, cfg, progress, cancel)?)
+}
+
+/// The summaries of the points of one group, from its (complete) results: (point index,
+/// outcome) per member.
+pub fn summarise_group(exp: &Experiment, group: &Group, result: &PointResult) -> Vec<(usize, PointOutcome)> {
+    let n_methods = exp.methods.len();
+    let summaries = result.summaries(&group.spec);
+    let sum_rate: Option<Summary> = result.sum_rate_summary();
+    group
+        .members
+        .iter()
+        .map(|&i| {
+            let point = &exp.points[i];
+            let ji = result.j_values.iter().position(|&j| j == point.j_max).unwrap_or(0);
+            let cells = summaries[ji * n_methods..(ji + 1) * n_methods].to_vec();
+            (i, PointOutcome { point: point.clone(), cells, sum_rate })
+        })
+        .collect()
 }
 
 /// The per-point summaries from every group's (complete) results.
 pub fn summarise(exp: &Experiment, groups: &[Group], results: &[PointResult]) -> Vec<PointOutcome> {
-    let mut outcomes: Vec<Option<PointOutcome>> = vec![None; exp.points.len()];
-    let n_methods = exp.methods.len();
-    for (group, result) in groups.iter().zip(results) {
-        let summaries = result.summaries(&group.spec);
-        let sum_rate = (!result.sum_rate.is_empty()).then(|| Summary::of(&result.sum_rate));
-        for &i in &group.members {
-            let point = &exp.points[i];
-            let ji = result.j_values.iter().position(|&j| j == point.j_max).unwrap_or(0);
-            let cells = summaries[ji * n_methods..(ji + 1) * n_methods].to_vec();
-            outcomes[i] = Some(PointOutcome { point: point.clone(), cells, sum_rate });
-        }
+    let summaries: Vec<Vec<(usize, PointOutcome)>> =
+        groups.iter().zip(results).map(|(group, result)| summarise_group(exp, group, result)).collect();
+    in_point_order(exp, summaries.into_iter().flatten())
+}
+
+/// Outcomes given with their point indices, in the experiment's point order.
+pub fn in_point_order(
+    exp: &Experiment,
+    outcomes: impl IntoIterator<Item = (usize, PointOutcome)>,
+) -> Vec<PointOutcome> {
+    let mut ordered: Vec<Option<PointOutcome>> = vec![None; exp.points.len()];
+    for (i, o) in outcomes {
+        ordered[i] = Some(o);
     }
-    outcomes.into_iter().flatten().collect()
+    ordered.into_iter().flatten().collect()
 }
 
 /// What fixes a group's per-trial results, whatever methods, budgets and extras it asks
@@ -124,6 +144,7 @@ struct Identity {
     seed: u64,
     stream: u64,
     trials: Range<u64>,
+    storage: Storage,
 }
 
 /// Whether two methods compute the same thing (they may be labelled differently).
@@ -151,17 +172,19 @@ pub struct Sharing {
 }
 
 impl Sharing {
-    /// Plans the sharing for experiments given as (groups, seed, trial range), in run order.
-    pub fn plan(experiments: &[(&[Group], u64, Range<u64>)]) -> Sharing {
+    /// Plans the sharing for experiments given as (groups, seed, trial range, storage), in run
+    /// order.
+    pub fn plan(experiments: &[(&[Group], u64, Range<u64>, Storage)]) -> Sharing {
         let mut sharing = Sharing::default();
         let mut hosts: Vec<(Identity, GroupId)> = Vec::new();
-        for (e, (groups, seed, trials)) in experiments.iter().enumerate() {
+        for (e, (groups, seed, trials, storage)) in experiments.iter().enumerate() {
             for (g, group) in groups.iter().enumerate() {
                 let identity = Identity {
                     trajectories: trajectory_key(&group.spec.scenario),
                     seed: *seed,
                     stream: group.stream,
                     trials: trials.clone(),
+                    storage: *storage,
                 };
                 let Some(&(_, host)) = hosts.iter().find(|(i, _)| *i == identity) else {
                     hosts.push((identity, (e, g)));
@@ -243,7 +266,7 @@ pub fn restrict(full: &PointResult, computed: &PointSpec, wanted: &PointSpec) ->
             let mi = computed.methods.iter().position(|h| same_computation(h, m)).ok_or_else(missing)?;
             let mut cell = full.cell(ji, mi).clone();
             if !wanted.peb {
-                cell.peb.clear();
+                cell.clear_peb();
             }
             cells.push(cell);
         }
@@ -253,6 +276,7 @@ pub fn restrict(full: &PointResult, computed: &PointSpec, wanted: &PointSpec) ->
         methods: wanted.methods.iter().map(|m| m.label.clone()).collect(),
         cells,
         sum_rate: if wanted.sum_rate { full.sum_rate.clone() } else { Vec::new() },
+        sum_rate_stream: if wanted.sum_rate { full.sum_rate_stream.clone() } else { None },
         trials: full.trials.clone(),
     })
 }
@@ -266,7 +290,7 @@ mod tests {
     }
 
     fn direct(group: &Group, seed: u64, trials: Range<u64>) -> PointResult {
-        compute(&group.spec, group.stream, trials, seed, &|_| {}).unwrap()
+        compute(&group.spec, group.stream, trials, seed, Storage::Exact, &|_| {}).unwrap()
     }
 
     /// A host widened by a guest's methods, budgets and extras gives both the results of
@@ -308,12 +332,13 @@ mod tests {
         let (hg, gg) = (groups(&host), groups(&guest));
         assert_eq!((hg.len(), gg.len()), (1, 1));
         let trials = 40..110;
-        let mut sharing = Sharing::plan(&[(&hg, 7, trials.clone()), (&gg, 7, trials.clone())]);
+        let exact = Storage::Exact;
+        let mut sharing = Sharing::plan(&[(&hg, 7, trials.clone(), exact), (&gg, 7, trials.clone(), exact)]);
         assert_eq!(sharing.guests(), 1);
         let widened = |spec: &PointSpec| {
             assert_eq!(spec.methods.len(), 3, "proposed, benchmark 1, proposed with 2 RBs");
             assert!(spec.peb && spec.sum_rate);
-            compute(spec, 0, trials.clone(), 7, &|_| {})
+            compute(spec, 0, trials.clone(), 7, exact, &|_| {})
         };
         let (h, shared) = sharing.results((0, 0), &hg[0], widened).unwrap();
         assert!(!shared);
@@ -329,8 +354,10 @@ mod tests {
     fn other_seeds_or_trials_are_not_shared() {
         let e = experiment("[experiment]\nname = \"a\"\n[[method]]\npreset = \"proposed\"\n");
         let g = groups(&e);
-        assert_eq!(Sharing::plan(&[(&g, 1, 0..10), (&g, 2, 0..10)]).guests(), 0);
-        assert_eq!(Sharing::plan(&[(&g, 1, 0..10), (&g, 1, 0..20)]).guests(), 0);
-        assert_eq!(Sharing::plan(&[(&g, 1, 0..10), (&g, 1, 0..10)]).guests(), 1);
+        let (e, s) = (Storage::Exact, Storage::Streaming { relative_accuracy: 1e-3 });
+        assert_eq!(Sharing::plan(&[(&g, 1, 0..10, e), (&g, 2, 0..10, e)]).guests(), 0);
+        assert_eq!(Sharing::plan(&[(&g, 1, 0..10, e), (&g, 1, 0..20, e)]).guests(), 0);
+        assert_eq!(Sharing::plan(&[(&g, 1, 0..10, e), (&g, 1, 0..10, s)]).guests(), 0);
+        assert_eq!(Sharing::plan(&[(&g, 1, 0..10, e), (&g, 1, 0..10, e)]).guests(), 1);
     }
 }

@@ -36,7 +36,7 @@
 //! let mut scenario = Scenario::default();
 //! scenario.frame.j_max = Some(3);
 //! let spec = PointSpec::new(scenario, vec![Method::proposed(1)]);
-//! let cfg = RunConfig { seed: 1, stream: 0, trials: 0..200 };
+//! let cfg = RunConfig::new(1, 0, 0..200);
 //! let result = run_point(&spec, &cfg, &|_| {}).unwrap();
 //! let summary = &result.summaries(&spec)[0];
 //! assert!(summary.error.median < 0.05); // a few centimetres

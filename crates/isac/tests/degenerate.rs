@@ -192,7 +192,7 @@ fn n_equal_to_k_and_extreme_scenarios_run_end_to_end() {
         spec.j_values = vec![1, 3];
         spec.sum_rate = true;
         spec.peb = true;
-        let r = run_point(&spec, &RunConfig { seed: 1, stream: 0, trials: 0..60 }, &|_| {}).unwrap();
+        let r = run_point(&spec, &RunConfig::new(1, 0, 0..60), &|_| {}).unwrap();
         for c in r.summaries(&spec) {
             let e = &c.error;
             for x in

@@ -9,7 +9,7 @@ use isac::params::FadingKind;
 use isac::scenario::Scenario;
 
 fn run(spec: &PointSpec, seed: u64, trials: std::ops::Range<u64>) -> PointResult {
-    run_point(spec, &RunConfig { seed, stream: 0, trials }, &|_| {}).unwrap()
+    run_point(spec, &RunConfig::new(seed, 0, trials), &|_| {}).unwrap()
 }
 
 fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {

@@ -393,7 +393,7 @@ fn the_world_tells_the_exclusions_of_blocked_and_clear_links_apart() {
     s.radio.numerology = Some(1);
     s.follow_numerology(|_| false);
     let spec = PointSpec::new(s, vec![Method::proposed(2)]);
-    let result = run_point(&spec, &RunConfig { seed: 3, stream: 0, trials: 0..200 }, &|_| {}).unwrap();
+    let result = run_point(&spec, &RunConfig::new(3, 0, 0..200), &|_| {}).unwrap();
     let d = result.summaries(&spec).last().unwrap().diagnostics;
     println!("{d:?}");
     assert!(d.sensed_reports > 0 && d.los_reports < d.sensed_reports);
@@ -411,7 +411,7 @@ fn the_world_tells_the_exclusions_of_blocked_and_clear_links_apart() {
     s.sensing.echo_features = true;
     s.estimator.los_ratio_min = Some(0.3);
     let spec = PointSpec::new(s, vec![Method::proposed(7)]);
-    let result = run_point(&spec, &RunConfig { seed: 3, stream: 0, trials: 0..200 }, &|_| {}).unwrap();
+    let result = run_point(&spec, &RunConfig::new(3, 0, 0..200), &|_| {}).unwrap();
     let d = result.summaries(&spec).last().unwrap().diagnostics;
     let detection = f64::from(d.nlos_excluded) / f64::from(d.nlos_excluded + d.nlos_kept);
     let false_exclusion = f64::from(d.los_excluded) / f64::from(d.los_reports);

@@ -53,7 +53,7 @@ fn one_trial_is_pinned() {
 #[test]
 fn one_point_is_pinned() {
     let spec = awgn_j3();
-    let r = run_point(&spec, &RunConfig { seed: 1, stream: 0, trials: 0..500 }, &|_| {}).unwrap();
+    let r = run_point(&spec, &RunConfig::new(1, 0, 0..500), &|_| {}).unwrap();
     let c = &r.summaries(&spec)[0];
     assert_eq!(c.error.mean.to_bits(), 0x3f946f44720b6ad8, "mean = {}", c.error.mean); // 0.019955701313714908 m
     assert_eq!(c.error.median.to_bits(), 0x3f835a633fafb1e8, "median = {}", c.error.median); // 0.009449744587947742 m
@@ -63,7 +63,7 @@ fn one_point_is_pinned() {
     s.channel.fading = FadingKind::Rayleigh;
     s.channel.antennas = 4;
     let spec = PointSpec::new(s, vec![Method::proposed(1), Method::benchmark1()]);
-    let r = run_point(&spec, &RunConfig { seed: 7, stream: 0, trials: 0..300 }, &|_| {}).unwrap();
+    let r = run_point(&spec, &RunConfig::new(7, 0, 0..300), &|_| {}).unwrap();
     let cells = r.summaries(&spec);
     assert_eq!(cells[0].error.mean.to_bits(), 0x40211005676990aa, "proposed = {}", cells[0].error.mean); // 8.531291228901257 m
     assert_eq!(cells[1].error.mean.to_bits(), 0x403989f450c9dce0, "benchmark 1 = {}", cells[1].error.mean); // 25.538884209902676 m
@@ -81,14 +81,14 @@ fn beyond_the_paper_points_are_pinned() {
     s.sensing.pilots = PilotKind::Comb;
     s.estimator.fuse = Fuse::All;
     let spec = PointSpec::new(s.clone(), vec![Method::proposed(1)]);
-    let r = run_point(&spec, &RunConfig { seed: 3, stream: 0, trials: 0..200 }, &|_| {}).unwrap();
+    let r = run_point(&spec, &RunConfig::new(3, 0, 0..200), &|_| {}).unwrap();
     let toa = &r.summaries(&spec)[0];
     s.channel.fading = FadingKind::Rician;
     s.sensing.ranging = Ranging::Hybrid;
     s.estimator.weights = WeightsKind::FadingAware;
     s.estimator.fuse = Fuse::Latest;
     let spec = PointSpec::new(s, vec![Method::proposed(1)]);
-    let r = run_point(&spec, &RunConfig { seed: 3, stream: 0, trials: 0..200 }, &|_| {}).unwrap();
+    let r = run_point(&spec, &RunConfig::new(3, 0, 0..200), &|_| {}).unwrap();
     let hybrid = &r.summaries(&spec)[0];
     assert_eq!(toa.error.mean.to_bits(), 0x3f8ad1107ab3bc49, "ToA comb = {}", toa.error.mean); // 0.013094071144648238 m
     assert_eq!(hybrid.error.mean.to_bits(), 0x3f79e523109828b2, "hybrid = {}", hybrid.error.mean); // 0.006322037670097357 m
@@ -109,7 +109,7 @@ fn angle_points_are_pinned() {
     s.sensing.pilots = PilotKind::Comb;
     s.selection.k = 2;
     let spec = PointSpec::new(s.clone(), vec![Method::proposed(1)]);
-    let r = run_point(&spec, &RunConfig { seed: 5, stream: 0, trials: 0..100 }, &|_| {}).unwrap();
+    let r = run_point(&spec, &RunConfig::new(5, 0, 0..100), &|_| {}).unwrap();
     let uca = &r.summaries(&spec)[0];
     s.channel.fading = FadingKind::Awgn;
     s.deployment.array = ArrayKind::Ula;
@@ -117,7 +117,7 @@ fn angle_points_are_pinned() {
     s.sensing.pilots = PilotKind::Contiguous;
     s.selection.k = 1;
     let spec = PointSpec::new(s, vec![Method::proposed(1)]);
-    let r = run_point(&spec, &RunConfig { seed: 5, stream: 0, trials: 0..100 }, &|_| {}).unwrap();
+    let r = run_point(&spec, &RunConfig::new(5, 0, 0..100), &|_| {}).unwrap();
     let ula = &r.summaries(&spec)[0];
     assert_eq!(uca.error.mean.to_bits(), PIN_UCA, "ToA + AoA UCA = {}", uca.error.mean);
     assert_eq!(ula.error.median.to_bits(), PIN_ULA, "RSS + AoA ULA, K = 1 = {}", ula.error.median);

@@ -2,9 +2,11 @@
 //!
 //! A **trial** is one random deployment run through every method of a point; a **point** is
 //! many trials of one configuration. Trials run in parallel (rayon) in fixed-size chunks;
-//! each trial's random streams come from (seed, stream, trial) only ([`seeding`]), and
-//! per-trial results are kept in trial order, so a point's results are bit-identical for any
-//! thread count and can be split into trial ranges (shards) and concatenated.
+//! each trial's random streams come from (seed, stream, trial) only ([`seeding`]). Per-trial
+//! results are kept in trial order ([`Storage::Exact`]) or as streaming statistics whose merge
+//! does not depend on the split ([`Storage::Streaming`]: [`moments`], [`sketch`]), so a point's
+//! results are bit-identical for any thread count and can be split into trial ranges (shards)
+//! and joined.
 //!
 //! By default every point of an experiment uses stream 0: trial t sees the same deployment
 //! at every point and in every method (common random numbers), so differences between
@@ -12,7 +14,9 @@
 //! start afresh from the trial's key, so methods that do the same thing (all of them at
 //! J_max = 1) give the same numbers.
 
+pub mod moments;
 pub mod seeding;
+pub mod sketch;
 pub mod stats;
 
 use crate::bounds::{
@@ -27,10 +31,11 @@ use crate::params::Ranging;
 use crate::scenario::Scenario;
 use crate::sensing::{OccasionEvents, Sensor, SimulatedWorld};
 use crate::weights::WeightModel;
+use moments::TrialMoments;
 use rayon::prelude::*;
 use seeding::{Purpose, trial_rng};
 use serde::{Deserialize, Serialize};
-use stats::{IterationHistogram, Summary};
+use stats::{IterationHistogram, Stream, Summary};
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -119,8 +124,8 @@ impl PointSpec {
     }
 }
 
-/// Which trials to run, under which seed.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+/// Which trials to run, under which seed, and how their results are kept.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunConfig {
     /// Master seed.
     pub seed: u64,
@@ -128,6 +133,59 @@ pub struct RunConfig {
     pub stream: u64,
     /// Trial indices to run.
     pub trials: Range<u64>,
+    /// Every trial's values, or their streaming statistics.
+    pub storage: Storage,
+}
+
+impl RunConfig {
+    /// Trials `trials` of point stream `stream` under `seed`, every trial's values kept.
+    pub fn new(seed: u64, stream: u64, trials: Range<u64>) -> Self {
+        RunConfig { seed, stream, trials, storage: Storage::Exact }
+    }
+}
+
+/// The trials a run keeps every value of by default ([`Storage::for_run`]): the paper's
+/// figures' 10⁵, whose outputs are thus exact.
+pub const DEFAULT_EXACT_TRIALS: u64 = 100_000;
+
+/// How a point's per-trial results are kept.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Storage {
+    /// Every trial's values, in trial order: every statistic exact, memory growing with the
+    /// trials (13-21 bytes per trial and cell).
+    Exact,
+    /// Streaming statistics: exact counts and histograms, mergeable moments (exact to
+    /// rounding, [`moments`]) and a quantile sketch of relative accuracy
+    /// `relative_accuracy` ([`sketch`]); memory independent of the trials.
+    Streaming {
+        /// The sketch's relative accuracy α.
+        relative_accuracy: f64,
+    },
+}
+
+impl Storage {
+    /// Exact when the whole run (every shard of it) has at most `exact_trials` trials per
+    /// point, else streaming with relative accuracy `relative_accuracy` (checked).
+    pub fn for_run(trials: u64, exact_trials: u64, relative_accuracy: f64) -> Result<Storage> {
+        Storage::Streaming { relative_accuracy }.check()?;
+        Ok(if trials <= exact_trials { Storage::Exact } else { Storage::Streaming { relative_accuracy } })
+    }
+
+    /// Checks the sketch's accuracy: it must lie in [[`sketch::MIN_RELATIVE_ACCURACY`], 0.5].
+    pub fn check(&self) -> Result<()> {
+        match *self {
+            Storage::Streaming { relative_accuracy }
+                if sketch::QuantileSketch::new(relative_accuracy).is_none() =>
+            {
+                Err(Error::invalid(
+                    "experiment.sketch_accuracy",
+                    relative_accuracy,
+                    format!("must lie in [{}, 0.5]", sketch::MIN_RELATIVE_ACCURACY),
+                ))
+            }
+            _ => Ok(()),
+        }
+    }
 }
 
 /// Per-trial results of one method at one budget, in trial order.
@@ -146,27 +204,143 @@ pub struct Cell {
     pub peb: Vec<f64>,
     /// Degenerate events, summed over the trials.
     pub diagnostics: Diagnostics,
+    /// The streaming statistics of the trials ([`Storage::Streaming`]), in place of the
+    /// per-trial columns above (which are then empty).
+    pub stream: Option<CellStream>,
+}
+
+/// The streaming statistics of one method at one budget ([`Storage::Streaming`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CellStream {
+    /// ‖q̂* − q‖, m.
+    pub error: Stream,
+    /// Position error bound of the last sensed subset, m (no values unless requested).
+    pub peb: TrialMoments,
+    /// `iterations[i]`: trials that used i sensing iterations.
+    pub iterations: Vec<u64>,
+    /// `converged_at[c]`: trials that converged at iteration c (c = 0: did not converge).
+    pub converged_at: Vec<u64>,
+    /// Trials with a two-subset cycle.
+    pub cycled: u64,
+}
+
+/// Adds `other`'s counts to `counts`, index by index.
+fn add_counts(counts: &mut Vec<u64>, other: &[u64]) {
+    if counts.len() < other.len() {
+        counts.resize(other.len(), 0);
+    }
+    for (c, o) in counts.iter_mut().zip(other) {
+        *c += o;
+    }
+}
+
+/// Counts one trial in `counts[i]`.
+fn count(counts: &mut Vec<u64>, i: usize) {
+    if counts.len() <= i {
+        counts.resize(i + 1, 0);
+    }
+    counts[i] += 1;
+}
+
+impl CellStream {
+    fn new(relative_accuracy: f64) -> Result<Self> {
+        Storage::Streaming { relative_accuracy }.check()?;
+        let error = Stream::new(relative_accuracy).ok_or_else(|| {
+            Error::invalid("experiment.sketch_accuracy", relative_accuracy, "is out of range")
+        })?;
+        Ok(CellStream {
+            error,
+            peb: TrialMoments::default(),
+            iterations: Vec::new(),
+            converged_at: Vec::new(),
+            cycled: 0,
+        })
+    }
+
+    fn append(&mut self, other: CellStream) -> Result<()> {
+        self.error.append(other.error).map_err(Error::Incompatible)?;
+        self.peb.append(other.peb).map_err(|e| {
+            Error::Incompatible(format!("PEBs from trial {} do not continue trials up to {}", e.start, e.end))
+        })?;
+        add_counts(&mut self.iterations, &other.iterations);
+        add_counts(&mut self.converged_at, &other.converged_at);
+        self.cycled += other.cycled;
+        Ok(())
+    }
+
+    /// Trials counted.
+    pub fn trials(&self) -> u64 {
+        self.error.count()
+    }
 }
 
 impl Cell {
-    fn push(&mut self, o: &Outcome, error: f64, peb: Option<f64>) {
-        self.errors.push(error);
-        self.iterations.push(o.iterations.min(u16::MAX as u32) as u16);
-        self.converged_at.push(o.converged_at.map_or(0, |c| c.min(u16::MAX as u32) as u16));
-        self.cycled.push(o.cycled_at.is_some());
-        if let Some(p) = peb {
-            self.peb.push(p);
-        }
-        self.diagnostics.add(&o.diagnostics);
+    fn new(storage: Storage) -> Result<Self> {
+        let stream = match storage {
+            Storage::Exact => None,
+            Storage::Streaming { relative_accuracy } => Some(CellStream::new(relative_accuracy)?),
+        };
+        Ok(Cell { stream, ..Cell::default() })
     }
 
-    fn append(&mut self, mut other: Cell) {
-        self.errors.append(&mut other.errors);
-        self.iterations.append(&mut other.iterations);
-        self.converged_at.append(&mut other.converged_at);
-        self.cycled.append(&mut other.cycled);
-        self.peb.append(&mut other.peb);
+    fn push(&mut self, trial: u64, o: &Outcome, error: f64, peb: Option<f64>) -> Result<()> {
+        let iterations = o.iterations.min(u16::MAX as u32) as u16;
+        let converged_at = o.converged_at.map_or(0, |c| c.min(u16::MAX as u32) as u16);
+        self.diagnostics.add(&o.diagnostics);
+        let Some(s) = &mut self.stream else {
+            self.errors.push(error);
+            self.iterations.push(iterations);
+            self.converged_at.push(converged_at);
+            self.cycled.push(o.cycled_at.is_some());
+            if let Some(p) = peb {
+                self.peb.push(p);
+            }
+            return Ok(());
+        };
+        let out_of_order = |e: moments::NotConsecutive| {
+            Error::Incompatible(format!("trial {} recorded after trial {}", e.start, e.end.saturating_sub(1)))
+        };
+        s.error.push(trial, error).map_err(out_of_order)?;
+        if let Some(p) = peb {
+            s.peb.push(trial, p).map_err(out_of_order)?;
+        }
+        count(&mut s.iterations, usize::from(iterations));
+        count(&mut s.converged_at, usize::from(converged_at));
+        s.cycled += u64::from(o.cycled_at.is_some());
+        Ok(())
+    }
+
+    fn append(&mut self, mut other: Cell) -> Result<()> {
+        match (&mut self.stream, other.stream.take()) {
+            (Some(a), Some(b)) => a.append(b)?,
+            (None, None) => {
+                self.errors.append(&mut other.errors);
+                self.iterations.append(&mut other.iterations);
+                self.converged_at.append(&mut other.converged_at);
+                self.cycled.append(&mut other.cycled);
+                self.peb.append(&mut other.peb);
+            }
+            _ => {
+                return Err(Error::Incompatible(
+                    "the parts keep their trials differently (every value and streaming statistics)".into(),
+                ));
+            }
+        }
         self.diagnostics.add(&other.diagnostics);
+        Ok(())
+    }
+
+    /// Trials the cell holds.
+    pub fn trials(&self) -> u64 {
+        self.stream.as_ref().map_or(self.errors.len() as u64, CellStream::trials)
+    }
+
+    /// Drops the PEBs (a restriction to a spec that did not ask for them).
+    pub fn clear_peb(&mut self) {
+        self.peb.clear();
+        if let Some(s) = &mut self.stream {
+            s.peb = TrialMoments::default();
+        }
     }
 }
 
@@ -179,16 +353,35 @@ pub struct PointResult {
     pub methods: Vec<String>,
     /// `cells[j_index * methods.len() + method_index]`.
     pub cells: Vec<Cell>,
-    /// DL sum-rate R_0 per trial, bit/s (empty unless requested).
+    /// DL sum-rate R_0 per trial, bit/s (empty unless requested, and when streaming).
     pub sum_rate: Vec<f64>,
+    /// The streaming statistics of the DL sum-rate ([`Storage::Streaming`], when requested).
+    pub sum_rate_stream: Option<Stream>,
     /// The trials these results cover.
     pub trials: Range<u64>,
 }
 
 impl PointResult {
-    fn empty(j_values: Vec<u32>, methods: Vec<String>, trials: Range<u64>) -> Self {
-        let cells = vec![Cell::default(); j_values.len() * methods.len()];
-        PointResult { j_values, methods, cells, sum_rate: Vec::new(), trials }
+    fn empty(j_values: Vec<u32>, methods: Vec<String>, trials: Range<u64>, storage: Storage) -> Result<Self> {
+        let cell = Cell::new(storage)?;
+        let cells = vec![cell; j_values.len() * methods.len()];
+        Ok(PointResult { j_values, methods, cells, sum_rate: Vec::new(), sum_rate_stream: None, trials })
+    }
+
+    /// How the results keep their trials.
+    pub fn storage(&self) -> Storage {
+        match self.cells.first().and_then(|c| c.stream.as_ref()) {
+            Some(s) => Storage::Streaming { relative_accuracy: s.error.sketch.relative_accuracy() },
+            None => Storage::Exact,
+        }
+    }
+
+    /// The DL sum-rate's statistics over the trials, when computed.
+    pub fn sum_rate_summary(&self) -> Option<Summary> {
+        match &self.sum_rate_stream {
+            Some(s) => Some(Summary::of_stream(s).0),
+            None => (!self.sum_rate.is_empty()).then(|| Summary::of(&self.sum_rate)),
+        }
     }
 
     /// The cell of budget index `j` and method index `m`.
@@ -214,7 +407,35 @@ impl PointResult {
                 self.methods.len()
             )));
         }
+        let streaming = self.cells.first().is_some_and(|c| c.stream.is_some());
         for (i, c) in self.cells.iter().enumerate() {
+            if let Some(s) = &c.stream {
+                let trials = self.trials.clone();
+                let bad =
+                    |what: String| Error::Incompatible(format!("cell {i}: {what} for the trials {trials:?}"));
+                s.error.check().map_err(&bad)?;
+                s.peb.check().map_err(&bad)?;
+                let counted = [s.iterations.iter().sum::<u64>(), s.converged_at.iter().sum::<u64>()];
+                if s.error.moments.trials() != self.trials && n > 0
+                    || s.error.count() != n as u64
+                    || counted.iter().any(|&c| c != n as u64)
+                    || s.cycled > n as u64
+                    || !(s.peb.count() == 0 || s.peb.trials() == self.trials)
+                    || !c.errors.is_empty()
+                {
+                    return Err(bad(format!(
+                        "streaming statistics of {} errors, {} iteration counts, {} convergences and {} PEBs",
+                        s.error.count(),
+                        counted[0],
+                        counted[1],
+                        s.peb.count()
+                    )));
+                }
+                continue;
+            }
+            if streaming {
+                return Err(Error::Incompatible(format!("cell {i} keeps its trials unlike cell 0")));
+            }
             let lengths = [c.errors.len(), c.iterations.len(), c.converged_at.len(), c.cycled.len()];
             if lengths.iter().any(|&l| l != n) || !(c.peb.is_empty() || c.peb.len() == n) {
                 return Err(Error::Incompatible(format!(
@@ -225,6 +446,16 @@ impl PointResult {
                     c.converged_at.len(),
                     c.cycled.len(),
                     c.peb.len(),
+                    self.trials
+                )));
+            }
+        }
+        if let Some(s) = &self.sum_rate_stream {
+            s.check().map_err(Error::Incompatible)?;
+            if s.count() != n as u64 || !self.sum_rate.is_empty() || !streaming {
+                return Err(Error::Incompatible(format!(
+                    "streaming sum-rates of {} trials for the {n} trials {:?}",
+                    s.count(),
                     self.trials
                 )));
             }
@@ -251,7 +482,12 @@ impl PointResult {
             )));
         }
         for (a, b) in self.cells.iter_mut().zip(other.cells) {
-            a.append(b);
+            a.append(b)?;
+        }
+        match (&mut self.sum_rate_stream, other.sum_rate_stream) {
+            (Some(a), Some(b)) => a.append(b).map_err(Error::Incompatible)?,
+            (None, None) => {}
+            _ => return Err(Error::Incompatible("the parts differ in their sum-rates".into())),
         }
         self.sum_rate.extend(other.sum_rate);
         self.trials.end = other.trials.end;
@@ -269,6 +505,7 @@ pub struct PointRunner<'a> {
     model: ServerModel,
     seed: u64,
     stream: u64,
+    storage: Storage,
 }
 
 impl<'a> PointRunner<'a> {
@@ -283,13 +520,30 @@ impl<'a> PointRunner<'a> {
             model: ServerModel::new(&spec.scenario)?,
             seed,
             stream,
+            storage: Storage::Exact,
         })
+    }
+
+    /// The runner keeping its results as `storage` says (every value by default).
+    pub fn with_storage(mut self, storage: Storage) -> Result<Self> {
+        storage.check()?;
+        self.storage = storage;
+        Ok(self)
+    }
+
+    /// No results yet, for the trials `range` (none of them run).
+    fn empty_result(&self, range: Range<u64>) -> Result<PointResult> {
+        let mut r = PointResult::empty(self.budgets.clone(), self.labels.clone(), range, self.storage)?;
+        if let (Storage::Streaming { relative_accuracy }, true) = (self.storage, self.spec.sum_rate) {
+            r.sum_rate_stream = Stream::new(relative_accuracy);
+        }
+        Ok(r)
     }
 
     /// Runs the trials `range` on the calling thread, [`BATCH_TRIALS`] at a time, with the
     /// results of each trial exactly those of the trial run on its own, kept in trial order.
     pub fn run_trials(&self, range: Range<u64>) -> Result<PointResult> {
-        let mut part = PointResult::empty(self.budgets.clone(), self.labels.clone(), range.clone());
+        let mut part = self.empty_result(range.clone())?;
         let trials: Vec<u64> = range.collect();
         for batch in trials.chunks(BATCH_TRIALS) {
             self.run_batch(batch, &mut part)?;
@@ -358,7 +612,7 @@ impl<'a> PointRunner<'a> {
                 .iter_mut()
                 .map(|of_method| std::mem::replace(&mut of_method[ti], Ok(Vec::new())))
                 .collect::<Result<Vec<_>>>()?;
-            self.record_trial(trial, deployment, per_method, out);
+            self.record_trial(trial, deployment, per_method, out)?;
         }
         Ok(())
     }
@@ -371,20 +625,31 @@ impl<'a> PointRunner<'a> {
         deployment: &Deployment,
         per_method: Vec<Vec<Outcome>>,
         out: &mut PointResult,
-    ) {
+    ) -> Result<()> {
         let n_methods = self.spec.methods.len();
         for ((mi, method), per_budget) in self.spec.methods.iter().enumerate().zip(per_method) {
             for ((ji, &j), outcome) in self.budgets.iter().enumerate().zip(per_budget) {
                 let peb = self.spec.peb.then(|| self.peb(deployment, &outcome, method, j));
                 let error = outcome.estimate.distance(deployment.target);
-                out.cells[ji * n_methods + mi].push(&outcome, error, peb);
+                out.cells[ji * n_methods + mi].push(trial, &outcome, error, peb)?;
             }
         }
         if self.spec.sum_rate {
             let s = &self.spec.scenario;
             let users = drop_users(&deployment.aps, &s.deployment, &mut self.key(trial, Purpose::Users));
-            out.sum_rate.push(downlink_sum_rate(&deployment.aps, &users, &s.radio));
+            let rate = downlink_sum_rate(&deployment.aps, &users, &s.radio);
+            match &mut out.sum_rate_stream {
+                Some(stream) => stream.push(trial, rate).map_err(|e| {
+                    Error::Incompatible(format!(
+                        "trial {} recorded after trial {}",
+                        e.start,
+                        e.end.saturating_sub(1)
+                    ))
+                })?,
+                None => out.sum_rate.push(rate),
+            }
         }
+        Ok(())
     }
 
     /// `method`'s outcome at every budget in each of the trials `trials`: truncations of the
@@ -580,15 +845,18 @@ pub fn run_point_cancellable(
     progress: &(dyn Fn(u64) + Sync),
     cancel: &AtomicBool,
 ) -> Result<PointResult> {
-    let runner = PointRunner::new(spec, cfg.seed, cfg.stream)?;
+    let runner = PointRunner::new(spec, cfg.seed, cfg.stream)?.with_storage(cfg.storage)?;
     let chunk = chunk_trials(cfg.trials.end - cfg.trials.start);
-    let chunks: Vec<Range<u64>> = (cfg.trials.start..cfg.trials.end)
-        .step_by(chunk as usize)
-        .map(|a| a..(a + chunk).min(cfg.trials.end))
-        .collect();
-    let parts: Vec<Result<PointResult>> = chunks
+    let chunks = (cfg.trials.end - cfg.trials.start).div_ceil(chunk);
+    // the units' results are joined as they finish, neighbour to neighbour (rayon's reduction
+    // keeps their order): a join is exact and independent of the split (concatenation, or the
+    // streaming statistics' merge), so the result is the same for any thread count, and memory
+    // holds a few units' results at a time, not every unit's
+    let joined = (0..chunks)
         .into_par_iter()
-        .map(|range| {
+        .map(|c| {
+            let start = cfg.trials.start + c * chunk;
+            let range = start..(start + chunk).min(cfg.trials.end);
             if cancel.load(Ordering::Relaxed) {
                 return Err(Error::Interrupted("the run was cancelled".into()));
             }
@@ -596,13 +864,13 @@ pub fn run_point_cancellable(
             progress(range.end - range.start);
             part
         })
-        .collect();
-    let mut result =
-        PointResult::empty(runner.budgets.clone(), runner.labels.clone(), cfg.trials.start..cfg.trials.start);
-    for part in parts {
-        result.append(part?)?;
-    }
-    Ok(result)
+        .reduce_with(|a, b| {
+            // the first error in trial order wins
+            let mut a = a?;
+            a.append(b?)?;
+            Ok(a)
+        });
+    joined.unwrap_or_else(|| runner.empty_result(cfg.trials.clone()))
 }
 
 /// Statistics of one method at one budget.
@@ -637,9 +905,12 @@ pub struct CellSummary {
 impl CellSummary {
     /// Summarises a cell of `method` at budget `j_max`.
     pub fn of(cell: &Cell, scenario: &Scenario, method: &Method, j_max: u32) -> Self {
-        let n = cell.errors.len().max(1) as f64;
         // RBs per sensing occasion (Benchmark 1 spends J_max·ρ in its one occasion)
         let rbs = rbs_per_iteration(scenario.selection.k, method.rbs_per_occasion(j_max));
+        if let Some(s) = &cell.stream {
+            return Self::of_stream(s, cell.diagnostics, scenario, method, j_max, rbs);
+        }
+        let n = cell.errors.len().max(1) as f64;
         let released: f64 =
             cell.iterations.iter().map(|&i| throughput_loss(&scenario.frame, rbs, i as u32)).sum::<f64>() / n;
         let (error, error_cdf) = Summary::of_with_cdf(&cell.errors);
@@ -660,6 +931,45 @@ impl CellSummary {
                 cell.peb.iter().sum::<f64>() / cell.peb.len() as f64
             },
             diagnostics: cell.diagnostics,
+        }
+    }
+}
+
+impl CellSummary {
+    /// [`CellSummary::of`] a cell's streaming statistics: the counts and histograms exact,
+    /// the error's moments exact to rounding and its quantiles within the sketch's bound.
+    fn of_stream(
+        s: &CellStream,
+        diagnostics: Diagnostics,
+        scenario: &Scenario,
+        method: &Method,
+        j_max: u32,
+        rbs: u64,
+    ) -> Self {
+        let n = s.trials().max(1) as f64;
+        let used: u64 = s.iterations.iter().enumerate().map(|(i, &c)| i as u64 * c).sum();
+        let released: f64 = s
+            .iterations
+            .iter()
+            .enumerate()
+            .map(|(i, &c)| c as f64 * throughput_loss(&scenario.frame, rbs, i as u32))
+            .sum::<f64>()
+            / n;
+        let (error, error_cdf) = Summary::of_stream(&s.error);
+        let converged = s.trials() - s.converged_at.first().copied().unwrap_or(0);
+        CellSummary {
+            j_max,
+            method: method.label.clone(),
+            error,
+            error_cdf,
+            iterations_mean: used as f64 / n,
+            iterations: IterationHistogram::of_counts(&s.converged_at, j_max),
+            converged_fraction: converged as f64 / n,
+            cycled_fraction: s.cycled as f64 / n,
+            loss_reserved: throughput_loss(&scenario.frame, rbs, method.max_occasions(j_max)),
+            loss_released_mean: released,
+            peb_mean: s.peb.moments().mean,
+            diagnostics,
         }
     }
 }
@@ -709,8 +1019,7 @@ mod tests {
                 r.budgets.iter().map(|&j| run(j)).collect::<Result<_>>()?
             });
         }
-        r.record_trial(trial, &deployment, per_method, out);
-        Ok(())
+        r.record_trial(trial, &deployment, per_method, out)
     }
 
     #[test]
@@ -750,8 +1059,7 @@ mod tests {
             // more than two batches, the last one partial, and a range that does not start at 0
             for range in [0..150, 37..101] {
                 let batched = runner.run_trials(range.clone()).unwrap();
-                let mut alone =
-                    PointResult::empty(runner.budgets.clone(), runner.labels.clone(), range.clone());
+                let mut alone = runner.empty_result(range.clone()).unwrap();
                 for t in range {
                     run_trial_alone(&runner, t, &mut alone).unwrap();
                 }

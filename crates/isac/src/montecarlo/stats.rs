@@ -1,9 +1,15 @@
 //! Statistics of per-trial samples: mean with 90 % CI, median (with its order-statistic CI),
 //! percentiles and the CDF of iterations to convergence.
 //!
-//! Samples are kept per trial in trial order; every statistic is computed by one sequential
-//! pass over them, so the result is bit-identical however the trials were scheduled.
+//! Up to a bound on the trials (the run's `exact_trials`), samples are kept per trial in trial
+//! order and every statistic is computed by one sequential pass over them, so the result is
+//! bit-identical however the trials were scheduled. Above it, a [`Stream`] keeps the moments
+//! ([`super::moments`]) and a quantile sketch ([`super::sketch`]) in memory that does not grow
+//! with the trials, and gives the same statistics within the sketch's stated bound, again
+//! bit-identical however the trials were split.
 
+use super::moments::{NotConsecutive, TrialMoments};
+use super::sketch::QuantileSketch;
 use serde::{Deserialize, Serialize};
 
 /// z quantile of the two-sided 90 % normal interval.
@@ -122,6 +128,45 @@ impl Summary {
         (summary, cdf)
     }
 
+    /// [`Summary::of_with_cdf`] of the values a [`Stream`] has seen: n, mean, standard
+    /// deviation and its CI from the exact moments, min and max exact, and every quantile, CI
+    /// end and CDF entry from the sketch (within its relative accuracy α of the exact one).
+    pub fn of_stream(stream: &Stream) -> (Summary, Vec<f64>) {
+        let n = stream.count();
+        if n == 0 {
+            return Summary::of_with_cdf(&[]);
+        }
+        let m = stream.moments.moments();
+        let std = m.variance().sqrt();
+        let half = Z90 * std / (n as f64).sqrt();
+        let sk = &stream.sketch;
+        let ci = |q: f64| {
+            let (lo, hi) = quantile_ci_ranks(n as usize, q);
+            (sk.value_at_rank(lo as u64), sk.value_at_rank(hi as u64))
+        };
+        let median_ci = ci(0.5);
+        let summary = Summary {
+            n,
+            mean: m.mean,
+            std,
+            ci90_lo: m.mean - half,
+            ci90_hi: m.mean + half,
+            median: sk.quantile(0.5),
+            median_ci90_lo: median_ci.0,
+            median_ci90_hi: median_ci.1,
+            p90: sk.quantile(0.9),
+            p99: sk.quantile(0.99),
+            p67: sk.quantile(0.67),
+            p80: sk.quantile(0.8),
+            p67_ci90: ci(0.67),
+            p80_ci90: ci(0.8),
+            p90_ci90: ci(0.9),
+            min: sk.min(),
+            max: sk.max(),
+        };
+        (summary, (0..CDF_POINTS).map(|i| sk.quantile(cdf_level(i))).collect())
+    }
+
     /// Whether `value` lies in the 90 % CI of the mean.
     pub fn ci_contains(&self, value: f64) -> bool {
         (self.ci90_lo..=self.ci90_hi).contains(&value)
@@ -162,6 +207,54 @@ pub fn quantile_ci_ranks(n: usize, q: f64) -> (usize, usize) {
     (lo.min(n - 1), hi)
 }
 
+/// The streaming statistics of one non-negative per-trial quantity over a range of trials:
+/// its mergeable moments and its quantile sketch. Appending the stream of the trials that
+/// follow gives the stream of the whole range, whatever the split.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Stream {
+    /// Mean and variance.
+    pub moments: TrialMoments,
+    /// Quantiles, min and max.
+    pub sketch: QuantileSketch,
+}
+
+impl Stream {
+    /// An empty stream whose sketch has relative accuracy `alpha` (`None` outside the
+    /// accuracies [`QuantileSketch::new`] accepts).
+    pub fn new(alpha: f64) -> Option<Stream> {
+        Some(Stream { moments: TrialMoments::default(), sketch: QuantileSketch::new(alpha)? })
+    }
+
+    /// Values counted.
+    pub fn count(&self) -> u64 {
+        self.moments.count()
+    }
+
+    /// Adds the value of trial `trial` (the trial after the last one added).
+    pub fn push(&mut self, trial: u64, x: f64) -> Result<(), NotConsecutive> {
+        self.moments.push(trial, x)?;
+        self.sketch.add(x);
+        Ok(())
+    }
+
+    /// Appends the stream of the trials that follow.
+    pub fn append(&mut self, other: Stream) -> Result<(), String> {
+        self.sketch.merge(&other.sketch)?;
+        self.moments
+            .append(other.moments)
+            .map_err(|e| format!("trials from {} do not continue trials up to {}", e.start, e.end))
+    }
+
+    /// Checks data read from disk: the moments' structure, and as many values in the sketch.
+    pub fn check(&self) -> Result<(), String> {
+        self.moments.check()?;
+        if self.sketch.count() != self.count() {
+            return Err(format!("a sketch of {} values for {} trials", self.sketch.count(), self.count()));
+        }
+        Ok(())
+    }
+}
+
 /// Histogram of the sensing iterations a method used, split by convergence.
 #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct IterationHistogram {
@@ -179,6 +272,19 @@ impl IterationHistogram {
             match (c as usize).checked_sub(1).and_then(|i| h.converged.get_mut(i)) {
                 Some(slot) => *slot += 1,
                 None => h.not_converged += 1,
+            }
+        }
+        h
+    }
+
+    /// The histogram from counts of trials by their iteration of convergence (`counts[c]`:
+    /// converged after c iterations; `counts[0]`: did not converge), as [`IterationHistogram::of`].
+    pub fn of_counts(counts: &[u64], j_max: u32) -> Self {
+        let mut h = IterationHistogram { converged: vec![0; j_max as usize], not_converged: 0 };
+        for (c, &count) in counts.iter().enumerate() {
+            match c.checked_sub(1).and_then(|i| h.converged.get_mut(i)) {
+                Some(slot) => *slot += count,
+                None => h.not_converged += count,
             }
         }
         h
