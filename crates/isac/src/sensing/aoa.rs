@@ -129,7 +129,11 @@ fn upper(m: usize, mp: usize, size: usize) -> usize {
 pub fn estimate_angle_with(echo: &Echo, search: &AngleSearch, scratch: &mut AoaScratch) -> AngleEstimate {
     let array = &search.array;
     let size = echo.antennas;
-    covariance_split(echo, &mut scratch.re, &mut scratch.im, &mut scratch.covariance);
+    // a UCA's spectrum from the echo itself needs no covariance (and it would cost as much as
+    // the search: M²/2 dot products over the subcarriers)
+    if array.kind == ArrayKind::Ula || !uses_direct(echo) {
+        covariance_split(echo, &mut scratch.re, &mut scratch.im, &mut scratch.covariance);
+    }
     match array.kind {
         ArrayKind::Ula => {
             // r_l = Σ_m R_{m+l,m} = Σ_m conj(R_{m,m+l})
