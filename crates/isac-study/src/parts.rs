@@ -202,7 +202,7 @@ pub fn from_bytes(bytes: &[u8], name: &str) -> Result<Part> {
         bail!(Kind::Incompatible, "{name}: {}", unsupported(format));
     }
     let header: Header = serde_json::from_slice(&bytes[..split])
-        .map_err(|e| err!(Kind::Incompatible, "{name}: the header is not a version 2 header: {e}"))?;
+        .map_err(|e| err!(Kind::Incompatible, "{name}: the header is not a version 4 header: {e}"))?;
     let results: Vec<PointResult> = postcard::from_bytes(&bytes[split + 1..body]).map_err(|e| {
         err!(Kind::Incompatible, "{name}: the results do not decode (written by another isac version?): {e}")
     })?;

@@ -68,6 +68,41 @@ fn threads_and_shards_give_bit_identical_streaming_summaries() {
     assert!(exact.append(run(&spec, 10..20, streaming())).is_err());
 }
 
+/// Streaming results that claim what they do not hold (as a re-signed part file could) are
+/// refused by the consistency check that every part and checkpoint passes before it is used.
+#[test]
+fn inconsistent_streaming_results_are_refused() {
+    let spec = spec();
+    let good = run(&spec, 0..200, streaming());
+    assert!(good.check_consistent().is_ok());
+    let tamper = |f: &dyn Fn(&mut PointResult)| {
+        let mut r = good.clone();
+        f(&mut r);
+        r.check_consistent().unwrap_err().to_string()
+    };
+    let stream = |r: &mut PointResult| r.cells[1].stream.clone().unwrap();
+    for e in [
+        tamper(&|r| r.trials = 0..201),
+        tamper(&|r| r.cells[1].stream.as_mut().unwrap().cycled = 201),
+        tamper(&|r| r.cells[1].stream.as_mut().unwrap().iterations[1] += 1),
+        tamper(&|r| r.cells[1].stream.as_mut().unwrap().converged_at.push(3)),
+        tamper(&|r| {
+            let mut s = stream(r);
+            s.error.sketch.add(1.0);
+            r.cells[1].stream = Some(s);
+        }),
+        tamper(&|r| r.cells[2].stream = None),
+        tamper(&|r| r.cells[0].errors.push(1.0)),
+        tamper(&|r| {
+            let mut s = r.sum_rate_stream.clone().unwrap();
+            s.sketch.add(2.0);
+            r.sum_rate_stream = Some(s);
+        }),
+    ] {
+        assert!(e.contains("cannot merge results"), "{e}");
+    }
+}
+
 #[test]
 fn streaming_counts_and_means_are_the_exact_runs_and_quantiles_within_the_bound() {
     let spec = spec();
