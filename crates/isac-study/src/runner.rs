@@ -348,6 +348,20 @@ mod tests {
         assert_eq!(g, direct(&gg[0], 7, trials.clone()));
         assert_eq!(g.methods, ["Proposed (rho = 2K)", "renamed"]);
         assert!(g.cells.iter().all(|c| c.peb.is_empty()) && g.sum_rate.len() == 70);
+
+        // streaming statistics: the guest's summaries are those of its own computation
+        let streaming = Storage::Streaming { relative_accuracy: 1e-3 };
+        let mut sharing =
+            Sharing::plan(&[(&hg, 7, trials.clone(), streaming), (&gg, 7, trials.clone(), streaming)]);
+        let widened = |spec: &PointSpec| compute(spec, 0, trials.clone(), 7, streaming, &|_| {});
+        sharing.results((0, 0), &hg[0], widened).unwrap();
+        let (g, shared) = sharing.results((1, 0), &gg[0], |_| panic!("the guest is served")).unwrap();
+        let alone = compute(&gg[0].spec, 0, trials.clone(), 7, streaming, &|_| {}).unwrap();
+        assert!(shared && g.check_consistent().is_ok());
+        let summaries =
+            |r: &PointResult| format!("{:?} {:?}", r.summaries(&gg[0].spec), r.sum_rate_summary());
+        assert_eq!(summaries(&g), summaries(&alone));
+        assert!(g.cells.iter().all(|c| c.stream.as_ref().is_some_and(|s| s.peb.count() == 0)));
     }
 
     #[test]

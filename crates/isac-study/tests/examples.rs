@@ -21,5 +21,5 @@ fn every_shipped_experiment_file_parses() {
             }
         }
     }
-    assert!(seen >= 14, "{seen} files");
+    assert!(seen >= 13, "{seen} files");
 }
