@@ -61,6 +61,7 @@ pub mod scenario;
 pub mod selection;
 pub mod sensing;
 pub mod simd;
+pub mod tracking;
 pub mod units;
 pub mod weights;
 

@@ -1,0 +1,336 @@
+//! The constant-velocity Kalman filter of the edge server, loosely coupled: its measurement is
+//! an epoch's position fix z (the WLS estimate, m) with covariance R (m², the inverse of the
+//! fit's Fisher information), and its state s = (x, y, vₓ, v_y).
+//!
+//! Predict over Δ: s ← F s, P ← F P Fᵀ + Q, with F = [[I, Δ I], [0, I]] and
+//! Q = q·[[Δ³/3 I, Δ²/2 I], [Δ²/2 I, Δ I]] (q the acceleration PSD, m²/s³). Update with
+//! H = [I 0]: ν = z − H s, S = H P Hᵀ + R, K = P Hᵀ S⁻¹, s ← s + K ν, and
+//! P ← (I − K H) P (I − K H)ᵀ + K R Kᵀ (Joseph's form, which keeps P symmetric and positive). Consistency is judged by the
+//! normalised errors: NEES = (s − s_true)ᵀ P⁻¹ (s − s_true) ~ χ²(4) and NIS = νᵀ S⁻¹ ν ~ χ²(2)
+//! when the models hold. [`pcrb_step`] is the posterior Cramér-Rao bound's recursion
+//! J ← (Q + F J⁻¹ Fᵀ)⁻¹ + Hᵀ R⁻¹ H, the reference line of a track (for these linear Gaussian
+//! models the filter's P is its inverse exactly).
+
+use crate::error::{Error, Result};
+use crate::geometry::Point;
+use crate::tracking::motion::Kinematics;
+
+/// A 4 × 4 matrix, row-major.
+pub type Mat4 = [[f64; 4]; 4];
+
+/// A 2 × 2 matrix, row-major.
+pub type Mat2 = [[f64; 2]; 2];
+
+fn mul(a: &Mat4, b: &Mat4) -> Mat4 {
+    let mut c = [[0.0; 4]; 4];
+    for (i, row) in c.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = (0..4).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    c
+}
+
+fn transpose(a: &Mat4) -> Mat4 {
+    let mut t = [[0.0; 4]; 4];
+    for (i, row) in a.iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            t[j][i] = *v;
+        }
+    }
+    t
+}
+
+fn add(a: &Mat4, b: &Mat4) -> Mat4 {
+    let mut c = *a;
+    for (row, brow) in c.iter_mut().zip(b) {
+        for (v, w) in row.iter_mut().zip(brow) {
+            *v += w;
+        }
+    }
+    c
+}
+
+/// The inverse of a symmetric positive definite 4 × 4 matrix (Gauss-Jordan with partial
+/// pivoting); `None` when it is singular.
+pub fn inverse(a: &Mat4) -> Option<Mat4> {
+    let mut m = *a;
+    let mut inv = identity();
+    for col in 0..4 {
+        let pivot = (col..4).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))?;
+        if m[pivot][col].abs() < 1e-300 || !m[pivot][col].is_finite() {
+            return None;
+        }
+        m.swap(col, pivot);
+        inv.swap(col, pivot);
+        let d = m[col][col];
+        for j in 0..4 {
+            m[col][j] /= d;
+            inv[col][j] /= d;
+        }
+        for i in (0..4).filter(|&i| i != col) {
+            let f = m[i][col];
+            for j in 0..4 {
+                m[i][j] -= f * m[col][j];
+                inv[i][j] -= f * inv[col][j];
+            }
+        }
+    }
+    Some(inv)
+}
+
+fn identity() -> Mat4 {
+    let mut m = [[0.0; 4]; 4];
+    for (i, row) in m.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    m
+}
+
+fn inverse2(a: &Mat2) -> Option<Mat2> {
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    (det.is_finite() && det > 0.0).then(|| [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]])
+}
+
+/// F of the constant-velocity model over `dt` seconds.
+pub fn transition(dt: f64) -> Mat4 {
+    let mut f = identity();
+    f[0][2] = dt;
+    f[1][3] = dt;
+    f
+}
+
+/// Q of the white-acceleration model over `dt` seconds with PSD `q` (m²/s³).
+pub fn process_noise(dt: f64, q: f64) -> Mat4 {
+    let (a, b, c) = (q * dt.powi(3) / 3.0, q * dt * dt / 2.0, q * dt);
+    [[a, 0.0, b, 0.0], [0.0, a, 0.0, b], [b, 0.0, c, 0.0], [0.0, b, 0.0, c]]
+}
+
+/// The filter's state and covariance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CvKalman {
+    /// (x, y, vₓ, v_y), m and m/s.
+    pub state: [f64; 4],
+    /// Its covariance.
+    pub covariance: Mat4,
+    /// The acceleration PSD q assumed, m²/s³.
+    pub accel_psd: f64,
+}
+
+/// What an update saw: the innovation and its normalised square.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Innovation {
+    /// ν = z − H s, m.
+    pub residual: (f64, f64),
+    /// νᵀ S⁻¹ ν (~ χ²(2) when the models hold).
+    pub nis: f64,
+}
+
+impl CvKalman {
+    /// A filter started at the fix `position` with covariance `position_cov` (m²), the
+    /// velocity unknown with variance `velocity_var` (m²/s²) per axis, assuming PSD `accel_psd`.
+    pub fn new(position: Point, position_cov: Mat2, velocity_var: f64, accel_psd: f64) -> Result<Self> {
+        if !(accel_psd.is_finite() && accel_psd >= 0.0) {
+            return Err(Error::invalid(
+                "estimator.accel_psd",
+                accel_psd,
+                "must be a finite PSD >= 0 (m^2/s^3)",
+            ));
+        }
+        if !(velocity_var.is_finite() && velocity_var > 0.0) {
+            return Err(Error::invalid("velocity_var", velocity_var, "must be a finite variance > 0"));
+        }
+        inverse2(&position_cov).ok_or_else(|| {
+            Error::invalid("position_cov", format!("{position_cov:?}"), "must be positive definite")
+        })?;
+        let mut p = [[0.0; 4]; 4];
+        for i in 0..2 {
+            for j in 0..2 {
+                p[i][j] = position_cov[i][j];
+            }
+            p[i + 2][i + 2] = velocity_var;
+        }
+        Ok(CvKalman { state: [position.x, position.y, 0.0, 0.0], covariance: p, accel_psd })
+    }
+
+    /// The predicted position, m.
+    pub fn position(&self) -> Point {
+        Point::new(self.state[0], self.state[1])
+    }
+
+    /// The position block of the covariance, m².
+    pub fn position_cov(&self) -> Mat2 {
+        let p = &self.covariance;
+        [[p[0][0], p[0][1]], [p[1][0], p[1][1]]]
+    }
+
+    /// Predicts `dt` seconds ahead.
+    pub fn predict(&mut self, dt: f64) {
+        let f = transition(dt);
+        let s = self.state;
+        self.state = [s[0] + dt * s[2], s[1] + dt * s[3], s[2], s[3]];
+        self.covariance =
+            add(&mul(&mul(&f, &self.covariance), &transpose(&f)), &process_noise(dt, self.accel_psd));
+    }
+
+    /// Updates with the fix `z` of covariance `r` (positive definite, else an error naming it).
+    pub fn update(&mut self, z: Point, r: Mat2) -> Result<Innovation> {
+        let p = self.covariance;
+        let nu = (z.x - self.state[0], z.y - self.state[1]);
+        let s: Mat2 = [[p[0][0] + r[0][0], p[0][1] + r[0][1]], [p[1][0] + r[1][0], p[1][1] + r[1][1]]];
+        let s_inv = inverse2(&s)
+            .ok_or_else(|| Error::invalid("fix covariance", format!("{r:?}"), "must be positive definite"))?;
+        // K = P Hᵀ S⁻¹: 4 × 2
+        let mut k = [[0.0; 2]; 4];
+        for (i, row) in k.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = p[i][0] * s_inv[0][j] + p[i][1] * s_inv[1][j];
+            }
+        }
+        for (i, row) in k.iter().enumerate() {
+            self.state[i] += row[0] * nu.0 + row[1] * nu.1;
+        }
+        // Joseph's form: (I − K H) P (I − K H)ᵀ + K R Kᵀ
+        let mut a = identity();
+        for (i, row) in k.iter().enumerate() {
+            a[i][0] -= row[0];
+            a[i][1] -= row[1];
+        }
+        let mut krk = [[0.0; 4]; 4];
+        for (i, ki) in k.iter().enumerate() {
+            for (j, kj) in k.iter().enumerate() {
+                krk[i][j] = (0..2).map(|m| (0..2).map(|n| ki[m] * r[m][n] * kj[n]).sum::<f64>()).sum();
+            }
+        }
+        self.covariance = add(&mul(&mul(&a, &p), &transpose(&a)), &krk);
+        let nis = nu.0 * (s_inv[0][0] * nu.0 + s_inv[0][1] * nu.1)
+            + nu.1 * (s_inv[1][0] * nu.0 + s_inv[1][1] * nu.1);
+        Ok(Innovation { residual: nu, nis })
+    }
+
+    /// The normalised estimation error squared against the truth (~ χ²(4) when consistent).
+    pub fn nees(&self, truth: &Kinematics) -> Option<f64> {
+        let inv = inverse(&self.covariance)?;
+        let e = [
+            self.state[0] - truth.position.x,
+            self.state[1] - truth.position.y,
+            self.state[2] - truth.velocity.0,
+            self.state[3] - truth.velocity.1,
+        ];
+        Some((0..4).map(|i| (0..4).map(|j| e[i] * inv[i][j] * e[j]).sum::<f64>()).sum())
+    }
+}
+
+/// One step of the posterior Cramér-Rao bound's information: J ← (Q + F J⁻¹ Fᵀ)⁻¹ + Hᵀ R⁻¹ H
+/// over `dt` with PSD `q`, for a fix of covariance `r` (`None` when a matrix is singular).
+pub fn pcrb_step(j: &Mat4, dt: f64, q: f64, r: &Mat2) -> Option<Mat4> {
+    let f = transition(dt);
+    let predicted = add(&process_noise(dt, q), &mul(&mul(&f, &inverse(j)?), &transpose(&f)));
+    let mut next = inverse(&predicted)?;
+    let r_inv = inverse2(r)?;
+    for i in 0..2 {
+        for k in 0..2 {
+            next[i][k] += r_inv[i][k];
+        }
+    }
+    Some(next)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tracking::motion::{Motion, Trajectory};
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+
+    /// Filter consistency on constant-velocity tracks with Gaussian fixes of σ = 0.3 m
+    /// (correlated: ρ = 0.4), an epoch every 10 ms: the NEES averaged over 200 tracks at each of
+    /// 150 epochs stays within the two-sided 99 % χ²(4·200)/200 bounds at ≥ 97 % of the epochs,
+    /// and the mean NEES and NIS over everything are 4 and 2 within 4 standard errors (of the
+    /// 200 independent track means).
+    #[test]
+    fn nees_and_nis_are_within_their_chi_square_bounds() {
+        let (tracks, epochs, dt, q) = (200usize, 150usize, 0.01, 0.5);
+        let (sx, sy, rho) = (0.3f64, 0.3f64, 0.4f64);
+        let r: Mat2 = [[sx * sx, rho * sx * sy], [rho * sx * sy, sy * sy]];
+        // the Cholesky factor of R, to draw the fixes
+        let (l11, l21) = (sx, rho * sy);
+        let l22 = sy * (1.0 - rho * rho).sqrt();
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(8);
+        let mut anees = vec![0.0; epochs];
+        let (mut track_nees, mut track_nis) = (Vec::new(), Vec::new());
+        for _ in 0..tracks {
+            let motion = Motion::ConstantVelocity { speed_mps: 1.0, accel_psd: q };
+            let mut truth = Trajectory::new(motion, Point::new(5000.0, 5000.0), 1e4, 1e4, &mut rng).unwrap();
+            let fix = |t: &Trajectory, rng: &mut rand_xoshiro::Xoshiro256PlusPlus| {
+                let (z1, z2): (f64, f64) = (StandardNormal.sample(rng), StandardNormal.sample(rng));
+                let p = t.state.position;
+                Point::new(p.x + l11 * z1, p.y + l21 * z1 + l22 * z2)
+            };
+            // started from the first fix, the velocity's prior covering the truth (1 m/s)
+            let z0 = fix(&truth, &mut rng);
+            let mut kf = CvKalman::new(z0, r, 1.0, q).unwrap();
+            // the truth's velocity is drawn with speed 1 m/s in a uniform direction: its per-axis
+            // variance is 1/2, which the prior's 1 over-covers; the first epochs are skipped
+            let (mut nees_sum, mut nis_sum) = (0.0, 0.0);
+            for (e, average) in anees.iter_mut().enumerate() {
+                truth.advance(dt, &mut rng);
+                kf.predict(dt);
+                let innovation = kf.update(fix(&truth, &mut rng), r).unwrap();
+                let nees = kf.nees(&truth.state).unwrap();
+                *average += nees / tracks as f64;
+                if e >= 50 {
+                    nees_sum += nees;
+                    nis_sum += innovation.nis;
+                }
+            }
+            track_nees.push(nees_sum / (epochs - 50) as f64);
+            track_nis.push(nis_sum / (epochs - 50) as f64);
+        }
+        // 99 % bounds of χ²(800)/200 by the Wilson-Hilferty approximation
+        let n = 4.0 * tracks as f64;
+        let bound =
+            |z: f64| n * (1.0 - 2.0 / (9.0 * n) + z * (2.0 / (9.0 * n)).sqrt()).powi(3) / tracks as f64;
+        let (lo, hi) = (bound(-2.5758), bound(2.5758));
+        let inside =
+            anees[50..].iter().filter(|&&a| (lo..=hi).contains(&a)).count() as f64 / (epochs - 50) as f64;
+        assert!(inside >= 0.97, "ANEES inside [{lo:.3}, {hi:.3}] at {inside} of the epochs");
+        for (xs, expected, what) in [(&track_nees, 4.0, "NEES"), (&track_nis, 2.0, "NIS")] {
+            let m = xs.iter().sum::<f64>() / xs.len() as f64;
+            let sd = (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (xs.len() - 1) as f64).sqrt();
+            let se = sd / (xs.len() as f64).sqrt();
+            assert!((m - expected).abs() < 4.0 * se, "mean {m} against {expected} (SE {se})");
+            println!("mean {what} {m:.4} (expected {expected}, SE {se:.4})");
+        }
+        println!("ANEES inside the 99 % bounds [{lo:.3}, {hi:.3}] at {:.1} % of the epochs", 100.0 * inside);
+    }
+
+    /// For linear Gaussian models the filter's covariance is the inverse of the posterior
+    /// Cramér-Rao bound's information, step by step.
+    #[test]
+    fn the_filter_covariance_is_the_posterior_crb() {
+        let r: Mat2 = [[0.04, 0.01], [0.01, 0.09]];
+        let mut kf = CvKalman::new(Point::new(0.0, 0.0), r, 4.0, 0.3).unwrap();
+        let mut j = inverse(&kf.covariance).unwrap();
+        for step in 0..200 {
+            let dt = 0.01 + 0.001 * (step % 7) as f64;
+            kf.predict(dt);
+            kf.update(Point::new(0.1, -0.2), r).unwrap();
+            j = pcrb_step(&j, dt, 0.3, &r).unwrap();
+            let crb = inverse(&j).unwrap();
+            for (a, b) in kf.covariance.iter().flatten().zip(crb.iter().flatten()) {
+                assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "step {step}: {a} against {b}");
+            }
+        }
+        // and the matrix helpers invert
+        let m = add(&mul(&transition(0.5), &transpose(&transition(0.5))), &identity());
+        let prod = mul(&m, &inverse(&m).unwrap());
+        for (i, row) in prod.iter().enumerate() {
+            for (k, v) in row.iter().enumerate() {
+                assert!((v - if i == k { 1.0 } else { 0.0 }).abs() < 1e-12);
+            }
+        }
+        assert!(inverse(&[[0.0; 4]; 4]).is_none());
+        assert!(CvKalman::new(Point::new(0.0, 0.0), [[1.0, 2.0], [2.0, 1.0]], 1.0, 0.1).is_err());
+    }
+}
