@@ -3,6 +3,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
 
+mod common;
+
 use isac::edge_server::Method;
 use isac::montecarlo::{CellSummary, PointResult, PointSpec, RunConfig, run_point};
 use isac::params::FadingKind;
@@ -28,14 +30,7 @@ mod reproducibility {
     use super::*;
 
     fn spec() -> PointSpec {
-        let mut s = Scenario::default();
-        s.channel.fading = FadingKind::Rician;
-        s.channel.antennas = 2;
-        let mut spec = PointSpec::new(s, Method::paper_fig3());
-        spec.j_values = vec![1, 3, 10];
-        spec.sum_rate = true;
-        spec.peb = true;
-        spec
+        crate::common::rician_fig3_point()
     }
 
     #[test]

@@ -4,6 +4,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
 
+mod common;
+
 use isac::edge_server::Method;
 use isac::montecarlo::stats::{Stream, Summary, quantile_ci_ranks};
 use isac::montecarlo::{CellSummary, PointResult, PointSpec, RunConfig, Storage, run_point};
@@ -24,16 +26,8 @@ fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
     rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(f)
 }
 
-/// Rician M = 2, Fig. 3's methods at three budgets, with the PEB and the sum-rate.
 fn spec() -> PointSpec {
-    let mut s = Scenario::default();
-    s.channel.fading = FadingKind::Rician;
-    s.channel.antennas = 2;
-    let mut spec = PointSpec::new(s, Method::paper_fig3());
-    spec.j_values = vec![1, 3, 10];
-    spec.sum_rate = true;
-    spec.peb = true;
-    spec
+    common::rician_fig3_point()
 }
 
 /// Every number of the summaries, as bits.
