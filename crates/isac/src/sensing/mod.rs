@@ -12,6 +12,7 @@
 //! [`Sensor::measure_echo`].
 
 pub mod aoa;
+pub mod doppler;
 pub mod echo;
 pub mod music;
 pub mod toa;
