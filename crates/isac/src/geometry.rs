@@ -150,6 +150,13 @@ impl Sym2 {
         self.xx + self.yy
     }
 
+    /// vᵀ adj(S) v for v = (x, y): the determinant's increment per unit weight of the
+    /// rank-one term v vᵀ, det(S + w v vᵀ) = det S + w vᵀ adj(S) v.
+    #[inline]
+    pub fn adjugate_form(&self, x: f64, y: f64) -> f64 {
+        self.yy * x * x - 2.0 * self.xy * x * y + self.xx * y * y
+    }
+
     /// Determinant computed from the entries (may suffer cancellation; see
     /// [`crate::selection`] for the cancellation-free Cauchy–Binet form).
     pub fn det(&self) -> f64 {

@@ -108,6 +108,81 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(common::proptest_config(400))]
+
+    /// With a tracker's prior information P (a random positive definite matrix, from far below
+    /// to far above the candidates' own information), the branch-and-bound selector still
+    /// returns exactly what exhaustive search returns, ranges alone or with bearings, down to
+    /// K = 1 (which the prior makes feasible), and the score is tr((P + Σ A_n)⁻¹).
+    #[test]
+    fn branch_and_bound_equals_exhaustive_with_a_prior(
+        (aps, q, k) in deployment(),
+        scale in -6.0f64..3.0,
+        (l1, l2, angle) in (0.05f64..1.0, 0.05f64..1.0, 0.0f64..std::f64::consts::PI),
+        angles in any::<bool>(),
+        k_small in 1usize..3,
+    ) {
+        prop_assume!(binomial(aps.len() as u64, k as u64) <= 2e6);
+        let mut c = Candidates::default();
+        if angles {
+            c.update_with_angles(&aps, q, |i, d, _| (0.01 * d.powi(4), 1e-3 * (1.0 + (i % 3) as f64)));
+        } else {
+            c.update_with(&aps, q, |d| d.powi(4));
+        }
+        // P = R diag(l1, l2) Rᵀ × 10^scale
+        let (cs, sn) = (angle.cos(), angle.sin());
+        let f = 10f64.powf(scale);
+        let prior = isac::geometry::Sym2 {
+            xx: f * (l1 * cs * cs + l2 * sn * sn),
+            xy: f * (l1 - l2) * cs * sn,
+            yy: f * (l1 * sn * sn + l2 * cs * cs),
+        };
+        c.prior = Some(prior);
+        for k in [k, k_small] {
+            match (Exhaustive.select(&c, k, TOL), BranchAndBound.select(&c, k, TOL)) {
+                (Ok(a), Ok(b)) => {
+                    prop_assert!(valid(&c, &a.subset, k));
+                    prop_assert_eq!(&a.subset, &b.subset);
+                    prop_assert_eq!(a.wgdop_sq_rel.to_bits(), b.wgdop_sq_rel.to_bits());
+                    // the score is the Bayesian criterion, computed from the matrix
+                    let mut m = prior;
+                    for &n in &a.subset {
+                        let u = Point::new(c.ux[n], c.uy[n]);
+                        m.add_rank_one(c.w[n], u);
+                        if angles {
+                            m.add_rank_one(c.wb[n], Point::new(-u.y, u.x));
+                        }
+                    }
+                    let direct = m.trace() / m.det();
+                    prop_assert!((a.wgdop_sq_rel - direct).abs() <= 1e-6 * direct, "{} against {}", a.wgdop_sq_rel, direct);
+                }
+                (Err(Error::NoFeasibleSubset(_)), Err(Error::NoFeasibleSubset(_))) => {}
+                (a, b) => prop_assert!(false, "exhaustive {:?} vs branch-and-bound {:?}", a, b),
+            }
+        }
+    }
+}
+
+/// A prior that dominates makes the selection follow it: with a prior that knows x far better
+/// than y, the best single range is the one along y.
+#[test]
+fn a_prior_steers_the_selection_to_the_direction_it_lacks() {
+    let aps = [Point::new(10.0, 0.0), Point::new(0.0, 10.0), Point::new(-7.0, 0.0)];
+    let q = Point::new(0.0, 0.0);
+    let mut c = Candidates::default();
+    c.update_with(&aps, q, |d| d.powi(4));
+    // without a prior a single range has no full rank
+    assert!(matches!(BranchAndBound.select(&c, 1, TOL), Err(Error::NoFeasibleSubset(_))));
+    c.prior = Some(isac::geometry::Sym2 { xx: 100.0, xy: 0.0, yy: 0.01 });
+    for s in [&BranchAndBound as &dyn Selector, &Exhaustive] {
+        assert_eq!(s.select(&c, 1, TOL).unwrap().subset, vec![1], "the AP along y");
+    }
+    // and without it the nearest pair along x and y is the paper's choice
+    c.prior = None;
+    assert_eq!(BranchAndBound.select(&c, 2, TOL).unwrap().subset.len(), 2);
+}
+
 /// The weights of a variance model are 1/variance, relative to the best candidate's, and the
 /// physical WGDOP comes back from the smallest variance.
 #[test]

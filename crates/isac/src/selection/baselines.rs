@@ -47,7 +47,7 @@ impl Selector for Greedy {
         check_k(c, k)?;
         let mut chosen: Vec<usize> = Vec::with_capacity(k);
         let mut taken = vec![false; c.len()];
-        let mut score = SubsetScore::default();
+        let mut score = SubsetScore::start(c);
         for _ in 0..k {
             // (criterion, −trace) of the best addition so far, smallest first
             let mut best: Option<(f64, f64, usize, SubsetScore)> = None;

@@ -22,6 +22,14 @@
 //! q grows, so once the bound exceeds the best WGDOP² found, no later position can help and
 //! the loop stops. Weights fall off as d⁻⁶, so almost every branch is cut.
 //!
+//! **The bound with a prior.** A tracker's prior information P (PSD, common to every subset)
+//! makes the criterion tr((P + Σ_n A_n)⁻¹). The search starts from the partial matrix A = P
+//! instead of 0; nothing above assumed A = 0 at the root (Weyl's inequality holds for any PSD
+//! A, and a completion still adds a PSD B with tr B ≤ W), so the bound and the pruning stay
+//! valid and the search exact (tested against exhaustive search with priors, bit for bit).
+//! With a positive definite prior every subset has full rank, so K = 1 of ranges alone is
+//! feasible.
+//!
 //! Only a prefix of the sorted order is materialised; the rest is bounded by the last weight
 //! of the prefix, and the prefix grows (×4) only when that bound cannot rule the tail out.
 //! Leaves are scored with [`SubsetScore::of`] in ascending index order and ties are broken
@@ -282,7 +290,8 @@ fn search_with(
             best_subset: &mut b.best_subset,
             nodes: 0,
         };
-        match search.descend(0, Partial::default()) {
+        let root = Partial { matrix: c.prior.unwrap_or_default(), score: SubsetScore::start(c) };
+        match search.descend(0, root) {
             Outcome::Done if search.best_subset.is_empty() => return Err(no_feasible(n, k)),
             Outcome::Done => {
                 return Ok(Selection { subset: search.best_subset.clone(), wgdop_sq_rel: search.best });

@@ -35,7 +35,7 @@ impl Search<'_> {
             return score.push(self.c, &self.chosen, n);
         }
         let stride = self.c.len();
-        let mut s = 0.0;
+        let mut s = self.c.prior_cross(n);
         for &p in &self.chosen {
             s += self.pairs[p * stride + n];
         }
@@ -103,7 +103,7 @@ impl Selector for Exhaustive {
             best: f64::INFINITY,
             best_subset: Vec::with_capacity(k),
         };
-        search.descend(0, SubsetScore::default());
+        search.descend(0, SubsetScore::start(c));
         if search.best_subset.is_empty() {
             return Err(no_feasible(c.len(), k));
         }

@@ -29,7 +29,7 @@ pub use exhaustive::Exhaustive;
 pub use random::{random_subset, random_subset_attempts, random_subset_attempts_with, spans_plane};
 
 use crate::error::{Error, Result};
-use crate::geometry::Point;
+use crate::geometry::{Point, Sym2};
 use crate::params::{LinkBudget, SelectorKind};
 
 /// Ranges below this are treated as zero: the node carries no direction information.
@@ -60,6 +60,11 @@ pub struct Candidates {
     /// With weights from a variance model ([`Candidates::update_with`]): the smallest variance,
     /// m², so that WGDOP² = `reference_variance` × the relative score; 0 otherwise.
     pub reference_variance: f64,
+    /// Prior information about the position, common to every subset (a tracker's P_pred⁻¹,
+    /// in the weights' relative units: ×`reference_variance` from 1/m²). With it the criterion
+    /// is tr((P + Σ_n A_n)⁻¹), the Bayesian information's, and every selector scores it; the
+    /// branch-and-bound stays exact (module docs of [`BranchAndBound`]). `None`: the paper's.
+    pub prior: Option<Sym2>,
 }
 
 impl Candidates {
@@ -224,6 +229,13 @@ impl Candidates {
         self.ux[i] * self.uy[j] - self.uy[i] * self.ux[j]
     }
 
+    /// The prior's cross term with candidate `i`'s range: u_iᵀ adj(P) u_i (0 without a prior),
+    /// so that det(P + Σ w_n u_n u_nᵀ) gains w_i times it with i.
+    #[inline]
+    pub fn prior_cross(&self, i: usize) -> f64 {
+        self.prior.as_ref().map_or(0.0, |p| p.adjugate_form(self.ux[i], self.uy[i]))
+    }
+
     /// Physical WGDOP, m, of a subset with relative score `wgdop_sq_rel`, when every sensing
     /// AP uses `samples` observations: eCRLB_n = κ d_n⁶ with κ = σ² / (4 C R) (eq. 20).
     pub fn wgdop_m(&self, wgdop_sq_rel: f64, link: &LinkBudget, samples: u64) -> f64 {
@@ -270,6 +282,11 @@ impl SubsetScore {
         if c.has_angles() {
             let (wr, wb) = (c.w[n], c.wb[n]);
             let mut s = wr * wb;
+            if let Some(prior) = &c.prior {
+                // tr(adj(P) A_n): the prior's cross terms with both of n's terms
+                let (ux, uy) = (c.ux[n], c.uy[n]);
+                s += wr * prior.adjugate_form(ux, uy) + wb * prior.adjugate_form(-uy, ux);
+            }
             for &p in previous {
                 let sin2 = c.cross(p, n).powi(2);
                 let cos2 = (c.ux[p] * c.ux[n] + c.uy[p] * c.uy[n]).powi(2);
@@ -282,7 +299,7 @@ impl SubsetScore {
                 pairs: self.pairs + t * self.trace + wr * wb,
             };
         }
-        let mut s = 0.0;
+        let mut s = c.prior_cross(n);
         for &p in previous {
             let x = c.cross(p, n);
             s += c.w[p] * x * x;
@@ -291,9 +308,18 @@ impl SubsetScore {
         SubsetScore { trace: self.trace + w, det: self.det + w * s, pairs: self.pairs + w * self.trace }
     }
 
+    /// The score of no member: zero, or the prior's own (its trace and determinant; as two
+    /// orthogonal rank-one terms its pair sum is its determinant).
+    pub fn start(c: &Candidates) -> SubsetScore {
+        match c.prior {
+            Some(p) => SubsetScore { trace: p.xx + p.yy, det: p.det(), pairs: p.det() },
+            None => SubsetScore::default(),
+        }
+    }
+
     /// The score of `subset`, accumulated in the order given (selectors pass ascending order).
     pub fn of(c: &Candidates, subset: &[usize]) -> SubsetScore {
-        let mut score = SubsetScore::default();
+        let mut score = SubsetScore::start(c);
         for (i, &n) in subset.iter().enumerate() {
             score = score.push(c, &subset[..i], n);
         }
