@@ -174,18 +174,21 @@ impl Storage {
     /// Checks the sketch's accuracy: it must lie in [[`sketch::MIN_RELATIVE_ACCURACY`], 0.5].
     pub fn check(&self) -> Result<()> {
         match *self {
-            Storage::Streaming { relative_accuracy }
-                if sketch::QuantileSketch::new(relative_accuracy).is_none() =>
-            {
-                Err(Error::invalid(
-                    "experiment.sketch_accuracy",
-                    relative_accuracy,
-                    format!("must lie in [{}, 0.5]", sketch::MIN_RELATIVE_ACCURACY),
-                ))
+            Storage::Streaming { relative_accuracy } => {
+                Stream::new(relative_accuracy).map(|_| ()).ok_or_else(|| invalid_accuracy(relative_accuracy))
             }
-            _ => Ok(()),
+            Storage::Exact => Ok(()),
         }
     }
+}
+
+/// The error of a sketch accuracy outside [[`sketch::MIN_RELATIVE_ACCURACY`], 0.5].
+fn invalid_accuracy(relative_accuracy: f64) -> Error {
+    Error::invalid(
+        "experiment.sketch_accuracy",
+        relative_accuracy,
+        format!("must lie in [{}, 0.5]", sketch::MIN_RELATIVE_ACCURACY),
+    )
 }
 
 /// Per-trial results of one method at one budget, in trial order.
@@ -244,10 +247,7 @@ fn count(counts: &mut Vec<u64>, i: usize) {
 
 impl CellStream {
     fn new(relative_accuracy: f64) -> Result<Self> {
-        Storage::Streaming { relative_accuracy }.check()?;
-        let error = Stream::new(relative_accuracy).ok_or_else(|| {
-            Error::invalid("experiment.sketch_accuracy", relative_accuracy, "is out of range")
-        })?;
+        let error = Stream::new(relative_accuracy).ok_or_else(|| invalid_accuracy(relative_accuracy))?;
         Ok(CellStream {
             error,
             peb: TrialMoments::default(),
@@ -259,9 +259,7 @@ impl CellStream {
 
     fn append(&mut self, other: CellStream) -> Result<()> {
         self.error.append(other.error).map_err(Error::Incompatible)?;
-        self.peb.append(other.peb).map_err(|e| {
-            Error::Incompatible(format!("PEBs from trial {} do not continue trials up to {}", e.start, e.end))
-        })?;
+        self.peb.append(other.peb)?;
         add_counts(&mut self.iterations, &other.iterations);
         add_counts(&mut self.converged_at, &other.converged_at);
         self.cycled += other.cycled;
@@ -297,12 +295,9 @@ impl Cell {
             }
             return Ok(());
         };
-        let out_of_order = |e: moments::NotConsecutive| {
-            Error::Incompatible(format!("trial {} recorded after trial {}", e.start, e.end.saturating_sub(1)))
-        };
-        s.error.push(trial, error).map_err(out_of_order)?;
+        s.error.push(trial, error)?;
         if let Some(p) = peb {
-            s.peb.push(trial, p).map_err(out_of_order)?;
+            s.peb.push(trial, p)?;
         }
         count(&mut s.iterations, usize::from(iterations));
         count(&mut s.converged_at, usize::from(converged_at));
@@ -366,14 +361,6 @@ impl PointResult {
         let cell = Cell::new(storage)?;
         let cells = vec![cell; j_values.len() * methods.len()];
         Ok(PointResult { j_values, methods, cells, sum_rate: Vec::new(), sum_rate_stream: None, trials })
-    }
-
-    /// How the results keep their trials.
-    pub fn storage(&self) -> Storage {
-        match self.cells.first().and_then(|c| c.stream.as_ref()) {
-            Some(s) => Storage::Streaming { relative_accuracy: s.error.sketch.relative_accuracy() },
-            None => Storage::Exact,
-        }
     }
 
     /// The DL sum-rate's statistics over the trials, when computed.
@@ -639,13 +626,7 @@ impl<'a> PointRunner<'a> {
             let users = drop_users(&deployment.aps, &s.deployment, &mut self.key(trial, Purpose::Users));
             let rate = downlink_sum_rate(&deployment.aps, &users, &s.radio);
             match &mut out.sum_rate_stream {
-                Some(stream) => stream.push(trial, rate).map_err(|e| {
-                    Error::Incompatible(format!(
-                        "trial {} recorded after trial {}",
-                        e.start,
-                        e.end.saturating_sub(1)
-                    ))
-                })?,
+                Some(stream) => stream.push(trial, rate)?,
                 None => out.sum_rate.push(rate),
             }
         }

@@ -97,6 +97,19 @@ pub struct NotConsecutive {
     pub start: u64,
 }
 
+impl std::fmt::Display for NotConsecutive {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "trials from {} do not continue trials up to {}", self.start, self.end)
+    }
+}
+
+/// Results whose trials do not follow each other cannot be joined.
+impl From<NotConsecutive> for crate::error::Error {
+    fn from(e: NotConsecutive) -> Self {
+        crate::error::Error::Incompatible(e.to_string())
+    }
+}
+
 impl TrialMoments {
     /// Values counted.
     pub fn count(&self) -> u64 {

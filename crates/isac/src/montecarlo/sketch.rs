@@ -11,7 +11,7 @@
 //! ln(max/min)/(2α) of them, 64 KiB for six decades at α = 10⁻³).
 //!
 //! **The bound.** Every order statistic x₍ᵣ₎ is read back as x̃₍ᵣ₎ with |x̃₍ᵣ₎ − x₍ᵣ₎| ≤ α·x₍ᵣ₎,
-//! and the type-7 quantile (linear between x₍ᵢ₎ and x₍ᵢ₊₁₎, as [`super::stats::quantile_sorted`])
+//! and the type-7 quantile (linear between x₍ᵢ₎ and x₍ᵢ₊₁₎, [`super::stats::quantile_by_rank`])
 //! interpolated between the two read-back order statistics is within α·Q of the exact Q: the
 //! interpolation is a convex combination. (Clamping to the exact minimum and maximum, which the
 //! sketch keeps, only moves a value towards the truth.) The bound holds up to the rounding of
@@ -121,26 +121,12 @@ impl QuantileSketch {
         let key = self.sketch.positive_key_at_rank(rank - zeros);
         self.sketch.value(key).clamp(self.min(), self.max())
     }
-
-    /// Quantile `p` by linear interpolation between order statistics (type 7), within α·Q of
-    /// the exact one.
-    pub fn quantile(&self, p: f64) -> f64 {
-        let n = self.count();
-        if n == 0 {
-            return 0.0;
-        }
-        let h = (n - 1) as f64 * p.clamp(0.0, 1.0);
-        let i = (h.floor() as u64).min(n - 1);
-        let frac = h - i as f64;
-        let lo = self.value_at_rank(i);
-        if i + 1 < n && frac > 0.0 { lo + frac * (self.value_at_rank(i + 1) - lo) } else { lo }
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::montecarlo::stats::quantile_sorted;
+    use crate::montecarlo::stats::{quantile_by_rank, quantile_sorted};
     use rand::{RngExt, SeedableRng};
 
     #[test]
@@ -169,7 +155,8 @@ mod tests {
             assert_eq!(b.value_at_rank(r), s);
         }
         for p in [0.0, 0.1, 0.5, 0.67, 0.9, 0.99, 0.999, 1.0] {
-            let (s, exact) = (whole.quantile(p), quantile_sorted(&sorted, p));
+            let (s, exact) =
+                (quantile_by_rank(50_000, p, |r| whole.value_at_rank(r)), quantile_sorted(&sorted, p));
             assert!((s - exact).abs() <= tol * exact, "p {p}: {s} against {exact}");
         }
         assert_eq!((whole.min(), whole.max()), (sorted[0], sorted[49_999]));
@@ -178,7 +165,7 @@ mod tests {
     #[test]
     fn zeros_an_empty_sketch_and_bad_accuracies() {
         let mut s = QuantileSketch::new(0.01).unwrap();
-        assert_eq!((s.count(), s.quantile(0.5), s.value_at_rank(3)), (0, 0.0, 0.0));
+        assert_eq!((s.count(), s.value_at_rank(3)), (0, 0.0));
         for x in [0.0, 0.0, 0.0, 2.0, 4.0] {
             s.add(x);
         }

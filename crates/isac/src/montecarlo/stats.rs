@@ -8,7 +8,7 @@
 //! with the trials, and gives the same statistics within the sketch's stated bound, again
 //! bit-identical however the trials were split.
 
-use super::moments::{NotConsecutive, TrialMoments};
+use super::moments::{Moments, NotConsecutive, TrialMoments};
 use super::sketch::QuantileSketch;
 use serde::{Deserialize, Serialize};
 
@@ -97,35 +97,9 @@ impl Summary {
                 Vec::new(),
             );
         }
-        let mean = xs.iter().sum::<f64>() / n as f64;
-        let var =
-            if n > 1 { xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64 } else { 0.0 };
-        let std = var.sqrt();
-        let half = Z90 * std / (n as f64).sqrt();
         let mut sorted = xs.to_vec();
         sorted.sort_by(f64::total_cmp);
-        let (lo, hi) = quantile_ci_ranks(n, 0.5);
-        let cdf = (0..CDF_POINTS).map(|i| quantile_sorted(&sorted, cdf_level(i))).collect();
-        let summary = Summary {
-            n: n as u64,
-            mean,
-            std,
-            ci90_lo: mean - half,
-            ci90_hi: mean + half,
-            median: quantile_sorted(&sorted, 0.5),
-            median_ci90_lo: sorted[lo],
-            median_ci90_hi: sorted[hi],
-            p90: quantile_sorted(&sorted, 0.9),
-            p99: quantile_sorted(&sorted, 0.99),
-            p67: quantile_sorted(&sorted, 0.67),
-            p80: quantile_sorted(&sorted, 0.8),
-            p67_ci90: quantile_ci(&sorted, 0.67),
-            p80_ci90: quantile_ci(&sorted, 0.8),
-            p90_ci90: quantile_ci(&sorted, 0.9),
-            min: sorted[0],
-            max: sorted[n - 1],
-        };
-        (summary, cdf)
+        Summary::assemble(Moments::of(xs), n as u64, |r| sorted[r as usize])
     }
 
     /// [`Summary::of_with_cdf`] of the values a [`Stream`] has seen: n, mean, standard
@@ -136,35 +110,41 @@ impl Summary {
         if n == 0 {
             return Summary::of_with_cdf(&[]);
         }
-        let m = stream.moments.moments();
+        Summary::assemble(stream.moments.moments(), n, |r| stream.sketch.value_at_rank(r))
+    }
+
+    /// The summary and CDF table of n ≥ 1 values from their moments `m` and their order
+    /// statistics `at(r)` (0-based ranks): the mean's normal CI, the type-7 quantiles
+    /// ([`quantile_by_rank`]) and their order-statistic CIs ([`quantile_ci_ranks`]).
+    fn assemble(m: Moments, n: u64, at: impl Fn(u64) -> f64) -> (Summary, Vec<f64>) {
         let std = m.variance().sqrt();
         let half = Z90 * std / (n as f64).sqrt();
-        let sk = &stream.sketch;
+        let quantile = |p: f64| quantile_by_rank(n, p, &at);
         let ci = |q: f64| {
             let (lo, hi) = quantile_ci_ranks(n as usize, q);
-            (sk.value_at_rank(lo as u64), sk.value_at_rank(hi as u64))
+            (at(lo as u64), at(hi as u64))
         };
-        let median_ci = ci(0.5);
+        let (median_ci90_lo, median_ci90_hi) = ci(0.5);
         let summary = Summary {
             n,
             mean: m.mean,
             std,
             ci90_lo: m.mean - half,
             ci90_hi: m.mean + half,
-            median: sk.quantile(0.5),
-            median_ci90_lo: median_ci.0,
-            median_ci90_hi: median_ci.1,
-            p90: sk.quantile(0.9),
-            p99: sk.quantile(0.99),
-            p67: sk.quantile(0.67),
-            p80: sk.quantile(0.8),
+            median: quantile(0.5),
+            median_ci90_lo,
+            median_ci90_hi,
+            p90: quantile(0.9),
+            p99: quantile(0.99),
+            p67: quantile(0.67),
+            p80: quantile(0.8),
             p67_ci90: ci(0.67),
             p80_ci90: ci(0.8),
             p90_ci90: ci(0.9),
-            min: sk.min(),
-            max: sk.max(),
+            min: at(0),
+            max: at(n - 1),
         };
-        (summary, (0..CDF_POINTS).map(|i| sk.quantile(cdf_level(i))).collect())
+        (summary, (0..CDF_POINTS).map(|i| quantile(cdf_level(i))).collect())
     }
 
     /// Whether `value` lies in the 90 % CI of the mean.
@@ -175,14 +155,24 @@ impl Summary {
 
 /// Quantile `p` of sorted data, linear interpolation between order statistics (type 7).
 pub fn quantile_sorted(sorted: &[f64], p: f64) -> f64 {
-    let n = sorted.len();
+    quantile_by_rank(sorted.len() as u64, p, |r| sorted[r as usize])
+}
+
+/// Quantile `p` of n values given by their order statistics `at(r)` (0-based ranks), linear
+/// interpolation between the two around (n − 1)·p (type 7); 0 for no values.
+pub fn quantile_by_rank(n: u64, p: f64, at: impl Fn(u64) -> f64) -> f64 {
     if n == 0 {
         return 0.0;
     }
     let h = (n - 1) as f64 * p.clamp(0.0, 1.0);
-    let i = h.floor() as usize;
+    let i = h.floor() as u64;
     let frac = h - i as f64;
-    if i + 1 < n { sorted[i] + frac * (sorted[i + 1] - sorted[i]) } else { sorted[n - 1] }
+    if i + 1 < n {
+        let lo = at(i);
+        lo + frac * (at(i + 1) - lo)
+    } else {
+        at(n - 1)
+    }
 }
 
 /// The distribution-free 90 % CI of quantile `q` of sorted data: the order statistics of
@@ -240,9 +230,7 @@ impl Stream {
     /// Appends the stream of the trials that follow.
     pub fn append(&mut self, other: Stream) -> Result<(), String> {
         self.sketch.merge(&other.sketch)?;
-        self.moments
-            .append(other.moments)
-            .map_err(|e| format!("trials from {} do not continue trials up to {}", e.start, e.end))
+        self.moments.append(other.moments).map_err(|e| e.to_string())
     }
 
     /// Checks data read from disk: the moments' structure, and as many values in the sketch.
@@ -267,14 +255,14 @@ pub struct IterationHistogram {
 impl IterationHistogram {
     /// Builds the histogram from per-trial convergence iterations (0 = did not converge).
     pub fn of(converged_at: &[u16], j_max: u32) -> Self {
-        let mut h = IterationHistogram { converged: vec![0; j_max as usize], not_converged: 0 };
+        let mut counts = vec![0u64; j_max as usize + 1];
         for &c in converged_at {
-            match (c as usize).checked_sub(1).and_then(|i| h.converged.get_mut(i)) {
+            match counts.get_mut(usize::from(c)) {
                 Some(slot) => *slot += 1,
-                None => h.not_converged += 1,
+                None => counts[0] += 1,
             }
         }
-        h
+        IterationHistogram::of_counts(&counts, j_max)
     }
 
     /// The histogram from counts of trials by their iteration of convergence (`counts[c]`:
