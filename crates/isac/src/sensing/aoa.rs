@@ -158,7 +158,7 @@ pub fn estimate_angle_with(echo: &Echo, search: &AngleSearch, scratch: &mut AoaS
             let r0 = lags.first().map_or(0.0, |r| r.re);
             scratch.spectrum.clear();
             scratch.spectrum.extend(buffer.iter().map(|b| r0 + 2.0 * b.re));
-            let best = refine_peaks(&scratch.spectrum, -1.0, h, |u| ula_spectrum(lags, u));
+            let best = refine_peaks(&scratch.spectrum, -1.0, h, |u| lag_spectrum(lags, u));
             let u = wrap_unit(best.0);
             AngleEstimate { local_rad: u.clamp(-1.0, 1.0).acos(), spectrum: best.1 }
         }
@@ -265,7 +265,8 @@ fn covariance(echo: &Echo, out: &mut Vec<Complex64>) {
 
 /// Λ(u) of a ULA and its first two derivatives from its lag sums:
 /// `Λ = r_0 + 2 Re Σ r_l e^{jπlu}`, `Λ' = −2 Σ πl Im(r_l e^{jπlu})`, `Λ'' = −2 Σ (πl)² Re(r_l e^{jπlu})`.
-fn ula_spectrum(lags: &[Complex64], u: f64) -> (f64, f64, f64) {
+/// (The same form is the Doppler objective across pilot symbols, [`super::doppler`].)
+pub(crate) fn lag_spectrum(lags: &[Complex64], u: f64) -> (f64, f64, f64) {
     let step = Complex64::from_polar(1.0, PI * u);
     let mut e = Complex64::new(1.0, 0.0);
     let (mut value, mut slope, mut curvature) = (0.0, 0.0, 0.0);
@@ -347,7 +348,7 @@ fn uca_direct(echo: &Echo, phases: &[Complex64], slopes: Option<(&[f64], &[f64])
 /// `from + h·i`: the grid maxima within 3 dB of the largest (at most [`PEAK_CANDIDATES`]) are
 /// refined by [`newton_max`] between their neighbours. `f` gives (value, first, second
 /// derivative). Returns (argmax, max).
-fn refine_peaks(
+pub(crate) fn refine_peaks(
     spectrum: &[f64],
     from: f64,
     h: f64,
@@ -483,7 +484,7 @@ mod tests {
                                 (0..size - l).map(|a| scratch.covariance[upper(a, a + l, size)].conj()).sum()
                             })
                             .collect();
-                        ula_spectrum(&lags, phi.cos()).0
+                        lag_spectrum(&lags, phi.cos()).0
                     }
                     ArrayKind::Uca => {
                         let p: Vec<Complex64> =
@@ -530,7 +531,7 @@ mod tests {
                 .collect();
             let kappa = array.uca_radius_wavenumbers();
             let eval = |x: f64, direct: bool| match kind {
-                ArrayKind::Ula => ula_spectrum(&lags, x),
+                ArrayKind::Ula => lag_spectrum(&lags, x),
                 ArrayKind::Uca => {
                     let thetas: Vec<f64> =
                         (0..size).map(|a| kappa * (x - TAU * a as f64 / size as f64).cos()).collect();

@@ -9,36 +9,23 @@
 //!
 //! with unknown complex gains b_{m,k} (the echo's amplitude, delay phase and fading). The ML
 //! estimate maximises Φ(f) = Σ_{m,k} |Σ_l Y_{m,k,l} e^{−j2π f l T_sym}|², computed from the lag
-//! sums r_d = Σ_{m,k} Σ_l Y_{m,k,l+d} Y*_{m,k,l} as Φ(f) = r_0 + 2 Re Σ_{d≥1} r_d e^{−j2π f d T_sym}:
-//! a grid over the unambiguous band [−1/(2T_sym), 1/(2T_sym)), then Newton steps with the
-//! analytic derivatives between the best grid point's neighbours. Its bound, for unknown gains,
+//! sums r_d = Σ_{m,k} Σ_l Y_{m,k,l+d} Y*_{m,k,l} as Φ(f) = r_0 + 2 Re Σ_{d≥1} r_d e^{−j2π f d T_sym}
+//! (a ULA's lag-sum spectrum, [`super::aoa`], at u = −2 f T_sym): a grid over the unambiguous
+//! band [−1/(2T_sym), 1/(2T_sym)), then the angle search's refinement of its best maxima
+//! (Newton steps with the analytic derivatives between their neighbours). Its bound, for unknown gains,
 //!
 //! var(f̂_D) ≥ 6σ² / (4π² T_sym² · Σ_{m,k} |b_{m,k}|² · L(L² − 1)),
 //!
 //! is [`doppler_crlb`]; v̂_r = λ f̂_D/2.
 
+use super::aoa::{lag_spectrum, refine_peaks};
 use crate::error::{Error, Result};
 use rustfft::num_complex::Complex64;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::PI;
 
 /// Grid points over the unambiguous band: 16 per symbol, at least 64.
 fn grid_points(symbols: usize) -> usize {
     (16 * symbols).max(64)
-}
-
-/// Φ(f) and its first two derivatives from the lag sums `lags` (r_0, r_1, …), T = `t_sym`.
-fn objective(lags: &[Complex64], f: f64, t_sym: f64) -> (f64, f64, f64) {
-    let (mut value, mut slope, mut curvature) = (lags.first().map_or(0.0, |r| r.re), 0.0, 0.0);
-    for (d, r) in lags.iter().enumerate().skip(1) {
-        let w = TAU * d as f64 * t_sym;
-        let e = Complex64::from_polar(1.0, -w * f);
-        let t = r * e;
-        value += 2.0 * t.re;
-        // d/df Re(r e^{−jwf}) = w Im(r e^{−jwf}); d²/df² = −w² Re(r e^{−jwf})
-        slope += 2.0 * w * t.im;
-        curvature -= 2.0 * w * w * t.re;
-    }
-    (value, slope, curvature)
 }
 
 /// The Doppler shift (Hz) of the echoes `y`: `y[c][l]` is symbol l of channel c (one channel per
@@ -64,35 +51,18 @@ pub fn estimate_doppler(y: &[Vec<Complex64>], t_sym: f64) -> Result<f64> {
     let lags: Vec<Complex64> = (0..symbols)
         .map(|d| y.iter().map(|c| (d..symbols).map(|l| c[l] * c[l - d].conj()).sum::<Complex64>()).sum())
         .collect();
+    // Φ(f) is the lag-sum spectrum Λ(u) at u = −2 f T_sym (πlu = −2π f l T_sym), so
+    // Φ' = −2T Λ' and Φ'' = 4T² Λ''
+    let phi = |f: f64| {
+        let (value, slope, curvature) = lag_spectrum(&lags, -2.0 * f * t_sym);
+        (value, -2.0 * t_sym * slope, 4.0 * t_sym * t_sym * curvature)
+    };
     let band = 1.0 / t_sym;
     let g = grid_points(symbols);
     let h = band / g as f64;
-    let at = |i: usize| -0.5 * band + h * i as f64;
-    let best = (0..g).map(|i| (objective(&lags, at(i), t_sym).0, i)).max_by(|a, b| a.0.total_cmp(&b.0));
-    let centre = at(best.map_or(0, |b| b.1));
-    // Newton on Φ' = 0 within [centre − h, centre + h], bisecting where Φ is not concave there
-    let (mut lo, mut hi, mut f) = (centre - h, centre + h, centre);
-    let mut best = (f, objective(&lags, f, t_sym).0);
-    for _ in 0..60 {
-        let (value, slope, curvature) = objective(&lags, f, t_sym);
-        if value > best.1 {
-            best = (f, value);
-        }
-        if slope > 0.0 {
-            lo = f;
-        } else {
-            hi = f;
-        }
-        let next = f - slope / curvature;
-        let step = if curvature < 0.0 && next > lo && next < hi { next } else { 0.5 * (lo + hi) };
-        if (step - f).abs() <= 1e-12 * h || hi - lo <= 1e-12 * h {
-            f = step;
-            break;
-        }
-        f = step;
-    }
-    let v = objective(&lags, f, t_sym).0;
-    let f = if v >= best.1 { f } else { best.0 };
+    let from = -0.5 * band;
+    let spectrum: Vec<f64> = (0..g).map(|i| phi(from + h * i as f64).0).collect();
+    let (f, _) = refine_peaks(&spectrum, from, h, phi);
     // wrapped into the band
     Ok((f + 0.5 * band).rem_euclid(band) - 0.5 * band)
 }
@@ -109,6 +79,7 @@ mod tests {
     use super::*;
     use rand::{RngExt, SeedableRng};
     use rand_distr::{Distribution, StandardNormal};
+    use std::f64::consts::TAU;
 
     /// RMSE of `draws` estimates of f_D = 200 Hz over `channels` channels of random unit gains,
     /// L = `symbols` symbols 71.4 µs apart at `snr_db` per symbol, over √CRLB.
