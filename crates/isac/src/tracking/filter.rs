@@ -12,14 +12,11 @@
 //! models the filter's P is its inverse exactly).
 
 use crate::error::{Error, Result};
-use crate::geometry::Point;
+use crate::geometry::{Point, Sym2};
 use crate::tracking::motion::Kinematics;
 
 /// A 4 × 4 matrix, row-major.
 pub type Mat4 = [[f64; 4]; 4];
-
-/// A 2 × 2 matrix, row-major.
-pub type Mat2 = [[f64; 2]; 2];
 
 fn mul(a: &Mat4, b: &Mat4) -> Mat4 {
     let mut c = [[0.0; 4]; 4];
@@ -51,8 +48,8 @@ fn add(a: &Mat4, b: &Mat4) -> Mat4 {
     c
 }
 
-/// The inverse of a symmetric positive definite 4 × 4 matrix (Gauss-Jordan with partial
-/// pivoting); `None` when it is singular.
+/// The inverse of a 4 × 4 matrix (Gauss-Jordan with partial pivoting); `None` when it is
+/// singular.
 pub fn inverse(a: &Mat4) -> Option<Mat4> {
     let mut m = *a;
     let mut inv = identity();
@@ -87,9 +84,10 @@ fn identity() -> Mat4 {
     m
 }
 
-fn inverse2(a: &Mat2) -> Option<Mat2> {
-    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-    (det.is_finite() && det > 0.0).then(|| [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]])
+/// The inverse of a positive definite 2 × 2 matrix; `None` otherwise.
+fn spd_inverse(a: &Sym2) -> Option<Sym2> {
+    let det = a.det();
+    (det.is_finite() && det > 0.0 && a.xx > 0.0).then(|| a.inverse_with_det(det))
 }
 
 /// F of the constant-velocity model over `dt` seconds.
@@ -121,7 +119,7 @@ pub struct CvKalman {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Innovation {
     /// ν = z − H s, m.
-    pub residual: (f64, f64),
+    pub residual: Point,
     /// νᵀ S⁻¹ ν (~ χ²(2) when the models hold).
     pub nis: f64,
 }
@@ -129,7 +127,7 @@ pub struct Innovation {
 impl CvKalman {
     /// A filter started at the fix `position` with covariance `position_cov` (m²), the
     /// velocity unknown with variance `velocity_var` (m²/s²) per axis, assuming PSD `accel_psd`.
-    pub fn new(position: Point, position_cov: Mat2, velocity_var: f64, accel_psd: f64) -> Result<Self> {
+    pub fn new(position: Point, position_cov: Sym2, velocity_var: f64, accel_psd: f64) -> Result<Self> {
         if !(accel_psd.is_finite() && accel_psd >= 0.0) {
             return Err(Error::invalid(
                 "estimator.accel_psd",
@@ -140,16 +138,12 @@ impl CvKalman {
         if !(velocity_var.is_finite() && velocity_var > 0.0) {
             return Err(Error::invalid("velocity_var", velocity_var, "must be a finite variance > 0"));
         }
-        inverse2(&position_cov).ok_or_else(|| {
+        spd_inverse(&position_cov).ok_or_else(|| {
             Error::invalid("position_cov", format!("{position_cov:?}"), "must be positive definite")
         })?;
-        let mut p = [[0.0; 4]; 4];
-        for i in 0..2 {
-            for j in 0..2 {
-                p[i][j] = position_cov[i][j];
-            }
-            p[i + 2][i + 2] = velocity_var;
-        }
+        let c = position_cov;
+        let v = velocity_var;
+        let p = [[c.xx, c.xy, 0.0, 0.0], [c.xy, c.yy, 0.0, 0.0], [0.0, 0.0, v, 0.0], [0.0, 0.0, 0.0, v]];
         Ok(CvKalman { state: [position.x, position.y, 0.0, 0.0], covariance: p, accel_psd })
     }
 
@@ -159,9 +153,9 @@ impl CvKalman {
     }
 
     /// The position block of the covariance, m².
-    pub fn position_cov(&self) -> Mat2 {
+    pub fn position_cov(&self) -> Sym2 {
         let p = &self.covariance;
-        [[p[0][0], p[0][1]], [p[1][0], p[1][1]]]
+        Sym2 { xx: p[0][0], xy: p[0][1], yy: p[1][1] }
     }
 
     /// Predicts `dt` seconds ahead.
@@ -174,21 +168,18 @@ impl CvKalman {
     }
 
     /// Updates with the fix `z` of covariance `r` (positive definite, else an error naming it).
-    pub fn update(&mut self, z: Point, r: Mat2) -> Result<Innovation> {
+    pub fn update(&mut self, z: Point, r: Sym2) -> Result<Innovation> {
         let p = self.covariance;
-        let nu = (z.x - self.state[0], z.y - self.state[1]);
-        let s: Mat2 = [[p[0][0] + r[0][0], p[0][1] + r[0][1]], [p[1][0] + r[1][0], p[1][1] + r[1][1]]];
-        let s_inv = inverse2(&s)
+        let nu = Point::new(z.x - self.state[0], z.y - self.state[1]);
+        let s = Sym2 { xx: p[0][0] + r.xx, xy: p[0][1] + r.xy, yy: p[1][1] + r.yy };
+        let s_inv = spd_inverse(&s)
             .ok_or_else(|| Error::invalid("fix covariance", format!("{r:?}"), "must be positive definite"))?;
         // K = P Hᵀ S⁻¹: 4 × 2
-        let mut k = [[0.0; 2]; 4];
-        for (i, row) in k.iter_mut().enumerate() {
-            for (j, v) in row.iter_mut().enumerate() {
-                *v = p[i][0] * s_inv[0][j] + p[i][1] * s_inv[1][j];
-            }
-        }
+        let k: [[f64; 2]; 4] = std::array::from_fn(|i| {
+            [p[i][0] * s_inv.xx + p[i][1] * s_inv.xy, p[i][0] * s_inv.xy + p[i][1] * s_inv.yy]
+        });
         for (i, row) in k.iter().enumerate() {
-            self.state[i] += row[0] * nu.0 + row[1] * nu.1;
+            self.state[i] += row[0] * nu.x + row[1] * nu.y;
         }
         // Joseph's form: (I − K H) P (I − K H)ᵀ + K R Kᵀ
         let mut a = identity();
@@ -199,12 +190,12 @@ impl CvKalman {
         let mut krk = [[0.0; 4]; 4];
         for (i, ki) in k.iter().enumerate() {
             for (j, kj) in k.iter().enumerate() {
-                krk[i][j] = (0..2).map(|m| (0..2).map(|n| ki[m] * r[m][n] * kj[n]).sum::<f64>()).sum();
+                krk[i][j] = ki[0] * (r.xx * kj[0] + r.xy * kj[1]) + ki[1] * (r.xy * kj[0] + r.yy * kj[1]);
             }
         }
         self.covariance = add(&mul(&mul(&a, &p), &transpose(&a)), &krk);
-        let nis = nu.0 * (s_inv[0][0] * nu.0 + s_inv[0][1] * nu.1)
-            + nu.1 * (s_inv[1][0] * nu.0 + s_inv[1][1] * nu.1);
+        // νᵀ S⁻¹ ν: the adjugate form of S over its determinant
+        let nis = s.adjugate_form(nu.x, nu.y) / s.det();
         Ok(Innovation { residual: nu, nis })
     }
 
@@ -223,16 +214,15 @@ impl CvKalman {
 
 /// One step of the posterior Cramér-Rao bound's information: J ← (Q + F J⁻¹ Fᵀ)⁻¹ + Hᵀ R⁻¹ H
 /// over `dt` with PSD `q`, for a fix of covariance `r` (`None` when a matrix is singular).
-pub fn pcrb_step(j: &Mat4, dt: f64, q: f64, r: &Mat2) -> Option<Mat4> {
+pub fn pcrb_step(j: &Mat4, dt: f64, q: f64, r: &Sym2) -> Option<Mat4> {
     let f = transition(dt);
     let predicted = add(&process_noise(dt, q), &mul(&mul(&f, &inverse(j)?), &transpose(&f)));
     let mut next = inverse(&predicted)?;
-    let r_inv = inverse2(r)?;
-    for i in 0..2 {
-        for k in 0..2 {
-            next[i][k] += r_inv[i][k];
-        }
-    }
+    let r_inv = spd_inverse(r)?;
+    next[0][0] += r_inv.xx;
+    next[0][1] += r_inv.xy;
+    next[1][0] += r_inv.xy;
+    next[1][1] += r_inv.yy;
     Some(next)
 }
 
@@ -252,7 +242,7 @@ mod tests {
     fn nees_and_nis_are_within_their_chi_square_bounds() {
         let (tracks, epochs, dt, q) = (200usize, 150usize, 0.01, 0.5);
         let (sx, sy, rho) = (0.3f64, 0.3f64, 0.4f64);
-        let r: Mat2 = [[sx * sx, rho * sx * sy], [rho * sx * sy, sy * sy]];
+        let r = Sym2 { xx: sx * sx, xy: rho * sx * sy, yy: sy * sy };
         // the Cholesky factor of R, to draw the fixes
         let (l11, l21) = (sx, rho * sy);
         let l22 = sy * (1.0 - rho * rho).sqrt();
@@ -309,7 +299,7 @@ mod tests {
     /// Cramér-Rao bound's information, step by step.
     #[test]
     fn the_filter_covariance_is_the_posterior_crb() {
-        let r: Mat2 = [[0.04, 0.01], [0.01, 0.09]];
+        let r = Sym2 { xx: 0.04, xy: 0.01, yy: 0.09 };
         let mut kf = CvKalman::new(Point::new(0.0, 0.0), r, 4.0, 0.3).unwrap();
         let mut j = inverse(&kf.covariance).unwrap();
         for step in 0..200 {
@@ -331,6 +321,6 @@ mod tests {
             }
         }
         assert!(inverse(&[[0.0; 4]; 4]).is_none());
-        assert!(CvKalman::new(Point::new(0.0, 0.0), [[1.0, 2.0], [2.0, 1.0]], 1.0, 0.1).is_err());
+        assert!(CvKalman::new(Point::new(0.0, 0.0), Sym2 { xx: 1.0, xy: 2.0, yy: 1.0 }, 1.0, 0.1).is_err());
     }
 }
