@@ -59,11 +59,6 @@ impl QuantileSketch {
         Some(QuantileSketch { sketch, alpha, min: f64::INFINITY, max: f64::NEG_INFINITY })
     }
 
-    /// The relative accuracy α.
-    pub fn relative_accuracy(&self) -> f64 {
-        self.alpha
-    }
-
     /// Counts `x` (finite and ≥ 0; anything else is counted as 0, which a caller never passes).
     pub fn add(&mut self, x: f64) {
         let x = if x.is_finite() && x > 0.0 { x } else { 0.0 };
