@@ -278,6 +278,7 @@ pub fn restrict(full: &PointResult, computed: &PointSpec, wanted: &PointSpec) ->
         sum_rate: if wanted.sum_rate { full.sum_rate.clone() } else { Vec::new() },
         sum_rate_stream: if wanted.sum_rate { full.sum_rate_stream.clone() } else { None },
         trials: full.trials.clone(),
+        values_per_trial: full.values_per_trial,
     })
 }
 

@@ -14,7 +14,7 @@
 
 use crate::error::{Error, Result};
 use crate::estimation::{BearingObservation, Estimate, Observation, Problem, StopReason, WlsEstimator};
-use crate::geometry::Point;
+use crate::geometry::{Point, Sym2};
 use crate::params::{Fuse, NlosMode, SelectorKind, StartKind};
 use crate::report::{RangeReport, RangeSource, SensingPlan};
 use crate::scenario::Scenario;
@@ -196,6 +196,17 @@ pub struct Diagnostics {
     /// Reports over links in LOS excluded (the false alarms).
     #[serde(default)]
     pub los_excluded: u32,
+    /// A track's judged epochs whose error exceeded `track.loss_threshold_m` (counted by the
+    /// world, which knows the truth; docs/tracking.md).
+    #[serde(default)]
+    pub lost_epochs: u32,
+    /// Measurements the tracker's gate rejected (`estimator.tracker_gate`): fixes (Kalman)
+    /// or single ranges and bearings (EKF).
+    #[serde(default)]
+    pub gated: u32,
+    /// Restarts of the tracker's filter after `estimator.tracker_reset_after` rejections.
+    #[serde(default)]
+    pub tracker_resets: u32,
 }
 
 impl Diagnostics {
@@ -215,6 +226,9 @@ impl Diagnostics {
         self.nlos_excluded += o.nlos_excluded;
         self.nlos_kept += o.nlos_kept;
         self.los_excluded += o.los_excluded;
+        self.lost_epochs += o.lost_epochs;
+        self.gated += o.gated;
+        self.tracker_resets += o.tracker_resets;
     }
 
     /// The share of the sensed reports over links in LOS; `None` before any was sensed.
@@ -472,6 +486,9 @@ struct RunState {
     pending: Diagnostics,
     /// The APs whose ranges were excluded so far (avoided by LOS-aware selection).
     avoided: Vec<usize>,
+    /// A tracker's information about the position, 1/m², common to every subset the run
+    /// selects (docs/tracking.md); `None`: the paper's selection.
+    prior: Option<Sym2>,
     scratch: Scratch,
     out: Outcome,
 }
@@ -486,6 +503,7 @@ impl RunState {
             sum: Point::default(),
             pending: Diagnostics::default(),
             avoided: Vec::new(),
+            prior: None,
             scratch: Scratch::default(),
             out: Outcome {
                 estimate: Point::default(),
@@ -558,12 +576,46 @@ impl<'a> EdgeServer<'a> {
         rng: &mut R,
         record: bool,
     ) -> Result<Session<'a>> {
+        self.session_from(method, j_max, None, None, rng, record)
+    }
+
+    /// [`EdgeServer::session`] that starts from a tracker's prediction (docs/tracking.md):
+    /// `start` is taken as the previous estimate (P2's warm start and multi-start use it) and,
+    /// for a method that plans by WGDOP, S^(0) is the WGDOP choice there instead of a random
+    /// subset (a random one when none is feasible); `prior` (1/m²) joins every selection of
+    /// the run, which then minimises tr((P + Σ_n J_n)⁻¹). Without either it is
+    /// [`EdgeServer::session`].
+    pub fn session_from<R: Rng>(
+        &self,
+        method: &'a Method,
+        j_max: u32,
+        start: Option<Point>,
+        prior: Option<Sym2>,
+        rng: &mut R,
+        record: bool,
+    ) -> Result<Session<'a>> {
         let occasions = method.max_occasions(j_max);
         let mut run = RunState::new(occasions);
-        run.plan = SensingPlan {
-            subset: self.random_subset(rng, &mut run.pending)?,
-            rbs_per_ap: method.rbs_per_occasion(j_max),
+        run.prior = prior;
+        run.previous = start;
+        let rbs_per_ap = method.rbs_per_occasion(j_max);
+        let planned = match (start, method.planning) {
+            (Some(q), Planning::Wgdop) => {
+                self.candidates(q, rbs_per_ap, &mut run.scratch.candidates)?;
+                self.apply_prior(&mut run.scratch.candidates, prior, rbs_per_ap)?;
+                match self.selector.select(&run.scratch.candidates, self.k, self.full_rank_tol) {
+                    Ok(sel) => Some(sel.subset),
+                    Err(Error::NoFeasibleSubset(_)) => None,
+                    Err(e) => return Err(e),
+                }
+            }
+            _ => None,
         };
+        let subset = match planned {
+            Some(subset) => subset,
+            None => self.random_subset(rng, &mut run.pending)?,
+        };
+        run.plan = SensingPlan { subset, rbs_per_ap };
         Ok(Session {
             server: *self,
             method,
@@ -588,6 +640,9 @@ impl<'a> EdgeServer<'a> {
         diag: &mut Diagnostics,
     ) -> Result<(Option<Selection>, bool)> {
         self.candidates(estimate, run.plan.rbs_per_ap, &mut run.scratch.candidates)?;
+        if run.prior.is_some() {
+            self.apply_prior(&mut run.scratch.candidates, run.prior, run.plan.rbs_per_ap)?;
+        }
         // LOS-aware selection avoids the APs whose ranges were excluded earlier in the run
         if self.weights.los_law.is_some() {
             for &ap in &run.avoided {
@@ -614,6 +669,19 @@ impl<'a> EdgeServer<'a> {
         }
         run.before = Some(std::mem::replace(&mut run.plan.subset, sel.subset.clone()));
         Ok((Some(sel), false))
+    }
+
+    /// Puts the information `prior` (1/m²) into the candidates' relative units (or removes a
+    /// prior left from an earlier selection).
+    fn apply_prior(&self, c: &mut Candidates, prior: Option<Sym2>, rbs_per_ap: u32) -> Result<()> {
+        c.prior = match prior {
+            None => None,
+            Some(p) => {
+                let unit = self.weights.unit_variance(c, rbs_per_ap)?;
+                (unit > 0.0).then(|| p.scaled(unit))
+            }
+        };
+        Ok(())
     }
 
     fn random_subset<R: Rng>(&self, rng: &mut R, diag: &mut Diagnostics) -> Result<Vec<usize>> {
@@ -986,6 +1054,38 @@ impl Session<'_> {
                 Ok((est, (0..n).filter(|&i| beyond(i)).map(|i| reports[i].ap).collect()))
             }
         }
+    }
+
+    /// Sets the tracker's information (1/m²) that the next selections add to every subset's
+    /// (the EKF's, which changes with each occasion); `None` removes it.
+    pub fn set_prior(&mut self, prior: Option<Sym2>) {
+        self.run.prior = prior;
+    }
+
+    /// The reports of the occasion being processed (after [`Session::observe`]) or of the last
+    /// one concluded.
+    pub fn reports(&self) -> &[RangeReport] {
+        &self.run.scratch.reports
+    }
+
+    /// The Fisher information (1/m²) of the fix the last occasion ended with: Σ_n u_n u_nᵀ/σ_n²
+    /// over the reports it kept (with their bearings' terms when angles are measured) at its
+    /// estimate, σ_n² the variance behind each weight: the inverse of the fix's covariance
+    /// (HᵀWH)⁻¹ that a loosely coupled tracker takes (docs/tracking.md). `None` before the
+    /// first occasion.
+    pub fn fix_information(&self) -> Result<Option<Sym2>> {
+        let Some(step) = self.run.out.steps.last() else { return Ok(None) };
+        let q = step.estimate;
+        let scratch = &self.run.scratch;
+        let reports = match self.server.estimator.params.fuse {
+            Fuse::Latest => &scratch.reports,
+            Fuse::All => &scratch.all_reports,
+        };
+        let mut info = Sym2::default();
+        for r in reports.iter().filter(|r| !step.excluded.contains(&r.ap)) {
+            info.add(&self.server.weights.report_information(self.server.aps, r, q)?);
+        }
+        Ok(Some(info))
     }
 
     /// The P2 solution the last occasion ended with: the estimate given to

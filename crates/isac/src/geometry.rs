@@ -145,6 +145,18 @@ impl Sym2 {
         self.yy += w * u.y * u.y;
     }
 
+    /// Adds `other` entry by entry.
+    pub fn add(&mut self, other: &Sym2) {
+        self.xx += other.xx;
+        self.xy += other.xy;
+        self.yy += other.yy;
+    }
+
+    /// The matrix times `a`.
+    pub fn scaled(&self, a: f64) -> Sym2 {
+        Sym2 { xx: a * self.xx, xy: a * self.xy, yy: a * self.yy }
+    }
+
     /// Trace.
     pub fn trace(&self) -> f64 {
         self.xx + self.yy

@@ -32,8 +32,12 @@ pub struct Scenario {
     pub sensing: SensingParams,
     /// Subset selection (P1.1, eqs. 10-13).
     pub selection: SelectionParams,
-    /// Gauss-Newton WLS (P2, eqs. 14-17).
+    /// Gauss-Newton WLS (P2, eqs. 14-17) and the tracker.
     pub estimator: EstimatorParams,
+    /// How the target moves (docs/tracking.md; default: it stands still).
+    pub target: TargetParams,
+    /// The track: epochs, their spacing, burn-in and loss threshold (default: one epoch).
+    pub track: TrackParams,
 }
 
 impl Scenario {
@@ -69,7 +73,9 @@ impl Scenario {
             ));
         }
         let s = &self.selection;
-        if self.sensing.ranging.uses_aoa() {
+        // with angles one report locates the target; with the EKF the track's prediction
+        // supplies what fewer than 3 ranges lack
+        if self.sensing.ranging.uses_aoa() || self.estimator.tracker == TrackerKind::Ekf {
             check::at_least("selection.k", s.k as u64, 1)?;
         } else {
             check::at_least("selection.k", s.k as u64, 3)?;
@@ -94,6 +100,7 @@ impl Scenario {
         self.validate_angles()?;
         self.validate_hall()?;
         self.validate_nlos()?;
+        self.validate_track()?;
         // one RB has the comb's widest spacing: its layout existing and holding K APs is
         // necessary for any RB count (whether the channel aliases depends on the count, which
         // the methods give: [`Scenario::validate_pilots`])
@@ -152,6 +159,62 @@ impl Scenario {
             ));
         }
         Ok(())
+    }
+
+    /// The target's motion, the track and the tracker (docs/tracking.md).
+    fn validate_track(&self) -> Result<()> {
+        self.target.validate()?;
+        self.track.validate()?;
+        let d = &self.deployment;
+        if let Some(p) = self
+            .target
+            .waypoints
+            .iter()
+            .find(|p| !(0.0..=d.area_width_m).contains(&p[0]) || !(0.0..=d.area_height_m).contains(&p[1]))
+        {
+            return Err(Error::invalid(
+                "target.waypoints",
+                format!("[{}, {}]", p[0], p[1]),
+                format!("must lie in the area [0, {}] x [0, {}] m", d.area_width_m, d.area_height_m),
+            ));
+        }
+        let e = &self.estimator;
+        if e.tracker == TrackerKind::Ekf {
+            if e.nlos != NlosMode::None || e.los_ratio_min.is_some() {
+                return Err(Error::invalid(
+                    "estimator.nlos",
+                    e.nlos.name(),
+                    "the EKF takes every report with its variance: the handling of blocked links (estimator.nlos, \
+                     estimator.los_ratio_min) works on WLS fixes (use estimator.tracker = \"kalman\")",
+                ));
+            }
+            if e.fuse != Fuse::Latest {
+                return Err(Error::invalid(
+                    "estimator.fuse",
+                    "all",
+                    "the EKF takes each occasion's reports once, at their own time: needs estimator.fuse = \"latest\"",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether the scenario is a track (several epochs, a moving target or a tracker) rather
+    /// than the paper's single localization.
+    pub fn is_track(&self) -> bool {
+        self.track.epochs > 1
+            || self.target.motion != MotionKind::Static
+            || self.estimator.tracker != TrackerKind::None
+    }
+
+    /// T_e, the time between epochs, s.
+    pub fn epoch_s(&self) -> f64 {
+        self.track.epoch_ms.unwrap_or(self.frame.frame_ms) * 1e-3
+    }
+
+    /// The time from one sensing occasion to the next, T_s + T_L, s.
+    pub fn occasion_s(&self) -> f64 {
+        (self.frame.sensing_ms + self.frame.feedback_ms) * 1e-3
     }
 
     /// The factory hall of `channel.fading = "inf"` (docs/factory.md): its clutter, heights and

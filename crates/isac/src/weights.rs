@@ -25,7 +25,7 @@ use crate::array::ArrayGeometry;
 use crate::bounds::{Coherence, crlb_angle, crlb_range_complex, crlb_range_toa_report, rss_fading_moments};
 use crate::error::{Error, Result};
 use crate::estimation::{BearingObservation, Observation, WlsEstimator};
-use crate::geometry::Point;
+use crate::geometry::{Point, Sym2};
 use crate::params::{BiasCorrection, FrameParams, LinkBudget, PilotKind, Ranging, WeightsKind};
 use crate::pilots::PilotLayout;
 use crate::report::RangeReport;
@@ -473,6 +473,39 @@ impl WeightModel {
     /// `rbs` planned RBs of pilots, m² (the WGDOP weight of eq. 12 is its inverse).
     pub fn planned_variance(&self, d: f64, rbs: u32) -> Result<f64> {
         Ok(self.variance_at(d, &self.planned(rbs)?))
+    }
+
+    /// The variance (m²) of the candidates' relative unit: a weight w in `c` is the
+    /// information w / (this) in 1/m² (the variance model's smallest variance, or for the
+    /// paper's d⁶ weights the eCRLB at the nearest candidate's distance). 0 when the
+    /// candidates carry no weight.
+    pub fn unit_variance(&self, c: &Candidates, rbs: u32) -> Result<f64> {
+        if c.reference_variance > 0.0 {
+            return Ok(c.reference_variance);
+        }
+        if c.reference_d6 > 0.0 && c.reference_d6.is_finite() {
+            return self.planned_variance(c.reference_d6.powf(1.0 / 6.0), rbs);
+        }
+        Ok(0.0)
+    }
+
+    /// The Fisher information (1/m²) that `report` of an AP in `aps` carries about a target at
+    /// `q`: u uᵀ/σ² of its range (σ² the variance behind its weight, u the unit vector from
+    /// the AP to `q`) plus, when angles are measured, its bearing's g gᵀ/var θ̂.
+    pub fn report_information(&self, aps: &[Point], report: &RangeReport, q: Point) -> Result<Sym2> {
+        let anchor = WlsEstimator::check_report(aps, report)?;
+        let (range, variance) = self.report_range(report)?;
+        let mut info = Sym2::default();
+        let v = q - anchor;
+        let d = v.norm();
+        if d > 1e-9 {
+            info.add_rank_one(1.0 / variance, v * (1.0 / d));
+        }
+        if self.array.is_some() {
+            let b = self.report_bearing(report, anchor, range)?;
+            crate::bounds::add_bearing_information(&mut info, q, anchor, 1.0 / b.weight);
+        }
+        Ok(info)
     }
 
     /// The selection terms of the candidates `aps` at `estimate` with `rbs` planned RBs per AP:

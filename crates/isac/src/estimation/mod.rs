@@ -106,6 +106,17 @@ pub struct Estimate {
 }
 
 impl Estimate {
+    /// An estimate from outside P2 at `position` (a tracker's, docs/tracking.md): one
+    /// converged run of no iterations and no cost.
+    pub fn given(position: Point) -> Self {
+        Estimate {
+            best: Run { position, cost: 0.0, stop: StopReason::Converged, iterations: 0 },
+            starts: 0,
+            singular_starts: 0,
+            alternative: None,
+        }
+    }
+
     /// q̂, m: the end point of the winning run.
     pub fn position(&self) -> Point {
         self.best.position

@@ -18,6 +18,7 @@ pub mod moments;
 pub mod seeding;
 pub mod sketch;
 pub mod stats;
+pub mod track;
 
 use crate::bounds::{
     crlb_angle, crlb_range, position_error_bound, position_error_bound_angles, position_error_bound_with,
@@ -109,6 +110,35 @@ impl PointSpec {
             self.scenario.validate_pilots(rbs)?;
         }
         WeightModel::new(&self.scenario)?;
+        if self.scenario.is_track() {
+            self.validate_epoch()?;
+        }
+        Ok(())
+    }
+
+    /// A track's epoch must hold the occasions of its largest budget: J·(T_s + T_L) ≤ T_e.
+    fn validate_epoch(&self) -> Result<()> {
+        let s = &self.scenario;
+        let (epoch, occasion) = (s.epoch_s(), s.occasion_s());
+        for m in &self.methods {
+            for j in self.budgets()? {
+                let occasions = m.max_occasions(j);
+                let needed = f64::from(occasions) * occasion;
+                if needed > epoch * (1.0 + 1e-9) {
+                    return Err(Error::invalid(
+                        "track.epoch_ms",
+                        epoch * 1e3,
+                        format!(
+                            "an epoch must hold its occasions: the {occasions} occasions of {} at J_max = {j} take \
+                             {} ms at T_s + T_L = {} ms",
+                            m.label,
+                            needed * 1e3,
+                            occasion * 1e3
+                        ),
+                    ));
+                }
+            }
+        }
         Ok(())
     }
 
@@ -354,13 +384,30 @@ pub struct PointResult {
     pub sum_rate_stream: Option<Stream>,
     /// The trials these results cover.
     pub trials: Range<u64>,
+    /// Values per trial in every per-trial column: 1, or a track's judged epochs E − B
+    /// (docs/tracking.md), each epoch's values in epoch order within its trial's.
+    pub values_per_trial: u64,
 }
 
 impl PointResult {
-    fn empty(j_values: Vec<u32>, methods: Vec<String>, trials: Range<u64>, storage: Storage) -> Result<Self> {
+    fn empty(
+        j_values: Vec<u32>,
+        methods: Vec<String>,
+        trials: Range<u64>,
+        storage: Storage,
+        values_per_trial: u64,
+    ) -> Result<Self> {
         let cell = Cell::new(storage)?;
         let cells = vec![cell; j_values.len() * methods.len()];
-        Ok(PointResult { j_values, methods, cells, sum_rate: Vec::new(), sum_rate_stream: None, trials })
+        Ok(PointResult {
+            j_values,
+            methods,
+            cells,
+            sum_rate: Vec::new(),
+            sum_rate_stream: None,
+            trials,
+            values_per_trial,
+        })
     }
 
     /// The DL sum-rate's statistics over the trials, when computed.
@@ -385,7 +432,21 @@ impl PointResult {
             self.trials.end.checked_sub(self.trials.start).ok_or_else(|| {
                 Error::Incompatible(format!("the trial range {:?} is reversed", self.trials))
             })?;
-        let n = usize::try_from(n).map_err(|_| Error::Incompatible(format!("{n} trials")))?;
+        let trials_n = usize::try_from(n).map_err(|_| Error::Incompatible(format!("{n} trials")))?;
+        // the per-trial columns hold `values_per_trial` values per trial (a track's epochs),
+        // indexed trial·(values per trial) + epoch
+        let per = self.values_per_trial;
+        let values = |t: u64| t.checked_mul(per);
+        let (Some(n), Some(v_start), Some(v_end)) =
+            (values(n), values(self.trials.start), values(self.trials.end))
+        else {
+            return Err(Error::Incompatible(format!("{n} trials of {per} values")));
+        };
+        if per == 0 {
+            return Err(Error::Incompatible("0 values per trial".into()));
+        }
+        let value_range = v_start..v_end;
+        let n = usize::try_from(n).map_err(|_| Error::Incompatible(format!("{n} values")))?;
         if self.cells.len() != self.j_values.len() * self.methods.len() {
             return Err(Error::Incompatible(format!(
                 "{} cells for {} budgets x {} methods",
@@ -403,11 +464,11 @@ impl PointResult {
                 s.error.check().map_err(&bad)?;
                 s.peb.check().map_err(&bad)?;
                 let counted = [s.iterations.iter().sum::<u64>(), s.converged_at.iter().sum::<u64>()];
-                if s.error.moments.trials() != self.trials && n > 0
+                if s.error.moments.trials() != value_range && n > 0
                     || s.error.count() != n as u64
                     || counted.iter().any(|&c| c != n as u64)
                     || s.cycled > n as u64
-                    || !(s.peb.count() == 0 || s.peb.trials() == self.trials)
+                    || !(s.peb.count() == 0 || s.peb.trials() == value_range)
                     || !c.errors.is_empty()
                 {
                     return Err(bad(format!(
@@ -437,6 +498,7 @@ impl PointResult {
                 )));
             }
         }
+        let n = trials_n;
         if let Some(s) = &self.sum_rate_stream {
             s.check().map_err(Error::Incompatible)?;
             if s.count() != n as u64 || !self.sum_rate.is_empty() || !streaming {
@@ -459,8 +521,13 @@ impl PointResult {
 
     /// Appends the results of the trials that follow these (shards are merged in order).
     pub fn append(&mut self, other: PointResult) -> Result<()> {
-        if other.j_values != self.j_values || other.methods != self.methods {
-            return Err(Error::Incompatible("the parts have different budgets or methods".into()));
+        if other.j_values != self.j_values
+            || other.methods != self.methods
+            || other.values_per_trial != self.values_per_trial
+        {
+            return Err(Error::Incompatible(
+                "the parts have different budgets, methods or values per trial".into(),
+            ));
         }
         if other.trials.start != self.trials.end {
             return Err(Error::Incompatible(format!(
@@ -520,7 +587,9 @@ impl<'a> PointRunner<'a> {
 
     /// No results yet, for the trials `range` (none of them run).
     fn empty_result(&self, range: Range<u64>) -> Result<PointResult> {
-        let mut r = PointResult::empty(self.budgets.clone(), self.labels.clone(), range, self.storage)?;
+        let per =
+            if self.spec.scenario.is_track() { u64::from(self.spec.scenario.track.scored()) } else { 1 };
+        let mut r = PointResult::empty(self.budgets.clone(), self.labels.clone(), range, self.storage, per)?;
         if let (Storage::Streaming { relative_accuracy }, true) = (self.storage, self.spec.sum_rate) {
             r.sum_rate_stream = Stream::new(relative_accuracy);
         }
@@ -587,6 +656,9 @@ impl<'a> PointRunner<'a> {
     /// trial's results in trial order, with the first error that the trials run one by one
     /// (method by method, budget by budget) would have met.
     fn run_batch(&self, trials: &[u64], out: &mut PointResult) -> Result<()> {
+        if self.spec.scenario.is_track() {
+            return trials.iter().try_for_each(|&t| self.record_track_trial(t, out));
+        }
         let deployments: Vec<Deployment> = trials.iter().map(|&t| self.deployment(t)).collect();
         let mut outcomes: Vec<Vec<Result<Vec<Outcome>>>> = self
             .spec
@@ -881,15 +953,50 @@ pub struct CellSummary {
     pub peb_mean: f64,
     /// Degenerate events.
     pub diagnostics: Diagnostics,
+    /// A track's statistics (docs/tracking.md); the ones above are then per judged epoch,
+    /// over the epochs of every track.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub track: Option<TrackSummary>,
+}
+
+/// The statistics of a point's tracks, over their judged epochs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TrackSummary {
+    /// Tracks.
+    pub tracks: u64,
+    /// Judged epochs per track, E − B.
+    pub epochs: u64,
+    /// RMSE of the epochs' errors, √(mean e²), m.
+    pub rmse_m: f64,
+    /// The share of the judged epochs whose error exceeded `track.loss_threshold_m`.
+    pub loss_rate: f64,
 }
 
 impl CellSummary {
+    /// Adds the track statistics of a cell whose values are `epochs` judged epochs per track.
+    fn with_track(mut self, scenario: &Scenario) -> Self {
+        if !scenario.is_track() {
+            return self;
+        }
+        let e = &self.error;
+        let epochs = u64::from(scenario.track.scored());
+        let n = e.n.max(1) as f64;
+        let mean_square = e.mean * e.mean + e.std * e.std * (n - 1.0) / n;
+        self.track = Some(TrackSummary {
+            tracks: e.n / epochs,
+            epochs,
+            rmse_m: mean_square.max(0.0).sqrt(),
+            loss_rate: f64::from(self.diagnostics.lost_epochs) / n,
+        });
+        self
+    }
+
     /// Summarises a cell of `method` at budget `j_max`.
     pub fn of(cell: &Cell, scenario: &Scenario, method: &Method, j_max: u32) -> Self {
         // RBs per sensing occasion (Benchmark 1 spends J_max·ρ in its one occasion)
         let rbs = rbs_per_iteration(scenario.selection.k, method.rbs_per_occasion(j_max));
         if let Some(s) = &cell.stream {
-            return Self::of_stream(s, cell.diagnostics, scenario, method, j_max, rbs);
+            return Self::of_stream(s, cell.diagnostics, scenario, method, j_max, rbs).with_track(scenario);
         }
         let n = cell.errors.len().max(1) as f64;
         let released: f64 =
@@ -912,7 +1019,9 @@ impl CellSummary {
                 cell.peb.iter().sum::<f64>() / cell.peb.len() as f64
             },
             diagnostics: cell.diagnostics,
+            track: None,
         }
+        .with_track(scenario)
     }
 }
 
@@ -951,6 +1060,7 @@ impl CellSummary {
             loss_released_mean: released,
             peb_mean: s.peb.moments().mean,
             diagnostics,
+            track: None,
         }
     }
 }

@@ -29,6 +29,8 @@ pub enum Purpose {
     Arrays = 5,
     /// The AP-target links of a factory hall (docs/factory.md; a stream of its own).
     Links = 6,
+    /// The target's motion along a track (docs/tracking.md; a stream of its own).
+    Motion = 7,
 }
 
 /// SplitMix64 finaliser: a bijective 64-bit mixer.

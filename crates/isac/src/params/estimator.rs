@@ -130,6 +130,20 @@ pub struct EstimatorParams {
     /// this are taken as blocked and set aside before `estimator.nlos` acts (while enough
     /// remain); absent: the features are not used (docs/factory.md).
     pub los_ratio_min: Option<f64>,
+    /// The tracker across a track's epochs (docs/tracking.md). Default: none.
+    pub tracker: crate::params::tracking::TrackerKind,
+    /// q the tracker assumes: the acceleration PSD of its constant-velocity model, m²/s³.
+    pub tracker_accel_psd: f64,
+    /// The standard deviation of the velocity the tracker starts with (per axis), m/s.
+    pub tracker_speed_sd_mps: f64,
+    /// The Kalman filter's validation gate on fixes: the probability with which a fix
+    /// consistent with the prediction is rejected (its normalised innovation beyond the χ²(2)
+    /// quantile); 0: no gate. A WLS fix can be a wrong local solution far from the target,
+    /// which the gate keeps out of the filter (the EKF, linearised at the prediction, never
+    /// sees one, and takes every report).
+    pub tracker_gate: f64,
+    /// After this many consecutive gated fixes the Kalman filter restarts from the next fix.
+    pub tracker_reset_after: u32,
 }
 
 impl Default for EstimatorParams {
@@ -151,6 +165,11 @@ impl Default for EstimatorParams {
             robust_tuning: None,
             toa_floor_m: 0.0,
             los_ratio_min: None,
+            tracker: crate::params::tracking::TrackerKind::None,
+            tracker_accel_psd: 0.1,
+            tracker_speed_sd_mps: 3.0,
+            tracker_gate: 1e-3,
+            tracker_reset_after: 3,
         }
     }
 }
@@ -173,6 +192,16 @@ impl EstimatorParams {
         if let Some(r) = e.los_ratio_min {
             check::unit_open("estimator.los_ratio_min", r)?;
         }
+        check::non_negative("estimator.tracker_accel_psd", e.tracker_accel_psd)?;
+        check::positive("estimator.tracker_speed_sd_mps", e.tracker_speed_sd_mps)?;
+        if !(e.tracker_gate.is_finite() && (0.0..1.0).contains(&e.tracker_gate)) {
+            return Err(crate::error::Error::invalid(
+                "estimator.tracker_gate",
+                e.tracker_gate,
+                "must be a probability in [0, 1) (0: no gate)",
+            ));
+        }
+        check::at_least("estimator.tracker_reset_after", u64::from(e.tracker_reset_after), 1)?;
         Ok(())
     }
 }

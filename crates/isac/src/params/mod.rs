@@ -14,6 +14,7 @@ pub mod frame;
 pub mod radio;
 pub mod selection;
 pub mod sensing;
+pub mod tracking;
 
 pub use channel::{ChannelParams, FadingKind, InfSubscenario, LinkBudget, LosMode, TdlProfile};
 pub use deployment::{ArrayKind, ArrayOrientation, DeploymentParams};
@@ -24,6 +25,7 @@ pub use selection::{SelectionParams, SelectorKind};
 pub use sensing::{
     BiasCorrection, MusicOrder, PilotKind, Ranging, Sampler, SensingParams, Taper, ToaEstimatorKind,
 };
+pub use tracking::{MotionKind, TargetParams, TrackParams, TrackerKind};
 
 /// Largest RMS delay spread accepted, ns.
 pub const MAX_DELAY_SPREAD_NS: f64 = 100_000.0;

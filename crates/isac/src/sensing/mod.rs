@@ -24,6 +24,7 @@ use crate::channel::tdl;
 use crate::channel::{Complex, Fading, complex_gaussian, gamma_unit};
 use crate::deployment::Deployment;
 use crate::error::Result;
+use crate::geometry::Point;
 use crate::params::{FadingKind, FrameParams, LinkBudget, PilotKind, Ranging, Sampler};
 use crate::pilots::PilotLayout;
 use crate::report::{AoaReport, RangeReport, RangeSource, SensingPlan, ToaReport};
@@ -484,13 +485,46 @@ pub struct SimulatedWorld<'a, R> {
     /// per-subcarrier echo ([`Sensor::uses_echo`]); empty for the paper's RSS path, which has
     /// no truth-based event to count.
     pub events: Vec<OccasionEvents>,
+    /// Where the target is now, m: the deployment's target until [`SimulatedWorld::move_target`]
+    /// moves it (a track, docs/tracking.md).
+    target: Point,
     scratch: EchoScratch,
 }
 
 impl<'a, R> SimulatedWorld<'a, R> {
     /// The world of `deployment` sensed by `sensor`, drawing from `rng`.
     pub fn new(deployment: &'a Deployment, sensor: &'a Sensor, rng: R) -> Self {
-        SimulatedWorld { deployment, sensor, rng, events: Vec::new(), scratch: EchoScratch::default() }
+        let target = deployment.target;
+        SimulatedWorld {
+            deployment,
+            sensor,
+            rng,
+            events: Vec::new(),
+            target,
+            scratch: EchoScratch::default(),
+        }
+    }
+
+    /// Puts the target at `p` (m) for the occasions that follow (the APs, their arrays and a
+    /// hall's links stay those of the deployment).
+    pub fn move_target(&mut self, p: Point) {
+        self.target = p;
+    }
+
+    /// Where the target is, m.
+    pub fn target(&self) -> Point {
+        self.target
+    }
+
+    /// The true distance from AP `n` to the target, m.
+    fn range(&self, n: usize) -> f64 {
+        self.deployment.aps[n].distance(self.target)
+    }
+
+    /// The true bearing of the target from AP `n`, rad.
+    fn bearing(&self, n: usize) -> f64 {
+        let v = self.target - self.deployment.aps[n];
+        v.y.atan2(v.x)
     }
 }
 
@@ -504,10 +538,10 @@ impl<R: Rng> RangeSource for SimulatedWorld<'_, R> {
                 // in a factory hall, the link of the trial and the 3-D range
                 let link = dep.links.get(n);
                 let range_m = match &self.sensor.hall {
-                    Some(hall) => hall.range_3d(dep.range(n)),
-                    None => dep.range(n),
+                    Some(hall) => hall.range_3d(self.range(n)),
+                    None => self.range(n),
                 };
-                let look = Look { range_m, bearing_rad: dep.bearing(n), axis_rad: dep.axis(n) };
+                let look = Look { range_m, bearing_rad: self.bearing(n), axis_rad: dep.axis(n) };
                 let (report, ev) = self.sensor.measure_echo_link(
                     n,
                     look,
@@ -526,7 +560,7 @@ impl<R: Rng> RangeSource for SimulatedWorld<'_, R> {
             // the paper's RSS path has no truth-based event to count
             let res = self.sensor.res_per_rb as u64 * plan.rbs_per_ap as u64;
             for &n in &plan.subset {
-                let d = self.deployment.range(n);
+                let d = self.range(n);
                 out.push(self.sensor.measure(n, d, res, &mut self.rng));
             }
         }

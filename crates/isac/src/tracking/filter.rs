@@ -199,6 +199,58 @@ impl CvKalman {
         Ok(Innovation { residual: nu, nis })
     }
 
+    /// The normalised innovation squared νᵀ S⁻¹ ν that [`CvKalman::update`] would see for the
+    /// fix `z` of covariance `r`, without updating (`None` when S is singular).
+    pub fn fix_nis(&self, z: Point, r: &Sym2) -> Option<f64> {
+        let p = &self.covariance;
+        let nu = Point::new(z.x - self.state[0], z.y - self.state[1]);
+        let s = Sym2 { xx: p[0][0] + r.xx, xy: p[0][1] + r.xy, yy: p[1][1] + r.yy };
+        let det = s.det();
+        (det.is_finite() && det > 0.0).then(|| s.adjugate_form(nu.x, nu.y) / det)
+    }
+
+    /// The extended Kalman update with one scalar measurement whose innovation is `residual`
+    /// (measured − predicted), of variance `variance`, and whose gradient with respect to the
+    /// position is `h` (the velocity does not enter it): a range (h the unit vector from the
+    /// anchor) or a bearing (h = (−sin θ, cos θ)/d). Joseph's form. Returns the normalised
+    /// innovation squared ν²/S (~ χ²(1) when the models hold).
+    pub fn update_scalar(&mut self, h: Point, residual: f64, variance: f64) -> Result<f64> {
+        if !(variance.is_finite() && variance > 0.0 && residual.is_finite() && h.is_finite()) {
+            return Err(Error::invalid(
+                "measurement",
+                format!("residual {residual}, variance {variance}"),
+                "must be finite with a variance > 0",
+            ));
+        }
+        let p = self.covariance;
+        // P Hᵀ (4) and S = H P Hᵀ + R
+        let ph: [f64; 4] = std::array::from_fn(|i| p[i][0] * h.x + p[i][1] * h.y);
+        let s = h.x * ph[0] + h.y * ph[1] + variance;
+        let k: [f64; 4] = std::array::from_fn(|i| ph[i] / s);
+        for (x, ki) in self.state.iter_mut().zip(&k) {
+            *x += ki * residual;
+        }
+        let mut a = identity();
+        for (i, ki) in k.iter().enumerate() {
+            a[i][0] -= ki * h.x;
+            a[i][1] -= ki * h.y;
+        }
+        let mut krk = [[0.0; 4]; 4];
+        for (i, row) in krk.iter_mut().enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                *x = k[i] * variance * k[j];
+            }
+        }
+        self.covariance = add(&mul(&mul(&a, &p), &transpose(&a)), &krk);
+        Ok(residual * residual / s)
+    }
+
+    /// The information about the position (1/m²): the inverse of the covariance's position
+    /// block (`None` when it is singular).
+    pub fn position_information(&self) -> Option<Sym2> {
+        spd_inverse(&self.position_cov())
+    }
+
     /// The normalised estimation error squared against the truth (~ χ²(4) when consistent).
     pub fn nees(&self, truth: &Kinematics) -> Option<f64> {
         let inv = inverse(&self.covariance)?;
@@ -215,15 +267,36 @@ impl CvKalman {
 /// One step of the posterior Cramér-Rao bound's information: J ← (Q + F J⁻¹ Fᵀ)⁻¹ + Hᵀ R⁻¹ H
 /// over `dt` with PSD `q`, for a fix of covariance `r` (`None` when a matrix is singular).
 pub fn pcrb_step(j: &Mat4, dt: f64, q: f64, r: &Sym2) -> Option<Mat4> {
+    pcrb_step_information(j, dt, q, &spd_inverse(r)?)
+}
+
+/// [`pcrb_step`] with the measurement's position information `info` (1/m²) given directly,
+/// which may be singular (one range: its information has rank one).
+pub fn pcrb_step_information(j: &Mat4, dt: f64, q: f64, info: &Sym2) -> Option<Mat4> {
     let f = transition(dt);
     let predicted = add(&process_noise(dt, q), &mul(&mul(&f, &inverse(j)?), &transpose(&f)));
     let mut next = inverse(&predicted)?;
-    let r_inv = spd_inverse(r)?;
-    next[0][0] += r_inv.xx;
-    next[0][1] += r_inv.xy;
-    next[1][0] += r_inv.xy;
-    next[1][1] += r_inv.yy;
+    next[0][0] += info.xx;
+    next[0][1] += info.xy;
+    next[1][0] += info.xy;
+    next[1][1] += info.yy;
     Some(next)
+}
+
+/// The information matrix of a state whose position has information `position` (1/m²) and
+/// whose velocity components have variance `velocity_var` each (m²/s²), independent.
+pub fn information_start(position: &Sym2, velocity_var: f64) -> Mat4 {
+    let v = 1.0 / velocity_var;
+    let p = position;
+    [[p.xx, p.xy, 0.0, 0.0], [p.xy, p.yy, 0.0, 0.0], [0.0, 0.0, v, 0.0], [0.0, 0.0, 0.0, v]]
+}
+
+/// √tr of the position block of J⁻¹, m: the bound on the RMS position error (`None` when J
+/// is singular).
+pub fn position_bound(j: &Mat4) -> Option<f64> {
+    let c = inverse(j)?;
+    let t = c[0][0] + c[1][1];
+    (t.is_finite() && t >= 0.0).then(|| t.sqrt())
 }
 
 #[cfg(test)]

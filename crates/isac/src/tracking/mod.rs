@@ -10,3 +10,4 @@
 
 pub mod filter;
 pub mod motion;
+pub mod tracker;

@@ -17,6 +17,7 @@
 
 use crate::error::{Error, Result};
 use crate::geometry::Point;
+use crate::params::{MotionKind, TargetParams};
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, StandardNormal};
 
@@ -58,6 +59,24 @@ pub enum Motion {
 }
 
 impl Motion {
+    /// The model of the `[target]` parameters (`target.speed_mps` is the random waypoints'
+    /// fastest leg).
+    pub fn from_params(p: &TargetParams) -> Motion {
+        match p.motion {
+            MotionKind::Static => Motion::Static,
+            MotionKind::ConstantVelocity => {
+                Motion::ConstantVelocity { speed_mps: p.speed_mps, accel_psd: p.accel_psd }
+            }
+            MotionKind::Waypoints => Motion::Waypoints {
+                points: p.waypoints.iter().map(|w| Point::new(w[0], w[1])).collect(),
+                speed_mps: p.speed_mps,
+            },
+            MotionKind::RandomWaypoint => {
+                Motion::RandomWaypoint { speed_min_mps: p.speed_min_mps, speed_max_mps: p.speed_mps }
+            }
+        }
+    }
+
     /// Checks the model against the area (W × H, m), naming the parameter at fault.
     pub fn validate(&self, width_m: f64, height_m: f64) -> Result<()> {
         let speed = |name: &str, v: f64| {
@@ -103,10 +122,10 @@ impl Motion {
             }
             Motion::RandomWaypoint { speed_min_mps, speed_max_mps } => {
                 speed("target.speed_min_mps", *speed_min_mps)?;
-                speed("target.speed_max_mps", *speed_max_mps)?;
+                speed("target.speed_mps", *speed_max_mps)?;
                 if speed_max_mps < speed_min_mps || *speed_max_mps == 0.0 {
                     return Err(Error::invalid(
-                        "target.speed_max_mps",
+                        "target.speed_mps",
                         speed_max_mps,
                         format!("must be > 0 and >= target.speed_min_mps = {speed_min_mps}"),
                     ));
@@ -346,7 +365,7 @@ mod tests {
             (Motion::ConstantVelocity { speed_mps: 1.0, accel_psd: f64::NAN }, "target.accel_psd"),
             (Motion::Waypoints { points: vec![], speed_mps: 1.0 }, "target.waypoints"),
             (Motion::Waypoints { points: vec![Point::new(20.0, 1.0)], speed_mps: 1.0 }, "target.waypoints"),
-            (Motion::RandomWaypoint { speed_min_mps: 2.0, speed_max_mps: 1.0 }, "target.speed_max_mps"),
+            (Motion::RandomWaypoint { speed_min_mps: 2.0, speed_max_mps: 1.0 }, "target.speed_mps"),
         ] {
             let e = Trajectory::new(m, start, 10.0, 10.0, &mut rng(0)).unwrap_err().to_string();
             assert!(e.contains(name), "{e}");

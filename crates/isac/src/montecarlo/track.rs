@@ -1,0 +1,229 @@
+//! Tracks in the Monte Carlo engine (docs/tracking.md): a trial whose scenario is a track
+//! ([`Scenario::is_track`]) runs `track.epochs` epochs of Algorithm 1 against a moving
+//! target, the edge server's tracker carrying each epoch into the next.
+//!
+//! Epoch e starts at t = e·T_e; its occasion j is sensed at t_{e,j} = e·T_e + j·(T_s + T_L)
+//! with the target where its motion has taken it by then (each report sees the position at
+//! its own time). The epoch's estimate is the tracker's at the time of its last occasion and
+//! is judged against the truth at that time. The world's streams (fading and noise, the edge
+//! server's random subsets) run on across the epochs of a trial; the motion has a stream of its
+//! own ([`Purpose::Motion`]). Each judged epoch (after `track.burn_in`) is one value of every
+//! per-trial column, indexed trial·(E − B) + (e − B).
+//!
+//! With `peb` requested, the per-epoch bound is the posterior Cramér-Rao bound of the filter's
+//! model: J ← (Q + F J⁻¹ Fᵀ)⁻¹ + J_n over the occasions in time order, J_n the noise-only
+//! information of occasion n's subset at the true position (the PEB's), J starting at the
+//! first occasion's information and the tracker's velocity prior, q = `estimator.tracker_accel_psd`.
+
+use super::*;
+use crate::estimation::Estimate;
+use crate::geometry::{Point, Sym2};
+use crate::params::TrackerKind;
+use crate::tracking::filter::{Mat4, information_start, inverse, pcrb_step_information, position_bound};
+use crate::tracking::motion::{Motion, Trajectory};
+use crate::tracking::tracker::{Tracker, TrackerModel};
+
+/// One epoch of a track as the engine ran it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpochOutcome {
+    /// The time of the epoch's estimate (its last occasion), s.
+    pub time_s: f64,
+    /// Where the target was then, m.
+    pub truth: Point,
+    /// The tracker's estimate, m.
+    pub estimate: Point,
+    /// ‖estimate − truth‖, m.
+    pub error_m: f64,
+    /// The epoch's run of Algorithm 1 (its subsets, iterations, degenerate events).
+    pub run: Outcome,
+    /// The posterior Cramér-Rao bound at the epoch's end, m (with `peb` requested and a
+    /// regular information).
+    pub pcrb_m: Option<f64>,
+    /// The covariance the edge server gives its estimate, m²: the filter's position block, or
+    /// without a filter the inverse of the fix's information (`None` when singular).
+    pub position_cov: Option<Sym2>,
+    /// The normalised innovation squared of the Kalman filter's update (loosely coupled).
+    pub nis: Option<f64>,
+    /// The normalised estimation error squared of the filter's state against the truth.
+    pub nees: Option<f64>,
+}
+
+impl PointRunner<'_> {
+    /// One track of `method` with `j_max` occasions per epoch in trial `trial`; with `record`,
+    /// every iteration's plan, reports and estimate are kept in the epochs' runs.
+    pub fn run_track(
+        &self,
+        trial: u64,
+        deployment: &Deployment,
+        method: &Method,
+        j_max: u32,
+        record: bool,
+    ) -> Result<Vec<EpochOutcome>> {
+        let s = &self.spec.scenario;
+        let (epoch_s, occasion_s) = (s.epoch_s(), s.occasion_s());
+        let mut world = SimulatedWorld::new(deployment, &self.sensor, self.key(trial, Purpose::World));
+        let mut rng = self.key(trial, Purpose::Server);
+        let mut motion_rng = self.key(trial, Purpose::Motion);
+        let area = &s.deployment;
+        let mut truth = Trajectory::new(
+            Motion::from_params(&s.target),
+            deployment.target,
+            area.area_width_m,
+            area.area_height_m,
+            &mut motion_rng,
+        )?;
+        let server = self.server(deployment);
+        // the EKF starts from a fix: its first epoch senses enough reports for one
+        let fix_k = if s.sensing.ranging.uses_aoa() { 1 } else { 3 };
+        let acquisition = EdgeServer { k: server.k.max(fix_k), ..server };
+        let model = TrackerModel::new(&s.estimator);
+        let mut tracker = Tracker::new(model);
+        let rbs = method.rbs_per_occasion(j_max);
+        let (q, velocity_var) = (model.accel_psd, model.speed_sd_mps.powi(2));
+        let mut now = 0.0;
+        let mut bound: Option<(Mat4, f64)> = None;
+        let mut epochs = Vec::with_capacity(s.track.epochs as usize);
+        for e in 0..s.track.epochs {
+            let t0 = f64::from(e) * epoch_s;
+            let start = tracker.start(t0);
+            let ekf = tracker.takes_reports();
+            let srv = if model.kind == TrackerKind::Ekf && !ekf { &acquisition } else { &server };
+            let mut session =
+                srv.session_from(method, j_max, start.position, start.prior, &mut rng, record)?;
+            let mut t = t0;
+            let mut occasion = 0u32;
+            world.events.clear();
+            while session.plan().is_some() {
+                t = t0 + f64::from(occasion) * occasion_s;
+                truth.advance(t - now, &mut motion_rng);
+                now = t;
+                world.move_target(truth.state.position);
+                let solved = match session.observe(&mut world)? {
+                    None => break,
+                    Some(problem) if !ekf => Some(self.model.estimator.solve(&problem)?),
+                    Some(_) => None,
+                };
+                let estimate = match solved {
+                    Some(est) => est,
+                    None => Estimate::given(tracker.update_reports(t, session.reports(), srv)?),
+                };
+                if ekf {
+                    session.set_prior(tracker.prior_at(t + occasion_s));
+                }
+                session.conclude(estimate, &mut rng)?;
+                if self.spec.peb
+                    && let Some(step) = session.outcome().steps.last()
+                {
+                    let info = self.occasion_information(deployment, &step.subset, truth.state.position, rbs);
+                    let next = bound.and_then(|(j, at)| pcrb_step_information(&j, t - at, q, &info));
+                    let next = next.or_else(|| {
+                        let j0 = information_start(&info, velocity_var);
+                        inverse(&j0).is_some().then_some(j0)
+                    });
+                    bound = next.map(|j| (j, t));
+                }
+                occasion += 1;
+            }
+            let info = session.fix_information()?;
+            let mut run = session.finish();
+            add_world_events(&mut run, &world.events, &deployment.links);
+            let estimate = if ekf {
+                tracker.filter().map_or(run.estimate, |f| f.position())
+            } else {
+                tracker.fix(t, run.estimate, info)?
+            };
+            let position_cov = match tracker.filter() {
+                Some(f) => Some(f.position_cov()),
+                None => info.and_then(|i| {
+                    let det = i.det();
+                    (det > 0.0 && det.is_finite()).then(|| i.inverse_with_det(det))
+                }),
+            };
+            let events = tracker.take_events();
+            run.diagnostics.gated += events.gated;
+            run.diagnostics.tracker_resets += events.resets;
+            let error_m = estimate.distance(truth.state.position);
+            epochs.push(EpochOutcome {
+                time_s: t,
+                truth: truth.state.position,
+                estimate,
+                error_m,
+                run,
+                position_cov,
+                pcrb_m: bound.as_ref().and_then(|(j, _)| position_bound(j)),
+                nis: tracker.last_innovation.map(|i| i.nis),
+                nees: tracker.filter().and_then(|f| f.nees(&truth.state)),
+            });
+        }
+        Ok(epochs)
+    }
+
+    /// The noise-only Fisher information (1/m²) of the reports of `subset` with `rbs` RBs of
+    /// pilots each about a target at `target`: the PEB's terms ([`PointRunner::peb`]).
+    fn occasion_information(&self, d: &Deployment, subset: &[usize], target: Point, rbs: u32) -> Sym2 {
+        let samples = self.sensor.antennas as u64 * self.sensor.res_per_rb as u64 * rbs as u64;
+        let link = &self.sensor.link;
+        let ranging = self.spec.scenario.sensing.ranging;
+        let beta = match ranging {
+            Ranging::Rss | Ranging::RssAoa => 0.0,
+            _ => self.spec.scenario.pilot_layout(rbs).map_or(0.0, |l| l.rms_bandwidth_hz()),
+        };
+        let mut info = Sym2::default();
+        for &n in subset {
+            let s = d.aps[n];
+            let v = target - s;
+            let r = v.norm();
+            if r < 1e-9 {
+                continue;
+            }
+            let var_r = if ranging == Ranging::Rss {
+                crate::bounds::crlb_range_complex(link, r, samples)
+            } else {
+                crlb_range(ranging, link, r, samples, beta)
+            };
+            info.add_rank_one(1.0 / var_r, v * (1.0 / r));
+            if let Some(array) = self.sensor.array() {
+                let res = samples as f64 / f64::from(self.sensor.antennas);
+                let a = array.angular_information(v.y.atan2(v.x) - d.axis(n));
+                let var_b = crlb_angle(link, r, res, self.model.weights.coherence, a);
+                crate::bounds::add_bearing_information(&mut info, target, s, var_b);
+            }
+        }
+        info
+    }
+
+    /// Runs trial `trial`'s tracks (every method, every budget) and appends their judged
+    /// epochs to `out`.
+    pub(super) fn record_track_trial(&self, trial: u64, out: &mut PointResult) -> Result<()> {
+        let deployment = self.deployment(trial);
+        let track = &self.spec.scenario.track;
+        let per = u64::from(track.scored());
+        let n_methods = self.spec.methods.len();
+        for (ji, &j) in self.budgets.iter().enumerate() {
+            for (mi, method) in self.spec.methods.iter().enumerate() {
+                let epochs = self.run_track(trial, &deployment, method, j, false)?;
+                let cell = &mut out.cells[ji * n_methods + mi];
+                for (i, epoch) in epochs.iter().skip(track.burn_in as usize).enumerate() {
+                    let index = trial
+                        .checked_mul(per)
+                        .and_then(|v| v.checked_add(i as u64))
+                        .ok_or_else(|| Error::invalid("trials", trial, "too many track epochs to index"))?;
+                    let mut run = epoch.run.clone();
+                    run.diagnostics.lost_epochs = u32::from(epoch.error_m > track.loss_threshold_m);
+                    let peb = self.spec.peb.then(|| epoch.pcrb_m.unwrap_or(0.0));
+                    cell.push(index, &run, epoch.error_m, peb)?;
+                }
+            }
+        }
+        if self.spec.sum_rate {
+            let s = &self.spec.scenario;
+            let users = drop_users(&deployment.aps, &s.deployment, &mut self.key(trial, Purpose::Users));
+            let rate = downlink_sum_rate(&deployment.aps, &users, &s.radio);
+            match &mut out.sum_rate_stream {
+                Some(stream) => stream.push(trial, rate)?,
+                None => out.sum_rate.push(rate),
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,268 @@
+//! The edge server's tracker across the epochs of a track (docs/tracking.md). It sees only
+//! what the edge server sees: the epochs' fixes and their information, or the reports
+//! themselves, and the times they were taken at.
+//!
+//! - [`TrackerKind::None`]: every epoch starts from the previous epoch's estimate, which is
+//!   the epoch's output (the paper's localization repeated).
+//! - [`TrackerKind::Kalman`] (loosely coupled): the constant-velocity filter of
+//!   [`crate::tracking::filter`] updated with each epoch's fix z and covariance R = J_fix⁻¹
+//!   (the fit's information, [`crate::edge_server::Session::fix_information`]) at the time of
+//!   the epoch's last occasion; an epoch starts from the prediction, with the prediction's
+//!   information P_pred⁻¹ as the selection's prior.
+//! - [`TrackerKind::Ekf`] (tightly coupled): the same filter updated by every range (and
+//!   bearing) at its own occasion time, each a scalar extended-Kalman update with the variance
+//!   behind its weight; each occasion's selection adds the filter's information predicted to
+//!   the next occasion. The first epoch of a track is a fix (it needs 3 ranges, or 2 reports
+//!   with bearings) that starts the filter.
+//!
+//! A filter starts at the first fix with its covariance and a velocity of zero with variance
+//! `estimator.tracker_speed_sd_mps`² per axis.
+
+use crate::bounds::chi2_survival;
+use crate::edge_server::EdgeServer;
+use crate::error::{Error, Result};
+use crate::estimation::bearing_residual;
+use crate::geometry::{Point, Sym2};
+use crate::params::{EstimatorParams, TrackerKind};
+use crate::report::RangeReport;
+use crate::tracking::filter::{CvKalman, Innovation};
+
+/// The tracker's settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackerModel {
+    /// Which tracker.
+    pub kind: TrackerKind,
+    /// q assumed, m²/s³.
+    pub accel_psd: f64,
+    /// The initial velocity's standard deviation per axis, m/s.
+    pub speed_sd_mps: f64,
+    /// The Kalman filter's gate: the χ²(2) threshold of a fix's normalised innovation
+    /// (infinite without a gate).
+    pub gate_fix: f64,
+    /// Consecutive rejections after which the filter restarts.
+    pub reset_after: u32,
+}
+
+/// The χ² quantile with `dof` degrees of freedom whose survival probability is `p` (by
+/// bisection on [`chi2_survival`]); +∞ for p = 0.
+pub fn chi2_quantile(p: f64, dof: usize) -> f64 {
+    if p <= 0.0 {
+        return f64::INFINITY;
+    }
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    while chi2_survival(hi, dof) > p {
+        hi *= 2.0;
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if chi2_survival(mid, dof) > p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// What the tracker did besides updating, counted per epoch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct TrackerEvents {
+    /// Measurements the gate rejected.
+    pub gated: u32,
+    /// Filter restarts.
+    pub resets: u32,
+}
+
+impl TrackerModel {
+    /// The tracker of the estimator parameters (`estimator.tracker*`).
+    pub fn new(params: &EstimatorParams) -> Self {
+        TrackerModel {
+            kind: params.tracker,
+            accel_psd: params.tracker_accel_psd,
+            speed_sd_mps: params.tracker_speed_sd_mps,
+            gate_fix: chi2_quantile(params.tracker_gate, 2),
+            reset_after: params.tracker_reset_after,
+        }
+    }
+}
+
+/// Where an epoch starts: the position its selection and its P2 start from, and the prior
+/// information (1/m²) every subset's is added to.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EpochStart {
+    /// The predicted (or previous) position, m; `None` at a track's first epoch.
+    pub position: Option<Point>,
+    /// P_pred⁻¹ of the position, 1/m² (Kalman and EKF once started).
+    pub prior: Option<Sym2>,
+}
+
+/// One track's tracker state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tracker {
+    model: TrackerModel,
+    filter: Option<CvKalman>,
+    /// The time of the filter's state (or of the last estimate), s.
+    time: f64,
+    last: Option<Point>,
+    /// Consecutive rejections so far.
+    rejected: u32,
+    /// The innovation of the last loosely coupled update.
+    pub last_innovation: Option<Innovation>,
+    /// Gated measurements and restarts since the last [`Tracker::take_events`].
+    events: TrackerEvents,
+}
+
+impl Tracker {
+    /// A tracker before its first epoch.
+    pub fn new(model: TrackerModel) -> Self {
+        Tracker {
+            model,
+            filter: None,
+            time: 0.0,
+            last: None,
+            rejected: 0,
+            last_innovation: None,
+            events: TrackerEvents::default(),
+        }
+    }
+
+    /// The gated measurements and restarts since the last call.
+    pub fn take_events(&mut self) -> TrackerEvents {
+        std::mem::take(&mut self.events)
+    }
+
+    /// Counts a rejection; after `reset_after` in a row, the filter restarts from the next fix.
+    fn reject(&mut self) {
+        self.rejected += 1;
+        if self.rejected >= self.model.reset_after {
+            self.filter = None;
+            self.rejected = 0;
+            self.events.resets += 1;
+        }
+    }
+
+    /// Which tracker it is.
+    pub fn kind(&self) -> TrackerKind {
+        self.model.kind
+    }
+
+    /// The filter, once started.
+    pub fn filter(&self) -> Option<&CvKalman> {
+        self.filter.as_ref()
+    }
+
+    /// Whether the EKF takes the reports of the next epoch (its filter has started).
+    pub fn takes_reports(&self) -> bool {
+        self.model.kind == TrackerKind::Ekf && self.filter.is_some()
+    }
+
+    /// The filter predicted to time `t` (s), without changing it.
+    fn predicted(&self, t: f64) -> Option<CvKalman> {
+        let mut f = self.filter.clone()?;
+        f.predict((t - self.time).max(0.0));
+        Some(f)
+    }
+
+    /// Where the epoch whose first occasion is at `t` (s) starts.
+    pub fn start(&self, t: f64) -> EpochStart {
+        match (self.model.kind, self.predicted(t)) {
+            (TrackerKind::None, _) | (_, None) => EpochStart { position: self.last, prior: None },
+            (_, Some(f)) => EpochStart { position: Some(f.position()), prior: f.position_information() },
+        }
+    }
+
+    /// The prior for the selection of an occasion at `t` (s): the filter's information
+    /// predicted there (`None` without a filter).
+    pub fn prior_at(&self, t: f64) -> Option<Sym2> {
+        self.predicted(t)?.position_information()
+    }
+
+    /// Takes an epoch's fix `z` (m) at time `t` (s) with its information `info` (1/m²) and
+    /// returns the epoch's estimate: the fix itself without a filter, else the filtered
+    /// position (the filter starts at the first fix). A fix whose information is singular
+    /// (a geometry P2 could not resolve) is not an update: the prediction stands.
+    pub fn fix(&mut self, t: f64, z: Point, info: Option<Sym2>) -> Result<Point> {
+        self.last_innovation = None;
+        if self.model.kind == TrackerKind::None {
+            self.last = Some(z);
+            self.time = t;
+            return Ok(z);
+        }
+        let r = info.and_then(|i| {
+            let det = i.det();
+            (det.is_finite() && det > 0.0 && i.xx > 0.0).then(|| i.inverse_with_det(det))
+        });
+        match (&mut self.filter, r) {
+            (None, Some(r)) => {
+                let v = self.model.speed_sd_mps.powi(2);
+                self.filter = Some(CvKalman::new(z, r, v, self.model.accel_psd)?);
+            }
+            (None, None) => {
+                self.last = Some(z);
+                self.time = t;
+                return Ok(z);
+            }
+            (Some(f), Some(r)) => {
+                f.predict((t - self.time).max(0.0));
+                // a fix beyond the gate leaves the prediction standing
+                if f.fix_nis(z, &r).is_some_and(|nis| nis <= self.model.gate_fix) {
+                    self.last_innovation = Some(f.update(z, r)?);
+                    self.rejected = 0;
+                } else {
+                    self.events.gated += 1;
+                    let p = f.position();
+                    self.time = t;
+                    self.last = Some(p);
+                    self.reject();
+                    return Ok(p);
+                }
+            }
+            (Some(f), None) => f.predict((t - self.time).max(0.0)),
+        }
+        self.time = t;
+        let p = self.filter.as_ref().map_or(z, CvKalman::position);
+        self.last = Some(p);
+        Ok(p)
+    }
+
+    /// The EKF's update with one occasion's `reports` at time `t` (s), each range (and
+    /// bearing) with the variance the edge server's weight model gives it; returns the
+    /// filtered position. An error when the filter has not started.
+    pub fn update_reports(&mut self, t: f64, reports: &[RangeReport], server: &EdgeServer) -> Result<Point> {
+        let Some(f) = &mut self.filter else {
+            return Err(Error::invalid(
+                "estimator.tracker",
+                "ekf",
+                "the filter starts at a track's first fix",
+            ));
+        };
+        f.predict((t - self.time).max(0.0));
+        self.time = t;
+        let weights = &server.weights;
+        for r in reports {
+            let anchor = crate::estimation::WlsEstimator::check_report(server.aps, r)?;
+            let (range, variance) = weights.report_range(r)?;
+            let p = f.position();
+            let v = p - anchor;
+            let d = v.norm();
+            if d < 1e-6 {
+                continue;
+            }
+            f.update_scalar(v * (1.0 / d), range - d, variance)?;
+            if weights.array.is_some() {
+                let b = weights.report_bearing(r, anchor, range)?;
+                let p = f.position();
+                let v = p - anchor;
+                let d2 = v.norm_sq();
+                if d2 < 1e-12 {
+                    continue;
+                }
+                let g = Point::new(-v.y, v.x) * (1.0 / d2);
+                f.update_scalar(g, bearing_residual(&b, p), 1.0 / b.weight)?;
+            }
+        }
+        let p = f.position();
+        self.last = Some(p);
+        Ok(p)
+    }
+}
