@@ -8,7 +8,7 @@
 use isac_cli::bench_select;
 use isac_study::execute::{self, Job, RunOptions};
 use isac_study::experiment::Experiment;
-use isac_study::{Context, Result, localize, studies, trace};
+use isac_study::{Context, Result, localize, studies, trace, track};
 
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -85,6 +85,27 @@ enum Command {
         /// setting with J_max = 10 and the proposed method).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// Sweep point of the experiment (index into its grid).
+        #[arg(long, default_value_t = 0)]
+        point: usize,
+        /// Method label (default: the experiment's first method).
+        #[arg(long)]
+        method: Option<String>,
+        /// Output directory.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+    },
+    /// Draw one track of an experiment (docs/tracking.md): the true path, the estimates, the
+    /// APs and the subsets chosen along the way, the error over time; with its per-epoch CSV.
+    Track {
+        /// Experiment file (a track: track.epochs > 1, a target.motion or a tracker).
+        file: PathBuf,
+        /// Master seed (default: the file's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Track (trial) index.
+        #[arg(long, default_value_t = 0)]
+        trial: u64,
         /// Sweep point of the experiment (index into its grid).
         #[arg(long, default_value_t = 0)]
         point: usize,
@@ -268,6 +289,17 @@ fn dispatch(cli: Cli) -> Result<()> {
                 .with_context(|| format!("creating {}", out.display()))
                 .bad_input()?;
             for w in trace::trace(&exp, point, method.as_deref(), seed, trial, &out).bad_input()? {
+                println!("  wrote {}", w.display());
+            }
+            Ok(())
+        }
+        Command::Track { file, seed, trial, point, method, out } => {
+            let exp = read_experiment(&file)?;
+            let seed = seed.unwrap_or(exp.file.experiment.seed);
+            std::fs::create_dir_all(&out)
+                .with_context(|| format!("creating {}", out.display()))
+                .bad_input()?;
+            for w in track::track(&exp, point, method.as_deref(), seed, trial, &out).bad_input()? {
                 println!("  wrote {}", w.display());
             }
             Ok(())

@@ -244,6 +244,7 @@ mod reproduce {
                     "target_height_m",
                     "robust_tuning",
                     "los_ratio_min",
+                    "epoch_ms",
                     "values",
                     "range",
                     "plot",

@@ -531,6 +531,8 @@ pub const METRICS: &[&str] = &[
     "nlos_detection",
     "los_false_exclusion",
     "excluded_per_trial",
+    "track_rmse",
+    "track_loss_rate",
 ];
 
 /// A resolved experiment.
@@ -663,6 +665,7 @@ fn schema() -> toml::Table {
     full.channel.clutter_height_m = Some(2.0);
     full.estimator.robust_tuning = Some(1.345);
     full.estimator.los_ratio_min = Some(0.5);
+    full.track.epoch_ms = Some(full.frame.frame_ms);
     toml::Table::try_from(full).unwrap_or_default()
 }
 

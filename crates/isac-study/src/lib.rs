@@ -27,6 +27,7 @@ pub mod report;
 pub mod runner;
 pub mod studies;
 pub mod trace;
+pub mod track;
 
 pub use error::{Context, Error, Kind, Result};
 pub use execute::{Job, Observer, RunOptions};

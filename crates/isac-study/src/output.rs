@@ -53,6 +53,9 @@ pub fn metric(o: &PointOutcome, c: &CellSummary, name: &str) -> Option<Value> {
         "nlos_detection" => Value::exact(c.diagnostics.nlos_detection()?),
         "los_false_exclusion" => Value::exact(c.diagnostics.los_false_exclusion()?),
         "excluded_per_trial" => Value::exact(f64::from(c.diagnostics.excluded_reports) / e.n.max(1) as f64),
+        // a track's (docs/tracking.md)
+        "track_rmse" => Value::exact(c.track?.rmse_m),
+        "track_loss_rate" => Value::exact(c.track?.loss_rate),
         _ => return None,
     })
 }
@@ -177,6 +180,23 @@ const NLOS_COLUMNS: &[&str] = &[
     "los_false_exclusion",
 ];
 
+/// The columns of a track (docs/tracking.md): the statistics above are then over the judged
+/// epochs of every track (`trials` counts those epochs).
+const TRACK_COLUMNS: &[&str] = &[
+    "tracks",
+    "epochs_per_track",
+    "track_rmse_m",
+    "track_loss_rate",
+    "lost_epochs",
+    "gated_fixes",
+    "tracker_resets",
+];
+
+/// Whether any point of `exp` is a track (its tables then have the track columns).
+fn uses_track(exp: &Experiment) -> bool {
+    exp.points.iter().any(|p| p.scenario.is_track())
+}
+
 /// Whether any point of `exp` is a factory hall (its tables then count the reports in LOS).
 fn uses_hall(exp: &Experiment) -> bool {
     exp.points.iter().any(|p| p.scenario.channel.fading == isac::params::FadingKind::Inf)
@@ -188,6 +208,7 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
     let toa = uses_toa(exp);
     let aoa = uses_aoa(exp);
     let hall = uses_hall(exp);
+    let track = uses_track(exp);
     let columns: Vec<&str> = STAT_COLUMNS
         .iter()
         .copied()
@@ -199,6 +220,7 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
         .chain(hall.then_some("los_fraction"))
         .chain(hall.then_some(NLOS_COLUMNS).into_iter().flatten().copied())
         .chain(hall.then_some(PERCENTILE_COLUMNS).into_iter().flatten().copied())
+        .chain(track.then_some(TRACK_COLUMNS).into_iter().flatten().copied())
         .collect();
     let mut out = header_line(exp, &columns);
     for o in outcomes {
@@ -271,6 +293,21 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
                 }
                 // the 90th percentile itself is a column of every table (error_p90_m)
                 row.extend([e.p90_ci90.0.to_string(), e.p90_ci90.1.to_string()]);
+            }
+            if track {
+                // a static point among tracks has empty track cells
+                match &c.track {
+                    Some(t) => row.extend([
+                        t.tracks.to_string(),
+                        t.epochs.to_string(),
+                        t.rmse_m.to_string(),
+                        t.loss_rate.to_string(),
+                        d.lost_epochs.to_string(),
+                        d.gated.to_string(),
+                        d.tracker_resets.to_string(),
+                    ]),
+                    None => row.extend(std::iter::repeat_n(String::new(), TRACK_COLUMNS.len())),
+                }
             }
             out.push_str(&row.join(","));
             out.push('\n');

@@ -7,8 +7,9 @@ use crate::experiment::Experiment;
 use crate::{Error, Result};
 
 /// The shipped experiment files: one per figure of the paper, four for the study beyond it,
-/// one for the first-path estimators on wide carriers, one for the factory hall.
-pub const CONFIGS: [(&str, &str); 9] = [
+/// one for the first-path estimators on wide carriers, one for the factory hall, one for a
+/// moving target.
+pub const CONFIGS: [(&str, &str); 10] = [
     ("fig3", include_str!("../../../configs/fig3.toml")),
     ("fig4", include_str!("../../../configs/fig4.toml")),
     ("fig5", include_str!("../../../configs/fig5.toml")),
@@ -18,6 +19,7 @@ pub const CONFIGS: [(&str, &str); 9] = [
     ("beyond_select", include_str!("../../../configs/beyond_select.toml")),
     ("multipath", include_str!("../../../configs/multipath.toml")),
     ("factory", include_str!("../../../configs/factory.toml")),
+    ("tracking", include_str!("../../../configs/tracking.toml")),
 ];
 
 /// A `reproduce` target: its name, what it reproduces, and the (experiment file, plot) pairs it
@@ -33,7 +35,7 @@ pub struct Target {
 }
 
 /// Every `reproduce` target, in the order the help lists them.
-pub const TARGETS: [Target; 9] = [
+pub const TARGETS: [Target; 10] = [
     Target {
         name: "fig3",
         about: "Fig. 3: error vs. J_max under AWGN, the proposed method and the benchmarks",
@@ -73,6 +75,12 @@ pub const TARGETS: [Target; 9] = [
         about: "Beyond the paper: the four TR 38.901 factory halls, carriers, rangings and the edge server's \
                 handling of blocked links, with \"Reaching the targets in a factory\" (docs/factory.md)",
         jobs: &[("factory", None)],
+    },
+    Target {
+        name: "tracking",
+        about: "Beyond the paper: a moving target tracked across frames: speed x tracker (none, Kalman, EKF) x \
+                occasions per epoch x ranging x channel, with \"Tracking at 10 cm\" (docs/tracking.md)",
+        jobs: &[("tracking", None)],
     },
 ];
 

@@ -560,6 +560,8 @@ pub struct PointRunner<'a> {
     seed: u64,
     stream: u64,
     storage: Storage,
+    /// The tracker of a track's epochs (its gates computed once).
+    tracker: crate::tracking::tracker::TrackerModel,
 }
 
 impl<'a> PointRunner<'a> {
@@ -575,6 +577,10 @@ impl<'a> PointRunner<'a> {
             seed,
             stream,
             storage: Storage::Exact,
+            tracker: crate::tracking::tracker::TrackerModel::new(
+                &spec.scenario.estimator,
+                spec.scenario.deployment.area(),
+            ),
         })
     }
 

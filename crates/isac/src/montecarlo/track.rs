@@ -21,7 +21,7 @@ use crate::geometry::{Point, Sym2};
 use crate::params::TrackerKind;
 use crate::tracking::filter::{Mat4, information_start, inverse, pcrb_step_information, position_bound};
 use crate::tracking::motion::{Motion, Trajectory};
-use crate::tracking::tracker::{Tracker, TrackerModel};
+use crate::tracking::tracker::Tracker;
 
 /// One epoch of a track as the engine ran it.
 #[derive(Debug, Clone, PartialEq)]
@@ -76,7 +76,7 @@ impl PointRunner<'_> {
         // the EKF starts from a fix: its first epoch senses enough reports for one
         let fix_k = if s.sensing.ranging.uses_aoa() { 1 } else { 3 };
         let acquisition = EdgeServer { k: server.k.max(fix_k), ..server };
-        let model = TrackerModel::new(&s.estimator);
+        let model = self.tracker;
         let mut tracker = Tracker::new(model);
         let rbs = method.rbs_per_occasion(j_max);
         let (q, velocity_var) = (model.accel_psd, model.speed_sd_mps.powi(2));

@@ -22,7 +22,7 @@ use crate::bounds::chi2_survival;
 use crate::edge_server::EdgeServer;
 use crate::error::{Error, Result};
 use crate::estimation::bearing_residual;
-use crate::geometry::{Point, Sym2};
+use crate::geometry::{Area, Point, Sym2};
 use crate::params::{EstimatorParams, TrackerKind};
 use crate::report::RangeReport;
 use crate::tracking::filter::{CvKalman, Innovation};
@@ -41,6 +41,11 @@ pub struct TrackerModel {
     pub gate_fix: f64,
     /// Consecutive rejections after which the filter restarts.
     pub reset_after: u32,
+    /// The EKF's consistency test of an occasion: `gate_occasion[n]` is the χ²(n) threshold
+    /// of the sum of its n normalised innovations (n ≤ 16; Wilson-Hilferty beyond).
+    pub gate_occasion: [f64; 17],
+    /// The area the target moves in (a filter that leaves it restarts).
+    pub area: Area,
 }
 
 /// The χ² quantile with `dof` degrees of freedom whose survival probability is `p` (by
@@ -74,15 +79,36 @@ pub struct TrackerEvents {
 }
 
 impl TrackerModel {
-    /// The tracker of the estimator parameters (`estimator.tracker*`).
-    pub fn new(params: &EstimatorParams) -> Self {
+    /// The tracker of the estimator parameters (`estimator.tracker*`) over `area`.
+    pub fn new(params: &EstimatorParams, area: Area) -> Self {
+        let p = params.tracker_gate;
         TrackerModel {
             kind: params.tracker,
             accel_psd: params.tracker_accel_psd,
             speed_sd_mps: params.tracker_speed_sd_mps,
-            gate_fix: chi2_quantile(params.tracker_gate, 2),
+            gate_fix: chi2_quantile(p, 2),
             reset_after: params.tracker_reset_after,
+            gate_occasion: std::array::from_fn(|n| if n == 0 { f64::INFINITY } else { chi2_quantile(p, n) }),
+            area,
         }
+    }
+
+    /// The χ²(n) threshold of an occasion's n normalised innovations.
+    fn occasion_threshold(&self, n: usize) -> f64 {
+        if let Some(&x) = self.gate_occasion.get(n) {
+            return x;
+        }
+        // Wilson-Hilferty: (χ²_n / n)^(1/3) is nearly normal, with the z of the 16-dof quantile
+        let x16 = self.gate_occasion[16];
+        if !x16.is_finite() {
+            return f64::INFINITY;
+        }
+        let c = |k: f64| (1.0 - 2.0 / (9.0 * k), (2.0 / (9.0 * k)).sqrt());
+        let (m16, s16) = c(16.0);
+        let z = ((x16 / 16.0).cbrt() - m16) / s16;
+        let k = n as f64;
+        let (m, sd) = c(k);
+        k * (m + z * sd).max(0.0).powi(3)
     }
 }
 
@@ -106,6 +132,9 @@ pub struct Tracker {
     last: Option<Point>,
     /// Consecutive rejections so far.
     rejected: u32,
+    /// The filter restarts at the next epoch (after `reset_after` rejections, or having left
+    /// the area).
+    restart: bool,
     /// The innovation of the last loosely coupled update.
     pub last_innovation: Option<Innovation>,
     /// Gated measurements and restarts since the last [`Tracker::take_events`].
@@ -121,6 +150,7 @@ impl Tracker {
             time: 0.0,
             last: None,
             rejected: 0,
+            restart: false,
             last_innovation: None,
             events: TrackerEvents::default(),
         }
@@ -131,11 +161,20 @@ impl Tracker {
         std::mem::take(&mut self.events)
     }
 
-    /// Counts a rejection; after `reset_after` in a row, the filter restarts from the next fix.
+    /// Counts a rejection; after `reset_after` in a row, the filter restarts from the next
+    /// epoch's fix.
     fn reject(&mut self) {
         self.rejected += 1;
         if self.rejected >= self.model.reset_after {
+            self.restart = true;
+        }
+    }
+
+    /// Drops the filter when a restart is due (the next fix starts a new one).
+    fn apply_restart(&mut self) {
+        if self.restart {
             self.filter = None;
+            self.restart = false;
             self.rejected = 0;
             self.events.resets += 1;
         }
@@ -163,8 +202,10 @@ impl Tracker {
         Some(f)
     }
 
-    /// Where the epoch whose first occasion is at `t` (s) starts.
-    pub fn start(&self, t: f64) -> EpochStart {
+    /// Where the epoch whose first occasion is at `t` (s) starts (a restart that is due
+    /// happens here).
+    pub fn start(&mut self, t: f64) -> EpochStart {
+        self.apply_restart();
         match (self.model.kind, self.predicted(t)) {
             (TrackerKind::None, _) | (_, None) => EpochStart { position: self.last, prior: None },
             (_, Some(f)) => EpochStart { position: Some(f.position()), prior: f.position_information() },
@@ -183,6 +224,7 @@ impl Tracker {
     /// (a geometry P2 could not resolve) is not an update: the prediction stands.
     pub fn fix(&mut self, t: f64, z: Point, info: Option<Sym2>) -> Result<Point> {
         self.last_innovation = None;
+        self.apply_restart();
         if self.model.kind == TrackerKind::None {
             self.last = Some(z);
             self.time = t;
@@ -227,7 +269,10 @@ impl Tracker {
 
     /// The EKF's update with one occasion's `reports` at time `t` (s), each range (and
     /// bearing) with the variance the edge server's weight model gives it; returns the
-    /// filtered position. An error when the filter has not started.
+    /// filtered position. An error when the filter has not started. An occasion whose
+    /// normalised innovations sum beyond their χ² gate counts as a rejection (its update is
+    /// kept: the EKF is not gated), and a filter that leaves the area restarts at the next
+    /// epoch.
     pub fn update_reports(&mut self, t: f64, reports: &[RangeReport], server: &EdgeServer) -> Result<Point> {
         let Some(f) = &mut self.filter else {
             return Err(Error::invalid(
@@ -239,6 +284,7 @@ impl Tracker {
         f.predict((t - self.time).max(0.0));
         self.time = t;
         let weights = &server.weights;
+        let (mut nis, mut n) = (0.0, 0usize);
         for r in reports {
             let anchor = crate::estimation::WlsEstimator::check_report(server.aps, r)?;
             let (range, variance) = weights.report_range(r)?;
@@ -248,7 +294,8 @@ impl Tracker {
             if d < 1e-6 {
                 continue;
             }
-            f.update_scalar(v * (1.0 / d), range - d, variance)?;
+            nis += f.update_scalar(v * (1.0 / d), range - d, variance)?;
+            n += 1;
             if weights.array.is_some() {
                 let b = weights.report_bearing(r, anchor, range)?;
                 let p = f.position();
@@ -258,11 +305,21 @@ impl Tracker {
                     continue;
                 }
                 let g = Point::new(-v.y, v.x) * (1.0 / d2);
-                f.update_scalar(g, bearing_residual(&b, p), 1.0 / b.weight)?;
+                nis += f.update_scalar(g, bearing_residual(&b, p), 1.0 / b.weight)?;
+                n += 1;
             }
         }
         let p = f.position();
         self.last = Some(p);
+        let area = self.model.area;
+        let inside = (0.0..=area.width).contains(&p.x) && (0.0..=area.height).contains(&p.y);
+        if !inside {
+            self.restart = true;
+        } else if n > 0 && nis > self.model.occasion_threshold(n) {
+            self.reject();
+        } else {
+            self.rejected = 0;
+        }
         Ok(p)
     }
 }
