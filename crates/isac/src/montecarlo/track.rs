@@ -16,12 +16,10 @@
 //! first occasion's information and the tracker's velocity prior, q = `estimator.tracker_accel_psd`.
 
 use super::*;
-use crate::estimation::Estimate;
 use crate::geometry::{Point, Sym2};
-use crate::params::TrackerKind;
 use crate::tracking::filter::{Mat4, information_start, inverse, pcrb_step_information, position_bound};
 use crate::tracking::motion::{Motion, Trajectory};
-use crate::tracking::tracker::Tracker;
+use crate::tracking::session::TrackSession;
 
 /// One epoch of a track as the engine ran it.
 #[derive(Debug, Clone, PartialEq)]
@@ -72,47 +70,26 @@ impl PointRunner<'_> {
             area.area_height_m,
             &mut motion_rng,
         )?;
-        let server = self.server(deployment);
-        // the EKF starts from a fix: its first epoch senses enough reports for one
-        let fix_k = if s.sensing.ranging.uses_aoa() { 1 } else { 3 };
-        let acquisition = EdgeServer { k: server.k.max(fix_k), ..server };
         let model = self.tracker;
-        let mut tracker = Tracker::new(model);
+        let mut track = TrackSession::new(self.server(deployment), method, j_max, model, occasion_s);
         let rbs = method.rbs_per_occasion(j_max);
         let (q, velocity_var) = (model.accel_psd, model.speed_sd_mps.powi(2));
         let mut now = 0.0;
         let mut bound: Option<(Mat4, f64)> = None;
         let mut epochs = Vec::with_capacity(s.track.epochs as usize);
         for e in 0..s.track.epochs {
-            let t0 = f64::from(e) * epoch_s;
-            let start = tracker.start(t0);
-            let ekf = tracker.takes_reports();
-            let srv = if model.kind == TrackerKind::Ekf && !ekf { &acquisition } else { &server };
-            let mut session =
-                srv.session_from(method, j_max, start.position, start.prior, &mut rng, record)?;
-            let mut t = t0;
-            let mut occasion = 0u32;
+            track.begin_epoch(f64::from(e) * epoch_s, &mut rng, record)?;
             world.events.clear();
-            while session.plan().is_some() {
-                t = t0 + f64::from(occasion) * occasion_s;
+            while track.plan().is_some() {
+                let t = track.occasion_time();
                 truth.advance(t - now, &mut motion_rng);
                 now = t;
                 world.move_target(truth.state.position);
-                let solved = match session.observe(&mut world)? {
-                    None => break,
-                    Some(problem) if !ekf => Some(self.model.estimator.solve(&problem)?),
-                    Some(_) => None,
-                };
-                let estimate = match solved {
-                    Some(est) => est,
-                    None => Estimate::given(tracker.update_reports(t, session.reports(), srv)?),
-                };
-                if ekf {
-                    session.set_prior(tracker.prior_at(t + occasion_s));
+                if !track.sense(&mut world, t, &mut rng)? {
+                    break;
                 }
-                session.conclude(estimate, &mut rng)?;
                 if self.spec.peb
-                    && let Some(step) = session.outcome().steps.last()
+                    && let Some(step) = track.session().and_then(|s| s.outcome().steps.last())
                 {
                     let info = self.occasion_information(deployment, &step.subset, truth.state.position, rbs);
                     let next = bound.and_then(|(j, at)| pcrb_step_information(&j, t - at, q, &info));
@@ -122,26 +99,13 @@ impl PointRunner<'_> {
                     });
                     bound = next.map(|j| (j, t));
                 }
-                occasion += 1;
             }
-            let info = session.fix_information()?;
-            let mut run = session.finish();
+            let ended = track.end_epoch()?;
+            let mut run = ended.run;
             add_world_events(&mut run, &world.events, &deployment.links);
-            let estimate = if ekf {
-                tracker.filter().map_or(run.estimate, |f| f.position())
-            } else {
-                tracker.fix(t, run.estimate, info)?
-            };
-            let position_cov = match tracker.filter() {
-                Some(f) => Some(f.position_cov()),
-                None => info.and_then(|i| {
-                    let det = i.det();
-                    (det > 0.0 && det.is_finite()).then(|| i.inverse_with_det(det))
-                }),
-            };
-            let events = tracker.take_events();
-            run.diagnostics.gated += events.gated;
-            run.diagnostics.tracker_resets += events.resets;
+            let (estimate, t, position_cov) = (ended.estimate, ended.time_s, ended.position_cov);
+            run.diagnostics.gated += ended.events.gated;
+            run.diagnostics.tracker_resets += ended.events.resets;
             let error_m = estimate.distance(truth.state.position);
             epochs.push(EpochOutcome {
                 time_s: t,
@@ -151,8 +115,8 @@ impl PointRunner<'_> {
                 run,
                 position_cov,
                 pcrb_m: bound.as_ref().and_then(|(j, _)| position_bound(j)),
-                nis: tracker.last_innovation.map(|i| i.nis),
-                nees: tracker.filter().and_then(|f| f.nees(&truth.state)),
+                nis: ended.nis,
+                nees: track.tracker().filter().and_then(|f| f.nees(&truth.state)),
             });
         }
         Ok(epochs)

@@ -10,4 +10,5 @@
 
 pub mod filter;
 pub mod motion;
+pub mod session;
 pub mod tracker;
