@@ -129,5 +129,7 @@ fn _isac(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<server::Report>()?;
     m.add_class::<server::Plan>()?;
     m.add_class::<server::Step>()?;
+    m.add_class::<server::PyTracker>()?;
+    m.add_class::<server::Epoch>()?;
     Ok(())
 }

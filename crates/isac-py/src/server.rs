@@ -16,6 +16,9 @@ use isac::report::{AoaReport, EchoFeatures, RangeReport, RangeSource, SensingPla
 use isac::scenario::Scenario;
 use isac::selection::Candidates;
 use isac::sensing::{Sensor, SimulatedWorld};
+use isac::tracking::motion::{Motion, Trajectory};
+use isac::tracking::session::{EpochEstimate, TrackSession};
+use isac::tracking::tracker::TrackerModel;
 use isac::units::dbm_to_watts;
 use isac_study::localize::Region;
 use numpy::{PyArray1, PyArray2};
@@ -859,6 +862,47 @@ impl PyEdgeServer {
         Ok(out.unbind())
     }
 
+    /// A track of `method` followed by the scenario's tracker (`estimator.tracker`: none,
+    /// kalman or ekf), driven epoch by epoch (docs/tracking.md). Seeded with (seed, trial,
+    /// stream), it draws its random subsets as the Monte Carlo engine does in that track.
+    #[pyo3(signature = (method="proposed", *, seed=None, trial=None, stream=None, j_max=None, rbs_per_ap=None))]
+    #[allow(clippy::too_many_arguments)] // the keyword arguments of one Python method
+    fn tracker(
+        &self,
+        py: Python<'_>,
+        method: &str,
+        seed: Option<&Bound<'_, PyAny>>,
+        trial: Option<&Bound<'_, PyAny>>,
+        stream: Option<&Bound<'_, PyAny>>,
+        j_max: Option<&Bound<'_, PyAny>>,
+        rbs_per_ap: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<PyTracker> {
+        let (seed, trial, stream) = trial_key(py, seed, trial, stream)?;
+        let rbs_per_ap = count_arg(py, rbs_per_ap, "rbs_per_ap", convert::count_u32)?.unwrap_or(1);
+        let m = self::method(py, method, rbs_per_ap)?;
+        let scenario = self.parts.model.scenario();
+        let j_max = match count_arg(py, j_max, "j_max", convert::count_u32)? {
+            Some(j) => j,
+            None => errors::lib(py, scenario.frame.j_max())?,
+        };
+        let mut checked = scenario.clone();
+        checked.frame.j_max = Some(j_max);
+        errors::lib(py, PointSpec::new(checked, vec![m.clone()]).validate())?;
+        let model = TrackerModel::new(&scenario.estimator, scenario.deployment.area());
+        let (epoch_s, occasion_s) = (scenario.epoch_s(), scenario.occasion_s());
+        let owner = TrackOwner { parts: self.parts.clone(), method: m };
+        let cell = TrackCell::new(owner, |o| {
+            TrackSession::new(o.parts.server(), &o.method, j_max, model, occasion_s)
+        });
+        Ok(PyTracker {
+            cell,
+            rng: trial_rng(seed, stream, trial, Purpose::Server),
+            epochs: 0,
+            epoch_s,
+            steps: Vec::new(),
+        })
+    }
+
     /// A run of Algorithm 1 (or a benchmark) driven one sensing occasion at a time: its
     /// `plan` says which APs sense; `submit` takes their reports. Seeded with (seed, trial,
     /// stream), it draws its random subsets as the Monte Carlo engine does in that trial.
@@ -1119,22 +1163,7 @@ impl PySession {
             session.conclude(est, rng)?;
             // the estimate the occasion ended with (after estimator.nlos, if any)
             let est = session.last_estimate().copied().unwrap_or(est);
-            let out = session.outcome();
-            let parts = &owner.parts;
-            Ok(out.steps.last().map(|s| Step {
-                subset: s.subset.clone(),
-                on_boundary: parts
-                    .region
-                    .on_boundary(Point::new(parts.to_user(s.estimate).0, parts.to_user(s.estimate).1)),
-                estimate: parts.to_user(s.estimate),
-                fused: parts.to_user(s.fused),
-                cost: est.best.cost,
-                stop: format!("{:?}", est.best.stop),
-                iteration: out.iterations,
-                converged_at: out.converged_at,
-                ambiguous: s.ambiguous,
-                excluded: s.excluded.clone(),
-            }))
+            Ok(step_of(&owner.parts, session.outcome(), &est))
         });
         let step = errors::lib(py, step)?.ok_or_else(|| {
             errors::bad_input(py, &isac_study::err!("submit: the run is over (plan is None)"))
@@ -1179,6 +1208,29 @@ impl PySession {
     }
 }
 
+/// The step a session's latest occasion makes, in the user's frame (`est`: the estimate the
+/// occasion ended with).
+fn step_of(
+    parts: &ServerParts,
+    out: &isac::edge_server::Outcome,
+    est: &isac::estimation::Estimate,
+) -> Option<Step> {
+    out.steps.last().map(|s| Step {
+        subset: s.subset.clone(),
+        on_boundary: parts
+            .region
+            .on_boundary(Point::new(parts.to_user(s.estimate).0, parts.to_user(s.estimate).1)),
+        estimate: parts.to_user(s.estimate),
+        fused: parts.to_user(s.fused),
+        cost: est.best.cost,
+        stop: format!("{:?}", est.best.stop),
+        iteration: out.iterations,
+        converged_at: out.converged_at,
+        ambiguous: s.ambiguous,
+        excluded: s.excluded.clone(),
+    })
+}
+
 /// Rows of [`PyEdgeServer::select_batch`] per parallel work unit.
 const SELECT_CHUNK: usize = 1024;
 
@@ -1194,6 +1246,11 @@ pub struct PyWorld {
     overrides: toml::Table,
     scenario: Scenario,
     rng: TrialRng,
+    /// The target's motion (`[target]`; static by default), from the trial's motion stream.
+    trajectory: Trajectory,
+    motion_rng: TrialRng,
+    /// The world's clock, s.
+    time_s: f64,
 }
 
 #[pymethods]
@@ -1221,12 +1278,27 @@ impl PyWorld {
         let s = self::scenario(py, &table)?;
         errors::lib(py, s.validate())?;
         let deployment = trial_deployment(&s, seed, stream, trial);
+        let mut motion_rng = trial_rng(seed, stream, trial, Purpose::Motion);
+        let d = &s.deployment;
+        let trajectory = errors::lib(
+            py,
+            Trajectory::new(
+                Motion::from_params(&s.target),
+                deployment.target,
+                d.area_width_m,
+                d.area_height_m,
+                &mut motion_rng,
+            ),
+        )?;
         Ok(PyWorld {
             deployment,
             sensor: Sensor::new(&s),
             overrides: table,
             scenario: s,
             rng: trial_rng(seed, stream, trial, Purpose::World),
+            trajectory,
+            motion_rng,
+            time_s: 0.0,
         })
     }
 
@@ -1244,10 +1316,39 @@ impl PyWorld {
         self.deployment.axes.clone()
     }
 
-    /// q, the true target, m (the world knows it; the edge server never sees it).
+    /// q, the true target now, m (the world knows it; the edge server never sees it).
     #[getter]
     fn target(&self) -> (f64, f64) {
-        (self.deployment.target.x, self.deployment.target.y)
+        let p = self.trajectory.state.position;
+        (p.x, p.y)
+    }
+
+    /// The target's velocity now, m/s (zero for a static target).
+    #[getter]
+    fn velocity(&self) -> (f64, f64) {
+        self.trajectory.state.velocity
+    }
+
+    /// The world's clock, s (0 at the start; `advance_to` moves it and the target).
+    #[getter]
+    fn time_s(&self) -> f64 {
+        self.time_s
+    }
+
+    /// Moves the clock to `time_s` (not before the current time) and the target with it, by
+    /// the scenario's motion (`[target]`, docs/tracking.md); the reports of `sense` see the
+    /// target where it is then.
+    fn advance_to(&mut self, py: Python<'_>, time_s: &Bound<'_, PyAny>) -> PyResult<()> {
+        let t = convert::real(time_s, "time_s").map_err(|b| b.param(py))?;
+        if !(t.is_finite() && t >= self.time_s) {
+            return Err(errors::bad_input(
+                py,
+                &isac_study::err!("invalid time_s = {t}: the clock moves forward, from {} s", self.time_s),
+            ));
+        }
+        self.trajectory.advance(t - self.time_s, &mut self.motion_rng);
+        self.time_s = t;
+        Ok(())
     }
 
     /// Carries out `plan`: one report per AP of its subset, drawn from the world's stream.
@@ -1258,6 +1359,7 @@ impl PyWorld {
         errors::lib(py, lib_plan.check(self.deployment.aps.len()))?;
         errors::lib(py, self.scenario.validate_pilots(plan.rbs_per_ap))?;
         let mut world = SimulatedWorld::new(&self.deployment, &self.sensor, &mut self.rng);
+        world.move_target(self.trajectory.state.position);
         let mut out = Vec::new();
         errors::lib(py, world.sense(&lib_plan, &mut out))?;
         Ok(out.iter().map(Report::from_lib).collect())
@@ -1278,11 +1380,212 @@ impl PyWorld {
     }
 
     fn __repr__(&self) -> String {
+        let p = self.trajectory.state.position;
         format!(
-            "World(N={}, target=({:.3}, {:.3}))",
+            "World(N={}, target=({:.3}, {:.3}), time_s={})",
             self.deployment.aps.len(),
-            self.deployment.target.x,
-            self.deployment.target.y
+            p.x,
+            p.y,
+            self.time_s
         )
+    }
+}
+
+/// What a track owns: the edge server's parts and its method.
+struct TrackOwner {
+    parts: ServerParts,
+    method: Method,
+}
+
+self_cell!(
+    struct TrackCell {
+        owner: TrackOwner,
+        #[covariant]
+        dependent: TrackSession,
+    }
+);
+
+/// A track at the edge server fed epoch by epoch (`EdgeServer.tracker`, docs/tracking.md):
+/// each epoch is a run of Algorithm 1 started from the tracker's prediction.
+#[pyclass(module = "isac._isac", name = "Tracker")]
+pub struct PyTracker {
+    cell: TrackCell,
+    rng: TrialRng,
+    /// Epochs begun.
+    epochs: u32,
+    /// T_e, s.
+    epoch_s: f64,
+    /// The open epoch's steps.
+    steps: Vec<Step>,
+}
+
+/// One epoch's outcome, in the user's frame.
+#[pyclass(module = "isac._isac", name = "Epoch", frozen)]
+#[derive(Clone)]
+pub struct Epoch {
+    /// The time of the estimate (the epoch's last occasion), s.
+    #[pyo3(get)]
+    pub time_s: f64,
+    /// The tracker's estimate (x, y), m.
+    #[pyo3(get)]
+    pub estimate: (f64, f64),
+    /// Its covariance [[xx, xy], [xy, yy]], m² (None when singular).
+    #[pyo3(get)]
+    pub covariance: Option<[[f64; 2]; 2]>,
+    /// Sensing occasions the epoch used.
+    #[pyo3(get)]
+    pub iterations: u32,
+    /// The subsets it sensed, in order.
+    #[pyo3(get)]
+    pub subsets: Vec<Vec<usize>>,
+    /// The Kalman filter's normalised innovation squared of the epoch's fix (~ χ²(2)).
+    #[pyo3(get)]
+    pub nis: Option<f64>,
+    /// Fixes the Kalman filter's gate rejected during the epoch.
+    #[pyo3(get)]
+    pub gated: u32,
+    /// Restarts of the filter during the epoch.
+    #[pyo3(get)]
+    pub restarts: u32,
+}
+
+impl Epoch {
+    fn of(parts: &ServerParts, e: &EpochEstimate) -> Self {
+        Epoch {
+            time_s: e.time_s,
+            estimate: parts.to_user(e.estimate),
+            covariance: e.position_cov.map(|c| [[c.xx, c.xy], [c.xy, c.yy]]),
+            iterations: e.run.iterations,
+            subsets: e.run.steps.iter().map(|s| s.subset.clone()).collect(),
+            nis: e.nis,
+            gated: e.events.gated,
+            restarts: e.events.resets,
+        }
+    }
+}
+
+#[pymethods]
+impl Epoch {
+    fn __repr__(&self) -> String {
+        format!(
+            "Epoch(time_s={}, estimate=({:.4}, {:.4}), iterations={}, subsets={:?})",
+            self.time_s, self.estimate.0, self.estimate.1, self.iterations, self.subsets
+        )
+    }
+}
+
+#[pymethods]
+impl PyTracker {
+    /// A tracker is not pickled: it is a track in progress tied to its EdgeServer.
+    fn __reduce__(&self) -> PyResult<()> {
+        Err(pyo3::exceptions::PyTypeError::new_err(
+            "an isac Tracker cannot be pickled or copied: it is a track in progress tied to its EdgeServer",
+        ))
+    }
+
+    /// Opens the next epoch at `time_s` (default: epochs so far × T_e, `track.epoch_ms`): its
+    /// first plan is the WGDOP choice at the tracker's prediction, with the prediction's
+    /// information as the prior.
+    #[pyo3(signature = (time_s=None))]
+    fn begin_epoch(&mut self, py: Python<'_>, time_s: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let t = match time_s.filter(|t| !t.is_none()) {
+            Some(t) => convert::real(t, "time_s").map_err(|b| b.param(py))?,
+            None => f64::from(self.epochs) * self.epoch_s,
+        };
+        let rng = &mut self.rng;
+        errors::lib(py, self.cell.with_dependent_mut(|_, track| track.begin_epoch(t, rng, false)))?;
+        self.epochs += 1;
+        self.steps.clear();
+        Ok(())
+    }
+
+    /// The plan of the open epoch's next occasion, or `None` (between epochs, or when the
+    /// epoch's run is over).
+    #[getter]
+    fn plan(&self) -> Option<Plan> {
+        self.cell
+            .borrow_dependent()
+            .plan()
+            .map(|p| Plan { subset: p.subset.clone(), rbs_per_ap: p.rbs_per_ap })
+    }
+
+    /// When the next occasion is due by the frame: the epoch's start + j·(T_s + T_L), s.
+    #[getter]
+    fn occasion_time(&self) -> f64 {
+        self.cell.borrow_dependent().occasion_time()
+    }
+
+    /// Takes the reports of the current plan, sensed at `time_s` (default: `occasion_time`):
+    /// the WLS of P2 (or, with `estimator.tracker = "ekf"`, the filter's update with every
+    /// range and bearing), then plans the next occasion; returns the step.
+    #[pyo3(signature = (reports, time_s=None))]
+    fn submit(
+        &mut self,
+        py: Python<'_>,
+        reports: &Bound<'_, PyAny>,
+        time_s: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Step> {
+        let t = match time_s.filter(|t| !t.is_none()) {
+            Some(t) => Some(convert::real(t, "time_s").map_err(|b| b.param(py))?),
+            None => None,
+        };
+        let link = self.cell.borrow_owner().parts.model.scenario().radio.link_budget();
+        let given: Vec<RangeReport> = self::reports(py, reports, &link)?.iter().map(Report::to_lib).collect();
+        let rng = &mut self.rng;
+        let step = self.cell.with_dependent_mut(|owner, track| -> isac::Result<Option<Step>> {
+            if track.plan().is_none() {
+                return Ok(None);
+            }
+            let t = t.unwrap_or(track.occasion_time());
+            if !track.sense(&mut Given(given), t, rng)? {
+                return Ok(None);
+            }
+            let Some(session) = track.session() else { return Ok(None) };
+            let est = session.last_estimate().copied();
+            Ok(est.and_then(|est| step_of(&owner.parts, session.outcome(), &est)))
+        });
+        let step = errors::lib(py, step)?.ok_or_else(|| {
+            errors::bad_input(
+                py,
+                &isac_study::err!("submit: no occasion is planned (begin_epoch, or the epoch is over)"),
+            )
+        })?;
+        self.steps.push(step.clone());
+        Ok(step)
+    }
+
+    /// Ends the open epoch: the Kalman filter takes its fix; returns the epoch's estimate.
+    fn end_epoch(&mut self, py: Python<'_>) -> PyResult<Epoch> {
+        let e = self
+            .cell
+            .with_dependent_mut(|owner, track| track.end_epoch().map(|e| Epoch::of(&owner.parts, &e)));
+        errors::lib(py, e)
+    }
+
+    /// The open epoch's steps so far.
+    #[getter]
+    fn steps(&self) -> Vec<Step> {
+        self.steps.clone()
+    }
+
+    /// Epochs begun.
+    #[getter]
+    fn epochs(&self) -> u32 {
+        self.epochs
+    }
+
+    /// The filter's state (x, y, vx, vy), m and m/s, once it has started (Kalman, EKF).
+    #[getter]
+    fn state(&self) -> Option<(f64, f64, f64, f64)> {
+        let owner = self.cell.borrow_owner();
+        self.cell.borrow_dependent().tracker().filter().map(|f| {
+            let (x, y) = owner.parts.to_user(f.position());
+            (x, y, f.state[2], f.state[3])
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        let kind = self.cell.borrow_dependent().tracker().kind().name();
+        format!("Tracker({kind}, {}, epochs={})", self.cell.borrow_owner().method.label, self.epochs)
     }
 }

@@ -11,7 +11,10 @@ of the study beyond it, and the edge server as a component:
   (P2, the WLS of eq. 14); :meth:`EdgeServer.session` steps through Algorithm 1 one sensing
   occasion at a time, fed with your own ranges or with a :class:`World`'s.
 - :class:`World` is the simulated world of one Monte Carlo trial (deployment, channel,
-  sensing), which produces :class:`Report` s for a :class:`Plan`.
+  sensing, and a moving target with its clock), which produces :class:`Report` s for a
+  :class:`Plan`.
+- :meth:`EdgeServer.tracker` follows a moving target epoch by epoch (:class:`Tracker`,
+  docs/tracking.md): each epoch a run of Algorithm 1 from the tracker's prediction.
 
 Units are SI: metres, seconds, watts (dBm where a name says so).
 """
@@ -36,7 +39,7 @@ from ._errors import (
     IsacError,
     NumericalError,
 )
-from ._isac import EdgeServer, Plan, Report, Session, Step, World
+from ._isac import EdgeServer, Epoch, Plan, Report, Session, Step, Tracker, World
 
 __version__: str = _isac.__version__
 
@@ -432,6 +435,7 @@ def targets() -> List[str]:
 
 __all__ = [
     "EdgeServer",
+    "Epoch",
     "IncompatibleError",
     "InternalError",
     "InvalidParameterError",
@@ -445,6 +449,7 @@ __all__ = [
     "RunResult",
     "Session",
     "Step",
+    "Tracker",
     "World",
     "config",
     "configs",
