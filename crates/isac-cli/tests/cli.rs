@@ -482,6 +482,60 @@ mod bad_input {
         );
     }
 
+    /// The parameters of a track (docs/tracking.md): each bad value exits 2 naming it.
+    #[test]
+    fn invalid_track_parameters_name_themselves() {
+        let cv = "[scenario]\ntarget.motion = \"constant_velocity\"\ntrack.epochs = 5\n";
+        assert_rejected(&run_file("speed", &format!("{cv}target.speed_mps = -1.0")), "target.speed_mps");
+        assert_rejected(&run_file("psd", &format!("{cv}target.accel_psd = -0.1")), "target.accel_psd");
+        assert_rejected(&run_file("route", "[scenario]\ntarget.motion = \"waypoints\""), "target.waypoints");
+        assert_rejected(
+            &run_file(
+                "route-out",
+                "[scenario]\ntarget.motion = \"waypoints\"\ntarget.waypoints = [[10.0, 10.0], [10.0, 500.0]]",
+            ),
+            "target.waypoints",
+        );
+        assert_rejected(&run_file("motion", "[scenario]\ntarget.motion = \"teleport\""), "target.motion");
+        assert_rejected(&run_file("epochs", "[scenario]\ntrack.epochs = 0"), "track.epochs");
+        assert_rejected(
+            &run_file("burn", "[scenario]\ntrack.epochs = 5\ntrack.burn_in = 5"),
+            "track.burn_in",
+        );
+        // J_max = 10 occasions of 1 ms do not fit an epoch of 5 ms
+        assert_rejected(
+            &run_file("epoch", &format!("{cv}frame.j_max = 10\ntrack.epoch_ms = 5.0")),
+            "track.epoch_ms",
+        );
+        assert_rejected(
+            &run_file("loss", &format!("{cv}track.loss_threshold_m = 0.0")),
+            "track.loss_threshold_m",
+        );
+        assert_rejected(
+            &run_file("tracker", "[scenario]\nestimator.tracker = \"particle\""),
+            "estimator.tracker",
+        );
+        assert_rejected(
+            &run_file(
+                "ekf-nlos",
+                "[scenario]\nestimator.tracker = \"ekf\"\nselection.k = 4\nestimator.nlos = \"huber\"",
+            ),
+            "estimator.nlos",
+        );
+        assert_rejected(
+            &run_file("gate", "[scenario]\nestimator.tracker_gate = 1.5"),
+            "estimator.tracker_gate",
+        );
+        // K < 3 ranges need the EKF
+        assert_rejected(
+            &run_file("k2-kalman", "[scenario]\nestimator.tracker = \"kalman\"\nselection.k = 2"),
+            "selection.k",
+        );
+        let ok =
+            run_file("k2-ekf", "[scenario]\nestimator.tracker = \"ekf\"\nselection.k = 2\ntrack.epochs = 5");
+        assert!(ok.status.success(), "{}", stderr(&ok));
+    }
+
     /// A sweep of named variants is checked like any sweep.
     #[test]
     fn invalid_variants_are_rejected() {
@@ -1310,6 +1364,48 @@ mod edge_server_on_reports {
             }
         }
         assert!(std::fs::read(dir.join("trace-seed3-trial5.png")).unwrap().starts_with(b"\x89PNG"));
+    }
+
+    /// `isac track` on the shipped example: the picture (SVG with its three panels' captions,
+    /// PNG), one CSV row per epoch whose errors are the distances of its columns and whose
+    /// judged epochs follow the burn-in, and the sidecar's RMSE of those rows; a file that is
+    /// not a track is refused (exit 2).
+    #[test]
+    fn track_draws_one_track_and_tabulates_its_epochs() {
+        let dir = temp_dir("track");
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/track.toml");
+        let out = isac(&["track", file.to_str().unwrap(), "--trial", "1", "--out", dir.to_str().unwrap()]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let svg = read(&dir, "track-seed1-trial1.svg");
+        for caption in ["deployment", "around the track", "error over time"] {
+            assert!(svg.contains(caption), "no `{caption}` panel");
+        }
+        assert!(std::fs::read(dir.join("track-seed1-trial1.png")).unwrap().starts_with(b"\x89PNG"));
+        let csv = read(&dir, "track-seed1-trial1.csv");
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+        let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(str::to_string).collect()).collect();
+        assert_eq!(rows.len(), 100);
+        let f = |r: &Vec<String>, name: &str| r[col(name)].parse::<f64>().unwrap();
+        let mut sum = 0.0;
+        for (e, r) in rows.iter().enumerate() {
+            let d = (f(r, "estimate_x_m") - f(r, "true_x_m")).hypot(f(r, "estimate_y_m") - f(r, "true_y_m"));
+            assert!((d - f(r, "error_m")).abs() <= 1e-12 * d.max(1e-9), "epoch {e}");
+            assert_eq!(r[col("judged")], (e >= 10).to_string());
+            assert!(f(r, "pcrb_m") > 0.0);
+            if e >= 10 {
+                sum += f(r, "error_m").powi(2);
+            }
+        }
+        let json: serde_json::Value = serde_json::from_str(&read(&dir, "track-seed1-trial1.json")).unwrap();
+        let rmse = (sum / 90.0).sqrt();
+        assert!((json["rmse_m"].as_f64().unwrap() - rmse).abs() <= 1e-12 * rmse);
+        // a static single localization is not a track
+        let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/fig3.toml");
+        let out = isac(&["track", cfg.to_str().unwrap(), "--out", dir.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+        assert!(stderr(&out).contains("not a track"), "{}", stderr(&out));
     }
 
     #[test]
