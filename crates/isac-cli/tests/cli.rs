@@ -361,7 +361,7 @@ mod bad_input {
         // one antenna with angles
         assert_rejected(&run_file("k1", "[scenario]\nselection.k = 1"), "selection.k");
         assert_rejected(
-            &run_file("k2", "[scenario]\nselection.k = 2\nsensing.ranging = \"toa\""),
+            &run_file("k2-toa", "[scenario]\nselection.k = 2\nsensing.ranging = \"toa\""),
             "selection.k",
         );
         assert_rejected(
@@ -864,7 +864,7 @@ mod experiments {
         forged.extend_from_slice(&body[split..]);
         let digest = Sha256::digest(&forged);
         let len = forged.len() as u64;
-        forged.extend_from_slice(b"ISACEND\x04");
+        forged.extend_from_slice(b"ISACEND\x05");
         forged.extend_from_slice(&len.to_le_bytes());
         forged.extend_from_slice(&digest);
         std::fs::write(path, forged).unwrap();

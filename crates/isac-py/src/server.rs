@@ -12,7 +12,9 @@ use isac::geometry::Point;
 use isac::montecarlo::seeding::{Purpose, TrialRng, trial_rng};
 use isac::montecarlo::{PointSpec, trial_deployment};
 use isac::params::channel::LinkBudget;
-use isac::report::{AoaReport, EchoFeatures, RangeReport, RangeSource, SensingPlan, ToaReport};
+use isac::report::{
+    AoaReport, DopplerReport, EchoFeatures, RangeReport, RangeSource, SensingPlan, ToaReport,
+};
 use isac::scenario::Scenario;
 use isac::selection::Candidates;
 use isac::sensing::{Sensor, SimulatedWorld};
@@ -144,6 +146,12 @@ pub struct Report {
     /// (`sensing.echo_features`).
     #[pyo3(get)]
     pub delay_spread_s: Option<f64>,
+    /// ṙ̂, the range rate from the echo's Doppler shift, m/s (`sensing.doppler`).
+    #[pyo3(get)]
+    pub range_rate_mps: Option<f64>,
+    /// Its variance, m²/s².
+    #[pyo3(get)]
+    pub range_rate_var_m2s2: Option<f64>,
 }
 
 #[pymethods]
@@ -152,7 +160,7 @@ impl Report {
     #[pyo3(signature = (
         ap, range_m, samples=None, *, floored=false, toa_range_m=None, rms_bandwidth_hz=None,
         bearing_rad=None, mirror_rad=None, angular_information=None, endfire_alias=false, variance_m2=None,
-        first_path_ratio=None, delay_spread_s=None
+        first_path_ratio=None, delay_spread_s=None, range_rate_mps=None, range_rate_var_m2s2=None
     ))]
     #[allow(clippy::too_many_arguments)] // the keyword arguments of one Python constructor
     fn new(
@@ -170,6 +178,8 @@ impl Report {
         variance_m2: Option<&Bound<'_, PyAny>>,
         first_path_ratio: Option<&Bound<'_, PyAny>>,
         delay_spread_s: Option<&Bound<'_, PyAny>>,
+        range_rate_mps: Option<&Bound<'_, PyAny>>,
+        range_rate_var_m2s2: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let real = |o: Option<&Bound<'_, PyAny>>, name: &str| -> PyResult<Option<f64>> {
             o.filter(|o| !o.is_none()).map(|o| convert::real(o, name).map_err(|b| b.report(py))).transpose()
@@ -192,6 +202,8 @@ impl Report {
             variance_m2: real(variance_m2, "variance_m2")?,
             first_path_ratio: real(first_path_ratio, "first_path_ratio")?,
             delay_spread_s: real(delay_spread_s, "delay_spread_s")?,
+            range_rate_mps: real(range_rate_mps, "range_rate_mps")?,
+            range_rate_var_m2s2: real(range_rate_var_m2s2, "range_rate_var_m2s2")?,
         }
         .with_features_checked(py, "")
     }
@@ -213,8 +225,12 @@ impl Report {
             (Some(r), Some(ds)) => format!(", first_path_ratio={r}, delay_spread_s={ds}"),
             _ => String::new(),
         };
+        let rate = match (self.range_rate_mps, self.range_rate_var_m2s2) {
+            (Some(r), Some(v)) => format!(", range_rate_mps={r}, range_rate_var_m2s2={v}"),
+            _ => String::new(),
+        };
         format!(
-            "Report(ap={}, range_m={}, samples={}{toa}{aoa}{var}{features})",
+            "Report(ap={}, range_m={}, samples={}{toa}{aoa}{var}{features}{rate})",
             self.ap, self.range_m, self.samples
         )
     }
@@ -232,6 +248,8 @@ impl Report {
         kw.set_item("variance_m2", self.variance_m2)?;
         kw.set_item("first_path_ratio", self.first_path_ratio)?;
         kw.set_item("delay_spread_s", self.delay_spread_s)?;
+        kw.set_item("range_rate_mps", self.range_rate_mps)?;
+        kw.set_item("range_rate_var_m2s2", self.range_rate_var_m2s2)?;
         Ok(((self.ap, self.range_m, self.samples), kw))
     }
 }
@@ -240,15 +258,20 @@ impl Report {
     /// The echo features come as a pair (`first_path_ratio` and `delay_spread_s`): one alone
     /// is an error naming the other (`at` prefixes the names, e.g. `reports[2].`).
     fn with_features_checked(self, py: Python<'_>, at: &str) -> PyResult<Self> {
-        let missing = match (self.first_path_ratio, self.delay_spread_s) {
-            (Some(_), None) => "delay_spread_s",
-            (None, Some(_)) => "first_path_ratio",
-            _ => return Ok(self),
-        };
+        let missing =
+            match (self.first_path_ratio, self.delay_spread_s, self.range_rate_mps, self.range_rate_var_m2s2)
+            {
+                (Some(_), None, _, _) => "delay_spread_s",
+                (None, Some(_), _, _) => "first_path_ratio",
+                (_, _, Some(_), None) => "range_rate_var_m2s2",
+                (_, _, None, Some(_)) => "range_rate_mps",
+                _ => return Ok(self),
+            };
         Err(errors::from_library(
             py,
             &isac::Error::InvalidReport(format!(
-                "`{at}{missing}` is missing: the echo features come as a pair (first_path_ratio and delay_spread_s)"
+                "`{at}{missing}` is missing: the echo features come as a pair (first_path_ratio and delay_spread_s), \
+                 and so does a range rate (range_rate_mps and range_rate_var_m2s2)"
             )),
         ))
     }
@@ -268,6 +291,8 @@ impl Report {
             variance_m2: r.variance_m2,
             first_path_ratio: r.features.map(|f| f.first_path_ratio),
             delay_spread_s: r.features.map(|f| f.delay_spread_s),
+            range_rate_mps: r.doppler.map(|d| d.range_rate_mps),
+            range_rate_var_m2s2: r.doppler.map(|d| d.variance_m2s2),
         }
     }
 
@@ -296,6 +321,12 @@ impl Report {
             features: match (self.first_path_ratio, self.delay_spread_s) {
                 (Some(first_path_ratio), Some(delay_spread_s)) => {
                     Some(EchoFeatures { first_path_ratio, delay_spread_s })
+                }
+                _ => None,
+            },
+            doppler: match (self.range_rate_mps, self.range_rate_var_m2s2) {
+                (Some(range_rate_mps), Some(variance_m2s2)) => {
+                    Some(DopplerReport { range_rate_mps, variance_m2s2 })
                 }
                 _ => None,
             },
@@ -419,6 +450,8 @@ fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>, link: &LinkBudget) -> PyResul
         "variance_m2",
         "first_path_ratio",
         "delay_spread_s",
+        "range_rate_mps",
+        "range_rate_var_m2s2",
     ];
     report_args(py, obj, &keys)?
         .into_iter()
@@ -451,6 +484,8 @@ fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>, link: &LinkBudget) -> PyResul
                 variance_m2: d.real("variance_m2")?,
                 first_path_ratio: d.real("first_path_ratio")?,
                 delay_spread_s: d.real("delay_spread_s")?,
+                range_rate_mps: d.real("range_rate_mps")?,
+                range_rate_var_m2s2: d.real("range_rate_var_m2s2")?,
             }
             .with_features_checked(py, &format!("reports[{}].", d.i))?),
         })
@@ -1360,6 +1395,7 @@ impl PyWorld {
         errors::lib(py, self.scenario.validate_pilots(plan.rbs_per_ap))?;
         let mut world = SimulatedWorld::new(&self.deployment, &self.sensor, &mut self.rng);
         world.move_target(self.trajectory.state.position);
+        world.set_velocity(self.trajectory.state.velocity);
         let mut out = Vec::new();
         errors::lib(py, world.sense(&lib_plan, &mut out))?;
         Ok(out.iter().map(Report::from_lib).collect())

@@ -33,6 +33,14 @@ EKF_RSS_K2: Dict[str, Any] = {
     "estimator": {"tracker": "ekf"},
 }
 
+EKF_TOA_DOPPLER: Dict[str, Any] = {
+    "sensing": {"ranging": "toa", "doppler": True},
+    "frame": {"j_max": 2},
+    "target": {"motion": "constant_velocity", "speed_mps": 10.0},
+    "track": {"epochs": 20},
+    "estimator": {"tracker": "ekf"},
+}
+
 ROUTE_NONE: Dict[str, Any] = {
     "target": {"motion": "waypoints", "speed_mps": 10.0, "waypoints": [[50.0, 50.0], [150.0, 60.0]]},
     "track": {"epochs": 20, "epoch_ms": 5.0},
@@ -41,7 +49,9 @@ ROUTE_NONE: Dict[str, Any] = {
 
 
 @pytest.mark.parametrize(
-    "scenario", [KALMAN_TOA_RICIAN, EKF_RSS_K2, ROUTE_NONE], ids=["kalman-toa-rician", "ekf-rss-k2", "route-none"]
+    "scenario",
+    [KALMAN_TOA_RICIAN, EKF_RSS_K2, EKF_TOA_DOPPLER, ROUTE_NONE],
+    ids=["kalman-toa-rician", "ekf-rss-k2", "ekf-toa-doppler", "route-none"],
 )
 def test_a_tracker_fed_by_a_moving_world_is_the_cli_track(
     cli: Path, tmp_path: Path, scenario: Dict[str, Any]
@@ -72,6 +82,9 @@ def test_a_tracker_fed_by_a_moving_world_is_the_cli_track(
         assert epoch.iterations == int(row["occasions"])
         assert ";".join(map(str, epoch.subsets[-1])) == row["subset"]
     assert tracker.epochs == len(rows)
+    if scenario.get("sensing", {}).get("doppler", False):
+        rates = [r.range_rate_mps for r in world.sense(isac.Plan([0, 1, 2], 1))]
+        assert all(r is not None and abs(r) <= 10.5 for r in rates)
     # a filter (Kalman, EKF) has a state; localizing every epoch has none
     assert (tracker.state is not None) == (scenario.get("estimator", {}).get("tracker", "none") != "none")
 

@@ -384,7 +384,8 @@ mod sensing {
         let sensor = Sensor::new(&s);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
         let mut scratch = EchoScratch::default();
-        let look = isac::sensing::Look { range_m: 120.0, bearing_rad: 1.1, axis_rad: 0.0 };
+        let look =
+            isac::sensing::Look { range_m: 120.0, bearing_rad: 1.1, axis_rad: 0.0, range_rate_mps: 0.0 };
         sensor.measure_echo_at(0, look, 1, &mut rng, &mut scratch).unwrap();
         let search = isac::sensing::aoa::AngleSearch::new(isac::array::ArrayGeometry::new(array, antennas));
         let mut aoa = isac::sensing::aoa::AoaScratch::default();

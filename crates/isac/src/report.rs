@@ -73,6 +73,19 @@ pub struct RangeReport {
     /// docs/factory.md), when it reports them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub features: Option<EchoFeatures>,
+    /// The range rate from the echo's Doppler shift (`sensing.doppler`, docs/tracking.md), when
+    /// measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub doppler: Option<DopplerReport>,
+}
+
+/// A range rate measured from the Doppler shift of an echo across its pilot symbols.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DopplerReport {
+    /// ṙ, the rate of change of the range (positive: the target recedes), m/s.
+    pub range_rate_mps: f64,
+    /// Its variance, m²/s²: the AP's bound at the echo energy it measured.
+    pub variance_m2s2: f64,
 }
 
 impl RangeReport {
@@ -87,6 +100,7 @@ impl RangeReport {
             aoa: None,
             variance_m2: None,
             features: None,
+            doppler: None,
         }
     }
 }

@@ -163,6 +163,30 @@ impl Scenario {
 
     /// The target's motion, the track and the tracker (docs/tracking.md).
     fn validate_track(&self) -> Result<()> {
+        if self.sensing.doppler {
+            if !self.sensing.ranging.uses_toa() {
+                return Err(Error::invalid(
+                    "sensing.doppler",
+                    true,
+                    format!(
+                        "the Doppler shift is measured on the per-subcarrier echo: a ToA ranging is needed \
+                         (sensing.ranging = \"{}\")",
+                        self.sensing.ranging.name()
+                    ),
+                ));
+            }
+            let symbols = self.pilot_layout(1)?.symbols;
+            if symbols < 2 {
+                return Err(Error::invalid(
+                    "sensing.doppler",
+                    true,
+                    format!(
+                        "the Doppler shift needs L >= 2 pilot symbols per subcarrier; the layout has L = {symbols} \
+                         (sensing.comb_symbols)"
+                    ),
+                ));
+            }
+        }
         self.target.validate()?;
         self.track.validate()?;
         let d = &self.deployment;
@@ -210,6 +234,12 @@ impl Scenario {
     /// T_e, the time between epochs, s.
     pub fn epoch_s(&self) -> f64 {
         self.track.epoch_ms.unwrap_or(self.frame.frame_ms) * 1e-3
+    }
+
+    /// T_sym, the OFDM symbol period with its cyclic prefix, s: one slot (1 ms at 15 kHz,
+    /// halved per numerology step) over its `frame.symbols_per_rb` symbols (71.4 µs at 15 kHz).
+    pub fn symbol_s(&self) -> f64 {
+        1e-3 * (15e3 / self.radio.subcarrier_spacing_hz) / f64::from(self.frame.symbols_per_rb)
     }
 
     /// The time from one sensing occasion to the next, T_s + T_L, s.

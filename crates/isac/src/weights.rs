@@ -588,6 +588,7 @@ mod tests {
             aoa: None,
             variance_m2: None,
             features: None,
+            doppler: None,
         }
     }
 

@@ -49,7 +49,7 @@ fn angle_errors(s: &Scenario, d: f64, phi: f64, n: usize, seed: u64) -> (Vec<f64
     let mut r = rng(seed);
     let mut scratch = EchoScratch::default();
     let axis = 0.4;
-    let look = Look { range_m: d, bearing_rad: axis + phi, axis_rad: axis };
+    let look = Look { range_m: d, bearing_rad: axis + phi, axis_rad: axis, range_rate_mps: 0.0 };
     let errors = (0..n)
         .map(|_| {
             let (report, _) = sensor.measure_echo_at(0, look, 1, &mut r, &mut scratch).unwrap();

@@ -134,7 +134,7 @@ fn nlos_errors(kind: ToaEstimatorKind, d: f64, n: usize) -> (Vec<f64>, Vec<f64>)
     for _ in 0..n {
         let link: Link = hall.draw_link(d, &mut rng);
         let r3 = hall.range_3d(d);
-        let look = Look { range_m: r3, bearing_rad: 0.0, axis_rad: 0.0 };
+        let look = Look { range_m: r3, bearing_rad: 0.0, axis_rad: 0.0, range_rate_mps: 0.0 };
         let (report, _) = sensor.measure_echo_link(0, look, Some(&link), 2, &mut rng, &mut scratch).unwrap();
         errors.push(report.toa.unwrap().range_m - r3);
         excess.push(SPEED_OF_LIGHT * link.excess_delay_s);
@@ -507,7 +507,8 @@ fn features(sub: InfSubscenario, los: LosMode, d: f64, n: usize) -> Vec<isac::re
     (0..n)
         .map(|_| {
             let link: Link = hall.draw_link(d, &mut rng);
-            let look = Look { range_m: hall.range_3d(d), bearing_rad: 0.0, axis_rad: 0.0 };
+            let look =
+                Look { range_m: hall.range_3d(d), bearing_rad: 0.0, axis_rad: 0.0, range_rate_mps: 0.0 };
             let (report, _) =
                 sensor.measure_echo_link(0, look, Some(&link), 7, &mut rng, &mut scratch).unwrap();
             report.features.unwrap()
@@ -530,7 +531,7 @@ fn the_echo_features_are_one_and_zero_for_a_single_path_and_tell_blocked_links_a
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
     let mut scratch = EchoScratch::default();
     for d in [5.0, 40.0, 120.0] {
-        let look = Look { range_m: d, bearing_rad: 0.0, axis_rad: 0.0 };
+        let look = Look { range_m: d, bearing_rad: 0.0, axis_rad: 0.0, range_rate_mps: 0.0 };
         let (report, _) = sensor.measure_echo_link(0, look, None, 1, &mut rng, &mut scratch).unwrap();
         let f = report.features.unwrap();
         println!("one path at {d} m: {f:?} (main lobe {lobe:.3e} s)");

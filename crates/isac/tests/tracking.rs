@@ -295,3 +295,88 @@ fn bad_tracks_are_refused_naming_the_parameter() {
         assert!(err.is_bad_input());
     }
 }
+
+/// The echo kept symbol by symbol (`sensing.doppler`): the AP's range rate from the Doppler
+/// shift reaches its bound (λ/2)²·6σ²/(4π²T²·Σ|b|²·L(L² − 1)) at the true gain energy
+/// Σ|b|² = M n a² (AWGN), its reported variance is that bound at the energy it measured, and the
+/// ToA range of the derotated echo is as accurate as a static target's.
+#[test]
+fn the_range_rate_from_the_doppler_shift_reaches_its_bound() {
+    use isac::sensing::doppler::doppler_crlb;
+    use isac::sensing::{EchoScratch, Look, Sensor};
+    use rand::SeedableRng;
+    let mut s = Scenario::default();
+    s.sensing.ranging = Ranging::Toa;
+    s.sensing.doppler = true;
+    s.validate().unwrap();
+    let sensor = Sensor::new(&s);
+    let (d, draws) = (40.0, 3000);
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
+    let mut scratch = EchoScratch::default();
+    let layout = s.pilot_layout(1).unwrap();
+    let (n, l) = (f64::from(layout.subcarriers), layout.symbols as usize);
+    let a = sensor.amplitude(d);
+    let lambda = s.radio.wavelength_m;
+    let bound = (lambda / 2.0).powi(2) * doppler_crlb(sensor.link.noise_w, n * a * a, l, s.symbol_s());
+    for rate in [0.0, 3.0, -10.0] {
+        let look = Look { range_rate_mps: rate, ..Look::broadside(d) };
+        let (mut se, mut var, mut toa_se) = (0.0, 0.0, 0.0);
+        for _ in 0..draws {
+            let (r, _) = sensor.measure_echo_link(0, look, None, 1, &mut rng, &mut scratch).unwrap();
+            let dp = r.doppler.unwrap();
+            se += (dp.range_rate_mps - rate).powi(2);
+            var += dp.variance_m2s2;
+            toa_se += (r.toa.unwrap().range_m - d).powi(2);
+        }
+        let ratio = (se / draws as f64 / bound).sqrt();
+        let reported = var / draws as f64 / bound;
+        eprintln!(
+            "range rate {rate} m/s: RMSE / sqrt(CRLB) = {ratio:.4} (sqrt(CRLB) = {:.4} m/s), reported variance / CRLB = \
+             {reported:.4}, ToA RMSE {:.4} m",
+            bound.sqrt(),
+            (toa_se / draws as f64).sqrt()
+        );
+        // the RMSE of 3000 draws is within 3 % of its value at 3 sigma (SE of a variance: sqrt(2/n))
+        assert!((ratio - 1.0).abs() < 0.08, "{rate} m/s: RMSE / sqrt(CRLB) = {ratio}");
+        assert!((reported - 1.0).abs() < 0.05, "{rate} m/s: reported variance / CRLB = {reported}");
+        TOA_RMSE.with(|t| t.borrow_mut().push((toa_se / draws as f64).sqrt()));
+    }
+    // the derotated echo ranges as well at 3 and 10 m/s as at rest (within 10 %)
+    TOA_RMSE.with(|t| {
+        let t = t.borrow();
+        assert!(t.iter().all(|x| (x / t[0] - 1.0).abs() < 0.1), "ToA RMSE at 0, 3, -10 m/s: {t:?}");
+    });
+}
+
+thread_local! {
+    static TOA_RMSE: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// The EKF with range rates (`sensing.doppler`): on constant-velocity tracks at 3 m/s it knows
+/// the target's velocity far better than from ranges alone (RMSE below half), and its position
+/// is not worse.
+#[test]
+fn range_rates_give_the_ekf_the_velocity() {
+    let run = |doppler: bool| {
+        let mut s = cv_scenario(TrackerKind::Ekf);
+        s.sensing.ranging = Ranging::Toa;
+        s.sensing.doppler = doppler;
+        s.track.epochs = 40;
+        let epochs = tracks(&spec(s), 0..60);
+        let (mut v2, mut p2, mut n) = (0.0, 0.0, 0.0);
+        for e in epochs.iter().flat_map(|t| &t[15..]) {
+            let (vx, vy) = e.velocity.unwrap();
+            v2 += (vx - e.truth_velocity.0).powi(2) + (vy - e.truth_velocity.1).powi(2);
+            p2 += e.error_m * e.error_m;
+            n += 1.0;
+        }
+        ((v2 / n).sqrt(), (p2 / n).sqrt())
+    };
+    let (v_without, p_without) = run(false);
+    let (v_with, p_with) = run(true);
+    eprintln!(
+        "EKF, ToA, 3 m/s: velocity RMSE {v_without:.4} -> {v_with:.4} m/s, position RMSE {p_without:.5} -> {p_with:.5} m"
+    );
+    assert!(v_with < 0.5 * v_without, "velocity RMSE {v_with} against {v_without} m/s");
+    assert!(p_with <= 1.05 * p_without, "position RMSE {p_with} against {p_without} m");
+}

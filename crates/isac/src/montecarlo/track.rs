@@ -28,6 +28,10 @@ pub struct EpochOutcome {
     pub time_s: f64,
     /// Where the target was then, m.
     pub truth: Point,
+    /// Its velocity then, m/s.
+    pub truth_velocity: (f64, f64),
+    /// The filter's velocity estimate, m/s (Kalman and EKF, once started).
+    pub velocity: Option<(f64, f64)>,
     /// The tracker's estimate, m.
     pub estimate: Point,
     /// ‖estimate − truth‖, m.
@@ -85,6 +89,7 @@ impl PointRunner<'_> {
                 truth.advance(t - now, &mut motion_rng);
                 now = t;
                 world.move_target(truth.state.position);
+                world.set_velocity(truth.state.velocity);
                 if !track.sense(&mut world, t, &mut rng)? {
                     break;
                 }
@@ -110,6 +115,8 @@ impl PointRunner<'_> {
             epochs.push(EpochOutcome {
                 time_s: t,
                 truth: truth.state.position,
+                truth_velocity: truth.state.velocity,
+                velocity: track.tracker().filter().map(|f| (f.state[2], f.state[3])),
                 estimate,
                 error_m,
                 run,

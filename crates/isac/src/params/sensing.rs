@@ -229,6 +229,11 @@ pub struct SensingParams {
     /// energy and the delay spread ([`crate::report::EchoFeatures`], docs/factory.md). ToA
     /// rangings only.
     pub echo_features: bool,
+    /// The echo's Doppler shift across the L ≥ 2 pilot symbols of each subcarrier
+    /// (docs/tracking.md): the echo is drawn symbol by symbol with the phase a moving target
+    /// gives it, the AP estimates the shift, reports the range rate with its variance and sums
+    /// its symbols derotated by it. ToA rangings (the per-subcarrier echo) only.
+    pub doppler: bool,
 }
 
 impl Default for SensingParams {
@@ -250,6 +255,7 @@ impl Default for SensingParams {
             toa_oversampling: 2,
             bias_correction: BiasCorrection::None,
             echo_features: false,
+            doppler: false,
         }
     }
 }

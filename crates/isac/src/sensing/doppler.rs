@@ -1,5 +1,5 @@
 //! The range rate from the Doppler shift of an echo across its pilot symbols (a foundation of
-//! the moving-target work: the echo model does not keep its symbols apart yet).
+//! the moving-target work; the echo keeps its symbols apart with `sensing.doppler`).
 //!
 //! A target closing at radial velocity v_r shifts the echo by f_D = 2 v_r/λ (200 Hz at 3 m/s and
 //! λ = 3 cm). On subcarrier k of antenna m, the L pilot symbols T_sym apart (71.4 µs at 15 kHz
@@ -32,6 +32,19 @@ fn grid_points(symbols: usize) -> usize {
 /// antenna and subcarrier), every channel with the same L ≥ 2 symbols, `t_sym` seconds apart.
 pub fn estimate_doppler(y: &[Vec<Complex64>], t_sym: f64) -> Result<f64> {
     let symbols = y.first().map_or(0, Vec::len);
+    if let Some(c) = y.iter().position(|c| c.len() != symbols) {
+        return Err(Error::InvalidReport(format!(
+            "channel {c} has {} symbols, channel 0 {symbols}",
+            y[c].len()
+        )));
+    }
+    let flat: Vec<Complex64> = y.iter().flatten().copied().collect();
+    estimate_doppler_symbols(&flat, symbols, t_sym)
+}
+
+/// [`estimate_doppler`] of channels laid out one after the other: `y[c·L + l]` is symbol l of
+/// channel c, L = `symbols`.
+pub fn estimate_doppler_symbols(y: &[Complex64], symbols: usize, t_sym: f64) -> Result<f64> {
     if symbols < 2 {
         return Err(Error::invalid(
             "sensing.doppler",
@@ -39,17 +52,21 @@ pub fn estimate_doppler(y: &[Vec<Complex64>], t_sym: f64) -> Result<f64> {
             format!("the Doppler shift needs L >= 2 pilot symbols per subcarrier; the echo has {symbols}"),
         ));
     }
-    if let Some(c) = y.iter().position(|c| c.len() != symbols) {
+    if !y.len().is_multiple_of(symbols) {
         return Err(Error::InvalidReport(format!(
-            "channel {c} has {} symbols, channel 0 {symbols}",
-            y[c].len()
+            "{} samples are not channels of {symbols} symbols",
+            y.len()
         )));
     }
     if !(t_sym.is_finite() && t_sym > 0.0) {
         return Err(Error::invalid("t_sym", t_sym, "must be a finite symbol period > 0 s"));
     }
     let lags: Vec<Complex64> = (0..symbols)
-        .map(|d| y.iter().map(|c| (d..symbols).map(|l| c[l] * c[l - d].conj()).sum::<Complex64>()).sum())
+        .map(|d| {
+            y.chunks_exact(symbols)
+                .map(|c| (d..symbols).map(|l| c[l] * c[l - d].conj()).sum::<Complex64>())
+                .sum()
+        })
         .collect();
     // Φ(f) is the lag-sum spectrum Λ(u) at u = −2 f T_sym (πlu = −2π f l T_sym), so
     // Φ' = −2T Λ' and Φ'' = 4T² Λ''

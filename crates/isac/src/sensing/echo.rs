@@ -95,6 +95,11 @@ pub struct Echo {
     pub residual_energy: f64,
     /// (1/(M n)) Σ_{m,k} |β_m(f_k)|², the channel's power gain over the pilots (1 under AWGN).
     pub channel_gain: f64,
+    /// The echo symbol by symbol (`sensing.doppler`): `symbol_y[(m·n + k)·L + l]` = y x* of
+    /// antenna m, subcarrier k, symbol l; empty when the symbols are summed as drawn.
+    pub symbol_y: Vec<Complex64>,
+    /// Σ|y|² over every RE of [`Echo::symbol_y`], W (with the symbols kept apart).
+    symbol_energy: f64,
     /// `e^{−j2π f_k τ}`, the direct echo's phase on each subcarrier (a buffer).
     delay_phase: Vec<Complex64>,
     /// β_m(f_k) of the antenna being drawn (a buffer).
@@ -140,12 +145,32 @@ impl Echo {
         &self.y[m * self.subcarriers..(m + 1) * self.subcarriers]
     }
 
+    /// Replaces the per-subcarrier statistic by the sums of the kept symbols derotated by a
+    /// Doppler shift `f_hz` (Hz) over symbols `t_sym` (s) apart: Y_{m,k} = Σ_l y_{m,k,l}
+    /// e^{−j2π f l T}, the coherent sum for an echo of that shift, and the residual energy
+    /// Σ|y|² − Σ|Y|²/L. Nothing happens when the symbols were not kept.
+    pub fn derotate(&mut self, f_hz: f64, t_sym: f64) {
+        let l = self.symbols as usize;
+        if self.symbol_y.is_empty() || l == 0 {
+            return;
+        }
+        let turn: Vec<Complex64> =
+            (0..l).map(|i| Complex64::from_polar(1.0, -TAU * f_hz * i as f64 * t_sym)).collect();
+        self.y.clear();
+        for c in self.symbol_y.chunks_exact(l) {
+            self.y.push(c.iter().zip(&turn).map(|(y, t)| y * t).sum());
+        }
+        let coherent = self.y.iter().map(|y| y.norm_sqr()).sum::<f64>() / l as f64;
+        self.residual_energy = (self.symbol_energy - coherent).max(0.0);
+    }
+
     /// Sizes the buffers and computes the direct echo's phases for delay `tau_s`.
     fn prepare(&mut self, tables: &PilotTables, antennas: usize, tau_s: f64) {
         let n = tables.frequencies_hz.len();
         self.antennas = antennas;
         self.subcarriers = n;
         self.symbols = tables.layout.symbols;
+        self.symbol_y.clear();
         self.y.clear();
         self.y.reserve(antennas * n);
         self.delay_phase.clear();
@@ -334,6 +359,49 @@ pub fn sample_exact<R: Rng + ?Sized>(
     }
     let dof = antennas as f64 * echo.subcarriers as f64 * (l - 1.0);
     echo.residual_energy = noise_w * gamma_unit(dof, rng);
+    echo.channel_gain = gain_sum / (antennas * echo.subcarriers) as f64;
+}
+
+/// The echo `spec` of a target whose Doppler shift is `doppler_hz` (Hz), drawn symbol by symbol
+/// (`sensing.doppler`): y_{m,k,l} x* = a·β_m(f_k)·e^{−j2π f_k τ}·e^{j2π f_D l T} + CN(0, σ²) for
+/// the L symbols `t_sym` (s) apart of every pilot subcarrier, kept in [`Echo::symbol_y`]; the
+/// per-subcarrier statistic is their plain sum (what an AP that ignores the shift would form;
+/// [`Echo::derotate`] sums them coherently). The channel is constant over the occasion.
+pub fn sample_symbols<R: Rng + ?Sized>(
+    echo: &mut Echo,
+    tables: &PilotTables,
+    channel: &EchoChannel,
+    spec: &EchoSpec,
+    (doppler_hz, t_sym): (f64, f64),
+    rng: &mut R,
+) {
+    let EchoSpec { amplitude, tau_s, noise_w, antennas } = *spec;
+    echo.prepare(tables, antennas, tau_s);
+    let l = tables.layout.symbols as usize;
+    let turn: Vec<Complex64> =
+        (0..l).map(|i| Complex64::from_polar(1.0, TAU * doppler_hz * i as f64 * t_sym)).collect();
+    echo.symbol_y.reserve(antennas * echo.subcarriers * l);
+    let sd = (noise_w / 2.0).sqrt();
+    let (mut gain_sum, mut energy) = (0.0, 0.0);
+    for m in 0..antennas {
+        gain_sum += echo.draw_response(tables, channel, m, rng);
+        for (b, d) in echo.response.iter().zip(&echo.delay_phase) {
+            let s = b * d * amplitude;
+            let mut sum = Complex64::new(0.0, 0.0);
+            for t in &turn {
+                let re: f64 = StandardNormal.sample(rng);
+                let im: f64 = StandardNormal.sample(rng);
+                let y = s * t + Complex64::new(sd * re, sd * im);
+                energy += y.norm_sqr();
+                sum += y;
+                echo.symbol_y.push(y);
+            }
+            echo.y.push(sum);
+        }
+    }
+    echo.symbol_energy = energy;
+    let coherent = echo.y.iter().map(|y| y.norm_sqr()).sum::<f64>() / l as f64;
+    echo.residual_energy = (energy - coherent).max(0.0);
     echo.channel_gain = gain_sum / (antennas * echo.subcarriers) as f64;
 }
 

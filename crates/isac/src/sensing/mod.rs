@@ -27,7 +27,7 @@ use crate::error::Result;
 use crate::geometry::Point;
 use crate::params::{FadingKind, FrameParams, LinkBudget, PilotKind, Ranging, Sampler};
 use crate::pilots::PilotLayout;
-use crate::report::{AoaReport, RangeReport, RangeSource, SensingPlan, ToaReport};
+use crate::report::{AoaReport, DopplerReport, RangeReport, RangeSource, SensingPlan, ToaReport};
 use crate::scenario::Scenario;
 use crate::units::SPEED_OF_LIGHT;
 use echo::{Echo, EchoChannel, PilotTables};
@@ -92,6 +92,13 @@ pub struct Sensor {
     pub hall: Option<Hall>,
     /// Reports carry the features of their echo (`sensing.echo_features`; ToA rangings).
     pub echo_features: bool,
+    /// The echo is drawn symbol by symbol with its Doppler shift, and the AP measures the range
+    /// rate (`sensing.doppler`, docs/tracking.md).
+    pub doppler: bool,
+    /// T_sym, the pilot symbols' spacing, s.
+    pub symbol_s: f64,
+    /// λ, m.
+    pub wavelength_m: f64,
     /// The angle search of the APs' array (its geometry and grid, prepared once), when the
     /// ranging measures angles (docs/angles.md): the steering phases enter the echo only then
     /// (the range-only statistics do not depend on per-antenna phases, so leaving them out
@@ -145,12 +152,15 @@ pub struct Look {
     pub bearing_rad: f64,
     /// ψ, the axis of the AP's array, rad.
     pub axis_rad: f64,
+    /// ṙ, the true rate of change of the range (positive: receding), m/s (0 for a target
+    /// that stands still; it shifts the echo only with `sensing.doppler`).
+    pub range_rate_mps: f64,
 }
 
 impl Look {
     /// A target at range `d_m` broadside to an array along x (bearing π/2).
     pub fn broadside(d_m: f64) -> Self {
-        Look { range_m: d_m, bearing_rad: std::f64::consts::FRAC_PI_2, axis_rad: 0.0 }
+        Look { range_m: d_m, bearing_rad: std::f64::consts::FRAC_PI_2, axis_rad: 0.0, range_rate_mps: 0.0 }
     }
 }
 
@@ -203,6 +213,9 @@ impl Sensor {
             },
             toa_oversampling: s.sensing.toa_oversampling,
             angle_search: array.map(|a| Arc::new(aoa::AngleSearch::new(a))),
+            doppler: s.sensing.doppler,
+            symbol_s: s.symbol_s(),
+            wavelength_m: s.radio.wavelength_m,
             hall: s.hall(),
             echo_features: s.sensing.echo_features,
             layouts: LayoutCache::default(),
@@ -279,6 +292,28 @@ impl Sensor {
         self.measure_echo_link(ap, look, None, rbs, rng, scratch)
     }
 
+    /// The AP's range rate from the echo kept symbol by symbol (`sensing.doppler`): the ML
+    /// Doppler shift f̂ ([`doppler::estimate_doppler_symbols`]), ṙ̂ = −λ f̂/2, and its bound
+    /// (λ/2)²·[`doppler::doppler_crlb`] at the gain energy the AP measures, Σ|b|² =
+    /// (Σ|Y|² − M n L σ²)/L² of the coherent sums; the echo's symbols are then summed
+    /// derotated by f̂, so that the delay and angle estimators see a coherent echo.
+    fn measure_doppler(&self, echo: &mut echo::Echo) -> Result<DopplerReport> {
+        let l = echo.symbols as usize;
+        let t = self.symbol_s;
+        let f = doppler::estimate_doppler_symbols(&echo.symbol_y, l, t)?;
+        echo.derotate(f, t);
+        let noise = self.link.noise_w;
+        let channels = (echo.antennas * echo.subcarriers) as f64;
+        let coherent: f64 = echo.y.iter().map(|y| y.norm_sqr()).sum();
+        // a noise-dominated echo still gets a finite (large) variance
+        let gain_energy = ((coherent - channels * l as f64 * noise) / (l * l) as f64).max(noise * 1e-6);
+        let half = self.wavelength_m / 2.0;
+        Ok(DopplerReport {
+            range_rate_mps: -half * f,
+            variance_m2s2: half * half * doppler::doppler_crlb(noise, gain_energy, l, t),
+        })
+    }
+
     /// [`Sensor::measure_echo_at`] over a factory hall's `link` (docs/factory.md): the echo
     /// crosses it twice ([`EchoChannel::TwoWay`]), with its loss beyond the radar equation on
     /// the amplitude and, when it is blocked, its excess delay both ways on the round trip;
@@ -313,7 +348,9 @@ impl Sensor {
             Sampler::PerRe => echo::sample_per_re,
         };
         let echo = &mut scratch.echo;
-        match link {
+        // with `sensing.doppler` the echo is drawn symbol by symbol with its shift f_D = −2ṙ/λ
+        let shift = (-2.0 * look.range_rate_mps / self.wavelength_m, self.symbol_s);
+        let channel = match link {
             Some(l) => {
                 // the link's taps into the scratch's channel, whose buffer is reused
                 if let EchoChannel::TwoWay(taps) = &mut scratch.channel {
@@ -322,10 +359,16 @@ impl Sensor {
                 } else {
                     scratch.channel = EchoChannel::TwoWay(l.taps.clone());
                 }
-                sample(echo, &prepared.tables, &scratch.channel, &spec, rng);
+                &scratch.channel
             }
-            None => sample(echo, &prepared.tables, &self.echo_channel, &spec, rng),
+            None => &self.echo_channel,
+        };
+        if self.doppler {
+            echo::sample_symbols(echo, &prepared.tables, channel, &spec, shift, rng);
+        } else {
+            sample(echo, &prepared.tables, channel, &spec, rng);
         }
+        let doppler_report = if self.doppler { Some(self.measure_doppler(echo)?) } else { None };
         let samples = self.antennas as u64 * layout.res();
         let rss = self.floor(echo.energy() / samples as f64 - self.link.noise_w);
         let mut report = RangeReport {
@@ -337,6 +380,7 @@ impl Sensor {
             aoa: None,
             variance_m2: None,
             features: None,
+            doppler: doppler_report,
         };
         let mut events = MeasurementEvents::default();
         if let Some(search) = &self.angle_search {
@@ -457,6 +501,7 @@ impl Sensor {
             aoa: None,
             variance_m2: None,
             features: None,
+            doppler: None,
         }
     }
 }
@@ -488,6 +533,8 @@ pub struct SimulatedWorld<'a, R> {
     /// Where the target is now, m: the deployment's target until [`SimulatedWorld::move_target`]
     /// moves it (a track, docs/tracking.md).
     target: Point,
+    /// Its velocity, m/s (zero until [`SimulatedWorld::set_velocity`]).
+    velocity: (f64, f64),
     scratch: EchoScratch,
 }
 
@@ -501,6 +548,7 @@ impl<'a, R> SimulatedWorld<'a, R> {
             rng,
             events: Vec::new(),
             target,
+            velocity: (0.0, 0.0),
             scratch: EchoScratch::default(),
         }
     }
@@ -514,6 +562,19 @@ impl<'a, R> SimulatedWorld<'a, R> {
     /// Where the target is, m.
     pub fn target(&self) -> Point {
         self.target
+    }
+
+    /// Gives the target the velocity `v` (m/s) for the occasions that follow: the range rates
+    /// of its echoes (their Doppler shift with `sensing.doppler`).
+    pub fn set_velocity(&mut self, v: (f64, f64)) {
+        self.velocity = v;
+    }
+
+    /// The true rate of change of the horizontal range from AP `n`, m/s.
+    fn range_rate(&self, n: usize) -> f64 {
+        let u = self.target - self.deployment.aps[n];
+        let d = u.norm();
+        if d < 1e-12 { 0.0 } else { (u.x * self.velocity.0 + u.y * self.velocity.1) / d }
     }
 
     /// The true distance from AP `n` to the target, m.
@@ -541,7 +602,12 @@ impl<R: Rng> RangeSource for SimulatedWorld<'_, R> {
                     Some(hall) => hall.range_3d(self.range(n)),
                     None => self.range(n),
                 };
-                let look = Look { range_m, bearing_rad: self.bearing(n), axis_rad: dep.axis(n) };
+                let look = Look {
+                    range_m,
+                    bearing_rad: self.bearing(n),
+                    axis_rad: dep.axis(n),
+                    range_rate_mps: self.range_rate(n) * self.range(n) / range_m.max(1e-12),
+                };
                 let (report, ev) = self.sensor.measure_echo_link(
                     n,
                     look,
@@ -818,7 +884,7 @@ mod tests {
             s.sensing.ranging = Ranging::ToaAoa;
             s.sensing.pilots = PilotKind::Comb;
             let steered = Sensor::new(&s);
-            let look = Look { range_m: 150.0, bearing_rad: 1.1, axis_rad: 0.2 };
+            let look = Look { range_m: 150.0, bearing_rad: 1.1, axis_rad: 0.2, range_rate_mps: 0.0 };
             let mut draw = |sensor: &Sensor| {
                 let (r, _) = sensor.measure_echo_at(0, look, 1, &mut rng, &mut scratch).unwrap();
                 (r.range_m, r.toa.unwrap().range_m)

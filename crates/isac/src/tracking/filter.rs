@@ -215,7 +215,18 @@ impl CvKalman {
     /// anchor) or a bearing (h = (−sin θ, cos θ)/d). Joseph's form. Returns the normalised
     /// innovation squared ν²/S (~ χ²(1) when the models hold).
     pub fn update_scalar(&mut self, h: Point, residual: f64, variance: f64) -> Result<f64> {
-        if !(variance.is_finite() && variance > 0.0 && residual.is_finite() && h.is_finite()) {
+        self.update_linearised([h.x, h.y, 0.0, 0.0], residual, variance)
+    }
+
+    /// The extended Kalman update with one scalar measurement of gradient `h` with respect to
+    /// the whole state (x, y, vₓ, v_y): a range rate, h = ((v − ṙ u)/d, u). Joseph's form;
+    /// returns ν²/S.
+    pub fn update_linearised(&mut self, h: [f64; 4], residual: f64, variance: f64) -> Result<f64> {
+        if !(variance.is_finite()
+            && variance > 0.0
+            && residual.is_finite()
+            && h.iter().all(|x| x.is_finite()))
+        {
             return Err(Error::invalid(
                 "measurement",
                 format!("residual {residual}, variance {variance}"),
@@ -224,16 +235,17 @@ impl CvKalman {
         }
         let p = self.covariance;
         // P Hᵀ (4) and S = H P Hᵀ + R
-        let ph: [f64; 4] = std::array::from_fn(|i| p[i][0] * h.x + p[i][1] * h.y);
-        let s = h.x * ph[0] + h.y * ph[1] + variance;
+        let ph: [f64; 4] = std::array::from_fn(|i| (0..4).map(|j| p[i][j] * h[j]).sum());
+        let s = (0..4).map(|i| h[i] * ph[i]).sum::<f64>() + variance;
         let k: [f64; 4] = std::array::from_fn(|i| ph[i] / s);
         for (x, ki) in self.state.iter_mut().zip(&k) {
             *x += ki * residual;
         }
         let mut a = identity();
         for (i, ki) in k.iter().enumerate() {
-            a[i][0] -= ki * h.x;
-            a[i][1] -= ki * h.y;
+            for (j, hj) in h.iter().enumerate() {
+                a[i][j] -= ki * hj;
+            }
         }
         let mut krk = [[0.0; 4]; 4];
         for (i, row) in krk.iter_mut().enumerate() {

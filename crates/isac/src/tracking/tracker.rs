@@ -308,6 +308,25 @@ impl Tracker {
                 nis += f.update_scalar(g, bearing_residual(&b, p), 1.0 / b.weight)?;
                 n += 1;
             }
+            if let Some(dp) = r.doppler {
+                // the range rate ṙ = u·v (u = (p − s)/d): ∂ṙ/∂p = (v − ṙ u)/d, ∂ṙ/∂v = u; a
+                // 3-D range's rate projected on the floor (the ranges' projection, docs/factory.md)
+                let p = f.position();
+                let v = p - anchor;
+                let d = v.norm();
+                if d < 1e-6 {
+                    continue;
+                }
+                let u = v * (1.0 / d);
+                let (vx, vy) = (f.state[2], f.state[3]);
+                let rate = u.x * vx + u.y * vy;
+                let h = weights.height_offset_m;
+                let scale = if h == 0.0 { 1.0 } else { d.hypot(h) / d };
+                let grad = [(vx - rate * u.x) / d, (vy - rate * u.y) / d, u.x, u.y];
+                let measured = dp.range_rate_mps * scale;
+                nis += f.update_linearised(grad, measured - rate, dp.variance_m2s2 * scale * scale)?;
+                n += 1;
+            }
         }
         let p = f.position();
         self.last = Some(p);
