@@ -533,6 +533,7 @@ pub const METRICS: &[&str] = &[
     "excluded_per_trial",
     "track_rmse",
     "track_loss_rate",
+    "pcrb_mean",
 ];
 
 /// A resolved experiment.

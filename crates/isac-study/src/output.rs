@@ -56,6 +56,8 @@ pub fn metric(o: &PointOutcome, c: &CellSummary, name: &str) -> Option<Value> {
         // a track's (docs/tracking.md)
         "track_rmse" => Value::exact(c.track?.rmse_m),
         "track_loss_rate" => Value::exact(c.track?.loss_rate),
+        // a track's reference line: its PEB column holds the posterior CRB
+        "pcrb_mean" if c.track.is_some() && c.peb_mean > 0.0 => Value::exact(c.peb_mean),
         _ => return None,
     })
 }

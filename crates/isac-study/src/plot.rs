@@ -117,6 +117,8 @@ fn metric_label(name: &str) -> &str {
         "loss_reserved" => "reserved",
         "loss_released" => "released after convergence",
         "peb_mean" => "PEB",
+        "pcrb_mean" => "posterior CRB",
+        "track_rmse" => "RMSE",
         other => other,
     }
 }
