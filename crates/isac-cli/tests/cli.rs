@@ -735,6 +735,48 @@ mod experiments {
         }
     }
 
+    /// A track's statistics (docs/tracking.md): the same bytes from 1 and 2 threads, from
+    /// shards merged, and kept as streaming statistics above `exact_trials`; the table has its
+    /// track columns.
+    #[test]
+    fn track_tables_are_the_same_for_any_threads_and_shards() {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/track.toml");
+        let run = |dir: &Path, extra: &[&str]| {
+            let mut args =
+                vec!["run", file.to_str().unwrap(), "--trials", "40", "--out", dir.to_str().unwrap()];
+            args.extend_from_slice(extra);
+            let out = isac(&args);
+            assert!(out.status.success(), "{}", stderr(&out));
+        };
+        let whole = temp_dir("track-whole");
+        run(&whole, &["--threads", "1"]);
+        let csv = read(&whole, "track.csv");
+        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        for col in ["tracks", "epochs_per_track", "track_rmse_m", "track_loss_rate", "tracker_resets"] {
+            assert!(header.contains(&col), "no {col} column");
+        }
+        let row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+        let at = |name: &str| row[header.iter().position(|h| *h == name).unwrap()];
+        assert_eq!((at("trials"), at("tracks"), at("epochs_per_track")), ("3600", "40", "90"));
+        let two = temp_dir("track-two");
+        run(&two, &["--threads", "2"]);
+        assert_eq!(read(&two, "track.csv"), csv);
+        let parts = temp_dir("track-parts");
+        for i in ["0/2", "1/2"] {
+            run(&parts, &["--shard", i]);
+        }
+        let merged = temp_dir("track-merged");
+        let out = isac(&[
+            "merge",
+            parts.join("track.part-0-of-2").to_str().unwrap(),
+            parts.join("track.part-1-of-2").to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        assert_eq!(read(&merged, "track.csv"), csv);
+    }
+
     #[test]
     fn shards_merge_into_the_unsharded_results() {
         let whole = temp_dir("whole");

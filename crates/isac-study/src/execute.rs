@@ -538,7 +538,10 @@ fn summary_line(run: &ExperimentRun, groups: usize, header: &parts::Header) -> S
 fn bytes_per_trial(group: &runner::Group) -> u128 {
     let spec = &group.spec;
     let cells = (spec.budgets().map_or(1, |b| b.len()) * spec.methods.len()) as u128;
-    cells * (13 + if spec.peb { 8 } else { 0 }) + if spec.sum_rate { 8 } else { 0 }
+    // a track keeps every judged epoch's values (docs/tracking.md)
+    let s = &spec.scenario;
+    let values = if s.is_track() { u128::from(s.track.scored()) } else { 1 };
+    cells * values * (13 + if spec.peb { 8 } else { 0 }) + if spec.sum_rate { 8 } else { 0 }
 }
 
 /// The memory this machine has available for a run, bytes (Linux: `MemAvailable` of

@@ -298,6 +298,17 @@ pub fn check_against_groups(part: &Part, groups: &[crate::runner::Group], path: 
                 g.spec.j_values
             );
         }
+        // a track keeps its judged epochs per trial (docs/tracking.md)
+        let s = &g.spec.scenario;
+        let per = if s.is_track() { u64::from(s.track.scored()) } else { 1 };
+        if r.values_per_trial != per {
+            bail!(
+                Kind::Incompatible,
+                "{}: the payload of group {k} holds {} values per trial, the experiment's group {per}",
+                path.display(),
+                r.values_per_trial
+            );
+        }
     }
     Ok(())
 }
@@ -435,7 +446,7 @@ mod tests {
         // another format version
         let text = String::from_utf8_lossy(&good).replacen("isac-part-5", "isac-part-4", 1).into_bytes();
         std::fs::write(&path, &text).unwrap();
-        assert!(error(&path).contains("format version 3 unsupported"), "{}", error(&path));
+        assert!(error(&path).contains("format version 4 unsupported"), "{}", error(&path));
         // not a part file at all
         std::fs::write(&path, b"hello\nworld").unwrap();
         assert!(error(&path).contains("not an isac part file"), "{}", error(&path));

@@ -200,11 +200,11 @@ pub struct Diagnostics {
     /// world, which knows the truth; docs/tracking.md).
     #[serde(default)]
     pub lost_epochs: u32,
-    /// Measurements the tracker's gate rejected (`estimator.tracker_gate`): fixes (Kalman)
-    /// or single ranges and bearings (EKF).
+    /// Fixes the Kalman filter's gate rejected (`estimator.tracker_gate`).
     #[serde(default)]
     pub gated: u32,
-    /// Restarts of the tracker's filter after `estimator.tracker_reset_after` rejections.
+    /// Restarts of the tracker's filter (after `estimator.tracker_reset_after` rejections, or
+    /// an EKF that left the area).
     #[serde(default)]
     pub tracker_resets: u32,
 }

@@ -488,7 +488,7 @@ impl PointResult {
             if lengths.iter().any(|&l| l != n) || !(c.peb.is_empty() || c.peb.len() == n) {
                 return Err(Error::Incompatible(format!(
                     "cell {i} holds {} errors, {} iteration counts, {} convergences, {} cycle flags and {} PEBs \
-                     for the {n} trials {:?}",
+                     for the {n} values of the trials {:?}",
                     c.errors.len(),
                     c.iterations.len(),
                     c.converged_at.len(),

@@ -10,10 +10,15 @@
 //!   the epoch's last occasion; an epoch starts from the prediction, with the prediction's
 //!   information P_pred⁻¹ as the selection's prior.
 //! - [`TrackerKind::Ekf`] (tightly coupled): the same filter updated by every range (and
-//!   bearing) at its own occasion time, each a scalar extended-Kalman update with the variance
-//!   behind its weight; each occasion's selection adds the filter's information predicted to
-//!   the next occasion. The first epoch of a track is a fix (it needs 3 ranges, or 2 reports
-//!   with bearings) that starts the filter.
+//!   bearing, and range rate with `sensing.doppler`) at its own occasion time, each a scalar
+//!   extended-Kalman update with the variance behind its weight; each occasion's selection adds
+//!   the filter's information predicted to the next occasion. The first epoch of a track is a
+//!   fix (3 ranges, or one report with a bearing) that starts the filter.
+//!
+//! The Kalman filter gates its fixes (`estimator.tracker_gate`); the EKF is not gated, but an
+//! occasion whose normalised innovations sum beyond their χ² gate counts as inconsistent.
+//! After `estimator.tracker_reset_after` rejections in a row (or an EKF that leaves the area)
+//! the filter restarts at the next epoch.
 //!
 //! A filter starts at the first fix with its covariance and a velocity of zero with variance
 //! `estimator.tracker_speed_sd_mps`² per axis.
@@ -72,7 +77,7 @@ pub fn chi2_quantile(p: f64, dof: usize) -> f64 {
 /// What the tracker did besides updating, counted per epoch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct TrackerEvents {
-    /// Measurements the gate rejected.
+    /// Fixes the gate rejected.
     pub gated: u32,
     /// Filter restarts.
     pub resets: u32,
