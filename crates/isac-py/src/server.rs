@@ -636,6 +636,36 @@ impl PyEdgeServer {
         Ok(PyEdgeServer { parts, overrides: table, given_region, scenario })
     }
 
+    /// The arguments of a session or a track: the edge server's random stream of trial (seed,
+    /// trial, stream), the method with `rbs_per_ap` RBs per AP (default 1) and J_max (default
+    /// the scenario's), checked as a Monte Carlo point with this method and budget is (J_max,
+    /// the RBs of each occasion, the pilot layout, a track's epoch).
+    #[allow(clippy::type_complexity)] // the optional Python arguments, as given
+    fn run_args(
+        &self,
+        py: Python<'_>,
+        method: &str,
+        (seed, trial, stream): (
+            Option<&Bound<'_, PyAny>>,
+            Option<&Bound<'_, PyAny>>,
+            Option<&Bound<'_, PyAny>>,
+        ),
+        j_max: Option<&Bound<'_, PyAny>>,
+        rbs_per_ap: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<(TrialRng, Method, u32)> {
+        let (seed, trial, stream) = trial_key(py, seed, trial, stream)?;
+        let rbs_per_ap = count_arg(py, rbs_per_ap, "rbs_per_ap", convert::count_u32)?.unwrap_or(1);
+        let m = self::method(py, method, rbs_per_ap)?;
+        let j_max = match count_arg(py, j_max, "j_max", convert::count_u32)? {
+            Some(j) => j,
+            None => errors::lib(py, self.parts.model.scenario().frame.j_max())?,
+        };
+        let mut checked = self.parts.model.scenario().clone();
+        checked.frame.j_max = Some(j_max);
+        errors::lib(py, PointSpec::new(checked, vec![m.clone()]).validate())?;
+        Ok((trial_rng(seed, stream, trial, Purpose::Server), m, j_max))
+    }
+
     /// `rbs_per_ap` RBs of pilots for each of K APs fit one sensing period and the pilot layout
     /// (the library's check).
     fn check_rbs(&self, py: Python<'_>, rbs_per_ap: u32) -> PyResult<()> {
@@ -912,30 +942,15 @@ impl PyEdgeServer {
         j_max: Option<&Bound<'_, PyAny>>,
         rbs_per_ap: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyTracker> {
-        let (seed, trial, stream) = trial_key(py, seed, trial, stream)?;
-        let rbs_per_ap = count_arg(py, rbs_per_ap, "rbs_per_ap", convert::count_u32)?.unwrap_or(1);
-        let m = self::method(py, method, rbs_per_ap)?;
+        let (rng, m, j_max) = self.run_args(py, method, (seed, trial, stream), j_max, rbs_per_ap)?;
         let scenario = self.parts.model.scenario();
-        let j_max = match count_arg(py, j_max, "j_max", convert::count_u32)? {
-            Some(j) => j,
-            None => errors::lib(py, scenario.frame.j_max())?,
-        };
-        let mut checked = scenario.clone();
-        checked.frame.j_max = Some(j_max);
-        errors::lib(py, PointSpec::new(checked, vec![m.clone()]).validate())?;
         let model = TrackerModel::new(&scenario.estimator, scenario.deployment.area());
         let (epoch_s, occasion_s) = (scenario.epoch_s(), scenario.occasion_s());
         let owner = TrackOwner { parts: self.parts.clone(), method: m };
         let cell = TrackCell::new(owner, |o| {
             TrackSession::new(o.parts.server(), &o.method, j_max, model, occasion_s)
         });
-        Ok(PyTracker {
-            cell,
-            rng: trial_rng(seed, stream, trial, Purpose::Server),
-            epochs: 0,
-            epoch_s,
-            steps: Vec::new(),
-        })
+        Ok(PyTracker { cell, rng, epochs: 0, epoch_s, steps: Vec::new() })
     }
 
     /// A run of Algorithm 1 (or a benchmark) driven one sensing occasion at a time: its
@@ -953,19 +968,7 @@ impl PyEdgeServer {
         j_max: Option<&Bound<'_, PyAny>>,
         rbs_per_ap: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PySession> {
-        let (seed, trial, stream) = trial_key(py, seed, trial, stream)?;
-        let rbs_per_ap = count_arg(py, rbs_per_ap, "rbs_per_ap", convert::count_u32)?.unwrap_or(1);
-        let m = self::method(py, method, rbs_per_ap)?;
-        let j_max = match count_arg(py, j_max, "j_max", convert::count_u32)? {
-            Some(j) => j,
-            None => errors::lib(py, self.parts.model.scenario().frame.j_max())?,
-        };
-        // the checks of a Monte Carlo point with this method and budget (J_max, the RBs of
-        // each occasion, the pilot layout)
-        let mut checked = self.parts.model.scenario().clone();
-        checked.frame.j_max = Some(j_max);
-        errors::lib(py, PointSpec::new(checked, vec![m.clone()]).validate())?;
-        let mut rng = trial_rng(seed, stream, trial, Purpose::Server);
+        let (mut rng, m, j_max) = self.run_args(py, method, (seed, trial, stream), j_max, rbs_per_ap)?;
         let owner = Owner { parts: self.parts.clone(), method: m };
         let cell =
             SessionCell::try_new(owner, |o| o.parts.server().session(&o.method, j_max, &mut rng, false))

@@ -71,6 +71,33 @@ fn legend_width(fig: &Figure) -> u32 {
 }
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
+/// A picture drawn on any plotters backend (`isac trace`, `isac track`).
+pub trait Picture {
+    /// Draws the whole picture on `root`.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>;
+}
+
+/// Writes `picture` as `<stem>.svg` and `<stem>.png` (`size` pixels) into `dir`, atomically;
+/// returns their paths.
+pub fn write_picture(
+    dir: &Path,
+    stem: &str,
+    size: (u32, u32),
+    picture: &impl Picture,
+) -> Result<(std::path::PathBuf, std::path::PathBuf)> {
+    register_fonts();
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        picture.draw(&root)?;
+    }
+    let svg_path = dir.join(format!("{stem}.svg"));
+    write_atomic(&svg_path, svg.as_bytes())?;
+    let png_path = dir.join(format!("{stem}.png"));
+    write_atomic_with(&png_path, |tmp| picture.draw(&BitMapBackend::new(tmp, size).into_drawing_area()))?;
+    Ok((svg_path, png_path))
+}
+
 /// Registers the embedded DejaVu Sans as "sans-serif" (once per process).
 pub fn register_fonts() {
     static ONCE: Once = Once::new();

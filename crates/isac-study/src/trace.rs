@@ -2,8 +2,8 @@
 //! the range annuli d̂ ± √CRLB~ of every iteration and the estimates moving to the target.
 
 use crate::experiment::Experiment;
-use crate::output::{write_atomic, write_atomic_with};
-use crate::plot::colour;
+use crate::output::write_atomic;
+use crate::plot::{Picture, colour, write_picture};
 use crate::{Result, bail, err};
 use isac::bounds::crlb_range_paper;
 use isac::deployment::Deployment;
@@ -143,6 +143,21 @@ fn draw_panel<DB: DrawingBackend>(
     Ok(())
 }
 
+/// The picture of one trial.
+struct TracePicture<'a> {
+    title: &'a str,
+    d: &'a Deployment,
+    its: &'a [Drawn],
+    area: (f64, f64),
+    legend: &'a [String],
+}
+
+impl Picture for TracePicture<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        draw(root, self.title, self.d, self.its, self.area, self.legend)
+    }
+}
+
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
@@ -181,16 +196,15 @@ fn draw<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Traces trial `trial` of point `point` of `exp` for the method labelled `method` (the first
-/// one by default); writes `<stem>.svg`, `<stem>.png` and `<stem>.json` into `dir`.
-pub fn trace(
-    exp: &Experiment,
+/// Point `point` of `exp` as one drawn trial or track runs it: the point, the index of the
+/// method labelled `method` (the first by default), its spec at the point's J_max (with the
+/// PEB) and the random stream the engine gives it. Bad indices and labels are errors naming the
+/// argument.
+pub(crate) fn one_point<'e>(
+    exp: &'e Experiment,
     point: usize,
     method: Option<&str>,
-    seed: u64,
-    trial: u64,
-    dir: &Path,
-) -> Result<Vec<PathBuf>> {
+) -> Result<(&'e crate::experiment::Point, usize, PointSpec, u64)> {
     let p = exp.points.get(point).ok_or_else(|| {
         err!("invalid argument --point {point}: the experiment has {} points", exp.points.len())
     })?;
@@ -205,7 +219,22 @@ pub fn trace(
     };
     let mut spec = PointSpec::new(p.scenario.clone(), exp.methods.clone());
     spec.j_values = vec![p.j_max];
+    spec.peb = true;
     let stream = if exp.file.experiment.independent_points { point as u64 + 1 } else { 0 };
+    Ok((p, mi, spec, stream))
+}
+
+/// Traces trial `trial` of point `point` of `exp` for the method labelled `method` (the first
+/// one by default); writes `<stem>.svg`, `<stem>.png` and `<stem>.json` into `dir`.
+pub fn trace(
+    exp: &Experiment,
+    point: usize,
+    method: Option<&str>,
+    seed: u64,
+    trial: u64,
+    dir: &Path,
+) -> Result<Vec<PathBuf>> {
+    let (p, mi, spec, stream) = one_point(exp, point, method)?;
     let runner = PointRunner::new(&spec, seed, stream)?;
     let (d, outcome): (Deployment, Outcome) = runner.trace(trial, mi)?;
     if outcome.trace.is_empty() {
@@ -252,20 +281,14 @@ pub fn trace(
         s.channel.antennas,
         s.selection.k
     );
-    crate::plot::register_fonts();
     let stem = format!("trace-seed{seed}-trial{trial}");
     let area = (s.deployment.area_width_m, s.deployment.area_height_m);
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        draw(&root, &title, &d, &its, area, &legend)?;
-    }
-    let svg_path = dir.join(format!("{stem}.svg"));
-    write_atomic(&svg_path, svg.as_bytes())?;
-    let png_path = dir.join(format!("{stem}.png"));
-    write_atomic_with(&png_path, |tmp| {
-        draw(&BitMapBackend::new(tmp, SIZE).into_drawing_area(), &title, &d, &its, area, &legend)
-    })?;
+    let (svg_path, png_path) = write_picture(
+        dir,
+        &stem,
+        SIZE,
+        &TracePicture { title: &title, d: &d, its: &its, area, legend: &legend },
+    )?;
     let doc = json!({
         "seed": seed, "trial": trial, "method": m, "scenario": s,
         "aps": d.aps, "target": d.target,

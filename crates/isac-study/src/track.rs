@@ -3,12 +3,12 @@
 //! error over time against the posterior CRB — with its per-epoch CSV and a JSON sidecar.
 
 use crate::experiment::Experiment;
-use crate::output::{write_atomic, write_atomic_with};
-use crate::plot::colour;
+use crate::output::write_atomic;
+use crate::plot::{Picture, colour, write_picture};
 use crate::{Result, bail, err};
 use isac::deployment::Deployment;
 use isac::montecarlo::track::EpochOutcome;
-use isac::montecarlo::{PointRunner, PointSpec, trial_deployment};
+use isac::montecarlo::{PointRunner, trial_deployment};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde_json::json;
@@ -225,6 +225,21 @@ fn draw_error<DB: DrawingBackend>(
     Ok(())
 }
 
+/// The picture of one track.
+struct TrackPicture<'a> {
+    title: &'a str,
+    d: &'a Deployment,
+    epochs: &'a [EpochOutcome],
+    size: (f64, f64),
+    judge: (u32, f64),
+}
+
+impl Picture for TrackPicture<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        draw(root, self.title, self.d, self.epochs, self.size, self.judge)
+    }
+}
+
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
@@ -254,28 +269,13 @@ pub fn track(
     trial: u64,
     dir: &Path,
 ) -> Result<Vec<PathBuf>> {
-    let p = exp.points.get(point).ok_or_else(|| {
-        err!("invalid argument --point {point}: the experiment has {} points", exp.points.len())
-    })?;
+    let (p, mi, spec, stream) = crate::trace::one_point(exp, point, method)?;
     if !p.scenario.is_track() {
         bail!(
             "point {point} is not a track: set track.epochs > 1, a target.motion or an estimator.tracker \
              (docs/tracking.md)"
         );
     }
-    let mi = match method {
-        None => 0,
-        Some(l) => exp.methods.iter().position(|m| m.label == l).ok_or_else(|| {
-            err!(
-                "invalid argument --method \"{l}\": the methods are {:?}",
-                exp.methods.iter().map(|m| &m.label).collect::<Vec<_>>()
-            )
-        })?,
-    };
-    let mut spec = PointSpec::new(p.scenario.clone(), exp.methods.clone());
-    spec.j_values = vec![p.j_max];
-    spec.peb = true;
-    let stream = if exp.file.experiment.independent_points { point as u64 + 1 } else { 0 };
     let runner = PointRunner::new(&spec, seed, stream)?;
     let d = trial_deployment(&p.scenario, seed, stream, trial);
     let m = &exp.methods[mi];
@@ -297,21 +297,16 @@ pub fn track(
         p.j_max,
         s.track.burn_in,
     );
-    crate::plot::register_fonts();
     let stem = format!("track-seed{seed}-trial{trial}");
     let size = (s.deployment.area_width_m, s.deployment.area_height_m);
-    let judge = (s.track.burn_in, s.track.loss_threshold_m);
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        draw(&root, &title, &d, &epochs, size, judge)?;
-    }
-    let svg_path = dir.join(format!("{stem}.svg"));
-    write_atomic(&svg_path, svg.as_bytes())?;
-    let png_path = dir.join(format!("{stem}.png"));
-    write_atomic_with(&png_path, |tmp| {
-        draw(&BitMapBackend::new(tmp, SIZE).into_drawing_area(), &title, &d, &epochs, size, judge)
-    })?;
+    let picture = TrackPicture {
+        title: &title,
+        d: &d,
+        epochs: &epochs,
+        size,
+        judge: (s.track.burn_in, s.track.loss_threshold_m),
+    };
+    let (svg_path, png_path) = write_picture(dir, &stem, SIZE, &picture)?;
     let csv_path = dir.join(format!("{stem}.csv"));
     write_atomic(&csv_path, epochs_csv(&epochs, s.track.burn_in, s.track.loss_threshold_m).as_bytes())?;
     let doc = json!({

@@ -699,6 +699,12 @@ impl<'a> PointRunner<'a> {
                 out.cells[ji * n_methods + mi].push(trial, &outcome, error, peb)?;
             }
         }
+        self.record_sum_rate(trial, deployment, out)
+    }
+
+    /// The DL sum-rate of trial `trial` (eqs. 6-7), when the spec asks for it: users dropped
+    /// around the deployment's APs from the trial's own stream.
+    fn record_sum_rate(&self, trial: u64, deployment: &Deployment, out: &mut PointResult) -> Result<()> {
         if self.spec.sum_rate {
             let s = &self.spec.scenario;
             let users = drop_users(&deployment.aps, &s.deployment, &mut self.key(trial, Purpose::Users));

@@ -186,15 +186,6 @@ impl PointRunner<'_> {
                 }
             }
         }
-        if self.spec.sum_rate {
-            let s = &self.spec.scenario;
-            let users = drop_users(&deployment.aps, &s.deployment, &mut self.key(trial, Purpose::Users));
-            let rate = downlink_sum_rate(&deployment.aps, &users, &s.radio);
-            match &mut out.sum_rate_stream {
-                Some(stream) => stream.push(trial, rate)?,
-                None => out.sum_rate.push(rate),
-            }
-        }
-        Ok(())
+        self.record_sum_rate(trial, &deployment, out)
     }
 }
