@@ -380,3 +380,25 @@ fn range_rates_give_the_ekf_the_velocity() {
     assert!(v_with < 0.5 * v_without, "velocity RMSE {v_with} against {v_without} m/s");
     assert!(p_with <= 1.05 * p_without, "position RMSE {p_with} against {p_without} m");
 }
+
+/// An ambiguous fix (the unresolved mirror of a linear array, K = 1 with a ULA) is not a
+/// measurement for the Kalman filter: at a track's first epoch, where no earlier estimate
+/// resolves the mirror, the filter does not start from it (later epochs' predictions resolve
+/// the mirror, so they are not ambiguous).
+#[test]
+fn an_ambiguous_fix_is_not_taken_by_the_kalman_filter() {
+    let mut s = cv_scenario(TrackerKind::Kalman);
+    s.sensing.ranging = Ranging::RssAoa;
+    s.channel.antennas = 8;
+    s.selection.k = 1;
+    s.track.epochs = 5;
+    let epochs = tracks(&spec(s), 0..200);
+    let ambiguous = |e: &EpochOutcome| e.run.steps.last().is_some_and(|s| s.ambiguous);
+    let (amb, clear): (Vec<&Vec<EpochOutcome>>, Vec<&Vec<EpochOutcome>>) =
+        epochs.iter().partition(|t| ambiguous(&t[0]));
+    assert!(amb.len() >= 10, "{} tracks start ambiguous", amb.len());
+    assert!(amb.iter().all(|t| t[0].nees.is_none()), "a filter started from an ambiguous fix");
+    assert!(clear.iter().all(|t| t[0].nees.is_some()));
+    // later epochs start from the prediction, which resolves the mirror
+    assert!(epochs.iter().flat_map(|t| &t[1..]).all(|e| !ambiguous(e)));
+}

@@ -169,13 +169,17 @@ impl<'a> TrackSession<'a> {
     }
 
     /// Ends the open epoch: the Kalman filter takes its fix (the run's estimate with the
-    /// information of its last occasion) at the time of its last occasion; the EKF's estimate
-    /// is its filter's.
+    /// information of its last occasion, the reports it set aside as blocked left out; an
+    /// ambiguous fix is not taken) at the time of its last occasion; the EKF's estimate is its
+    /// filter's.
     pub fn end_epoch(&mut self) -> Result<EpochEstimate> {
         let Some(session) = self.session.take() else {
             return Err(Error::invalid("epoch", "none", "no epoch is open (begin_epoch)"));
         };
-        let info = session.fix_information()?;
+        // an ambiguous fix (the unresolved mirror of a linear array) is no measurement: the
+        // prediction stands (its covariance inflated without bound)
+        let ambiguous = session.outcome().steps.last().is_some_and(|s| s.ambiguous);
+        let info = if ambiguous { None } else { session.fix_information()? };
         let run = session.finish();
         let t = self.t;
         let estimate = if self.ekf {
