@@ -212,6 +212,13 @@ impl Sym2 {
     pub fn inverse_with_det(&self, det: f64) -> Sym2 {
         Sym2 { xx: self.yy / det, xy: -self.xy / det, yy: self.xx / det }
     }
+
+    /// The inverse of a positive definite matrix (a covariance, an information); `None` when
+    /// it is not positive definite.
+    pub fn spd_inverse(&self) -> Option<Sym2> {
+        let det = self.det();
+        (det.is_finite() && det > 0.0 && self.xx > 0.0).then(|| self.inverse_with_det(det))
+    }
 }
 
 #[cfg(test)]

@@ -84,12 +84,6 @@ fn identity() -> Mat4 {
     m
 }
 
-/// The inverse of a positive definite 2 × 2 matrix; `None` otherwise.
-fn spd_inverse(a: &Sym2) -> Option<Sym2> {
-    let det = a.det();
-    (det.is_finite() && det > 0.0 && a.xx > 0.0).then(|| a.inverse_with_det(det))
-}
-
 /// F of the constant-velocity model over `dt` seconds.
 pub fn transition(dt: f64) -> Mat4 {
     let mut f = identity();
@@ -138,7 +132,7 @@ impl CvKalman {
         if !(velocity_var.is_finite() && velocity_var > 0.0) {
             return Err(Error::invalid("velocity_var", velocity_var, "must be a finite variance > 0"));
         }
-        spd_inverse(&position_cov).ok_or_else(|| {
+        position_cov.spd_inverse().ok_or_else(|| {
             Error::invalid("position_cov", format!("{position_cov:?}"), "must be positive definite")
         })?;
         let c = position_cov;
@@ -172,7 +166,8 @@ impl CvKalman {
         let p = self.covariance;
         let nu = Point::new(z.x - self.state[0], z.y - self.state[1]);
         let s = Sym2 { xx: p[0][0] + r.xx, xy: p[0][1] + r.xy, yy: p[1][1] + r.yy };
-        let s_inv = spd_inverse(&s)
+        let s_inv = s
+            .spd_inverse()
             .ok_or_else(|| Error::invalid("fix covariance", format!("{r:?}"), "must be positive definite"))?;
         // K = P Hᵀ S⁻¹: 4 × 2
         let k: [[f64; 2]; 4] = std::array::from_fn(|i| {
@@ -260,7 +255,7 @@ impl CvKalman {
     /// The information about the position (1/m²): the inverse of the covariance's position
     /// block (`None` when it is singular).
     pub fn position_information(&self) -> Option<Sym2> {
-        spd_inverse(&self.position_cov())
+        self.position_cov().spd_inverse()
     }
 
     /// The normalised estimation error squared against the truth (~ χ²(4) when consistent).
@@ -279,7 +274,7 @@ impl CvKalman {
 /// One step of the posterior Cramér-Rao bound's information: J ← (Q + F J⁻¹ Fᵀ)⁻¹ + Hᵀ R⁻¹ H
 /// over `dt` with PSD `q`, for a fix of covariance `r` (`None` when a matrix is singular).
 pub fn pcrb_step(j: &Mat4, dt: f64, q: f64, r: &Sym2) -> Option<Mat4> {
-    pcrb_step_information(j, dt, q, &spd_inverse(r)?)
+    pcrb_step_information(j, dt, q, &r.spd_inverse()?)
 }
 
 /// [`pcrb_step`] with the measurement's position information `info` (1/m²) given directly,

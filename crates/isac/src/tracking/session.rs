@@ -189,10 +189,7 @@ impl<'a> TrackSession<'a> {
         };
         let position_cov = match self.tracker.filter() {
             Some(f) => Some(f.position_cov()),
-            None => info.and_then(|i| {
-                let det = i.det();
-                (det > 0.0 && det.is_finite()).then(|| i.inverse_with_det(det))
-            }),
+            None => info.and_then(|i| i.spd_inverse()),
         };
         let nis = self.tracker.last_innovation.map(|i| i.nis);
         let events = self.tracker.take_events();

@@ -235,10 +235,7 @@ impl Tracker {
             self.time = t;
             return Ok(z);
         }
-        let r = info.and_then(|i| {
-            let det = i.det();
-            (det.is_finite() && det > 0.0 && i.xx > 0.0).then(|| i.inverse_with_det(det))
-        });
+        let r = info.and_then(|i| i.spd_inverse());
         match (&mut self.filter, r) {
             (None, Some(r)) => {
                 let v = self.model.speed_sd_mps.powi(2);
