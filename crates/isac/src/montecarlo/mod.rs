@@ -560,8 +560,9 @@ pub struct PointRunner<'a> {
     seed: u64,
     stream: u64,
     storage: Storage,
-    /// The tracker of a track's epochs (its gates computed once).
-    tracker: crate::tracking::tracker::TrackerModel,
+    /// The tracker of a track's epochs (its gates computed once per point; `None` for the
+    /// paper's single localization, which has no epochs to track).
+    tracker: Option<crate::tracking::tracker::TrackerModel>,
 }
 
 impl<'a> PointRunner<'a> {
@@ -577,10 +578,12 @@ impl<'a> PointRunner<'a> {
             seed,
             stream,
             storage: Storage::Exact,
-            tracker: crate::tracking::tracker::TrackerModel::new(
-                &spec.scenario.estimator,
-                spec.scenario.deployment.area(),
-            ),
+            tracker: spec.scenario.is_track().then(|| {
+                crate::tracking::tracker::TrackerModel::new(
+                    &spec.scenario.estimator,
+                    spec.scenario.deployment.area(),
+                )
+            }),
         })
     }
 

@@ -20,6 +20,7 @@ use crate::geometry::{Point, Sym2};
 use crate::tracking::filter::{Mat4, information_start, inverse, pcrb_step_information, position_bound};
 use crate::tracking::motion::{Motion, Trajectory};
 use crate::tracking::session::TrackSession;
+use crate::tracking::tracker::TrackerModel;
 
 /// One epoch of a track as the engine ran it.
 #[derive(Debug, Clone, PartialEq)]
@@ -74,7 +75,8 @@ impl PointRunner<'_> {
             area.area_height_m,
             &mut motion_rng,
         )?;
-        let model = self.tracker;
+        // (a static point run as a track, e.g. to compare its first epoch, builds its tracker here)
+        let model = self.tracker.unwrap_or_else(|| TrackerModel::new(&s.estimator, s.deployment.area()));
         let mut track = TrackSession::new(self.server(deployment), method, j_max, model, occasion_s);
         let rbs = method.rbs_per_occasion(j_max);
         let (q, velocity_var) = (model.accel_psd, model.speed_sd_mps.powi(2));
