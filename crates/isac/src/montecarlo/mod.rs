@@ -20,14 +20,13 @@ pub mod sketch;
 pub mod stats;
 pub mod track;
 
-use crate::bounds::{
-    crlb_angle, crlb_range, position_error_bound, position_error_bound_angles, position_error_bound_with,
-};
+use crate::bounds::{add_bearing_information, crlb_angle, crlb_range, invertible};
 use crate::channel::inf::Link;
 use crate::deployment::{Deployment, drop_users};
 use crate::edge_server::{Diagnostics, EdgeServer, Method, Outcome, ServerModel, Session};
 use crate::error::{Error, Result};
 use crate::frame::{downlink_sum_rate, rbs_per_iteration, throughput_loss};
+use crate::geometry::{Point, Sym2};
 use crate::params::Ranging;
 use crate::scenario::Scenario;
 use crate::sensing::{OccasionEvents, Sensor, SimulatedWorld};
@@ -832,29 +831,45 @@ impl<'a> PointRunner<'a> {
     /// the pilot layout, or both for hybrid ranging).
     fn peb(&self, d: &Deployment, o: &Outcome, method: &Method, j: u32) -> f64 {
         let Some(last) = o.steps.last() else { return 0.0 };
-        let aps: Vec<_> = last.subset.iter().map(|&n| d.aps[n]).collect();
-        let rbs = method.rbs_per_occasion(j);
+        if last.subset.iter().any(|&n| d.target.distance(d.aps[n]) < 1e-9) {
+            return 0.0;
+        }
+        let fim = self.occasion_information(d, &last.subset, d.target, method.rbs_per_occasion(j));
+        invertible(&fim).map_or(0.0, |det| (fim.trace() / det).sqrt())
+    }
+
+    /// The noise-only Fisher information (1/m²) of the reports of `subset` with `rbs` RBs of
+    /// pilots each about a target at `target`: Σ_n u_n u_nᵀ / CRLB(d_n) of the point's ranging
+    /// (the complex-noise RSS bound, the ToA bound of the pilot layout, or both for hybrid
+    /// ranging) and, with angles, the bearings' terms at the angle bound of the channel's
+    /// coherent part. APs on the target (within 1 nm) have no direction and are left out. The
+    /// PEB's matrix, and each occasion's term of a track's posterior CRB.
+    fn occasion_information(&self, d: &Deployment, subset: &[usize], target: Point, rbs: u32) -> Sym2 {
         let samples = self.sensor.antennas as u64 * self.sensor.res_per_rb as u64 * rbs as u64;
         let link = &self.sensor.link;
         let ranging = self.spec.scenario.sensing.ranging;
-        if ranging == Ranging::Rss {
-            return position_error_bound(link, &aps, d.target, samples).unwrap_or(0.0);
+        // the layout was validated for every occasion of the point (RSS has no bandwidth term)
+        let beta = match ranging {
+            Ranging::Rss => 0.0,
+            _ => self.spec.scenario.pilot_layout(rbs).map_or(0.0, |l| l.rms_bandwidth_hz()),
+        };
+        let mut info = Sym2::default();
+        for &n in subset {
+            let s = d.aps[n];
+            let v = target - s;
+            let r = v.norm();
+            if r < 1e-9 {
+                continue;
+            }
+            info.add_rank_one(1.0 / crlb_range(ranging, link, r, samples, beta), v * (1.0 / r));
+            if let Some(array) = self.sensor.array() {
+                let res = samples as f64 / f64::from(self.sensor.antennas);
+                let a = array.angular_information(v.y.atan2(v.x) - d.axis(n));
+                let var_b = crlb_angle(link, r, res, self.model.weights.coherence, a);
+                add_bearing_information(&mut info, target, s, var_b);
+            }
         }
-        // the layout was validated for every occasion of the point
-        let Ok(layout) = self.spec.scenario.pilot_layout(rbs) else { return 0.0 };
-        let beta = layout.rms_bandwidth_hz();
-        if let Some(array) = self.sensor.array() {
-            // ranges and bearings: the angle bound of the channel's coherent part
-            let coherence = self.model.weights.coherence;
-            let res = samples as f64 / f64::from(self.sensor.antennas);
-            return position_error_bound_angles(&aps, d.target, |i, r, bearing| {
-                let info = array.angular_information(bearing - d.axis(last.subset[i]));
-                (crlb_range(ranging, link, r, samples, beta), crlb_angle(link, r, res, coherence, info))
-            })
-            .unwrap_or(0.0);
-        }
-        position_error_bound_with(&aps, d.target, |r| crlb_range(ranging, link, r, samples, beta))
-            .unwrap_or(0.0)
+        info
     }
 }
 

@@ -131,40 +131,6 @@ impl PointRunner<'_> {
         Ok(epochs)
     }
 
-    /// The noise-only Fisher information (1/m²) of the reports of `subset` with `rbs` RBs of
-    /// pilots each about a target at `target`: the PEB's terms ([`PointRunner::peb`]).
-    fn occasion_information(&self, d: &Deployment, subset: &[usize], target: Point, rbs: u32) -> Sym2 {
-        let samples = self.sensor.antennas as u64 * self.sensor.res_per_rb as u64 * rbs as u64;
-        let link = &self.sensor.link;
-        let ranging = self.spec.scenario.sensing.ranging;
-        let beta = match ranging {
-            Ranging::Rss | Ranging::RssAoa => 0.0,
-            _ => self.spec.scenario.pilot_layout(rbs).map_or(0.0, |l| l.rms_bandwidth_hz()),
-        };
-        let mut info = Sym2::default();
-        for &n in subset {
-            let s = d.aps[n];
-            let v = target - s;
-            let r = v.norm();
-            if r < 1e-9 {
-                continue;
-            }
-            let var_r = if ranging == Ranging::Rss {
-                crate::bounds::crlb_range_complex(link, r, samples)
-            } else {
-                crlb_range(ranging, link, r, samples, beta)
-            };
-            info.add_rank_one(1.0 / var_r, v * (1.0 / r));
-            if let Some(array) = self.sensor.array() {
-                let res = samples as f64 / f64::from(self.sensor.antennas);
-                let a = array.angular_information(v.y.atan2(v.x) - d.axis(n));
-                let var_b = crlb_angle(link, r, res, self.model.weights.coherence, a);
-                crate::bounds::add_bearing_information(&mut info, target, s, var_b);
-            }
-        }
-        info
-    }
-
     /// Runs trial `trial`'s tracks (every method, every budget) and appends their judged
     /// epochs to `out`.
     pub(super) fn record_track_trial(&self, trial: u64, out: &mut PointResult) -> Result<()> {
