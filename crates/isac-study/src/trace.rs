@@ -154,46 +154,37 @@ struct TracePicture<'a> {
 
 impl Picture for TracePicture<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
-        draw(root, self.title, self.d, self.its, self.area, self.legend)
-    }
-}
-
-fn draw<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    title: &str,
-    d: &Deployment,
-    its: &[Drawn],
-    area: (f64, f64),
-    legend: &[String],
-) -> Result<()> {
-    let err = |e: String| err!(Kind::Internal, "drawing the trace: {e}");
-    root.fill(&WHITE).map_err(|e| err(format!("{e:?}")))?;
-    let root = root.titled(title, ("sans-serif", 18)).map_err(|e| err(format!("{e:?}")))?;
-    let (main, side) = root.split_horizontally(SIZE.0 - LEGEND);
-    let (left, right) = main.split_horizontally((SIZE.0 - LEGEND) / 2);
-    let pad = 0.03 * area.0.max(area.1);
-    draw_panel(&left, "deployment", (-pad, area.0 + pad, -pad, area.1 + pad), d, its, false)?;
-    let last = its.last().map_or(0.0, |it| it.estimate.distance(d.target));
-    let w = (4.0 * last).clamp(1.0, 0.5 * area.0.max(area.1));
-    let t = d.target;
-    draw_panel(
-        &right,
-        &format!("around the target (±{w:.2} m), annuli: measured range ± √CRLB"),
-        (t.x - w, t.x + w, t.y - w, t.y + w),
-        d,
-        its,
-        true,
-    )?;
-    for (j, line) in legend.iter().enumerate() {
-        let y = 40 + 22 * j as i32;
-        if j < its.len() {
-            side.draw(&Circle::new((10, y + 7), 5, colour(j).filled())).map_err(|e| err(format!("{e:?}")))?;
+        let TracePicture { title, d, its, area, legend } = *self;
+        let err = |e: String| err!(Kind::Internal, "drawing the trace: {e}");
+        root.fill(&WHITE).map_err(|e| err(format!("{e:?}")))?;
+        let root = root.titled(title, ("sans-serif", 18)).map_err(|e| err(format!("{e:?}")))?;
+        let (main, side) = root.split_horizontally(SIZE.0 - LEGEND);
+        let (left, right) = main.split_horizontally((SIZE.0 - LEGEND) / 2);
+        let pad = 0.03 * area.0.max(area.1);
+        draw_panel(&left, "deployment", (-pad, area.0 + pad, -pad, area.1 + pad), d, its, false)?;
+        let last = its.last().map_or(0.0, |it| it.estimate.distance(d.target));
+        let w = (4.0 * last).clamp(1.0, 0.5 * area.0.max(area.1));
+        let t = d.target;
+        draw_panel(
+            &right,
+            &format!("around the target (±{w:.2} m), annuli: measured range ± √CRLB"),
+            (t.x - w, t.x + w, t.y - w, t.y + w),
+            d,
+            its,
+            true,
+        )?;
+        for (j, line) in legend.iter().enumerate() {
+            let y = 40 + 22 * j as i32;
+            if j < its.len() {
+                side.draw(&Circle::new((10, y + 7), 5, colour(j).filled()))
+                    .map_err(|e| err(format!("{e:?}")))?;
+            }
+            side.draw(&Text::new(line.clone(), (22, y), ("sans-serif", 13).into_font()))
+                .map_err(|e| err(format!("{e:?}")))?;
         }
-        side.draw(&Text::new(line.clone(), (22, y), ("sans-serif", 13).into_font()))
-            .map_err(|e| err(format!("{e:?}")))?;
+        root.present().map_err(|e| err(format!("{e:?}")))?;
+        Ok(())
     }
-    root.present().map_err(|e| err(format!("{e:?}")))?;
-    Ok(())
 }
 
 /// Point `point` of `exp` as one drawn trial or track runs it: the point, the index of the

@@ -236,26 +236,16 @@ struct TrackPicture<'a> {
 
 impl Picture for TrackPicture<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
-        draw(root, self.title, self.d, self.epochs, self.size, self.judge)
+        let TrackPicture { title, d, epochs, size, judge: (burn_in, loss_threshold_m) } = *self;
+        root.fill(&WHITE).map_err(plot_err)?;
+        let root = root.titled(title, ("sans-serif", 18)).map_err(plot_err)?;
+        let panels = root.split_evenly((1, 3));
+        draw_deployment(&panels[0], d, epochs, size)?;
+        draw_path(&panels[1], epochs)?;
+        draw_error(&panels[2], epochs, burn_in, loss_threshold_m)?;
+        root.present().map_err(plot_err)?;
+        Ok(())
     }
-}
-
-fn draw<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    title: &str,
-    d: &Deployment,
-    epochs: &[EpochOutcome],
-    size: (f64, f64),
-    (burn_in, loss_threshold_m): (u32, f64),
-) -> Result<()> {
-    root.fill(&WHITE).map_err(plot_err)?;
-    let root = root.titled(title, ("sans-serif", 18)).map_err(plot_err)?;
-    let panels = root.split_evenly((1, 3));
-    draw_deployment(&panels[0], d, epochs, size)?;
-    draw_path(&panels[1], epochs)?;
-    draw_error(&panels[2], epochs, burn_in, loss_threshold_m)?;
-    root.present().map_err(plot_err)?;
-    Ok(())
 }
 
 /// Draws track `trial` of point `point` of `exp` for the method labelled `method` (the first
