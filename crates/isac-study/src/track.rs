@@ -27,24 +27,24 @@ pub fn epochs_csv(epochs: &[EpochOutcome], burn_in: u32, loss_threshold_m: f64) 
     for (e, ep) in epochs.iter().enumerate() {
         let judged = e as u32 >= burn_in;
         let subset =
-            ep.run.steps.last().map_or(String::new(), |s| {
+            ep.server.run.steps.last().map_or(String::new(), |s| {
                 s.subset.iter().map(usize::to_string).collect::<Vec<_>>().join(";")
             });
-        let c = ep.position_cov;
+        let c = ep.server.position_cov;
         let _ = writeln!(
             out,
             "{e},{},{},{},{},{},{},{judged},{},{},{},{subset},{},{},{},{},{},{}",
-            ep.time_s,
+            ep.server.time_s,
             ep.truth.x,
             ep.truth.y,
-            ep.estimate.x,
-            ep.estimate.y,
+            ep.server.estimate.x,
+            ep.server.estimate.y,
             ep.error_m,
             ep.error_m > loss_threshold_m,
-            ep.run.iterations,
-            ep.run.converged_at.map_or(String::new(), |c| c.to_string()),
+            ep.server.run.iterations,
+            ep.server.run.converged_at.map_or(String::new(), |c| c.to_string()),
             opt(ep.pcrb_m),
-            opt(ep.nis),
+            opt(ep.server.nis),
             opt(ep.nees),
             opt(c.map(|c| c.xx)),
             opt(c.map(|c| c.xy)),
@@ -84,7 +84,7 @@ fn draw_deployment<DB: DrawingBackend>(
         .map_err(plot_err)?;
     let mut uses = vec![0u32; d.aps.len()];
     for ep in epochs {
-        for s in &ep.run.steps {
+        for s in &ep.server.run.steps {
             for &n in &s.subset {
                 uses[n] += 1;
             }
@@ -92,7 +92,7 @@ fn draw_deployment<DB: DrawingBackend>(
     }
     let most = uses.iter().copied().max().unwrap_or(0).max(1);
     for (e, ep) in epochs.iter().enumerate().step_by(10) {
-        if let Some(s) = ep.run.steps.last() {
+        if let Some(s) = ep.server.run.steps.last() {
             let c = colour(e / 10);
             for &n in &s.subset {
                 let a = d.aps[n];
@@ -123,7 +123,7 @@ fn draw_deployment<DB: DrawingBackend>(
 
 /// Around the track: the true path and the estimates, epoch by epoch.
 fn draw_path<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, epochs: &[EpochOutcome]) -> Result<()> {
-    let pts = epochs.iter().flat_map(|e| [e.truth, e.estimate]);
+    let pts = epochs.iter().flat_map(|e| [e.truth, e.server.estimate]);
     let (mut x0, mut x1, mut y0, mut y1) =
         (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     // the window holds the true path and the estimates near it (within 10 times the path's
@@ -160,8 +160,11 @@ fn draw_path<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, epochs: &[EpochO
     let truth: Vec<(f64, f64)> = epochs.iter().map(|e| (e.truth.x, e.truth.y)).collect();
     chart.draw_series(LineSeries::new(truth, BLACK.stroke_width(2))).map_err(plot_err)?;
     let blue = colour(0);
-    let est: Vec<(f64, f64)> =
-        epochs.iter().filter(|e| inside(e.estimate)).map(|e| (e.estimate.x, e.estimate.y)).collect();
+    let est: Vec<(f64, f64)> = epochs
+        .iter()
+        .filter(|e| inside(e.server.estimate))
+        .map(|e| (e.server.estimate.x, e.server.estimate.y))
+        .collect();
     chart.draw_series(LineSeries::new(est.clone(), blue.mix(0.5).stroke_width(1))).map_err(plot_err)?;
     chart.draw_series(est.iter().map(|&p| Circle::new(p, 3, blue.filled()))).map_err(plot_err)?;
     if let (Some(first), Some(last)) = (epochs.first(), epochs.last()) {
@@ -181,7 +184,7 @@ fn draw_error<DB: DrawingBackend>(
     burn_in: u32,
     loss_threshold_m: f64,
 ) -> Result<()> {
-    let t1 = epochs.last().map_or(1.0, |e| e.time_s).max(1e-3);
+    let t1 = epochs.last().map_or(1.0, |e| e.server.time_s).max(1e-3);
     let values = epochs.iter().map(|e| e.error_m).chain(epochs.iter().filter_map(|e| e.pcrb_m));
     let positive: Vec<f64> = values.filter(|v| *v > 0.0 && v.is_finite()).collect();
     let lo = positive.iter().copied().fold(f64::INFINITY, f64::min).min(loss_threshold_m) / 2.0;
@@ -202,11 +205,11 @@ fn draw_error<DB: DrawingBackend>(
         .draw()
         .map_err(plot_err)?;
     let floor = |v: f64| v.max(lo);
-    let err_pts: Vec<(f64, f64)> = epochs.iter().map(|e| (e.time_s, floor(e.error_m))).collect();
+    let err_pts: Vec<(f64, f64)> = epochs.iter().map(|e| (e.server.time_s, floor(e.error_m))).collect();
     chart.draw_series(LineSeries::new(err_pts.clone(), colour(0).stroke_width(2))).map_err(plot_err)?;
     chart.draw_series(err_pts.iter().map(|&p| Circle::new(p, 2, colour(0).filled()))).map_err(plot_err)?;
     let pcrb: Vec<(f64, f64)> =
-        epochs.iter().filter_map(|e| e.pcrb_m.map(|p| (e.time_s, floor(p)))).collect();
+        epochs.iter().filter_map(|e| e.pcrb_m.map(|p| (e.server.time_s, floor(p)))).collect();
     chart.draw_series(LineSeries::new(pcrb, BLACK.stroke_width(1))).map_err(plot_err)?;
     chart
         .draw_series(LineSeries::new([(0.0, loss_threshold_m), (t1, loss_threshold_m)], RED.stroke_width(1)))
@@ -214,12 +217,16 @@ fn draw_error<DB: DrawingBackend>(
     if let Some(b) = epochs.get(burn_in as usize).filter(|_| burn_in > 0) {
         chart
             .draw_series(LineSeries::new(
-                [(b.time_s, lo), (b.time_s, hi)],
+                [(b.server.time_s, lo), (b.server.time_s, hi)],
                 RGBColor(150, 150, 150).stroke_width(1),
             ))
             .map_err(plot_err)?;
         chart
-            .draw_series([Text::new("burn-in ends", (b.time_s, hi / 1.5), ("sans-serif", 12).into_font())])
+            .draw_series([Text::new(
+                "burn-in ends",
+                (b.server.time_s, hi / 1.5),
+                ("sans-serif", 12).into_font(),
+            )])
             .map_err(plot_err)?;
     }
     Ok(())

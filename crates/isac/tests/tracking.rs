@@ -45,8 +45,8 @@ fn tracks(spec: &PointSpec, trials: std::ops::Range<u64>) -> Vec<Vec<EpochOutcom
 
 /// The position block's normalised error squared (eᵀ P⁻¹ e, ~ χ²(2) when consistent).
 fn position_nees(e: &EpochOutcome) -> f64 {
-    let c = e.position_cov.unwrap();
-    let v = e.estimate - e.truth;
+    let c = e.server.position_cov.unwrap();
+    let v = e.server.estimate - e.truth;
     c.adjugate_form(v.x, v.y) / c.det()
 }
 
@@ -82,7 +82,7 @@ fn a_tracks_first_epoch_is_todays_localization() {
                 let (d, alone) = runner.trace(trial, m).unwrap();
                 let track = runner.run_track(trial, &d, &spec.methods[m], 4, true).unwrap();
                 assert_eq!(track.len(), 1);
-                assert_eq!(track[0].run, alone, "trial {trial}, method {m}");
+                assert_eq!(track[0].server.run, alone, "trial {trial}, method {m}");
                 assert_eq!(track[0].error_m, alone.estimate.distance(d.target));
             }
         }
@@ -107,17 +107,21 @@ fn every_epoch_is_judged_at_its_last_occasion_against_the_moving_truth() {
         let mut truth = Trajectory::new(motion, d.target, 200.0, 200.0, &mut rng).unwrap();
         let mut now = 0.0;
         for (e, epoch) in epochs.iter().enumerate() {
-            assert!((1..=5).contains(&epoch.run.iterations));
-            let t = e as f64 * 0.02 + f64::from(epoch.run.iterations - 1) * 1.5e-3;
-            assert!((epoch.time_s - t).abs() < 1e-12, "epoch {e}: {} s, not {t} s", epoch.time_s);
+            assert!((1..=5).contains(&epoch.server.run.iterations));
+            let t = e as f64 * 0.02 + f64::from(epoch.server.run.iterations - 1) * 1.5e-3;
+            assert!(
+                (epoch.server.time_s - t).abs() < 1e-12,
+                "epoch {e}: {} s, not {t} s",
+                epoch.server.time_s
+            );
             // the motion advanced occasion by occasion, as the engine did
-            for j in 0..epoch.run.iterations {
+            for j in 0..epoch.server.run.iterations {
                 let tj = e as f64 * 0.02 + f64::from(j) * 1.5e-3;
                 truth.advance(tj - now, &mut rng);
                 now = tj;
             }
             assert_eq!(epoch.truth, truth.state.position, "trial {trial}, epoch {e}");
-            assert_eq!(epoch.error_m, epoch.estimate.distance(epoch.truth));
+            assert_eq!(epoch.error_m, epoch.server.estimate.distance(epoch.truth));
         }
     }
 }
@@ -134,11 +138,11 @@ fn every_epoch_is_judged_at_its_last_occasion_against_the_moving_truth() {
 fn the_filters_are_consistent_and_the_ekf_attains_the_posterior_crb() {
     let n_tracks = 300;
     let kalman = tracks(&spec(cv_scenario(TrackerKind::Kalman)), 0..n_tracks);
-    let nis: Vec<f64> = kalman.iter().flat_map(|t| t[20..].iter().filter_map(|e| e.nis)).collect();
+    let nis: Vec<f64> = kalman.iter().flat_map(|t| t[20..].iter().filter_map(|e| e.server.nis)).collect();
     let track_nis: Vec<f64> = kalman
         .iter()
         .map(|t| {
-            let v: Vec<f64> = t[20..].iter().filter_map(|e| e.nis).collect();
+            let v: Vec<f64> = t[20..].iter().filter_map(|e| e.server.nis).collect();
             v.iter().sum::<f64>() / v.len() as f64
         })
         .collect();
@@ -223,7 +227,12 @@ fn the_ekf_follows_a_target_with_fewer_than_three_ranges_per_occasion() {
             / errors.len() as f64;
         let median = errors[errors.len() / 2];
         assert!(
-            epochs.iter().all(|t| t[1..].iter().all(|e| e.run.steps.iter().all(|s| s.subset.len() == k)))
+            epochs.iter().all(|t| t[1..].iter().all(|e| e
+                .server
+                .run
+                .steps
+                .iter()
+                .all(|s| s.subset.len() == k)))
         );
         assert!(median < 3.0 * pcrb && median < 0.1, "K = {k}: median {median} m, PCRB {pcrb} m");
     }
@@ -365,7 +374,7 @@ fn range_rates_give_the_ekf_the_velocity() {
         let epochs = tracks(&spec(s), 0..60);
         let (mut v2, mut p2, mut n) = (0.0, 0.0, 0.0);
         for e in epochs.iter().flat_map(|t| &t[15..]) {
-            let (vx, vy) = e.velocity.unwrap();
+            let (vx, vy) = e.server.velocity.unwrap();
             v2 += (vx - e.truth_velocity.0).powi(2) + (vy - e.truth_velocity.1).powi(2);
             p2 += e.error_m * e.error_m;
             n += 1.0;
@@ -393,7 +402,7 @@ fn an_ambiguous_fix_is_not_taken_by_the_kalman_filter() {
     s.selection.k = 1;
     s.track.epochs = 5;
     let epochs = tracks(&spec(s), 0..200);
-    let ambiguous = |e: &EpochOutcome| e.run.steps.last().is_some_and(|s| s.ambiguous);
+    let ambiguous = |e: &EpochOutcome| e.server.run.steps.last().is_some_and(|s| s.ambiguous);
     let (amb, clear): (Vec<&Vec<EpochOutcome>>, Vec<&Vec<EpochOutcome>>) =
         epochs.iter().partition(|t| ambiguous(&t[0]));
     assert!(amb.len() >= 10, "{} tracks start ambiguous", amb.len());

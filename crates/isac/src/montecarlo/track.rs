@@ -16,37 +16,27 @@
 //! first occasion's information and the tracker's velocity prior, q = `estimator.tracker_accel_psd`.
 
 use super::*;
-use crate::geometry::{Point, Sym2};
 use crate::tracking::filter::{Mat4, information_start, inverse, pcrb_step_information, position_bound};
 use crate::tracking::motion::{Motion, Trajectory};
-use crate::tracking::session::TrackSession;
+use crate::tracking::session::{EpochEstimate, TrackSession};
 use crate::tracking::tracker::TrackerModel;
 
-/// One epoch of a track as the engine ran it.
+/// One epoch of a track as the engine ran it: what the edge server concluded, and what only the
+/// world knows about it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpochOutcome {
-    /// The time of the epoch's estimate (its last occasion), s.
-    pub time_s: f64,
-    /// Where the target was then, m.
+    /// The edge server's epoch: its time, estimate, covariance, run of Algorithm 1 (with the
+    /// world's counts of its occasions added) and the filter's state.
+    pub server: EpochEstimate,
+    /// Where the target was at the epoch's time, m.
     pub truth: Point,
     /// Its velocity then, m/s.
     pub truth_velocity: (f64, f64),
-    /// The filter's velocity estimate, m/s (Kalman and EKF, once started).
-    pub velocity: Option<(f64, f64)>,
-    /// The tracker's estimate, m.
-    pub estimate: Point,
     /// ‖estimate − truth‖, m.
     pub error_m: f64,
-    /// The epoch's run of Algorithm 1 (its subsets, iterations, degenerate events).
-    pub run: Outcome,
     /// The posterior Cramér-Rao bound at the epoch's end, m (with `peb` requested and a
     /// regular information).
     pub pcrb_m: Option<f64>,
-    /// The covariance the edge server gives its estimate, m²: the filter's position block, or
-    /// without a filter the inverse of the fix's information (`None` when singular).
-    pub position_cov: Option<Sym2>,
-    /// The normalised innovation squared of the Kalman filter's update (loosely coupled).
-    pub nis: Option<f64>,
     /// The normalised estimation error squared of the filter's state against the truth.
     pub nees: Option<f64>,
 }
@@ -107,24 +97,17 @@ impl PointRunner<'_> {
                     bound = next.map(|j| (j, t));
                 }
             }
-            let ended = track.end_epoch()?;
-            let mut run = ended.run;
-            add_world_events(&mut run, &world.events, &deployment.links);
-            let (estimate, t, position_cov) = (ended.estimate, ended.time_s, ended.position_cov);
-            run.diagnostics.gated += ended.events.gated;
-            run.diagnostics.tracker_resets += ended.events.resets;
-            let error_m = estimate.distance(truth.state.position);
+            let mut server = track.end_epoch()?;
+            let run = &mut server.run;
+            add_world_events(run, &world.events, &deployment.links);
+            run.diagnostics.gated += server.events.gated;
+            run.diagnostics.tracker_resets += server.events.resets;
             epochs.push(EpochOutcome {
-                time_s: t,
+                error_m: server.estimate.distance(truth.state.position),
+                server,
                 truth: truth.state.position,
                 truth_velocity: truth.state.velocity,
-                velocity: track.tracker().filter().map(|f| (f.state[2], f.state[3])),
-                estimate,
-                error_m,
-                run,
-                position_cov,
                 pcrb_m: bound.as_ref().and_then(|(j, _)| position_bound(j)),
-                nis: ended.nis,
                 nees: track.tracker().filter().and_then(|f| f.nees(&truth.state)),
             });
         }
@@ -147,7 +130,7 @@ impl PointRunner<'_> {
                         .checked_mul(per)
                         .and_then(|v| v.checked_add(i as u64))
                         .ok_or_else(|| Error::invalid("trials", trial, "too many track epochs to index"))?;
-                    let mut run = epoch.run.clone();
+                    let mut run = epoch.server.run.clone();
                     run.diagnostics.lost_epochs = u32::from(epoch.error_m > track.loss_threshold_m);
                     let peb = self.spec.peb.then(|| epoch.pcrb_m.unwrap_or(0.0));
                     cell.push(index, &run, epoch.error_m, peb)?;

@@ -30,6 +30,8 @@ pub struct EpochEstimate {
     pub position_cov: Option<Sym2>,
     /// The epoch's run of Algorithm 1.
     pub run: Outcome,
+    /// The filter's velocity estimate, m/s (Kalman and EKF, once started).
+    pub velocity: Option<(f64, f64)>,
     /// The normalised innovation squared of the Kalman filter's update with the epoch's fix.
     pub nis: Option<f64>,
     /// The tracker's gated fixes and restarts during the epoch.
@@ -191,8 +193,9 @@ impl<'a> TrackSession<'a> {
             Some(f) => Some(f.position_cov()),
             None => info.and_then(|i| i.spd_inverse()),
         };
+        let velocity = self.tracker.filter().map(|f| (f.state[2], f.state[3]));
         let nis = self.tracker.last_innovation.map(|i| i.nis);
         let events = self.tracker.take_events();
-        Ok(EpochEstimate { time_s: t, estimate, position_cov, run, nis, events })
+        Ok(EpochEstimate { time_s: t, estimate, position_cov, run, velocity, nis, events })
     }
 }
