@@ -119,8 +119,9 @@ impl PointSpec {
     fn validate_epoch(&self) -> Result<()> {
         let s = &self.scenario;
         let (epoch, occasion) = (s.epoch_s(), s.occasion_s());
+        let budgets = self.budgets()?;
         for m in &self.methods {
-            for j in self.budgets()? {
+            for &j in &budgets {
                 let occasions = m.max_occasions(j);
                 let needed = f64::from(occasions) * occasion;
                 if needed > epoch * (1.0 + 1e-9) {
