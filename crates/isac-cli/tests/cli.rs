@@ -906,7 +906,7 @@ mod experiments {
         forged.extend_from_slice(&body[split..]);
         let digest = Sha256::digest(&forged);
         let len = forged.len() as u64;
-        forged.extend_from_slice(b"ISACEND\x05");
+        forged.extend_from_slice(b"ISACEND\x06");
         forged.extend_from_slice(&len.to_le_bytes());
         forged.extend_from_slice(&digest);
         std::fs::write(path, forged).unwrap();

@@ -28,7 +28,7 @@
 //! Several sweeps form a grid (the first one varies slowest).
 
 use crate::{Context, Result, bail};
-use isac::edge_server::{Fusion, Method, Planning};
+use isac::edge_server::{Method, OccasionFusion, Planning};
 use isac::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -154,8 +154,8 @@ pub struct MethodEntry {
     pub rbs_per_ap: Option<u32>,
     /// Planning override.
     pub planning: Option<Planning>,
-    /// Fusion override.
-    pub fusion: Option<Fusion>,
+    /// OccasionFusion override.
+    pub fusion: Option<OccasionFusion>,
     /// Warm-start override.
     pub warm_start: Option<bool>,
 }

@@ -19,9 +19,10 @@
 
 use crate::experiment::scenario_from;
 use crate::{Context, Result, bail, err};
-use isac::bounds::{crlb_range_complex, invertible, range_fisher_information};
+use isac::bounds::crlb_range_complex;
 use isac::edge_server::ServerModel;
 use isac::geometry::{Point, Sym2};
+use isac::information::{invertible, range_fisher_information};
 use isac::report::RangeReport;
 use isac::scenario::Scenario;
 use isac::selection::Candidates;
@@ -492,7 +493,7 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
     // goodness of fit: Σ (r/σ)² against χ² with N − 2 degrees of freedom
     let chi2: f64 = residuals.iter().map(|r| (r.residual_m / r.sigma_m).powi(2)).sum();
     let dof = residuals.len() - 2;
-    let p_value = isac::bounds::chi2_survival(chi2, dof);
+    let p_value = isac::special::chi2_survival(chi2, dof);
     let worst = residuals
         .iter()
         .max_by(|a, b| (a.residual_m / a.sigma_m).abs().total_cmp(&(b.residual_m / b.sigma_m).abs()))

@@ -46,13 +46,13 @@ pub fn metric(o: &PointOutcome, c: &CellSummary, name: &str) -> Option<Value> {
         }
         "effective_sum_rate" => Value::exact(effective_sum_rate(o.sum_rate.as_ref()?.mean, c.loss_reserved)),
         "peb_mean" if c.peb_mean > 0.0 => Value::exact(c.peb_mean),
-        "toa_outliers_per_trial" => Value::exact(c.diagnostics.toa_outliers as f64 / e.n.max(1) as f64),
-        "ambiguous_fraction" => Value::exact(c.diagnostics.ambiguous_final as f64 / e.n.max(1) as f64),
+        "toa_outliers_per_trial" => Value::exact(c.counts.world.toa_outliers as f64 / e.n.max(1) as f64),
+        "ambiguous_fraction" => Value::exact(c.counts.server.ambiguous_final as f64 / e.n.max(1) as f64),
         // a factory hall's counts, from the world's truth (docs/factory.md)
-        "los_fraction" => Value::exact(c.diagnostics.los_fraction()?),
-        "nlos_detection" => Value::exact(c.diagnostics.nlos_detection()?),
-        "los_false_exclusion" => Value::exact(c.diagnostics.los_false_exclusion()?),
-        "excluded_per_trial" => Value::exact(f64::from(c.diagnostics.excluded_reports) / e.n.max(1) as f64),
+        "los_fraction" => Value::exact(c.counts.world.los_fraction()?),
+        "nlos_detection" => Value::exact(c.counts.world.nlos_detection()?),
+        "los_false_exclusion" => Value::exact(c.counts.world.los_false_exclusion()?),
+        "excluded_per_trial" => Value::exact(f64::from(c.counts.server.excluded_reports) / e.n.max(1) as f64),
         // a track's (docs/tracking.md)
         "track_rmse" => Value::exact(c.track?.rmse_m),
         "track_loss_rate" => Value::exact(c.track?.loss_rate),
@@ -238,7 +238,7 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
                 ),
                 None => Default::default(),
             };
-            let d = &c.diagnostics;
+            let (d, w) = (&c.counts.server, &c.counts.world);
             row.extend([
                 c.j_max.to_string(),
                 csv_field(&c.method),
@@ -270,7 +270,7 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
                 d.collinear_redraws.to_string(),
             ]);
             if toa {
-                row.push(d.toa_outliers.to_string());
+                row.push(w.toa_outliers.to_string());
             }
             if aoa {
                 row.push(d.ambiguous_final.to_string());
@@ -280,15 +280,15 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
                 // a share without reports to count is an empty cell
                 let cell = |r: Option<f64>| r.map_or(String::new(), |x| x.to_string());
                 row.extend([
-                    d.sensed_reports.to_string(),
-                    d.los_reports.to_string(),
-                    cell(d.los_fraction()),
+                    w.sensed_reports.to_string(),
+                    w.los_reports.to_string(),
+                    cell(w.los_fraction()),
                     d.excluded_reports.to_string(),
-                    d.nlos_excluded.to_string(),
-                    d.nlos_kept.to_string(),
-                    d.los_excluded.to_string(),
-                    cell(d.nlos_detection()),
-                    cell(d.los_false_exclusion()),
+                    w.nlos_excluded.to_string(),
+                    w.nlos_kept.to_string(),
+                    w.los_excluded.to_string(),
+                    cell(w.nlos_detection()),
+                    cell(w.los_false_exclusion()),
                 ]);
                 for (p, (lo, hi)) in [(e.p67, e.p67_ci90), (e.p80, e.p80_ci90)] {
                     row.extend([p.to_string(), lo.to_string(), hi.to_string()]);
@@ -304,9 +304,9 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
                         t.epochs.to_string(),
                         t.rmse_m.to_string(),
                         t.loss_rate.to_string(),
-                        d.lost_epochs.to_string(),
-                        d.gated.to_string(),
-                        d.tracker_resets.to_string(),
+                        w.lost_epochs.to_string(),
+                        c.counts.tracker.gated.to_string(),
+                        c.counts.tracker.resets.to_string(),
                     ]),
                     None => row.extend(std::iter::repeat_n(String::new(), TRACK_COLUMNS.len())),
                 }

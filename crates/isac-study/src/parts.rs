@@ -4,7 +4,7 @@
 //! A part file (format version 4) is one JSON header line (what was run: the format, the
 //! experiment's source text, its configuration hash, seed, trials, shard), the postcard
 //! encoding of the raw per-trial results of some of its point groups, and a 48-byte end
-//! marker: `ISACEND\x05`, the number of bytes before the marker (u64, little-endian) and their
+//! marker: `ISACEND\x06`, the number of bytes before the marker (u64, little-endian) and their
 //! SHA-256. [`read`] verifies all of it before it decodes anything, so a file that was cut
 //! short, extended, corrupted or written by another format version is refused with what is
 //! wrong, never merged or resumed. Merging concatenates trial ranges in order, so merged
@@ -21,13 +21,13 @@ use std::ops::Range;
 use std::path::Path;
 
 /// Format tag of the header: the part-file format and its version.
-const FORMAT: &str = "isac-part-5";
+const FORMAT: &str = "isac-part-6";
 
 /// The prefix of every version's format tag.
 const FORMAT_PREFIX: &str = "isac-part-";
 
 /// First bytes of the end marker (the last byte is the format version).
-const END_MAGIC: &[u8; 8] = b"ISACEND\x05";
+const END_MAGIC: &[u8; 8] = b"ISACEND\x06";
 
 /// Bytes of the end marker: magic, length, SHA-256.
 const END_LEN: usize = 8 + 8 + 32;
@@ -444,9 +444,9 @@ mod tests {
         std::fs::write(&path, &longer).unwrap();
         assert!(error(&path).contains("truncated at byte"), "{}", error(&path));
         // another format version
-        let text = String::from_utf8_lossy(&good).replacen("isac-part-5", "isac-part-4", 1).into_bytes();
+        let text = String::from_utf8_lossy(&good).replacen("isac-part-6", "isac-part-5", 1).into_bytes();
         std::fs::write(&path, &text).unwrap();
-        assert!(error(&path).contains("format version 4 unsupported"), "{}", error(&path));
+        assert!(error(&path).contains("format version 5 unsupported"), "{}", error(&path));
         // not a part file at all
         std::fs::write(&path, b"hello\nworld").unwrap();
         assert!(error(&path).contains("not an isac part file"), "{}", error(&path));

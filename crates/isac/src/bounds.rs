@@ -1,4 +1,6 @@
-//! Cramér–Rao bounds of the Appendix and the position error bound.
+//! Cramér–Rao bounds of the Appendix and beyond it: of a range (RSS, ToA, hybrid) and of a
+//! bearing, and the moments of the fading error of an RSS range. The information these bounds
+//! give about a position, and the position error bound, are [`crate::information`]'s.
 //!
 //! With a² = C/d⁴ (C the radar constant of [`LinkBudget`]) and R samples:
 //! - eq. (20), the paper's bound for *real* noise: `Var(d̂) ≥ d² σ² / (4 a² R) = d⁶ σ² / (4 C R)`;
@@ -14,8 +16,9 @@
 //! spread (∝ d⁴), and the moments of the noise-free RSS range d̂ = d·G^(−1/4) under flat fading,
 //! G = (1/M) Σ_m |α_m|², that the fading-aware weights and the bias correction use.
 
-use crate::geometry::{Point, Sym2};
+use crate::geometry::Point;
 use crate::params::{FadingKind, LinkBudget, Ranging};
+use crate::special::ln_gamma;
 use crate::units::SPEED_OF_LIGHT;
 use std::f64::consts::PI;
 
@@ -105,92 +108,6 @@ pub fn crlb_angle(link: &LinkBudget, d_m: f64, res: f64, coherence: Coherence, i
     if v.is_finite() && v > 0.0 { v.min(UNIFORM_BEARING_VARIANCE) } else { UNIFORM_BEARING_VARIANCE }
 }
 
-/// Adds the information of a bearing from anchor `s` about a position `q` to `fim`:
-/// `g gᵀ / var` with `g = (−sin θ, cos θ)/‖q − s‖`, the gradient of the bearing θ = ∠(q − s)
-/// (the unit vector perpendicular to the line of sight over the range, docs/angles.md). Anchors
-/// within 1 nm of `q` are skipped.
-pub fn add_bearing_information(fim: &mut Sym2, q: Point, s: Point, var: f64) {
-    let v = q - s;
-    let d2 = v.norm_sq();
-    if d2 > 1e-18 {
-        fim.add_rank_one(1.0 / (var * d2), Point::new(-v.y, v.x) * (1.0 / d2.sqrt()));
-    }
-}
-
-/// ln Γ(x) for x > 0 (Lanczos, g = 7, 9 terms: relative error below 1e-14).
-pub fn ln_gamma(x: f64) -> f64 {
-    const G: [f64; 9] = [
-        0.999_999_999_999_809_9,
-        676.520_368_121_885_1,
-        -1_259.139_216_722_402_8,
-        771.323_428_777_653_1,
-        -176.615_029_162_140_6,
-        12.507_343_278_686_905,
-        -0.138_571_095_265_720_12,
-        9.984_369_578_019_572e-6,
-        1.505_632_735_149_311_6e-7,
-    ];
-    if x < 0.5 {
-        // reflection: Γ(x) Γ(1 − x) = π / sin(πx)
-        return (PI / (PI * x).sin()).ln() - ln_gamma(1.0 - x);
-    }
-    let x = x - 1.0;
-    let t = x + 7.5;
-    let sum = G.iter().enumerate().skip(1).fold(G[0], |acc, (i, g)| acc + g / (x + i as f64));
-    0.5 * (2.0 * PI).ln() + (x + 0.5) * t.ln() - t + sum.ln()
-}
-
-/// Q(a, x) = Γ(a, x)/Γ(a), the upper regularised incomplete gamma function (a > 0, x ≥ 0): its
-/// series below x = a + 1, its continued fraction (modified Lentz) above.
-pub fn gamma_q(a: f64, x: f64) -> f64 {
-    if x.is_nan() || x <= 0.0 {
-        return 1.0;
-    }
-    let log_prefactor = -x + a * x.ln() - ln_gamma(a);
-    if x < a + 1.0 {
-        let (mut term, mut sum, mut n) = (1.0 / a, 1.0 / a, a);
-        for _ in 0..1000 {
-            n += 1.0;
-            term *= x / n;
-            sum += term;
-            if term.abs() < sum.abs() * 1e-16 {
-                break;
-            }
-        }
-        (1.0 - sum * log_prefactor.exp()).clamp(0.0, 1.0)
-    } else {
-        let tiny = 1e-300;
-        let mut b = x + 1.0 - a;
-        let mut c = 1.0 / tiny;
-        let mut d = 1.0 / b;
-        let mut h = d;
-        for i in 1..1000 {
-            let an = -(i as f64) * (i as f64 - a);
-            b += 2.0;
-            d = an * d + b;
-            if d.abs() < tiny {
-                d = tiny;
-            }
-            c = b + an / c;
-            if c.abs() < tiny {
-                c = tiny;
-            }
-            d = 1.0 / d;
-            let delta = d * c;
-            h *= delta;
-            if (delta - 1.0).abs() < 1e-16 {
-                break;
-            }
-        }
-        (log_prefactor.exp() * h).clamp(0.0, 1.0)
-    }
-}
-
-/// P(χ²_dof ≥ x), the survival function of the chi-square law with `dof` ≥ 1 degrees of freedom.
-pub fn chi2_survival(x: f64, dof: usize) -> f64 {
-    gamma_q(dof.max(1) as f64 / 2.0, x / 2.0)
-}
-
 /// E[G^(−s)] for G = (1/M) Σ_m |α_m|² over `antennas` independent unit-power fading draws
 /// (docs/beyond.md), 0 < s < M; `None` for frequency-selective fading (and outside 0 < s < M).
 ///
@@ -239,118 +156,10 @@ pub fn rss_fading_moments(fading: FadingKind, rician_k: f64, antennas: u32) -> O
     Some((mean, (second - mean * mean).max(0.0)))
 }
 
-/// Fisher information of independent range measurements about a position `q`:
-/// `J = Σ_n u_n u_nᵀ / var_n` with `u_n = (q − s_n)/‖q − s_n‖` (the `HᵀWH` of eq. 10 with
-/// `W = diag(1/var_n)`), for `(s_n, var_n)` pairs. Anchors within 1 nm of `q` have no direction
-/// and are skipped.
-pub fn range_fisher_information(q: Point, anchors: impl IntoIterator<Item = (Point, f64)>) -> Sym2 {
-    let mut fim = Sym2::default();
-    for (s, var) in anchors {
-        let d = q.distance(s);
-        if d > 1e-9 {
-            fim.add_rank_one(1.0 / var, (q - s) * (1.0 / d));
-        }
-    }
-    fim
-}
-
-/// The determinant of an information matrix, when it is invertible (det > 1e-12 · tr²).
-pub fn invertible(fim: &Sym2) -> Option<f64> {
-    let det = fim.det();
-    (det > 1e-12 * fim.trace().powi(2)).then_some(det)
-}
-
-/// Position error bound √tr(J⁻¹) at the true target `target` for independent ranges from
-/// `aps` with variances `variance(d)` at the true ranges d, m. `None` when J is singular or the
-/// target sits on an AP.
-pub fn position_error_bound_with(aps: &[Point], target: Point, variance: impl Fn(f64) -> f64) -> Option<f64> {
-    if aps.iter().any(|s| target.distance(*s) < 1e-9) {
-        return None;
-    }
-    let fim = range_fisher_information(target, aps.iter().map(|&s| (s, variance(target.distance(s)))));
-    invertible(&fim).map(|det| (fim.trace() / det).sqrt())
-}
-
-/// Position error bound √tr(J⁻¹) at the true target `target` for ranges and bearings from
-/// `aps`: `variances(n, d, θ)` gives the range and bearing variances of AP `n` at the true
-/// range d and bearing θ of the target from it (m², rad²). `None` when J is singular or the
-/// target sits on an AP.
-pub fn position_error_bound_angles(
-    aps: &[Point],
-    target: Point,
-    variances: impl Fn(usize, f64, f64) -> (f64, f64),
-) -> Option<f64> {
-    if aps.iter().any(|s| target.distance(*s) < 1e-9) {
-        return None;
-    }
-    let mut fim = Sym2::default();
-    for (n, &s) in aps.iter().enumerate() {
-        let v = target - s;
-        let d = v.norm();
-        let (var_r, var_b) = variances(n, d, v.y.atan2(v.x));
-        fim.add_rank_one(1.0 / var_r, v * (1.0 / d));
-        add_bearing_information(&mut fim, target, s, var_b);
-    }
-    invertible(&fim).map(|det| (fim.trace() / det).sqrt())
-}
-
-/// Position error bound √tr(J⁻¹) at the true target with the complex-noise range bounds —
-/// the WGDOP of eq. (10) evaluated with true distances. `None` when J is singular or the
-/// target sits on an AP.
-pub fn position_error_bound(link: &LinkBudget, aps: &[Point], target: Point, samples: u64) -> Option<f64> {
-    if aps.iter().any(|s| target.distance(*s) < 1e-9) {
-        return None;
-    }
-    let fim = range_fisher_information(
-        target,
-        aps.iter().map(|&s| (s, crlb_range_complex(link, target.distance(s), samples))),
-    );
-    invertible(&fim).map(|det| (fim.trace() / det).sqrt())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::params::RadioParams;
-
-    #[test]
-    fn the_chi_square_tail_has_its_tabulated_values() {
-        // the 5 % and 0.1 % points of χ²_1, χ²_2, χ²_5, χ²_30
-        for (x, dof, p) in [
-            (3.841_458_820_694_124, 1, 0.05),
-            (10.827_566_170_662_733, 1, 0.001),
-            (5.991_464_547_107_979, 2, 0.05),
-            (11.070_497_693_516_351, 5, 0.05),
-            (43.772_971_825_742_19, 30, 0.05),
-        ] {
-            let got = chi2_survival(x, dof);
-            assert!((got / p - 1.0).abs() < 1e-9, "χ²_{dof} at {x}: {got} vs {p}");
-        }
-        // even dof: Q(m, y) = e^{−y} Σ_{k<m} y^k/k! exactly (dof = 30: m = 15)
-        for x in [5.0, 20.0, 29.0, 31.0, 59.703_066_461_166_5, 120.0] {
-            let y: f64 = x / 2.0;
-            let (mut term, mut sum) = (1.0, 1.0);
-            for k in 1..15 {
-                term *= y / k as f64;
-                sum += term;
-            }
-            let exact = (-y).exp() * sum;
-            assert!(
-                (chi2_survival(x, 30) / exact - 1.0).abs() < 1e-10,
-                "{x}: {} vs {exact}",
-                chi2_survival(x, 30)
-            );
-        }
-        // χ²_2 is exponential: exp(−x/2), on both sides of the series/fraction switch
-        for x in [0.1, 1.0, 2.9, 3.1, 20.0, 200.0] {
-            assert!((chi2_survival(x, 2) / (-x / 2.0f64).exp() - 1.0).abs() < 1e-12, "{x}");
-        }
-        assert_eq!(chi2_survival(0.0, 3), 1.0);
-        assert!(chi2_survival(1e6, 3) == 0.0);
-        // Γ(5) = 24, Γ(1/2) = √π
-        assert!((ln_gamma(5.0) - 24f64.ln()).abs() < 1e-13);
-        assert!((ln_gamma(0.5) - std::f64::consts::PI.sqrt().ln()).abs() < 1e-13);
-    }
 
     #[test]
     fn ecrlb_formula_by_hand() {
@@ -367,29 +176,6 @@ mod tests {
         assert!((crlb_range_complex(&link, 100.0, 168).sqrt() - 0.70).abs() < 0.01);
         // the estimator's std at high SNR approaches the complex bound (docs/model.md: 0.71 m)
         assert!((range_std_delta_method(&link, 100.0, 168) - 0.71).abs() < 0.01);
-    }
-
-    #[test]
-    fn peb_of_a_symmetric_geometry() {
-        // three APs at 120° on a circle of radius d: J = (3/2)/CRLB · I, tr J⁻¹ = 4 CRLB / 3.
-        let link = RadioParams::default().link_budget();
-        let d = 50.0;
-        let aps: Vec<Point> = (0..3)
-            .map(|i| {
-                let phi = i as f64 * std::f64::consts::TAU / 3.0;
-                Point::new(d * phi.cos(), d * phi.sin())
-            })
-            .collect();
-        let peb = position_error_bound(&link, &aps, Point::default(), 168).unwrap();
-        let expected = (4.0 * crlb_range_complex(&link, d, 168) / 3.0).sqrt();
-        assert!((peb / expected - 1.0).abs() < 1e-12);
-        // collinear anchors through the target: singular
-        let line = [Point::new(-1.0, 0.0), Point::new(2.0, 0.0), Point::new(5.0, 0.0)];
-        assert_eq!(position_error_bound(&link, &line, Point::new(10.0, 0.0), 168), None);
-        // the general form with the RSS bound is the same number
-        let general =
-            position_error_bound_with(&aps, Point::default(), |d| crlb_range_complex(&link, d, 168)).unwrap();
-        assert_eq!(general.to_bits(), peb.to_bits());
     }
 
     #[test]
@@ -413,17 +199,6 @@ mod tests {
         let h = crlb_range(Ranging::Hybrid, &link, 50.0, 168, comb.rms_bandwidth_hz());
         let sum = 1.0 / crlb_range_complex(&link, 50.0, 168) + 1.0 / r;
         assert!((h * sum - 1.0).abs() < 1e-12);
-    }
-
-    #[test]
-    fn gamma_function() {
-        // Γ(n) = (n − 1)!, Γ(1/2) = √π, Γ(3/4) = 1.2254167024651776
-        for (n, fact) in [(1.0, 1.0), (2.0, 1.0), (5.0, 24.0), (11.0, 3_628_800.0)] {
-            assert!((ln_gamma(n) - f64::ln(fact)).abs() < 1e-12, "{n}");
-        }
-        assert!((ln_gamma(0.5).exp() - PI.sqrt()).abs() < 1e-13);
-        assert!((ln_gamma(0.75).exp() - 1.225_416_702_465_177_6).abs() < 1e-13);
-        assert!((ln_gamma(0.25).exp() - 3.625_609_908_221_908).abs() < 1e-12);
     }
 
     #[test]

@@ -144,7 +144,7 @@ impl Scenario {
         // a range per report, and a bearing with the angle rangings: the occasion's reports
         // must leave a degree of freedom after one of them is set aside
         let (per, needed) = if self.sensing.ranging.uses_aoa() { (2, 3) } else { (1, 4) };
-        if self.selection.k < needed && e.fuse == crate::params::Fuse::Latest {
+        if self.selection.k < needed && e.fuse == crate::params::ReportFusion::Latest {
             return Err(Error::invalid(
                 "estimator.nlos",
                 e.nlos.name(),
@@ -212,7 +212,7 @@ impl Scenario {
                      estimator.los_ratio_min) works on WLS fixes (use estimator.tracker = \"kalman\")",
                 ));
             }
-            if e.fuse != Fuse::Latest {
+            if e.fuse != ReportFusion::Latest {
                 return Err(Error::invalid(
                     "estimator.fuse",
                     "all",

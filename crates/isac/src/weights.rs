@@ -15,7 +15,7 @@
 //! Whenever two kinds of variance meet (hybrid ranging, or a fading term beside a noise
 //! bound), the absolute variances matter: they are the complex-noise bounds of `bounds`
 //! (docs/model.md, complex noise), which the estimators attain. The paper's weights (RSS, eCRLB, no bias
-//! correction) are computed exactly as before, so the paper's results do not change.
+//! correction) take the paper's own arithmetic ([`WeightModel::is_paper`]).
 //!
 //! Fading-aware weights and the bias correction ([`BiasCorrection::FadingMean`]: RSS ranges
 //! divided by E[G^(−1/4)]) assume that **the edge server knows the fading law and M** (flat
@@ -26,6 +26,7 @@ use crate::bounds::{Coherence, crlb_angle, crlb_range_complex, crlb_range_toa_re
 use crate::error::{Error, Result};
 use crate::estimation::{BearingObservation, Observation, WlsEstimator};
 use crate::geometry::{Point, Sym2};
+use crate::information::{add_bearing_information, add_range_information};
 use crate::params::{BiasCorrection, FrameParams, LinkBudget, PilotKind, Ranging, WeightsKind};
 use crate::pilots::PilotLayout;
 use crate::report::RangeReport;
@@ -226,7 +227,8 @@ impl WeightModel {
         })
     }
 
-    /// The paper's weights, computed as the paper's path always computed them.
+    /// Whether these are the paper's weights, whose selection and fusion take the paper's own
+    /// arithmetic (eq. 14's d̂⁶ eCRLB: [`Candidates::update`], [`WlsEstimator::observations`]).
     pub fn is_paper(&self) -> bool {
         self.ranging == Ranging::Rss
             && self.kind == WeightsKind::Paper
@@ -452,10 +454,17 @@ impl WeightModel {
             v *= projection_inflation(d, d_h);
         }
         // LOS-aware selection: the expected information P_LOS(d̃)·J(d̃)
-        if let Some(hall) = &self.los_law {
-            v /= hall.p_los(d_h).max(MIN_LOS_PROBABILITY);
+        if self.los_law.is_some() {
+            v /= self.los_probability(d_h);
         }
         v
+    }
+
+    /// The probability P_LOS(d) (at least [`MIN_LOS_PROBABILITY`]) that LOS-aware selection
+    /// (`selection.los_aware`) expects a candidate at horizontal distance `d` (m) to be in line
+    /// of sight, by the hall's law; 1 without LOS-aware selection.
+    fn los_probability(&self, d: f64) -> f64 {
+        self.los_law.as_ref().map_or(1.0, |hall| hall.p_los(d).max(MIN_LOS_PROBABILITY))
     }
 
     /// [`WeightModel::variance_at`] of a 3-D range `d`.
@@ -491,19 +500,31 @@ impl WeightModel {
 
     /// The Fisher information (1/m²) that `report` of an AP in `aps` carries about a target at
     /// `q`: u uᵀ/σ² of its range (σ² the variance behind its weight, u the unit vector from
-    /// the AP to `q`) plus, when angles are measured, its bearing's g gᵀ/var θ̂.
+    /// the AP to `q`) plus, when angles are measured, its bearing's g gᵀ/var θ̂
+    /// ([`crate::information`]).
     pub fn report_information(&self, aps: &[Point], report: &RangeReport, q: Point) -> Result<Sym2> {
         let anchor = WlsEstimator::check_report(aps, report)?;
         let (range, variance) = self.report_range(report)?;
         let mut info = Sym2::default();
-        let v = q - anchor;
-        let d = v.norm();
-        if d > 1e-9 {
-            info.add_rank_one(1.0 / variance, v * (1.0 / d));
-        }
+        add_range_information(&mut info, q, anchor, variance);
         if self.array.is_some() {
             let b = self.report_bearing(report, anchor, range)?;
-            crate::bounds::add_bearing_information(&mut info, q, anchor, 1.0 / b.weight);
+            add_bearing_information(&mut info, q, anchor, 1.0 / b.weight);
+        }
+        Ok(info)
+    }
+
+    /// The Fisher information (1/m²) of `reports` together about a target at `q`: the sum of
+    /// their [`WeightModel::report_information`].
+    pub fn reports_information<'r>(
+        &self,
+        aps: &[Point],
+        reports: impl IntoIterator<Item = &'r RangeReport>,
+        q: Point,
+    ) -> Result<Sym2> {
+        let mut info = Sym2::default();
+        for r in reports {
+            info.add(&self.report_information(aps, r, q)?);
         }
         Ok(info)
     }
@@ -540,10 +561,9 @@ impl WeightModel {
                     let axis = axes.get(n).copied().unwrap_or(0.0);
                     let info = array.angular_information(bearing - axis);
                     // LOS-aware selection: a blocked link brings no bearing either
-                    let los = self.los_law.as_ref().map_or(1.0, |h| h.p_los(d).max(MIN_LOS_PROBABILITY));
                     (
                         self.variance_at(d, &planned),
-                        crlb_angle(&self.link, d, res, self.coherence, info) / los,
+                        crlb_angle(&self.link, d, res, self.coherence, info) / self.los_probability(d),
                     )
                 });
             }

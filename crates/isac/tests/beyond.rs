@@ -184,9 +184,10 @@ mod toa {
 
 mod position_error_bound {
     use super::*;
-    use isac::bounds::{crlb_range, position_error_bound_with};
+    use isac::bounds::crlb_range;
     use isac::edge_server::ServerModel;
     use isac::geometry::Point;
+    use isac::information::position_error_bound_with;
 
     #[test]
     fn wls_rmse_approaches_the_peb_of_each_ranging_at_high_snr() {

@@ -11,7 +11,9 @@ use isac::deployment::Deployment;
 use isac::edge_server::{Method, ServerModel};
 use isac::geometry::Point;
 use isac::montecarlo::{PointSpec, RunConfig, run_point};
-use isac::params::{BiasCorrection, FadingKind, Fuse, PilotKind, Ranging, ToaEstimatorKind, WeightsKind};
+use isac::params::{
+    BiasCorrection, FadingKind, PilotKind, Ranging, ReportFusion, ToaEstimatorKind, WeightsKind,
+};
 use isac::scenario::Scenario;
 use isac::selection::{Candidates, selector};
 use isac::sensing::{Sensor, SimulatedWorld};
@@ -99,7 +101,7 @@ proptest! {
             2 | 3 => {
                 s.sensing.ranging = Ranging::Toa;
                 s.sensing.pilots = PilotKind::Comb;
-                s.estimator.fuse = Fuse::All;
+                s.estimator.fuse = ReportFusion::All;
                 if ranging == 3 {
                     s.channel.fading = FadingKind::Tdl;
                     s.sensing.toa_estimator = ToaEstimatorKind::FirstPath;
@@ -112,7 +114,7 @@ proptest! {
                 s.sensing.bias_correction = BiasCorrection::FadingMean;
             }
             5 => {
-                s.estimator.fuse = Fuse::All;
+                s.estimator.fuse = ReportFusion::All;
                 s.estimator.weights = WeightsKind::FadingAware;
             }
             _ => {}

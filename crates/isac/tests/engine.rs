@@ -131,7 +131,9 @@ mod trajectory_reuse {
 
 mod beyond {
     use super::*;
-    use isac::params::{BiasCorrection, Fuse, PilotKind, Ranging, TdlProfile, ToaEstimatorKind, WeightsKind};
+    use isac::params::{
+        BiasCorrection, PilotKind, Ranging, ReportFusion, TdlProfile, ToaEstimatorKind, WeightsKind,
+    };
 
     /// The new capabilities, each in one scenario: ToA comb under Rayleigh with every report
     /// fused, hybrid with fading-aware weights and bias correction, RSS enhanced, ToA
@@ -142,7 +144,7 @@ mod beyond {
         toa.channel.antennas = 2;
         toa.sensing.ranging = Ranging::Toa;
         toa.sensing.pilots = PilotKind::Comb;
-        toa.estimator.fuse = Fuse::All;
+        toa.estimator.fuse = ReportFusion::All;
         let mut hybrid = toa.clone();
         hybrid.channel.fading = FadingKind::Rician;
         hybrid.sensing.ranging = Ranging::Hybrid;
@@ -150,7 +152,7 @@ mod beyond {
         hybrid.sensing.bias_correction = BiasCorrection::FadingMean;
         let mut rss = Scenario::default();
         rss.channel.fading = FadingKind::Rayleigh;
-        rss.estimator.fuse = Fuse::All;
+        rss.estimator.fuse = ReportFusion::All;
         rss.estimator.weights = WeightsKind::FadingAware;
         rss.sensing.bias_correction = BiasCorrection::FadingMean;
         let mut contiguous = Scenario::default();
@@ -159,7 +161,7 @@ mod beyond {
         tdl.channel.fading = FadingKind::Tdl;
         tdl.channel.tdl_profile = TdlProfile::A;
         tdl.sensing.toa_estimator = ToaEstimatorKind::FirstPath;
-        tdl.estimator.fuse = Fuse::Latest;
+        tdl.estimator.fuse = ReportFusion::Latest;
         vec![("toa", toa), ("hybrid", hybrid), ("rss", rss), ("contiguous", contiguous), ("tdl", tdl)]
     }
 
@@ -244,7 +246,7 @@ mod beyond {
             latest.sensing.ranging = ranging;
             latest.sensing.pilots = pilots;
             let mut all = latest.clone();
-            all.estimator.fuse = Fuse::All;
+            all.estimator.fuse = ReportFusion::All;
             let median = |s: Scenario| {
                 let spec = PointSpec::new(s, vec![Method::proposed(1)]);
                 run(&spec, 8, 0..2000).summaries(&spec).remove(0).error

@@ -394,11 +394,12 @@ fn the_world_tells_the_exclusions_of_blocked_and_clear_links_apart() {
     s.follow_numerology(|_| false);
     let spec = PointSpec::new(s, vec![Method::proposed(2)]);
     let result = run_point(&spec, &RunConfig::new(3, 0, 0..200), &|_| {}).unwrap();
-    let d = result.summaries(&spec).last().unwrap().diagnostics;
-    println!("{d:?}");
+    let counts = result.summaries(&spec).last().unwrap().counts;
+    let d = counts.world;
+    println!("{counts:?}");
     assert!(d.sensed_reports > 0 && d.los_reports < d.sensed_reports);
     assert_eq!(d.nlos_excluded + d.nlos_kept, d.sensed_reports - d.los_reports);
-    assert_eq!(d.excluded_reports, d.nlos_excluded + d.los_excluded);
+    assert_eq!(counts.server.excluded_reports, d.nlos_excluded + d.los_excluded);
     assert!(d.los_excluded <= d.los_reports && d.nlos_excluded > 0);
     // the APs' own verdicts, by the first-path ratio of their echoes at 400 MHz, and nothing
     // else: many blocked reports are set aside and few clear ones
@@ -412,11 +413,12 @@ fn the_world_tells_the_exclusions_of_blocked_and_clear_links_apart() {
     s.estimator.los_ratio_min = Some(0.3);
     let spec = PointSpec::new(s, vec![Method::proposed(7)]);
     let result = run_point(&spec, &RunConfig::new(3, 0, 0..200), &|_| {}).unwrap();
-    let d = result.summaries(&spec).last().unwrap().diagnostics;
+    let counts = result.summaries(&spec).last().unwrap().counts;
+    let d = counts.world;
     let detection = f64::from(d.nlos_excluded) / f64::from(d.nlos_excluded + d.nlos_kept);
     let false_exclusion = f64::from(d.los_excluded) / f64::from(d.los_reports);
-    println!("features at 0.3: {d:?}: detection {detection:.3}, false exclusion {false_exclusion:.3}");
-    assert_eq!(d.excluded_reports, d.nlos_excluded + d.los_excluded);
+    println!("features at 0.3: {counts:?}: detection {detection:.3}, false exclusion {false_exclusion:.3}");
+    assert_eq!(counts.server.excluded_reports, d.nlos_excluded + d.los_excluded);
     // K = 4 keeps a fix of 3: at most one report in four goes per occasion, which caps the
     // detection (1.7 of the 4 are blocked on average here); the classifier alone finds 98 % of
     // the blocked links at 20 m (the test above)
@@ -425,18 +427,18 @@ fn the_world_tells_the_exclusions_of_blocked_and_clear_links_apart() {
 
 #[test]
 fn the_nlos_options_need_a_report_to_spare() {
-    use isac::params::{Fuse, NlosMode};
+    use isac::params::{NlosMode, ReportFusion};
     let mut s = hall_scenario(InfSubscenario::Sl, LosMode::Drawn);
     s.estimator.nlos = NlosMode::Huber;
     let e = s.validate().unwrap_err().to_string();
     assert!(e.contains("estimator.nlos") && e.contains("K >= 4"), "{e}");
-    s.estimator.fuse = Fuse::All;
+    s.estimator.fuse = ReportFusion::All;
     s.validate().unwrap();
     // with angles a report is a range and a bearing: K = 3 leaves a degree of freedom once one
     // is set aside, K = 2 does not
     s.sensing.ranging = Ranging::ToaAoa;
     s.channel.antennas = 4;
-    s.estimator.fuse = Fuse::Latest;
+    s.estimator.fuse = ReportFusion::Latest;
     s.validate().unwrap();
     s.selection.k = 2;
     let e = s.validate().unwrap_err().to_string();

@@ -199,8 +199,10 @@ fn weights_from_a_variance_model_are_inverse_variances() {
     assert!((c.reference_variance - 0.5 * d[0].powi(4)).abs() < 1e-9);
     // tr((HᵀWH)⁻¹) in m² from the relative score
     let score = SubsetScore::of(&c, &[0, 1, 2]);
-    let direct =
-        isac::bounds::range_fisher_information(q, aps.iter().zip(&d).map(|(&a, &di)| (a, 0.5 * di.powi(4))));
+    let direct = isac::information::range_fisher_information(
+        q,
+        aps.iter().zip(&d).map(|(&a, &di)| (a, 0.5 * di.powi(4))),
+    );
     let trace_inv = direct.trace() / direct.det();
     assert!((c.wgdop_from_variances_m(score.wgdop_sq()).powi(2) / trace_inv - 1.0).abs() < 1e-12);
 }

@@ -125,7 +125,7 @@ fn streaming_counts_and_means_are_the_exact_runs_and_quantiles_within_the_bound(
             ),
             "{at}"
         );
-        assert_eq!(a.diagnostics, b.diagnostics, "{at}");
+        assert_eq!(a.counts, b.counts, "{at}");
         assert_eq!((a.error.min, a.error.max), (b.error.min, b.error.max), "{at}");
         // to rounding: the moments and the released loss
         let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * x.abs().max(1e-300);

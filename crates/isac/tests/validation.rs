@@ -8,11 +8,12 @@
 
 mod common;
 
-use isac::bounds::{crlb_range_complex, position_error_bound};
+use isac::bounds::crlb_range_complex;
 use isac::channel::{Complex, Fading};
 use isac::deployment::Deployment;
 use isac::estimation::WlsEstimator;
 use isac::geometry::{Area, Point};
+use isac::information::position_error_bound;
 use isac::params::{EstimatorParams, FadingKind, Sampler, StartKind};
 use isac::report::RangeReport;
 use isac::scenario::Scenario;

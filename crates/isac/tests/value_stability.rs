@@ -73,20 +73,20 @@ fn one_point_is_pinned() {
 fn beyond_the_paper_points_are_pinned() {
     // docs/beyond.md: ToA on a comb under Rayleigh fading with every report fused, and the hybrid
     // ranging with fading-aware weights under Rician fading (seed 3, 200 trials each)
-    use isac::params::{Fuse, PilotKind, Ranging, WeightsKind};
+    use isac::params::{PilotKind, Ranging, ReportFusion, WeightsKind};
     let mut s = Scenario::default();
     s.frame.j_max = Some(4);
     s.channel.fading = FadingKind::Rayleigh;
     s.sensing.ranging = Ranging::Toa;
     s.sensing.pilots = PilotKind::Comb;
-    s.estimator.fuse = Fuse::All;
+    s.estimator.fuse = ReportFusion::All;
     let spec = PointSpec::new(s.clone(), vec![Method::proposed(1)]);
     let r = run_point(&spec, &RunConfig::new(3, 0, 0..200), &|_| {}).unwrap();
     let toa = &r.summaries(&spec)[0];
     s.channel.fading = FadingKind::Rician;
     s.sensing.ranging = Ranging::Hybrid;
     s.estimator.weights = WeightsKind::FadingAware;
-    s.estimator.fuse = Fuse::Latest;
+    s.estimator.fuse = ReportFusion::Latest;
     let spec = PointSpec::new(s, vec![Method::proposed(1)]);
     let r = run_point(&spec, &RunConfig::new(3, 0, 0..200), &|_| {}).unwrap();
     let hybrid = &r.summaries(&spec)[0];
@@ -121,5 +121,5 @@ fn angle_points_are_pinned() {
     let ula = &r.summaries(&spec)[0];
     assert_eq!(uca.error.mean.to_bits(), PIN_UCA, "ToA + AoA UCA = {}", uca.error.mean);
     assert_eq!(ula.error.median.to_bits(), PIN_ULA, "RSS + AoA ULA, K = 1 = {}", ula.error.median);
-    assert_eq!((ula.diagnostics.ambiguous_final, ula.diagnostics.ambiguous_estimates), PIN_AMBIGUOUS);
+    assert_eq!((ula.counts.server.ambiguous_final, ula.counts.server.ambiguous_estimates), PIN_AMBIGUOUS);
 }

@@ -1,5 +1,5 @@
 //! Tracks in the Monte Carlo engine (docs/tracking.md): a trial whose scenario is a track
-//! ([`Scenario::is_track`]) runs `track.epochs` epochs of Algorithm 1 against a moving
+//! ([`crate::scenario::Scenario::is_track`]) runs `track.epochs` epochs of Algorithm 1 against a moving
 //! target, the edge server's tracker carrying each epoch into the next.
 //!
 //! Epoch e starts at t = e·T_e; its occasion j is sensed at t_{e,j} = e·T_e + j·(T_s + T_L)
@@ -15,7 +15,15 @@
 //! information of occasion n's subset at the true position (the PEB's), J starting at the
 //! first occasion's information and the tracker's velocity prior, q = `estimator.tracker_accel_psd`.
 
-use super::*;
+use super::context::PointContext;
+use super::counts::{Counts, WorldCounts};
+use super::result::PointResult;
+use super::seeding::Purpose;
+use crate::deployment::Deployment;
+use crate::edge_server::Method;
+use crate::error::{Error, Result};
+use crate::geometry::Point;
+use crate::sensing::SimulatedWorld;
 use crate::tracking::filter::{Mat4, information_start, inverse, pcrb_step_information, position_bound};
 use crate::tracking::motion::{Motion, Trajectory};
 use crate::tracking::session::{EpochEstimate, TrackSession};
@@ -25,9 +33,11 @@ use crate::tracking::tracker::TrackerModel;
 /// world knows about it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpochOutcome {
-    /// The edge server's epoch: its time, estimate, covariance, run of Algorithm 1 (with the
-    /// world's counts of its occasions added) and the filter's state.
+    /// The edge server's epoch: its time, estimate, covariance, run of Algorithm 1, the
+    /// filter's state and the tracker's events.
     pub server: EpochEstimate,
+    /// The world's counts of the epoch's occasions.
+    pub world: WorldCounts,
     /// Where the target was at the epoch's time, m.
     pub truth: Point,
     /// Its velocity then, m/s.
@@ -41,10 +51,26 @@ pub struct EpochOutcome {
     pub nees: Option<f64>,
 }
 
-impl PointRunner<'_> {
+/// The tracks of a point whose scenario is a track.
+pub(super) struct TrackRunner<'r, 'a> {
+    /// What the point's trials share.
+    point: &'r PointContext<'a>,
+    /// The tracker of the point (built here for a static point run as a track, e.g. to compare
+    /// its first epoch).
+    model: TrackerModel,
+}
+
+impl<'r, 'a> TrackRunner<'r, 'a> {
+    /// The tracks of `point`.
+    pub fn new(point: &'r PointContext<'a>) -> Self {
+        let s = &point.spec.scenario;
+        let model = point.tracker.unwrap_or_else(|| TrackerModel::new(&s.estimator, s.deployment.area()));
+        TrackRunner { point, model }
+    }
+
     /// One track of `method` with `j_max` occasions per epoch in trial `trial`; with `record`,
     /// every iteration's plan, reports and estimate are kept in the epochs' runs.
-    pub fn run_track(
+    pub fn run(
         &self,
         trial: u64,
         deployment: &Deployment,
@@ -52,11 +78,12 @@ impl PointRunner<'_> {
         j_max: u32,
         record: bool,
     ) -> Result<Vec<EpochOutcome>> {
-        let s = &self.spec.scenario;
+        let p = self.point;
+        let s = &p.spec.scenario;
         let (epoch_s, occasion_s) = (s.epoch_s(), s.occasion_s());
-        let mut world = SimulatedWorld::new(deployment, &self.sensor, self.key(trial, Purpose::World));
-        let mut rng = self.key(trial, Purpose::Server);
-        let mut motion_rng = self.key(trial, Purpose::Motion);
+        let mut world = SimulatedWorld::new(deployment, &p.sensor, p.key(trial, Purpose::World));
+        let mut rng = p.key(trial, Purpose::Server);
+        let mut motion_rng = p.key(trial, Purpose::Motion);
         let area = &s.deployment;
         let mut truth = Trajectory::new(
             Motion::from_params(&s.target),
@@ -65,9 +92,8 @@ impl PointRunner<'_> {
             area.area_height_m,
             &mut motion_rng,
         )?;
-        // (a static point run as a track, e.g. to compare its first epoch, builds its tracker here)
-        let model = self.tracker.unwrap_or_else(|| TrackerModel::new(&s.estimator, s.deployment.area()));
-        let mut track = TrackSession::new(self.server(deployment), method, j_max, model, occasion_s);
+        let model = self.model;
+        let mut track = TrackSession::new(p.server(deployment), method, j_max, model, occasion_s);
         let rbs = method.rbs_per_occasion(j_max);
         let (q, velocity_var) = (model.accel_psd, model.speed_sd_mps.powi(2));
         let mut now = 0.0;
@@ -85,25 +111,24 @@ impl PointRunner<'_> {
                 if !track.sense(&mut world, t, &mut rng)? {
                     break;
                 }
-                if self.spec.peb
+                if p.spec.peb
                     && let Some(step) = track.session().and_then(|s| s.outcome().steps.last())
                 {
-                    let info = self.occasion_information(deployment, &step.subset, truth.state.position, rbs);
-                    let next = bound.and_then(|(j, at)| pcrb_step_information(&j, t - at, q, &info));
-                    let next = next.or_else(|| {
-                        let j0 = information_start(&info, velocity_var);
-                        inverse(&j0).is_some().then_some(j0)
-                    });
-                    bound = next.map(|j| (j, t));
+                    let info = p.bound.occasion(
+                        &deployment.aps,
+                        &deployment.axes,
+                        &step.subset,
+                        truth.state.position,
+                        rbs,
+                    );
+                    bound = posterior_step(bound, &info, t, q, velocity_var);
                 }
             }
-            let mut server = track.end_epoch()?;
-            let run = &mut server.run;
-            add_world_events(run, &world.events, &deployment.links);
-            run.diagnostics.gated += server.events.gated;
-            run.diagnostics.tracker_resets += server.events.resets;
+            let server = track.end_epoch()?;
+            let world_counts = WorldCounts::of_run(&server.run, &world.events, &deployment.links);
             epochs.push(EpochOutcome {
                 error_m: server.estimate.distance(truth.state.position),
+                world: WorldCounts::total(&world_counts),
                 server,
                 truth: truth.state.position,
                 truth_velocity: truth.state.velocity,
@@ -116,27 +141,51 @@ impl PointRunner<'_> {
 
     /// Runs trial `trial`'s tracks (every method, every budget) and appends their judged
     /// epochs to `out`.
-    pub(super) fn record_track_trial(&self, trial: u64, out: &mut PointResult) -> Result<()> {
-        let deployment = self.deployment(trial);
-        let track = &self.spec.scenario.track;
+    pub fn record_trial(&self, trial: u64, out: &mut PointResult) -> Result<()> {
+        let p = self.point;
+        let deployment = p.deployment(trial);
+        let track = &p.spec.scenario.track;
         let per = u64::from(track.scored());
-        let n_methods = self.spec.methods.len();
-        for (ji, &j) in self.budgets.iter().enumerate() {
-            for (mi, method) in self.spec.methods.iter().enumerate() {
-                let epochs = self.run_track(trial, &deployment, method, j, false)?;
+        let n_methods = p.spec.methods.len();
+        for (ji, &j) in p.budgets.iter().enumerate() {
+            for (mi, method) in p.spec.methods.iter().enumerate() {
+                let epochs = self.run(trial, &deployment, method, j, false)?;
                 let cell = &mut out.cells[ji * n_methods + mi];
                 for (i, epoch) in epochs.iter().skip(track.burn_in as usize).enumerate() {
                     let index = trial
                         .checked_mul(per)
                         .and_then(|v| v.checked_add(i as u64))
                         .ok_or_else(|| Error::invalid("trials", trial, "too many track epochs to index"))?;
-                    let mut run = epoch.server.run.clone();
-                    run.diagnostics.lost_epochs = u32::from(epoch.error_m > track.loss_threshold_m);
-                    let peb = self.spec.peb.then(|| epoch.pcrb_m.unwrap_or(0.0));
-                    cell.push(index, &run, epoch.error_m, peb)?;
+                    let lost = u32::from(epoch.error_m > track.loss_threshold_m);
+                    let counts = Counts {
+                        server: epoch.server.run.diagnostics,
+                        tracker: epoch.server.events,
+                        world: WorldCounts { lost_epochs: lost, ..epoch.world },
+                    };
+                    let peb = p.spec.peb.then(|| epoch.pcrb_m.unwrap_or(0.0));
+                    cell.push(index, &epoch.server.run, &counts, epoch.error_m, peb)?;
                 }
             }
         }
-        self.record_sum_rate(trial, &deployment, out)
+        p.record_sum_rate(trial, &deployment, out)
     }
+}
+
+/// The posterior CRB's information after an occasion at `t` (s) whose information at the
+/// truth is `info`: J ← (Q + F J⁻¹ Fᵀ)⁻¹ + J_n from the last one's `(J, time)`, or at the
+/// first (or after a singular step) the occasion's information with the tracker's velocity
+/// prior (`velocity_var`, m²/s²); q the filter's acceleration PSD.
+fn posterior_step(
+    last: Option<(Mat4, f64)>,
+    info: &crate::geometry::Sym2,
+    t: f64,
+    q: f64,
+    velocity_var: f64,
+) -> Option<(Mat4, f64)> {
+    let next = last.and_then(|(j, at)| pcrb_step_information(&j, t - at, q, info));
+    let next = next.or_else(|| {
+        let j0 = information_start(info, velocity_var);
+        inverse(&j0).is_some().then_some(j0)
+    });
+    next.map(|j| (j, t))
 }

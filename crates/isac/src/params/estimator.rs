@@ -1,5 +1,6 @@
 //! Estimator parameters (P2, eqs. 14-17): Gauss-Newton WLS, which reports it fuses and their
-//! weights.
+//! weights, its handling of blocked links, and the tracker that carries it across a track's
+//! epochs (docs/tracking.md).
 
 use crate::error::{Result, check};
 use serde::{Deserialize, Serialize};
@@ -21,10 +22,11 @@ pub enum StartKind {
     Previous,
 }
 
-/// Which reports the WLS of P2 fuses (docs/beyond.md).
+/// Which reports each occasion's WLS of P2 fuses (`estimator.fuse`, docs/beyond.md); which
+/// occasions' estimates make a method's final one is [`crate::edge_server::OccasionFusion`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Fuse {
+pub enum ReportFusion {
     /// The reports of the latest subset only (Algorithm 1).
     Latest,
     /// Every report of the trial so far, each with its own weight.
@@ -103,7 +105,7 @@ pub struct EstimatorParams {
     /// Relative determinant threshold below which a Gauss-Newton step is singular.
     pub singular_rel_tol: f64,
     /// Which reports are fused. Paper: the latest subset's.
-    pub fuse: Fuse,
+    pub fuse: ReportFusion,
     /// Which variances weigh the reports (WLS) and the candidates (WGDOP). Paper: eCRLB.
     pub weights: WeightsKind,
     /// With angles: an estimate is ambiguous when another local solution farther than
@@ -131,7 +133,7 @@ pub struct EstimatorParams {
     /// remain); absent: the features are not used (docs/factory.md).
     pub los_ratio_min: Option<f64>,
     /// The tracker across a track's epochs (docs/tracking.md). Default: none.
-    pub tracker: crate::params::tracking::TrackerKind,
+    pub tracker: TrackerKind,
     /// q the tracker assumes: the acceleration PSD of its constant-velocity model, m²/s³.
     pub tracker_accel_psd: f64,
     /// The standard deviation of the velocity the tracker starts with (per axis), m/s.
@@ -156,7 +158,7 @@ impl Default for EstimatorParams {
             clip_to_area: true,
             line_search: true,
             singular_rel_tol: 1e-14,
-            fuse: Fuse::Latest,
+            fuse: ReportFusion::Latest,
             weights: WeightsKind::Paper,
             ambiguity_chi2: 1.0,
             ambiguity_distance_m: 0.1,
@@ -165,7 +167,7 @@ impl Default for EstimatorParams {
             robust_tuning: None,
             toa_floor_m: 0.0,
             los_ratio_min: None,
-            tracker: crate::params::tracking::TrackerKind::None,
+            tracker: TrackerKind::None,
             tracker_accel_psd: 0.1,
             tracker_speed_sd_mps: 3.0,
             tracker_gate: 1e-3,
@@ -192,6 +194,12 @@ impl EstimatorParams {
         if let Some(r) = e.los_ratio_min {
             check::unit_open("estimator.los_ratio_min", r)?;
         }
+        self.validate_tracker()
+    }
+
+    /// Checks the tracker's parameters (`estimator.tracker_*`).
+    fn validate_tracker(&self) -> Result<()> {
+        let e = self;
         check::non_negative("estimator.tracker_accel_psd", e.tracker_accel_psd)?;
         check::positive("estimator.tracker_speed_sd_mps", e.tracker_speed_sd_mps)?;
         if !(e.tracker_gate.is_finite() && (0.0..1.0).contains(&e.tracker_gate)) {
@@ -203,5 +211,33 @@ impl EstimatorParams {
         }
         check::at_least("estimator.tracker_reset_after", u64::from(e.tracker_reset_after), 1)?;
         Ok(())
+    }
+}
+
+/// The edge server's tracker (docs/tracking.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackerKind {
+    /// None: each epoch is Algorithm 1 started from the previous epoch's estimate (the
+    /// paper's localization repeated).
+    #[default]
+    None,
+    /// Loosely coupled: a constant-velocity Kalman filter on each epoch's WLS fix and its
+    /// covariance; the epoch's selection starts from the prediction, with its information as
+    /// a prior.
+    Kalman,
+    /// Tightly coupled: an extended Kalman filter on the ranges (and bearings) at their own
+    /// occasion times; fewer than 3 reports per occasion are then enough.
+    Ekf,
+}
+
+impl TrackerKind {
+    /// The name used in experiment files.
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackerKind::None => "none",
+            TrackerKind::Kalman => "kalman",
+            TrackerKind::Ekf => "ekf",
+        }
     }
 }

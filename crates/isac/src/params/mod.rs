@@ -18,14 +18,14 @@ pub mod tracking;
 
 pub use channel::{ChannelParams, FadingKind, InfSubscenario, LinkBudget, LosMode, TdlProfile};
 pub use deployment::{ArrayKind, ArrayOrientation, DeploymentParams};
-pub use estimator::{EstimatorParams, Fuse, NlosMode, StartKind, WeightsKind};
+pub use estimator::{EstimatorParams, NlosMode, ReportFusion, StartKind, TrackerKind, WeightsKind};
 pub use frame::FrameParams;
 pub use radio::RadioParams;
 pub use selection::{SelectionParams, SelectorKind};
 pub use sensing::{
     BiasCorrection, MusicOrder, PilotKind, Ranging, Sampler, SensingParams, Taper, ToaEstimatorKind,
 };
-pub use tracking::{MotionKind, TargetParams, TrackParams, TrackerKind};
+pub use tracking::{MotionKind, TargetParams, TrackParams};
 
 /// Largest RMS delay spread accepted, ns.
 pub const MAX_DELAY_SPREAD_NS: f64 = 100_000.0;

@@ -1,7 +1,8 @@
-//! A moving target and its track (docs/tracking.md): how the target moves (`[target]`), how
-//! long a track is and how it is judged (`[track]`), and which tracker the edge server runs
-//! (`estimator.tracker`). The defaults (a static target, one epoch, no tracker) are the
-//! paper's localization.
+//! A moving target and its track (docs/tracking.md): how the target moves (`[target]`, the
+//! world's), and how long a track is and how it is judged (`[track]`). The defaults (a static
+//! target, one epoch) are the paper's localization. The tracker the edge server runs across
+//! the epochs is an estimator's, with its parameters (`estimator.tracker*`,
+//! [`crate::params::estimator::TrackerKind`]).
 
 use crate::error::{Error, Result, check};
 use serde::{Deserialize, Serialize};
@@ -141,33 +142,5 @@ impl TargetParams {
             ));
         }
         Ok(())
-    }
-}
-
-/// The edge server's tracker (docs/tracking.md).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum TrackerKind {
-    /// None: each epoch is Algorithm 1 started from the previous epoch's estimate (the
-    /// paper's localization repeated).
-    #[default]
-    None,
-    /// Loosely coupled: a constant-velocity Kalman filter on each epoch's WLS fix and its
-    /// covariance; the epoch's selection starts from the prediction, with its information as
-    /// a prior.
-    Kalman,
-    /// Tightly coupled: an extended Kalman filter on the ranges (and bearings) at their own
-    /// occasion times; fewer than 3 reports per occasion are then enough.
-    Ekf,
-}
-
-impl TrackerKind {
-    /// The name used in experiment files.
-    pub fn name(self) -> &'static str {
-        match self {
-            TrackerKind::None => "none",
-            TrackerKind::Kalman => "kalman",
-            TrackerKind::Ekf => "ekf",
-        }
     }
 }

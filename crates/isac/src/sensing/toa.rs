@@ -30,9 +30,9 @@
 
 use super::echo::Echo;
 use super::music::{self, MusicScratch};
-use crate::bounds::gamma_q;
 use crate::params::{MusicOrder, Taper, ToaEstimatorKind};
 use crate::pilots::PilotLayout;
+use crate::special::gamma_q;
 use rustfft::num_complex::Complex64;
 use rustfft::{Fft, FftPlanner};
 use std::f64::consts::TAU;

@@ -23,14 +23,15 @@
 //! A filter starts at the first fix with its covariance and a velocity of zero with variance
 //! `estimator.tracker_speed_sd_mps`² per axis.
 
-use crate::bounds::chi2_survival;
 use crate::edge_server::EdgeServer;
 use crate::error::{Error, Result};
 use crate::estimation::bearing_residual;
 use crate::geometry::{Area, Point, Sym2};
 use crate::params::{EstimatorParams, TrackerKind};
 use crate::report::RangeReport;
+use crate::special::chi2_quantile;
 use crate::tracking::filter::{CvKalman, Innovation};
+use serde::{Deserialize, Serialize};
 
 /// The tracker's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,34 +54,22 @@ pub struct TrackerModel {
     pub area: Area,
 }
 
-/// The χ² quantile with `dof` degrees of freedom whose survival probability is `p` (by
-/// bisection on [`chi2_survival`]); +∞ for p = 0.
-pub fn chi2_quantile(p: f64, dof: usize) -> f64 {
-    if p <= 0.0 {
-        return f64::INFINITY;
-    }
-    let (mut lo, mut hi) = (0.0f64, 1.0f64);
-    while chi2_survival(hi, dof) > p {
-        hi *= 2.0;
-    }
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if chi2_survival(mid, dof) > p {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    0.5 * (lo + hi)
+/// What the tracker did besides updating, counted per epoch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct TrackerEvents {
+    /// Fixes the Kalman filter's gate rejected (`estimator.tracker_gate`).
+    pub gated: u32,
+    /// Restarts of the filter (after `estimator.tracker_reset_after` rejections, or an EKF
+    /// that left the area).
+    pub resets: u32,
 }
 
-/// What the tracker did besides updating, counted per epoch.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct TrackerEvents {
-    /// Fixes the gate rejected.
-    pub gated: u32,
-    /// Filter restarts.
-    pub resets: u32,
+impl TrackerEvents {
+    /// Adds another's counts.
+    pub fn add(&mut self, o: &TrackerEvents) {
+        self.gated += o.gated;
+        self.resets += o.resets;
+    }
 }
 
 impl TrackerModel {

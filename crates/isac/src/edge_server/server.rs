@@ -1,0 +1,87 @@
+//! The edge server over one deployment's APs: P1.1 at an estimate, P2 for a set of reports,
+//! and the subsets it draws at random. Its runs of a method (whole, or a
+//! [`Session`](super::Session) driven one occasion at a time: [`EdgeServer::run`],
+//! [`EdgeServer::session`]) start in `session.rs`.
+
+use super::diagnostics::Diagnostics;
+use crate::error::Result;
+use crate::estimation::{Estimate, Problem, WlsEstimator};
+use crate::geometry::{Point, Sym2};
+use crate::report::RangeReport;
+use crate::selection::{Candidates, Selection, Selector, random_subset_attempts_with};
+use crate::weights::WeightModel;
+use rand::Rng;
+
+/// The edge server: selection (P1.1) and fusion (P2) over range reports. A small value of
+/// references (copied into each [`Session`](super::Session) it starts).
+#[derive(Clone, Copy)]
+pub struct EdgeServer<'a> {
+    /// s_n, the AP positions, m.
+    pub aps: &'a [Point],
+    /// K.
+    pub k: usize,
+    /// Solver of P1.1.
+    pub selector: &'a dyn Selector,
+    /// Full-rank tolerance of eq. (13) (also used for the AP-collinearity test of random subsets).
+    pub full_rank_tol: f64,
+    /// Solver of P2.
+    pub estimator: &'a WlsEstimator,
+    /// The variances behind the weights of P1.1 and P2 ([`WeightModel::paper`] is the paper's).
+    pub weights: WeightModel,
+    /// ψ_n, the axis of each AP's array, rad (used when angles are measured; empty: all
+    /// along x).
+    pub axes: &'a [f64],
+}
+
+impl<'a> EdgeServer<'a> {
+    /// P1.1 at `estimate`: the WGDOP-optimal K-subset, with one RB of pilots per AP.
+    pub fn select(&self, estimate: Point) -> Result<Selection> {
+        self.select_with_rbs(estimate, 1)
+    }
+
+    /// P1.1 at `estimate` with `rbs_per_ap` planned RBs of pilots per AP (which the weights of
+    /// ToA and hybrid ranging depend on).
+    pub fn select_with_rbs(&self, estimate: Point, rbs_per_ap: u32) -> Result<Selection> {
+        let mut c = Candidates::default();
+        self.candidates(estimate, rbs_per_ap, &mut c)?;
+        self.selector.select(&c, self.k, self.full_rank_tol)
+    }
+
+    /// The selection terms of every AP at `estimate` with `rbs_per_ap` planned RBs.
+    pub fn candidates(&self, estimate: Point, rbs_per_ap: u32, out: &mut Candidates) -> Result<()> {
+        self.weights.candidates_with_axes(self.aps, self.axes, estimate, rbs_per_ap, out)
+    }
+
+    /// P2 for a set of reports (with their bearings when the weight model measures angles).
+    pub fn localize(&self, reports: &[RangeReport], previous: Option<Point>) -> Result<Estimate> {
+        self.weights.check_reports(reports)?;
+        let (mut obs, mut bearings) = (Vec::with_capacity(reports.len()), Vec::new());
+        let chi2_scale = self.weights.fill_observations(self.aps, reports, &mut obs, &mut bearings)?;
+        let start = self.estimator.params.start;
+        self.estimator.solve(&Problem { obs: &obs, start, previous, bearings: &bearings, chi2_scale })
+    }
+
+    /// Puts the information `prior` (1/m²) into the candidates' relative units (or removes a
+    /// prior left from an earlier selection).
+    pub(super) fn apply_prior(&self, c: &mut Candidates, prior: Option<Sym2>, rbs_per_ap: u32) -> Result<()> {
+        c.prior = match prior {
+            None => None,
+            Some(p) => {
+                let unit = self.weights.unit_variance(c, rbs_per_ap)?;
+                (unit > 0.0).then(|| p.scaled(unit))
+            }
+        };
+        Ok(())
+    }
+
+    /// A uniformly random K-subset (Algorithm 1's S^(0), the benchmarks' subsets); the redraws
+    /// of collinear subsets are counted in `diag`.
+    pub(super) fn random_subset<R: Rng>(&self, rng: &mut R, diag: &mut Diagnostics) -> Result<Vec<usize>> {
+        // with angles any subset locates the target; without, it must not be collinear
+        let spread = self.weights.array.is_none();
+        let (subset, attempts) =
+            random_subset_attempts_with(self.aps, self.k, self.full_rank_tol, spread, rng)?;
+        diag.collinear_redraws += attempts - 1;
+        Ok(subset)
+    }
+}
