@@ -8,10 +8,15 @@
 // the crate's own code has none (`grep unsafe crates/isac-py/src` finds only this comment).
 #![allow(unsafe_code)]
 
+mod args;
 mod convert;
+mod edge_server;
 mod errors;
+mod reports;
 mod run;
-mod server;
+mod session;
+mod tracker;
+mod world;
 
 use pyo3::prelude::*;
 use std::path::PathBuf;
@@ -123,13 +128,13 @@ fn _isac(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add_function(wrap_pyfunction!(convert::_plain, m)?)?;
     m.add_class::<run::Run>()?;
-    m.add_class::<server::PyEdgeServer>()?;
-    m.add_class::<server::PySession>()?;
-    m.add_class::<server::PyWorld>()?;
-    m.add_class::<server::Report>()?;
-    m.add_class::<server::Plan>()?;
-    m.add_class::<server::Step>()?;
-    m.add_class::<server::PyTracker>()?;
-    m.add_class::<server::Epoch>()?;
+    m.add_class::<edge_server::PyEdgeServer>()?;
+    m.add_class::<session::PySession>()?;
+    m.add_class::<world::PyWorld>()?;
+    m.add_class::<reports::Report>()?;
+    m.add_class::<reports::Plan>()?;
+    m.add_class::<session::Step>()?;
+    m.add_class::<tracker::PyTracker>()?;
+    m.add_class::<tracker::Epoch>()?;
     Ok(())
 }

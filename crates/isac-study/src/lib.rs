@@ -23,6 +23,7 @@ pub mod localize;
 pub mod output;
 pub mod parts;
 pub mod plot;
+pub mod region;
 pub mod report;
 pub mod runner;
 pub mod studies;

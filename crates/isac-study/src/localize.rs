@@ -18,6 +18,7 @@
 //! (m, eq. 5) or an RSS P̂ (dBm, eq. 4), converted with the scenario's link budget.
 
 use crate::experiment::scenario_from;
+pub use crate::region::{MAX_RANGE_M, Region, feasible_region};
 use crate::{Context, Result, bail, err};
 use isac::bounds::crlb_range_complex;
 use isac::edge_server::ServerModel;
@@ -59,69 +60,6 @@ pub struct Input {
 
 /// The default false-alarm level of the χ² test of the residuals.
 pub const FIT_FALSE_ALARM: f64 = 1e-3;
-
-/// An axis-aligned rectangle of the plane, m.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Region {
-    /// Smallest x, m.
-    pub x_min: f64,
-    /// Largest x, m.
-    pub x_max: f64,
-    /// Smallest y, m.
-    pub y_min: f64,
-    /// Largest y, m.
-    pub y_max: f64,
-}
-
-impl Region {
-    /// The APs' bounding box widened on every side by its diagonal (at least 1 m), and that
-    /// margin, m: a target the APs can range lies within it unless it is farther from all of
-    /// them than they are from each other.
-    pub fn around(aps: &[Point]) -> (Region, f64) {
-        let (mut x0, mut x1, mut y0, mut y1) =
-            (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-        for p in aps {
-            (x0, x1, y0, y1) = (x0.min(p.x), x1.max(p.x), y0.min(p.y), y1.max(p.y));
-        }
-        let margin = (x1 - x0).hypot(y1 - y0).max(1.0);
-        (Region { x_min: x0 - margin, x_max: x1 + margin, y_min: y0 - margin, y_max: y1 + margin }, margin)
-    }
-
-    /// Checks that the region is a finite rectangle of positive size, naming `region`.
-    pub fn check(&self) -> Result<()> {
-        let r = self;
-        let finite =
-            [r.x_min, r.x_max, r.y_min, r.y_max].iter().all(|v| v.is_finite() && v.abs() <= MAX_RANGE_M);
-        if !finite || r.x_min >= r.x_max || r.y_min >= r.y_max {
-            bail!(
-                "invalid parameter `region` = [{}, {}] × [{}, {}] m: needs finite x_min < x_max and y_min < y_max \
-                 within ±{MAX_RANGE_M:e} m",
-                r.x_min,
-                r.x_max,
-                r.y_min,
-                r.y_max
-            );
-        }
-        Ok(())
-    }
-
-    /// The farthest point of the region from `p`, m.
-    fn farthest_from(&self, p: Point) -> f64 {
-        let dx = (p.x - self.x_min).abs().max((p.x - self.x_max).abs());
-        let dy = (p.y - self.y_min).abs().max((p.y - self.y_max).abs());
-        dx.hypot(dy)
-    }
-
-    /// Whether `p` lies on the region's boundary (within a millionth of its diagonal).
-    pub fn on_boundary(&self, p: Point) -> bool {
-        let eps = 1e-6 * (self.x_max - self.x_min).hypot(self.y_max - self.y_min);
-        (p.x - self.x_min).abs() <= eps
-            || (p.x - self.x_max).abs() <= eps
-            || (p.y - self.y_min).abs() <= eps
-            || (p.y - self.y_max).abs() <= eps
-    }
-}
 
 /// One AP's report: a range or an RSS, and the samples behind it.
 #[derive(Debug, Clone, Deserialize)]
@@ -289,42 +227,8 @@ fn parse(text: &str, csv: bool) -> Result<Input> {
     }
 }
 
-/// The feasible region of a target ranged by `aps`, and where it came from: `given` (checked),
-/// else the scenario's deployment area when `overrides` set it, else the APs' bounding box
-/// widened by its diagonal ([`Region::around`]), never the simulation's default area.
-pub fn feasible_region(
-    given: Option<Region>,
-    overrides: &toml::Table,
-    scenario: &Scenario,
-    aps: &[Point],
-) -> Result<(Region, String)> {
-    let given_area = ["area_width_m", "area_height_m"].iter().any(|key| {
-        overrides.get("deployment").and_then(|d| d.as_table()).is_some_and(|d| d.contains_key(*key))
-    });
-    Ok(match given {
-        Some(r) => {
-            r.check()?;
-            (r, "given".to_string())
-        }
-        None if given_area => {
-            let d = &scenario.deployment;
-            (
-                Region { x_min: 0.0, x_max: d.area_width_m, y_min: 0.0, y_max: d.area_height_m },
-                "the scenario's deployment area".to_string(),
-            )
-        }
-        None if aps.is_empty() => bail!("no APs: `aps` must list the APs that may report"),
-        None => {
-            let (r, margin) = Region::around(aps);
-            (r, format!("the APs' bounding box widened by its diagonal, {margin:.1} m, on every side"))
-        }
-    })
-}
-
 /// Shortest range a report may give, m.
 pub const MIN_RANGE_M: f64 = 1e-6;
-/// Longest range a report may give, m.
-pub const MAX_RANGE_M: f64 = 1e9;
 
 /// Converts the reports to ranges and checks them against the APs and the region: a range
 /// beyond twice the farthest point of the region from its AP belongs to no target in it.
@@ -415,54 +319,29 @@ pub fn localize_text(text: &str, csv: bool, k: Option<usize>) -> Result<Localiza
 
 /// Localizes the reports of `input`; `k` overrides its subset size.
 pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
-    // dotted keys (`{"channel.antennas": 4}`) mean what they mean in TOML
-    let overrides = crate::experiment::expand_dotted_keys(input.scenario.clone()).context("in `scenario`")?;
-    let scenario = scenario_from(&overrides).context("in `scenario`")?;
-    for (i, p) in input.aps.iter().enumerate() {
-        if !(p.is_finite() && p.x.abs() <= MAX_RANGE_M && p.y.abs() <= MAX_RANGE_M) {
-            bail!("aps[{i}] = ({}, {}): coordinates must be finite and within ±{MAX_RANGE_M:e} m", p.x, p.y);
-        }
-    }
-    if let Some(p) = input.previous_estimate.filter(|p| !p.is_finite()) {
-        bail!("previous_estimate = ({}, {}): coordinates must be finite", p.x, p.y);
-    }
-    let k = k.or(input.k).unwrap_or(scenario.selection.k);
-    if k < 3 || k > input.aps.len() {
-        bail!("invalid parameter `k` = {k}: must lie in 3..={} (the number of APs)", input.aps.len());
-    }
-    let (region, source) = feasible_region(input.region, &overrides, &scenario, &input.aps)?;
-    let false_alarm = input.fit_false_alarm.unwrap_or(FIT_FALSE_ALARM);
-    if !(false_alarm > 0.0 && false_alarm < 1.0) {
-        bail!("invalid parameter `fit_false_alarm` = {false_alarm}: must lie strictly between 0 and 1");
-    }
-    let reports = reports(input, &scenario, &region, &source)?;
-    if reports.len() < 3 {
-        bail!(Kind::InvalidReport, "{} report(s): at least 3 are needed for a position", reports.len());
-    }
+    let given = Given::of(input, k)?;
+    let (scenario, region, reports) = (&given.scenario, &given.region, &given.reports);
     // the estimator works on [0, w] × [0, h]: the APs, the previous estimate and the estimate
-    // are shifted by the region's corner (ranges do not change)
-    let corner = Point::new(region.x_min, region.y_min);
-    let shift = |p: Point| Point::new(p.x - corner.x, p.y - corner.y);
-    let shifted: Vec<Point> = input.aps.iter().map(|&p| shift(p)).collect();
-    let mut local = scenario.clone();
-    local.deployment.area_width_m = region.x_max - region.x_min;
-    local.deployment.area_height_m = region.y_max - region.y_min;
-    let mut model = ServerModel::new(&local).context("in `scenario`")?;
-    model.k = k;
+    // are taken into the region's coordinates (ranges do not change)
+    let mut model = ServerModel::new(&region.local_scenario(scenario)).context("in `scenario`")?;
+    model.k = given.k;
     if !model.weights.is_paper() {
         bail!(
             "localize takes RSS reports with the paper's weights: `scenario` must keep sensing.ranging = \"rss\", \
              estimator.weights = \"paper\" and sensing.bias_correction = \"none\""
         );
     }
-    let server = model.server(&shifted, &[]);
-    let est = server.localize(&reports, input.previous_estimate.map(shift))?;
-    let q = Point::new(est.position().x + corner.x, est.position().y + corner.y);
+    let local_aps: Vec<Point> = input.aps.iter().map(|&p| region.to_local(p)).collect();
+    let server = model.server(&local_aps, &[]);
+    let est = server.localize(reports, input.previous_estimate.map(|p| region.to_local(p)))?;
+    let q = region.from_local(est.position());
     let on_boundary = region.on_boundary(q);
     let link = scenario.radio.link_budget();
     // the variances behind the weights: the reporter's when given, else the paper's eCRLB
-    let model: Vec<f64> = reports.iter().map(|r| crlb_range_complex(&link, r.range_m, r.samples)).collect();
-    let variances: Vec<f64> = reports.iter().zip(&model).map(|(r, &m)| r.variance_m2.unwrap_or(m)).collect();
+    let model_variances: Vec<f64> =
+        reports.iter().map(|r| crlb_range_complex(&link, r.range_m, r.samples)).collect();
+    let variances: Vec<f64> =
+        reports.iter().zip(&model_variances).map(|(r, &m)| r.variance_m2.unwrap_or(m)).collect();
     let fim = range_fisher_information(q, reports.iter().zip(&variances).map(|(r, &v)| (input.aps[r.ap], v)));
     let cov = invertible(&fim).map(|det| fim.inverse_with_det(det));
     let residuals: Vec<Residual> = reports
@@ -479,56 +358,15 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
             }
         })
         .collect();
-    let mut warnings = Vec::new();
-    let reporting: Vec<usize> = (0..reports.len()).collect();
-    let anchors: Vec<Point> = reports.iter().map(|r| input.aps[r.ap]).collect();
-    if !isac::selection::spans_plane(&anchors, &reporting, scenario.selection.full_rank_rel_tol) {
-        warnings.push(
-            "the reporting APs are collinear: the position is ambiguous (its mirror image across their line fits as well)".into(),
-        );
-    }
-    if cov.is_none() {
-        warnings.push("the Fisher information is singular at the estimate: no covariance".into());
-    }
-    // goodness of fit: Σ (r/σ)² against χ² with N − 2 degrees of freedom
-    let chi2: f64 = residuals.iter().map(|r| (r.residual_m / r.sigma_m).powi(2)).sum();
-    let dof = residuals.len() - 2;
-    let p_value = isac::special::chi2_survival(chi2, dof);
-    let worst = residuals
-        .iter()
-        .max_by(|a, b| (a.residual_m / a.sigma_m).abs().total_cmp(&(b.residual_m / b.sigma_m).abs()))
-        .map_or((0, 0.0), |r| (r.ap, r.residual_m / r.sigma_m));
-    let fit = Fit {
-        chi2,
-        dof,
-        p_value,
-        false_alarm,
-        consistent: p_value >= false_alarm,
-        worst_ap: worst.0,
-        worst_normalised: worst.1,
-    };
-    if on_boundary {
-        warnings.push(format!(
-            "the estimate lies on the boundary of the feasible region ({source}: [{:.1}, {:.1}] × [{:.1}, {:.1}] m): \
-             the reports put the target outside it, or they are inconsistent; it is not a fit of the reports \
-             (widen `region` if the target may lie outside)",
-            region.x_min, region.x_max, region.y_min, region.y_max
-        ));
-    }
-    if !fit.consistent {
-        warnings.push(format!(
-            "the reports are inconsistent with their variances: χ² = {chi2:.4e} on {dof} degree(s) of freedom, \
-             p = {p_value:.3e} below the false-alarm level {false_alarm}; the worst is AP {} (residual {:+.3e} σ)",
-            worst.0, worst.1
-        ));
-    }
+    let fit = Fit::of(&residuals, given.false_alarm);
+    let warnings = given.warnings(input, &fit, cov.is_some(), on_boundary);
     let candidates = Candidates::at(&input.aps, q);
-    let selection = server.selector.select(&candidates, k, server.full_rank_tol)?;
+    let selection = server.selector.select(&candidates, given.k, server.full_rank_tol)?;
     let samples = reports.iter().map(|r| r.samples).max().unwrap_or(1);
     // with the reporters' own variances, the model's WGDOP of the next subset is scaled by
     // their mean ratio to the model's (the only calibration of the model the reports give)
-    let scale = reports.iter().zip(&model).zip(&variances).map(|((_, m), v)| v / m).sum::<f64>()
-        / reports.len() as f64;
+    let scale =
+        model_variances.iter().zip(&variances).map(|(m, v)| v / m).sum::<f64>() / reports.len() as f64;
     let next_wgdop_m = candidates.wgdop_m(selection.wgdop_sq_rel, &link, samples) * scale.sqrt();
     Ok(Localization {
         estimate: q,
@@ -542,12 +380,117 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
         residuals,
         next_subset: selection.subset,
         next_wgdop_m,
-        region,
-        region_source: source,
+        region: given.region,
+        region_source: given.source,
         on_boundary,
         fit,
         warnings,
     })
+}
+
+/// What `isac localize` is given, checked: the scenario, K, the feasible region, the fit's
+/// false-alarm level and the reports as ranges.
+struct Given {
+    scenario: Scenario,
+    k: usize,
+    region: Region,
+    /// Where the region came from.
+    source: String,
+    false_alarm: f64,
+    reports: Vec<RangeReport>,
+}
+
+impl Given {
+    /// The checked input of `input`, `k` overriding its subset size.
+    fn of(input: &Input, k: Option<usize>) -> Result<Given> {
+        // dotted keys (`{"channel.antennas": 4}`) mean what they mean in TOML
+        let overrides =
+            crate::experiment::expand_dotted_keys(input.scenario.clone()).context("in `scenario`")?;
+        let scenario = scenario_from(&overrides).context("in `scenario`")?;
+        for (i, p) in input.aps.iter().enumerate() {
+            if !(p.is_finite() && p.x.abs() <= MAX_RANGE_M && p.y.abs() <= MAX_RANGE_M) {
+                bail!(
+                    "aps[{i}] = ({}, {}): coordinates must be finite and within ±{MAX_RANGE_M:e} m",
+                    p.x,
+                    p.y
+                );
+            }
+        }
+        if let Some(p) = input.previous_estimate.filter(|p| !p.is_finite()) {
+            bail!("previous_estimate = ({}, {}): coordinates must be finite", p.x, p.y);
+        }
+        let k = k.or(input.k).unwrap_or(scenario.selection.k);
+        if k < 3 || k > input.aps.len() {
+            bail!("invalid parameter `k` = {k}: must lie in 3..={} (the number of APs)", input.aps.len());
+        }
+        let (region, source) = feasible_region(input.region, &overrides, &scenario, &input.aps)?;
+        let false_alarm = input.fit_false_alarm.unwrap_or(FIT_FALSE_ALARM);
+        if !(false_alarm > 0.0 && false_alarm < 1.0) {
+            bail!("invalid parameter `fit_false_alarm` = {false_alarm}: must lie strictly between 0 and 1");
+        }
+        let reports = reports(input, &scenario, &region, &source)?;
+        if reports.len() < 3 {
+            bail!(Kind::InvalidReport, "{} report(s): at least 3 are needed for a position", reports.len());
+        }
+        Ok(Given { scenario, k, region, source, false_alarm, reports })
+    }
+
+    /// What the user should know about the localization: a collinear geometry, a singular
+    /// information, an estimate on the region's boundary, reports inconsistent with their
+    /// variances.
+    fn warnings(&self, input: &Input, fit: &Fit, regular: bool, on_boundary: bool) -> Vec<String> {
+        let mut warnings = Vec::new();
+        let reporting: Vec<usize> = (0..self.reports.len()).collect();
+        let anchors: Vec<Point> = self.reports.iter().map(|r| input.aps[r.ap]).collect();
+        if !isac::selection::spans_plane(&anchors, &reporting, self.scenario.selection.full_rank_rel_tol) {
+            warnings.push(
+                "the reporting APs are collinear: the position is ambiguous (its mirror image across their line fits as well)".into(),
+            );
+        }
+        if !regular {
+            warnings.push("the Fisher information is singular at the estimate: no covariance".into());
+        }
+        if on_boundary {
+            let (r, source) = (&self.region, &self.source);
+            warnings.push(format!(
+                "the estimate lies on the boundary of the feasible region ({source}: [{:.1}, {:.1}] × [{:.1}, {:.1}] m): \
+                 the reports put the target outside it, or they are inconsistent; it is not a fit of the reports \
+                 (widen `region` if the target may lie outside)",
+                r.x_min, r.x_max, r.y_min, r.y_max
+            ));
+        }
+        if !fit.consistent {
+            warnings.push(format!(
+                "the reports are inconsistent with their variances: χ² = {:.4e} on {} degree(s) of freedom, \
+                 p = {:.3e} below the false-alarm level {}; the worst is AP {} (residual {:+.3e} σ)",
+                fit.chi2, fit.dof, fit.p_value, fit.false_alarm, fit.worst_ap, fit.worst_normalised
+            ));
+        }
+        warnings
+    }
+}
+
+impl Fit {
+    /// The goodness of fit of `residuals`: Σ (r/σ)² against χ² with N − 2 degrees of freedom,
+    /// held to `false_alarm`.
+    fn of(residuals: &[Residual], false_alarm: f64) -> Fit {
+        let chi2: f64 = residuals.iter().map(|r| (r.residual_m / r.sigma_m).powi(2)).sum();
+        let dof = residuals.len() - 2;
+        let p_value = isac::special::chi2_survival(chi2, dof);
+        let worst = residuals
+            .iter()
+            .max_by(|a, b| (a.residual_m / a.sigma_m).abs().total_cmp(&(b.residual_m / b.sigma_m).abs()))
+            .map_or((0, 0.0), |r| (r.ap, r.residual_m / r.sigma_m));
+        Fit {
+            chi2,
+            dof,
+            p_value,
+            false_alarm,
+            consistent: p_value >= false_alarm,
+            worst_ap: worst.0,
+            worst_normalised: worst.1,
+        }
+    }
 }
 
 /// A length with four decimals, or in scientific notation below a millimetre.

@@ -228,94 +228,111 @@ pub fn points_csv(exp: &Experiment, outcomes: &[&PointOutcome]) -> String {
     for o in outcomes {
         for c in &o.cells {
             let mut row = point_fields(o);
-            let e = &c.error;
-            let (sr, sr_lo, sr_hi, sr_eff) = match &o.sum_rate {
-                Some(s) => (
-                    s.mean.to_string(),
-                    s.ci90_lo.to_string(),
-                    s.ci90_hi.to_string(),
-                    effective_sum_rate(s.mean, c.loss_reserved).to_string(),
-                ),
-                None => Default::default(),
-            };
-            let (d, w) = (&c.counts.server, &c.counts.world);
-            row.extend([
-                c.j_max.to_string(),
-                csv_field(&c.method),
-                e.n.to_string(),
-                e.mean.to_string(),
-                e.ci90_lo.to_string(),
-                e.ci90_hi.to_string(),
-                e.std.to_string(),
-                e.median.to_string(),
-                e.median_ci90_lo.to_string(),
-                e.median_ci90_hi.to_string(),
-                e.p90.to_string(),
-                e.p99.to_string(),
-                e.max.to_string(),
-                c.iterations_mean.to_string(),
-                c.converged_fraction.to_string(),
-                c.cycled_fraction.to_string(),
-                c.loss_reserved.to_string(),
-                c.loss_released_mean.to_string(),
-                sr,
-                sr_lo,
-                sr_hi,
-                sr_eff,
-                if c.peb_mean > 0.0 { c.peb_mean.to_string() } else { String::new() },
-                d.floored_reports.to_string(),
-                d.singular_starts.to_string(),
-                d.wls_not_converged.to_string(),
-                d.no_feasible_subset.to_string(),
-                d.collinear_redraws.to_string(),
-            ]);
+            row.extend(stat_cells(o, c));
             if toa {
-                row.push(w.toa_outliers.to_string());
+                row.push(c.counts.world.toa_outliers.to_string());
             }
             if aoa {
-                row.push(d.ambiguous_final.to_string());
-                row.push(d.ambiguous_estimates.to_string());
+                row.push(c.counts.server.ambiguous_final.to_string());
+                row.push(c.counts.server.ambiguous_estimates.to_string());
             }
             if hall {
-                // a share without reports to count is an empty cell
-                let cell = |r: Option<f64>| r.map_or(String::new(), |x| x.to_string());
-                row.extend([
-                    w.sensed_reports.to_string(),
-                    w.los_reports.to_string(),
-                    cell(w.los_fraction()),
-                    d.excluded_reports.to_string(),
-                    w.nlos_excluded.to_string(),
-                    w.nlos_kept.to_string(),
-                    w.los_excluded.to_string(),
-                    cell(w.nlos_detection()),
-                    cell(w.los_false_exclusion()),
-                ]);
-                for (p, (lo, hi)) in [(e.p67, e.p67_ci90), (e.p80, e.p80_ci90)] {
-                    row.extend([p.to_string(), lo.to_string(), hi.to_string()]);
-                }
-                // the 90th percentile itself is a column of every table (error_p90_m)
-                row.extend([e.p90_ci90.0.to_string(), e.p90_ci90.1.to_string()]);
+                row.extend(hall_cells(c));
             }
             if track {
-                // a static point among tracks has empty track cells
-                match &c.track {
-                    Some(t) => row.extend([
-                        t.tracks.to_string(),
-                        t.epochs.to_string(),
-                        t.rmse_m.to_string(),
-                        t.loss_rate.to_string(),
-                        w.lost_epochs.to_string(),
-                        c.counts.tracker.gated.to_string(),
-                        c.counts.tracker.resets.to_string(),
-                    ]),
-                    None => row.extend(std::iter::repeat_n(String::new(), TRACK_COLUMNS.len())),
-                }
+                row.extend(track_cells(c));
             }
             out.push_str(&row.join(","));
             out.push('\n');
         }
     }
     out
+}
+
+/// The cells of [`STAT_COLUMNS`] of method cell `c` at point `o`.
+fn stat_cells(o: &PointOutcome, c: &CellSummary) -> [String; STAT_COLUMNS.len()] {
+    let e = &c.error;
+    let (sr, sr_lo, sr_hi, sr_eff) = match &o.sum_rate {
+        Some(s) => (
+            s.mean.to_string(),
+            s.ci90_lo.to_string(),
+            s.ci90_hi.to_string(),
+            effective_sum_rate(s.mean, c.loss_reserved).to_string(),
+        ),
+        None => Default::default(),
+    };
+    let d = &c.counts.server;
+    [
+        c.j_max.to_string(),
+        csv_field(&c.method),
+        e.n.to_string(),
+        e.mean.to_string(),
+        e.ci90_lo.to_string(),
+        e.ci90_hi.to_string(),
+        e.std.to_string(),
+        e.median.to_string(),
+        e.median_ci90_lo.to_string(),
+        e.median_ci90_hi.to_string(),
+        e.p90.to_string(),
+        e.p99.to_string(),
+        e.max.to_string(),
+        c.iterations_mean.to_string(),
+        c.converged_fraction.to_string(),
+        c.cycled_fraction.to_string(),
+        c.loss_reserved.to_string(),
+        c.loss_released_mean.to_string(),
+        sr,
+        sr_lo,
+        sr_hi,
+        sr_eff,
+        if c.peb_mean > 0.0 { c.peb_mean.to_string() } else { String::new() },
+        d.floored_reports.to_string(),
+        d.singular_starts.to_string(),
+        d.wls_not_converged.to_string(),
+        d.no_feasible_subset.to_string(),
+        d.collinear_redraws.to_string(),
+    ]
+}
+
+/// The cells of a factory hall's columns: the reports in LOS, the handling of blocked links
+/// ([`NLOS_COLUMNS`]) and the percentiles with their CIs ([`PERCENTILE_COLUMNS`]).
+fn hall_cells(c: &CellSummary) -> Vec<String> {
+    let (e, w) = (&c.error, &c.counts.world);
+    // a share without reports to count is an empty cell
+    let share = |r: Option<f64>| r.map_or(String::new(), |x| x.to_string());
+    let mut row = vec![
+        w.sensed_reports.to_string(),
+        w.los_reports.to_string(),
+        share(w.los_fraction()),
+        c.counts.server.excluded_reports.to_string(),
+        w.nlos_excluded.to_string(),
+        w.nlos_kept.to_string(),
+        w.los_excluded.to_string(),
+        share(w.nlos_detection()),
+        share(w.los_false_exclusion()),
+    ];
+    for (p, (lo, hi)) in [(e.p67, e.p67_ci90), (e.p80, e.p80_ci90)] {
+        row.extend([p.to_string(), lo.to_string(), hi.to_string()]);
+    }
+    // the 90th percentile itself is a column of every table (error_p90_m)
+    row.extend([e.p90_ci90.0.to_string(), e.p90_ci90.1.to_string()]);
+    row
+}
+
+/// The cells of a track's columns ([`TRACK_COLUMNS`]); empty for a static point among tracks.
+fn track_cells(c: &CellSummary) -> Vec<String> {
+    match &c.track {
+        Some(t) => vec![
+            t.tracks.to_string(),
+            t.epochs.to_string(),
+            t.rmse_m.to_string(),
+            t.loss_rate.to_string(),
+            c.counts.world.lost_epochs.to_string(),
+            c.counts.tracker.gated.to_string(),
+            c.counts.tracker.resets.to_string(),
+        ],
+        None => vec![String::new(); TRACK_COLUMNS.len()],
+    }
 }
 
 /// The CDF of the localization error, one row per point × method × level of the table

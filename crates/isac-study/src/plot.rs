@@ -4,8 +4,8 @@ use crate::experiment::{Experiment, PlotEntry, PlotKind, matches};
 use crate::output::{metric, value_text, write_atomic, write_atomic_with};
 use crate::runner::PointOutcome;
 use crate::{Result, bail, err};
-use plotters::coord::Shift;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::coord::{CoordTranslate, Shift};
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
@@ -406,6 +406,9 @@ pub fn colour(i: usize) -> RGBColor {
     C[i % C.len()]
 }
 
+/// Draws `fig` on `root` with the axes `x` and `y`, values below `floor` drawn at it (a
+/// logarithmic axis cannot show 0): the mesh, each series with its CI bars, the reference
+/// lines, and the legend beside the plot.
 fn draw_chart<DB, X, Y>(root: &DrawingArea<DB, Shift>, fig: &Figure, x: X, y: Y, floor: f64) -> Result<()>
 where
     DB: DrawingBackend,
@@ -414,8 +417,7 @@ where
     X::CoordDescType: ValueFormatter<f64>,
     Y::CoordDescType: ValueFormatter<f64>,
 {
-    let err = |e: String| err!(Kind::Internal, "drawing the plot: {e}");
-    root.fill(&WHITE).map_err(|e| err(format!("{e:?}")))?;
+    root.fill(&WHITE).map_err(drawing)?;
     let (plot_area, legend_area) = root.split_horizontally(SIZE.0 - legend_width(fig));
     let mut chart = ChartBuilder::on(&plot_area)
         .caption(&fig.title, ("sans-serif", 20))
@@ -423,7 +425,7 @@ where
         .x_label_area_size(46)
         .y_label_area_size(70)
         .build_cartesian_2d(x, y)
-        .map_err(|e| err(format!("{e:?}")))?;
+        .map_err(drawing)?;
     chart
         .configure_mesh()
         .x_desc(fig.x_label.as_str())
@@ -434,86 +436,98 @@ where
         .y_label_formatter(&|y| tick(*y))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
-        .map_err(|e| err(format!("{e:?}")))?;
+        .map_err(drawing)?;
+    let legend = Legend { area: &legend_area };
     for (i, s) in fig.series.iter().enumerate() {
+        draw_series(&mut chart, s, fig.steps, floor)?;
         let c = colour(s.colour);
-        let mut line: Vec<(f64, f64)> = Vec::new();
-        for (k, &(x, y, _)) in s.points.iter().enumerate() {
-            if fig.steps && k > 0 {
-                line.push((x, s.points[k - 1].1.max(floor)));
-            }
-            line.push((x, y.max(floor)));
-        }
-        if s.dashed {
-            chart
-                .draw_series(DashedLineSeries::new(line, 8, 5, c.stroke_width(2)))
-                .map_err(|e| err(format!("{e:?}")))?;
-        } else {
-            chart.draw_series(LineSeries::new(line, c.stroke_width(2))).map_err(|e| err(format!("{e:?}")))?;
-        }
-        chart
-            .draw_series(s.points.iter().map(|&(x, y, _)| Circle::new((x, y.max(floor)), 3, c.filled())))
-            .map_err(|e| err(format!("{e:?}")))?;
-        let bars = s.points.iter().filter_map(|&(x, y, ci)| {
-            ci.map(|(lo, hi)| {
-                ErrorBar::new_vertical(x, lo.max(floor), y.max(floor), hi.max(floor), c.stroke_width(1), 8)
-            })
-        });
-        chart.draw_series(bars).map_err(|e| err(format!("{e:?}")))?;
-        let row = 60 + 22 * i as i32;
-        if s.dashed {
-            legend_area
-                .draw(&plotters::element::DashedPathElement::new(
-                    vec![(4, row), (30, row)],
-                    6,
-                    4,
-                    c.stroke_width(3),
-                ))
-                .map_err(|e| err(format!("{e:?}")))?;
-        } else {
-            legend_area
-                .draw(&PathElement::new(vec![(4, row), (30, row)], c.stroke_width(3)))
-                .map_err(|e| err(format!("{e:?}")))?;
-        }
-        legend_area
-            .draw(&Text::new(s.label.clone(), (38, row - 8), ("sans-serif", 14).into_font()))
-            .map_err(|e| err(format!("{e:?}")))?;
+        legend.entry(i, &s.label, c.stroke_width(3), s.dashed.then_some((6, 4)))?;
     }
     let (x0, x1) = (fig.series.iter().flat_map(|s| s.points.iter().map(|p| p.0)))
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let grey = RGBColor(60, 60, 60);
     for (i, (y, label)) in fig.references.iter().enumerate() {
-        let grey = RGBColor(60, 60, 60);
         if x0.is_finite() && x1.is_finite() {
-            chart
-                .draw_series(DashedLineSeries::new(
-                    vec![(x0, y.max(floor)), (x1, y.max(floor))],
-                    3,
-                    4,
-                    grey.stroke_width(2),
-                ))
-                .map_err(|e| err(format!("{e:?}")))?;
+            let line = vec![(x0, y.max(floor)), (x1, y.max(floor))];
+            chart.draw_series(DashedLineSeries::new(line, 3, 4, grey.stroke_width(2))).map_err(drawing)?;
         }
-        let row = 60 + 22 * (fig.series.len() + i) as i32;
-        legend_area
-            .draw(&plotters::element::DashedPathElement::new(
-                vec![(4, row), (30, row)],
-                3,
-                4,
-                grey.stroke_width(2),
-            ))
-            .map_err(|e| err(format!("{e:?}")))?;
-        legend_area
-            .draw(&Text::new(label.clone(), (38, row - 8), ("sans-serif", 14).into_font()))
-            .map_err(|e| err(format!("{e:?}")))?;
+        legend.entry(fig.series.len() + i, label, grey.stroke_width(2), Some((3, 4)))?;
     }
     if fig.series.iter().any(|s| s.points.iter().any(|p| p.2.is_some())) {
         let row = 60 + 22 * (fig.series.len() + fig.references.len()) as i32 + 10;
         legend_area
             .draw(&Text::new("bars: 90 % CI of the mean", (4, row), ("sans-serif", 12).into_font()))
-            .map_err(|e| err(format!("{e:?}")))?;
+            .map_err(drawing)?;
     }
-    root.present().map_err(|e| err(format!("{e:?}")))?;
+    root.present().map_err(drawing)?;
     Ok(())
+}
+
+/// The error of a drawing backend, as an internal error.
+fn drawing<E: std::fmt::Debug>(e: E) -> crate::Error {
+    err!(Kind::Internal, "drawing the plot: {e:?}")
+}
+
+/// One series on `chart`: its line (as steps when `steps`), its points and its CI bars, values
+/// below `floor` at it.
+fn draw_series<DB, CT>(
+    chart: &mut ChartContext<'_, DB, CT>,
+    s: &Series,
+    steps: bool,
+    floor: f64,
+) -> Result<()>
+where
+    DB: DrawingBackend,
+    CT: CoordTranslate<From = (f64, f64)>,
+{
+    let c = colour(s.colour);
+    let mut line: Vec<(f64, f64)> = Vec::new();
+    for (k, &(x, y, _)) in s.points.iter().enumerate() {
+        if steps && k > 0 {
+            line.push((x, s.points[k - 1].1.max(floor)));
+        }
+        line.push((x, y.max(floor)));
+    }
+    if s.dashed {
+        chart.draw_series(DashedLineSeries::new(line, 8, 5, c.stroke_width(2))).map_err(drawing)?;
+    } else {
+        chart.draw_series(LineSeries::new(line, c.stroke_width(2))).map_err(drawing)?;
+    }
+    chart
+        .draw_series(s.points.iter().map(|&(x, y, _)| Circle::new((x, y.max(floor)), 3, c.filled())))
+        .map_err(drawing)?;
+    let bars = s.points.iter().filter_map(|&(x, y, ci)| {
+        ci.map(|(lo, hi)| {
+            ErrorBar::new_vertical(x, lo.max(floor), y.max(floor), hi.max(floor), c.stroke_width(1), 8)
+        })
+    });
+    chart.draw_series(bars).map_err(drawing)?;
+    Ok(())
+}
+
+/// The legend beside a plot: one row per entry, a line sample and its label.
+struct Legend<'a, DB: DrawingBackend> {
+    area: &'a DrawingArea<DB, Shift>,
+}
+
+impl<DB: DrawingBackend> Legend<'_, DB> {
+    /// Entry `row` (from the top): a line sample in `style`, dashed with (dash, gap) pixels when
+    /// `dashes` is given, and `label`.
+    fn entry(&self, row: usize, label: &str, style: ShapeStyle, dashes: Option<(u32, u32)>) -> Result<()> {
+        let y = 60 + 22 * row as i32;
+        let sample = vec![(4, y), (30, y)];
+        match dashes {
+            Some((dash, gap)) => self
+                .area
+                .draw(&plotters::element::DashedPathElement::new(sample, dash, gap, style))
+                .map_err(drawing)?,
+            None => self.area.draw(&PathElement::new(sample, style)).map_err(drawing)?,
+        }
+        self.area
+            .draw(&Text::new(label.to_string(), (38, y - 8), ("sans-serif", 14).into_font()))
+            .map_err(drawing)?;
+        Ok(())
+    }
 }
 
 /// Axis tick text: integers without decimals, other values with up to 4 significant digits.

@@ -1,6 +1,6 @@
 //! `report.md`: every number the paper quotes beside the reproduced one, with its CI.
 
-use crate::experiment::{Experiment, PaperQuote, Relation, matches, same_value};
+use crate::experiment::{Experiment, Goal, PaperQuote, ReachEntry, Relation, matches, same_value};
 use crate::output::{Value, metric};
 use crate::plot::param_label;
 use crate::runner::PointOutcome;
@@ -439,12 +439,7 @@ type GoalRow<'a> = (&'a PointOutcome, Vec<(&'a String, Value)>, f64);
 /// point (in the order of `cheapest`) whose goal metrics are all below their bounds with their
 /// whole 90 % CI, or the best point when none is. With `threshold_m` the goals are the mean's
 /// and the median's below it.
-fn reach_markdown(
-    md: &mut String,
-    exp: &Experiment,
-    outcomes: &[PointOutcome],
-    r: &crate::experiment::ReachEntry,
-) {
+fn reach_markdown(md: &mut String, exp: &Experiment, outcomes: &[PointOutcome], r: &ReachEntry) {
     let shown: Vec<&PointOutcome> = outcomes.iter().filter(|o| matches(&o.point, &r.filter)).collect();
     let mut groups: Vec<Vec<&PointOutcome>> = Vec::new();
     for o in &shown {
@@ -455,6 +450,42 @@ fn reach_markdown(
         }
     }
     let goals = r.goals();
+    reach_intro(md, r, &goals);
+    let orders: Vec<Vec<toml::Value>> =
+        r.cheapest.iter().map(|n| exp.sweep_values(n).unwrap_or_default()).collect();
+    let methods = exp.methods.len() > 1;
+    let mut header: Vec<String> = r.per.clone();
+    if methods {
+        header.push("method".into());
+    }
+    header.extend(goals.iter().map(|g| g.label.clone()));
+    let _ = writeln!(md, "| {} |", header.join(" | "));
+    let _ = writeln!(md, "|{}", "---|".repeat(header.len()));
+    for g in &mut groups {
+        g.sort_by(|a, b| {
+            r.cheapest.iter().zip(&orders).fold(std::cmp::Ordering::Equal, |acc, (n, order)| {
+                acc.then_with(|| value_order(a.point.value(n), b.point.value(n), order))
+            })
+        });
+        for (mi, m) in exp.methods.iter().enumerate() {
+            let mut row: Vec<String> = r
+                .per
+                .iter()
+                .map(|n| g[0].point.value(n).map_or(String::new(), |v| param_label(n, v)))
+                .collect();
+            if methods {
+                row.push(m.label.clone());
+            }
+            row.extend(goals.iter().map(|goal| reach_cell(g, mi, goal, r)));
+            let _ = writeln!(md, "| {} |", row.join(" | "));
+        }
+    }
+    md.push('\n');
+}
+
+/// The heading of a `[[reach]]` table and the sentence that says what its cells are (with its
+/// goals listed when it has its own).
+fn reach_intro(md: &mut String, r: &ReachEntry, goals: &[Goal]) {
     let _ = writeln!(md, "### {}\n", r.title);
     let per = r.per.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(" and ");
     let cheapest = r.cheapest.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", then ");
@@ -475,7 +506,7 @@ fn reach_markdown(
                  confidence interval; otherwise the best point of the range studied (the lowest upper CI bound of \
                  the goal's worst metric, relative to its bound).\n"
             );
-            for g in &goals {
+            for g in goals {
                 let terms: Vec<String> = g
                     .below
                     .iter()
@@ -486,92 +517,57 @@ fn reach_markdown(
             md.push('\n');
         }
     }
-    let orders: Vec<Vec<toml::Value>> =
-        r.cheapest.iter().map(|n| exp.sweep_values(n).unwrap_or_default()).collect();
-    let methods = exp.methods.len() > 1;
-    let mut header: Vec<String> = r.per.clone();
-    if methods {
-        header.push("method".into());
-    }
-    header.extend(goals.iter().map(|g| g.label.clone()));
-    let _ = writeln!(md, "| {} |", header.join(" | "));
-    let _ = writeln!(md, "|{}", "---|".repeat(header.len()));
-    for g in &mut groups {
-        g.sort_by(|a, b| {
-            r.cheapest.iter().zip(&orders).fold(std::cmp::Ordering::Equal, |acc, (n, order)| {
-                acc.then_with(|| value_order(a.point.value(n), b.point.value(n), order))
-            })
-        });
-        for (mi, m) in exp.methods.iter().enumerate() {
-            let cell = |goal: &crate::experiment::Goal| -> String {
-                // each point's values of the goal's metrics, and how far the worst of them is
-                // from its bound (its upper CI bound over the bound)
-                let rows: Vec<GoalRow<'_>> = g
-                    .iter()
-                    .filter_map(|o| {
-                        let c = o.cells.get(mi)?;
-                        let values: Vec<(&String, Value)> = goal
-                            .below
-                            .keys()
-                            .map(|name| metric(o, c, name).map(|v| (name, v)))
-                            .collect::<Option<_>>()?;
-                        let worst = values
-                            .iter()
-                            .map(|(name, v)| v.ci.map_or(v.value, |c| c.1) / goal.below[*name])
-                            .fold(f64::NEG_INFINITY, f64::max);
-                        Some((*o, values, worst))
-                    })
-                    .collect();
-                let text = |o: &PointOutcome, values: &[(&String, Value)]| -> String {
-                    let shown = r.show.iter().filter_map(|name| {
-                        let v = metric(o, o.cells.get(mi)?, name)?;
-                        Some(format!("{} {}", metric_name(name), fmt_metric(name, &v)))
-                    });
-                    if goal.below.len() == 1 && r.show.is_empty() {
-                        return values
-                            .iter()
-                            .map(|(name, v)| fmt_metric(name, v))
-                            .collect::<Vec<_>>()
-                            .join("");
-                    }
-                    values
-                        .iter()
-                        .map(|(name, v)| format!("{} {}", metric_short(name), fmt_metric(name, v)))
-                        .chain(shown)
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                };
-                match rows.iter().find(|(_, _, worst)| *worst < 1.0) {
-                    Some((o, values, _)) => format!("{}: {}", labels_of(o, &r.cheapest), text(o, values)),
-                    None => match rows.iter().min_by(|a, b| {
-                        if goal.below.len() == 1 {
-                            a.1[0].1.value.total_cmp(&b.1[0].1.value)
-                        } else {
-                            a.2.total_cmp(&b.2)
-                        }
-                    }) {
-                        Some((o, values, _)) => format!(
-                            "not reached in the range studied (best: {} at {})",
-                            text(o, values),
-                            labels_of(o, &r.cheapest)
-                        ),
-                        None => "no data".into(),
-                    },
-                }
-            };
-            let mut row: Vec<String> = r
-                .per
+}
+
+/// The cell of `goal` for method `mi` over the points `group` (cheapest first): the first point
+/// that reaches the goal, or the best one with "not reached".
+fn reach_cell(group: &[&PointOutcome], mi: usize, goal: &Goal, r: &ReachEntry) -> String {
+    // each point's values of the goal's metrics, and how far the worst of them is from its
+    // bound (its upper CI bound over the bound)
+    let rows: Vec<GoalRow<'_>> = group
+        .iter()
+        .filter_map(|o| {
+            let c = o.cells.get(mi)?;
+            let values: Vec<(&String, Value)> =
+                goal.below.keys().map(|name| metric(o, c, name).map(|v| (name, v))).collect::<Option<_>>()?;
+            let worst = values
                 .iter()
-                .map(|n| g[0].point.value(n).map_or(String::new(), |v| param_label(n, v)))
-                .collect();
-            if methods {
-                row.push(m.label.clone());
-            }
-            row.extend(goals.iter().map(cell));
-            let _ = writeln!(md, "| {} |", row.join(" | "));
+                .map(|(name, v)| v.ci.map_or(v.value, |c| c.1) / goal.below[*name])
+                .fold(f64::NEG_INFINITY, f64::max);
+            Some((*o, values, worst))
+        })
+        .collect();
+    let text = |o: &PointOutcome, values: &[(&String, Value)]| -> String {
+        let shown = r.show.iter().filter_map(|name| {
+            let v = metric(o, o.cells.get(mi)?, name)?;
+            Some(format!("{} {}", metric_name(name), fmt_metric(name, &v)))
+        });
+        if goal.below.len() == 1 && r.show.is_empty() {
+            return values.iter().map(|(name, v)| fmt_metric(name, v)).collect::<Vec<_>>().join("");
         }
+        values
+            .iter()
+            .map(|(name, v)| format!("{} {}", metric_short(name), fmt_metric(name, v)))
+            .chain(shown)
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    if let Some((o, values, _)) = rows.iter().find(|(_, _, worst)| *worst < 1.0) {
+        return format!("{}: {}", labels_of(o, &r.cheapest), text(o, values));
     }
-    md.push('\n');
+    let best = rows.iter().min_by(|a, b| {
+        if goal.below.len() == 1 { a.1[0].1.value.total_cmp(&b.1[0].1.value) } else { a.2.total_cmp(&b.2) }
+    });
+    match best {
+        Some((o, values, _)) => {
+            format!(
+                "not reached in the range studied (best: {} at {})",
+                text(o, values),
+                labels_of(o, &r.cheapest)
+            )
+        }
+        None => "no data".into(),
+    }
 }
 
 /// One `[[compare]]` section: for every pair of values of the parameter, the metric at each

@@ -582,8 +582,7 @@ mod tests {
 
         // fusing every report: an occasion refused for a report's variance is sensed again,
         // and the refused report is not among the fused ones
-        let mut all = EstimatorParams::default();
-        all.fuse = ReportFusion::All;
+        let all = EstimatorParams { fuse: ReportFusion::All, ..EstimatorParams::default() };
         let estimator = WlsEstimator::new(all, Area::new(200.0, 200.0));
         let server = EdgeServer { estimator: &estimator, ..server };
         let method = Method::benchmark2();

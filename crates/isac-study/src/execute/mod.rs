@@ -7,12 +7,24 @@
 //! [`Observer`] that shows progress and prints, and gets an [`Invocation`] back: every
 //! experiment's results and tables, and `report.md` as text. Nothing here prints.
 
+mod checkpoint;
+mod memory;
+mod merge;
+mod output_dir;
+
+pub use memory::available_memory;
+pub use merge::{merge, merge_parts, merge_read};
+pub use output_dir::check_output_dir;
+
 use crate::experiment::{Experiment, PlotEntry, PlotKind};
 use crate::output::{PartChecksum, Provenance, write_atomic};
 use crate::runner::PointOutcome;
-use crate::{Context, Error, Result, bail, err};
+use crate::{Result, bail, err};
 use crate::{output, parts, plot, report, runner};
+use checkpoint::{checkpoint_path, kill_self, load_checkpoint};
 use isac::montecarlo::{PointResult, RunConfig, Storage};
+use memory::check_memory;
+use output_dir::preflight;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -270,115 +282,6 @@ impl ExperimentRun {
     }
 }
 
-fn checkpoint_path(dir: &Path, header: &parts::Header, group: usize) -> PathBuf {
-    dir.join(".isac-checkpoints").join(format!(
-        "{}-{}-seed{}-trials{}-shard{}of{}-group{group}.part",
-        header.experiment, header.config_hash, header.seed, header.trials, header.shard, header.shards
-    ))
-}
-
-/// Loads a checkpoint if it exists, passes verification and belongs to exactly this run and
-/// group. A checkpoint that fails verification (truncated, corrupt, another format version)
-/// is not trusted: the user is warned, and the group is computed again.
-fn load_checkpoint(
-    path: &Path,
-    header: &parts::Header,
-    group: usize,
-    observer: &dyn Observer,
-) -> Option<PointResult> {
-    if !path.exists() {
-        return None;
-    }
-    let mut part = match parts::read(path) {
-        Ok(part) => part,
-        Err(e) => {
-            observer.warning(&format!("checkpoint not used, group {group} is computed again: {e:#}"));
-            return None;
-        }
-    };
-    let h = &part.header;
-    let ours = h.compatible(header).is_ok() && h.trial_range == header.trial_range && h.groups == [group];
-    ours.then(|| part.results.pop()).flatten()
-}
-
-/// Ends the process with SIGKILL (no unwinding, no cleanup), for the fault tests.
-fn kill_self() -> ! {
-    let pid = std::process::id().to_string();
-    let _ = std::process::Command::new("kill").args(["-KILL", &pid]).status();
-    // `kill` is not there or did not act: abort, which ends the process as abruptly
-    std::process::abort()
-}
-
-/// The files a job writes into the output directory (a superset for experiments without
-/// plots, whose default plots depend on the metrics computed).
-fn output_names(job: &Job, shard: Option<(u64, u64)>) -> Vec<String> {
-    let exp = &job.exp;
-    if let Some((i, n)) = shard {
-        return vec![format!("{}.part-{i}-of-{n}", exp.name())];
-    }
-    let stems: Vec<String> = if exp.file.plots.is_empty() {
-        let mut stems = vec![exp.name().to_string()];
-        stems.extend(
-            ["error_mean", "error_median", "iterations", "converged", "throughput_loss", "sum_rate", "peb"]
-                .map(|m| format!("{}_{m}", exp.name())),
-        );
-        stems
-    } else {
-        let table = (exp.file.experiment.table && job.plots.is_none()).then(|| exp.name().to_string());
-        table
-            .into_iter()
-            .chain(
-                exp.file
-                    .plots
-                    .iter()
-                    .filter(|p| job.plots.as_ref().is_none_or(|only| only.contains(&p.name)))
-                    .map(|p| p.name.clone()),
-            )
-            .collect()
-    };
-    stems.iter().flat_map(|s| ["csv", "json", "svg", "png"].map(|e| format!("{s}.{e}"))).collect()
-}
-
-/// Checks, before any work, that the outputs can be written: the output directory exists (or
-/// is created) and takes a new file, and no output or checkpoint path is taken by something
-/// that is not a file. So a run that cannot write its results fails at once and leaves
-/// nothing behind.
-fn preflight(jobs: &[Job], out: &Path, shard: Option<(u64, u64)>) -> Result<()> {
-    check_output_dir(out)?;
-    let mut names: Vec<String> = jobs.iter().flat_map(|j| output_names(j, shard)).collect();
-    names.extend(["report.md".to_string(), ".isac-checkpoints".to_string()]);
-    for name in names {
-        let path = out.join(&name);
-        let in_the_way =
-            if name == ".isac-checkpoints" { path.exists() && !path.is_dir() } else { path.is_dir() };
-        if in_the_way {
-            bail!(
-                "--out {}: `{name}` is in the way (a {} where the run writes a {})",
-                out.display(),
-                if path.is_dir() { "directory" } else { "file" },
-                if name == ".isac-checkpoints" { "directory" } else { "file" }
-            );
-        }
-    }
-    Ok(())
-}
-
-/// The output directory `out` exists (or is created) and takes a new file.
-pub fn check_output_dir(out: &Path) -> Result<()> {
-    if out.exists() && !out.is_dir() {
-        bail!("--out {}: a file is in the way (the output directory must be a directory)", out.display());
-    }
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("--out {}: cannot create the output directory", out.display()))
-        .bad_input()?;
-    let probe = out.join(format!(".isac-probe-{}", std::process::id()));
-    std::fs::write(&probe, b"")
-        .with_context(|| format!("--out {}: the output directory cannot be written", out.display()))
-        .bad_input()?;
-    let _ = std::fs::remove_file(&probe);
-    Ok(())
-}
-
 /// Runs `jobs` (the experiments of one invocation) as `opts` says: every group of points
 /// computed (or shared with an earlier experiment's, or resumed from a checkpoint), then each
 /// experiment's tables, sidecars and plots, or its part file when sharded, and `report.md`
@@ -405,12 +308,13 @@ fn run_jobs(jobs: Vec<Job>, opts: &RunOptions, observer: &dyn Observer) -> Resul
     let shard = opts.shard.unwrap_or((0, 1));
     let trials_of = |e: &Experiment| opts.trials.unwrap_or(e.file.experiment.trials);
     let seed_of = |e: &Experiment| opts.seed.unwrap_or(e.file.experiment.seed);
+    let range_of = |e: &Experiment| parts::shard_range(trials_of(e), shard.0, shard.1);
     let all_groups: Vec<Vec<runner::Group>> = jobs.iter().map(|j| runner::groups(&j.exp)).collect();
     let total: u64 = jobs
         .iter()
         .zip(&all_groups)
         .map(|(j, g)| {
-            let range = parts::shard_range(trials_of(&j.exp), shard.0, shard.1);
+            let range = range_of(&j.exp);
             g.len() as u64 * (range.end - range.start)
         })
         .sum();
@@ -421,88 +325,100 @@ fn run_jobs(jobs: Vec<Job>, opts: &RunOptions, observer: &dyn Observer) -> Resul
         .iter()
         .zip(&all_groups)
         .zip(&storages)
-        .map(|((j, g), &storage)| {
-            (g.as_slice(), seed_of(&j.exp), parts::shard_range(trials_of(&j.exp), shard.0, shard.1), storage)
-        })
+        .map(|((j, g), &storage)| (g.as_slice(), seed_of(&j.exp), range_of(&j.exp), storage))
         .collect();
-    check_memory(
-        &jobs,
-        &all_groups,
-        &storages,
-        |e| parts::shard_range(trials_of(e), shard.0, shard.1),
-        opts,
-        available_memory(),
-    )?;
+    check_memory(&jobs, &all_groups, &storages, range_of, opts, available_memory())?;
     let mut sharing = runner::Sharing::plan(&plan);
     let never = AtomicBool::new(false);
     let cancel = opts.cancel.as_deref().unwrap_or(&never);
     let mut computed_groups = 0usize;
     let mut runs = Vec::with_capacity(jobs.len());
     for (e, (job, groups)) in jobs.into_iter().zip(&all_groups).enumerate() {
-        let exp = job.exp;
-        let trials = trials_of(&exp);
-        let seed = seed_of(&exp);
-        let mut header = parts::Header::new(&exp, job.plots.clone(), seed, trials, shard);
-        observer.experiment(exp.name());
-        let started = Instant::now();
+        let (trials, seed) = (trials_of(&job.exp), seed_of(&job.exp));
         let storage = storages[e];
         let mut run =
             GroupRun { sharing: &mut sharing, experiment: e, opts, pool: &pool, observer, cancel, storage };
-        let (results, outcomes, resumed, shared) =
-            compute_groups(&exp, groups, &header, &mut run, &mut computed_groups)?;
-        let elapsed_s = started.elapsed().as_secs_f64();
-        let mut done = ExperimentRun {
-            plots: job.plots,
-            results,
-            outcomes,
-            seed,
-            trials,
-            shard: opts.shard,
-            threads,
-            registers: Some(isac::simd::registers()),
-            elapsed_s,
-            command: opts.command.clone(),
-            parts: Vec::new(),
-            resumed,
-            shared,
-            written: Vec::new(),
-            exp,
-        };
-        if let Some(out) = &opts.out {
-            if opts.shard.is_some() {
-                header.groups = (0..groups.len()).collect();
-                let path = out.join(format!("{}.part-{}-of-{}", done.name(), shard.0, shard.1));
-                parts::write(&path, &header, &done.results)?;
-                done.written.push(path);
-            } else {
-                done.written = done.write_outputs(out)?;
-            }
-            for k in 0..groups.len() {
-                let _ = std::fs::remove_file(checkpoint_path(out, &header, k));
-            }
-        }
-        if !opts.keep_results {
-            done.results = Vec::new();
-        }
-        observer.message(&summary_line(&done, groups.len(), &header));
-        for w in &done.written {
-            observer.message(&format!("  wrote {}", w.display()));
-        }
-        runs.push(done);
+        runs.push(run_experiment(job, groups, (trials, seed, threads), &mut run, &mut computed_groups)?);
     }
     if let Some(out) = &opts.out {
         let _ = std::fs::remove_dir(out.join(".isac-checkpoints"));
     }
     let wants_report = opts.always_report || runs.iter().any(|r| has_report(&r.exp));
     let report = (opts.shard.is_none() && wants_report).then(|| report_text(&runs));
-    let mut report_path = None;
-    if let (Some(out), Some(text)) = (&opts.out, &report) {
-        let path = out.join("report.md");
-        write_atomic(&path, text.as_bytes())?;
-        observer.message(&format!("  wrote {}", path.display()));
-        report_path = Some(path);
-    }
+    let report_path = write_report(opts.out.as_deref(), report.as_deref(), observer)?;
     Ok(Invocation { runs, report, report_path })
+}
+
+/// One experiment of an invocation with `trials` trials per point under `seed` on `threads`
+/// threads: its groups computed ([`compute_groups`]), then its outputs written (its part file
+/// when sharded) and its checkpoints removed when there is an output directory.
+fn run_experiment(
+    job: Job,
+    groups: &[runner::Group],
+    (trials, seed, threads): (u64, u64, usize),
+    run: &mut GroupRun<'_>,
+    computed_groups: &mut usize,
+) -> Result<ExperimentRun> {
+    let (opts, observer) = (run.opts, run.observer);
+    let shard = opts.shard.unwrap_or((0, 1));
+    let exp = job.exp;
+    let mut header = parts::Header::new(&exp, job.plots.clone(), seed, trials, shard);
+    observer.experiment(exp.name());
+    let started = Instant::now();
+    let (results, outcomes, resumed, shared) = compute_groups(&exp, groups, &header, run, computed_groups)?;
+    let elapsed_s = started.elapsed().as_secs_f64();
+    let mut done = ExperimentRun {
+        plots: job.plots,
+        results,
+        outcomes,
+        seed,
+        trials,
+        shard: opts.shard,
+        threads,
+        registers: Some(isac::simd::registers()),
+        elapsed_s,
+        command: opts.command.clone(),
+        parts: Vec::new(),
+        resumed,
+        shared,
+        written: Vec::new(),
+        exp,
+    };
+    if let Some(out) = &opts.out {
+        if opts.shard.is_some() {
+            header.groups = (0..groups.len()).collect();
+            let path = out.join(format!("{}.part-{}-of-{}", done.name(), shard.0, shard.1));
+            parts::write(&path, &header, &done.results)?;
+            done.written.push(path);
+        } else {
+            done.written = done.write_outputs(out)?;
+        }
+        for k in 0..groups.len() {
+            let _ = std::fs::remove_file(checkpoint_path(out, &header, k));
+        }
+    }
+    if !opts.keep_results {
+        done.results = Vec::new();
+    }
+    observer.message(&summary_line(&done, groups.len(), &header));
+    for w in &done.written {
+        observer.message(&format!("  wrote {}", w.display()));
+    }
+    Ok(done)
+}
+
+/// Writes `report` (when there is one) as `report.md` into `out` (when given), telling the
+/// observer; returns its path.
+fn write_report(
+    out: Option<&Path>,
+    report: Option<&str>,
+    observer: &dyn Observer,
+) -> Result<Option<PathBuf>> {
+    let (Some(out), Some(text)) = (out, report) else { return Ok(None) };
+    let path = out.join("report.md");
+    write_atomic(&path, text.as_bytes())?;
+    observer.message(&format!("  wrote {}", path.display()));
+    Ok(Some(path))
 }
 
 /// "`name`: P points x T trials in S s (…)", the line printed after each experiment.
@@ -529,75 +445,6 @@ fn summary_line(run: &ExperimentRun, groups: usize, header: &parts::Header) -> S
         run.exp.points.len(),
         run.elapsed_s
     )
-}
-
-/// Bytes of per-trial results one trial of `group` keeps until it is summarised (every value
-/// kept, [`Storage::Exact`]): per (budget, method) cell the error (8), iterations and
-/// convergence (2 + 2) and the cycle flag (1), the PEB (8) when asked for; the sum-rate (8) per
-/// trial when asked for. Streaming statistics keep none.
-fn bytes_per_trial(group: &runner::Group) -> u128 {
-    let spec = &group.spec;
-    let cells = (spec.budgets().map_or(1, |b| b.len()) * spec.methods.len()) as u128;
-    // a track keeps every judged epoch's values (docs/tracking.md)
-    let s = &spec.scenario;
-    let values = if s.is_track() { u128::from(s.track.scored()) } else { 1 };
-    cells * values * (13 + if spec.peb { 8 } else { 0 }) + if spec.sum_rate { 8 } else { 0 }
-}
-
-/// The memory this machine has available for a run, bytes (Linux: `MemAvailable` of
-/// /proc/meminfo; `None` where it cannot be read, and the size check is then skipped).
-pub fn available_memory() -> Option<u128> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: u128 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
-}
-
-/// Refuses up front a run whose per-trial results would not fit in `available` bytes (with
-/// room to spare: the growth of the vectors holding them can double them), naming `trials`,
-/// instead of letting an allocation abort the process. An experiment's results are held until
-/// its tables are made; with `keep_results` every experiment's are. (Only the per-trial results
-/// are counted: a run that passes can still be too large for a machine short of memory for
-/// everything else, but not by a factor that aborts on a typo of the trial count.)
-fn check_memory(
-    jobs: &[Job],
-    groups: &[Vec<runner::Group>],
-    storages: &[Storage],
-    range: impl Fn(&Experiment) -> std::ops::Range<u64>,
-    opts: &RunOptions,
-    available: Option<u128>,
-) -> Result<()> {
-    let Some(available) = available else { return Ok(()) };
-    let need: Vec<(u128, u64, &str)> = jobs
-        .iter()
-        .zip(groups)
-        .zip(storages)
-        .filter(|(_, storage)| **storage == Storage::Exact)
-        .map(|((j, g), _)| {
-            let r = range(&j.exp);
-            let trials = r.end - r.start;
-            (g.iter().map(bytes_per_trial).sum::<u128>() * u128::from(trials) * 2, trials, j.exp.name())
-        })
-        .collect();
-    let worst = if opts.keep_results {
-        need.iter().map(|n| n.0).sum::<u128>()
-    } else {
-        need.iter().map(|n| n.0).max().unwrap_or(0)
-    };
-    if worst > available {
-        let (bytes, trials, name) = need.iter().max_by_key(|n| n.0).copied().unwrap_or((0, 0, ""));
-        let gib = |b: u128| b as f64 / (1u128 << 30) as f64;
-        let fit = (available * u128::from(trials.max(1)) / bytes.max(1)).min(u128::from(u64::MAX));
-        bail!(
-            "invalid argument `trials` (--trials) = {trials}: experiment `{name}` would keep about {:.3e} GiB of \
-             per-trial results in memory (every point's errors, iterations and flags, until its tables are made), \
-             more than the {:.1} GiB this machine has available: at most about {fit} trials per point fit (a merge \
-             of shards holds them all as well)",
-            gib(bytes),
-            gib(available)
-        );
-    }
-    Ok(())
 }
 
 /// What computing the groups of one experiment needs.
@@ -687,188 +534,14 @@ fn compute_groups(
 }
 
 /// Whether an experiment has tables for `report.md` (paper quotes, reach or compare entries).
-fn has_report(exp: &Experiment) -> bool {
+pub(super) fn has_report(exp: &Experiment) -> bool {
     let f = &exp.file;
     !(f.paper.is_empty() && f.reach.is_empty() && f.compare.is_empty())
 }
 
 /// `report.md` of `runs` (which share their thread count and command line).
-fn report_text(runs: &[ExperimentRun]) -> String {
+pub(super) fn report_text(runs: &[ExperimentRun]) -> String {
     let sections: Vec<_> = runs.iter().map(ExperimentRun::section).collect();
     let (threads, command) = runs.first().map_or((0, String::new()), |r| (r.threads, r.command.join(" ")));
     report::markdown(&sections, threads, &command)
-}
-
-/// Verifies every part (format version, length, checksum, header against payload), checks
-/// that they belong together and cover every shard once, and merges them, experiment by
-/// experiment (in the order of their first part). The runs keep no per-trial results.
-pub fn merge_parts(paths: &[PathBuf]) -> Result<Vec<ExperimentRun>> {
-    // read and verify the parts in parallel (the checksums are most of the reading's work)
-    let read: Vec<Result<parts::Part>> = {
-        use rayon::prelude::*;
-        paths.par_iter().map(|p| parts::read(p)).collect()
-    };
-    merge_read(paths.iter().cloned().zip(read).collect())
-}
-
-/// [`merge_parts`] of parts already read (each with its path, or the error reading it).
-pub fn merge_read(read: Vec<(PathBuf, Result<parts::Part>)>) -> Result<Vec<ExperimentRun>> {
-    let mut by_experiment: Vec<(parts::Header, Vec<(parts::Part, PathBuf)>)> = Vec::new();
-    for (p, part) in read {
-        let part = part?;
-        match by_experiment.iter_mut().find(|(first, _)| first.experiment == part.header.experiment) {
-            Some((first, list)) => {
-                first.compatible(&part.header).map_err(|e| {
-                    Error::incompatible(format!("{} does not belong with the other parts: {e}", p.display()))
-                })?;
-                list.push((part, p));
-            }
-            None => by_experiment.push((part.header.clone(), vec![(part, p)])),
-        }
-    }
-    let mut merged_experiments = Vec::new();
-    for (first, mut list) in by_experiment {
-        list.sort_by_key(|(part, _)| part.header.shard);
-        let shards: Vec<u64> = list.iter().map(|(part, _)| part.header.shard).collect();
-        if shards != (0..first.shards).collect::<Vec<_>>() {
-            bail!(
-                Kind::Incompatible,
-                "experiment `{}`: need each of the {} shards exactly once, got shards {shards:?}",
-                first.experiment,
-                first.shards
-            );
-        }
-        let exp = Experiment::parse(&first.source, &format!("the parts of `{}`", first.experiment))?;
-        if parts::config_hash(&exp) != first.config_hash {
-            bail!(
-                Kind::Incompatible,
-                "the parts of `{}` were written by a different isac version",
-                first.experiment
-            );
-        }
-        let groups = runner::groups(&exp);
-        let mut merged: Vec<Option<PointResult>> = vec![None; groups.len()];
-        let mut checksums = Vec::with_capacity(list.len());
-        for (part, path) in list {
-            parts::check_against_groups(&part, &groups, &path)?;
-            let h = &part.header;
-            checksums.push(PartChecksum {
-                file: path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
-                shard: h.shard,
-                trials: h.trial_range.clone(),
-                sha256: part.sha256.clone(),
-            });
-            for (slot, r) in merged.iter_mut().zip(part.results) {
-                match slot {
-                    Some(acc) => acc.append(r).map_err(Error::from).context(path.display())?,
-                    None => *slot = Some(r),
-                }
-            }
-        }
-        let results: Vec<_> = merged.into_iter().flatten().collect();
-        let outcomes = runner::summarise(&exp, &groups, &results);
-        merged_experiments.push(ExperimentRun {
-            plots: first.plots.clone(),
-            results: Vec::new(),
-            outcomes,
-            seed: first.seed,
-            trials: first.trials,
-            shard: None,
-            threads: 0,
-            registers: None,
-            elapsed_s: 0.0,
-            command: Vec::new(),
-            parts: checksums,
-            resumed: 0,
-            shared: 0,
-            written: Vec::new(),
-            exp,
-        });
-    }
-    Ok(merged_experiments)
-}
-
-/// `isac merge`: [`merge_parts`], then, when `out` is given, the outputs the unsharded run
-/// would have written (with the parts' checksums in the sidecars) and `report.md` when an
-/// experiment has tables for it.
-pub fn merge(
-    paths: &[PathBuf],
-    out: Option<&Path>,
-    command: &[String],
-    observer: &dyn Observer,
-) -> Result<Invocation> {
-    let invocation = merge_into(paths, out, command, observer);
-    observer.finish();
-    invocation
-}
-
-/// [`merge`] but for the observer's [`Observer::finish`].
-fn merge_into(
-    paths: &[PathBuf],
-    out: Option<&Path>,
-    command: &[String],
-    observer: &dyn Observer,
-) -> Result<Invocation> {
-    let started = Instant::now();
-    let mut runs = merge_parts(paths)?;
-    if let Some(out) = out {
-        check_output_dir(out)?;
-    }
-    for run in &mut runs {
-        run.elapsed_s = started.elapsed().as_secs_f64();
-        run.command = command.to_vec();
-        if let Some(out) = out {
-            run.written = run.write_outputs(out)?;
-            for w in &run.written {
-                observer.message(&format!("  wrote {}", w.display()));
-            }
-        }
-    }
-    let report = runs.iter().any(|r| has_report(&r.exp)).then(|| report_text(&runs));
-    let mut report_path = None;
-    if let (Some(out), Some(text)) = (out, &report) {
-        let path = out.join("report.md");
-        write_atomic(&path, text.as_bytes())?;
-        observer.message(&format!("  wrote {}", path.display()));
-        report_path = Some(path);
-    }
-    Ok(Invocation { runs, report, report_path })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn job(src: &str) -> (Vec<Job>, Vec<Vec<runner::Group>>) {
-        let exp = Experiment::parse(src, "test").expect("a valid experiment");
-        let groups = vec![runner::groups(&exp)];
-        (vec![Job { exp, plots: None }], groups)
-    }
-
-    #[test]
-    fn a_run_too_large_for_the_memory_is_refused_naming_the_trials() {
-        // two methods at one budget: 2 cells of 13 bytes a trial, doubled for growth: 52 bytes
-        let (jobs, groups) = job(
-            "[experiment]\nname = \"t\"\n[[method]]\npreset = \"proposed\"\n[[method]]\npreset = \"benchmark1\"",
-        );
-        assert_eq!(groups[0].iter().map(bytes_per_trial).sum::<u128>(), 26);
-        let opts = RunOptions::default();
-        let at = |trials: u64| move |_: &Experiment| 0..trials;
-        // 1 MB holds 20 164 trials of it
-        assert!(check_memory(&jobs, &groups, &[Storage::Exact], at(20_000), &opts, Some(1 << 20)).is_ok());
-        let err =
-            check_memory(&jobs, &groups, &[Storage::Exact], at(30_000), &opts, Some(1 << 20)).unwrap_err();
-        assert_eq!(err.kind(), crate::Kind::InvalidParameter);
-        let text = format!("{err:#}");
-        assert!(
-            text.contains("`trials` (--trials) = 30000") && text.contains("about 20164 trials"),
-            "{text}"
-        );
-        // unknown memory: no check; and 10^12 trials overflow nothing
-        assert!(check_memory(&jobs, &groups, &[Storage::Exact], at(u64::MAX), &opts, None).is_ok());
-        assert!(
-            check_memory(&jobs, &groups, &[Storage::Exact], at(u64::MAX), &opts, Some(u128::from(u64::MAX)))
-                .is_err()
-        );
-    }
 }
