@@ -14,6 +14,7 @@ mod edge_server;
 mod errors;
 mod reports;
 mod run;
+mod server_parts;
 mod session;
 mod tracker;
 mod world;

@@ -1,10 +1,10 @@
 //! A run of a method in Python (`isac.Session`), driven one sensing occasion at a time, and the
 //! [`Step`] each occasion makes, in the user's coordinates.
 
-use crate::edge_server::ServerParts;
 use crate::errors;
 use crate::reports::Plan;
 use crate::reports::{Given, Report, reports};
+use crate::server_parts::ServerParts;
 use isac::edge_server::{Method, Session};
 use isac::montecarlo::seeding::TrialRng;
 use isac::report::RangeReport;

@@ -1,8 +1,8 @@
 //! A track at the edge server in Python (`isac.Tracker`), fed epoch by epoch, and the [`Epoch`]
 //! each epoch ends with, in the user's coordinates.
 
-use crate::edge_server::ServerParts;
 use crate::reports::{Given, Plan, Report, reports};
+use crate::server_parts::ServerParts;
 use crate::session::{Step, step_of};
 use crate::{convert, errors};
 use isac::edge_server::Method;

@@ -119,6 +119,16 @@ pub fn jobs(name: &str) -> Result<Vec<Job>> {
         .collect()
 }
 
+/// The `reproduce` targets as a Markdown table (`| target | what it runs |`, one row per
+/// target in the order of [`TARGETS`]): the README's list, which a test keeps equal to it.
+pub fn targets_markdown() -> String {
+    let mut out = String::from("| target | what it runs |\n|---|---|\n");
+    for t in TARGETS {
+        out.push_str(&format!("| `{}` | {} |\n", t.name, t.about));
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -146,5 +156,15 @@ mod tests {
         let e = target("fig4c").unwrap_err();
         assert!(e.is_bad_input());
         assert!(format!("{e}").contains("fig4c"), "{e}");
+    }
+
+    #[test]
+    fn the_readme_lists_every_target_from_this_table() {
+        let readme = include_str!("../../../README.md");
+        let (start, end) =
+            ("<!-- reproduce targets: from isac_study::studies::TARGETS -->\n", "<!-- end of targets -->");
+        let from = readme.find(start).map(|i| i + start.len()).expect("the README marks its list of targets");
+        let to = from + readme[from..].find(end).expect("the README ends its list of targets");
+        assert_eq!(&readme[from..to], targets_markdown(), "the README's targets; paste the right side");
     }
 }

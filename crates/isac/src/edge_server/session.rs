@@ -680,7 +680,7 @@ mod tests {
             .run(&m, 10, &mut w2, &mut Xoshiro256PlusPlus::seed_from_u64(3), true)
             .unwrap();
         assert_eq!(a, b);
-        // the rules a front end used to keep for itself
+        // the checks of what a front end gives the model
         let name = |e: Error| match e {
             Error::InvalidParameter { name, .. } => name,
             other => panic!("{other:?}"),

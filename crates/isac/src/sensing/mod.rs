@@ -102,7 +102,7 @@ pub struct Sensor {
     /// The angle search of the APs' array (its geometry and grid, prepared once), when the
     /// ranging measures angles (docs/angles.md): the steering phases enter the echo only then
     /// (the range-only statistics do not depend on per-antenna phases, so leaving them out
-    /// changes no law and keeps those rangings' draws as they were).
+    /// changes no law, and a range-only ranging draws nothing for them).
     angle_search: Option<Arc<aoa::AngleSearch>>,
     /// Tables and FFT plans of the layouts used so far, by RBs per AP.
     layouts: LayoutCache,
