@@ -85,13 +85,30 @@ enum Phase {
     Done,
 }
 
+/// The reports of a run.
+#[derive(Default)]
+struct Reports {
+    /// The latest occasion's.
+    latest: Vec<RangeReport>,
+    /// Every occasion's so far (kept with `estimator.fuse = "all"`).
+    all: Vec<RangeReport>,
+}
+
+impl Reports {
+    /// The reports an occasion's solve fuses: the latest occasion's, or every occasion's so
+    /// far (`estimator.fuse = "all"`, docs/beyond.md).
+    fn fused(&self, fuse: ReportFusion) -> &[RangeReport] {
+        match fuse {
+            ReportFusion::Latest => &self.latest,
+            ReportFusion::All => &self.all,
+        }
+    }
+}
+
 /// Reusable buffers of one run.
 #[derive(Default)]
 struct Scratch {
-    /// The reports of the latest occasion.
-    reports: Vec<RangeReport>,
-    /// Every report of the run so far (`estimator.fuse = "all"`).
-    all_reports: Vec<RangeReport>,
+    reports: Reports,
     observations: Vec<Observation>,
     bearings: Vec<BearingObservation>,
     /// The factor from relative WLS cost to χ² of the current observations.
@@ -244,13 +261,9 @@ impl<'s> Session<'s> {
         }
     }
 
-    /// The reports the occasion's solve fuses: the latest occasion's, or every occasion's so
-    /// far (`estimator.fuse = "all"`, docs/beyond.md).
+    /// The reports the occasion's solve fuses ([`Reports::fused`]).
     fn fused_reports(&self) -> &[RangeReport] {
-        match self.server.estimator.params.fuse {
-            ReportFusion::Latest => &self.scratch.reports,
-            ReportFusion::All => &self.scratch.all_reports,
-        }
+        self.scratch.reports.fused(self.server.estimator.params.fuse)
     }
 
     /// Has `world` carry out the next plan and returns the P2 problem of its reports, or
@@ -276,33 +289,26 @@ impl<'s> Session<'s> {
     /// session changes unless the reports are taken: a source's error or a refused report
     /// leaves the occasion to be sensed again.
     fn sense<W: RangeSource>(&mut self, world: &mut W) -> Result<()> {
-        let scratch = &mut self.scratch;
-        scratch.reports.clear();
-        world.sense(&self.plan, &mut scratch.reports)?;
+        let (scratch, fuse) = (&mut self.scratch, self.server.estimator.params.fuse);
+        let reports = &mut scratch.reports;
+        reports.latest.clear();
+        world.sense(&self.plan, &mut reports.latest)?;
         let weights = &self.server.weights;
-        weights.check_reports(&scratch.reports)?;
-        let kept = scratch.all_reports.len();
-        let fused = match self.server.estimator.params.fuse {
-            ReportFusion::Latest => &scratch.reports,
-            ReportFusion::All => {
-                scratch.all_reports.extend_from_slice(&scratch.reports);
-                &scratch.all_reports
-            }
-        };
-        match weights.fill_observations(
-            self.server.aps,
-            fused,
-            &mut scratch.observations,
-            &mut scratch.bearings,
-        ) {
+        weights.check_reports(&reports.latest)?;
+        let kept = reports.all.len();
+        if fuse == ReportFusion::All {
+            reports.all.extend_from_slice(&reports.latest);
+        }
+        let (obs, bearings) = (&mut scratch.observations, &mut scratch.bearings);
+        match weights.fill_observations(self.server.aps, reports.fused(fuse), obs, bearings) {
             Ok(chi2_scale) => scratch.chi2_scale = chi2_scale,
             Err(e) => {
-                scratch.all_reports.truncate(kept);
+                reports.all.truncate(kept);
                 return Err(e);
             }
         }
         let mut diagnostics = std::mem::take(&mut self.pending);
-        diagnostics.floored_reports += scratch.reports.iter().filter(|r| r.floored).count() as u32;
+        diagnostics.floored_reports += reports.latest.iter().filter(|r| r.floored).count() as u32;
         let plan = self.record.then(|| self.plan.clone());
         self.phase = Phase::Sensed { diagnostics, plan };
         Ok(())
@@ -363,7 +369,7 @@ impl<'s> Session<'s> {
         out.steps.push(Step { subset, estimate: position, fused, ambiguous, excluded, diagnostics: diag });
         out.estimate = fused;
         if let Some(plan) = sensed {
-            let reports = self.scratch.reports.clone();
+            let reports = self.scratch.reports.latest.clone();
             out.trace.push(IterationTrace { plan, reports, estimate: est, selection });
         }
         if stop || j >= self.occasions {
@@ -452,7 +458,7 @@ impl<'s> Session<'s> {
     /// The reports of the occasion being processed (after [`Session::observe`]) or of the last
     /// one concluded.
     pub fn reports(&self) -> &[RangeReport] {
-        &self.scratch.reports
+        &self.scratch.reports.latest
     }
 
     /// The Fisher information (1/m²) of the fix the last occasion ended with: Σ_n u_n u_nᵀ/σ_n²
