@@ -1459,3 +1459,112 @@ mod edge_server_on_reports {
         assert!(stdout.contains("speed-up"));
     }
 }
+
+mod finite_outputs {
+    use super::*;
+
+    /// The cells of a CSV line (fields in quotes may hold commas).
+    fn cells(line: &str) -> Vec<String> {
+        let (mut out, mut cell, mut quoted) = (Vec::new(), String::new(), false);
+        for ch in line.chars() {
+            match ch {
+                '"' => quoted = !quoted,
+                ',' if !quoted => out.push(std::mem::take(&mut cell)),
+                c => cell.push(c),
+            }
+        }
+        out.push(cell);
+        out
+    }
+
+    /// The CSV cells and JSON numbers of every file in `dir` (recursively) that are not finite:
+    /// (file, line, cell).
+    fn non_finite(dir: &Path) -> Vec<(PathBuf, usize, String)> {
+        let mut found = Vec::new();
+        let mut stack = vec![dir.to_path_buf()];
+        while let Some(d) = stack.pop() {
+            for entry in std::fs::read_dir(&d).unwrap() {
+                let path = entry.unwrap().path();
+                if path.is_dir() {
+                    stack.push(path);
+                    continue;
+                }
+                let ext = path.extension().and_then(|e| e.to_str()).unwrap_or_default().to_string();
+                if ext != "csv" && ext != "json" {
+                    continue;
+                }
+                let text = std::fs::read_to_string(&path).unwrap();
+                for (i, line) in text.lines().enumerate() {
+                    let bad: Vec<String> = if ext == "csv" {
+                        cells(line)
+                            .into_iter()
+                            .filter(|c| c.parse::<f64>().is_ok_and(|x| !x.is_finite()))
+                            .collect()
+                    } else {
+                        ["NaN", "Infinity", ": inf", ": -inf"]
+                            .iter()
+                            .filter(|t| line.contains(*t))
+                            .map(|t| t.to_string())
+                            .collect()
+                    };
+                    found.extend(bad.into_iter().map(|c| (path.clone(), i + 1, c)));
+                }
+            }
+        }
+        found
+    }
+
+    /// Every shipped experiment (configs/) and example (examples/) run at a trial or two, and
+    /// one track drawn: no table, sidecar or per-epoch CSV holds a NaN or an infinity.
+    #[test]
+    fn every_shipped_config_and_example_writes_finite_numbers() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let dir = temp_dir("finite");
+        let mut files: Vec<PathBuf> = ["configs", "examples"]
+            .iter()
+            .flat_map(|sub| std::fs::read_dir(root.join(sub)).unwrap().map(|e| e.unwrap().path()))
+            .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+            .collect();
+        files.sort();
+        assert!(files.len() >= 14, "{files:?}");
+        for file in &files {
+            let stem = file.file_stem().unwrap().to_str().unwrap();
+            let out_dir = dir.join(stem);
+            // the factory and multipath studies have hundreds of costly points: one trial each
+            let trials = if ["factory", "multipath"].contains(&stem) { "1" } else { "2" };
+            let out = isac(&[
+                "run",
+                file.to_str().unwrap(),
+                "--trials",
+                trials,
+                "--out",
+                out_dir.to_str().unwrap(),
+            ]);
+            assert!(out.status.success(), "{}: {}", file.display(), stderr(&out));
+        }
+        let track = root.join("examples/track.toml");
+        let out = isac(&[
+            "track",
+            track.to_str().unwrap(),
+            "--trial",
+            "0",
+            "--out",
+            dir.join("track").to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let found = non_finite(&dir);
+        assert!(found.is_empty(), "non-finite numbers: {found:?}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// The scan finds what it is meant to find.
+    #[test]
+    fn the_scan_finds_a_non_finite_cell() {
+        let dir = temp_dir("finite-scan");
+        std::fs::write(dir.join("t.csv"), "a,b,c\n1,\"x, y\",inf\n2,NaN,3\n").unwrap();
+        std::fs::write(dir.join("t.json"), "{\"a\": NaN}\n").unwrap();
+        let found: Vec<String> = non_finite(&dir).into_iter().map(|(_, l, c)| format!("{l}:{c}")).collect();
+        assert_eq!(found.len(), 3, "{found:?}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

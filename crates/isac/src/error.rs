@@ -44,14 +44,29 @@ pub enum Error {
 }
 
 impl Error {
-    /// Shorthand for [`Error::InvalidParameter`].
+    /// Shorthand for [`Error::InvalidParameter`]; the value is printed [`readable`].
     pub fn invalid(name: impl Into<String>, value: impl fmt::Display, reason: impl Into<String>) -> Self {
-        Error::InvalidParameter { name: name.into(), value: value.to_string(), reason: reason.into() }
+        Error::InvalidParameter {
+            name: name.into(),
+            value: readable(value.to_string()),
+            reason: reason.into(),
+        }
     }
 
     /// True for errors caused by the caller's input (as opposed to numerical outcomes).
     pub fn is_bad_input(&self) -> bool {
         matches!(self, Error::InvalidParameter { .. } | Error::InvalidReport(_) | Error::Incompatible(_))
+    }
+}
+
+/// A number's text as a person reads it: a floating-point number that `Display` writes with
+/// hundreds of digits (1e300, 1e-300) in scientific notation (`1e300`, `1e-300`); every other
+/// text (integers of up to 20 digits, ordinary decimals, words) as it is.
+pub fn readable(text: String) -> String {
+    let long = text.len() > 20 || (text.contains('.') && text.len() > 12);
+    match text.parse::<f64>() {
+        Ok(x) if long && x.is_finite() && x != 0.0 && !(1e-4..1e15).contains(&x.abs()) => format!("{x:e}"),
+        _ => text,
     }
 }
 
@@ -115,5 +130,30 @@ pub(crate) mod check {
         } else {
             Err(Error::invalid(name, x, format!("must not exceed {other} = {limit}")))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_in_messages_are_readable() {
+        let value = |x: f64| match Error::invalid("p", x, "r") {
+            Error::InvalidParameter { value, .. } => value,
+            e => panic!("{e:?}"),
+        };
+        assert_eq!(
+            (value(1e-300), value(1e300), value(-2.5e-12)),
+            ("1e-300".into(), "1e300".into(), "-2.5e-12".into())
+        );
+        // ordinary numbers and integers as they are
+        assert_eq!(
+            (value(0.1 + 0.2), value(1.5), value(1e-5)),
+            ("0.30000000000000004".into(), "1.5".into(), "0.00001".into())
+        );
+        assert_eq!(readable(u64::MAX.to_string()), "18446744073709551615");
+        assert_eq!(readable("static".into()), "static");
+        assert!(Error::invalid("track.epoch_ms", 1e-300, "r").to_string().len() < 60);
     }
 }

@@ -16,6 +16,9 @@ use crate::params::*;
 use crate::pilots::PilotLayout;
 use serde::{Deserialize, Serialize};
 
+/// The random waypoints' step between two epochs covers at most this many diagonals of the area.
+pub const ROUNDS_PER_STEP: f64 = 1000.0;
+
 /// A complete simulation scenario: the world and the edge server's configuration.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -200,6 +203,21 @@ impl Scenario {
                 "target.waypoints",
                 format!("[{}, {}]", p[0], p[1]),
                 format!("must lie in the area [0, {}] x [0, {}] m", d.area_width_m, d.area_height_m),
+            ));
+        }
+        // the random waypoints walk leg by leg: a step may take at most a thousand rounds of
+        // the area (a few thousand legs, far below the model's bound on legs per step)
+        let diagonal = d.area_width_m.hypot(d.area_height_m);
+        let step_m = self.target.speed_mps * self.epoch_s();
+        if self.target.motion == MotionKind::RandomWaypoint && step_m > ROUNDS_PER_STEP * diagonal {
+            return Err(Error::invalid(
+                "target.speed_mps",
+                self.target.speed_mps,
+                format!(
+                    "the random waypoints would cover {step_m:.3e} m between two epochs ({} ms), more than \
+                     {ROUNDS_PER_STEP} times the area's {diagonal:.1} m diagonal",
+                    self.epoch_s() * 1e3
+                ),
             ));
         }
         let e = &self.estimator;
@@ -550,6 +568,17 @@ impl Scenario {
     /// threshold above the pilots' 13.3 dB sidelobes.
     pub fn warnings(&self, rbs: &[u32]) -> Vec<String> {
         let mut out = Vec::new();
+        let (d, t) = (&self.deployment, &self.target);
+        let crossing_s = d.area_width_m.min(d.area_height_m) / t.speed_mps;
+        if t.motion != MotionKind::Static && crossing_s < self.occasion_s() {
+            out.push(format!(
+                "target.speed_mps = {}: the target crosses the area in {crossing_s:.3e} s, within one sensing occasion \
+                 ({} ms): the reports of an occasion see it in different places, and the reflections at the border \
+                 fold its path many times",
+                crate::error::readable(t.speed_mps.to_string()),
+                self.occasion_s() * 1e3
+            ));
+        }
         if self.sensing.ranging.uses_aoa() {
             let m = self.channel.antennas;
             if self.deployment.array == ArrayKind::Uca && m <= 4 {

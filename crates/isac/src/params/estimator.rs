@@ -200,8 +200,22 @@ impl EstimatorParams {
     /// Checks the tracker's parameters (`estimator.tracker_*`).
     fn validate_tracker(&self) -> Result<()> {
         let e = self;
-        check::non_negative("estimator.tracker_accel_psd", e.tracker_accel_psd)?;
+        let (max_q, max_v) = (super::tracking::MAX_ACCEL_PSD, super::tracking::MAX_SPEED_MPS);
+        if !(e.tracker_accel_psd.is_finite() && (0.0..=max_q).contains(&e.tracker_accel_psd)) {
+            return Err(crate::error::Error::invalid(
+                "estimator.tracker_accel_psd",
+                e.tracker_accel_psd,
+                format!("must lie in [0, {max_q:e}] m^2/s^3 (the largest target.accel_psd)"),
+            ));
+        }
         check::positive("estimator.tracker_speed_sd_mps", e.tracker_speed_sd_mps)?;
+        if e.tracker_speed_sd_mps > max_v {
+            return Err(crate::error::Error::invalid(
+                "estimator.tracker_speed_sd_mps",
+                e.tracker_speed_sd_mps,
+                format!("must be at most {max_v:e} m/s (the speed of light)"),
+            ));
+        }
         if !(e.tracker_gate.is_finite() && (0.0..1.0).contains(&e.tracker_gate)) {
             return Err(crate::error::Error::invalid(
                 "estimator.tracker_gate",

@@ -5,10 +5,35 @@
 //! [`crate::params::estimator::TrackerKind`]).
 
 use crate::error::{Error, Result, check};
+use crate::units::SPEED_OF_LIGHT;
 use serde::{Deserialize, Serialize};
 
 /// Largest number of epochs of one track.
 pub const MAX_EPOCHS: u32 = 1_000_000;
+
+/// The fastest target, m/s: the speed of light (no target outruns the echo that senses it).
+/// A target at it crosses a 200 m hall in 0.7 µs; the motion model handles any number of
+/// crossings per step exactly (docs/tracking.md), and the scenario warns when the target crosses
+/// the area within one sensing occasion.
+pub const MAX_SPEED_MPS: f64 = SPEED_OF_LIGHT;
+
+/// The largest acceleration PSD q, m²/s³: over the longest track ([`MAX_EPOCHS`] epochs of
+/// [`MAX_EPOCH_MS`]) the velocity's random walk has the standard deviation √(q·t) ≤ 1.9·10⁸ m/s,
+/// below [`MAX_SPEED_MPS`], and one step's noise √(q·Δt³/3) ≤ 4·10⁸ m stays far inside the
+/// sampler's arithmetic (docs/tracking.md).
+pub const MAX_ACCEL_PSD: f64 = 1e7;
+
+/// The longest epoch, ms: an hour between localizations.
+pub const MAX_EPOCH_MS: f64 = 3.6e6;
+
+/// A number in [0, `max`], naming the parameter `name` and its physical range (`what`).
+fn within(name: &str, x: f64, max: f64, what: &str) -> Result<()> {
+    if x.is_finite() && (0.0..=max).contains(&x) {
+        Ok(())
+    } else {
+        Err(Error::invalid(name, x, format!("must lie in [0, {max:e}] {what}")))
+    }
+}
 
 /// How the target moves (the world's side).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
@@ -95,6 +120,7 @@ impl TrackParams {
         check::within("track.epochs", u64::from(self.epochs), 1, u64::from(MAX_EPOCHS))?;
         if let Some(t) = self.epoch_ms {
             check::positive("track.epoch_ms", t)?;
+            within("track.epoch_ms", t, MAX_EPOCH_MS, "ms (an hour between epochs at most)")?;
         }
         if self.burn_in >= self.epochs {
             return Err(Error::invalid(
@@ -116,9 +142,10 @@ impl TargetParams {
     /// Checks the speeds and the PSD (the waypoints are checked against the area by the
     /// scenario); errors name the parameter (`target.…`).
     pub fn validate(&self) -> Result<()> {
-        check::non_negative("target.speed_mps", self.speed_mps)?;
-        check::non_negative("target.speed_min_mps", self.speed_min_mps)?;
-        check::non_negative("target.accel_psd", self.accel_psd)?;
+        let c = "m/s (no target outruns the echo that senses it: at most the speed of light)";
+        within("target.speed_mps", self.speed_mps, MAX_SPEED_MPS, c)?;
+        within("target.speed_min_mps", self.speed_min_mps, MAX_SPEED_MPS, c)?;
+        within("target.accel_psd", self.accel_psd, MAX_ACCEL_PSD, "m^2/s^3")?;
         if self.motion == MotionKind::RandomWaypoint
             && (self.speed_mps == 0.0 || self.speed_min_mps > self.speed_mps)
         {

@@ -258,7 +258,8 @@ impl CvKalman {
         self.position_cov().spd_inverse()
     }
 
-    /// The normalised estimation error squared against the truth (~ χ²(4) when consistent).
+    /// The normalised estimation error squared against the truth (~ χ²(4) when consistent);
+    /// `None` when the covariance is singular or the NEES overflows.
     pub fn nees(&self, truth: &Kinematics) -> Option<f64> {
         let inv = inverse(&self.covariance)?;
         let e = [
@@ -267,7 +268,9 @@ impl CvKalman {
             self.state[2] - truth.velocity.0,
             self.state[3] - truth.velocity.1,
         ];
-        Some((0..4).map(|i| (0..4).map(|j| e[i] * inv[i][j] * e[j]).sum::<f64>()).sum())
+        let nees: f64 = (0..4).map(|i| (0..4).map(|j| e[i] * inv[i][j] * e[j]).sum::<f64>()).sum();
+        // (a NEES that overflows is no statistic: undefined, like one of a singular covariance)
+        nees.is_finite().then_some(nees)
     }
 }
 

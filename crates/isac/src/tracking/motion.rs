@@ -21,6 +21,10 @@ use crate::params::{MotionKind, TargetParams};
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, StandardNormal};
 
+/// The legs a waypoint model walks in one step at most (a guard against legs that take no
+/// time; the scenario keeps the random waypoints' steps far below it).
+pub const MAX_LEGS_PER_STEP: usize = 1_000_000;
+
 /// The target's position (m) and velocity (m/s).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Kinematics {
@@ -148,6 +152,9 @@ pub struct Trajectory {
     goal: Option<(Point, f64)>,
     /// The next route index of [`Motion::Waypoints`].
     next: usize,
+    /// The time of one round of [`Motion::Waypoints`]' route (its length over its speed), s,
+    /// when positive and finite.
+    route_period: Option<f64>,
 }
 
 impl Trajectory {
@@ -169,7 +176,14 @@ impl Trajectory {
             state: Kinematics { position: start, velocity: (0.0, 0.0) },
             goal: None,
             next: 0,
+            route_period: None,
         };
+        if let Motion::Waypoints { points, speed_mps } = &t.motion {
+            let length: f64 =
+                (0..points.len()).map(|i| points[i].distance(points[(i + 1) % points.len()])).sum();
+            let period = length / speed_mps;
+            t.route_period = (period.is_finite() && period > 0.0).then_some(period);
+        }
         if let Motion::ConstantVelocity { speed_mps, .. } = t.motion {
             let heading = rng.random::<f64>() * std::f64::consts::TAU;
             t.state.velocity = (speed_mps * heading.cos(), speed_mps * heading.sin());
@@ -201,8 +215,9 @@ impl Trajectory {
             }
             Motion::Waypoints { .. } | Motion::RandomWaypoint { .. } => {
                 let mut left = dt;
-                // legs of zero length or speed would loop for ever: a bounded number of turns
-                for _ in 0..10_000 {
+                // (legs of zero length or speed would loop for ever: a bounded number of turns;
+                // the scenario bounds the random waypoints' legs per step far below it)
+                for _ in 0..MAX_LEGS_PER_STEP {
                     let Some((goal, speed)) = self.goal else { break };
                     let p = self.state.position;
                     let (dx, dy) = (goal.x - p.x, goal.y - p.y);
@@ -220,6 +235,11 @@ impl Trajectory {
                     left -= dist / speed;
                     self.state.position = goal;
                     self.next_goal(rng);
+                    // at a waypoint of a closed route, each round of it takes its period and
+                    // ends there again: only the rest of the time moves the target
+                    if let Some(period) = self.route_period {
+                        left = left.rem_euclid(period);
+                    }
                     if left <= 0.0 {
                         break;
                     }
@@ -247,25 +267,38 @@ impl Trajectory {
     /// Mirrors a position past a wall back into the area, reversing the velocity across it.
     fn reflect(&mut self) {
         let s = &mut self.state;
-        for (p, v, wall) in [
-            (&mut s.position.x, &mut s.velocity.0, self.width_m),
-            (&mut s.position.y, &mut s.velocity.1, self.height_m),
-        ] {
-            // a step can cross the area several times only if it is longer than the area
-            for _ in 0..64 {
-                if *p < 0.0 {
-                    *p = -*p;
-                    *v = -*v;
-                } else if *p > wall {
-                    *p = 2.0 * wall - *p;
-                    *v = -*v;
-                } else {
-                    break;
-                }
-            }
-            *p = p.clamp(0.0, wall);
+        reflect_axis(&mut s.position.x, &mut s.velocity.0, self.width_m);
+        reflect_axis(&mut s.position.y, &mut s.velocity.1, self.height_m);
+    }
+}
+
+/// The reflection of one coordinate `p` (m) with its velocity `v` in [0, `wall`]: a step that
+/// crossed a wall or two is mirrored back directly; a longer one (a step across the area many
+/// times) is folded exactly by the period 2·wall of the reflections, the triangle wave, whose
+/// slope gives the velocity's sign.
+fn reflect_axis(p: &mut f64, v: &mut f64, wall: f64) {
+    for _ in 0..2 {
+        if *p < 0.0 {
+            *p = -*p;
+            *v = -*v;
+        } else if *p > wall {
+            *p = 2.0 * wall - *p;
+            *v = -*v;
+        } else {
+            return;
         }
     }
+    if (0.0..=wall).contains(p) {
+        return;
+    }
+    let m = p.rem_euclid(2.0 * wall);
+    if m > wall {
+        *p = 2.0 * wall - m;
+        *v = -*v;
+    } else {
+        *p = m;
+    }
+    *p = p.clamp(0.0, wall);
 }
 
 #[cfg(test)]
