@@ -27,6 +27,7 @@ pub mod region;
 pub mod report;
 pub mod runner;
 pub mod studies;
+pub mod ticks;
 pub mod trace;
 pub mod track;
 

@@ -3,6 +3,7 @@
 use crate::experiment::{Experiment, PlotEntry, PlotKind, matches};
 use crate::output::{metric, value_text, write_atomic, write_atomic_with};
 use crate::runner::PointOutcome;
+use crate::ticks;
 use crate::{Result, bail, err};
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::{CoordTranslate, Shift};
@@ -47,6 +48,8 @@ pub struct Figure {
     pub series: Vec<Series>,
     /// Horizontal reference lines (height after `y_scale`, legend text).
     pub references: Vec<(f64, String)>,
+    /// Vertical reference lines (x, legend text).
+    pub x_references: Vec<(f64, String)>,
 }
 
 const SIZE: (u32, u32) = (1100, 620);
@@ -63,7 +66,7 @@ fn legend_width(fig: &Figure) -> u32 {
         .series
         .iter()
         .map(|s| s.label.chars().count())
-        .chain(fig.references.iter().map(|r| r.1.chars().count()))
+        .chain(fig.references.iter().chain(&fig.x_references).map(|r| r.1.chars().count()))
         .max()
         .unwrap_or(0);
     let extra = longest.saturating_sub(LEGEND_CHARS) as f64 * 7.5;
@@ -240,6 +243,7 @@ pub fn default_plots(exp: &Experiment, outcomes: &[PointOutcome]) -> Vec<PlotEnt
             y_label: y_label.into(),
             y_scale: 1.0,
             reference: Vec::new(),
+            goals: true,
         })
         .collect()
 }
@@ -336,6 +340,49 @@ pub fn figure(exp: &Experiment, plot: &PlotEntry, outcomes: &[PointOutcome]) -> 
             p.2 = p.2.map(|(lo, hi)| (lo * plot.y_scale, hi * plot.y_scale));
         }
     }
+    note_coinciding(&mut series);
+    let mut references: Vec<(f64, String)> =
+        plot.reference.iter().filter_map(|r| Some((r.y? * plot.y_scale, r.label.clone()))).collect();
+    let mut x_references: Vec<(f64, String)> =
+        plot.reference.iter().filter_map(|r| Some((r.x?, r.label.clone()))).collect();
+    if plot.goals {
+        let error_axis = plot.kind == PlotKind::Line && plot.y.iter().all(|m| is_error_metric(m));
+        let lines = match plot.kind {
+            PlotKind::ErrorCdf => &mut x_references,
+            _ if error_axis && plot.y_scale == 1.0 => &mut references,
+            _ => return figure_of(plot, series, references, x_references),
+        };
+        for (at, label) in goals(exp) {
+            if !lines.iter().any(|(v, _)| (v - at).abs() <= 1e-9 * at) {
+                lines.push((at, label.to_string()));
+            }
+        }
+    }
+    figure_of(plot, series, references, x_references)
+}
+
+/// The metrics that are localization errors or their bounds, in metres.
+fn is_error_metric(name: &str) -> bool {
+    name.starts_with("error_") || matches!(name, "peb_mean" | "pcrb_mean" | "track_rmse")
+}
+
+/// The goals of a study: the 10 cm indoor target, and in a factory hall 3GPP's IIoT target
+/// (0.2 m at 90 %), m.
+fn goals(exp: &Experiment) -> Vec<(f64, &'static str)> {
+    let mut out = vec![(0.1, "10 cm target")];
+    if exp.points.iter().any(|p| p.scenario.channel.fading == isac::params::FadingKind::Inf) {
+        out.push((0.2, "0.2 m: 3GPP IIoT target (p90)"));
+    }
+    out
+}
+
+/// The figure of `plot` with its `series` and reference lines.
+fn figure_of(
+    plot: &PlotEntry,
+    series: Vec<Series>,
+    references: Vec<(f64, String)>,
+    x_references: Vec<(f64, String)>,
+) -> Result<Figure> {
     Ok(Figure {
         title: plot.title.clone(),
         x_label: plot.x_label.clone(),
@@ -345,12 +392,30 @@ pub fn figure(exp: &Experiment, plot: &PlotEntry, outcomes: &[PointOutcome]) -> 
         steps: plot.kind == PlotKind::IterationsCdf,
         y_scale: plot.y_scale,
         series,
-        references: plot.reference.iter().map(|r| (r.y * plot.y_scale, r.label.clone())).collect(),
+        references,
+        x_references,
     })
+}
+
+/// A series drawn exactly over an earlier one (the same points) says so in its legend text,
+/// "(= the earlier one's label)": the line on top hides the one below, its markers do not.
+fn note_coinciding(series: &mut [Series]) {
+    for j in 1..series.len() {
+        let same = |a: &Series, b: &Series| {
+            a.points.len() == b.points.len()
+                && a.points.iter().zip(&b.points).all(|(p, q)| p.0 == q.0 && p.1 == q.1)
+        };
+        if let Some(i) = (0..j).find(|&i| same(&series[i], &series[j])) {
+            let earlier = series[i].label.clone();
+            series[j].label = format!("{} (= {earlier})", series[j].label);
+        }
+    }
 }
 
 fn ranges(fig: &Figure) -> ((f64, f64), (f64, f64)) {
     let xs = fig.series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
+    let xs =
+        xs.chain(fig.x_references.iter().map(|r| r.0)).filter(|x| x.is_finite() && (!fig.log_x || *x > 0.0));
     let (mut x0, mut x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
     let ys = fig.series.iter().flat_map(|s| {
         s.points.iter().flat_map(|&(_, y, ci)| {
@@ -406,10 +471,24 @@ pub fn colour(i: usize) -> RGBColor {
     C[i % C.len()]
 }
 
-/// Draws `fig` on `root` with the axes `x` and `y`, values below `floor` drawn at it (a
-/// logarithmic axis cannot show 0): the mesh, each series with its CI bars, the reference
-/// lines, and the legend beside the plot.
-fn draw_chart<DB, X, Y>(root: &DrawingArea<DB, Shift>, fig: &Figure, x: X, y: Y, floor: f64) -> Result<()>
+/// How the axes of a figure are drawn: their tick labels, and the floor below which values are
+/// drawn at it (a logarithmic axis cannot show 0).
+struct Axes<'a> {
+    x_label: &'a dyn Fn(&f64) -> String,
+    y_label: &'a dyn Fn(&f64) -> String,
+    floor: f64,
+}
+
+/// Draws `fig` on `root` with the axes `x` and `y` (ranged coordinates, their ticks chosen by
+/// the caller): the mesh, each series with its markers and CI bars, the reference lines, and
+/// the legend beside the plot.
+fn draw_chart<DB, X, Y>(
+    root: &DrawingArea<DB, Shift>,
+    fig: &Figure,
+    x: X,
+    y: Y,
+    axes: &Axes<'_>,
+) -> Result<()>
 where
     DB: DrawingBackend,
     X: AsRangedCoord<Value = f64>,
@@ -432,29 +511,35 @@ where
         .y_desc(fig.y_label.as_str())
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
-        .x_label_formatter(&|x| tick(*x))
-        .y_label_formatter(&|y| tick(*y))
+        .x_label_formatter(axes.x_label)
+        .y_label_formatter(axes.y_label)
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(drawing)?;
+    let floor = axes.floor;
     let legend = Legend { area: &legend_area };
     for (i, s) in fig.series.iter().enumerate() {
-        draw_series(&mut chart, s, fig.steps, floor)?;
+        draw_series(&mut chart, s, i, fig.steps, floor)?;
         let c = colour(s.colour);
-        legend.entry(i, &s.label, c.stroke_width(3), s.dashed.then_some((6, 4)))?;
+        legend.entry(i, &s.label, c.stroke_width(3), s.dashed.then_some((6, 4)), Some((i, c)))?;
     }
-    let (x0, x1) = (fig.series.iter().flat_map(|s| s.points.iter().map(|p| p.0)))
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
-    let grey = RGBColor(60, 60, 60);
+    let (xr, yr) = (chart.x_range(), chart.y_range());
+    let rows = fig.series.len();
     for (i, (y, label)) in fig.references.iter().enumerate() {
-        if x0.is_finite() && x1.is_finite() {
-            let line = vec![(x0, y.max(floor)), (x1, y.max(floor))];
-            chart.draw_series(DashedLineSeries::new(line, 3, 4, grey.stroke_width(2))).map_err(drawing)?;
-        }
-        legend.entry(fig.series.len() + i, label, grey.stroke_width(2), Some((3, 4)))?;
+        let (style, (dash, gap)) = reference_style(i);
+        let line = vec![(xr.start, y.max(floor)), (xr.end, y.max(floor))];
+        chart.draw_series(DashedLineSeries::new(line, dash, gap, style)).map_err(drawing)?;
+        legend.entry(rows + i, label, style, Some((dash, gap)), None)?;
+    }
+    for (i, (x, label)) in fig.x_references.iter().enumerate() {
+        let k = fig.references.len() + i;
+        let (style, (dash, gap)) = reference_style(k);
+        let line = vec![(*x, yr.start), (*x, yr.end)];
+        chart.draw_series(DashedLineSeries::new(line, dash, gap, style)).map_err(drawing)?;
+        legend.entry(rows + k, label, style, Some((dash, gap)), None)?;
     }
     if fig.series.iter().any(|s| s.points.iter().any(|p| p.2.is_some())) {
-        let row = 60 + 22 * (fig.series.len() + fig.references.len()) as i32 + 10;
+        let row = 60 + 22 * (rows + fig.references.len() + fig.x_references.len()) as i32 + 10;
         legend_area
             .draw(&Text::new("bars: 90 % CI of the mean", (4, row), ("sans-serif", 12).into_font()))
             .map_err(drawing)?;
@@ -463,16 +548,30 @@ where
     Ok(())
 }
 
+/// The style of reference line `i`: a colour and a dash pattern (dash, gap, px) of its own,
+/// none of them a series' colour, so that two references are told apart and from the curves.
+fn reference_style(i: usize) -> (ShapeStyle, (u32, u32)) {
+    const STYLES: [(RGBColor, (u32, u32)); 4] = [
+        (RGBColor(200, 0, 40), (10, 5)),
+        (RGBColor(40, 40, 40), (3, 4)),
+        (RGBColor(0, 130, 110), (14, 4)),
+        (RGBColor(150, 90, 0), (2, 2)),
+    ];
+    let (c, dashes) = STYLES[i % STYLES.len()];
+    (c.stroke_width(2), dashes)
+}
+
 /// The error of a drawing backend, as an internal error.
 fn drawing<E: std::fmt::Debug>(e: E) -> crate::Error {
     err!(Kind::Internal, "drawing the plot: {e:?}")
 }
 
-/// One series on `chart`: its line (as steps when `steps`), its points and its CI bars, values
-/// below `floor` at it.
+/// One series on `chart`: its line (as steps when `steps`), its points with the marker of
+/// series `index` and its CI bars, values below `floor` at it.
 fn draw_series<DB, CT>(
     chart: &mut ChartContext<'_, DB, CT>,
     s: &Series,
+    index: usize,
     steps: bool,
     floor: f64,
 ) -> Result<()>
@@ -493,15 +592,39 @@ where
     } else {
         chart.draw_series(LineSeries::new(line, c.stroke_width(2))).map_err(drawing)?;
     }
-    chart
-        .draw_series(s.points.iter().map(|&(x, y, _)| Circle::new((x, y.max(floor)), 3, c.filled())))
-        .map_err(drawing)?;
+    let points: Vec<(f64, f64)> = s.points.iter().map(|&(x, y, _)| (x, y.max(floor))).collect();
+    draw_markers(chart, &points, index, c)?;
     let bars = s.points.iter().filter_map(|&(x, y, ci)| {
         ci.map(|(lo, hi)| {
             ErrorBar::new_vertical(x, lo.max(floor), y.max(floor), hi.max(floor), c.stroke_width(1), 8)
         })
     });
     chart.draw_series(bars).map_err(drawing)?;
+    Ok(())
+}
+
+/// The markers of series `index` in colour `c` at `points`: a filled circle, a filled triangle,
+/// a cross, a hollow circle, a hollow triangle, then again; series that coincide stay visible by
+/// their markers.
+fn draw_markers<DB, CT>(
+    chart: &mut ChartContext<'_, DB, CT>,
+    points: &[(f64, f64)],
+    index: usize,
+    c: RGBColor,
+) -> Result<()>
+where
+    DB: DrawingBackend,
+    CT: CoordTranslate<From = (f64, f64)>,
+{
+    let at = points.iter().copied();
+    match index % 5 {
+        0 => chart.draw_series(at.map(|p| Circle::new(p, 3, c.filled()))),
+        1 => chart.draw_series(at.map(|p| TriangleMarker::new(p, 5, c.filled()))),
+        2 => chart.draw_series(at.map(|p| Cross::new(p, 4, c.stroke_width(2)))),
+        3 => chart.draw_series(at.map(|p| Circle::new(p, 4, c.stroke_width(2)))),
+        _ => chart.draw_series(at.map(|p| TriangleMarker::new(p, 6, c.stroke_width(2)))),
+    }
+    .map_err(drawing)?;
     Ok(())
 }
 
@@ -512,8 +635,16 @@ struct Legend<'a, DB: DrawingBackend> {
 
 impl<DB: DrawingBackend> Legend<'_, DB> {
     /// Entry `row` (from the top): a line sample in `style`, dashed with (dash, gap) pixels when
-    /// `dashes` is given, and `label`.
-    fn entry(&self, row: usize, label: &str, style: ShapeStyle, dashes: Option<(u32, u32)>) -> Result<()> {
+    /// `dashes` is given, with the marker of series `marker.0` in colour `marker.1` on it, and
+    /// `label`.
+    fn entry(
+        &self,
+        row: usize,
+        label: &str,
+        style: ShapeStyle,
+        dashes: Option<(u32, u32)>,
+        marker: Option<(usize, RGBColor)>,
+    ) -> Result<()> {
         let y = 60 + 22 * row as i32;
         let sample = vec![(4, y), (30, y)];
         match dashes {
@@ -522,6 +653,17 @@ impl<DB: DrawingBackend> Legend<'_, DB> {
                 .draw(&plotters::element::DashedPathElement::new(sample, dash, gap, style))
                 .map_err(drawing)?,
             None => self.area.draw(&PathElement::new(sample, style)).map_err(drawing)?,
+        }
+        if let Some((index, c)) = marker {
+            let at = (17, y);
+            match index % 5 {
+                0 => self.area.draw(&Circle::new(at, 3, c.filled())),
+                1 => self.area.draw(&TriangleMarker::new(at, 5, c.filled())),
+                2 => self.area.draw(&Cross::new(at, 4, c.stroke_width(2))),
+                3 => self.area.draw(&Circle::new(at, 4, c.stroke_width(2))),
+                _ => self.area.draw(&TriangleMarker::new(at, 6, c.stroke_width(2))),
+            }
+            .map_err(drawing)?;
         }
         self.area
             .draw(&Text::new(label.to_string(), (38, y - 8), ("sans-serif", 14).into_font()))
@@ -543,14 +685,41 @@ fn tick(v: f64) -> String {
     s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
+/// The ticks of each logarithmic axis of `fig` over its ranges: (x, y), empty for a linear axis.
+pub fn log_axis_ticks(fig: &Figure) -> (Vec<f64>, Vec<f64>) {
+    let ((x0, x1), (y0, y1)) = ranges(fig);
+    let xs: Vec<f64> = if fig.steps {
+        Vec::new()
+    } else {
+        fig.series.iter().flat_map(|s| s.points.iter().map(|p| p.0)).collect()
+    };
+    let x = if fig.log_x { ticks::log_ticks(x0, x1, &xs) } else { Vec::new() };
+    let y = if fig.log_y { ticks::log_ticks(y0, y1, &[]) } else { Vec::new() };
+    (x, y)
+}
+
+/// The label of a tick at `v` of an axis labelled `label`: on a logarithmic axis in the unit a
+/// reader thinks in ([`ticks::label`]), on a linear one as a plain number.
+fn tick_text(v: f64, log: bool, label: &str) -> String {
+    if log { ticks::label(v, ticks::Unit::of_label(label)) } else { tick(v) }
+}
+
 fn draw_any<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &Figure) -> Result<()> {
     let ((x0, x1), (y0, y1)) = ranges(fig);
+    let (xt, yt) = log_axis_ticks(fig);
+    let x_label = |x: &f64| tick_text(*x, fig.log_x, &fig.x_label);
+    let y_label = |y: &f64| tick_text(*y, fig.log_y, &fig.y_label);
     let floor = if fig.log_y { y0 } else { f64::NEG_INFINITY };
+    let axes = Axes { x_label: &x_label, y_label: &y_label, floor };
+    let log_x =
+        || (x0..x1).log_scale().with_key_points(xt.clone()).with_light_points(ticks::log_minor_ticks(x0, x1));
+    let log_y =
+        || (y0..y1).log_scale().with_key_points(yt.clone()).with_light_points(ticks::log_minor_ticks(y0, y1));
     match (fig.log_x, fig.log_y) {
-        (false, false) => draw_chart(root, fig, x0..x1, y0..y1, floor),
-        (true, false) => draw_chart(root, fig, (x0..x1).log_scale().base(2.0), y0..y1, floor),
-        (false, true) => draw_chart(root, fig, x0..x1, (y0..y1).log_scale(), floor),
-        (true, true) => draw_chart(root, fig, (x0..x1).log_scale().base(2.0), (y0..y1).log_scale(), floor),
+        (false, false) => draw_chart(root, fig, x0..x1, y0..y1, &axes),
+        (true, false) => draw_chart(root, fig, log_x(), y0..y1, &axes),
+        (false, true) => draw_chart(root, fig, x0..x1, log_y(), &axes),
+        (true, true) => draw_chart(root, fig, log_x(), log_y(), &axes),
     }
 }
 

@@ -5,6 +5,7 @@
 use crate::experiment::Experiment;
 use crate::output::write_atomic;
 use crate::plot::{Picture, colour, write_picture};
+use crate::ticks;
 use crate::{Result, bail, err};
 use isac::deployment::Deployment;
 use isac::montecarlo::track::EpochOutcome;
@@ -178,6 +179,9 @@ fn draw_path<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, epochs: &[EpochO
 }
 
 /// The error of every epoch over time, with the posterior CRB and the loss threshold.
+/// The 10 cm indoor target the error panel draws, m.
+const TARGET_M: f64 = 0.1;
+
 fn draw_error<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     epochs: &[EpochOutcome],
@@ -187,22 +191,34 @@ fn draw_error<DB: DrawingBackend>(
     let t1 = epochs.last().map_or(1.0, |e| e.server.time_s).max(1e-3);
     let values = epochs.iter().map(|e| e.error_m).chain(epochs.iter().filter_map(|e| e.pcrb_m));
     let positive: Vec<f64> = values.filter(|v| *v > 0.0 && v.is_finite()).collect();
-    let lo = positive.iter().copied().fold(f64::INFINITY, f64::min).min(loss_threshold_m) / 2.0;
+    let lo = positive.iter().copied().fold(f64::INFINITY, f64::min).min(loss_threshold_m).min(TARGET_M) / 2.0;
     let hi = positive.iter().copied().fold(0.0, f64::max).max(loss_threshold_m) * 2.0;
+    let y = (lo..hi)
+        .log_scale()
+        .with_key_points(ticks::log_ticks(lo, hi, &[]))
+        .with_light_points(ticks::log_minor_ticks(lo, hi));
     let mut chart = ChartBuilder::on(area)
-        .caption("error over time (blue), posterior CRB (black), loss threshold (red)", ("sans-serif", 15))
+        .caption(
+            "error over time (blue), posterior CRB (black), loss threshold (red), 10 cm target (green)",
+            ("sans-serif", 15),
+        )
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(60)
-        .build_cartesian_2d(0.0..t1 * 1.02, (lo..hi).log_scale())
+        .build_cartesian_2d(0.0..t1 * 1.02, y)
         .map_err(plot_err)?;
     chart
         .configure_mesh()
         .x_desc("time (s)")
         .y_desc("error (m)")
         .label_style(("sans-serif", 12))
+        .y_label_formatter(&|v| ticks::label(*v, ticks::Unit::Metres))
         .light_line_style(RGBColor(240, 240, 240))
         .draw()
+        .map_err(plot_err)?;
+    let target = vec![(0.0, TARGET_M), (t1, TARGET_M)];
+    chart
+        .draw_series(DashedLineSeries::new(target, 10, 5, RGBColor(0, 130, 60).stroke_width(1)))
         .map_err(plot_err)?;
     let floor = |v: f64| v.max(lo);
     let err_pts: Vec<(f64, f64)> = epochs.iter().map(|e| (e.server.time_s, floor(e.error_m))).collect();

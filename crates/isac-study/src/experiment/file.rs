@@ -347,8 +347,12 @@ fn default_compare_metric() -> String {
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReferenceLine {
-    /// Its height, in the plot's y units (before `y_scale`).
-    pub y: f64,
+    /// A horizontal line at this height, in the plot's y units (before `y_scale`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub y: Option<f64>,
+    /// A vertical line at this x (e.g. a goal on an error CDF's error axis).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x: Option<f64>,
     /// Legend text.
     pub label: String,
 }
@@ -399,9 +403,19 @@ pub struct PlotEntry {
     /// Factor applied to y values (100 plots fractions as percent).
     #[serde(default = "unit_scale")]
     pub y_scale: f64,
-    /// Horizontal reference lines (e.g. a 10 cm target).
+    /// Reference lines: horizontal (`y`, e.g. a 10 cm target on an error axis) or vertical
+    /// (`x`, e.g. the target on an error CDF), each drawn in a style of its own and named in
+    /// the legend.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub reference: Vec<ReferenceLine>,
+    /// Draws the study's goal lines where the plot has an error axis: the 10 cm indoor target,
+    /// and in a factory hall 3GPP's 0.2 m at 90 % (default true).
+    #[serde(default = "yes")]
+    pub goals: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn unit_scale() -> f64 {

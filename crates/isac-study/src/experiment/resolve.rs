@@ -75,6 +75,16 @@ fn check_references(file: &ExperimentFile) -> Result<()> {
         if let Some(x) = &p.x {
             must_be_swept(x, &format!("plot `{}`", p.name))?;
         }
+        for r in &p.reference {
+            match (r.x, r.y) {
+                (Some(v), None) | (None, Some(v)) if v.is_finite() => {}
+                _ => bail!(
+                    "plot `{}`: reference \"{}\" needs one finite `x` (a vertical line) or `y` (a horizontal one)",
+                    p.name,
+                    r.label
+                ),
+            }
+        }
         for k in p.filter.keys() {
             must_be_swept(k, &format!("plot `{}` filter", p.name))?;
         }
