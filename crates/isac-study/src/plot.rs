@@ -277,19 +277,7 @@ pub fn figure(exp: &Experiment, plot: &PlotEntry, outcomes: &[PointOutcome]) -> 
     };
     match plot.kind {
         PlotKind::Line => {
-            let x = plot.x.as_deref().ok_or_else(|| err!("plot `{}`: a line plot needs `x`", plot.name))?;
-            if !exp.swept().iter().any(|s| s == x) {
-                bail!("plot `{}`: x = `{x}` is not a swept parameter", plot.name);
-            }
-            for name in &plot.y {
-                if !crate::experiment::METRICS.contains(&name.as_str()) {
-                    bail!(
-                        "plot `{}`: unknown metric `{name}` (one of {:?})",
-                        plot.name,
-                        crate::experiment::METRICS
-                    );
-                }
-            }
+            let x = line_axis(exp, plot)?;
             for o in &shown {
                 let Some(xv) = o.point.value(x).and_then(numeric) else {
                     bail!("plot `{}`: x = `{x}` must be numeric", plot.name);
@@ -341,24 +329,59 @@ pub fn figure(exp: &Experiment, plot: &PlotEntry, outcomes: &[PointOutcome]) -> 
         }
     }
     note_coinciding(&mut series);
-    let mut references: Vec<(f64, String)> =
+    let (references, x_references) = reference_lines(exp, plot);
+    Ok(Figure {
+        title: plot.title.clone(),
+        x_label: plot.x_label.clone(),
+        y_label: plot.y_label.clone(),
+        log_x: plot.log_x,
+        log_y: plot.log_y,
+        steps: plot.kind == PlotKind::IterationsCdf,
+        y_scale: plot.y_scale,
+        series,
+        references,
+        x_references,
+    })
+}
+
+/// The swept parameter on the x axis of the line plot `plot`, its metrics checked.
+fn line_axis<'p>(exp: &Experiment, plot: &'p PlotEntry) -> Result<&'p str> {
+    let x = plot.x.as_deref().ok_or_else(|| err!("plot `{}`: a line plot needs `x`", plot.name))?;
+    if !exp.swept().iter().any(|s| s == x) {
+        bail!("plot `{}`: x = `{x}` is not a swept parameter", plot.name);
+    }
+    for name in &plot.y {
+        if !crate::experiment::METRICS.contains(&name.as_str()) {
+            bail!("plot `{}`: unknown metric `{name}` (one of {:?})", plot.name, crate::experiment::METRICS);
+        }
+    }
+    Ok(x)
+}
+
+/// The reference lines of `plot`, horizontal (y after `y_scale`) and vertical (x), each with
+/// its legend text: the plot's own, then the study's goals where the plot has an error axis
+/// ([`goals`]; `goals = false` leaves them out, a line of the plot's at the same value replaces
+/// one).
+fn reference_lines(exp: &Experiment, plot: &PlotEntry) -> (Vec<(f64, String)>, Vec<(f64, String)>) {
+    let mut horizontal: Vec<(f64, String)> =
         plot.reference.iter().filter_map(|r| Some((r.y? * plot.y_scale, r.label.clone()))).collect();
-    let mut x_references: Vec<(f64, String)> =
+    let mut vertical: Vec<(f64, String)> =
         plot.reference.iter().filter_map(|r| Some((r.x?, r.label.clone()))).collect();
-    if plot.goals {
-        let error_axis = plot.kind == PlotKind::Line && plot.y.iter().all(|m| is_error_metric(m));
-        let lines = match plot.kind {
-            PlotKind::ErrorCdf => &mut x_references,
-            _ if error_axis && plot.y_scale == 1.0 => &mut references,
-            _ => return figure_of(plot, series, references, x_references),
-        };
+    let error_axis = plot.kind == PlotKind::Line && plot.y.iter().all(|m| is_error_metric(m));
+    let lines = match plot.kind {
+        _ if !plot.goals => None,
+        PlotKind::ErrorCdf => Some(&mut vertical),
+        _ if error_axis && plot.y_scale == 1.0 => Some(&mut horizontal),
+        _ => None,
+    };
+    if let Some(lines) = lines {
         for (at, label) in goals(exp) {
             if !lines.iter().any(|(v, _)| (v - at).abs() <= 1e-9 * at) {
                 lines.push((at, label.to_string()));
             }
         }
     }
-    figure_of(plot, series, references, x_references)
+    (horizontal, vertical)
 }
 
 /// The metrics that are localization errors or their bounds, in metres.
@@ -374,27 +397,6 @@ fn goals(exp: &Experiment) -> Vec<(f64, &'static str)> {
         out.push((0.2, "0.2 m: 3GPP IIoT target (p90)"));
     }
     out
-}
-
-/// The figure of `plot` with its `series` and reference lines.
-fn figure_of(
-    plot: &PlotEntry,
-    series: Vec<Series>,
-    references: Vec<(f64, String)>,
-    x_references: Vec<(f64, String)>,
-) -> Result<Figure> {
-    Ok(Figure {
-        title: plot.title.clone(),
-        x_label: plot.x_label.clone(),
-        y_label: plot.y_label.clone(),
-        log_x: plot.log_x,
-        log_y: plot.log_y,
-        steps: plot.kind == PlotKind::IterationsCdf,
-        y_scale: plot.y_scale,
-        series,
-        references,
-        x_references,
-    })
 }
 
 /// A series drawn exactly over an earlier one (the same points) says so in its legend text,
