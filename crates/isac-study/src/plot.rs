@@ -130,6 +130,7 @@ pub fn param_label(name: &str, v: &toml::Value) -> String {
             "first_path" => "first path".into(),
             "windowed_first_path" => "windowed".into(),
             "music" => "MUSIC".into(),
+            "esprit" => "ESPRIT".into(),
             _ => text,
         },
         "sensing.first_path_threshold_db" => format!("D = {text} dB"),
@@ -358,15 +359,17 @@ fn line_axis<'p>(exp: &Experiment, plot: &'p PlotEntry) -> Result<&'p str> {
     Ok(x)
 }
 
+/// Reference lines at a value each, with their legend text.
+type Lines = Vec<(f64, String)>;
+
 /// The reference lines of `plot`, horizontal (y after `y_scale`) and vertical (x), each with
 /// its legend text: the plot's own, then the study's goals where the plot has an error axis
 /// ([`goals`]; `goals = false` leaves them out, a line of the plot's at the same value replaces
 /// one).
-fn reference_lines(exp: &Experiment, plot: &PlotEntry) -> (Vec<(f64, String)>, Vec<(f64, String)>) {
-    let mut horizontal: Vec<(f64, String)> =
+fn reference_lines(exp: &Experiment, plot: &PlotEntry) -> (Lines, Lines) {
+    let mut horizontal: Lines =
         plot.reference.iter().filter_map(|r| Some((r.y? * plot.y_scale, r.label.clone()))).collect();
-    let mut vertical: Vec<(f64, String)> =
-        plot.reference.iter().filter_map(|r| Some((r.x?, r.label.clone()))).collect();
+    let mut vertical: Lines = plot.reference.iter().filter_map(|r| Some((r.x?, r.label.clone()))).collect();
     let error_axis = plot.kind == PlotKind::Line && plot.y.iter().all(|m| is_error_metric(m));
     let lines = match plot.kind {
         _ if !plot.goals => None,
