@@ -456,6 +456,29 @@ mod bad_input {
             ),
             "sensing.music_order",
         );
+        // the sub-band is checked against the RBs the method senses with: at 400 MHz 224 of the
+        // 336 subcarriers of 2 RBs per AP runs, 337 is refused (and 224 with 1 RB, 168)
+        let wide = |p: u32, rbs: u32| {
+            format!(
+                "{music}radio.numerology = 3\nchannel.fading = \"tdl\"\nchannel.delay_spread_ns = 30.0\n\
+                 sensing.music_subband = {p}\n[[method]]\npreset = \"proposed\"\nrbs_per_ap = {rbs}\n"
+            )
+        };
+        let ok = run_file("sub-wide", &wide(224, 2));
+        assert_eq!(ok.status.code(), Some(0), "{}", stderr(&ok));
+        let out = run_file("sub-wide-long", &wide(337, 2));
+        assert_rejected(&out, "sensing.music_subband");
+        assert_rejected(&out, "2 RB(s) per AP");
+        assert_rejected(&run_file("sub-wide-1", &wide(224, 1)), "sensing.music_subband");
+        // ESPRIT needs its paths within the P − 1 shifted rows of the sub-band
+        let esprit = music.replace("\"music\"", "\"esprit\"");
+        assert_rejected(
+            &run_file(
+                "esprit-order",
+                &format!("{esprit}sensing.music_subband = 12\nsensing.music_order = 12"),
+            ),
+            "sensing.music_order",
+        );
         assert_rejected(&run_file("order-rule", &format!("{music}sensing.music_order = \"bic\"")), "mdl");
         assert_rejected(
             &run_file("dec", &format!("{music}sensing.music_decimation = 100")),

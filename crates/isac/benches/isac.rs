@@ -412,3 +412,162 @@ mod sensing {
         bench_aoa(bencher, isac::params::ArrayKind::Uca, antennas, PilotKind::Comb);
     }
 }
+
+/// The signal subspace of MUSIC on a wide carrier (docs/first-path.md, docs/performance.md): the
+/// comb of 1 and 2 RBs per AP at 400 MHz (numerology 3, 264 RBs: 168 and 336 subcarriers, which
+/// the channel's tail keeps whole, D = 1) under TDL-A at 30 ns, 40 m, sub-bands of P = 2n/3 (112
+/// and 224). `subspace_full` is the whole subspace by the full eigendecomposition (how it was
+/// computed before), `subspace_partial` by the Lanczos iteration (now, from P = 96); against
+/// them the smoothed covariance alone, faer's partial (Krylov-Schur) eigensolver of the 24
+/// largest, the thin SVD of the forward-backward data matrix, and whole delay estimates of the
+/// same echo: the peak (the baseline of the run), MUSIC and ESPRIT. Args: (n, M).
+mod subspace {
+    use super::*;
+    use isac::sensing::music::{MusicScratch, RealCovariance};
+    use rustfft::num_complex::Complex64;
+
+    const CASES: [(usize, u32); 4] = [(168, 1), (336, 1), (168, 8), (336, 8)];
+
+    fn scenario(antennas: u32, kind: ToaEstimatorKind) -> Scenario {
+        let mut s = Scenario::default();
+        s.radio.numerology = Some(3);
+        s.frame.n_rb = 264;
+        s.radio.wavelength_m = 0.0107;
+        s.follow_numerology(|_| false);
+        s.channel.fading = FadingKind::Tdl;
+        s.channel.delay_spread_ns = 30.0;
+        s.channel.antennas = antennas;
+        s.sensing.ranging = Ranging::Toa;
+        s.sensing.pilots = PilotKind::Comb;
+        s.sensing.comb_symbols = 1;
+        s.sensing.toa_estimator = kind;
+        s
+    }
+
+    /// The echo of `n` subcarriers on `antennas`, and its sensor.
+    fn echo(n: usize, antennas: u32, kind: ToaEstimatorKind) -> (Sensor, isac::sensing::echo::Echo) {
+        let sensor = Sensor::new(&scenario(antennas, kind));
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let mut scratch = EchoScratch::default();
+        sensor.measure_echo(0, 40.0, (n / 168) as u32, &mut rng, &mut scratch).unwrap();
+        let e = std::mem::take(&mut scratch.echo);
+        assert_eq!(e.subcarriers, n);
+        (sensor, e)
+    }
+
+    fn p_of(n: usize) -> usize {
+        isac::sensing::music::subband(None, n)
+    }
+
+    #[divan::bench(args = CASES)]
+    fn covariance_only(bencher: Bencher, &(n, m): &(usize, u32)) {
+        let (_, e) = echo(n, m, ToaEstimatorKind::Music);
+        let mut scratch = MusicScratch::default();
+        bencher
+            .bench_local(|| RealCovariance::of(&e.y, e.antennas, n, p_of(n), &mut scratch).map(|c| c.dim()));
+    }
+
+    #[divan::bench(args = CASES)]
+    fn subspace_full(bencher: Bencher, &(n, m): &(usize, u32)) {
+        let (_, e) = echo(n, m, ToaEstimatorKind::Music);
+        let (mut scratch, mut out) = (MusicScratch::default(), Vec::new());
+        bencher.bench_local(|| {
+            isac::sensing::music::signal_subspace_full(
+                &e.y,
+                e.antennas,
+                n,
+                p_of(n),
+                MusicOrder::Mdl,
+                &mut scratch,
+                &mut out,
+            )
+        });
+    }
+
+    #[divan::bench(args = CASES)]
+    fn subspace_partial(bencher: Bencher, &(n, m): &(usize, u32)) {
+        let (_, e) = echo(n, m, ToaEstimatorKind::Music);
+        let (mut scratch, mut out) = (MusicScratch::default(), Vec::new());
+        bencher.bench_local(|| {
+            isac::sensing::music::signal_subspace(
+                &e.y,
+                e.antennas,
+                n,
+                p_of(n),
+                MusicOrder::Mdl,
+                &mut scratch,
+                &mut out,
+            )
+        });
+    }
+
+    /// faer's partial eigensolver of the 24 largest eigenpairs of C (covariance excluded).
+    #[divan::bench(args = CASES)]
+    fn faer_partial_24(bencher: Bencher, &(n, m): &(usize, u32)) {
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::matrix_free::eigen::{
+            PartialEigenParams, partial_eigen_scratch, partial_self_adjoint_eigen,
+        };
+        let (_, e) = echo(n, m, ToaEstimatorKind::Music);
+        let p = p_of(n);
+        let c = RealCovariance::of(&e.y, e.antennas, n, p, &mut MusicScratch::default()).unwrap();
+        let a = c.c.as_ref();
+        let params = PartialEigenParams::default();
+        let mut buf = MemBuffer::new(partial_eigen_scratch(&a, 24, faer::Par::Seq, params));
+        let v0 = faer::Col::<f64>::from_fn(p, |i| 1.0 + (i as f64 * 0.37).sin());
+        let mut vecs = faer::Mat::<f64>::zeros(p, 24);
+        let mut vals = vec![0.0; 24];
+        bencher.bench_local(|| {
+            partial_self_adjoint_eigen(
+                vecs.as_mut(),
+                &mut vals,
+                &a,
+                v0.as_ref(),
+                1e-12,
+                faer::Par::Seq,
+                MemStack::new(&mut buf),
+                params,
+            )
+            .n_converged_eigen
+        });
+    }
+
+    /// The thin SVD of the forward-backward data matrix [Y_f, J Y_f*] (P × 2M(n − P + 1)),
+    /// whose left singular vectors are the covariance's eigenvectors.
+    #[divan::bench(args = CASES)]
+    fn thin_svd(bencher: Bencher, &(n, m): &(usize, u32)) {
+        let (_, e) = echo(n, m, ToaEstimatorKind::Music);
+        let p = p_of(n);
+        let k = n + 1 - p;
+        let columns = 2 * e.antennas * k;
+        let data = faer::Mat::<Complex64>::from_fn(p, columns, |i, j| {
+            let (back, j) = (j >= e.antennas * k, j % (e.antennas * k));
+            let (a, s) = (j / k, j % k);
+            if back { e.antenna(a)[s + p - 1 - i].conj() } else { e.antenna(a)[s + i] }
+        });
+        bencher.bench_local(|| data.thin_svd().map(|svd| svd.S().column_vector()[0]));
+    }
+
+    fn delay(bencher: Bencher, n: usize, m: u32, kind: ToaEstimatorKind) {
+        let (s, e) = echo(n, m, kind);
+        let layout = s.layout((n / 168) as u32).unwrap();
+        let search = isac::sensing::toa::DelaySearch::new(&layout, s.toa_oversampling, &s.toa, m as usize);
+        let mut toa = isac::sensing::toa::ToaScratch::default();
+        bencher.bench_local(|| isac::sensing::toa::estimate_delay(&e, &search, &mut toa));
+    }
+
+    #[divan::bench(args = CASES)]
+    fn report_peak(bencher: Bencher, &(n, m): &(usize, u32)) {
+        delay(bencher, n, m, ToaEstimatorKind::Peak);
+    }
+
+    #[divan::bench(args = CASES)]
+    fn report_music(bencher: Bencher, &(n, m): &(usize, u32)) {
+        delay(bencher, n, m, ToaEstimatorKind::Music);
+    }
+
+    #[divan::bench(args = CASES)]
+    fn report_esprit(bencher: Bencher, &(n, m): &(usize, u32)) {
+        delay(bencher, n, m, ToaEstimatorKind::Esprit);
+    }
+}

@@ -28,7 +28,7 @@ struct Estimator {
     name: &'static str,
     kind: ToaEstimatorKind,
     taper: Taper,
-    /// MUSIC's decimation (None: the default, two sub-combs of 84 on one RB's comb).
+    /// MUSIC's and ESPRIT's decimation (None: the default, two sub-combs of 84 on one RB's comb).
     decimation: Option<u32>,
 }
 
@@ -36,7 +36,7 @@ const fn estimator(name: &'static str, kind: ToaEstimatorKind, taper: Taper) -> 
     Estimator { name, kind, taper, decimation: None }
 }
 
-const ESTIMATORS: [Estimator; 6] = [
+const ESTIMATORS: [Estimator; 8] = [
     estimator("peak", ToaEstimatorKind::Peak, Taper::Hann),
     estimator("first path", ToaEstimatorKind::FirstPath, Taper::Hann),
     estimator("windowed (Hann)", ToaEstimatorKind::WindowedFirstPath, Taper::Hann),
@@ -45,6 +45,13 @@ const ESTIMATORS: [Estimator; 6] = [
     Estimator {
         name: "MUSIC (MDL), one comb",
         kind: ToaEstimatorKind::Music,
+        taper: Taper::Hann,
+        decimation: Some(1),
+    },
+    estimator("ESPRIT (MDL)", ToaEstimatorKind::Esprit, Taper::Hann),
+    Estimator {
+        name: "ESPRIT (MDL), one comb",
+        kind: ToaEstimatorKind::Esprit,
         taper: Taper::Hann,
         decimation: Some(1),
     },
@@ -112,6 +119,7 @@ fn part_awgn(trials: usize) {
                     format!("{:.3}", taper_variance_ratio(e.taper, layout.subcarriers as usize).sqrt())
                 }
                 ToaEstimatorKind::Music => "≈1.32 (the smoothing's loss)".into(),
+                ToaEstimatorKind::Esprit => "1 to 1.32 (no closed form here)".into(),
                 _ => "1".into(),
             };
             // the outlier threshold: the highest total SNR (2 dB steps) at which more than

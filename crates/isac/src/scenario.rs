@@ -105,9 +105,9 @@ impl Scenario {
         self.validate_nlos()?;
         self.validate_track()?;
         // one RB has the comb's widest spacing: its layout existing and holding K APs is
-        // necessary for any RB count (whether the channel aliases depends on the count, which
-        // the methods give: [`Scenario::validate_pilots`])
-        self.validate_layout(&self.pilot_layout(1)?, 1)
+        // necessary for any RB count (whether the channel aliases, and MUSIC's sub-band and
+        // order, depend on the count, which the methods give: [`Scenario::validate_pilots`])
+        self.validate_capacity(&self.pilot_layout(1)?, 1)
     }
 
     /// The handling of blocked links needs a report to spare: more measurements than the two
@@ -441,7 +441,10 @@ impl Scenario {
     /// unambiguous delay. Errors name the parameter.
     pub fn validate_pilots(&self, rbs: u32) -> Result<()> {
         let layout = self.pilot_layout(rbs)?;
-        self.validate_layout(&layout, rbs)?;
+        self.validate_capacity(&layout, rbs)?;
+        if self.sensing.ranging.uses_toa() && self.sensing.toa_estimator.uses_subspace() {
+            self.validate_music(&layout, rbs)?;
+        }
         if self.channel.fading == FadingKind::Tdl {
             let c = &self.channel;
             let reach = self.channel_tail_s();
@@ -480,9 +483,8 @@ impl Scenario {
         Ok(())
     }
 
-    /// Checks the layout of `rbs` RBs on its own: room for K APs on disjoint REs, and MUSIC's
-    /// sub-band and order.
-    fn validate_layout(&self, layout: &PilotLayout, rbs: u32) -> Result<()> {
+    /// Checks the layout of `rbs` RBs on its own: room for K APs on disjoint REs.
+    fn validate_capacity(&self, layout: &PilotLayout, rbs: u32) -> Result<()> {
         let k = self.selection.k as u64;
         if self.sensing.pilots == PilotKind::Comb && layout.capacity(&self.frame) < k {
             return Err(Error::invalid(
@@ -496,9 +498,6 @@ impl Scenario {
                     layout.capacity(&self.frame)
                 ),
             ));
-        }
-        if self.sensing.ranging.uses_toa() && self.sensing.toa_estimator == ToaEstimatorKind::Music {
-            self.validate_music(layout, rbs)?;
         }
         Ok(())
     }
@@ -536,6 +535,19 @@ impl Scenario {
         }
         let p = crate::params::sensing::music_subband(sn.music_subband, n);
         if let MusicOrder::Paths(q) = sn.music_order {
+            if sn.toa_estimator == ToaEstimatorKind::Esprit && q as usize + 1 > p {
+                return Err(Error::invalid(
+                    "sensing.music_order",
+                    q,
+                    format!(
+                        "ESPRIT's shift invariance needs the q paths within the P − 1 = {} shifted rows of the \
+                         sub-band of P = {p} subcarriers ({rbs} RB(s) per AP): q must be at most {}, or lengthen \
+                         sensing.music_subband",
+                        p - 1,
+                        p - 1
+                    ),
+                ));
+            }
             if p <= q as usize {
                 return Err(Error::invalid(
                     "sensing.music_subband",
@@ -616,9 +628,7 @@ impl Scenario {
                 }
             }
         }
-        if let (ToaEstimatorKind::Music, Some(d)) =
-            (self.sensing.toa_estimator, self.sensing.music_decimation)
-        {
+        if let (true, Some(d)) = (self.sensing.toa_estimator.uses_subspace(), self.sensing.music_decimation) {
             for &r in rbs {
                 if let Ok(layout) = self.pilot_layout(r) {
                     let period = 1.0 / (f64::from(d) * layout.step_hz());

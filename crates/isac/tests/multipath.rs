@@ -61,6 +61,7 @@ fn each_estimator_attains_its_bound_times_its_known_loss_at_high_snr() {
             (ToaEstimatorKind::WindowedFirstPath, Taper::Hann),
             (ToaEstimatorKind::WindowedFirstPath, Taper::Blackman),
             (ToaEstimatorKind::Music, Taper::Hann),
+            (ToaEstimatorKind::Esprit, Taper::Hann),
         ] {
             let mut sc = comb(FadingKind::Awgn, m, kind);
             sc.sensing.toa_window = taper;
@@ -75,10 +76,17 @@ fn each_estimator_attains_its_bound_times_its_known_loss_at_high_snr() {
                 ToaEstimatorKind::Music => 1.75f64.sqrt(),
                 _ => 1.0,
             };
+            if kind == ToaEstimatorKind::Esprit {
+                println!("M = {m}, {kind:?}: RMSE/√CRLB = {ratio:.4} (between 1 and MUSIC's)");
+                // no closed form here for ESPRIT's loss (docs/first-path.md): unbiased, it cannot
+                // beat the bound, and it loses less than MUSIC's smoothing on a single path
+                assert!(ratio > 1.0 - tolerance && ratio < 1.75f64.sqrt() - 0.1, "M = {m}, ESPRIT: {ratio}");
+                continue;
+            }
             println!("M = {m}, {kind:?} {taper:?}: RMSE/√CRLB = {ratio:.4} (expected {expected:.4})");
             // MUSIC's 1.75 is an approximation of the smoothing loss (an independent simulation
             // gives 1.28-1.35 in RMSE): 3 % more for it
-            let band = if kind == ToaEstimatorKind::Music { tolerance + 0.03 } else { tolerance };
+            let band = if kind.uses_subspace() { tolerance + 0.03 } else { tolerance };
             assert!(
                 (ratio / expected - 1.0).abs() < band,
                 "M = {m}, {kind:?} {taper:?}: {ratio} vs {expected}"
@@ -96,7 +104,12 @@ fn the_first_path_search_is_causal_for_near_and_far_aps() {
     // about 2 % of the ranges of APs closer than 13 m came out at 1418-1427 m and far APs
     // returned noise peaks at 900-1400 m. Now no range lies beyond the area's diagonal plus
     // the channel's tail and one main lobe (and a grid step), for every first-path estimator.
-    for kind in [ToaEstimatorKind::FirstPath, ToaEstimatorKind::WindowedFirstPath, ToaEstimatorKind::Music] {
+    for kind in [
+        ToaEstimatorKind::FirstPath,
+        ToaEstimatorKind::WindowedFirstPath,
+        ToaEstimatorKind::Music,
+        ToaEstimatorKind::Esprit,
+    ] {
         let mut sc = comb(FadingKind::Tdl, 1, kind);
         sc.channel.tdl_profile = TdlProfile::A;
         sc.channel.delay_spread_ns = 30.0;
@@ -120,34 +133,38 @@ fn the_first_path_search_is_causal_for_near_and_far_aps() {
 }
 
 #[test]
-fn music_resolves_two_paths_one_over_the_bandwidth_apart() {
+fn music_and_esprit_resolve_two_paths_one_over_the_bandwidth_apart() {
     // two specular paths Δτ = 1/B apart (B the comb's span), the second 13.4 dB stronger, at a
     // total SNR of 40 dB, D = 20 dB: the rectangular and tapered spectra merge them (their main
-    // lobe is 2/B wide), MUSIC separates them. The counts are binomial: a detection rate of
+    // lobe is 2/B wide), MUSIC and ESPRIT separate them. The counts are binomial: a detection rate of
     // 0.99 against one below 0.3 is far beyond their standard errors at n = 400.
     let n = 400;
-    let rates: Vec<(ToaEstimatorKind, f64)> =
-        [ToaEstimatorKind::FirstPath, ToaEstimatorKind::WindowedFirstPath, ToaEstimatorKind::Music]
-            .into_iter()
-            .map(|kind| {
-                let mut sc = comb(FadingKind::Awgn, 1, kind);
-                sc.sensing.first_path_threshold_db = 20.0;
-                let mut s = Sensor::new(&sc);
-                let layout = s.layout(1).unwrap();
-                let dt = 1.0 / (f64::from(layout.subcarriers) * layout.step_hz());
-                s.echo_channel = EchoChannel::Tdl(vec![
-                    Tap { delay_s: 0.0, amplitude: 1.0, specular: true },
-                    Tap { delay_s: dt, amplitude: 10f64.powf(13.4 / 20.0), specular: true },
-                ]);
-                let d = range_at_snr(&s, layout.res(), 40.0);
-                let half = SPEED_OF_LIGHT * dt / 4.0;
-                let hits = errors(&s, d, 1, n, 77).iter().filter(|e| e.abs() < half).count();
-                (kind, hits as f64 / n as f64)
-            })
-            .collect();
+    let rates: Vec<(ToaEstimatorKind, f64)> = [
+        ToaEstimatorKind::FirstPath,
+        ToaEstimatorKind::WindowedFirstPath,
+        ToaEstimatorKind::Music,
+        ToaEstimatorKind::Esprit,
+    ]
+    .into_iter()
+    .map(|kind| {
+        let mut sc = comb(FadingKind::Awgn, 1, kind);
+        sc.sensing.first_path_threshold_db = 20.0;
+        let mut s = Sensor::new(&sc);
+        let layout = s.layout(1).unwrap();
+        let dt = 1.0 / (f64::from(layout.subcarriers) * layout.step_hz());
+        s.echo_channel = EchoChannel::Tdl(vec![
+            Tap { delay_s: 0.0, amplitude: 1.0, specular: true },
+            Tap { delay_s: dt, amplitude: 10f64.powf(13.4 / 20.0), specular: true },
+        ]);
+        let d = range_at_snr(&s, layout.res(), 40.0);
+        let half = SPEED_OF_LIGHT * dt / 4.0;
+        let hits = errors(&s, d, 1, n, 77).iter().filter(|e| e.abs() < half).count();
+        (kind, hits as f64 / n as f64)
+    })
+    .collect();
     println!("{rates:?}");
     assert!(rates[0].1 < 0.3 && rates[1].1 < 0.3, "{rates:?}");
-    assert!(rates[2].1 > 0.9, "{rates:?}");
+    assert!(rates[2].1 > 0.9 && rates[3].1 > 0.9, "{rates:?}");
 }
 
 #[test]

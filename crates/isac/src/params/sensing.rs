@@ -88,12 +88,22 @@ pub enum ToaEstimatorKind {
     /// The first path of the MUSIC pseudo-spectrum from the spatially smoothed, forward-backward
     /// averaged covariance (`sensing.music_subband`, `sensing.music_order`).
     Music,
+    /// The earliest path within the threshold among ESPRIT's delays, from the shift invariance
+    /// of MUSIC's signal subspace (the same `sensing.music_*` settings), with powers by least
+    /// squares on the whole comb.
+    Esprit,
 }
 
 impl ToaEstimatorKind {
     /// Whether the estimator looks for the first path (every kind but the peak).
     pub fn is_first_path(self) -> bool {
         self != ToaEstimatorKind::Peak
+    }
+
+    /// Whether the estimator works on the signal subspace of the smoothed covariance (MUSIC
+    /// and ESPRIT, `sensing.music_*`).
+    pub fn uses_subspace(self) -> bool {
+        matches!(self, ToaEstimatorKind::Music | ToaEstimatorKind::Esprit)
     }
 }
 
@@ -293,19 +303,13 @@ impl SensingParams {
     }
 }
 
-/// P, MUSIC's sub-band length on (sub-)combs of `n` subcarriers: `given`, or round(2n/3) up to
-/// [`MUSIC_MAX_SUBBAND`]; within 2..=n.
+/// P, MUSIC's sub-band length on (sub-)combs of `n` subcarriers: `given`, or round(2n/3)
+/// (the aperture of 2/3 of the subcarriers the method senses: no cap, as the signal subspace
+/// of a long sub-band comes from a partial eigensolver, docs/first-path.md); within 2..=n.
 pub fn music_subband(given: Option<u32>, n: usize) -> usize {
-    let p = given
-        .map(|p| p as usize)
-        .unwrap_or_else(|| ((2.0 * n as f64 / 3.0).round() as usize).min(MUSIC_MAX_SUBBAND));
+    let p = given.map(|p| p as usize).unwrap_or_else(|| (2.0 * n as f64 / 3.0).round() as usize);
     p.clamp(2.min(n), n)
 }
-
-/// The longest default sub-band: the eigendecomposition costs O(P³) (about 1 ms at 112). On a
-/// sub-comb longer than 168 subcarriers (a wide carrier under a long channel) MUSIC's aperture
-/// is then P·D·sΔf rather than 2/3 of the carrier.
-pub const MUSIC_MAX_SUBBAND: usize = 112;
 
 /// Independent snapshots of MUSIC's spatial smoothing, M·(n − P + 1).
 pub fn music_snapshots(antennas: usize, n: usize, p: usize) -> usize {

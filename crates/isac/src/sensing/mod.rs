@@ -14,6 +14,7 @@
 pub mod aoa;
 pub mod doppler;
 pub mod echo;
+pub mod esprit;
 pub mod music;
 pub mod toa;
 

@@ -29,6 +29,7 @@
 //!   refinement find its peaks; the threshold D applies to the refined heights 1/(P − S).
 
 use super::echo::Echo;
+use super::esprit;
 use super::music::{self, MusicScratch};
 use crate::params::{MusicOrder, Taper, ToaEstimatorKind};
 use crate::pilots::PilotLayout;
@@ -269,10 +270,11 @@ pub fn estimate_delay(echo: &Echo, search: &DelaySearch, scratch: &mut ToaScratc
     let config = &search.config;
     let full = Spectrum::of(layout, echo.subcarriers, 1, None);
     let n = echo.subcarriers;
-    let detect =
-        Detection { own: config.kind != ToaEstimatorKind::Music, level: plan.level, lobe: full.lobe };
+    let detect = Detection { own: !config.kind.uses_subspace(), level: plan.level, lobe: full.lobe };
     match config.kind {
-        ToaEstimatorKind::Music => music_first_path(echo, search, plan, (&full, &detect), scratch),
+        ToaEstimatorKind::Music | ToaEstimatorKind::Esprit => {
+            subspace_first_path(echo, search, plan, (&full, &detect), scratch)
+        }
         ToaEstimatorKind::WindowedFirstPath => {
             let mut rows = std::mem::take(&mut scratch.rows);
             rows.clear();
@@ -398,15 +400,15 @@ struct Detection {
     lobe: Lobe,
 }
 
-/// MUSIC's first path. The subspace is taken on D interleaved sub-combs of n/D subcarriers each
-/// ([`music::decimation`]): every sub-comb spans the whole carrier (the resolution stays) and
-/// counts as M more snapshots, at 1/D³ of the eigendecomposition's cost, but its
-/// pseudo-spectrum repeats every T = 1/(D sΔf). The window it is searched in then ends just
-/// after the strongest peak of the full comb's spectrum Λ in the causal window and is T less
-/// the channel's longest tap and two main lobes long: the first path precedes the
-/// strongest by at most the tail, and no alias of a path falls in it as T is at least twice
-/// the tail plus four lobes.
-fn music_first_path(
+/// MUSIC's or ESPRIT's first path. The subspace is taken on D interleaved sub-combs of n/D
+/// subcarriers each ([`music::decimation`]): every sub-comb spans the whole carrier (the
+/// resolution stays) and counts as M more snapshots, at 1/D³ of the eigendecomposition's cost,
+/// but its pseudo-spectrum (and ESPRIT's delays) repeat every T = 1/(D sΔf). The window it is
+/// searched in then ends just after the strongest peak of the full comb's spectrum Λ in the
+/// causal window and is T less the channel's longest tap and two main lobes long: the first
+/// path precedes the strongest by at most the tail, and no alias of a path falls in it as T is
+/// at least twice the tail plus four lobes.
+fn subspace_first_path(
     echo: &Echo,
     search: &DelaySearch,
     plan: &FirstPathPlan,
@@ -456,10 +458,16 @@ fn music_first_path(
                 let end = strongest + lobe;
                 ((end - (period - config.channel_tail_s - 2.0 * lobe)).max(0.0), end)
             };
-            grid_spectrum(&rows, p, search, scratch);
-            autocorrelation(p, search, scratch);
-            let spectrum = Spectrum::of(layout, p, d, Some(p as f64));
-            first_path(&spectrum, search, window, config.threshold_db, detect, scratch)
+            if config.kind == ToaEstimatorKind::Esprit {
+                // the full comb's Λ is still in the scratch, for when ESPRIT has no root
+                esprit_first_path(echo, search, (window, d, p), &rows, detect, scratch)
+                    .unwrap_or_else(|| first_path(full, search, causal, config.threshold_db, &own, scratch))
+            } else {
+                grid_spectrum(&rows, p, search, scratch);
+                autocorrelation(p, search, scratch);
+                let spectrum = Spectrum::of(layout, p, d, Some(p as f64));
+                first_path(&spectrum, search, window, config.threshold_db, detect, scratch)
+            }
         }
         // the eigensolver did not converge (not seen on finite data): the rectangular first
         // path of the same echo (its Λ is still in the scratch)
@@ -467,6 +475,48 @@ fn music_first_path(
     };
     scratch.rows = rows;
     estimate
+}
+
+/// ESPRIT's first path ([`esprit`]) from the signal eigenvectors `rows` of sub-bands of P on
+/// sub-combs D apart: of the roots whose image modulo the sub-combs' period T falls in `window`
+/// (from half a main lobe before its start: a first path at 0 estimated just before it), the
+/// earliest whose power is within the threshold of the strongest's and whose rectangular Λ
+/// clears the noise test ([`Detection`]), or else the strongest; at 0 or later. `None` when
+/// no root falls in the window or the powers cannot be fitted: the caller falls back to the
+/// rectangular first path.
+fn esprit_first_path(
+    echo: &Echo,
+    search: &DelaySearch,
+    (window, d, p): ((f64, f64), usize, usize),
+    rows: &[Complex64],
+    detect: &Detection,
+    scratch: &ToaScratch,
+) -> Option<DelayEstimate> {
+    let layout = &search.layout;
+    let step = layout.step_hz() * d as f64;
+    let from = window.0 - 0.5 * layout.main_lobe_s();
+    let mut inside: Vec<f64> = esprit::delays(rows, p, step)?
+        .into_iter()
+        .map(|tau| from + (tau - from).rem_euclid(1.0 / step))
+        .filter(|&tau| tau <= window.1)
+        .collect();
+    inside.sort_by(f64::total_cmp);
+    let inside = esprit::merge_close(&inside, 1.0 / (echo.subcarriers as f64 * layout.step_hz()));
+    let powers = esprit::powers(&echo.y, echo.antennas, echo.subcarriers, layout.step_hz(), &inside)?;
+    let (strongest, top) = powers
+        .iter()
+        .copied()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .filter(|&(_, top)| top > 0.0)?;
+    let threshold = top * 10f64.powf(-search.config.threshold_db / 10.0);
+    let estimate = |i: usize| DelayEstimate { delay_s: inside[i].max(0.0), spectrum: powers[i] };
+    let detected = |tau: f64| spectrum_at(&scratch.detection, detect.lobe.w, tau).0 >= detect.level;
+    Some(
+        (0..strongest)
+            .find(|&i| powers[i] >= threshold && detected(inside[i].max(0.0)))
+            .map_or_else(|| estimate(strongest), estimate),
+    )
 }
 
 /// A delay spectrum on the grid of a [`DelaySearch`]: over `width` subcarriers `decimation`
