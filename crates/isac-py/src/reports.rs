@@ -57,6 +57,10 @@ pub struct Report {
     /// (`sensing.echo_features`).
     #[pyo3(get)]
     pub delay_spread_s: Option<f64>,
+    /// The variance the multipath near the first path adds to the range, m², from the two
+    /// features (`estimator.toa_variance = "multipath"` adds it; absent: 0).
+    #[pyo3(get)]
+    pub multipath_variance_m2: Option<f64>,
     /// ṙ̂, the range rate from the echo's Doppler shift, m/s (`sensing.doppler`).
     #[pyo3(get)]
     pub range_rate_mps: Option<f64>,
@@ -71,7 +75,8 @@ impl Report {
     #[pyo3(signature = (
         ap, range_m, samples=None, *, floored=false, toa_range_m=None, rms_bandwidth_hz=None,
         bearing_rad=None, mirror_rad=None, angular_information=None, endfire_alias=false, variance_m2=None,
-        first_path_ratio=None, delay_spread_s=None, range_rate_mps=None, range_rate_var_m2s2=None
+        first_path_ratio=None, delay_spread_s=None, multipath_variance_m2=None, range_rate_mps=None,
+        range_rate_var_m2s2=None
     ))]
     #[allow(clippy::too_many_arguments)] // the keyword arguments of one Python constructor
     fn new(
@@ -89,6 +94,7 @@ impl Report {
         variance_m2: Option<&Bound<'_, PyAny>>,
         first_path_ratio: Option<&Bound<'_, PyAny>>,
         delay_spread_s: Option<&Bound<'_, PyAny>>,
+        multipath_variance_m2: Option<&Bound<'_, PyAny>>,
         range_rate_mps: Option<&Bound<'_, PyAny>>,
         range_rate_var_m2s2: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
@@ -113,6 +119,7 @@ impl Report {
             variance_m2: real(variance_m2, "variance_m2")?,
             first_path_ratio: real(first_path_ratio, "first_path_ratio")?,
             delay_spread_s: real(delay_spread_s, "delay_spread_s")?,
+            multipath_variance_m2: real(multipath_variance_m2, "multipath_variance_m2")?,
             range_rate_mps: real(range_rate_mps, "range_rate_mps")?,
             range_rate_var_m2s2: real(range_rate_var_m2s2, "range_rate_var_m2s2")?,
         }
@@ -133,7 +140,12 @@ impl Report {
         };
         let var = self.variance_m2.map_or(String::new(), |v| format!(", variance_m2={v}"));
         let features = match (self.first_path_ratio, self.delay_spread_s) {
-            (Some(r), Some(ds)) => format!(", first_path_ratio={r}, delay_spread_s={ds}"),
+            (Some(r), Some(ds)) => {
+                let mp = self
+                    .multipath_variance_m2
+                    .map_or(String::new(), |v| format!(", multipath_variance_m2={v}"));
+                format!(", first_path_ratio={r}, delay_spread_s={ds}{mp}")
+            }
             _ => String::new(),
         };
         let rate = match (self.range_rate_mps, self.range_rate_var_m2s2) {
@@ -159,6 +171,7 @@ impl Report {
         kw.set_item("variance_m2", self.variance_m2)?;
         kw.set_item("first_path_ratio", self.first_path_ratio)?;
         kw.set_item("delay_spread_s", self.delay_spread_s)?;
+        kw.set_item("multipath_variance_m2", self.multipath_variance_m2)?;
         kw.set_item("range_rate_mps", self.range_rate_mps)?;
         kw.set_item("range_rate_var_m2s2", self.range_rate_var_m2s2)?;
         Ok(((self.ap, self.range_m, self.samples), kw))
@@ -172,6 +185,9 @@ impl Report {
         let missing =
             match (self.first_path_ratio, self.delay_spread_s, self.range_rate_mps, self.range_rate_var_m2s2)
             {
+                _ if self.multipath_variance_m2.is_some() && self.first_path_ratio.is_none() => {
+                    "first_path_ratio` and `delay_spread_s"
+                }
                 (Some(_), None, _, _) => "delay_spread_s",
                 (None, Some(_), _, _) => "first_path_ratio",
                 (_, _, Some(_), None) => "range_rate_var_m2s2",
@@ -202,6 +218,7 @@ impl Report {
             variance_m2: r.variance_m2,
             first_path_ratio: r.features.map(|f| f.first_path_ratio),
             delay_spread_s: r.features.map(|f| f.delay_spread_s),
+            multipath_variance_m2: r.features.map(|f| f.multipath_variance_m2),
             range_rate_mps: r.doppler.map(|d| d.range_rate_mps),
             range_rate_var_m2s2: r.doppler.map(|d| d.variance_m2s2),
         }
@@ -230,9 +247,11 @@ impl Report {
             aoa,
             variance_m2: self.variance_m2,
             features: match (self.first_path_ratio, self.delay_spread_s) {
-                (Some(first_path_ratio), Some(delay_spread_s)) => {
-                    Some(EchoFeatures { first_path_ratio, delay_spread_s })
-                }
+                (Some(first_path_ratio), Some(delay_spread_s)) => Some(EchoFeatures {
+                    first_path_ratio,
+                    delay_spread_s,
+                    multipath_variance_m2: self.multipath_variance_m2.unwrap_or(0.0),
+                }),
                 _ => None,
             },
             doppler: match (self.range_rate_mps, self.range_rate_var_m2s2) {
@@ -361,6 +380,7 @@ pub(crate) fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>, link: &LinkBudget)
         "variance_m2",
         "first_path_ratio",
         "delay_spread_s",
+        "multipath_variance_m2",
         "range_rate_mps",
         "range_rate_var_m2s2",
     ];
@@ -395,6 +415,7 @@ pub(crate) fn reports(py: Python<'_>, obj: &Bound<'_, PyAny>, link: &LinkBudget)
                 variance_m2: d.real("variance_m2")?,
                 first_path_ratio: d.real("first_path_ratio")?,
                 delay_spread_s: d.real("delay_spread_s")?,
+                multipath_variance_m2: d.real("multipath_variance_m2")?,
                 range_rate_mps: d.real("range_rate_mps")?,
                 range_rate_var_m2s2: d.real("range_rate_var_m2s2")?,
             }

@@ -162,7 +162,8 @@ def test_echo_features_travel_in_reports_and_set_blocked_ones_aside() -> None:
         for r in reports:
             assert r.first_path_ratio is not None and 0.0 <= r.first_path_ratio <= 1.0
             assert r.delay_spread_s is not None and r.delay_spread_s >= 0.0
-            assert "first_path_ratio=" in repr(r)
+            assert r.multipath_variance_m2 is not None and r.multipath_variance_m2 >= 0.0
+            assert "first_path_ratio=" in repr(r) and "multipath_variance_m2=" in repr(r)
             import pickle
 
             assert pickle.loads(pickle.dumps(r)) == r
@@ -175,6 +176,8 @@ def test_echo_features_travel_in_reports_and_set_blocked_ones_aside() -> None:
     # the features come as a pair, and a ratio outside [0, 1] is refused
     with pytest.raises(isac.InvalidReportError, match="delay_spread_s"):
         isac.Report(0, 10.0, first_path_ratio=0.5)
+    with pytest.raises(isac.InvalidReportError, match="first_path_ratio"):
+        isac.Report(0, 10.0, multipath_variance_m2=0.01)
     session = server.session("benchmark1", seed=1, j_max=1, rbs_per_ap=7)
     with pytest.raises(isac.InvalidReportError, match=r"reports\[0\]\.first_path_ratio"):
         session.submit([{"ap": 0, "range_m": 10.0, "delay_spread_s": 1e-8}])

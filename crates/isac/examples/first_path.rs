@@ -4,21 +4,30 @@
 //!    against its taper's computed loss), M = 1 and 8, and the SNR below which outliers begin;
 //! 2. resolution: how often the first of two paths Δτ apart, the second 13.4 dB stronger, is
 //!    found, against Δτ·B;
-//! 3. per-link bias and RMSE under TDL-A and TDL-D at 10/30/100 ns on 20, 100 and 400 MHz.
+//! 3. per-link bias and RMSE under TDL-A and TDL-D at 10/30/100 ns on 20, 100 and 400 MHz;
+//! 4. the peak estimator's wrapped ranges: the share of the ranges of near and far APs beyond
+//!    the causal window under TDL-A and TDL-D;
+//! 5. the report variance against the errors in a factory hall's LOS links, per InF
+//!    sub-scenario: E[z²] and the share of z² beyond χ²₁'s 0.999 quantile, z² = error²/variance,
+//!    for the noise-only variance and the one that knows the multipath (docs/factory.md).
 //!
-//! `cargo run --release -p isac --example first_path [-- --trials N] [--part 1|2|3]`
+//! `cargo run --release -p isac --example first_path [-- --trials N] [--part 1|2|3|4|5]`
 
 // a measurement program on layouts it builds itself: a failed layout is a bug, shown by the panic
 #![allow(clippy::expect_used)]
 
 use isac::bounds::crlb_range_toa;
+use isac::bounds::crlb_range_toa_report;
 use isac::channel::tdl::Tap;
-use isac::params::{FadingKind, PilotKind, Ranging, Taper, TdlProfile, ToaEstimatorKind};
+use isac::params::{
+    FadingKind, InfSubscenario, LosMode, PilotKind, Ranging, Taper, TdlProfile, ToaEstimatorKind, ToaVariance,
+};
 use isac::scenario::Scenario;
 use isac::sensing::echo::EchoChannel;
 use isac::sensing::toa::taper_variance_ratio;
-use isac::sensing::{EchoScratch, Sensor};
+use isac::sensing::{EchoScratch, Look, Sensor};
 use isac::units::SPEED_OF_LIGHT;
+use isac::weights::WeightModel;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -220,6 +229,114 @@ fn part_links(trials: usize) {
     println!();
 }
 
+fn part_wrapped(trials: usize) {
+    println!(
+        "## 4. The peak estimator's wrapped ranges (comb L = 1, 1 RB, 20 MHz: period 1427.6 m; M = 1, 30 ns)\n"
+    );
+    println!("| profile | range (m) | beyond the causal window | beyond 400 m | median abs error (m) |");
+    println!("|---|---|---|---|---|");
+    for profile in [TdlProfile::A, TdlProfile::D] {
+        let mut s = comb(None);
+        s.channel.fading = FadingKind::Tdl;
+        s.channel.tdl_profile = profile;
+        s.channel.delay_spread_ns = 30.0;
+        let sn = sensor(&s, ESTIMATORS[0], 10.0);
+        let lobe = sn.layout(1).expect("layout").main_lobe_s();
+        // the window's reach, with the refinement of its last grid point (a quarter lobe on)
+        let reach = SPEED_OF_LIGHT * (s.max_delay_s() + 1.25 * lobe) / 2.0;
+        for d in [0.5, 2.0, 10.0, 30.0, 100.0, 250.0] {
+            let errs = errors(&sn, d, 1, trials, 41);
+            let share =
+                |limit: f64| errs.iter().filter(|e| *e + d > limit).count() as f64 / errs.len() as f64;
+            let mut abs: Vec<f64> = errs.iter().map(|x| x.abs()).collect();
+            abs.sort_by(f64::total_cmp);
+            println!(
+                "| TDL-{profile:?} | {d} | {:.2} % | {:.2} % | {:.3} |",
+                100.0 * share(reach),
+                100.0 * share(400.0),
+                abs[abs.len() / 2]
+            );
+        }
+    }
+    println!();
+}
+
+/// z² of the LOS links of a hall: (E[z²], the share beyond the quantile) for the noise-only
+/// variance and for the multipath one.
+fn part_variance(trials: usize) {
+    const CHI2_1_999: f64 = 10.827_566_170_662_733;
+    println!(
+        "## 5. Report variance against the error in a factory hall's LOS links (120 × 60 m, 100 MHz, comb, 2 RBs)\n"
+    );
+    println!(
+        "(z² = (r̂ − d)²/v, d uniform in 2…80 m; for a Gaussian error E[z²] = 1, the median 0.455 and 0.001 \
+         beyond χ²₁'s 0.999 quantile 10.83. In LOS, DL's links are SL's and DH's are SH's: the \
+         sub-scenarios differ in blockage and NLOS loss, and low and high in the heights.)\n"
+    );
+    println!(
+        "| sub-scenario | estimator | noise: median z² | beyond | multipath: E[z²] | median z² | beyond | median √v_mp (m) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for sub in [InfSubscenario::Sl, InfSubscenario::Sh] {
+        for e in [ESTIMATORS[2], ESTIMATORS[4], ESTIMATORS[6]] {
+            let mut s = Scenario::default();
+            s.sensing.ranging = Ranging::Toa;
+            s.sensing.pilots = PilotKind::Comb;
+            s.radio.numerology = Some(1);
+            s.follow_numerology(|_| false);
+            s.deployment.area_width_m = 120.0;
+            s.deployment.area_height_m = 60.0;
+            s.channel.fading = FadingKind::Inf;
+            s.channel.inf_subscenario = sub;
+            s.channel.inf_los = LosMode::Los;
+            s.sensing.echo_features = true;
+            s.estimator.toa_variance = ToaVariance::Multipath;
+            s.sensing.toa_estimator = e.kind;
+            s.sensing.toa_window = e.taper;
+            let sn = Sensor::new(&s);
+            let hall = s.hall().expect("an InF hall");
+            let weights = WeightModel::new(&s).expect("valid weights");
+            let noise_only =
+                WeightModel::new(&Scenario { estimator: Default::default(), ..s.clone() }).expect("valid");
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(51);
+            let mut scratch = EchoScratch::default();
+            let (mut z_noise, mut z_mp, mut sd) = (Vec::new(), Vec::new(), Vec::new());
+            for _ in 0..trials {
+                let d2 = 2.0 + 78.0 * rand::RngExt::random::<f64>(&mut rng);
+                let link = hall.draw_link(d2, &mut rng);
+                let d = hall.range_3d(d2);
+                let (r, _) = sn
+                    .measure_echo_link(0, Look::broadside(d), Some(&link), 2, &mut rng, &mut scratch)
+                    .expect("a valid layout");
+                let toa = r.toa.expect("ToA ranging");
+                let bound = crlb_range_toa_report(&sn.link, toa.range_m, r.samples, toa.rms_bandwidth_hz);
+                let err2 = (toa.range_m - d).powi(2);
+                z_noise.push(err2 / noise_only.toa_variance(bound, &r));
+                z_mp.push(err2 / weights.toa_variance(bound, &r));
+                sd.push(r.features.map_or(0.0, |f| f.multipath_variance_m2).sqrt());
+            }
+            let mean = |z: &[f64]| z.iter().sum::<f64>() / z.len() as f64;
+            let beyond = |z: &[f64]| z.iter().filter(|&&x| x > CHI2_1_999).count() as f64 / z.len() as f64;
+            let median = |z: &mut Vec<f64>| {
+                z.sort_by(f64::total_cmp);
+                z[z.len() / 2]
+            };
+            println!(
+                "| InF-{} | {} | {:.1} | {:.4} | {:.2} | {:.3} | {:.4} | {:.3} |",
+                sub.name().to_uppercase(),
+                e.name,
+                median(&mut z_noise.clone()),
+                beyond(&z_noise),
+                mean(&z_mp),
+                median(&mut z_mp.clone()),
+                beyond(&z_mp),
+                median(&mut sd)
+            );
+        }
+    }
+    println!();
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let value = |flag: &str| args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1)).cloned();
@@ -233,5 +350,11 @@ fn main() {
     }
     if part.is_none_or(|p| p == 3) {
         part_links(trials);
+    }
+    if part.is_none_or(|p| p == 4) {
+        part_wrapped(trials);
+    }
+    if part.is_none_or(|p| p == 5) {
+        part_variance(trials);
     }
 }

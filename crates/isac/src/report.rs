@@ -116,6 +116,11 @@ pub struct EchoFeatures {
     /// The RMS delay spread of the delay profile after the first path, s: over the cells of
     /// the delay grid whose spectrum clears the noise, weighted by their power above it.
     pub delay_spread_s: f64,
+    /// The variance the first-path range takes from the multipath these features describe,
+    /// m² ([`crate::sensing::multipath_variance`]); 0 when not given. The edge server adds it
+    /// to the noise bound with `estimator.toa_variance = "multipath"`.
+    #[serde(default)]
+    pub multipath_variance_m2: f64,
 }
 
 /// A time-of-arrival range (docs/beyond.md) and what the edge server needs to weigh it.

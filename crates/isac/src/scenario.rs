@@ -132,6 +132,20 @@ impl Scenario {
                 ),
             ));
         }
+        if e.toa_variance == crate::params::ToaVariance::Multipath && !self.sensing.echo_features {
+            return Err(Error::invalid(
+                "estimator.toa_variance",
+                "multipath",
+                "adds the multipath variance of each report's echo features: needs sensing.echo_features = true",
+            ));
+        }
+        if self.selection.reported_multipath && e.toa_variance != crate::params::ToaVariance::Multipath {
+            return Err(Error::invalid(
+                "selection.reported_multipath",
+                true,
+                "weighs the APs by the multipath variance of their reports: needs estimator.toa_variance = \"multipath\"",
+            ));
+        }
         if let Some(r) = e.los_ratio_min
             && !self.sensing.echo_features
         {

@@ -27,7 +27,10 @@ use crate::error::{Error, Result};
 use crate::estimation::{BearingObservation, Observation, WlsEstimator};
 use crate::geometry::{Point, Sym2};
 use crate::information::{add_bearing_information, add_range_information};
-use crate::params::{BiasCorrection, FrameParams, LinkBudget, PilotKind, Ranging, WeightsKind};
+use crate::params::{
+    BiasCorrection, FrameParams, LinkBudget, PilotKind, Ranging, Taper, ToaEstimatorKind, ToaVariance,
+    WeightsKind,
+};
 use crate::pilots::PilotLayout;
 use crate::report::RangeReport;
 use crate::scenario::Scenario;
@@ -65,7 +68,18 @@ pub struct WeightModel {
     pub toa_floor_m2: f64,
     /// The hall whose P_LOS(d̃) scales each candidate's information (`selection.los_aware`).
     pub los_law: Option<crate::channel::inf::Hall>,
+    /// With `estimator.toa_variance = "multipath"`: the APs' delay estimator and taper, whose
+    /// loss against the bound multiplies it, and the multipath variance of each report's echo
+    /// features is added ([`WeightModel::toa_variance`]).
+    pub toa_multipath: Option<(ToaEstimatorKind, Taper)>,
+    /// `selection.reported_multipath`: the selection weighs the APs that have reported by
+    /// their reported multipath variance too ([`WeightModel::add_reported_multipath`]).
+    pub selection_multipath: bool,
 }
+
+/// MUSIC's variance over the bound at P = 2n/3 on one path (the smoothing's loss,
+/// docs/first-path.md: measured 1.32² = 1.74).
+pub const MUSIC_SMOOTHING_LOSS: f64 = 1.75;
 
 /// The smallest P_LOS that LOS-aware selection divides a candidate's variance by (a candidate
 /// the hall all but hides keeps a finite, tiny weight).
@@ -128,6 +142,8 @@ impl WeightModel {
             height_offset_m: 0.0,
             toa_floor_m2: 0.0,
             los_law: None,
+            toa_multipath: None,
+            selection_multipath: false,
         }
     }
 
@@ -161,12 +177,14 @@ impl WeightModel {
             if let Some(f) = r.features
                 && !((0.0..=1.0).contains(&f.first_path_ratio)
                     && f.delay_spread_s.is_finite()
-                    && f.delay_spread_s >= 0.0)
+                    && f.delay_spread_s >= 0.0
+                    && f.multipath_variance_m2.is_finite()
+                    && f.multipath_variance_m2 >= 0.0)
             {
                 return Err(Error::InvalidReport(format!(
-                    "subnetwork {}: echo features with first_path_ratio = {} (in [0, 1]) and delay_spread_s = {} \
-                     (a finite number >= 0, s)",
-                    r.ap, f.first_path_ratio, f.delay_spread_s
+                    "subnetwork {}: echo features with first_path_ratio = {} (in [0, 1]), delay_spread_s = {} \
+                     and multipath_variance_m2 = {} (finite numbers >= 0)",
+                    r.ap, f.first_path_ratio, f.delay_spread_s, f.multipath_variance_m2
                 )));
             }
         }
@@ -214,6 +232,9 @@ impl WeightModel {
             height_offset_m: s.hall().map_or(0.0, |h| h.height_offset_m()),
             toa_floor_m2: s.estimator.toa_floor_m * s.estimator.toa_floor_m,
             los_law: if s.selection.los_aware { s.hall() } else { None },
+            toa_multipath: (s.estimator.toa_variance == ToaVariance::Multipath)
+                .then_some((s.sensing.toa_estimator, s.sensing.toa_window)),
+            selection_multipath: s.selection.reported_multipath,
             grid: PilotGrid {
                 pilots: s.sensing.pilots,
                 comb_symbols: s.sensing.comb_symbols,
@@ -302,7 +323,8 @@ impl WeightModel {
             WeightsKind::Paper => toa.range_m,
             WeightsKind::FadingAware => report.range_m,
         };
-        let v_toa = crlb_range_toa_report(&self.link, at, samples, toa.rms_bandwidth_hz) + self.toa_floor_m2;
+        let v_toa =
+            self.toa_variance(crlb_range_toa_report(&self.link, at, samples, toa.rms_bandwidth_hz), report);
         match ranging {
             Ranging::Toa => Ok((toa.range_m, v_toa)),
             _ => {
@@ -311,6 +333,37 @@ impl WeightModel {
                 let w = w_rss + w_toa;
                 Ok(((w_rss * rss + w_toa * toa.range_m) / w, 1.0 / w))
             }
+        }
+    }
+
+    /// The variance of `report`'s ToA range from the noise bound `bound` (m²): the bound plus
+    /// σ_floor², and with `estimator.toa_variance = "multipath"` the bound times the delay
+    /// estimator's loss against it plus the multipath variance of the report's echo features
+    /// (a report without features has none).
+    pub fn toa_variance(&self, bound: f64, report: &RangeReport) -> f64 {
+        let Some((kind, taper)) = self.toa_multipath else {
+            return bound + self.toa_floor_m2;
+        };
+        let multipath = report.features.map_or(0.0, |f| f.multipath_variance_m2);
+        bound * self.toa_loss(kind, taper, report.samples) + self.toa_floor_m2 + multipath
+    }
+
+    /// The variance of the delay estimator `kind` (with `taper`) over the bound on one path at
+    /// high SNR (docs/first-path.md): the taper's computed ratio on the comb's n subcarriers
+    /// (n from the report's samples), MUSIC's smoothing loss 1.75; 1 for the rectangular
+    /// spectrum and for ESPRIT (measured 1.06²: no closed form here).
+    fn toa_loss(&self, kind: ToaEstimatorKind, taper: Taper, samples: u64) -> f64 {
+        match kind {
+            ToaEstimatorKind::WindowedFirstPath => {
+                let per_subcarrier = match self.grid.pilots {
+                    PilotKind::Comb => self.grid.comb_symbols,
+                    PilotKind::Contiguous => self.grid.symbols_per_rb,
+                };
+                let n = samples / (u64::from(self.antennas.max(1)) * u64::from(per_subcarrier.max(1)));
+                crate::sensing::toa::taper_variance_ratio(taper, n.max(2) as usize)
+            }
+            ToaEstimatorKind::Music => MUSIC_SMOOTHING_LOSS,
+            _ => 1.0,
         }
     }
 
@@ -460,6 +513,36 @@ impl WeightModel {
         v
     }
 
+    /// With `estimator.toa_variance = "multipath"`: adds to the range variance of each
+    /// candidate in `reported` (AP, the multipath variance of its latest report, m²) that
+    /// variance (as a horizontal one at its distance from `q`, when the heights differ): an AP
+    /// whose echo showed multipath is worth less to the next subset. Relative weights w of
+    /// `c` (information w / `c.reference_variance`) become 1/(1/w + v/reference).
+    pub fn add_reported_multipath(
+        &self,
+        c: &mut Candidates,
+        aps: &[Point],
+        q: Point,
+        reported: &[(usize, f64)],
+    ) {
+        if self.toa_multipath.is_none() || c.reference_variance.is_nan() || c.reference_variance <= 0.0 {
+            return;
+        }
+        for &(ap, v) in reported {
+            let (Some(w), Some(&s)) = (c.w.get_mut(ap), aps.get(ap)) else { continue };
+            if *w <= 0.0 || v <= 0.0 {
+                continue;
+            }
+            let d_h = (q - s).norm();
+            let v = if self.height_offset_m == 0.0 {
+                v
+            } else {
+                v * projection_inflation(d_h.hypot(self.height_offset_m), d_h)
+            };
+            *w = 1.0 / (1.0 / *w + v / c.reference_variance);
+        }
+    }
+
     /// The probability P_LOS(d) (at least [`MIN_LOS_PROBABILITY`]) that LOS-aware selection
     /// (`selection.los_aware`) expects a candidate at horizontal distance `d` (m) to be in line
     /// of sight, by the hall's law; 1 without LOS-aware selection.
@@ -470,7 +553,14 @@ impl WeightModel {
     /// [`WeightModel::variance_at`] of a 3-D range `d`.
     fn variance_3d(&self, d: f64, p: &Planned) -> f64 {
         let rss = || self.rss_variance(d, p.samples);
-        let toa = || crlb_range_toa_report(&self.link, d, p.samples, p.rms_bandwidth_hz) + self.toa_floor_m2;
+        let toa = || {
+            let bound = crlb_range_toa_report(&self.link, d, p.samples, p.rms_bandwidth_hz);
+            match self.toa_multipath {
+                None => bound + self.toa_floor_m2,
+                // a candidate's multipath is unknown until it reports (the session adds it)
+                Some((kind, taper)) => bound * self.toa_loss(kind, taper, p.samples) + self.toa_floor_m2,
+            }
+        };
         match self.ranging.range_kind() {
             Ranging::Rss | Ranging::RssAoa => rss(),
             Ranging::Toa | Ranging::ToaAoa => toa(),

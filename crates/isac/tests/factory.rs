@@ -11,7 +11,7 @@
 use isac::channel::inf::Link;
 use isac::deployment::Deployment;
 use isac::montecarlo::trial_deployment;
-use isac::params::{FadingKind, InfSubscenario, LosMode, PilotKind, Ranging, ToaEstimatorKind};
+use isac::params::{FadingKind, InfSubscenario, LosMode, PilotKind, Ranging, ToaEstimatorKind, ToaVariance};
 use isac::report::{RangeSource, SensingPlan};
 use isac::scenario::Scenario;
 use isac::sensing::echo::{Echo, EchoChannel, EchoSpec, PilotTables, sample_exact};
@@ -205,6 +205,16 @@ fn bad_hall_input_names_the_parameter() {
                 s.estimator.los_ratio_min = Some(1.5);
             }),
             "estimator.los_ratio_min",
+        ),
+        // the multipath variance comes from the echo features, and the selection's use of it
+        // from that variance
+        (Box::new(|s| s.estimator.toa_variance = ToaVariance::Multipath), "estimator.toa_variance"),
+        (
+            Box::new(|s| {
+                s.sensing.echo_features = true;
+                s.selection.reported_multipath = true;
+            }),
+            "selection.reported_multipath",
         ),
     ];
     for (set, name) in cases {
@@ -568,4 +578,53 @@ fn the_echo_features_are_one_and_zero_for_a_single_path_and_tell_blocked_links_a
     // strongest cell a clear link's profile holds its clusters too
     assert!(s_nlos > 1.1 * s_los, "{s_los} vs {s_nlos}");
     assert!(below(&nlos, 0.3) > 0.7 && below(&los, 0.3) < 0.3);
+}
+
+#[test]
+fn the_multipath_variance_brings_clear_links_errors_toward_their_variance() {
+    // InF-SL, every link in LOS, 100 MHz, 2 RBs, the windowed first path, 1500 links at 2-80 m:
+    // z² = error²/variance. The noise-only variance puts most clear links beyond χ²₁'s 0.999
+    // quantile (measured 0.73); the one with the multipath puts a few percent there (0.055) and
+    // its median z² near the Gaussian's 0.455 (0.17: the bulk is overstated, the tail of missed
+    // first paths is not covered; docs/factory.md). Bounds well outside the binomial errors of
+    // 1500 links (about 0.006 on a share of 0.05).
+    let mut s = hall_scenario(InfSubscenario::Sl, LosMode::Los);
+    s.radio.numerology = Some(1);
+    s.follow_numerology(|_| false);
+    s.sensing.toa_estimator = ToaEstimatorKind::WindowedFirstPath;
+    s.sensing.echo_features = true;
+    s.estimator.toa_variance = ToaVariance::Multipath;
+    s.validate().unwrap();
+    let noise_only =
+        isac::weights::WeightModel::new(&Scenario { estimator: Default::default(), ..s.clone() }).unwrap();
+    let multipath = isac::weights::WeightModel::new(&s).unwrap();
+    let hall = s.hall().unwrap();
+    let sensor = Sensor::new(&s);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(51);
+    let mut scratch = EchoScratch::default();
+    let (mut z_noise, mut z_mp) = (Vec::new(), Vec::new());
+    for i in 0..1500 {
+        let d2 = 2.0 + 78.0 * (i as f64 + 0.5) / 1500.0;
+        let link: Link = hall.draw_link(d2, &mut rng);
+        let d = hall.range_3d(d2);
+        let (r, _) =
+            sensor.measure_echo_link(0, Look::broadside(d), Some(&link), 2, &mut rng, &mut scratch).unwrap();
+        let toa = r.toa.unwrap();
+        let f = r.features.unwrap();
+        assert!(f.multipath_variance_m2.is_finite() && f.multipath_variance_m2 >= 0.0, "{f:?}");
+        let bound =
+            isac::bounds::crlb_range_toa_report(&sensor.link, toa.range_m, r.samples, toa.rms_bandwidth_hz);
+        let e2 = (toa.range_m - d).powi(2);
+        z_noise.push(e2 / noise_only.toa_variance(bound, &r));
+        z_mp.push(e2 / multipath.toa_variance(bound, &r));
+    }
+    let beyond = |z: &[f64]| z.iter().filter(|&&x| x > 10.83).count() as f64 / z.len() as f64;
+    let (b_noise, b_mp) = (beyond(&z_noise), beyond(&z_mp));
+    let m_mp = median(z_mp.clone());
+    println!(
+        "beyond 10.83: noise only {b_noise:.4}, multipath {b_mp:.4}; median z² with multipath {m_mp:.3}"
+    );
+    assert!(b_noise > 0.6, "{b_noise}");
+    assert!(b_mp < 0.08 && b_mp > 0.03, "{b_mp}");
+    assert!(m_mp > 0.1 && m_mp < 0.3, "{m_mp}");
 }

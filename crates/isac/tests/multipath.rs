@@ -99,34 +99,49 @@ fn each_estimator_attains_its_bound_times_its_known_loss_at_high_snr() {
 }
 
 #[test]
-fn the_first_path_search_is_causal_for_near_and_far_aps() {
+fn every_delay_search_is_causal_for_near_and_far_aps() {
     // TDL-A at 30 ns on the comb L = 1 (1427.6 m unambiguous): before the search was causal,
     // about 2 % of the ranges of APs closer than 13 m came out at 1418-1427 m and far APs
-    // returned noise peaks at 900-1400 m. Now no range lies beyond the area's diagonal plus
-    // the channel's tail and one main lobe (and a grid step), for every first-path estimator.
+    // returned noise peaks at 900-1400 m (the peak estimator's, until it searched the causal
+    // window too: 0.5 % at 0.5 m and 2.1 % at 250 m under TDL-A, 13.8 % at 0.5 m under
+    // TDL-D). Now no range lies beyond the area's diagonal plus the channel's tail and one main
+    // lobe (and a grid step), for every estimator.
+    let cases = [
+        (
+            TdlProfile::A,
+            &[(0.5, 1500), (2.0, 1500), (8.0, 1500), (12.5, 1500), (200.0, 600), (250.0, 600), (280.0, 600)]
+                [..],
+        ),
+        (TdlProfile::D, &[(0.5, 1500), (250.0, 600)][..]),
+    ];
     for kind in [
+        ToaEstimatorKind::Peak,
         ToaEstimatorKind::FirstPath,
         ToaEstimatorKind::WindowedFirstPath,
         ToaEstimatorKind::Music,
         ToaEstimatorKind::Esprit,
     ] {
-        let mut sc = comb(FadingKind::Tdl, 1, kind);
-        sc.channel.tdl_profile = TdlProfile::A;
-        sc.channel.delay_spread_ns = 30.0;
-        let s = Sensor::new(&sc);
-        let lobe = s.layout(1).unwrap().main_lobe_s();
-        // the window: τ_max plus one main lobe, and the refinement of its last grid point may
-        // move up to one grid step (a quarter of the main lobe at 2 points per subcarrier) on
-        let reach = SPEED_OF_LIGHT * (sc.max_delay_s() + 1.25 * lobe) / 2.0;
-        for (d, n) in [(2.0, 1500), (8.0, 1500), (12.5, 1500), (200.0, 600), (280.0, 600)] {
-            let ranges: Vec<f64> = errors(&s, d, 1, n, 40).iter().map(|e| e + d).collect();
-            let worst = ranges.iter().copied().fold(0.0, f64::max);
-            println!("{kind:?} at {d} m: largest range {worst:.1} m (window {reach:.1} m)");
-            assert!(ranges.iter().all(|&r| r > 0.0 && r <= reach + 1e-9), "{kind:?} at {d} m: {worst}");
-            if d < 20.0 {
-                // near APs at high SNR: the range is within the channel's spread of the truth
-                let far = ranges.iter().filter(|&&r| r > 60.0).count();
-                assert_eq!(far, 0, "{kind:?} at {d} m: {far} ranges beyond 60 m");
+        for (profile, distances) in cases {
+            let mut sc = comb(FadingKind::Tdl, 1, kind);
+            sc.channel.tdl_profile = profile;
+            sc.channel.delay_spread_ns = 30.0;
+            let s = Sensor::new(&sc);
+            let lobe = s.layout(1).unwrap().main_lobe_s();
+            // the window: τ_max plus one main lobe, and the refinement of its last grid point may
+            // move up to one grid step (a quarter of the main lobe at 2 points per subcarrier) on
+            let reach = SPEED_OF_LIGHT * (sc.max_delay_s() + 1.25 * lobe) / 2.0;
+            for &(d, n) in distances {
+                let ranges: Vec<f64> = errors(&s, d, 1, n, 40).iter().map(|e| e + d).collect();
+                let worst = ranges.iter().copied().fold(0.0, f64::max);
+                println!(
+                    "{kind:?} TDL-{profile:?} at {d} m: largest range {worst:.1} m (window {reach:.1} m)"
+                );
+                assert!(ranges.iter().all(|&r| r > 0.0 && r <= reach + 1e-9), "{kind:?} at {d} m: {worst}");
+                if d < 20.0 {
+                    // near APs at high SNR: the range is within the channel's spread of the truth
+                    let far = ranges.iter().filter(|&&r| r > 60.0).count();
+                    assert_eq!(far, 0, "{kind:?} TDL-{profile:?} at {d} m: {far} ranges beyond 60 m");
+                }
             }
         }
     }

@@ -90,7 +90,7 @@ fn beyond_the_paper_points_are_pinned() {
     let spec = PointSpec::new(s, vec![Method::proposed(1)]);
     let r = run_point(&spec, &RunConfig::new(3, 0, 0..200), &|_| {}).unwrap();
     let hybrid = &r.summaries(&spec)[0];
-    assert_eq!(toa.error.mean.to_bits(), 0x3f8ad1107ab3bc49, "ToA comb = {}", toa.error.mean); // 0.013094071144648238 m
+    assert_eq!(toa.error.mean.to_bits(), 0x3f8b0126335b0edb, "ToA comb = {}", toa.error.mean); // 0.013185785715342948 m (the causal peak)
     assert_eq!(hybrid.error.mean.to_bits(), 0x3f79e523109828b2, "hybrid = {}", hybrid.error.mean); // 0.006322037670097357 m
 }
 

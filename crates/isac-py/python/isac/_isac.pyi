@@ -78,7 +78,9 @@ class Report:
     `variance_m2`, the variance of the range (m²) when the reporter knows it, which then
     replaces the edge server's model of it; with `sensing.echo_features`, the echo's
     `first_path_ratio` (the first path's share of its energy, in [0, 1]) and
-    `delay_spread_s` (s), given as a pair; with `sensing.doppler`, the range rate
+    `delay_spread_s` (s), given as a pair, and `multipath_variance_m2`, the variance the
+    multipath near the first path adds to the range (m², what `estimator.toa_variance =
+    "multipath"` adds; absent: 0); with `sensing.doppler`, the range rate
     `range_rate_mps` (m/s, positive receding) and its variance `range_rate_var_m2s2`, a pair."""
 
     ap: int
@@ -94,6 +96,7 @@ class Report:
     variance_m2: Optional[float]
     first_path_ratio: Optional[float]
     delay_spread_s: Optional[float]
+    multipath_variance_m2: Optional[float]
     range_rate_mps: Optional[float]
     range_rate_var_m2s2: Optional[float]
     def __init__(
@@ -112,6 +115,7 @@ class Report:
         variance_m2: Optional[Real] = None,
         first_path_ratio: Optional[Real] = None,
         delay_spread_s: Optional[Real] = None,
+        multipath_variance_m2: Optional[Real] = None,
         range_rate_mps: Optional[Real] = None,
         range_rate_var_m2s2: Optional[Real] = None,
     ) -> None: ...

@@ -182,6 +182,9 @@ pub struct Session<'s> {
     pending: Diagnostics,
     /// The APs whose ranges were set aside so far (avoided by LOS-aware selection).
     avoided: Vec<usize>,
+    /// The multipath variance of each AP's latest report that gave one, m² (with
+    /// `estimator.toa_variance = "multipath"`, the selection weighs those APs by it).
+    reported_multipath: Vec<(usize, f64)>,
     /// A tracker's information about the position, 1/m², common to every subset the run
     /// selects (docs/tracking.md); `None`: the paper's selection.
     prior: Option<Sym2>,
@@ -218,6 +221,7 @@ impl<'s> Session<'s> {
             sum: Point::default(),
             pending: Diagnostics::default(),
             avoided: Vec::new(),
+            reported_multipath: Vec::new(),
             prior,
             last_estimate: None,
             scratch: Scratch::default(),
@@ -332,6 +336,15 @@ impl<'s> Session<'s> {
         };
         let (est, excluded) = self.handle_blocked(est)?;
         self.last_estimate = Some(est);
+        if self.server.weights.selection_multipath {
+            for r in &self.scratch.reports.latest {
+                let Some(f) = r.features else { continue };
+                match self.reported_multipath.iter_mut().find(|(ap, _)| *ap == r.ap) {
+                    Some(entry) => entry.1 = f.multipath_variance_m2,
+                    None => self.reported_multipath.push((r.ap, f.multipath_variance_m2)),
+                }
+            }
+        }
         for &ap in &excluded {
             if !self.avoided.contains(&ap) {
                 self.avoided.push(ap);
@@ -418,6 +431,9 @@ impl<'s> Session<'s> {
         // LOS-aware selection avoids the APs whose ranges were set aside earlier in the run
         if server.weights.los_law.is_some() {
             nlos::avoid_set_aside(c, &self.avoided);
+        }
+        if server.weights.selection_multipath {
+            server.weights.add_reported_multipath(c, server.aps, q, &self.reported_multipath);
         }
         server.selector.select(c, server.k, server.full_rank_tol)
     }

@@ -46,6 +46,29 @@ pub enum WeightsKind {
     FadingAware,
 }
 
+/// The variance a ToA range is weighed by (docs/factory.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ToaVariance {
+    /// The noise-only bound (plus `estimator.toa_floor_m`).
+    #[default]
+    Noise,
+    /// The bound times the delay estimator's own loss against it, plus the multipath variance
+    /// the AP's echo features report (`sensing.echo_features`): in the weights, the residual
+    /// test and, for the APs that have reported, the selection.
+    Multipath,
+}
+
+impl ToaVariance {
+    /// Lower-case name, as in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            ToaVariance::Noise => "noise",
+            ToaVariance::Multipath => "multipath",
+        }
+    }
+}
+
 /// How the edge server treats ranges that disagree with their variances: blocked links
 /// (docs/factory.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -128,6 +151,9 @@ pub struct EstimatorParams {
     /// noise bound behind its weight: the multipath bias the bound does not see
     /// (docs/factory.md). 0: the bound alone.
     pub toa_floor_m: f64,
+    /// The variance behind a ToA range: the noise bound, or the bound with the estimator's
+    /// loss and the multipath the AP's echo reports (docs/factory.md).
+    pub toa_variance: ToaVariance,
     /// Reports whose echo features (`sensing.echo_features`) give a first-path ratio below
     /// this are taken as blocked and set aside before `estimator.nlos` acts (while enough
     /// remain); absent: the features are not used (docs/factory.md).
@@ -166,6 +192,7 @@ impl Default for EstimatorParams {
             nlos_false_alarm: 1e-3,
             robust_tuning: None,
             toa_floor_m: 0.0,
+            toa_variance: ToaVariance::Noise,
             los_ratio_min: None,
             tracker: TrackerKind::None,
             tracker_accel_psd: 0.1,

@@ -18,7 +18,9 @@ pub mod tracking;
 
 pub use channel::{ChannelParams, FadingKind, InfSubscenario, LinkBudget, LosMode, TdlProfile};
 pub use deployment::{ArrayKind, ArrayOrientation, DeploymentParams};
-pub use estimator::{EstimatorParams, NlosMode, ReportFusion, StartKind, TrackerKind, WeightsKind};
+pub use estimator::{
+    EstimatorParams, NlosMode, ReportFusion, StartKind, ToaVariance, TrackerKind, WeightsKind,
+};
 pub use frame::FrameParams;
 pub use radio::RadioParams;
 pub use selection::{SelectionParams, SelectorKind};

@@ -45,6 +45,12 @@ pub struct SelectionParams {
     /// is P_LOS(d̃)·J(d̃) (the edge server is assumed to know the hall's law), and the APs whose
     /// ranges were excluded earlier in the run are avoided. Needs `channel.fading = "inf"`.
     pub los_aware: bool,
+    /// With `estimator.toa_variance = "multipath"`: an AP that has reported is weighed in the
+    /// next selections by the multipath variance of its latest report besides the bound (the
+    /// others by the bound alone). Off by default: it steers the selection from the near APs
+    /// whose echoes show multipath to the far and unreported ones, which in a drawn hall are
+    /// more often blocked (docs/factory.md measures it).
+    pub reported_multipath: bool,
 }
 
 impl Default for SelectionParams {
@@ -54,6 +60,7 @@ impl Default for SelectionParams {
             selector: SelectorKind::BranchAndBound,
             full_rank_rel_tol: 1e-12,
             los_aware: false,
+            reported_multipath: false,
         }
     }
 }

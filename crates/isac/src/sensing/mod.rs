@@ -15,6 +15,7 @@ pub mod aoa;
 pub mod doppler;
 pub mod echo;
 pub mod esprit;
+pub mod multipath_variance;
 pub mod music;
 pub mod toa;
 
@@ -211,6 +212,7 @@ impl Sensor {
                 channel_tail_s: s.channel_tail_s(),
                 noise_w: link.noise_w,
                 false_alarm: s.sensing.first_path_false_alarm,
+                echo_features: s.sensing.echo_features,
             },
             toa_oversampling: s.sensing.toa_oversampling,
             angle_search: array.map(|a| Arc::new(aoa::AngleSearch::new(a))),

@@ -2,8 +2,9 @@
 //! echo and the range d̂ = c·τ̂/2.
 //!
 //! With one unknown complex gain per antenna (flat fading), the ML delay maximises the delay
-//! spectrum `Λ(τ) = Σ_m |Σ_k Y_{m,k} e^{+j2π f_k τ}|²` over the unambiguous interval
-//! [0, 1/(sΔf)) of the layout. A zero-padded inverse FFT over the pilot subcarriers evaluates
+//! spectrum `Λ(τ) = Σ_m |Σ_k Y_{m,k} e^{+j2π f_k τ}|²`; the peak estimator maximises it over
+//! the causal delays [0, τ_max] (below) within the unambiguous interval [0, 1/(sΔf)) of the
+//! layout. A zero-padded inverse FFT over the pilot subcarriers evaluates
 //! Λ on a grid of at least `oversampling` (and at least 2) points per subcarrier; the best few
 //! local maxima of the grid are refined by a safeguarded Newton iteration on Λ' = 0 (analytic
 //! derivatives, bracketed by the neighbouring grid points) to 10⁻⁹ of the main lobe, far below
@@ -16,11 +17,14 @@
 //! circular autocorrelation of the zero-padded sequences is the linear one), so one FFT of the
 //! grid makes every later evaluation of Λ, Λ' and Λ'' cost O(n) whatever M.
 //!
+//! Every estimator searches only the causal delays [0, τ_max] (τ_max from the area and the
+//! channel, [`ToaConfig::max_delay_s`]): no echo arrives before the transmission, so a peak is
+//! never looked for "before" zero around the period, a refined delay is never negative, and no
+//! delay is reported wrapped to the end of the period.
+//!
 //! Under multipath the strongest peak of Λ lies at a later, stronger path: a biased range. The
 //! first-path estimators (docs/multipath.md) take instead the earliest peak within D dB of the
-//! strongest, and search only the causal delays [0, τ_max] (τ_max from the area and the
-//! channel, [`ToaConfig::max_delay_s`]): no echo arrives before the transmission, so a peak is
-//! never looked for "before" zero around the period, and a refined delay is never negative.
+//! strongest.
 //! - **first path**: on Λ itself (rectangular window, −13.3 dB sidelobes);
 //! - **windowed first path**: on Λ_w of the tapered Y, `Λ_w(τ) = Σ_m |Σ_k w_k Y_{m,k} e^{+j2π f_k τ}|²`;
 //! - **MUSIC**: on the pseudo-spectrum `1/(P − S(τ))` with `S(τ) = ‖E_sᴴ a(τ)‖²` the power of
@@ -30,6 +34,7 @@
 
 use super::echo::Echo;
 use super::esprit;
+use super::multipath_variance::MultipathKernel;
 use super::music::{self, MusicScratch};
 use crate::params::{MusicOrder, Taper, ToaEstimatorKind};
 use crate::pilots::PilotLayout;
@@ -63,15 +68,18 @@ pub struct DelaySearch {
     pub layout: PilotLayout,
     /// The estimator and its settings.
     pub config: ToaConfig,
+    /// The causal window every estimator searches: 0 to τ_max (at most the period) plus one
+    /// main lobe, s.
+    causal: (f64, f64),
     /// The first-path estimators' per-layout data (`None` for the peak estimator).
     first_path: Option<FirstPathPlan>,
+    /// The kernel of the multipath variance the echo features report (when they are measured).
+    multipath: Option<MultipathKernel>,
 }
 
 /// What a first-path estimator needs of a layout ([`DelaySearch::new`]).
 #[derive(Debug, Clone)]
 struct FirstPathPlan {
-    /// The causal window: 0 to τ_max (at most the period) plus one main lobe, s.
-    causal: (f64, f64),
     /// The noise test's level of the spectrum a candidate must clear: γ times the mean of the
     /// spectrum of noise alone, M·L·σ²·Σw² (w = 1 but for the windowed estimator's taper).
     level: f64,
@@ -94,9 +102,9 @@ impl DelaySearch {
     pub fn new(layout: &PilotLayout, oversampling: u32, config: &ToaConfig, antennas: usize) -> Self {
         let len = (layout.subcarriers as usize * oversampling.max(2) as usize).next_power_of_two().max(8);
         let mut planner = FftPlanner::new();
+        let causal = (0.0, config.max_delay_s.min(layout.unambiguous_delay_s()) + layout.main_lobe_s());
         let first_path = (config.kind != ToaEstimatorKind::Peak).then(|| {
             let n = layout.subcarriers as usize;
-            let causal = (0.0, config.max_delay_s.min(layout.unambiguous_delay_s()) + layout.main_lobe_s());
             let taper: Vec<f64> = if config.kind == ToaEstimatorKind::WindowedFirstPath {
                 (0..n).map(|k| config.taper.weight(k, n)).collect()
             } else {
@@ -109,7 +117,19 @@ impl DelaySearch {
             let level = gamma * antennas as f64 * f64::from(layout.symbols) * config.noise_w * sum_w2;
             let d = music::decimation(config.music_decimation, n, layout.step_hz(), config.channel_tail_s);
             let p = music::subband(config.music_subband, n / d);
-            FirstPathPlan { causal, level, taper, music: (d, p) }
+            FirstPathPlan { level, taper, music: (d, p) }
+        });
+        // the spectrum whose first path is the range: the taper's for the windowed estimator,
+        // the rectangular one otherwise (for MUSIC and ESPRIT an approximation:
+        // docs/factory.md)
+        let multipath = config.echo_features.then(|| {
+            let n = layout.subcarriers as usize;
+            let weights: Vec<f64> = if config.kind == ToaEstimatorKind::WindowedFirstPath {
+                (0..n).map(|k| config.taper.weight(k, n)).collect()
+            } else {
+                vec![1.0; n]
+            };
+            MultipathKernel::new(&weights, layout.step_hz())
         });
         DelaySearch {
             inverse: planner.plan_fft_inverse(len),
@@ -117,7 +137,9 @@ impl DelaySearch {
             len,
             layout: *layout,
             config: *config,
+            causal,
             first_path,
+            multipath,
         }
     }
 }
@@ -154,7 +176,7 @@ pub struct ToaConfig {
     pub music_order: MusicOrder,
     /// D, MUSIC's decimation into interleaved sub-combs (absent: [`music::decimation`]'s choice).
     pub music_decimation: Option<u32>,
-    /// τ_max, the latest delay a first-path search considers, s (∞: the whole period).
+    /// τ_max, the latest delay a search considers, s (∞: the whole period).
     pub max_delay_s: f64,
     /// The channel's longest tap after the first, s (0 for flat fading): what a decimated
     /// MUSIC's period must leave room for (twice: MUSIC's peaks do not scale with a path's
@@ -165,6 +187,9 @@ pub struct ToaConfig {
     /// The probability that noise alone puts a first-path candidate above the detection
     /// threshold somewhere in the causal window ([`detection_threshold`]).
     pub false_alarm: f64,
+    /// The echo features are measured (`sensing.echo_features`): the search tabulates the
+    /// kernel of their multipath variance.
+    pub echo_features: bool,
 }
 
 /// The delay estimate of one echo.
@@ -264,7 +289,7 @@ struct Lobe {
 pub fn estimate_delay(echo: &Echo, search: &DelaySearch, scratch: &mut ToaScratch) -> DelayEstimate {
     let layout = &search.layout;
     let Some(plan) = &search.first_path else {
-        // the ML delay: no causal window, no noise test
+        // the ML delay in the causal window: no threshold, no noise test
         return peak_delay(echo, search, scratch);
     };
     let config = &search.config;
@@ -284,12 +309,12 @@ pub fn estimate_delay(echo: &Echo, search: &DelaySearch, scratch: &mut ToaScratc
             grid_spectrum(&rows, n, search, scratch);
             scratch.rows = rows;
             autocorrelation(n, search, scratch);
-            first_path(&full, search, plan.causal, config.threshold_db, &detect, scratch)
+            first_path(&full, search, search.causal, config.threshold_db, &detect, scratch)
         }
         _ => {
             grid_spectrum(&echo.y, n, search, scratch);
             autocorrelation(n, search, scratch);
-            first_path(&full, search, plan.causal, config.threshold_db, &detect, scratch)
+            first_path(&full, search, search.causal, config.threshold_db, &detect, scratch)
         }
     }
 }
@@ -368,7 +393,8 @@ pub fn echo_features(
         p2 += p * lag * lag;
     }
     let spread = if p0 > 0.0 { (p2 / p0 - (p1 / p0).powi(2)).max(0.0).sqrt() } else { 0.0 };
-    crate::report::EchoFeatures { first_path_ratio: ratio, delay_spread_s: spread }
+    let multipath_variance_m2 = search.multipath.as_ref().map_or(0.0, |k| k.range_variance(ratio, spread));
+    crate::report::EchoFeatures { first_path_ratio: ratio, delay_spread_s: spread, multipath_variance_m2 }
 }
 
 /// γ, the multiple of the noise mean a first-path candidate's spectrum must exceed: the
@@ -415,7 +441,7 @@ fn subspace_first_path(
     (full, detect): (&Spectrum, &Detection),
     scratch: &mut ToaScratch,
 ) -> DelayEstimate {
-    let (layout, config, causal) = (&search.layout, &search.config, plan.causal);
+    let (layout, config, causal) = (&search.layout, &search.config, search.causal);
     let n = echo.subcarriers;
     // the rectangular Λ, for the strongest peak and the noise test of MUSIC's candidates
     grid_spectrum(&echo.y, n, search, scratch);
@@ -629,44 +655,16 @@ fn first_path(
     causal(best)
 }
 
-/// The peak estimator: the maximum of Λ over the unambiguous interval.
+/// The peak estimator: the maximum of Λ over the causal window (the ML delay under flat fading
+/// where it lies in the window, and no echo arrives outside it): the strongest refined local
+/// maximum there, at 0 or later; never a delay "before" 0 wrapped to the end of the period.
 fn peak_delay(echo: &Echo, search: &DelaySearch, scratch: &mut ToaScratch) -> DelayEstimate {
-    let layout = &search.layout;
-    let lobe = Spectrum::of(layout, echo.subcarriers, 1, None).lobe;
-    let len = search.len;
-    let period = layout.unambiguous_delay_s();
-    let h = period / len as f64;
+    let full = Spectrum::of(&search.layout, echo.subcarriers, 1, None);
     grid_spectrum(&echo.y, echo.subcarriers, search, scratch);
     autocorrelation(echo.subcarriers, search, scratch);
-    let (p, r) = (&scratch.spectrum, &scratch.autocorrelation[..]);
-    // len is a power of two: indices wrap with a mask
-    let wrap = len - 1;
-    let is_peak = |q: usize| p[q] > p[(q + wrap) & wrap] && p[q] >= p[(q + 1) & wrap];
-    // the best local maxima of the grid, refined
-    let mut candidates: Vec<(f64, usize)> = Vec::with_capacity(PEAK_CANDIDATES + 1);
-    for q in (0..len).filter(|&q| is_peak(q)) {
-        if candidates.len() < PEAK_CANDIDATES || p[q] > candidates[candidates.len() - 1].0 {
-            let at = candidates.partition_point(|c| c.0 >= p[q]);
-            candidates.insert(at, (p[q], q));
-            candidates.truncate(PEAK_CANDIDATES);
-        }
-    }
-    if candidates.is_empty() {
-        // a flat spectrum (no echo, no noise): any delay is as likely; take the first bin's
-        candidates.push((p[0], 0));
-    }
-    let mut best = DelayEstimate { delay_s: 0.0, spectrum: f64::NEG_INFINITY };
-    // a local maximum more than 3 dB below the best one on the grid cannot overtake it: the
-    // grid sits below a peak of Λ by less than 1 dB at 2 or more points per subcarrier
-    let floor = candidates[0].0 * CANDIDATE_WINDOW;
-    for &(_, q) in candidates.iter().filter(|c| c.0 >= floor) {
-        let refined = refine(r, lobe, q as f64 * h, h);
-        if refined.spectrum > best.spectrum {
-            best = refined;
-        }
-    }
-    best.delay_s = best.delay_s.rem_euclid(period);
-    best
+    // no noise test: with the threshold at ∞ no candidate before the strongest is weighed
+    let detect = Detection { own: true, level: 0.0, lobe: full.lobe };
+    first_path(&full, search, search.causal, f64::INFINITY, &detect, scratch)
 }
 
 /// Λ on the grid τ_q = q/(len·sΔf): the inverse FFT of each row (an antenna's Y, of `width`
