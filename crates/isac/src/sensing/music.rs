@@ -129,7 +129,7 @@ impl RealCovariance {
             return None;
         }
         let row = |m: usize| &data[m * width..(m + 1) * width];
-        // R_f by diagonals: the first row directly, then down each diagonal
+        // R_f from its first row (directly) by R_f[i+1][j+1] = R_f[i][j] + y_{i+K} y*_{j+K} − y_i y*_j
         // (every entry of the upper triangle but the first row's is assigned below)
         let f = &mut scratch.forward;
         f.resize(p * p, Complex64::new(0.0, 0.0));
@@ -144,15 +144,20 @@ impl RealCovariance {
                 f[d] += acc;
             }
         }
-        for d in 0..p {
-            for i in 0..p - d - 1 {
-                let j = i + d;
-                let mut next = f[i * p + j];
+        // row by row (each entry from the one above-left, which an earlier row holds): the
+        // same sums as down the diagonals, but two contiguous rows at a time (a P = 784
+        // R_f of 9.8 MB walked along its diagonals missed the cache at every entry)
+        for i in 0..p - 1 {
+            let (upper, lower) = f.split_at_mut((i + 1) * p);
+            let above = &upper[i * p..];
+            let below = &mut lower[..p];
+            for j in i..p - 1 {
+                let mut next = above[j];
                 for m in 0..rows {
                     let y = row(m);
                     next += y[i + k] * y[j + k].conj() - y[i] * y[j].conj();
                 }
-                f[(i + 1) * p + j + 1] = next;
+                below[j + 1] = next;
             }
         }
         // R_f's lower triangle is the conjugate of its upper, which alone is assigned
