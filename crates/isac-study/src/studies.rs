@@ -7,9 +7,9 @@ use crate::experiment::Experiment;
 use crate::{Error, Result};
 
 /// The shipped experiment files: one per figure of the paper, four for the study beyond it,
-/// one for the first-path estimators on wide carriers, one for the factory hall, one for a
+/// one for the first-path estimators on wide carriers, two for the factory hall, one for a
 /// moving target.
-pub const CONFIGS: [(&str, &str); 10] = [
+pub const CONFIGS: [(&str, &str); 11] = [
     ("fig3", include_str!("../../../configs/fig3.toml")),
     ("fig4", include_str!("../../../configs/fig4.toml")),
     ("fig5", include_str!("../../../configs/fig5.toml")),
@@ -19,6 +19,7 @@ pub const CONFIGS: [(&str, &str); 10] = [
     ("beyond_select", include_str!("../../../configs/beyond_select.toml")),
     ("multipath", include_str!("../../../configs/multipath.toml")),
     ("factory", include_str!("../../../configs/factory.toml")),
+    ("factory_subspace", include_str!("../../../configs/factory_subspace.toml")),
     ("tracking", include_str!("../../../configs/tracking.toml")),
 ];
 
@@ -73,8 +74,9 @@ pub const TARGETS: [Target; 10] = [
     Target {
         name: "factory",
         about: "Beyond the paper: the four TR 38.901 factory halls, carriers, rangings and the edge server's \
-                handling of blocked links, with \"Reaching the targets in a factory\" (docs/factory.md)",
-        jobs: &[("factory", None)],
+                handling of blocked links, with \"Reaching the targets in a factory\"; MUSIC and ESPRIT in \
+                InF-SL (docs/factory.md)",
+        jobs: &[("factory", None), ("factory_subspace", None)],
     },
     Target {
         name: "tracking",
