@@ -513,8 +513,8 @@ impl WeightModel {
         v
     }
 
-    /// With `estimator.toa_variance = "multipath"`: adds to the range variance of each
-    /// candidate in `reported` (AP, the multipath variance of its latest report, m²) that
+    /// With `selection.reported_multipath` (which needs `estimator.toa_variance =
+    /// "multipath"`): adds to the range variance of each candidate in `reported` (AP, the multipath variance of its latest report, m²) that
     /// variance (as a horizontal one at its distance from `q`, when the heights differ): an AP
     /// whose echo showed multipath is worth less to the next subset. Relative weights w of
     /// `c` (information w / `c.reference_variance`) become 1/(1/w + v/reference).

@@ -183,7 +183,7 @@ pub struct Session<'s> {
     /// The APs whose ranges were set aside so far (avoided by LOS-aware selection).
     avoided: Vec<usize>,
     /// The multipath variance of each AP's latest report that gave one, m² (with
-    /// `estimator.toa_variance = "multipath"`, the selection weighs those APs by it).
+    /// `selection.reported_multipath`, the selection weighs those APs by it).
     reported_multipath: Vec<(usize, f64)>,
     /// A tracker's information about the position, 1/m², common to every subset the run
     /// selects (docs/tracking.md); `None`: the paper's selection.

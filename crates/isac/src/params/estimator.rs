@@ -55,7 +55,9 @@ pub enum ToaVariance {
     Noise,
     /// The bound times the delay estimator's own loss against it, plus the multipath variance
     /// the AP's echo features report (`sensing.echo_features`): in the weights, the residual
-    /// test and, for the APs that have reported, the selection.
+    /// test and Huber/Tukey; the selection weighs every candidate by the bound times the loss
+    /// (and the APs that have reported by their multipath too with
+    /// `selection.reported_multipath`).
     Multipath,
 }
 
