@@ -467,38 +467,33 @@ mod subspace {
             .bench_local(|| RealCovariance::of(&e.y, e.antennas, n, p_of(n), &mut scratch).map(|c| c.dim()));
     }
 
-    #[divan::bench(args = CASES)]
-    fn subspace_full(bencher: Bencher, &(n, m): &(usize, u32)) {
+    /// The signature of the two subspace estimates.
+    type Subspace = fn(
+        &[Complex64],
+        usize,
+        usize,
+        usize,
+        MusicOrder,
+        &mut MusicScratch,
+        &mut Vec<Complex64>,
+    ) -> Option<usize>;
+
+    /// `subspace` of the echo of case (n, M) with the default sub-band and MDL.
+    fn bench_subspace(bencher: Bencher, (n, m): (usize, u32), subspace: Subspace) {
         let (_, e) = echo(n, m, ToaEstimatorKind::Music);
         let (mut scratch, mut out) = (MusicScratch::default(), Vec::new());
-        bencher.bench_local(|| {
-            isac::sensing::music::signal_subspace_full(
-                &e.y,
-                e.antennas,
-                n,
-                p_of(n),
-                MusicOrder::Mdl,
-                &mut scratch,
-                &mut out,
-            )
-        });
+        bencher
+            .bench_local(|| subspace(&e.y, e.antennas, n, p_of(n), MusicOrder::Mdl, &mut scratch, &mut out));
     }
 
     #[divan::bench(args = CASES)]
-    fn subspace_partial(bencher: Bencher, &(n, m): &(usize, u32)) {
-        let (_, e) = echo(n, m, ToaEstimatorKind::Music);
-        let (mut scratch, mut out) = (MusicScratch::default(), Vec::new());
-        bencher.bench_local(|| {
-            isac::sensing::music::signal_subspace(
-                &e.y,
-                e.antennas,
-                n,
-                p_of(n),
-                MusicOrder::Mdl,
-                &mut scratch,
-                &mut out,
-            )
-        });
+    fn subspace_full(bencher: Bencher, &case: &(usize, u32)) {
+        bench_subspace(bencher, case, isac::sensing::music::signal_subspace_full);
+    }
+
+    #[divan::bench(args = CASES)]
+    fn subspace_partial(bencher: Bencher, &case: &(usize, u32)) {
+        bench_subspace(bencher, case, isac::sensing::music::signal_subspace);
     }
 
     /// faer's partial eigensolver of the 24 largest eigenpairs of C (covariance excluded).

@@ -494,7 +494,10 @@ impl WeightModel {
             Ranging::Rss | Ranging::RssAoa => 0.0,
             Ranging::Toa | Ranging::Hybrid | Ranging::ToaAoa => self.grid.layout(rbs)?.rms_bandwidth_hz(),
         };
-        Ok(Planned { samples: u64::from(self.antennas) * res, rms_bandwidth_hz: beta })
+        let samples = u64::from(self.antennas) * res;
+        // the estimator's loss: once per plan, not per candidate (the taper's is an O(n) sum)
+        let toa_loss = self.toa_multipath.map_or(1.0, |(kind, taper)| self.toa_loss(kind, taper, samples));
+        Ok(Planned { samples, rms_bandwidth_hz: beta, toa_loss })
     }
 
     /// The variance of a range by this model's ranging from a candidate at distance `d` with
@@ -514,9 +517,10 @@ impl WeightModel {
     }
 
     /// With `selection.reported_multipath` (which needs `estimator.toa_variance =
-    /// "multipath"`): adds to the range variance of each candidate in `reported` (AP, the multipath variance of its latest report, m²) that
-    /// variance (as a horizontal one at its distance from `q`, when the heights differ): an AP
-    /// whose echo showed multipath is worth less to the next subset. Relative weights w of
+    /// "multipath"`): adds to the range variance of each candidate in `reported` (AP, the
+    /// multipath variance of its latest report, m²) that variance (as a horizontal one at its
+    /// distance from `q`, when the heights differ): an AP whose echo showed multipath is worth
+    /// less to the next subset. Relative weights w of
     /// `c` (information w / `c.reference_variance`) become 1/(1/w + v/reference).
     pub fn add_reported_multipath(
         &self,
@@ -554,12 +558,9 @@ impl WeightModel {
     fn variance_3d(&self, d: f64, p: &Planned) -> f64 {
         let rss = || self.rss_variance(d, p.samples);
         let toa = || {
-            let bound = crlb_range_toa_report(&self.link, d, p.samples, p.rms_bandwidth_hz);
-            match self.toa_multipath {
-                None => bound + self.toa_floor_m2,
-                // a candidate's multipath is unknown until it reports (the session adds it)
-                Some((kind, taper)) => bound * self.toa_loss(kind, taper, p.samples) + self.toa_floor_m2,
-            }
+            // (a candidate's multipath is unknown until it reports: the session adds it)
+            crlb_range_toa_report(&self.link, d, p.samples, p.rms_bandwidth_hz) * p.toa_loss
+                + self.toa_floor_m2
         };
         match self.ranging.range_kind() {
             Ranging::Rss | Ranging::RssAoa => rss(),
@@ -666,6 +667,9 @@ impl WeightModel {
 struct Planned {
     samples: u64,
     rms_bandwidth_hz: f64,
+    /// The delay estimator's loss against the ToA bound ([`WeightModel::toa_loss`]; 1 with
+    /// `estimator.toa_variance = "noise"`).
+    toa_loss: f64,
 }
 
 impl Default for WeightModel {

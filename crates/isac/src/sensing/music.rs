@@ -53,12 +53,10 @@ pub fn model_order(ascending: &[f64], rule: MusicOrder, snapshots: usize) -> usi
         return p;
     }
     let cap = p - 1;
-    let (penalty, scale) = match rule {
-        MusicOrder::Paths(q) => return (q as usize).clamp(1, cap),
-        MusicOrder::Mdl => (0.5 * (snapshots as f64).ln(), 1.0),
-        MusicOrder::Aic => (2.0, 2.0),
+    let criterion = match Criterion::of(rule, snapshots) {
+        Ok(c) => c,
+        Err(q) => return q.clamp(1, cap),
     };
-    let n = snapshots as f64;
     let top = ascending[p - 1].max(f64::MIN_POSITIVE);
     // floored: a rank-deficient covariance has (numerically) zero or negative eigenvalues
     let floor = top * 1e-15;
@@ -74,16 +72,42 @@ pub fn model_order(ascending: &[f64], rule: MusicOrder, snapshots: usize) -> usi
         tails[count + 1] = (log_sum, sum);
     }
     for k in 0..=cap {
-        let rest = (p - k) as f64;
         let (ls, s) = tails[p - k];
-        let log_ratio = ls / rest - (s / rest).ln();
-        let value = -scale * n * rest * log_ratio + penalty * (k * (2 * p - k)) as f64;
+        let value = criterion.value(p, k, ls, s);
         if value < best {
             best = value;
             best_k = k;
         }
     }
     best_k.clamp(1, cap)
+}
+
+/// MDL's or AIC's weights ([`model_order`]): the penalty per free parameter and the scale of
+/// the log-likelihood term, with N snapshots.
+struct Criterion {
+    penalty: f64,
+    scale: f64,
+    snapshots: f64,
+}
+
+impl Criterion {
+    /// The criterion of `rule`, or `Err(q)` for a fixed order q.
+    fn of(rule: MusicOrder, snapshots: usize) -> Result<Self, usize> {
+        let (penalty, scale) = match rule {
+            MusicOrder::Paths(q) => return Err(q as usize),
+            MusicOrder::Mdl => (0.5 * (snapshots as f64).ln(), 1.0),
+            MusicOrder::Aic => (2.0, 2.0),
+        };
+        Ok(Criterion { penalty, scale, snapshots: snapshots as f64 })
+    }
+
+    /// Its value at order k of a P × P covariance whose P − k smallest eigenvalues have the
+    /// log-sum `log_sum` and the sum `sum`.
+    fn value(&self, p: usize, k: usize, log_sum: f64, sum: f64) -> f64 {
+        let rest = (p - k) as f64;
+        let log_ratio = log_sum / rest - (sum / rest).ln();
+        -self.scale * self.snapshots * rest * log_ratio + self.penalty * (k * (2 * p - k)) as f64
+    }
 }
 
 /// Column `a` of the unitary Q of Lee and Huarng–Yeh for sub-bands of `p`: (row, coefficient),
@@ -272,16 +296,7 @@ pub fn signal_subspace(
     scratch: &mut MusicScratch,
     out: &mut Vec<Complex64>,
 ) -> Option<usize> {
-    out.clear();
-    let cov = RealCovariance::of(data, rows, width, p, scratch)?;
-    let snapshots = snapshots(rows, width, p);
-    if p >= PARTIAL_FROM
-        && let Some(q) = lanczos_subspace(&cov, order, snapshots, scratch, out)
-    {
-        return Some(q);
-    }
-    out.clear();
-    full_subspace(&cov, order, snapshots, scratch, out)
+    subspace((data, rows, width), p, order, PARTIAL_FROM, scratch, out)
 }
 
 /// [`signal_subspace`] by the full eigendecomposition whatever P: the reference the partial
@@ -295,9 +310,28 @@ pub fn signal_subspace_full(
     scratch: &mut MusicScratch,
     out: &mut Vec<Complex64>,
 ) -> Option<usize> {
+    subspace((data, rows, width), p, order, usize::MAX, scratch, out)
+}
+
+/// [`signal_subspace`] with the Lanczos iteration from sub-bands of `partial_from` on.
+fn subspace(
+    (data, rows, width): (&[Complex64], usize, usize),
+    p: usize,
+    order: MusicOrder,
+    partial_from: usize,
+    scratch: &mut MusicScratch,
+    out: &mut Vec<Complex64>,
+) -> Option<usize> {
     out.clear();
     let cov = RealCovariance::of(data, rows, width, p, scratch)?;
-    full_subspace(&cov, order, snapshots(rows, width, p), scratch, out)
+    let snapshots = snapshots(rows, width, p);
+    if p >= partial_from
+        && let Some(q) = lanczos_subspace(&cov, order, snapshots, scratch, out)
+    {
+        return Some(q);
+    }
+    out.clear();
+    full_subspace(&cov, order, snapshots, scratch, out)
 }
 
 /// [`signal_subspace`] by the Lanczos iteration (its docs); `None` when the full
@@ -376,7 +410,7 @@ fn lanczos_subspace(
         };
         scratch.eigenvalues.clear();
         scratch.eigenvalues.extend(top.iter().rev());
-        push_ritz_vectors(cov, v.get(.., ..m), (&alpha, &beta[..m - 1], &theta), q, out)?;
+        push_ritz_vectors(cov, v.get(.., ..m), (&alpha, &beta[..m - 1]), &top[..q], out)?;
         return Some(q);
     }
     None
@@ -406,24 +440,19 @@ fn lanczos_step(
     alpha
 }
 
-/// Appends to `out` R's eigenvectors of the q largest Ritz pairs of the Lanczos `basis`
-/// (V_m, P × m) with tridiagonal `alpha`, `beta` and its eigenvalues `theta`: `Q V_m s_i`, from
-/// the largest down, with s_i by inverse iteration ([`tridiagonal_vectors`]); `None` when one
-/// does not converge.
+/// Appends to `out` R's eigenvectors of the Ritz values `wanted` (in that order) of the
+/// Lanczos `basis` (V_m, P × m) with tridiagonal `alpha`, `beta`: `Q V_m s_i`, with s_i by
+/// inverse iteration ([`tridiagonal_vectors`]); `None` when one does not converge.
 fn push_ritz_vectors(
     cov: &RealCovariance,
     basis: faer::MatRef<'_, f64>,
-    (alpha, beta, theta): (&[f64], &[f64], &[f64]),
-    q: usize,
+    (alpha, beta): (&[f64], &[f64]),
+    wanted: &[f64],
     out: &mut Vec<Complex64>,
 ) -> Option<()> {
     use faer::linalg::matmul::matmul;
     use faer::{Accum, Col, Par};
-    let m = alpha.len();
-    let mut by_size: Vec<usize> = (0..m).collect();
-    by_size.sort_by(|&x, &y| theta[y].total_cmp(&theta[x]));
-    let wanted: Vec<f64> = by_size[..q].iter().map(|&i| theta[i]).collect();
-    let s = tridiagonal_vectors(alpha, beta, &wanted)?;
+    let s = tridiagonal_vectors(alpha, beta, wanted)?;
     let mut ritz = Col::<f64>::zeros(cov.dim());
     for vector in &s {
         let z = faer::ColRef::from_slice(vector);
@@ -641,12 +670,10 @@ fn order_from_top(
     rule: MusicOrder,
     snapshots: usize,
 ) -> Option<usize> {
-    let (penalty, scale) = match rule {
-        MusicOrder::Paths(q) => return Some(q as usize),
-        MusicOrder::Mdl => (0.5 * (snapshots as f64).ln(), 1.0),
-        MusicOrder::Aic => (2.0, 2.0),
+    let criterion = match Criterion::of(rule, snapshots) {
+        Ok(c) => c,
+        Err(q) => return Some(q),
     };
-    let n = snapshots as f64;
     let r = top.len();
     // the P − r smallest: their sum and log-sum
     let (mut sum, mut log_sum) =
@@ -661,9 +688,7 @@ fn order_from_top(
             sum += top[k];
             log_sum += top[k].ln();
         }
-        let rest = (p - k) as f64;
-        let log_ratio = log_sum / rest - (sum / rest).ln();
-        let value = -scale * n * rest * log_ratio + penalty * (k * (2 * p - k)) as f64;
+        let value = criterion.value(p, k, log_sum, sum);
         if value <= best {
             best = value;
             best_k = k;

@@ -103,13 +103,13 @@ impl DelaySearch {
         let len = (layout.subcarriers as usize * oversampling.max(2) as usize).next_power_of_two().max(8);
         let mut planner = FftPlanner::new();
         let causal = (0.0, config.max_delay_s.min(layout.unambiguous_delay_s()) + layout.main_lobe_s());
+        let n = layout.subcarriers as usize;
+        // the taper of the spectrum whose first path is the range: the windowed estimator's
+        // (none, the rectangular one, otherwise)
+        let taper = (config.kind == ToaEstimatorKind::WindowedFirstPath)
+            .then(|| (0..n).map(|k| config.taper.weight(k, n)).collect::<Vec<f64>>());
         let first_path = (config.kind != ToaEstimatorKind::Peak).then(|| {
-            let n = layout.subcarriers as usize;
-            let taper: Vec<f64> = if config.kind == ToaEstimatorKind::WindowedFirstPath {
-                (0..n).map(|k| config.taper.weight(k, n)).collect()
-            } else {
-                Vec::new()
-            };
+            let taper = taper.clone().unwrap_or_default();
             let sum_w2 = if taper.is_empty() { n as f64 } else { taper.iter().map(|w| w * w).sum() };
             // the spectrum of noise alone at one delay: Gamma(M) with mean M·L·σ²·Σw²
             let cells = (causal.1 - causal.0) * n as f64 * layout.step_hz();
@@ -119,17 +119,11 @@ impl DelaySearch {
             let p = music::subband(config.music_subband, n / d);
             FirstPathPlan { level, taper, music: (d, p) }
         });
-        // the spectrum whose first path is the range: the taper's for the windowed estimator,
-        // the rectangular one otherwise (for MUSIC and ESPRIT an approximation:
-        // docs/factory.md)
-        let multipath = config.echo_features.then(|| {
-            let n = layout.subcarriers as usize;
-            let weights: Vec<f64> = if config.kind == ToaEstimatorKind::WindowedFirstPath {
-                (0..n).map(|k| config.taper.weight(k, n)).collect()
-            } else {
-                vec![1.0; n]
-            };
-            MultipathKernel::new(&weights, layout.step_hz())
+        // the multipath variance of that spectrum (for MUSIC and ESPRIT the rectangular one's,
+        // an approximation: docs/factory.md)
+        let multipath = config.echo_features.then(|| match &taper {
+            Some(w) => MultipathKernel::new(w, layout.step_hz()),
+            None => MultipathKernel::new(&vec![1.0; n], layout.step_hz()),
         });
         DelaySearch {
             inverse: planner.plan_fft_inverse(len),
