@@ -56,7 +56,7 @@ impl PyWorld {
         let table = overrides(py, scenario)?;
         let s = self::scenario(py, &table)?;
         errors::lib(py, s.validate())?;
-        let deployment = trial_deployment(&s, seed, stream, trial);
+        let deployment = errors::lib(py, trial_deployment(&s, seed, stream, trial))?;
         let mut motion_rng = trial_rng(seed, stream, trial, Purpose::Motion);
         let d = &s.deployment;
         let trajectory = errors::lib(

@@ -7,9 +7,9 @@ use crate::experiment::Experiment;
 use crate::{Error, Result};
 
 /// The shipped experiment files: one per figure of the paper, four for the study beyond it,
-/// one for the first-path estimators on wide carriers, two for the factory hall, one for a
-/// moving target.
-pub const CONFIGS: [(&str, &str); 11] = [
+/// one for the first-path estimators on wide carriers, two for the factory hall, one for the
+/// hall with machines, one for a moving target.
+pub const CONFIGS: [(&str, &str); 12] = [
     ("fig3", include_str!("../../../configs/fig3.toml")),
     ("fig4", include_str!("../../../configs/fig4.toml")),
     ("fig5", include_str!("../../../configs/fig5.toml")),
@@ -20,6 +20,7 @@ pub const CONFIGS: [(&str, &str); 11] = [
     ("multipath", include_str!("../../../configs/multipath.toml")),
     ("factory", include_str!("../../../configs/factory.toml")),
     ("factory_subspace", include_str!("../../../configs/factory_subspace.toml")),
+    ("hall", include_str!("../../../configs/hall.toml")),
     ("tracking", include_str!("../../../configs/tracking.toml")),
 ];
 
@@ -36,7 +37,7 @@ pub struct Target {
 }
 
 /// Every `reproduce` target, in the order the help lists them.
-pub const TARGETS: [Target; 10] = [
+pub const TARGETS: [Target; 11] = [
     Target {
         name: "fig3",
         about: "Fig. 3: error vs. J_max under AWGN, the proposed method and the benchmarks",
@@ -77,6 +78,13 @@ pub const TARGETS: [Target; 10] = [
                 handling of blocked links, with \"Reaching the targets in a factory\"; MUSIC and ESPRIT in \
                 InF-SL (docs/factory.md)",
         jobs: &[("factory", None), ("factory_subspace", None)],
+    },
+    Target {
+        name: "hall",
+        about: "Beyond the paper: a hall with machines (lines of sight from geometry), a floor plan at the \
+                edge server and the density each TR 38.901 hall needs, with \"The density a hall needs\" \
+                (docs/hall.md)",
+        jobs: &[("hall", None)],
     },
     Target {
         name: "tracking",

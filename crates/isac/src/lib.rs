@@ -51,6 +51,7 @@ pub mod deployment;
 pub mod edge_server;
 pub mod error;
 pub mod estimation;
+pub mod floor_plan;
 pub mod frame;
 pub mod geometry;
 pub mod information;

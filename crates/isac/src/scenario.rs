@@ -102,6 +102,7 @@ impl Scenario {
         self.estimator.validate()?;
         self.validate_angles()?;
         self.validate_hall()?;
+        self.validate_machines()?;
         self.validate_nlos()?;
         self.validate_track()?;
         // one RB has the comb's widest spacing: its layout existing and holding K APs is
@@ -113,10 +114,10 @@ impl Scenario {
     /// The handling of blocked links needs a report to spare: more measurements than the two
     /// unknowns and one to test once a report is set aside.
     fn validate_nlos(&self) -> Result<()> {
-        if self.selection.los_aware && self.channel.fading != FadingKind::Inf {
+        if self.selection.los_aware.is_on() && self.channel.fading != FadingKind::Inf {
             return Err(Error::invalid(
                 "selection.los_aware",
-                true,
+                self.selection.los_aware.name(),
                 "weighs candidates by a factory hall's P_LOS: only with channel.fading = \"inf\"",
             ));
         }
@@ -283,6 +284,115 @@ impl Scenario {
     /// the deployment area as its floor; `None` for any other fading.
     pub fn hall(&self) -> Option<crate::channel::inf::Hall> {
         crate::channel::inf::Hall::new(&self.channel, &self.deployment, self.radio.wavelength_m)
+    }
+
+    /// The Boolean model of a drawn hall's machines (`channel.hall_layout = "drawn"`,
+    /// docs/hall.md): the clutter's density and height, boxes of `channel.machine_size_m`.
+    pub fn machine_model(&self) -> Option<crate::channel::machines::MachineModel> {
+        if self.channel.hall_layout != HallLayout::Drawn || self.channel.fading != FadingKind::Inf {
+            return None;
+        }
+        let (r, _, h_c) = self.channel.clutter();
+        Some(crate::channel::machines::MachineModel {
+            area: self.deployment.area(),
+            density: r,
+            size_m: self.channel.machine_size(),
+            height_m: h_c,
+        })
+    }
+
+    /// The floor plan of `channel.hall_layout = "plan"`: `channel.machines` on the deployment
+    /// area under `channel.hall_height_m`, validated; `None` for the other layouts.
+    pub fn floor_plan(&self) -> Result<Option<crate::floor_plan::FloorPlan>> {
+        if self.channel.hall_layout != HallLayout::Plan {
+            return Ok(None);
+        }
+        let machines =
+            self.channel.machines.iter().map(|r| crate::floor_plan::Machine::from_row(*r)).collect();
+        crate::floor_plan::FloorPlan::new(
+            self.deployment.area(),
+            self.channel.hall_height_m,
+            machines,
+            "channel.machines",
+        )
+        .map(Some)
+    }
+
+    /// The edge server is given the hall's floor plan: a map-aware option is on
+    /// (`selection.los_aware = "map"`, `estimator.nlos = "map" | "map_residual_test"`,
+    /// `selection.first = "coverage"`).
+    pub fn uses_floor_plan(&self) -> bool {
+        self.selection.los_aware == LosAware::Map
+            || self.estimator.nlos.uses_map()
+            || self.selection.first == FirstSubset::Coverage
+    }
+
+    /// A hall with machines (docs/hall.md): its plan valid with free floor for the target and
+    /// the APs, and the map-aware options only where there is a map.
+    fn validate_machines(&self) -> Result<()> {
+        let layout = self.channel.hall_layout;
+        let map_options = [
+            ("selection.los_aware", self.selection.los_aware == LosAware::Map, "map"),
+            ("estimator.nlos", self.estimator.nlos.uses_map(), self.estimator.nlos.name()),
+            ("selection.first", self.selection.first == FirstSubset::Coverage, "coverage"),
+        ];
+        if !layout.has_machines() {
+            if let Some((name, _, value)) = map_options.iter().find(|(_, on, _)| *on) {
+                return Err(Error::invalid(
+                    *name,
+                    value,
+                    "consults the hall's floor plan: needs a hall with machines (channel.fading = \"inf\" and                      channel.hall_layout = \"drawn\" or \"plan\")",
+                ));
+            }
+            if self.deployment.ap_placement != crate::params::ApPlacement::Floor {
+                return Err(Error::invalid(
+                    "deployment.ap_placement",
+                    self.deployment.ap_placement.name(),
+                    "puts the APs on machines: needs channel.hall_layout = \"drawn\" or \"plan\"",
+                ));
+            }
+            return Ok(());
+        }
+        let Some(hall) = self.hall() else { return Ok(()) };
+        let (h_ap, h_ut) = (hall.ap_height_m, hall.target_height_m);
+        let on_machines = self.deployment.ap_placement == crate::params::ApPlacement::Machines;
+        if let Some(plan) = self.floor_plan()? {
+            // free floor for the target (and the APs) on a fine grid of the floor
+            let g = 512u32;
+            let pts: Vec<crate::geometry::Point> = plan.area().grid(g).collect();
+            if !pts.iter().any(|p| !plan.inside(*p, h_ut)) {
+                return Err(Error::invalid(
+                    "channel.machines",
+                    format!("{} machines", plan.machines().len()),
+                    format!("no free floor left for the target ({g} × {g} points of the floor tried)"),
+                ));
+            }
+            let ap_place = |p: &crate::geometry::Point| match on_machines {
+                false => !plan.inside(*p, h_ap),
+                true => plan.top_at(*p).is_some_and(|t| t < h_ap),
+            };
+            if !pts.iter().any(ap_place) {
+                let (name, why) = if on_machines {
+                    (
+                        "deployment.ap_placement",
+                        format!("no machine of the plan is below the APs' antennas ({h_ap} m)"),
+                    )
+                } else {
+                    ("channel.machines", "no free floor left for the APs".to_string())
+                };
+                return Err(Error::invalid(name, self.deployment.ap_placement.name(), why));
+            }
+        } else if on_machines && hall.clutter_height_m >= h_ap {
+            return Err(Error::invalid(
+                "deployment.ap_placement",
+                "machines",
+                format!(
+                    "the drawn machines ({} m, the clutter height) reach the APs' antennas ({h_ap} m): raise                      deployment.ap_height_m above them",
+                    hall.clutter_height_m
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// The heights of a factory hall (docs/factory.md): only with `channel.fading = "inf"`, the

@@ -231,7 +231,7 @@ impl WeightModel {
             antennas: c.antennas,
             height_offset_m: s.hall().map_or(0.0, |h| h.height_offset_m()),
             toa_floor_m2: s.estimator.toa_floor_m * s.estimator.toa_floor_m,
-            los_law: if s.selection.los_aware { s.hall() } else { None },
+            los_law: if s.selection.los_aware == crate::params::LosAware::Law { s.hall() } else { None },
             toa_multipath: (s.estimator.toa_variance == ToaVariance::Multipath)
                 .then_some((s.sensing.toa_estimator, s.sensing.toa_window)),
             selection_multipath: s.selection.reported_multipath,

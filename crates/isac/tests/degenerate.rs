@@ -38,7 +38,7 @@ fn deployment(raw: &[(f64, f64, u8)], target: (f64, f64), target_kind: u8) -> De
         1 => Point::new(target.0 * 10.0 + 500.0, target.1 - 900.0), // outside the area
         _ => Point::new(target.0, target.1),
     };
-    Deployment { aps, target, axes: Vec::new(), links: Vec::new() }
+    Deployment { aps, target, axes: Vec::new(), links: Vec::new(), ..Default::default() }
 }
 
 fn check_run(
@@ -145,7 +145,13 @@ proptest! {
 #[test]
 fn all_aps_collinear_is_a_typed_error() {
     let aps: Vec<Point> = (0..6).map(|i| Point::new(10.0 * i as f64, 5.0 * i as f64)).collect();
-    let d = Deployment { aps, target: Point::new(100.0, 10.0), axes: Vec::new(), links: Vec::new() };
+    let d = Deployment {
+        aps,
+        target: Point::new(100.0, 10.0),
+        axes: Vec::new(),
+        links: Vec::new(),
+        ..Default::default()
+    };
     let s = Scenario::default();
     let sensor = Sensor::new(&s);
     let model = ServerModel::new(&s).unwrap();

@@ -246,7 +246,13 @@ mod position_error_bound_check {
         // three APs 25-40 m from a fixed target: WLS RMSE vs √tr(FIM⁻¹)
         let target = Point::new(100.0, 100.0);
         let aps = [Point::new(130.0, 100.0), Point::new(85.0, 125.0), Point::new(80.0, 72.0)];
-        let deployment = Deployment { aps: aps.to_vec(), target, axes: Vec::new(), links: Vec::new() };
+        let deployment = Deployment {
+            aps: aps.to_vec(),
+            target,
+            axes: Vec::new(),
+            links: Vec::new(),
+            ..Default::default()
+        };
         let s = sensor(FadingKind::Awgn, 1, Sampler::Exact);
         let est = WlsEstimator::new(EstimatorParams::default(), Area::new(200.0, 200.0));
         let mut r = rng(13);

@@ -220,6 +220,13 @@ impl Hall {
             LosMode::Nlos => false,
             LosMode::Drawn => rng.random::<f64>() < self.p_los(d_2d),
         };
+        self.draw_link_in(los, d_2d, rng)
+    }
+
+    /// Draws the link of an AP at horizontal distance `d_2d` (m) in the state `los` (given by a
+    /// hall's geometry, docs/hall.md): its loss, delay spread, K-factor, clusters and excess
+    /// delay as [`Hall::draw_link`] draws them for that state.
+    pub fn draw_link_in<R: Rng + ?Sized>(&self, los: bool, d_2d: f64, rng: &mut R) -> Link {
         let d_3d = self.range_3d(d_2d);
         let excess_pl = if los { 0.0 } else { self.path_loss_nlos_db(d_3d) - self.path_loss_los_db(d_3d) };
         let normal = |rng: &mut R| -> f64 { StandardNormal.sample(rng) };

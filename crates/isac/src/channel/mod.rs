@@ -8,6 +8,7 @@
 //! is drawn per link and trial.
 
 pub mod inf;
+pub mod machines;
 pub mod tdl;
 
 use crate::bounds::Coherence;

@@ -19,11 +19,13 @@
 //! | the edge server of a scenario ([`ServerModel`]) | `model.rs` |
 //! | the edge server over a deployment's APs ([`EdgeServer`]) | `server.rs` |
 //! | a run occasion by occasion, its state machine ([`Session`]) | `session.rs` |
-//! | blocked links: the screen, the residual test, robust fusion | `nlos.rs` |
+//! | blocked links: the screen, the residual test, robust fusion, the map's exclusion | `nlos.rs` |
+//! | the hall's floor plan: predicted visibility, coverage of the first subset | `map.rs` |
 //! | what a run leaves ([`Step`], [`Outcome`], [`IterationTrace`]) | `outcome.rs` |
 //! | the edge server's counts of degenerate events ([`Diagnostics`]) | `diagnostics.rs` |
 
 mod diagnostics;
+pub mod map;
 mod method;
 mod model;
 pub mod nlos;
@@ -32,9 +34,10 @@ mod server;
 mod session;
 
 pub use diagnostics::Diagnostics;
+pub use map::HallMap;
 pub use method::{Method, OccasionFusion, Planning};
 pub use model::ServerModel;
 pub use nlos::ROBUST_ITERATIONS;
 pub use outcome::{IterationTrace, Outcome, Step};
-pub use server::EdgeServer;
+pub use server::{EdgeServer, MapUse};
 pub use session::Session;

@@ -3,10 +3,11 @@
 //! deployment, to an [`EdgeServer`]; and the checks of what a front end gives it from outside
 //! (APs, axes, a planned RB count).
 
-use super::server::EdgeServer;
+use super::server::{EdgeServer, MapUse};
 use crate::error::{Error, Result};
 use crate::estimation::WlsEstimator;
 use crate::geometry::Point;
+use crate::params::LosAware;
 use crate::params::SelectorKind;
 use crate::scenario::Scenario;
 use crate::selection::selector;
@@ -28,6 +29,8 @@ pub struct ServerModel {
     pub estimator: WlsEstimator,
     /// The variances behind the weights (`estimator.weights`, `sensing.ranging`, …).
     pub weights: WeightModel,
+    /// What a floor plan given to its edge servers is used for (docs/hall.md).
+    pub map_use: MapUse,
     /// The scenario it was built from (its frame and pilots check a planned RB count).
     scenario: Scenario,
 }
@@ -42,6 +45,11 @@ impl ServerModel {
             full_rank_tol: scenario.selection.full_rank_rel_tol,
             estimator: WlsEstimator::new(scenario.estimator.clone(), scenario.deployment.area()),
             weights: WeightModel::new(scenario)?,
+            map_use: MapUse {
+                selection: scenario.selection.los_aware == LosAware::Map,
+                first: scenario.selection.first,
+                heights_m: scenario.hall().map_or((0.0, 0.0), |h| (h.ap_height_m, h.target_height_m)),
+            },
             scenario: scenario.clone(),
         })
     }
@@ -62,6 +70,9 @@ impl ServerModel {
             estimator: &self.estimator,
             weights: self.weights,
             axes,
+            map_use: self.map_use,
+            map: None,
+            oracle_start: None,
         }
     }
 

@@ -149,6 +149,7 @@ pub(super) fn handle(
     reports: &[RangeReport],
     est: Estimate,
     start: Start,
+    visible: Option<&dyn Fn(usize, Point) -> bool>,
 ) -> Result<(Estimate, Vec<usize>)> {
     let mut kept = vec![true; fit.len()];
     let mut est = est;
@@ -157,9 +158,12 @@ pub(super) fn handle(
     {
         est = fit.solve_kept(&kept, start)?;
     }
+    if let Some(visible) = visible {
+        est = map_exclusion(fit, reports, est, &mut kept, visible)?;
+    }
     match params.nlos {
-        NlosMode::None => Ok((est, set_aside(reports, &kept))),
-        NlosMode::ResidualTest => {
+        NlosMode::None | NlosMode::Map => Ok((est, set_aside(reports, &kept))),
+        NlosMode::ResidualTest | NlosMode::MapResidualTest => {
             let est = residual_test(fit, est, &mut kept, params.nlos_false_alarm)?;
             Ok((est, set_aside(reports, &kept)))
         }
@@ -173,6 +177,37 @@ pub(super) fn handle(
             Ok((est, (0..fit.len()).filter(|&i| beyond(i)).map(|i| reports[i].ap).collect()))
         }
     }
+}
+
+/// Rounds of the map's exclusion at most ([`map_exclusion`]).
+pub const MAP_ROUNDS: usize = 8;
+
+/// The map's exclusion (`estimator.nlos = "map" | "map_residual_test"`, docs/hall.md): the
+/// reports of the APs that the floor plan predicts blocked at the estimate (`visible(ap, q)`
+/// false) are set aside and P2 solved again from it, while the set changes (at most
+/// [`MAP_ROUNDS`] rounds); a round that would leave less than a fix (3 ranges, or 2 reports with
+/// bearings) keeps the set it had. The screen's verdicts (`kept` false on entry) stand.
+fn map_exclusion(
+    fit: &Fit,
+    reports: &[RangeReport],
+    mut est: Estimate,
+    kept: &mut [bool],
+    visible: &dyn Fn(usize, Point) -> bool,
+) -> Result<Estimate> {
+    let screened: Vec<bool> = kept.to_vec();
+    let fix = if fit.angles() { 2 } else { 3 };
+    let mut seen: Vec<Vec<bool>> = vec![kept.to_vec()];
+    for _ in 0..MAP_ROUNDS {
+        let q = est.position();
+        let next: Vec<bool> = (0..fit.len()).map(|i| screened[i] && visible(reports[i].ap, q)).collect();
+        if next == kept || next.iter().filter(|k| **k).count() < fix || seen.contains(&next) {
+            break;
+        }
+        est = fit.solve_kept(&next, Start { kind: StartKind::Previous, previous: Some(q) })?;
+        kept.copy_from_slice(&next);
+        seen.push(next);
+    }
+    Ok(est)
 }
 
 /// Whether the edge server handles blocked links at all (`estimator.nlos` or

@@ -4,9 +4,12 @@
 //! [`EdgeServer::session`]) start in `session.rs`.
 
 use super::diagnostics::Diagnostics;
+use super::map::HallMap;
 use crate::error::Result;
 use crate::estimation::{Estimate, Problem, WlsEstimator};
+use crate::floor_plan::FloorPlan;
 use crate::geometry::{Point, Sym2};
+use crate::params::FirstSubset;
 use crate::report::RangeReport;
 use crate::selection::{Candidates, Selection, Selector, random_subset_attempts_with};
 use crate::weights::WeightModel;
@@ -31,9 +34,40 @@ pub struct EdgeServer<'a> {
     /// ψ_n, the axis of each AP's array, rad (used when angles are measured; empty: all
     /// along x).
     pub axes: &'a [f64],
+    /// How the map-aware options use the hall's floor plan, when the edge server is given one
+    /// ([`EdgeServer::with_floor_plan`]).
+    pub map_use: MapUse,
+    /// The hall's floor plan, when the edge server is given one (docs/hall.md).
+    pub map: Option<HallMap<'a>>,
+    /// The WGDOP choice at this point is S^(0) (`selection.first = "truth"`): a bound that only
+    /// a simulation can set (the engine, from the true position), never a method.
+    pub oracle_start: Option<Point>,
+}
+
+/// What the edge server does with a floor plan (docs/hall.md), from the scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MapUse {
+    /// `selection.los_aware = "map"`.
+    pub selection: bool,
+    /// `selection.first`.
+    pub first: FirstSubset,
+    /// h_AP and h_UT, m (the hall's; 0 without one).
+    pub heights_m: (f64, f64),
 }
 
 impl<'a> EdgeServer<'a> {
+    /// This edge server, given the hall's floor plan `plan` (the machines, never the target).
+    pub fn with_floor_plan(self, plan: &'a FloorPlan) -> Self {
+        let (ap_height_m, target_height_m) = self.map_use.heights_m;
+        EdgeServer { map: Some(HallMap { plan, ap_height_m, target_height_m }), ..self }
+    }
+
+    /// This edge server with S^(0) the WGDOP choice at `truth` (`selection.first = "truth"`, a
+    /// bound for studies).
+    pub fn with_oracle_start(self, truth: Point) -> Self {
+        EdgeServer { oracle_start: Some(truth), ..self }
+    }
+
     /// P1.1 at `estimate`: the WGDOP-optimal K-subset, with one RB of pilots per AP.
     pub fn select(&self, estimate: Point) -> Result<Selection> {
         self.select_with_rbs(estimate, 1)

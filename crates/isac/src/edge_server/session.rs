@@ -10,7 +10,7 @@ use super::server::EdgeServer;
 use crate::error::{Error, Result};
 use crate::estimation::{BearingObservation, Estimate, Observation, Problem, StopReason};
 use crate::geometry::{Point, Sym2};
-use crate::params::{ReportFusion, StartKind};
+use crate::params::{FirstSubset, ReportFusion, StartKind};
 use crate::report::{RangeReport, RangeSource, SensingPlan};
 use crate::selection::{Candidates, Selection};
 use rand::Rng;
@@ -190,6 +190,10 @@ pub struct Session<'s> {
     prior: Option<Sym2>,
     /// The estimate the last [`Session::conclude`] ended with (after `estimator.nlos`).
     last_estimate: Option<Estimate>,
+    /// The covariance of the last fix (m², its information's inverse inflated by the fit's
+    /// χ² per degree of freedom when above 1), which map-aware selection takes the estimate's
+    /// uncertainty from (docs/hall.md).
+    map_cov: Option<Sym2>,
     scratch: Scratch,
     out: Outcome,
 }
@@ -224,6 +228,7 @@ impl<'s> Session<'s> {
             reported_multipath: Vec::new(),
             prior,
             last_estimate: None,
+            map_cov: None,
             scratch: Scratch::default(),
             out: Outcome {
                 estimate: Point::default(),
@@ -241,6 +246,7 @@ impl<'s> Session<'s> {
                 Err(Error::NoFeasibleSubset(_)) => None,
                 Err(e) => return Err(e),
             },
+            (None, Planning::Wgdop) => session.first_subset()?,
             _ => None,
         };
         session.plan.subset = match planned {
@@ -248,6 +254,25 @@ impl<'s> Session<'s> {
             None => server.random_subset(rng, &mut session.pending)?,
         };
         Ok(session)
+    }
+
+    /// S^(0) of a method that plans by WGDOP when `selection.first` is not the paper's random
+    /// subset (docs/hall.md): the coverage subset of the floor plan, or the WGDOP choice at the
+    /// oracle's true position (a bound); `None` for a random one (also when the coverage
+    /// subset is collinear or there is no plan).
+    fn first_subset(&mut self) -> Result<Option<Vec<usize>>> {
+        let server = self.server;
+        match server.map_use.first {
+            FirstSubset::Random => Ok(None),
+            FirstSubset::Coverage => Ok(server.map.and_then(|m| {
+                m.coverage_subset(server.aps, server.k, server.weights.array.is_some(), server.full_rank_tol)
+            })),
+            FirstSubset::Truth => match server.oracle_start.map(|q| self.select_at(q)) {
+                Some(Ok(sel)) => Ok(Some(sel.subset)),
+                Some(Err(Error::NoFeasibleSubset(_))) | None => Ok(None),
+                Some(Err(e)) => Err(e),
+            },
+        }
     }
 
     /// The plan of the next sensing occasion, or `None` when the run is over.
@@ -335,6 +360,9 @@ impl<'s> Session<'s> {
             }
         };
         let (est, excluded) = self.handle_blocked(est)?;
+        if self.server.map_use.selection && self.server.map.is_some() {
+            self.map_cov = self.fix_covariance(&est, &excluded)?;
+        }
         self.last_estimate = Some(est);
         if self.server.weights.selection_multipath {
             for r in &self.scratch.reports.latest {
@@ -419,7 +447,27 @@ impl<'s> Session<'s> {
         let (obs, bearings) = (&scratch.observations, &scratch.bearings);
         let fit = Fit::new(self.server.estimator, weights, reports, obs, bearings, scratch.chi2_scale)?;
         let start = Start { kind: self.start_kind(), previous: self.previous };
-        nlos::handle(params, &fit, reports, est, start)
+        let (aps, map) = (self.server.aps, self.server.map);
+        let visible = |ap: usize, q: Point| map.is_none_or(|m| m.visible(aps[ap], q));
+        let visible: Option<&dyn Fn(usize, Point) -> bool> =
+            if params.nlos.uses_map() && map.is_some() { Some(&visible) } else { None };
+        nlos::handle(params, &fit, reports, est, start, visible)
+    }
+
+    /// The covariance of the fix `est` of the fused reports but the `excluded` APs' (m²): the
+    /// inverse of their information at it, times the fit's χ² per degree of freedom when that
+    /// is above 1 (reports that disagree with their variances widen the region where the
+    /// target may be); `None` when the information is singular.
+    fn fix_covariance(&self, est: &Estimate, excluded: &[usize]) -> Result<Option<Sym2>> {
+        let kept: Vec<&RangeReport> =
+            self.fused_reports().iter().filter(|r| !excluded.contains(&r.ap)).collect();
+        let q = est.position();
+        let info = self.server.weights.reports_information(self.server.aps, kept.iter().copied(), q)?;
+        let per = if self.scratch.bearings.is_empty() { 1 } else { 2 };
+        let dof = (per * kept.len()).saturating_sub(2);
+        let chi2 = est.best.cost * self.scratch.chi2_scale;
+        let inflation = if dof > 0 && chi2.is_finite() { (chi2 / dof as f64).max(1.0) } else { 1.0 };
+        Ok(info.spd_inverse().map(|c| c.scaled(inflation)))
     }
 
     /// The candidates at `q` with the run's prior, and the WGDOP choice among them.
@@ -428,8 +476,13 @@ impl<'s> Session<'s> {
         let c = &mut self.scratch.candidates;
         server.candidates(q, rbs, c)?;
         server.apply_prior(c, self.prior, rbs)?;
+        // map-aware selection weighs each candidate by its predicted visibility from q
+        let map = server.map.filter(|_| server.map_use.selection);
+        if let Some(map) = map {
+            map.weigh(c, server.aps, q, self.map_cov);
+        }
         // LOS-aware selection avoids the APs whose ranges were set aside earlier in the run
-        if server.weights.los_law.is_some() {
+        if server.weights.los_law.is_some() || map.is_some() {
             nlos::avoid_set_aside(c, &self.avoided);
         }
         if server.weights.selection_multipath {
@@ -550,6 +603,9 @@ mod tests {
             estimator,
             weights: WeightModel::paper(),
             axes: &[],
+            map_use: Default::default(),
+            map: None,
+            oracle_start: None,
         }
     }
 

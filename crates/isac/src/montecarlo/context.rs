@@ -10,12 +10,14 @@ use super::stats::Stream;
 use crate::deployment::{Deployment, drop_users};
 use crate::edge_server::{EdgeServer, ServerModel};
 use crate::error::Result;
+use crate::floor_plan::FloorPlan;
 use crate::frame::downlink_sum_rate;
 use crate::information::NoiseOnly;
 use crate::scenario::Scenario;
 use crate::sensing::Sensor;
 use crate::tracking::tracker::TrackerModel;
 use std::ops::Range;
+use std::sync::Arc;
 
 /// Everything shared by the trials of a point: validated once, then used by every trial.
 pub struct PointContext<'a> {
@@ -33,6 +35,8 @@ pub struct PointContext<'a> {
     /// The tracker of a track's epochs (its gates computed once per point; `None` for the
     /// paper's single localization, which has no epochs to track).
     pub(super) tracker: Option<TrackerModel>,
+    /// The floor plan of `channel.hall_layout = "plan"`, built once for every trial.
+    plan: Option<Arc<FloorPlan>>,
 }
 
 impl<'a> PointContext<'a> {
@@ -51,6 +55,7 @@ impl<'a> PointContext<'a> {
             stream,
             storage: Storage::Exact,
             tracker: s.is_track().then(|| TrackerModel::new(&s.estimator, s.deployment.area())),
+            plan: s.floor_plan()?.map(Arc::new),
         })
     }
 
@@ -78,13 +83,23 @@ impl<'a> PointContext<'a> {
     }
 
     /// The deployment of trial `trial`.
-    pub(super) fn deployment(&self, trial: u64) -> Deployment {
-        trial_deployment(&self.spec.scenario, self.seed, self.stream, trial)
+    pub(super) fn deployment(&self, trial: u64) -> Result<Deployment> {
+        trial_deployment_in(&self.spec.scenario, self.plan.as_ref(), self.seed, self.stream, trial)
     }
 
-    /// The edge server over `deployment`'s APs.
+    /// The edge server over `deployment`'s APs, given the hall's floor plan when a map-aware
+    /// option asks for it (docs/hall.md: the boxes, never the target).
     pub(super) fn server<'s>(&'s self, deployment: &'s Deployment) -> EdgeServer<'s> {
-        self.model.server(&deployment.aps, &deployment.axes)
+        let s = &self.spec.scenario;
+        let mut server = self.model.server(&deployment.aps, &deployment.axes);
+        if let (Some(plan), true) = (&deployment.hall, s.uses_floor_plan()) {
+            server = server.with_floor_plan(plan);
+        }
+        // the bound of selection.first = "truth": S^(0) chosen at the true position
+        if s.selection.first == crate::params::FirstSubset::Truth {
+            server = server.with_oracle_start(deployment.target);
+        }
+        server
     }
 
     /// The DL sum-rate of trial `trial` (eqs. 6-7), when the spec asks for it: users dropped
@@ -116,14 +131,49 @@ impl<'a> PointContext<'a> {
 /// The deployment of trial `trial` of point stream `stream` under `seed`, as every trial of the
 /// engine draws it: the positions from the trial's deployment stream and, when the scenario
 /// measures angles, the arrays' axes from a stream of their own (so positions do not change).
-pub fn trial_deployment(scenario: &Scenario, seed: u64, stream: u64, trial: u64) -> Deployment {
+/// In a hall with machines (docs/hall.md) the machines come first (a drawn hall from a stream
+/// of its own; a plan the same in every trial), then the APs and the target on free floor.
+/// Errors: a hall with no free floor left.
+pub fn trial_deployment(scenario: &Scenario, seed: u64, stream: u64, trial: u64) -> Result<Deployment> {
+    let plan = scenario.floor_plan()?.map(Arc::new);
+    trial_deployment_in(scenario, plan.as_ref(), seed, stream, trial)
+}
+
+/// [`trial_deployment`] with the floor plan of `channel.hall_layout = "plan"` built once
+/// (`plan`, shared by the trials of a point).
+pub fn trial_deployment_in(
+    scenario: &Scenario,
+    plan: Option<&Arc<FloorPlan>>,
+    seed: u64,
+    stream: u64,
+    trial: u64,
+) -> Result<Deployment> {
     let params = &scenario.deployment;
-    let mut d = Deployment::random(params, &mut trial_rng(seed, stream, trial, Purpose::Deployment));
+    let rng = &mut trial_rng(seed, stream, trial, Purpose::Deployment);
+    let hall = scenario.hall();
+    let drawn = scenario.machine_model().map(|m| -> Result<Arc<FloorPlan>> {
+        let machines = m.draw(&mut trial_rng(seed, stream, trial, Purpose::Hall));
+        Ok(Arc::new(FloorPlan::new(m.area, scenario.channel.hall_height_m, machines, "channel.hall_layout")?))
+    });
+    let plan = match drawn {
+        Some(p) => Some(p?),
+        None => plan.cloned(),
+    };
+    let mut d = match (plan, &hall) {
+        (Some(plan), Some(h)) => {
+            let parameter = match scenario.channel.hall_layout {
+                crate::params::HallLayout::Plan => "channel.machines",
+                _ => "channel.clutter_density",
+            };
+            Deployment::random_in_hall(params, plan, (h.ap_height_m, h.target_height_m), parameter, rng)?
+        }
+        _ => Deployment::random(params, rng),
+    };
     if scenario.sensing.ranging.uses_aoa() {
         d.orient(params, &mut trial_rng(seed, stream, trial, Purpose::Arrays));
     }
-    if let Some(hall) = scenario.hall() {
+    if let Some(hall) = hall {
         d.draw_links(&hall, &mut trial_rng(seed, stream, trial, Purpose::Links));
     }
-    d
+    Ok(d)
 }

@@ -39,7 +39,7 @@ mod summary;
 pub mod track;
 mod trials;
 
-pub use context::trial_deployment;
+pub use context::{trial_deployment, trial_deployment_in};
 pub use counts::{Counts, TrialRun, WorldCounts};
 pub use result::{Cell, CellStream, PointResult};
 pub use runner::PointRunner;

@@ -57,7 +57,7 @@ impl<'a> PointRunner<'a> {
     pub fn trace(&self, trial: u64, method: usize) -> Result<(Deployment, Outcome)> {
         let p = &self.point;
         let m = self.method(method)?;
-        let deployment = p.deployment(trial);
+        let deployment = p.deployment(trial)?;
         let run: TrialRun =
             TrialRunner { point: p }.run_method(trial, &deployment, m, p.top_budget(), true)?;
         Ok((deployment, run.outcome))

@@ -31,6 +31,8 @@ pub enum Purpose {
     Links = 6,
     /// The target's motion along a track (docs/tracking.md; a stream of its own).
     Motion = 7,
+    /// The machines of a drawn hall (docs/hall.md; a stream of its own).
+    Hall = 8,
 }
 
 /// SplitMix64 finaliser: a bijective 64-bit mixer.

@@ -143,7 +143,7 @@ impl<'r, 'a> TrackRunner<'r, 'a> {
     /// epochs to `out`.
     pub fn record_trial(&self, trial: u64, out: &mut PointResult) -> Result<()> {
         let p = self.point;
-        let deployment = p.deployment(trial);
+        let deployment = p.deployment(trial)?;
         let track = &p.spec.scenario.track;
         let per = u64::from(track.scored());
         let n_methods = p.spec.methods.len();

@@ -47,7 +47,7 @@ impl TrialRunner<'_, '_> {
     /// (method by method, budget by budget) would have met.
     pub fn run_batch(&self, trials: &[u64], out: &mut PointResult) -> Result<()> {
         let p = self.point;
-        let deployments: Vec<Deployment> = trials.iter().map(|&t| p.deployment(t)).collect();
+        let deployments: Vec<Deployment> = trials.iter().map(|&t| p.deployment(t)).collect::<Result<_>>()?;
         let mut runs: Vec<Vec<Result<Vec<TrialRun>>>> =
             p.spec.methods.iter().map(|method| self.budget_runs(trials, &deployments, method)).collect();
         for (ti, (&trial, deployment)) in trials.iter().zip(&deployments).enumerate() {
@@ -210,7 +210,7 @@ mod tests {
     /// [`crate::montecarlo::PointRunner::run_trials`] must reproduce.
     fn run_trial_alone(point: &PointContext, trial: u64, out: &mut PointResult) -> Result<()> {
         let r = TrialRunner { point };
-        let deployment = point.deployment(trial);
+        let deployment = point.deployment(trial)?;
         let mut per_method = Vec::new();
         for method in &point.spec.methods {
             let run = |j| r.run_method(trial, &deployment, method, j, false);

@@ -119,6 +119,38 @@ impl LosMode {
     }
 }
 
+/// Where a factory hall's lines of sight come from (docs/hall.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum HallLayout {
+    /// No machines: each link's state an independent coin by P_LOS(d_2D) (TR 38.901 Table
+    /// 7.4.2-1), as `channel.inf_los` says.
+    #[default]
+    Stochastic,
+    /// Machines drawn per trial from the sub-scenario's clutter (a Boolean model of boxes,
+    /// docs/hall.md); a link is in LOS when its segment meets no box.
+    Drawn,
+    /// The machines of `channel.machines` (a user's floor plan; `channel.hall_plan` names a
+    /// file that the front end reads into them).
+    Plan,
+}
+
+impl HallLayout {
+    /// Lower-case name, as in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            HallLayout::Stochastic => "stochastic",
+            HallLayout::Drawn => "drawn",
+            HallLayout::Plan => "plan",
+        }
+    }
+
+    /// Machines stand in the hall and lines of sight come from geometry.
+    pub fn has_machines(self) -> bool {
+        self != HallLayout::Stochastic
+    }
+}
+
 /// The tapped-delay-line profiles of TR 38.901 Tables 7.7.2-1 to 7.7.2-5 (docs/multipath.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum TdlProfile {
@@ -182,6 +214,22 @@ pub struct ChannelParams {
     pub inf_los: LosMode,
     /// Log-normal shadowing of the links of `fading = "inf"` (σ_SF of TR 38.901 Table 7.4.1-1).
     pub inf_shadowing: bool,
+    /// Where the hall's lines of sight come from (docs/hall.md): independent coins
+    /// (`"stochastic"`, TR 38.901's), machines drawn per trial (`"drawn"`), or a floor plan
+    /// (`"plan"`: `channel.machines`).
+    pub hall_layout: HallLayout,
+    /// The side of a drawn machine's square footprint, m (default d_c, the clutter size;
+    /// docs/hall.md derives 4·d_c/π as the side whose long-range LOS decay is the TR's).
+    pub machine_size_m: Option<f64>,
+    /// The machines of `hall_layout = "plan"`, rows `[x_min, y_min, x_max, y_max, height]` in m
+    /// (axis-aligned boxes on the floor, inside the hall and below its ceiling).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub machines: Vec<[f64; 5]>,
+    /// A floor-plan file (CSV rows `x_min,y_min,x_max,y_max,height`, m) that the front end
+    /// (the CLI, an experiment file, Python) reads into `channel.machines`; kept as given for
+    /// the record. The library does no I/O and ignores it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hall_plan: Option<String>,
 }
 
 impl Default for ChannelParams {
@@ -199,6 +247,10 @@ impl Default for ChannelParams {
             clutter_height_m: None,
             inf_los: LosMode::Drawn,
             inf_shadowing: true,
+            hall_layout: HallLayout::Stochastic,
+            machine_size_m: None,
+            machines: Vec::new(),
+            hall_plan: None,
         }
     }
 }
@@ -243,6 +295,40 @@ impl ChannelParams {
                 ));
             }
         }
+        if let Some(d) = c.machine_size_m {
+            check::positive("channel.machine_size_m", d)?;
+        }
+        if c.hall_layout.has_machines() && c.inf_los != LosMode::Drawn {
+            return Err(Error::invalid(
+                "channel.inf_los",
+                c.inf_los.name(),
+                format!(
+                    "with channel.hall_layout = \"{}\" the machines decide every link's state: leave it \"drawn\"",
+                    c.hall_layout.name()
+                ),
+            ));
+        }
+        if c.hall_layout != HallLayout::Plan && !c.machines.is_empty() {
+            return Err(Error::invalid(
+                "channel.machines",
+                format!("{} boxes", c.machines.len()),
+                "a floor plan is used only with channel.hall_layout = \"plan\"",
+            ));
+        }
+        if c.hall_layout != HallLayout::Drawn && c.machine_size_m.is_some() {
+            return Err(Error::invalid(
+                "channel.machine_size_m",
+                "given",
+                "sizes the drawn machines: only with channel.hall_layout = \"drawn\"",
+            ));
+        }
+        if c.fading != FadingKind::Inf && c.hall_layout.has_machines() {
+            return Err(Error::invalid(
+                "channel.hall_layout",
+                c.hall_layout.name(),
+                "machines stand in a factory hall: only with channel.fading = \"inf\"",
+            ));
+        }
         if c.fading != FadingKind::Inf {
             let inf_only = [
                 ("channel.clutter_density", c.clutter_density.is_some()),
@@ -268,6 +354,11 @@ impl ChannelParams {
             self.clutter_size_m.unwrap_or(d),
             self.clutter_height_m.unwrap_or(h),
         )
+    }
+
+    /// The side of a drawn machine, m: `machine_size_m`, else d_c.
+    pub fn machine_size(&self) -> f64 {
+        self.machine_size_m.unwrap_or(self.clutter().1)
     }
 }
 

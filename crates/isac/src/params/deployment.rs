@@ -34,6 +34,32 @@ pub struct DeploymentParams {
     pub ap_height_m: Option<f64>,
     /// The target's height above the floor, m, under `channel.fading = "inf"` (default 1.5).
     pub target_height_m: Option<f64>,
+    /// Where the APs stand in a hall with machines (`channel.hall_layout` other than
+    /// `"stochastic"`, docs/hall.md): on free floor (no antenna inside a machine; high APs
+    /// anywhere above the machines), or on the machines' tops (subnetworks mounted on machines;
+    /// the antenna at `ap_height_m` must clear the machine it stands on).
+    pub ap_placement: ApPlacement,
+}
+
+/// Where the APs of a hall with machines stand.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ApPlacement {
+    /// Uniform over the floor, outside every machine.
+    #[default]
+    Floor,
+    /// Uniform over the machines' footprints whose tops are below the antenna.
+    Machines,
+}
+
+impl ApPlacement {
+    /// Lower-case name, as in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            ApPlacement::Floor => "floor",
+            ApPlacement::Machines => "machines",
+        }
+    }
 }
 
 /// The receive array of every AP (docs/angles.md).
@@ -79,6 +105,7 @@ impl Default for DeploymentParams {
             array_orientation: ArrayOrientation::Random,
             ap_height_m: None,
             target_height_m: None,
+            ap_placement: ApPlacement::Floor,
         }
     }
 }

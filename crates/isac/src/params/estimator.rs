@@ -86,6 +86,11 @@ pub enum NlosMode {
     /// Tukey's biweight by iteratively re-weighted least squares (tuning c, in σ), started
     /// from Huber's solution (a redescending estimator needs a start near the truth).
     Tukey,
+    /// With a floor plan at the edge server (docs/hall.md): the reports of APs predicted
+    /// blocked at the estimate are set aside and P2 solved again, while the estimate moves.
+    Map,
+    /// The map's exclusion, then the residual test on the reports it kept.
+    MapResidualTest,
 }
 
 impl NlosMode {
@@ -96,7 +101,14 @@ impl NlosMode {
             NlosMode::ResidualTest => "residual_test",
             NlosMode::Huber => "huber",
             NlosMode::Tukey => "tukey",
+            NlosMode::Map => "map",
+            NlosMode::MapResidualTest => "map_residual_test",
         }
+    }
+
+    /// Consults the floor plan.
+    pub fn uses_map(self) -> bool {
+        matches!(self, NlosMode::Map | NlosMode::MapResidualTest)
     }
 
     /// The tuning constant c of the robust modes when not given: 1.345 (Huber) and 4.685

@@ -16,14 +16,14 @@ pub mod selection;
 pub mod sensing;
 pub mod tracking;
 
-pub use channel::{ChannelParams, FadingKind, InfSubscenario, LinkBudget, LosMode, TdlProfile};
-pub use deployment::{ArrayKind, ArrayOrientation, DeploymentParams};
+pub use channel::{ChannelParams, FadingKind, HallLayout, InfSubscenario, LinkBudget, LosMode, TdlProfile};
+pub use deployment::{ApPlacement, ArrayKind, ArrayOrientation, DeploymentParams};
 pub use estimator::{
     EstimatorParams, NlosMode, ReportFusion, StartKind, ToaVariance, TrackerKind, WeightsKind,
 };
 pub use frame::FrameParams;
 pub use radio::RadioParams;
-pub use selection::{SelectionParams, SelectorKind};
+pub use selection::{FirstSubset, LosAware, SelectionParams, SelectorKind};
 pub use sensing::{
     BiasCorrection, MusicOrder, PilotKind, Ranging, Sampler, SensingParams, Taper, ToaEstimatorKind,
 };

@@ -599,8 +599,9 @@ impl<R: Rng> RangeSource for SimulatedWorld<'_, R> {
             let mut events = OccasionEvents::default();
             for &n in &plan.subset {
                 let dep = self.deployment;
-                // in a factory hall, the link of the trial and the 3-D range
-                let link = dep.links.get(n);
+                // in a factory hall, the link of the trial (in a hall with machines, in the state
+                // the target's position now gives it) and the 3-D range
+                let link = dep.link_at(n, self.target);
                 let range_m = match &self.sensor.hall {
                     Some(hall) => hall.range_3d(self.range(n)),
                     None => self.range(n),
