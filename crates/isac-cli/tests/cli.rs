@@ -505,6 +505,59 @@ mod bad_input {
         );
     }
 
+    /// A hall with machines (docs/hall.md): each bad plan or option exits 2 naming its parameter.
+    #[test]
+    fn invalid_hall_parameters_name_themselves() {
+        let hall = "[scenario]\nchannel.fading = \"inf\"\ndeployment.area_width_m = 120.0\n\
+                    deployment.area_height_m = 60.0\nsensing.ranging = \"toa\"\nsensing.pilots = \"comb\"\n";
+        let plan =
+            |rows: &str| format!("{hall}channel.hall_layout = \"plan\"\nchannel.machines = [{rows}]\n");
+        // a box outside the hall, above the ceiling, of no size
+        assert_rejected(&run_file("box-out", &plan("[110.0, 10.0, 130.0, 20.0, 3.0]")), "channel.machines");
+        assert_rejected(&run_file("box-high", &plan("[10.0, 10.0, 20.0, 20.0, 12.0]")), "above the ceiling");
+        assert_rejected(&run_file("box-flat", &plan("[10.0, 10.0, 10.0, 20.0, 3.0]")), "channel.machines");
+        // a hall with no free floor left
+        assert_rejected(&run_file("box-all", &plan("[0.0, 0.0, 120.0, 60.0, 3.0]")), "no free floor");
+        // APs on machines that reach above their antennas
+        assert_rejected(
+            &run_file(
+                "ap-on",
+                &format!("{hall}channel.hall_layout = \"drawn\"\ndeployment.ap_placement = \"machines\""),
+            ),
+            "deployment.ap_placement",
+        );
+        // map-aware options without a hall with machines
+        assert_rejected(
+            &run_file("map-sel", &format!("{hall}selection.los_aware = \"map\"")),
+            "selection.los_aware",
+        );
+        assert_rejected(
+            &run_file("map-nlos", &format!("{hall}selection.k = 4\nestimator.nlos = \"map\"")),
+            "estimator.nlos",
+        );
+        assert_rejected(
+            &run_file("map-first", &format!("{hall}selection.first = \"coverage\"")),
+            "selection.first",
+        );
+        assert_rejected(
+            &run_file("map-bad", &format!("{hall}selection.los_aware = \"atlas\"")),
+            "selection.los_aware",
+        );
+        // a layout outside a factory, forced states with machines, a plan file that is not there
+        assert_rejected(
+            &run_file("flat", "[scenario]\nchannel.hall_layout = \"drawn\""),
+            "channel.hall_layout",
+        );
+        assert_rejected(
+            &run_file("forced", &format!("{hall}channel.hall_layout = \"drawn\"\nchannel.inf_los = \"los\"")),
+            "channel.inf_los",
+        );
+        assert_rejected(
+            &run_file("file", &format!("{hall}channel.hall_plan = \"/nonexistent/plan.csv\"")),
+            "channel.hall_plan",
+        );
+    }
+
     /// The parameters of a track (docs/tracking.md): each bad value exits 2 naming it.
     #[test]
     fn invalid_track_parameters_name_themselves() {

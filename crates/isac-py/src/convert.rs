@@ -209,6 +209,26 @@ pub fn points(obj: &Bound<'_, PyAny>, name: &str) -> Result<Vec<Point>, Bad> {
     Ok(pts)
 }
 
+/// Boxes: any (B, 5) array-like of rows `[x_min, y_min, x_max, y_max, height]`, m (a hall's
+/// machines, docs/hall.md; the scenario's validation checks them against the hall).
+pub fn boxes(obj: &Bound<'_, PyAny>, name: &str) -> Result<Vec<[f64; 5]>, Bad> {
+    const NEED: &str = "a (B, 5) array-like of [x_min, y_min, x_max, y_max, height] in m is needed";
+    let a = as_float_array(obj, name, NEED)?;
+    let shape: Vec<usize> =
+        a.getattr("shape").and_then(|s| s.extract()).map_err(|_| Bad::Type(format!("`{name}`: {NEED}")))?;
+    if shape == [0] {
+        return Ok(Vec::new());
+    }
+    let a = a
+        .extract::<PyReadonlyArray2<'_, f64>>()
+        .map_err(|_| Bad::Value(format!("`{name}`: {NEED}, not an array of shape {shape:?}")))?;
+    if a.shape()[1] != 5 {
+        return Err(Bad::Value(format!("`{name}`: {NEED}, not an array of shape {:?}", a.shape())));
+    }
+    let v = a.as_array();
+    Ok((0..v.nrows()).map(|i| [v[[i, 0]], v[[i, 1]], v[[i, 2]], v[[i, 3]], v[[i, 4]]]).collect())
+}
+
 /// Numbers: any 1-D array-like of reals (the arrays' axes, rad).
 pub fn reals(obj: &Bound<'_, PyAny>, name: &str) -> Result<Vec<f64>, Bad> {
     const NEED: &str = "a sequence of numbers is needed";

@@ -32,6 +32,8 @@ pub struct PyEdgeServer {
     pub(crate) given_region: Option<Region>,
     /// The resolved scenario, as given (the model's has the region's size as its area).
     pub(crate) scenario: Scenario,
+    /// The hall's machines the user gave (`hall=`), in the user's coordinates.
+    pub(crate) hall: Option<Vec<[f64; 5]>>,
 }
 
 impl PyEdgeServer {
@@ -42,6 +44,7 @@ impl PyEdgeServer {
         axes: Vec<f64>,
         table: toml::Table,
         given_region: Option<Region>,
+        hall: Option<Vec<[f64; 5]>>,
     ) -> PyResult<Self> {
         let mut t = table.clone();
         let n = aps.len() as i64;
@@ -59,11 +62,23 @@ impl PyEdgeServer {
             isac_study::region::feasible_region(given_region, &table, &scenario, &aps)
                 .map_err(|e| errors::bad_input(py, &e))?;
         // the estimator's box is [0, w] × [0, h]: the region, moved to the origin
-        let model = errors::lib(py, ServerModel::new(&region.local_scenario(&scenario)))?;
+        let mut local = region.local_scenario(&scenario);
+        // the hall's floor plan (docs/hall.md), in the region's coordinates: the boxes the edge
+        // server is given, as channel.machines of a plan
+        if let Some(rows) = &hall {
+            let (dx, dy) = (region.x_min, region.y_min);
+            local.channel.hall_layout = isac::params::HallLayout::Plan;
+            local.channel.machine_size_m = None;
+            local.channel.hall_plan = None;
+            local.channel.machines =
+                rows.iter().map(|r| [r[0] - dx, r[1] - dy, r[2] - dx, r[3] - dy, r[4]]).collect();
+        }
+        let model = errors::lib(py, ServerModel::new(&local))?;
         errors::lib(py, model.check_aps(&aps, &axes))?;
+        let plan = errors::lib(py, local.floor_plan())?;
         let local_aps = aps.iter().map(|&p| region.to_local(p)).collect();
-        let parts = ServerParts { model, aps, local_aps, axes, region, region_source };
-        Ok(PyEdgeServer { parts, overrides: table, given_region, scenario })
+        let parts = ServerParts { model, aps, local_aps, axes, region, region_source, plan };
+        Ok(PyEdgeServer { parts, overrides: table, given_region, scenario, hall })
     }
 
     /// The arguments of a session or a track: the edge server's random stream of trial (seed,
@@ -134,7 +149,7 @@ pub(crate) type SubsetsAndWgdop<'py> = (Bound<'py, PyArray2<i64>>, Bound<'py, Py
 #[pymethods]
 impl PyEdgeServer {
     #[new]
-    #[pyo3(signature = (aps, k=None, *, scenario=None, axes=None, region=None))]
+    #[pyo3(signature = (aps, k=None, *, scenario=None, axes=None, region=None, hall=None))]
     fn new(
         py: Python<'_>,
         aps: &Bound<'_, PyAny>,
@@ -142,7 +157,12 @@ impl PyEdgeServer {
         scenario: Option<&Bound<'_, PyAny>>,
         axes: Option<&Bound<'_, PyAny>>,
         region: Option<&Bound<'_, PyAny>>,
+        hall: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let hall = match hall.filter(|h| !h.is_none()) {
+            Some(h) => Some(convert::boxes(h, "hall").map_err(|b| b.param(py))?),
+            None => None,
+        };
         let aps = points(py, aps, "aps")?;
         let k = count_arg(py, k, "k", convert::count_usize)?;
         let axes = match axes.filter(|a| !a.is_none()) {
@@ -151,7 +171,7 @@ impl PyEdgeServer {
         };
         let region = region_arg(py, region)?;
         let table = overrides(py, scenario)?;
-        PyEdgeServer::build(py, aps, k, axes, table, region)
+        PyEdgeServer::build(py, aps, k, axes, table, region, hall)
     }
 
     /// s_n, the AP positions, m, shape (N, 2).
@@ -172,6 +192,10 @@ impl PyEdgeServer {
         kw.set_item("scenario", text)?;
         kw.set_item("axes", self.parts.axes.clone())?;
         kw.set_item("region", self.given_region.map(|r| (r.x_min, r.x_max, r.y_min, r.y_max)))?;
+        kw.set_item(
+            "hall",
+            self.hall.clone().map(|rows| rows.into_iter().map(|r| r.to_vec()).collect::<Vec<_>>()),
+        )?;
         Ok(((self.parts.aps.iter().map(|p| (p.x, p.y)).collect(),), kw))
     }
 

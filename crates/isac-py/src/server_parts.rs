@@ -3,6 +3,7 @@
 //! region.
 
 use isac::edge_server::{EdgeServer, ServerModel};
+use isac::floor_plan::FloorPlan;
 use isac::geometry::Point;
 use isac_study::region::Region;
 
@@ -26,11 +27,17 @@ pub(crate) struct ServerParts {
     pub(crate) region: Region,
     /// Where it came from (given, the scenario's area, around the APs).
     pub(crate) region_source: String,
+    /// The hall's floor plan in the region's coordinates (`hall=`, docs/hall.md), when given.
+    pub(crate) plan: Option<FloorPlan>,
 }
 
 impl ServerParts {
     pub(crate) fn server(&self) -> EdgeServer<'_> {
-        self.model.server(&self.local_aps, &self.axes)
+        let server = self.model.server(&self.local_aps, &self.axes);
+        match &self.plan {
+            Some(plan) => server.with_floor_plan(plan),
+            None => server,
+        }
     }
 
     /// A point of the library's frame in the user's.

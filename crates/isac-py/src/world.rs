@@ -88,6 +88,24 @@ impl PyWorld {
         PyArray2::from_vec2(py, &rows).map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
     }
 
+    /// The hall's machines, m, shape (B, 5): rows `[x_min, y_min, x_max, y_max, height]` of the
+    /// boxes of a hall with machines (`channel.hall_layout = "drawn"` or `"plan"`, docs/hall.md);
+    /// shape (0, 5) in a hall without machines. A factory's floor plan: the edge server may be
+    /// given it (it never sees the target).
+    #[getter]
+    fn hall<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let rows: Vec<[f64; 5]> = self
+            .deployment
+            .hall
+            .as_ref()
+            .map(|p| p.machines().iter().map(|m| m.row()).collect())
+            .unwrap_or_default();
+        let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+        numpy::ndarray::Array2::from_shape_vec((rows.len(), 5), flat)
+            .map(|a| PyArray2::from_owned_array(py, a))
+            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
+    }
+
     /// ψ_n, the axes of the APs' arrays, rad (drawn when the scenario measures angles; empty
     /// otherwise). The edge server knows them too (`World.edge_server` passes them on).
     #[getter]
@@ -156,6 +174,8 @@ impl PyWorld {
             self.deployment.axes.clone(),
             self.overrides.clone(),
             Some(Region { x_min: 0.0, x_max: d.area_width_m, y_min: 0.0, y_max: d.area_height_m }),
+            // a hall with machines: its floor plan, which a map-aware option consults
+            self.deployment.hall.as_ref().map(|p| p.machines().iter().map(|m| m.row()).collect()),
         )
     }
 

@@ -140,6 +140,34 @@ def test_a_factory_hall_from_python_names_its_bad_parameters() -> None:
         isac.EdgeServer([(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)], scenario={"deployment": {"ap_height_m": 3.0}})
 
 
+def test_a_hall_with_machines_gives_its_floor_plan_to_the_edge_server() -> None:
+    # a drawn hall: World.hall holds its boxes (B, 5), none under an AP's antenna or the target;
+    # its edge server takes them (map-aware selection), and so does one built from the boxes
+    # by hand; a map-aware option without a hall, and a box outside the hall, name themselves
+    hall = {
+        "channel": {"fading": "inf", "inf_subscenario": "sl", "hall_layout": "drawn"},
+        "deployment": {"area_width_m": 120.0, "area_height_m": 60.0},
+        "sensing": {"ranging": "toa", "pilots": "comb"},
+        "selection": {"los_aware": "map"},
+    }
+    world = isac.World(hall, seed=2)
+    boxes = world.hall
+    assert boxes.ndim == 2 and boxes.shape[1] == 5 and len(boxes) > 10
+    assert np.all(boxes[:, 2] > boxes[:, 0]) and np.all(boxes[:, 4] == 2.0)
+    tx, ty = world.target
+    assert not np.any((boxes[:, 0] <= tx) & (tx <= boxes[:, 2]) & (boxes[:, 1] <= ty) & (ty <= boxes[:, 3]))
+    world.edge_server()
+    plan = {**hall, "channel": {"fading": "inf", "inf_subscenario": "sl"}}
+    server = isac.EdgeServer(world.aps, scenario=plan, hall=boxes)
+    assert server.aps.shape == (40, 2)
+    with pytest.raises(isac.InvalidParameterError, match="selection.los_aware"):
+        isac.EdgeServer(world.aps, scenario=plan)
+    with pytest.raises(isac.InvalidParameterError, match="channel.machines"):
+        isac.EdgeServer(world.aps, scenario=plan, hall=[[100.0, 10.0, 130.0, 20.0, 2.0]])
+    flat = isac.World({"channel": {"fading": "inf"}, "deployment": {"area_width_m": 120.0, "area_height_m": 60.0}})
+    assert flat.hall.shape == (0, 5)
+
+
 def test_echo_features_travel_in_reports_and_set_blocked_ones_aside() -> None:
     # a hall at 400 MHz whose APs report their echo features; the edge server of the same
     # scenario sets aside the reports whose first path carries less than 0.3 of the echo

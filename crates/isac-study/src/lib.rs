@@ -19,6 +19,7 @@
 pub mod error;
 pub mod execute;
 pub mod experiment;
+pub mod hall_plan;
 pub mod localize;
 pub mod output;
 pub mod parts;

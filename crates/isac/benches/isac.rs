@@ -32,7 +32,7 @@ fn deployments(n: usize) -> Vec<(Vec<Point>, Point)> {
 mod selection {
     use super::*;
 
-    const EXACT: &[(usize, usize)] = &[(40, 3), (40, 4), (200, 3), (1000, 4), (10_000, 4)];
+    const EXACT: &[(usize, usize)] = &[(40, 3), (40, 4), (200, 3), (400, 4), (1000, 4), (10_000, 4)];
     const ENUMERABLE: &[(usize, usize)] = &[(40, 3), (40, 4), (200, 3)];
 
     fn bench_selector(bencher: Bencher, selector: &dyn Selector, n: usize, k: usize) {
@@ -564,5 +564,66 @@ mod subspace {
     #[divan::bench(args = CASES)]
     fn report_esprit(bencher: Bencher, &(n, m): &(usize, u32)) {
         delay(bencher, n, m, ToaEstimatorKind::Esprit);
+    }
+}
+
+/// A hall with machines (docs/hall.md): the segment test over the grid against testing every
+/// box (the baseline, same run), in the dense halls of TR 38.901 (InF-DH's 120 × 60 m, about
+/// 1,650 boxes; InF-DL's 300 × 150 m, about 10,000), and the coverage subset at N = 400.
+mod hall {
+    use super::*;
+    use isac::channel::machines::MachineModel;
+    use isac::edge_server::HallMap;
+    use isac::floor_plan::FloorPlan;
+    use isac::geometry::Area;
+
+    const HALLS: &[(f64, f64)] = &[(120.0, 60.0), (300.0, 150.0)];
+
+    /// A dense hall (r = 0.6, 2 m boxes, 6 m high) and 256 segments between points of its free
+    /// floor at 1.5 m.
+    fn dense(l: f64, w: f64) -> (FloorPlan, Vec<(Point, Point)>) {
+        let area = Area::new(l, w);
+        let model = MachineModel { area, density: 0.6, size_m: 2.0, height_m: 6.0 };
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let plan = FloorPlan::new(area, 10.0, model.draw(&mut rng), "bench").unwrap();
+        let mut free = || loop {
+            let p = Point::new(l * rng.random::<f64>(), w * rng.random::<f64>());
+            if !plan.inside(p, 1.5) {
+                return p;
+            }
+        };
+        let segments = (0..256).map(|_| (free(), free())).collect();
+        (plan, segments)
+    }
+
+    /// One LOS test over the grid.
+    #[divan::bench(args = HALLS)]
+    fn los_test_grid(bencher: Bencher, &(l, w): &(f64, f64)) {
+        let (plan, seg) = dense(l, w);
+        let mut i = 0;
+        bencher.bench_local(|| {
+            i = (i + 1) % seg.len();
+            plan.clear(seg[i].0, 1.5, seg[i].1, 1.5)
+        });
+    }
+
+    /// The baseline: one LOS test against every box.
+    #[divan::bench(args = HALLS)]
+    fn los_test_every_box(bencher: Bencher, &(l, w): &(f64, f64)) {
+        let (plan, seg) = dense(l, w);
+        let mut i = 0;
+        bencher.bench_local(|| {
+            i = (i + 1) % seg.len();
+            plan.clear_brute_force(seg[i].0, 1.5, seg[i].1, 1.5)
+        });
+    }
+
+    /// S^(0) for coverage with N = 400 APs on the free floor of the hall (K = 4, ranges).
+    #[divan::bench(args = HALLS, sample_count = 10)]
+    fn coverage_subset_400(bencher: Bencher, &(l, w): &(f64, f64)) {
+        let (plan, seg) = dense(l, w);
+        let aps: Vec<Point> = seg.iter().flat_map(|(a, b)| [*a, *b]).take(400).collect();
+        let map = HallMap { plan: &plan, ap_height_m: 1.5, target_height_m: 1.5 };
+        bencher.bench_local(|| map.coverage_subset(&aps, 4, false, TOL));
     }
 }

@@ -93,7 +93,7 @@ fn the_world_counts_los_reports_and_ranges_in_3d() {
     let sensor = Sensor::new(&s);
     let (mut reports, mut los) = (0u32, 0u32);
     for trial in 0..200 {
-        let d: Deployment = trial_deployment(&s, 5, 0, trial);
+        let d: Deployment = trial_deployment(&s, 5, 0, trial).unwrap();
         assert_eq!(d.links.len(), d.aps.len());
         let expect = d.links.iter().take(3).filter(|l| l.los).count() as u32;
         let mut world = SimulatedWorld::new(&d, &sensor, Xoshiro256PlusPlus::seed_from_u64(trial));
@@ -110,7 +110,7 @@ fn the_world_counts_los_reports_and_ranges_in_3d() {
     // the deployment's links are a stream of their own: the positions are the flat channel's
     let mut flat = s.clone();
     flat.channel.fading = FadingKind::Awgn;
-    let (a, b) = (trial_deployment(&s, 5, 0, 7), trial_deployment(&flat, 5, 0, 7));
+    let (a, b) = (trial_deployment(&s, 5, 0, 7).unwrap(), trial_deployment(&flat, 5, 0, 7).unwrap());
     assert_eq!((a.aps, a.target), (b.aps, b.target));
     assert!(b.links.is_empty());
 }
@@ -464,7 +464,7 @@ fn los_aware_selection_weighs_by_p_los_and_avoids_the_excluded() {
     // each candidate's variance is divided by P_LOS(d̃): its information is P_LOS·J
     let mut s = hall_scenario(InfSubscenario::Dl, LosMode::Drawn);
     let plain = WeightModel::new(&s).unwrap();
-    s.selection.los_aware = true;
+    s.selection.los_aware = isac::params::LosAware::Law;
     let aware = WeightModel::new(&s).unwrap();
     let hall = s.hall().unwrap();
     for d in [1.0, 5.0, 20.0] {
@@ -498,7 +498,7 @@ fn los_aware_selection_weighs_by_p_los_and_avoids_the_excluded() {
     assert!(checked > 0, "no run excluded AP 2 in its first occasion");
     // and it needs a hall
     let mut flat = Scenario::default();
-    flat.selection.los_aware = true;
+    flat.selection.los_aware = isac::params::LosAware::Law;
     assert!(flat.validate().unwrap_err().to_string().contains("selection.los_aware"));
 }
 

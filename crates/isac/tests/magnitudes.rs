@@ -99,7 +99,7 @@ proptest! {
         prop_assume!(PointSpec::new(s.clone(), vec![Method::proposed(1)]).validate().is_ok());
         let spec = PointSpec { peb: true, ..PointSpec::new(s, vec![Method::proposed(1)]) };
         let runner = PointRunner::new(&spec, 1, 0).unwrap();
-        let d = trial_deployment(&spec.scenario, 1, 0, trial);
+        let d = trial_deployment(&spec.scenario, 1, 0, trial).unwrap();
         let epochs = runner.run_track(trial, &d, &spec.methods[0], 2, false).unwrap();
         for e in &epochs {
             let finite = |x: f64| x.is_finite();

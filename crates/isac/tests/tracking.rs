@@ -37,7 +37,7 @@ fn tracks(spec: &PointSpec, trials: std::ops::Range<u64>) -> Vec<Vec<EpochOutcom
     let j = spec.scenario.frame.j_max.unwrap();
     trials
         .map(|t| {
-            let d = isac::montecarlo::trial_deployment(&spec.scenario, SEED, 0, t);
+            let d = isac::montecarlo::trial_deployment(&spec.scenario, SEED, 0, t).unwrap();
             runner.run_track(t, &d, &spec.methods[0], j, false).unwrap()
         })
         .collect()
@@ -101,7 +101,7 @@ fn every_epoch_is_judged_at_its_last_occasion_against_the_moving_truth() {
     s.track.epochs = 30;
     let spec = spec(s.clone());
     for (trial, epochs) in tracks(&spec, 0..10).into_iter().enumerate() {
-        let d = isac::montecarlo::trial_deployment(&s, SEED, 0, trial as u64);
+        let d = isac::montecarlo::trial_deployment(&s, SEED, 0, trial as u64).unwrap();
         let mut rng = trial_rng(SEED, 0, trial as u64, Purpose::Motion);
         let motion = Motion::from_params(&s.target);
         let mut truth = Trajectory::new(motion, d.target, 200.0, 200.0, &mut rng).unwrap();

@@ -109,6 +109,9 @@ fn schema() -> toml::Table {
     full.channel.clutter_density = Some(0.2);
     full.channel.clutter_size_m = Some(10.0);
     full.channel.clutter_height_m = Some(2.0);
+    full.channel.machine_size_m = Some(10.0);
+    full.channel.machines = vec![[0.0, 0.0, 1.0, 1.0, 1.0]];
+    full.channel.hall_plan = Some("plan.csv".into());
     full.estimator.robust_tuning = Some(1.345);
     full.estimator.los_ratio_min = Some(0.5);
     full.track.epoch_ms = Some(full.frame.frame_ms);
@@ -217,7 +220,7 @@ pub fn scenario_from(overrides: &toml::Table) -> Result<Scenario> {
         scenario.follow_numerology(|path| lookup(overrides, path).is_some());
         Ok::<Scenario, toml::de::Error>(scenario)
     };
-    with(overrides).map_err(|e| {
+    let mut scenario = with(overrides).map_err(|e| {
         // name the parameter: the first override that fails on its own
         let culprit = leaves(overrides).into_iter().find(|(path, value)| {
             let mut one = toml::Table::new();
@@ -229,7 +232,9 @@ pub fn scenario_from(overrides: &toml::Table) -> Result<Scenario> {
             None => crate::err!("{message}"),
         }
         .context("in [scenario]")
-    })
+    })?;
+    crate::hall_plan::load_plan(&mut scenario)?;
+    Ok(scenario)
 }
 
 /// The value at dotted `path` of a table, if there is one.
