@@ -240,6 +240,7 @@ mod reproduce {
                     "clutter_density",
                     "clutter_size_m",
                     "clutter_height_m",
+                    "machine_size_m",
                     "ap_height_m",
                     "target_height_m",
                     "robust_tuning",

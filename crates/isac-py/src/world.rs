@@ -69,6 +69,11 @@ impl PyWorld {
                 &mut motion_rng,
             ),
         )?;
+        // in a hall with machines the target drives around them (as in the engine's tracks)
+        let trajectory = match &deployment.hall {
+            Some(plan) => trajectory.avoiding(plan.clone(), deployment.heights_m.1),
+            None => trajectory,
+        };
         Ok(PyWorld {
             deployment,
             sensor: Sensor::new(&s),

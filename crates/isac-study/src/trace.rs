@@ -65,6 +65,7 @@ fn draw_panel<DB: DrawingBackend>(
     (x0, x1, y0, y1): (f64, f64, f64, f64),
     d: &Deployment,
     its: &[Drawn],
+    links: &[(Point, bool)],
     annuli: bool,
 ) -> Result<()> {
     let err = |e: String| err!(Kind::Internal, "drawing the trace: {e}");
@@ -85,6 +86,38 @@ fn draw_panel<DB: DrawingBackend>(
         .map_err(|e| err(format!("{e:?}")))?;
     let inside = |p: Point| p.x >= x0 && p.x <= x1 && p.y >= y0 && p.y <= y1;
     let window = (Point::new(0.5 * (x0 + x1), 0.5 * (y0 + y1)), 0.5 * (x1 - x0).max(y1 - y0));
+    // a hall with machines (docs/hall.md): the boxes, clipped to the panel, and the sensed
+    // APs' links to the target, solid in line of sight and dashed when a machine blocks them
+    if let Some(plan) = &d.hall {
+        let boxes = plan.machines().iter().filter_map(|m| {
+            let (a, b) = ((m.x_min.max(x0), m.y_min.max(y0)), (m.x_max.min(x1), m.y_max.min(y1)));
+            (a.0 < b.0 && a.1 < b.1).then(|| Rectangle::new([a, b], RGBColor(205, 205, 215).filled()))
+        });
+        chart.draw_series(boxes).map_err(|e| err(format!("{e:?}")))?;
+        let t = d.target;
+        for &(s, los) in links {
+            let pieces: Vec<[(f64, f64); 2]> = if los {
+                vec![[(s.x, s.y), (t.x, t.y)]]
+            } else {
+                // dashes of 1/80 of the panel, every other drawn
+                let dash = (x1 - x0).max(y1 - y0) / 80.0;
+                let n = ((s.distance(t) / dash).ceil() as usize).max(1);
+                let at = |k: usize| {
+                    let f = k as f64 / n as f64;
+                    (s.x + f * (t.x - s.x), s.y + f * (t.y - s.y))
+                };
+                (0..n).step_by(2).map(|k| [at(k), at(k + 1)]).collect()
+            };
+            for [a, b] in pieces {
+                if inside(Point::new(a.0, a.1)) && inside(Point::new(b.0, b.1)) {
+                    let c = if los { RGBColor(30, 130, 60) } else { RGBColor(200, 60, 40) };
+                    chart
+                        .draw_series(LineSeries::new([a, b], c.stroke_width(1)))
+                        .map_err(|e| err(format!("{e:?}")))?;
+                }
+            }
+        }
+    }
     chart
         .draw_series(
             d.aps
@@ -148,20 +181,22 @@ struct TracePicture<'a> {
     title: &'a str,
     d: &'a Deployment,
     its: &'a [Drawn],
+    /// In a hall with machines: each sensing AP and whether it sees the target.
+    links: &'a [(Point, bool)],
     area: (f64, f64),
     legend: &'a [String],
 }
 
 impl Picture for TracePicture<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
-        let TracePicture { title, d, its, area, legend } = *self;
+        let TracePicture { title, d, its, links, area, legend } = *self;
         let err = |e: String| err!(Kind::Internal, "drawing the trace: {e}");
         root.fill(&WHITE).map_err(|e| err(format!("{e:?}")))?;
         let root = root.titled(title, ("sans-serif", 18)).map_err(|e| err(format!("{e:?}")))?;
         let (main, side) = root.split_horizontally(SIZE.0 - LEGEND);
         let (left, right) = main.split_horizontally((SIZE.0 - LEGEND) / 2);
         let pad = 0.03 * area.0.max(area.1);
-        draw_panel(&left, "deployment", (-pad, area.0 + pad, -pad, area.1 + pad), d, its, false)?;
+        draw_panel(&left, "deployment", (-pad, area.0 + pad, -pad, area.1 + pad), d, its, links, false)?;
         let last = its.last().map_or(0.0, |it| it.estimate.distance(d.target));
         let w = (4.0 * last).clamp(1.0, 0.5 * area.0.max(area.1));
         let t = d.target;
@@ -171,6 +206,7 @@ impl Picture for TracePicture<'_> {
             (t.x - w, t.x + w, t.y - w, t.y + w),
             d,
             its,
+            links,
             true,
         )?;
         for (j, line) in legend.iter().enumerate() {
@@ -208,7 +244,8 @@ pub(crate) fn one_point<'e>(
             )
         })?,
     };
-    let mut spec = PointSpec::new(p.scenario.clone(), exp.methods.clone());
+    // the point's methods: a sweep of `method.rbs_per_ap` sets their RBs per AP
+    let mut spec = PointSpec::new(p.scenario.clone(), p.methods.clone());
     spec.j_values = vec![p.j_max];
     spec.peb = true;
     let stream = if exp.file.experiment.independent_points { point as u64 + 1 } else { 0 };
@@ -248,7 +285,7 @@ pub fn trace(
             estimate: step.estimate,
         })
         .collect();
-    let m = &exp.methods[mi];
+    let m = &p.methods[mi];
     let mut legend: Vec<String> = its
         .iter()
         .enumerate()
@@ -264,9 +301,23 @@ pub fn trace(
     });
     legend.push("x = target; rings = sensing APs;".into());
     legend.push("circles = measured ranges".into());
+    // a hall with machines: the links of the APs that sensed, LOS or blocked at the target
+    let mut sensing: Vec<usize> = its.iter().flat_map(|it| it.subset.iter().copied()).collect();
+    sensing.sort_unstable();
+    sensing.dedup();
+    let links: Vec<(Point, bool)> =
+        sensing.iter().filter_map(|&n| d.los_at(n, d.target).map(|los| (d.aps[n], los))).collect();
+    if let Some(plan) = &d.hall {
+        let clear = links.iter().filter(|(_, los)| *los).count();
+        legend.push(format!("grey: {} machines; links of the", plan.machines().len()));
+        legend.push(format!("sensing APs: {clear} LOS (solid green),"));
+        legend.push(format!("{} blocked (dashed red)", links.len() - clear));
+    }
     let s = &p.scenario;
+    let hall =
+        if d.hall.is_some() { format!(" ({} hall)", s.channel.hall_layout.name()) } else { String::new() };
     let title = format!(
-        "{}, trial {trial}, seed {seed}: {} fading, M = {}, K = {}",
+        "{}, trial {trial}, seed {seed}: {} fading{hall}, M = {}, K = {}",
         m.label,
         s.channel.fading.name(),
         s.channel.antennas,
@@ -278,11 +329,13 @@ pub fn trace(
         dir,
         &stem,
         SIZE,
-        &TracePicture { title: &title, d: &d, its: &its, area, legend: &legend },
+        &TracePicture { title: &title, d: &d, its: &its, links: &links, area, legend: &legend },
     )?;
     let doc = json!({
         "seed": seed, "trial": trial, "method": m, "scenario": s,
         "aps": d.aps, "target": d.target,
+        "machines": d.hall.as_ref().map(|p| p.machines().iter().map(|m| m.row()).collect::<Vec<_>>()),
+        "links_los": (0..d.aps.len()).map(|n| d.los_at(n, d.target)).collect::<Vec<_>>(),
         "iterations": outcome.trace.iter().zip(&outcome.steps).map(|(it, step)| json!({
             "subset": it.plan.subset, "rbs_per_ap": it.plan.rbs_per_ap, "reports": it.reports,
             "estimate": step.estimate, "error_m": step.estimate.distance(d.target),

@@ -291,7 +291,7 @@ pub fn track(
     }
     let runner = PointRunner::new(&spec, seed, stream)?;
     let d = trial_deployment(&p.scenario, seed, stream, trial)?;
-    let m = &exp.methods[mi];
+    let m = &p.methods[mi];
     let epochs = runner.run_track(trial, &d, m, p.j_max, false)?;
     let s = &p.scenario;
     let judged = &epochs[s.track.burn_in as usize..];

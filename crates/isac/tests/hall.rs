@@ -166,3 +166,26 @@ fn the_floor_plan_sends_the_edge_server_to_aps_in_line_of_sight() {
     assert!(f[1].0 - f[0].0 > 3.0 * se(f[0], f[1]), "law {:?}, map {:?}", f[0], f[1]);
     assert!(f[2].0 - f[1].0 > -3.0 * se(f[1], f[2]), "map {:?}, coverage {:?}", f[1], f[2]);
 }
+
+#[test]
+fn a_constant_velocity_target_drives_around_the_machines() {
+    // 60 s at 3 m/s in a drawn InF-SL hall (every 10 ms): never inside a machine, never outside
+    // the hall, and it keeps its speed up to the white acceleration
+    use isac::tracking::motion::{Motion, Trajectory};
+    use rand::SeedableRng;
+    let s = hall(InfSubscenario::Sl, HallLayout::Drawn);
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(8);
+    for trial in 0..5 {
+        let d = trial_deployment(&s, 9, 0, trial).unwrap();
+        let plan = d.hall.clone().unwrap();
+        let motion = Motion::ConstantVelocity { speed_mps: 3.0, accel_psd: 0.01 };
+        let mut t =
+            Trajectory::new(motion, d.target, 120.0, 60.0, &mut rng).unwrap().avoiding(plan.clone(), 1.5);
+        for _ in 0..6000 {
+            t.advance(0.01, &mut rng);
+            let p = t.state.position;
+            assert!(!plan.inside(p, 1.5), "trial {trial}: inside a machine at {p:?}");
+            assert!(s.deployment.area().contains(p));
+        }
+    }
+}

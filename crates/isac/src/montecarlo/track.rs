@@ -92,6 +92,10 @@ impl<'r, 'a> TrackRunner<'r, 'a> {
             area.area_height_m,
             &mut motion_rng,
         )?;
+        // in a hall with machines the target drives around them (docs/hall.md)
+        if let Some(plan) = &deployment.hall {
+            truth = truth.avoiding(plan.clone(), deployment.heights_m.1);
+        }
         let model = self.model;
         let mut track = TrackSession::new(p.server(deployment), method, j_max, model, occasion_s);
         let rbs = method.rbs_per_occasion(j_max);

@@ -14,12 +14,21 @@
 //! **The border reflects**: a position past a wall is mirrored back into the area and the
 //! velocity component across it changes sign (so a constant-velocity target bounces; the
 //! waypoint models never leave the area, their points being inside it).
+//!
+//! **Machines reflect** too, in a hall with machines (docs/hall.md; [`Trajectory::avoiding`]):
+//! a constant-velocity step that ends inside a machine is mirrored back across the face it
+//! crossed, the velocity component across that face reversed (a vehicle in the aisles); a
+//! mirror that lands in another machine (a corner, overlapping boxes) keeps the position before
+//! the step and reverses the whole velocity. The waypoint models follow their straight legs
+//! (a route is the user's, through the aisles or not).
 
 use crate::error::{Error, Result};
+use crate::floor_plan::FloorPlan;
 use crate::geometry::Point;
 use crate::params::{MotionKind, TargetParams};
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, StandardNormal};
+use std::sync::Arc;
 
 /// The legs a waypoint model walks in one step at most (a guard against legs that take no
 /// time; the scenario keeps the random waypoints' steps far below it).
@@ -155,6 +164,8 @@ pub struct Trajectory {
     /// The time of one round of [`Motion::Waypoints`]' route (its length over its speed), s,
     /// when positive and finite.
     route_period: Option<f64>,
+    /// The machines a constant-velocity target drives around, and its height (m).
+    obstacles: Option<(Arc<FloorPlan>, f64)>,
 }
 
 impl Trajectory {
@@ -177,6 +188,7 @@ impl Trajectory {
             goal: None,
             next: 0,
             route_period: None,
+            obstacles: None,
         };
         if let Motion::Waypoints { points, speed_mps } = &t.motion {
             let length: f64 =
@@ -190,6 +202,41 @@ impl Trajectory {
         }
         t.next_goal(rng);
         Ok(t)
+    }
+
+    /// This trajectory among the machines of `plan`, the target at `height_m` (m): a
+    /// constant-velocity target reflects off them (module docs).
+    pub fn avoiding(self, plan: Arc<FloorPlan>, height_m: f64) -> Self {
+        Trajectory { obstacles: Some((plan, height_m)), ..self }
+    }
+
+    /// A step from `before` that ended inside a machine, mirrored back across the face it
+    /// crossed (module docs).
+    fn reflect_off_machines(&mut self, before: Point) {
+        let Some((plan, h)) = &self.obstacles else { return };
+        let s = &mut self.state;
+        let p = s.position;
+        if !plan.inside(p, *h) {
+            return;
+        }
+        let Some(m) = plan.machines().iter().find(|m| m.contains(p, *h)) else { return };
+        let (mut q, mut v) = (p, s.velocity);
+        if before.x <= m.x_min || before.x >= m.x_max {
+            let face = if before.x <= m.x_min { m.x_min } else { m.x_max };
+            q.x = 2.0 * face - q.x;
+            v.0 = -v.0;
+        }
+        if before.y <= m.y_min || before.y >= m.y_max {
+            let face = if before.y <= m.y_min { m.y_min } else { m.y_max };
+            q.y = 2.0 * face - q.y;
+            v.1 = -v.1;
+        }
+        let area = crate::geometry::Area::new(self.width_m, self.height_m);
+        if q == p || !area.contains(q) || plan.inside(q, *h) {
+            (q, v) = (before, (-s.velocity.0, -s.velocity.1));
+        }
+        s.position = q;
+        s.velocity = v;
     }
 
     /// Advances the target by `dt` seconds (≥ 0).
@@ -207,11 +254,13 @@ impl Trajectory {
                     *p += dt * *v + l11 * z1;
                     *v += l21 * z1 + l22 * z2;
                 };
+                let before = s.position;
                 let (mut vx, mut vy) = s.velocity;
                 axis(&mut s.position.x, &mut vx);
                 axis(&mut s.position.y, &mut vy);
                 s.velocity = (vx, vy);
                 self.reflect();
+                self.reflect_off_machines(before);
             }
             Motion::Waypoints { .. } | Motion::RandomWaypoint { .. } => {
                 let mut left = dt;
