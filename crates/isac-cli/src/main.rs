@@ -69,6 +69,10 @@ enum Command {
         /// K of the next subset (default: the file's, else 3).
         #[arg(long)]
         k: Option<usize>,
+        /// The hall's floor plan (CSV rows x_min,y_min,x_max,y_max,height in m; docs/hall.md):
+        /// reports of APs predicted blocked at the estimate are set aside.
+        #[arg(long, value_name = "FILE")]
+        hall_plan: Option<PathBuf>,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -304,8 +308,8 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Localize { reports, k, json } => {
-            let l = localize::localize(&reports, k).bad_input()?;
+        Command::Localize { reports, k, hall_plan, json } => {
+            let l = localize::localize(&reports, k, hall_plan.as_deref()).bad_input()?;
             if json {
                 println!("{}", localize::to_json(&l)?);
             } else {

@@ -1299,6 +1299,95 @@ mod edge_server_on_reports {
         assert!(String::from_utf8_lossy(&text.stdout).contains("estimate: (70.0000, 60.0000) m"));
     }
 
+    /// examples/reports_hall.json: six APs in a 60 × 40 m hall, the target at (20, 20) m, and
+    /// the two APs behind machines (examples/hall_plan.csv) reporting 4 m long (a reflection).
+    /// Without the plan the estimate is metres off and flagged; with it the blocked reports are
+    /// set aside, the target is found, the fit is consistent and the next subset avoids them.
+    #[test]
+    fn localize_with_a_floor_plan_sets_aside_the_blocked_aps() {
+        let refused = |out: &Output, needle: &str| {
+            assert_eq!(out.status.code(), Some(2), "{}", stderr(out));
+            assert!(stderr(out).contains(needle), "`{needle}` not in: {}", stderr(out));
+            assert!(!stderr(out).contains("panicked"));
+        };
+        let value = |out: &Output| -> serde_json::Value {
+            assert!(out.status.success(), "{}", stderr(out));
+            serde_json::from_slice(&out.stdout).unwrap()
+        };
+        let at = |v: &serde_json::Value| {
+            (v["estimate"]["x"].as_f64().unwrap(), v["estimate"]["y"].as_f64().unwrap())
+        };
+        let plain = value(&isac(&["localize", &example("reports_hall.json"), "--json"]));
+        let (x, y) = at(&plain);
+        assert!((x - 20.0).hypot(y - 20.0) > 1.0, "({x}, {y})");
+        assert_eq!(plain["fit"]["consistent"], false);
+        assert!(plain["residuals"].as_array().unwrap().iter().all(|r| r["visible"].is_null()));
+        let args =
+            ["localize", &example("reports_hall.json"), "--hall-plan", &example("hall_plan.csv"), "--json"];
+        let mapped = value(&isac(&args));
+        let (x, y) = at(&mapped);
+        assert!((x - 20.0).hypot(y - 20.0) < 1e-6, "({x}, {y})");
+        assert_eq!(mapped["set_aside"], serde_json::json!([1, 2]));
+        assert_eq!(mapped["fit"]["consistent"], true);
+        assert_eq!(mapped["fit"]["dof"], 2);
+        let visible: Vec<bool> =
+            mapped["residuals"].as_array().unwrap().iter().map(|r| r["visible"].as_bool().unwrap()).collect();
+        assert_eq!(visible, [true, false, false, true, true, true]);
+        let next: Vec<u64> =
+            mapped["next_subset"].as_array().unwrap().iter().map(|a| a.as_u64().unwrap()).collect();
+        assert!(!next.contains(&1) && !next.contains(&2), "{next:?}");
+        assert!(mapped["warnings"].as_array().unwrap().is_empty(), "{}", mapped["warnings"]);
+        let text = isac(&args[..4]);
+        assert!(
+            String::from_utf8_lossy(&text.stdout)
+                .contains("set aside (out of the estimate and the fit): APs [1, 2]")
+        );
+        // the same plan inline, the exclusion switched off: the blocked reports are fused, and
+        // the warning says the plan predicts them blocked
+        let dir = temp_dir("localize-hall");
+        let base: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(example("reports_hall.json")).unwrap()).unwrap();
+        let plan =
+            "[[34, 14, 40, 26, 3.0], [4, 16, 10, 22, 2.5], [44, 2, 52, 8, 4.0], [40, 32, 50, 37, 2.0]]";
+        let with = |name: &str, hall: &str| {
+            let mut v = base.clone();
+            v["hall"] = serde_json::from_str(hall).unwrap();
+            let f = dir.join(name);
+            std::fs::write(&f, v.to_string()).unwrap();
+            f
+        };
+        let f = with("off.json", &format!("{{\"machines\": {plan}, \"exclude_blocked\": false}}"));
+        let off = value(&isac(&["localize", f.to_str().unwrap(), "--json"]));
+        assert_eq!(at(&off), at(&plain));
+        assert!(off["warnings"].to_string().contains("predicts AP(s) [1, 2] blocked"), "{}", off["warnings"]);
+        // bad plans name the field
+        for (name, hall, needle) in [
+            ("out.json", "{\"machines\": [[50, 1, 70, 2, 1.0]]}", "hall.machines[0]"),
+            ("high.json", "{\"machines\": [[5, 1, 7, 2, 12.0]]}", "above the ceiling"),
+            ("flat.json", "{\"machines\": [[5, 1, 5, 2, 1.0]]}", "hall.machines[0]"),
+            ("ap-in.json", "{\"machines\": [[29, -0.5, 31, 0.5, 3.0]]}", "aps[4]"),
+            ("ceiling.json", "{\"machines\": [], \"ceiling_m\": -1}", "hall.ceiling_m"),
+            ("target.json", "{\"machines\": [], \"target_height_m\": 11}", "hall.target_height_m"),
+            ("unknown.json", "{\"machines\": [], \"height\": 3}", "height"),
+        ] {
+            let mut v = base.clone();
+            if name == "ap-in.json" {
+                v["region"]["y_min"] = serde_json::json!(-1.0);
+            }
+            v["hall"] = serde_json::from_str(hall).unwrap();
+            let f = dir.join(name);
+            std::fs::write(&f, v.to_string()).unwrap();
+            refused(&isac(&["localize", f.to_str().unwrap()]), needle);
+        }
+        let f = with("both.json", &format!("{{\"machines\": {plan}}}"));
+        let both = isac(&["localize", f.to_str().unwrap(), "--hall-plan", &example("hall_plan.csv")]);
+        refused(&both, "--hall-plan");
+        refused(
+            &isac(&["localize", &example("reports_hall.json"), "--hall-plan", "no-such.csv"]),
+            "--hall-plan",
+        );
+    }
+
     /// Reports from a user's own deployment: the feasible region is the APs' (or the user's),
     /// never the simulation's default 200 × 200 m; an estimate on its boundary and reports
     /// inconsistent with their variances are flagged; a range no target in the region can

@@ -358,6 +358,8 @@ impl PyEdgeServer {
             scenario: self.overrides.clone(),
             region: region_arg(py, region)?.or(self.given_region),
             fit_false_alarm,
+            // localize takes the paper's RSS weights, an edge server with a hall an InF scenario
+            hall: None,
         };
         let l = isac_study::localize::localize_input(&input, None).map_err(|e| errors::bad_input(py, &e))?;
         // what `isac localize` prints as warnings (an estimate on the region's boundary,

@@ -9,11 +9,13 @@ use isac::scenario::Scenario;
 /// The rows of a floor-plan text (`origin` names it in errors).
 pub fn parse_plan(text: &str, origin: &str) -> Result<Vec<[f64; 5]>> {
     let mut rows = Vec::new();
+    let mut first = true;
     for (i, line) in text.lines().enumerate() {
         let line = line.trim();
         if line.is_empty() || line.starts_with('#') {
             continue;
         }
+        let header_allowed = std::mem::replace(&mut first, false);
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
         let numbers: std::result::Result<Vec<f64>, _> = cells.iter().map(|c| c.parse::<f64>()).collect();
         match numbers {
@@ -25,10 +27,8 @@ pub fn parse_plan(text: &str, origin: &str) -> Result<Vec<[f64; 5]>> {
                 v.len()
             ),
             // a header
-            Err(_)
-                if rows.is_empty()
-                    && cells.iter().any(|c| c.parse::<f64>().is_err() && !c.is_empty())
-                    && i == 0 => {}
+            // a header: the first line that is not a comment
+            Err(_) if header_allowed && cells.iter().any(|c| c.parse::<f64>().is_err() && !c.is_empty()) => {}
             Err(e) => bail!("invalid parameter `channel.hall_plan` = {origin}: line {}: {e}", i + 1),
         }
     }
@@ -69,6 +69,11 @@ mod tests {
         let e = parse_plan("1,2,3,4\n", "p").unwrap_err().to_string();
         assert!(e.contains("channel.hall_plan") && e.contains("4 values"), "{e}");
         let e = parse_plan("1,2,3,4,5\n1,2,x,4,5\n", "p").unwrap_err().to_string();
+        assert!(e.contains("line 2"), "{e}");
+        // a header after comments is still a header; a second one is an error
+        let rows = parse_plan("# a hall\n\nx_min,y_min,x_max,y_max,height\n1,2,3,4,5\n", "p").unwrap();
+        assert_eq!(rows, vec![[1.0, 2.0, 3.0, 4.0, 5.0]]);
+        let e = parse_plan("x,y,x,y,h\nx,y,x,y,h\n", "p").unwrap_err().to_string();
         assert!(e.contains("line 2"), "{e}");
     }
 }

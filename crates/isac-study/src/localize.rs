@@ -16,13 +16,18 @@
 //! or CSV with the header `ap,x,y,range_m,rss_dbm,samples` (one row per AP; leave both
 //! measurement columns empty for an AP that did not sense). A report gives either a range
 //! (m, eq. 5) or an RSS P̂ (dBm, eq. 4), converted with the scenario's link budget.
+//!
+//! A hall's floor plan (`"hall": {"machines": [[x_min, y_min, x_max, y_max, height], …]}`, or
+//! `isac localize --hall-plan FILE`; docs/hall.md) lets the edge server set aside the reports of
+//! APs it predicts blocked at the estimate and weigh the next subset by predicted visibility.
 
 use crate::experiment::scenario_from;
 pub use crate::region::{MAX_RANGE_M, Region, feasible_region};
 use crate::{Context, Result, bail, err};
 use isac::bounds::crlb_range_complex;
 use isac::edge_server::ServerModel;
-use isac::geometry::{Point, Sym2};
+use isac::floor_plan::{FloorPlan, Machine};
+use isac::geometry::{Area, Point, Sym2};
 use isac::information::{invertible, range_fisher_information};
 use isac::report::RangeReport;
 use isac::scenario::Scenario;
@@ -56,6 +61,143 @@ pub struct Input {
     /// The false-alarm level of the goodness-of-fit test (default [`FIT_FALSE_ALARM`]).
     #[serde(default)]
     pub fit_false_alarm: Option<f64>,
+    /// The hall's floor plan (docs/hall.md), when the edge server knows it.
+    #[serde(default)]
+    pub hall: Option<HallIn>,
+}
+
+/// A hall's floor plan at `isac localize` (docs/hall.md): the machines, in the plane's
+/// coordinates, and the heights the line-of-sight test needs.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HallIn {
+    /// The machines, each `[x_min, y_min, x_max, y_max, height]`, m; inside the feasible region.
+    #[serde(default)]
+    pub machines: Vec<[f64; 5]>,
+    /// The hall's height, m: no machine above it.
+    #[serde(default = "default_ceiling_m")]
+    pub ceiling_m: f64,
+    /// h_AP, the APs' antennas above the floor, m.
+    #[serde(default = "default_antenna_height_m")]
+    pub ap_height_m: f64,
+    /// h_UT, the target's height above the floor, m.
+    #[serde(default = "default_antenna_height_m")]
+    pub target_height_m: f64,
+    /// Set aside the reports of APs predicted blocked at the estimate, solving again while the
+    /// estimate moves (`estimator.nlos = "map"`).
+    #[serde(default = "yes")]
+    pub exclude_blocked: bool,
+    /// Weigh each candidate of the next subset by its predicted visibility from the estimate
+    /// and its ellipse (`selection.los_aware = "map"`).
+    #[serde(default = "yes")]
+    pub map_selection: bool,
+}
+
+/// The hall's default height, m (a 10 m hall, TR 38.901's InF).
+pub const DEFAULT_CEILING_M: f64 = 10.0;
+/// The default height of the APs' antennas and the target, m (TR 38.901's h_UT).
+pub const DEFAULT_ANTENNA_HEIGHT_M: f64 = 1.5;
+
+fn default_ceiling_m() -> f64 {
+    DEFAULT_CEILING_M
+}
+fn default_antenna_height_m() -> f64 {
+    DEFAULT_ANTENNA_HEIGHT_M
+}
+fn yes() -> bool {
+    true
+}
+
+impl HallIn {
+    /// A hall of `machines` with the default heights, both map options on.
+    pub fn of(machines: Vec<[f64; 5]>) -> HallIn {
+        HallIn {
+            machines,
+            ceiling_m: DEFAULT_CEILING_M,
+            ap_height_m: DEFAULT_ANTENNA_HEIGHT_M,
+            target_height_m: DEFAULT_ANTENNA_HEIGHT_M,
+            exclude_blocked: true,
+            map_selection: true,
+        }
+    }
+
+    /// The floor plan in the coordinates of `region` (the estimator's), checked: the heights,
+    /// every machine inside the region and below the ceiling, every AP inside the region and
+    /// outside the machines. Errors name the field (`hall.machines[3]`, `aps[2]`).
+    fn plan(&self, region: &Region, source: &str, aps: &[Point]) -> Result<FloorPlan> {
+        let max = isac::params::channel::MAX_HALL_HEIGHT_M;
+        if !(self.ceiling_m.is_finite() && self.ceiling_m > 0.0 && self.ceiling_m <= max) {
+            bail!("invalid parameter `hall.ceiling_m` = {}: must lie in (0, {max}] m", self.ceiling_m);
+        }
+        for (name, h) in
+            [("hall.ap_height_m", self.ap_height_m), ("hall.target_height_m", self.target_height_m)]
+        {
+            if !(h.is_finite() && h > 0.0 && h <= self.ceiling_m) {
+                bail!(
+                    "invalid parameter `{name}` = {h}: must lie in (0, {}] m (above the floor, below the ceiling \
+                     hall.ceiling_m)",
+                    self.ceiling_m
+                );
+            }
+        }
+        let r = region;
+        for (i, m) in self.machines.iter().enumerate() {
+            let [x0, y0, x1, y1, h] = *m;
+            let shown = format!("[{x0}, {y0}, {x1}, {y1}, {h}]");
+            if !m.iter().all(|v| v.is_finite()) || x1 <= x0 || y1 <= y0 || h <= 0.0 {
+                bail!(
+                    "invalid parameter `hall.machines[{i}]` = {shown}: needs finite x_min < x_max, y_min < y_max \
+                     and a positive height (m)"
+                );
+            }
+            if x0 < r.x_min || y0 < r.y_min || x1 > r.x_max || y1 > r.y_max {
+                bail!(
+                    "invalid parameter `hall.machines[{i}]` = {shown}: outside the feasible region ({source}: \
+                     [{}, {}] × [{}, {}] m; give `region` to hold the hall)",
+                    r.x_min,
+                    r.x_max,
+                    r.y_min,
+                    r.y_max
+                );
+            }
+            if h > self.ceiling_m {
+                bail!(
+                    "invalid parameter `hall.machines[{i}]` = {shown}: above the ceiling (hall.ceiling_m = {} m)",
+                    self.ceiling_m
+                );
+            }
+        }
+        let local: Vec<Machine> = self
+            .machines
+            .iter()
+            .map(|m| {
+                let (a, b) = (r.to_local(Point::new(m[0], m[1])), r.to_local(Point::new(m[2], m[3])));
+                Machine::from_row([a.x, a.y, b.x, b.y, m[4]])
+            })
+            .collect();
+        let area = Area { width: r.x_max - r.x_min, height: r.y_max - r.y_min };
+        let plan = FloorPlan::new(area, self.ceiling_m, local, "hall.machines")?;
+        for (i, &p) in aps.iter().enumerate() {
+            if p.x < r.x_min || p.x > r.x_max || p.y < r.y_min || p.y > r.y_max {
+                bail!(
+                    "invalid parameter `aps[{i}]` = ({}, {}): outside the feasible region ({source}) that holds \
+                     the hall's floor plan",
+                    p.x,
+                    p.y
+                );
+            }
+            if plan.inside(r.to_local(p), self.ap_height_m) {
+                bail!(
+                    "invalid parameter `aps[{i}]` = ({}, {}): its antenna (hall.ap_height_m = {} m) is inside a \
+                     machine of the floor plan",
+                    p.x,
+                    p.y,
+                    self.ap_height_m
+                );
+            }
+        }
+        Ok(plan)
+    }
 }
 
 /// The default false-alarm level of the χ² test of the residuals.
@@ -108,6 +250,9 @@ pub struct Localization {
     pub on_boundary: bool,
     /// The goodness of fit of the residuals against their variances.
     pub fit: Fit,
+    /// The APs whose reports were set aside (the floor plan's exclusion, `estimator.nlos`,
+    /// `estimator.los_ratio_min`): out of the estimate, its covariance and the fit.
+    pub set_aside: Vec<usize>,
     /// Things the user should know (e.g. an ambiguous geometry).
     pub warnings: Vec<String>,
 }
@@ -144,7 +289,7 @@ pub struct Ellipse {
 }
 
 /// One AP's fit.
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct Residual {
     /// AP index.
     pub ap: usize,
@@ -156,6 +301,10 @@ pub struct Residual {
     pub residual_m: f64,
     /// √CRLB of the range at d̂ (complex-noise bound), m.
     pub sigma_m: f64,
+    /// The report was set aside (not in the estimate, its covariance or the fit).
+    pub set_aside: bool,
+    /// The floor plan predicts the AP in line of sight of the estimate (`None`: no plan).
+    pub visible: Option<bool>,
 }
 
 fn parse_number(s: &str, line: usize, field: &str) -> Result<Option<f64>> {
@@ -216,6 +365,7 @@ fn parse_csv(text: &str) -> Result<Input> {
         scenario: toml::Table::new(),
         region: None,
         fit_false_alarm: None,
+        hall: None,
     })
 }
 
@@ -305,11 +455,29 @@ fn ellipse(cov: &Sym2) -> Ellipse {
 }
 
 /// Localizes the reports in the file `path` (CSV when it ends in `.csv`, JSON otherwise);
-/// `k` overrides the file's subset size.
-pub fn localize(path: &Path, k: Option<usize>) -> Result<Localization> {
+/// `k` overrides the file's subset size; `hall_plan`, a floor-plan file (the CSV rows of
+/// `channel.hall_plan`, docs/hall.md), gives the hall's machines (`hall.machines`).
+pub fn localize(path: &Path, k: Option<usize>, hall_plan: Option<&Path>) -> Result<Localization> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let csv = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
-    localize_text(&text, csv, k).with_context(|| format!("in {}", path.display()))
+    let mut input = parse(&text, csv).with_context(|| format!("in {}", path.display()))?;
+    if let Some(file) = hall_plan {
+        let plan = std::fs::read_to_string(file).map_err(|e| {
+            err!("invalid parameter `--hall-plan` = {}: cannot read the file: {e}", file.display())
+        })?;
+        let machines = crate::hall_plan::parse_plan(&plan, &file.display().to_string())
+            .map_err(|e| err!("{}", e.to_string().replace("`channel.hall_plan`", "`--hall-plan`")))?;
+        match &mut input.hall {
+            Some(h) if !h.machines.is_empty() => bail!(
+                "invalid parameter `--hall-plan` = {}: {} already gives `hall.machines`: give the machines in one place",
+                file.display(),
+                path.display()
+            ),
+            Some(h) => h.machines = machines,
+            None => input.hall = Some(HallIn::of(machines)),
+        }
+    }
+    localize_input(&input, k).with_context(|| format!("in {}", path.display()))
 }
 
 /// Localizes the reports in `text` (CSV or JSON).
@@ -332,8 +500,15 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
         );
     }
     let local_aps: Vec<Point> = input.aps.iter().map(|&p| region.to_local(p)).collect();
-    let server = model.server(&local_aps, &[]);
-    let est = server.localize(reports, input.previous_estimate.map(|p| region.to_local(p)))?;
+    let mut server = model.server(&local_aps, &[]);
+    if let (Some(plan), Some(hall)) = (&given.plan, &input.hall) {
+        server.map_use.exclusion = hall.exclude_blocked;
+        server.map_use.selection = hall.map_selection;
+        server.map_use.heights_m = (hall.ap_height_m, hall.target_height_m);
+        server = server.with_floor_plan(plan);
+    }
+    // P2, then the handling of blocked links asked for (the plan's exclusion, estimator.nlos)
+    let (est, set_aside) = server.fuse(reports, input.previous_estimate.map(|p| region.to_local(p)))?;
     let q = region.from_local(est.position());
     let on_boundary = region.on_boundary(q);
     let link = scenario.radio.link_budget();
@@ -342,8 +517,17 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
         reports.iter().map(|r| crlb_range_complex(&link, r.range_m, r.samples)).collect();
     let variances: Vec<f64> =
         reports.iter().zip(&model_variances).map(|(r, &m)| r.variance_m2.unwrap_or(m)).collect();
-    let fim = range_fisher_information(q, reports.iter().zip(&variances).map(|(r, &v)| (input.aps[r.ap], v)));
+    // the reports set aside are out of the covariance and the fit (Huber's and Tukey's, beyond
+    // c, are only down-weighted: all count when fewer than a fix would remain)
+    let out = |r: &RangeReport| set_aside.contains(&r.ap);
+    let all_in = reports.iter().filter(|r| !out(r)).count() < 3;
+    let kept = |r: &RangeReport| all_in || !out(r);
+    let fim = range_fisher_information(
+        q,
+        reports.iter().zip(&variances).filter(|(r, _)| kept(r)).map(|(r, &v)| (input.aps[r.ap], v)),
+    );
     let cov = invertible(&fim).map(|det| fim.inverse_with_det(det));
+    let map = server.map;
     let residuals: Vec<Residual> = reports
         .iter()
         .zip(&variances)
@@ -355,12 +539,44 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
                 fitted_m: fitted,
                 residual_m: r.range_m - fitted,
                 sigma_m: var.sqrt(),
+                set_aside: out(r),
+                visible: map.map(|m| m.visible(local_aps[r.ap], est.position())),
             }
         })
         .collect();
-    let fit = Fit::of(&residuals, given.false_alarm);
-    let warnings = given.warnings(input, &fit, cov.is_some(), on_boundary);
-    let candidates = Candidates::at(&input.aps, q);
+    let fitted: Vec<Residual> = residuals.iter().filter(|r| all_in || !r.set_aside).cloned().collect();
+    let fit = Fit::of(&fitted, given.false_alarm);
+    let mut warnings = given.warnings(input, &fit, cov.is_some(), on_boundary);
+    if let (Some(plan), Some(hall)) = (&given.plan, &input.hall) {
+        if plan.inside(est.position(), hall.target_height_m) {
+            warnings.push(format!(
+                "the estimate ({:.2}, {:.2}) m lies inside a machine of the floor plan: the reports put the target \
+                 where it cannot be, or the plan is wrong",
+                q.x, q.y
+            ));
+        }
+        let blocked_kept: Vec<usize> =
+            residuals.iter().filter(|r| !r.set_aside && r.visible == Some(false)).map(|r| r.ap).collect();
+        if !blocked_kept.is_empty() {
+            warnings.push(format!(
+                "the floor plan predicts AP(s) {blocked_kept:?} blocked at the estimate, yet their reports are fused{}",
+                if hall.exclude_blocked {
+                    " (setting them aside would leave less than a fix)"
+                } else {
+                    " (hall.exclude_blocked = false)"
+                }
+            ));
+        }
+    }
+    let mut candidates = Candidates::at(&input.aps, q);
+    // the next subset: with the map, each candidate weighed by its predicted visibility from the
+    // estimate and its ellipse; the APs set aside carry no information
+    if let Some(map) = map.filter(|_| server.map_use.selection) {
+        map.weigh(&mut candidates, &local_aps, est.position(), cov);
+    }
+    for &ap in &set_aside {
+        candidates.w[ap] = 0.0;
+    }
     let selection = server.selector.select(&candidates, given.k, server.full_rank_tol)?;
     let samples = reports.iter().map(|r| r.samples).max().unwrap_or(1);
     // with the reporters' own variances, the model's WGDOP of the next subset is scaled by
@@ -384,6 +600,7 @@ pub fn localize_input(input: &Input, k: Option<usize>) -> Result<Localization> {
         region_source: given.source,
         on_boundary,
         fit,
+        set_aside,
         warnings,
     })
 }
@@ -398,6 +615,8 @@ struct Given {
     source: String,
     false_alarm: f64,
     reports: Vec<RangeReport>,
+    /// The hall's floor plan in the region's coordinates (`hall`).
+    plan: Option<FloorPlan>,
 }
 
 impl Given {
@@ -428,11 +647,12 @@ impl Given {
         if !(false_alarm > 0.0 && false_alarm < 1.0) {
             bail!("invalid parameter `fit_false_alarm` = {false_alarm}: must lie strictly between 0 and 1");
         }
+        let plan = input.hall.as_ref().map(|h| h.plan(&region, &source, &input.aps)).transpose()?;
         let reports = reports(input, &scenario, &region, &source)?;
         if reports.len() < 3 {
             bail!(Kind::InvalidReport, "{} report(s): at least 3 are needed for a position", reports.len());
         }
-        Ok(Given { scenario, k, region, source, false_alarm, reports })
+        Ok(Given { scenario, k, region, source, false_alarm, reports, plan })
     }
 
     /// What the user should know about the localization: a collinear geometry, a singular
@@ -525,10 +745,12 @@ pub fn text(l: &Localization) -> String {
         }
         _ => s += "covariance: singular geometry (the directions to the APs are parallel)\n",
     }
-    s += "   ap     range_m    fitted_m  residual_m     sigma_m  residual/sigma\n";
+    let plan = l.residuals.iter().any(|r| r.visible.is_some());
+    s += "   ap     range_m    fitted_m  residual_m     sigma_m  residual/sigma";
+    s += if plan { "  los (plan)\n" } else { "\n" };
     for r in &l.residuals {
         s += &format!(
-            "{:5} {:11.4} {:11.4} {:11.4} {:11.4} {:15.3}\n",
+            "{:5} {:11.4} {:11.4} {:11.4} {:11.4} {:15.3}",
             r.ap,
             r.range_m,
             r.fitted_m,
@@ -536,6 +758,10 @@ pub fn text(l: &Localization) -> String {
             r.sigma_m,
             r.residual_m / r.sigma_m
         );
+        if let Some(v) = r.visible {
+            s += if v { "  yes" } else { "  no " };
+        }
+        s += if r.set_aside { "  set aside\n" } else { "\n" };
     }
     s += &format!(
         "fit: chi2 = {:.4e} on {} degree(s) of freedom, p = {:.3e} ({} at the false-alarm level {})\n",
@@ -545,6 +771,9 @@ pub fn text(l: &Localization) -> String {
         if l.fit.consistent { "consistent" } else { "inconsistent" },
         l.fit.false_alarm
     );
+    if !l.set_aside.is_empty() {
+        s += &format!("set aside (out of the estimate and the fit): APs {:?}\n", l.set_aside);
+    }
     s += &format!(
         "region: [{:.1}, {:.1}] x [{:.1}, {:.1}] m ({})\n",
         l.region.x_min, l.region.x_max, l.region.y_min, l.region.y_max, l.region_source

@@ -43,6 +43,7 @@ fn the_reported_ellipse_covers_what_the_users_variances_say() {
             scenario: toml::Table::new(),
             region: None,
             fit_false_alarm: Some(0.05),
+            hall: None,
         };
         let l = localize_input(&input, None).unwrap();
         let c = l.covariance.expect("a covariance");
@@ -92,6 +93,7 @@ fn without_the_users_variances_the_papers_model_is_used_and_bad_ones_are_refused
         scenario: toml::Table::new(),
         region: None,
         fit_false_alarm: None,
+        hall: None,
     };
     let paper = localize_input(&input(None), None).unwrap();
     let link = isac::params::RadioParams::default().link_budget();

@@ -341,7 +341,8 @@ impl Scenario {
                 return Err(Error::invalid(
                     *name,
                     value,
-                    "consults the hall's floor plan: needs a hall with machines (channel.fading = \"inf\" and                      channel.hall_layout = \"drawn\" or \"plan\")",
+                    "consults the hall's floor plan: needs a hall with machines (channel.fading = \"inf\" and \
+                     channel.hall_layout = \"drawn\" or \"plan\")",
                 ));
             }
             if self.deployment.ap_placement != crate::params::ApPlacement::Floor {
@@ -387,7 +388,8 @@ impl Scenario {
                 "deployment.ap_placement",
                 "machines",
                 format!(
-                    "the drawn machines ({} m, the clutter height) reach the APs' antennas ({h_ap} m): raise                      deployment.ap_height_m above them",
+                    "the drawn machines ({} m, the clutter height) reach the APs' antennas ({h_ap} m): raise \
+                     deployment.ap_height_m above them",
                     hall.clutter_height_m
                 ),
             ));

@@ -47,6 +47,7 @@ impl ServerModel {
             weights: WeightModel::new(scenario)?,
             map_use: MapUse {
                 selection: scenario.selection.los_aware == LosAware::Map,
+                exclusion: scenario.estimator.nlos.uses_map(),
                 first: scenario.selection.first,
                 heights_m: scenario.hall().map_or((0.0, 0.0), |h| (h.ap_height_m, h.target_height_m)),
             },

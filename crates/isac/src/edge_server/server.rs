@@ -5,6 +5,7 @@
 
 use super::diagnostics::Diagnostics;
 use super::map::HallMap;
+use super::nlos::{self, Fit, Start};
 use crate::error::Result;
 use crate::estimation::{Estimate, Problem, WlsEstimator};
 use crate::floor_plan::FloorPlan;
@@ -49,6 +50,9 @@ pub struct EdgeServer<'a> {
 pub struct MapUse {
     /// `selection.los_aware = "map"`.
     pub selection: bool,
+    /// `estimator.nlos = "map" | "map_residual_test"`: the reports of APs predicted blocked at
+    /// the estimate are set aside.
+    pub exclusion: bool,
     /// `selection.first`.
     pub first: FirstSubset,
     /// h_AP and h_UT, m (the hall's; 0 without one).
@@ -93,6 +97,30 @@ impl<'a> EdgeServer<'a> {
         let chi2_scale = self.weights.fill_observations(self.aps, reports, &mut obs, &mut bearings)?;
         let start = self.estimator.params.start;
         self.estimator.solve(&Problem { obs: &obs, start, previous, bearings: &bearings, chi2_scale })
+    }
+
+    /// P2 for a set of reports followed by the handling of blocked links the scenario asks for
+    /// (`estimator.los_ratio_min`, `estimator.nlos`, and with a floor plan the map's exclusion
+    /// when [`MapUse::exclusion`]): the estimate it ends with and the APs of the reports it set
+    /// aside (none when no handling is asked for).
+    pub fn fuse(&self, reports: &[RangeReport], previous: Option<Point>) -> Result<(Estimate, Vec<usize>)> {
+        self.weights.check_reports(reports)?;
+        let (mut obs, mut bearings) = (Vec::with_capacity(reports.len()), Vec::new());
+        let chi2_scale = self.weights.fill_observations(self.aps, reports, &mut obs, &mut bearings)?;
+        let params = &self.estimator.params;
+        let start = params.start;
+        let est =
+            self.estimator.solve(&Problem { obs: &obs, start, previous, bearings: &bearings, chi2_scale })?;
+        let map = self.map.filter(|_| self.map_use.exclusion);
+        if !nlos::active(params) && map.is_none() {
+            return Ok((est, Vec::new()));
+        }
+        let fit = Fit::new(self.estimator, &self.weights, reports, &obs, &bearings, chi2_scale)?;
+        let aps = self.aps;
+        let visible = |ap: usize, q: Point| map.is_none_or(|m| m.visible(aps[ap], q));
+        let visible: Option<&dyn Fn(usize, Point) -> bool> =
+            if map.is_some() { Some(&visible) } else { None };
+        nlos::handle(params, &fit, reports, est, Start { kind: start, previous }, visible)
     }
 
     /// Puts the information `prior` (1/m²) into the candidates' relative units (or removes a

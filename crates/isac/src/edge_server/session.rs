@@ -439,7 +439,8 @@ impl<'s> Session<'s> {
     /// with, and the APs of the reports it set aside.
     fn handle_blocked(&self, est: Estimate) -> Result<(Estimate, Vec<usize>)> {
         let (params, weights) = (&self.server.estimator.params, &self.server.weights);
-        if !nlos::active(params) {
+        let map = self.server.map.filter(|_| self.server.map_use.exclusion);
+        if !nlos::active(params) && map.is_none() {
             return Ok((est, Vec::new()));
         }
         let scratch = &self.scratch;
@@ -447,10 +448,10 @@ impl<'s> Session<'s> {
         let (obs, bearings) = (&scratch.observations, &scratch.bearings);
         let fit = Fit::new(self.server.estimator, weights, reports, obs, bearings, scratch.chi2_scale)?;
         let start = Start { kind: self.start_kind(), previous: self.previous };
-        let (aps, map) = (self.server.aps, self.server.map);
+        let aps = self.server.aps;
         let visible = |ap: usize, q: Point| map.is_none_or(|m| m.visible(aps[ap], q));
         let visible: Option<&dyn Fn(usize, Point) -> bool> =
-            if params.nlos.uses_map() && map.is_some() { Some(&visible) } else { None };
+            if map.is_some() { Some(&visible) } else { None };
         nlos::handle(params, &fit, reports, est, start, visible)
     }
 
