@@ -14,7 +14,7 @@ import isac
 from conftest import run_cli
 
 # small enough for the suite, large enough that every table and report section has rows
-TRIALS = {"beyond": 12, "multipath": 6, "factory": 1}
+TRIALS = {"beyond": 12, "multipath": 6, "factory": 1, "hall": 2}
 DEFAULT_TRIALS = 40
 
 
