@@ -1041,6 +1041,14 @@ mod experiments {
         let out = merge(&part);
         assert_eq!(out.status.code(), Some(2));
         assert!(stderr(&out).contains("field `groups`"), "{}", stderr(&out));
+        // a part another isac version computed (its configuration's hash the same)
+        std::fs::write(&part, &good).unwrap();
+        let version = format!("\"version\":\"{}\"", env!("CARGO_PKG_VERSION"));
+        forge(&part, &[(version.as_str(), "\"version\":\"0.0.1\"")]);
+        let out = merge(&part);
+        assert_eq!(out.status.code(), Some(2));
+        let expected = format!("computed by isac 0.0.1, this is isac {}", env!("CARGO_PKG_VERSION"));
+        assert!(stderr(&out).contains(&expected), "{}", stderr(&out));
         // the untouched part still reads (it merges with its sibling)
         std::fs::write(&part, &good).unwrap();
         shard("1/2");

@@ -47,18 +47,41 @@ fn run_source(
 /// Runs a `reproduce` target (the names of `targets()`, the table `isac reproduce` uses):
 /// (runs, report.md, written, warnings).
 #[pyfunction]
-#[pyo3(signature = (target, *, trials=None, seed=None, threads=None, progress=None, out=None))]
+#[pyo3(signature = (target, *, trials=None, seed=None, threads=None, shard=None, progress=None, out=None))]
+#[allow(clippy::too_many_arguments)] // the keyword arguments of `isac.reproduce`
 fn reproduce(
     py: Python<'_>,
     target: &str,
     trials: Option<&Bound<'_, PyAny>>,
     seed: Option<&Bound<'_, PyAny>>,
     threads: Option<&Bound<'_, PyAny>>,
+    shard: Option<&Bound<'_, PyAny>>,
     progress: Option<Py<PyAny>>,
     out: Option<PathBuf>,
 ) -> PyResult<run::Outcome> {
-    let args = run::Args::from_python(py, trials, seed, threads, None, out)?;
+    let args = run::Args::from_python(py, trials, seed, threads, shard, out)?;
     run::reproduce(py, target, args, progress)
+}
+
+/// Checks a sharded run before its shards are sent anywhere (`isac.dask`): the experiment's
+/// text (`kind = "run"`) or the `reproduce` target `what` parses, and the options hold for
+/// `shards` shards. Returns the experiments' names and their warnings, as `run` gives them.
+#[pyfunction]
+#[pyo3(signature = (kind, what, origin, *, trials=None, seed=None, threads=None, shards))]
+#[allow(clippy::too_many_arguments)] // the keyword arguments of `isac.dask.submit`
+fn check_shards(
+    py: Python<'_>,
+    kind: &str,
+    what: &str,
+    origin: &str,
+    trials: Option<&Bound<'_, PyAny>>,
+    seed: Option<&Bound<'_, PyAny>>,
+    threads: Option<&Bound<'_, PyAny>>,
+    shards: &Bound<'_, PyAny>,
+) -> PyResult<(Vec<String>, Vec<String>)> {
+    let shard = (0u64, shards.clone()).into_pyobject(py)?;
+    let args = run::Args::from_python(py, trials, seed, threads, Some(shard.as_any()), None)?;
+    run::check_shards(py, kind, what, origin, args)
 }
 
 /// A `reproduce` target for Python: (name, what it reproduces, [(experiment file, plot or None)]).
@@ -89,11 +112,17 @@ fn configs() -> Vec<&'static str> {
 }
 
 /// Verifies and merges the part files of sharded runs: one result per experiment (the outputs
-/// written into `out` when given, as `isac merge` writes them).
+/// written into `out` when given, as `isac merge` writes them); `command`, the call that
+/// report.md and the sidecars name (default `isac.merge`).
 #[pyfunction]
-#[pyo3(signature = (paths, *, out=None))]
-fn merge(py: Python<'_>, paths: Vec<PathBuf>, out: Option<PathBuf>) -> PyResult<run::Outcome> {
-    run::merge(py, paths, out)
+#[pyo3(signature = (paths, *, out=None, command=None))]
+fn merge(
+    py: Python<'_>,
+    paths: Vec<PathBuf>,
+    out: Option<PathBuf>,
+    command: Option<String>,
+) -> PyResult<run::Outcome> {
+    run::merge(py, paths, out, command.unwrap_or_else(|| "isac.merge".into()))
 }
 
 /// The TOML text of an experiment given as a dict (serialised as JSON by the caller, numpy
@@ -125,6 +154,7 @@ fn _isac(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(configs, m)?)?;
     m.add_function(wrap_pyfunction!(targets, m)?)?;
     m.add_function(wrap_pyfunction!(merge, m)?)?;
+    m.add_function(wrap_pyfunction!(check_shards, m)?)?;
     m.add_function(wrap_pyfunction!(toml_from_json, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add_function(wrap_pyfunction!(convert::_plain, m)?)?;

@@ -272,6 +272,35 @@ pub fn reproduce(py: Python<'_>, target: &str, args: Args, progress: Option<Py<P
     })
 }
 
+/// The check of a sharded run before anything runs (`isac.dask`): the experiments of `what`
+/// (an experiment's text when `kind` is `"run"`, else a `reproduce` target) and the options
+/// of `args`; (the experiments' names, their warnings as `run` reports them).
+pub fn check_shards(
+    py: Python<'_>,
+    kind: &str,
+    what: &str,
+    origin: &str,
+    args: Args,
+) -> PyResult<(Vec<String>, Vec<String>)> {
+    let jobs = match kind {
+        "run" => vec![Job { exp: parse(py, what, origin)?, plots: None }],
+        "reproduce" => isac_study::studies::jobs(what).map_err(|e| errors::from_study(py, &e))?,
+        other => {
+            return Err(errors::bad_input(
+                py,
+                &isac_study::err!("invalid parameter `kind` = {other:?}: \"run\" or \"reproduce\""),
+            ));
+        }
+    };
+    args.options(Vec::new(), false).check().map_err(|e| errors::from_study(py, &e))?;
+    let names = jobs.iter().map(|j| j.exp.name().to_string()).collect();
+    let warnings = jobs
+        .iter()
+        .flat_map(|j| j.exp.warnings().into_iter().map(move |w| format!("{}: {w}", j.exp.name())))
+        .collect();
+    Ok((names, warnings))
+}
+
 /// Parses an experiment's text (`origin` names it in errors).
 pub fn parse(py: Python<'_>, source: &str, origin: &str) -> PyResult<Experiment> {
     Experiment::parse(source, origin).map_err(|e| errors::bad_input(py, &e))
@@ -279,8 +308,8 @@ pub fn parse(py: Python<'_>, source: &str, origin: &str) -> PyResult<Experiment>
 
 /// `isac.merge`: the parts of sharded runs, verified and merged, one result per experiment
 /// (the outputs written too when `out` is given).
-pub fn merge(py: Python<'_>, paths: Vec<PathBuf>, out: Option<PathBuf>) -> PyResult<Outcome> {
-    let command = vec!["python".to_string(), "isac.merge".to_string()];
+pub fn merge(py: Python<'_>, paths: Vec<PathBuf>, out: Option<PathBuf>, call: String) -> PyResult<Outcome> {
+    let command = vec!["python".to_string(), call];
     let invocation = py
         .detach(|| execute::merge(&paths, out.as_deref(), &command, &execute::Silent))
         .map_err(|e| errors::from_merge(py, &e))?;

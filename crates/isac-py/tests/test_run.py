@@ -103,6 +103,19 @@ def test_shards_merge_into_the_unsharded_run(cli: Path, tmp_path: Path) -> None:
     assert [p["file"] for p in merged.provenance["merged_from"]] == [p.name for p in paths]
 
 
+def test_a_reproduce_target_shards_and_merges_into_the_unsharded_tables(tmp_path: Path) -> None:
+    whole = isac.reproduce("fig3", trials=60)
+    paths = []
+    for i in range(2):
+        for run in isac.reproduce("fig3", trials=60, shard=(i, 2)).runs:
+            assert run.shard == (i, 2)
+            path = tmp_path / f"{run.name}.part-{i}-of-2"
+            run.write_part(path)
+            paths.append(path)
+    (merged,) = isac.merge(paths)
+    assert merged.csv("fig3") == whole.csv("fig3")
+
+
 def test_streaming_statistics_are_the_clis_and_merge_from_shards(cli: Path, tmp_path: Path) -> None:
     # every trial's values kept up to exact_trials; above it, streaming statistics (a sketch)
     text = DENSE.read_text().replace("[experiment]", "[experiment]\nexact_trials = 0", 1)

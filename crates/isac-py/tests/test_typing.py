@@ -60,6 +60,12 @@ world = isac.World({"channel": {"fading": "rician"}}, seed=1, trial=0, stream=0)
 target: Tuple[float, float] = world.target
 reports: List[isac.Report] = world.sense(isac.Plan([0, 1, 2], 1))
 ws: isac.EdgeServer = world.edge_server()
+import isac.dask
+job: isac.dask.ShardedRun = isac.dask.submit("fig3.toml", client=None, shards=2, trials=10, seed=1, threads=1, retries=0)
+futures: List[Any] = job.futures
+shard_parts: List[isac.dask.Part] = job.parts(progress=lambda done, total: None, timeout=60.0)
+merged_run: isac.RunResult = isac.dask.run({"experiment": {"name": "t"}}, shards=2, out="o", parts_dir="p")
+merged_target: isac.Reproduction = isac.dask.reproduce("fig3", shards=2, progress=True)
 errors: Tuple[type, ...] = (isac.IsacError, isac.InvalidParameterError, isac.InvalidReportError, isac.InvalidTypeError,
                             isac.IncompatibleError, isac.NumericalError, isac.InternalError)
 '''

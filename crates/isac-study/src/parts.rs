@@ -366,6 +366,10 @@ impl Header {
         if self.experiment != other.experiment {
             return differs("the experiment", &self.experiment, &other.experiment);
         }
+        // another version may sample other values from the same configuration
+        if self.version != other.version {
+            return differs("the isac version that computed it", &self.version, &other.version);
+        }
         if self.config_hash != other.config_hash {
             return differs("the configuration (hash)", &self.config_hash, &other.config_hash);
         }

@@ -392,17 +392,21 @@ def reproduce(
     trials: Optional[int] = None,
     seed: Optional[int] = None,
     threads: Optional[int] = None,
+    shard: Optional[Tuple[int, int]] = None,
     progress: Progress = None,
     out: Optional[Union[str, "_os.PathLike[str]"]] = None,
 ) -> Reproduction:
     """Runs a ``reproduce`` target (:func:`targets`: ``fig3``, ``fig4a``, ``fig4b``, ``fig5a``,
     ``fig5b``, ``all``, ``beyond``) with the shipped experiment files, exactly as
     ``isac reproduce`` does: the same tables and ``report.md`` (:attr:`Reproduction.report`),
-    written into ``out`` when given. ``result.csv(target)`` is then ``<target>.csv``."""
+    written into ``out`` when given. ``result.csv(target)`` is then ``<target>.csv``.
+    ``shard=(i, n)`` computes shard i of n of every experiment's trials (as ``isac reproduce
+    --shard``): :meth:`RunResult.write_part` of each run, then :func:`merge` (or
+    :mod:`isac.dask`, which does both across a cluster)."""
     _check_progress(progress)
     cb = _progress(progress, target)
     runs, report, written, warnings = _isac.reproduce(
-        target, trials=trials, seed=seed, threads=threads, progress=cb, out=_out(out)
+        target, trials=trials, seed=seed, threads=threads, shard=shard, progress=cb, out=_out(out)
     )
     _warn(warnings)
     return Reproduction(target, [RunResult(r) for r in runs], report, [_os.fspath(w) for w in written])

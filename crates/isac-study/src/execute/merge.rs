@@ -27,6 +27,18 @@ pub fn merge_read(read: Vec<(PathBuf, Result<parts::Part>)>) -> Result<Vec<Exper
     let mut by_experiment: Vec<(parts::Header, Vec<(parts::Part, PathBuf)>)> = Vec::new();
     for (p, part) in read {
         let part = part?;
+        // the merge summarises the raw results with this isac's statistics: a part another
+        // version computed may hold other values for the same configuration
+        if part.header.version != env!("CARGO_PKG_VERSION") {
+            bail!(
+                Kind::Incompatible,
+                "{}: computed by isac {}, this is isac {}: merge it with the isac that computed it, or compute the \
+                 shard again with this one",
+                p.display(),
+                part.header.version,
+                env!("CARGO_PKG_VERSION")
+            );
+        }
         match by_experiment.iter_mut().find(|(first, _)| first.experiment == part.header.experiment) {
             Some((first, list)) => {
                 first.compatible(&part.header).map_err(|e| {

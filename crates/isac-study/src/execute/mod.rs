@@ -542,6 +542,14 @@ pub(super) fn has_report(exp: &Experiment) -> bool {
 /// `report.md` of `runs` (which share their thread count and command line).
 pub(super) fn report_text(runs: &[ExperimentRun]) -> String {
     let sections: Vec<_> = runs.iter().map(ExperimentRun::section).collect();
-    let (threads, command) = runs.first().map_or((0, String::new()), |r| (r.threads, r.command.join(" ")));
-    report::markdown(&sections, threads, &command)
+    let command = runs.first().map_or(String::new(), |r| r.command.join(" "));
+    // a merged run was computed elsewhere, by its parts' threads
+    let computed = match runs.first() {
+        Some(r) if !r.parts.is_empty() => {
+            format!("merged from {} part(s)", runs.iter().map(|r| r.parts.len()).max().unwrap_or(0))
+        }
+        Some(r) => format!("{} thread(s)", r.threads),
+        None => String::new(),
+    };
+    report::markdown(&sections, &computed, &command)
 }
