@@ -14,6 +14,7 @@ mod edge_server;
 mod errors;
 mod reports;
 mod run;
+mod sensor;
 mod server_parts;
 mod session;
 mod tracker;
@@ -162,6 +163,7 @@ fn _isac(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<edge_server::PyEdgeServer>()?;
     m.add_class::<session::PySession>()?;
     m.add_class::<world::PyWorld>()?;
+    m.add_class::<sensor::PySensor>()?;
     m.add_class::<reports::Report>()?;
     m.add_class::<reports::Plan>()?;
     m.add_class::<session::Step>()?;

@@ -16,6 +16,9 @@ use isac_study::region::Region;
 use numpy::PyArray2;
 use pyo3::prelude::*;
 
+/// One AP's echo as CSI: a complex array (antennas, pilot subcarriers, symbols).
+type Echo<'py> = Bound<'py, numpy::PyArray3<numpy::Complex64>>;
+
 /// The simulated world of one Monte Carlo trial: the deployment (APs and the target) drawn as
 /// the engine draws trial `trial` of `seed`, and the sensing of its scenario.
 #[pyclass(module = "isac._isac", name = "World")]
@@ -166,6 +169,33 @@ impl PyWorld {
         let mut out = Vec::new();
         errors::lib(py, world.sense(&lib_plan, &mut out))?;
         Ok(out.iter().map(Report::from_lib).collect())
+    }
+
+    /// `sense(plan)`, with each report's echo: (reports, echoes), the echo of report i a
+    /// complex array of shape (M, n, L) — the REs the AP received on its pilots, the pilot
+    /// symbols removed (docs/csi.md) — that `Sensor(scenario).report(echo, rbs=plan.rbs_per_ap,
+    /// ap=…, axis_rad=axes[ap])` turns back into the same report, bit for bit. The world draws
+    /// the same as `sense`; it needs `sensing.sampler = "symbols"` (or `sensing.doppler`).
+    fn echo<'py>(&mut self, py: Python<'py>, plan: &Plan) -> PyResult<(Vec<Report>, Vec<Echo<'py>>)> {
+        let lib_plan = SensingPlan { subset: plan.subset.clone(), rbs_per_ap: plan.rbs_per_ap };
+        errors::lib(py, lib_plan.check(self.deployment.aps.len()))?;
+        errors::lib(py, self.scenario.validate_pilots(plan.rbs_per_ap))?;
+        let mut world = SimulatedWorld::new(&self.deployment, &self.sensor, &mut self.rng);
+        errors::lib(py, world.keep_echoes(true))?;
+        world.move_target(self.trajectory.state.position);
+        world.set_velocity(self.trajectory.state.velocity);
+        let mut out = Vec::new();
+        errors::lib(py, world.sense(&lib_plan, &mut out))?;
+        let echoes = world
+            .take_echoes()
+            .into_iter()
+            .map(|c| {
+                numpy::ndarray::Array3::from_shape_vec((c.antennas, c.subcarriers, c.symbols as usize), c.y)
+                    .map(|a| numpy::PyArray3::from_owned_array(py, a))
+                    .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        Ok((out.iter().map(Report::from_lib).collect(), echoes))
     }
 
     /// The edge server of this world: its APs and its scenario's parameters.

@@ -60,6 +60,13 @@ world = isac.World({"channel": {"fading": "rician"}}, seed=1, trial=0, stream=0)
 target: Tuple[float, float] = world.target
 reports: List[isac.Report] = world.sense(isac.Plan([0, 1, 2], 1))
 ws: isac.EdgeServer = world.edge_server()
+sensor = isac.Sensor({"sensing": {"ranging": "toa"}})
+csi_shape: Tuple[int, int, int] = sensor.shape(rbs=2)
+freqs: npt.NDArray[np.float64] = sensor.pilot_frequencies_hz(2)
+sensed: isac.Report = sensor.report(np.zeros(csi_shape, dtype=complex), rbs=2, noise_w=1e-12, ap=0, axis_rad=0.0)
+sigma2: float = sensor.noise_w
+echo_reports, echo_arrays = world.echo(isac.Plan([0, 1, 2], 1))
+first_echo: npt.NDArray[np.complex128] = echo_arrays[0]
 import isac.dask
 job: isac.dask.ShardedRun = isac.dask.submit("fig3.toml", client=None, shards=2, trials=10, seed=1, threads=1, retries=0)
 futures: List[Any] = job.futures

@@ -13,6 +13,8 @@ of the study beyond it, and the edge server as a component:
 - :class:`World` is the simulated world of one Monte Carlo trial (deployment, channel,
   sensing, and a moving target with its clock), which produces :class:`Report` s for a
   :class:`Plan`.
+- :class:`Sensor` is the AP's sensing as a component: the report an AP sends from the CSI of
+  its echo (a complex numpy array; docs/csi.md), from your measurements or ray tracer.
 - :meth:`EdgeServer.tracker` follows a moving target epoch by epoch (:class:`Tracker`,
   docs/tracking.md): each epoch a run of Algorithm 1 from the tracker's prediction.
 
@@ -39,7 +41,7 @@ from ._errors import (
     IsacError,
     NumericalError,
 )
-from ._isac import EdgeServer, Epoch, Plan, Report, Session, Step, Tracker, World
+from ._isac import EdgeServer, Epoch, Plan, Report, Sensor, Session, Step, Tracker, World
 
 __version__: str = _isac.__version__
 
@@ -451,6 +453,7 @@ __all__ = [
     "Report",
     "Reproduction",
     "RunResult",
+    "Sensor",
     "Session",
     "Step",
     "Tracker",

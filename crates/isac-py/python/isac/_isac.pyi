@@ -310,4 +310,29 @@ class World:
     @property
     def axes(self) -> List[float]: ...
     def sense(self, plan: Plan) -> List[Report]: ...
+    def echo(self, plan: Plan) -> Tuple[List[Report], List[npt.NDArray[np.complex128]]]:
+        """`sense(plan)` with each report's echo as CSI, shape (M, n, L) (needs
+        `sensing.sampler = "symbols"` or `sensing.doppler`; docs/csi.md)."""
+        ...
     def edge_server(self) -> EdgeServer: ...
+
+class Sensor:
+    """The sensing receiver of every AP of a scenario (docs/csi.md): the report an AP sends
+    from the CSI of its echo."""
+
+    def __init__(self, scenario: ScenarioLike = None) -> None: ...
+    def shape(self, rbs: Optional[Count] = None) -> Tuple[int, int, int]:
+        """(M, n, L): antennas, pilot subcarriers and symbols of the CSI with `rbs` RBs."""
+        ...
+    def pilot_frequencies_hz(self, rbs: Optional[Count] = None) -> npt.NDArray[np.float64]: ...
+    @property
+    def noise_w(self) -> float: ...
+    def report(
+        self,
+        csi: npt.ArrayLike,
+        *,
+        rbs: Optional[Count] = None,
+        noise_w: Optional[Real] = None,
+        ap: Optional[Count] = None,
+        axis_rad: Optional[Real] = None,
+    ) -> Report: ...

@@ -12,6 +12,10 @@ pub enum Sampler {
     Exact,
     /// Reference: every antenna's α and every RE's noise drawn one by one, O(M·R) per AP.
     PerRe,
+    /// Every pilot RE of the echo drawn with the pilot symbol removed (y x*, docs/csi.md) and
+    /// kept, O(M·R) per AP, so that the world can hand out each echo as CSI
+    /// ([`crate::sensing::csi`]); every ranging then senses from the echo.
+    Symbols,
 }
 
 /// Which measurement of the echo the ranges come from (docs/beyond.md).

@@ -164,6 +164,35 @@ impl Echo {
         self.residual_energy = (self.symbol_energy - coherent).max(0.0);
     }
 
+    /// Loads an echo given symbol by symbol (CSI, [`super::csi`]): `symbols[(m·n + k)·L + l]`
+    /// = y x* of antenna m, pilot subcarrier k, symbol l, for `antennas` antennas and `n`
+    /// subcarriers of L = `l` symbols (`symbols.len()` = M·n·L, checked by the caller). The
+    /// per-subcarrier statistic, the energies and the kept symbols are formed exactly as
+    /// [`sample_symbols`] forms them from the REs it draws, in the same order, so that an echo
+    /// drawn by the world and loaded back is the same echo, bit for bit. The channel's gain,
+    /// which only the world knows, is left at 0.
+    pub fn load_symbols(&mut self, symbols: &[Complex64], antennas: usize, n: usize, l: u32) {
+        self.antennas = antennas;
+        self.subcarriers = n;
+        self.symbols = l;
+        self.y.clear();
+        self.symbol_y.clear();
+        self.symbol_y.extend_from_slice(symbols);
+        let mut energy = 0.0;
+        for c in symbols.chunks_exact(l as usize) {
+            let mut sum = Complex64::new(0.0, 0.0);
+            for y in c {
+                energy += y.norm_sqr();
+                sum += y;
+            }
+            self.y.push(sum);
+        }
+        self.symbol_energy = energy;
+        let coherent = self.y.iter().map(|y| y.norm_sqr()).sum::<f64>() / f64::from(l);
+        self.residual_energy = (energy - coherent).max(0.0);
+        self.channel_gain = 0.0;
+    }
+
     /// Sizes the buffers and computes the direct echo's phases for delay `tau_s`.
     fn prepare(&mut self, tables: &PilotTables, antennas: usize, tau_s: f64) {
         let n = tables.frequencies_hz.len();

@@ -12,6 +12,7 @@
 //! [`Sensor::measure_echo`].
 
 pub mod aoa;
+pub mod csi;
 pub mod doppler;
 pub mod echo;
 pub mod esprit;
@@ -230,6 +231,7 @@ impl Sensor {
     /// O(1) work per AP ([`Sensor::measure`]).
     pub fn uses_echo(&self) -> bool {
         self.ranging.uses_toa()
+            || self.sampler == Sampler::Symbols
             || self.array().is_some()
             || matches!(self.echo_channel, EchoChannel::Tdl(_) | EchoChannel::TwoWay(_))
     }
@@ -346,10 +348,6 @@ impl Sensor {
             noise_w: self.link.noise_w,
             antennas,
         };
-        let sample = match self.sampler {
-            Sampler::Exact => echo::sample_exact,
-            Sampler::PerRe => echo::sample_per_re,
-        };
         let echo = &mut scratch.echo;
         // with `sensing.doppler` the echo is drawn symbol by symbol with its shift f_D = −2ṙ/λ
         let shift = (-2.0 * look.range_rate_mps / self.wavelength_m, self.symbol_s);
@@ -366,11 +364,37 @@ impl Sensor {
             }
             None => &self.echo_channel,
         };
-        if self.doppler {
-            echo::sample_symbols(echo, &prepared.tables, channel, &spec, shift, rng);
-        } else {
-            sample(echo, &prepared.tables, channel, &spec, rng);
+        match self.sampler {
+            // the symbols kept, with the target's Doppler shift (none when it is not measured)
+            _ if self.doppler => echo::sample_symbols(echo, &prepared.tables, channel, &spec, shift, rng),
+            Sampler::Symbols => echo::sample_symbols(echo, &prepared.tables, channel, &spec, (0.0, 0.0), rng),
+            Sampler::Exact => echo::sample_exact(echo, &prepared.tables, channel, &spec, rng),
+            Sampler::PerRe => echo::sample_per_re(echo, &prepared.tables, channel, &spec, rng),
         }
+        let report = self.report_from_echo(ap, look.axis_rad, &prepared, scratch)?;
+        let mut events = MeasurementEvents::default();
+        if let Some(toa) = &report.toa {
+            let gain = scratch.echo.channel_gain * antennas as f64;
+            let crlb = crlb_range_toa(&self.link, d, gain, layout.frequency_spread_hz2());
+            events.toa_outlier = (toa.range_m - d).abs() > OUTLIER_SIGMAS * crlb.sqrt();
+        }
+        Ok((report, events))
+    }
+
+    /// The report AP `ap` sends from the echo in `scratch` (drawn by the world or loaded from
+    /// CSI, [`csi`]) on the layout `prepared`, its array's axis at `axis_rad`: with
+    /// `sensing.doppler` the range rate first (and the symbols summed derotated), then the RSS
+    /// range of eqs. (4)-(5), the bearing (arrays), the ToA range and the echo's features.
+    /// Nothing of the truth enters.
+    fn report_from_echo(
+        &self,
+        ap: usize,
+        axis_rad: f64,
+        prepared: &Prepared,
+        scratch: &mut EchoScratch,
+    ) -> Result<RangeReport> {
+        let layout = &prepared.tables.layout;
+        let echo = &mut scratch.echo;
         let doppler_report = if self.doppler { Some(self.measure_doppler(echo)?) } else { None };
         let samples = self.antennas as u64 * layout.res();
         let rss = self.floor(echo.energy() / samples as f64 - self.link.noise_w);
@@ -385,7 +409,6 @@ impl Sensor {
             features: None,
             doppler: doppler_report,
         };
-        let mut events = MeasurementEvents::default();
         if let Some(search) = &self.angle_search {
             let array = &search.array;
             let est = aoa::estimate_angle_with(echo, search, &mut scratch.aoa);
@@ -395,8 +418,8 @@ impl Sensor {
             let coherent_snr = rss.power_w * layout.res() as f64 / self.link.noise_w;
             let std_u = (1.0 / (coherent_snr * array.angular_information(FRAC_PI_2))).sqrt();
             report.aoa = Some(AoaReport {
-                bearing_rad: wrap_angle(look.axis_rad + phi),
-                mirror_rad: array.mirrored().then(|| wrap_angle(look.axis_rad - phi)),
+                bearing_rad: wrap_angle(axis_rad + phi),
+                mirror_rad: array.mirrored().then(|| wrap_angle(axis_rad - phi)),
                 angular_information: array.angular_information(phi),
                 endfire_alias: array.may_alias(phi.cos(), std_u, ENDFIRE_SIGMAS),
             });
@@ -404,16 +427,13 @@ impl Sensor {
         if self.ranging.uses_toa() {
             let est = toa::estimate_delay(echo, &prepared.search, &mut scratch.toa);
             let range_m = (SPEED_OF_LIGHT * est.delay_s / 2.0).max(MIN_SENSING_RANGE_M);
-            let gain = echo.channel_gain * antennas as f64;
-            let crlb = crlb_range_toa(&self.link, d, gain, layout.frequency_spread_hz2());
-            events.toa_outlier = (range_m - d).abs() > OUTLIER_SIGMAS * crlb.sqrt();
             report.toa = Some(ToaReport { range_m, rms_bandwidth_hz: layout.rms_bandwidth_hz() });
             if self.echo_features {
                 report.features =
                     Some(toa::echo_features(echo, &prepared.search, &mut scratch.toa, est.delay_s));
             }
         }
-        Ok((report, events))
+        Ok(report)
     }
 
     /// Echo amplitude a at range `d_m` (eq. 3), with the range floored at
@@ -430,7 +450,8 @@ impl Sensor {
                 let gain = self.fading.sample_gain_sum(self.antennas, rng);
                 self.energy_given_gain(amplitude, res, gain, rng)
             }
-            Sampler::PerRe => {
+            // (`Symbols` makes every ranging sense from the echo: this path is not taken)
+            Sampler::PerRe | Sampler::Symbols => {
                 let mut energy = 0.0;
                 for _ in 0..self.antennas {
                     let alpha = self.fading.sample(rng);
@@ -539,6 +560,10 @@ pub struct SimulatedWorld<'a, R> {
     /// Its velocity, m/s (zero until [`SimulatedWorld::set_velocity`]).
     velocity: (f64, f64),
     scratch: EchoScratch,
+    /// Each sensing AP's echo is kept as CSI ([`SimulatedWorld::keep_echoes`]).
+    keep_echoes: bool,
+    /// The echoes kept since the last [`SimulatedWorld::take_echoes`], in the order of the reports.
+    echoes: Vec<csi::Csi>,
 }
 
 impl<'a, R> SimulatedWorld<'a, R> {
@@ -553,7 +578,35 @@ impl<'a, R> SimulatedWorld<'a, R> {
             target,
             velocity: (0.0, 0.0),
             scratch: EchoScratch::default(),
+            keep_echoes: false,
+            echoes: Vec::new(),
         }
+    }
+
+    /// From the next occasion on, keeps each sensing AP's echo as CSI ([`csi::Csi`]: the REs it
+    /// received, the pilot symbols removed), which [`Sensor::sense_csi`] turns back into the
+    /// same report, bit for bit. Only a world that draws its echoes symbol by symbol has them:
+    /// `sensing.sampler = "symbols"` (or `sensing.doppler`). Keeping them draws nothing: the
+    /// reports are those of a world that does not keep them.
+    pub fn keep_echoes(&mut self, keep: bool) -> Result<()> {
+        if keep
+            && !(self.sensor.uses_echo() && (self.sensor.sampler == Sampler::Symbols || self.sensor.doppler))
+        {
+            return Err(crate::error::Error::invalid(
+                "sensing.sampler",
+                format!("{:?}", self.sensor.sampler).to_lowercase(),
+                "the world keeps its echoes as CSI only when it draws them symbol by symbol: set \
+                 sensing.sampler = \"symbols\" (or sensing.doppler = true)",
+            ));
+        }
+        self.keep_echoes = keep;
+        Ok(())
+    }
+
+    /// The echoes kept since the last call ([`SimulatedWorld::keep_echoes`]), one per report
+    /// sensed, in order.
+    pub fn take_echoes(&mut self) -> Vec<csi::Csi> {
+        std::mem::take(&mut self.echoes)
     }
 
     /// Puts the target at `p` (m) for the occasions that follow (the APs, their arrays and a
@@ -620,6 +673,16 @@ impl<R: Rng> RangeSource for SimulatedWorld<'_, R> {
                     &mut self.rng,
                     &mut self.scratch,
                 )?;
+                if self.keep_echoes {
+                    let echo = &self.scratch.echo;
+                    self.echoes.push(csi::Csi {
+                        y: echo.symbol_y.clone(),
+                        antennas: echo.antennas,
+                        subcarriers: echo.subcarriers,
+                        symbols: echo.symbols,
+                        noise_w: self.sensor.link.noise_w,
+                    });
+                }
                 events.toa_outliers += u32::from(ev.toa_outlier);
                 events.reports += 1;
                 events.los_reports += u32::from(link.is_some_and(|l| l.los));

@@ -1,0 +1,136 @@
+//! The AP's sensing as a component in Python (`isac.Sensor`, docs/csi.md): a report from an
+//! echo's CSI on a numpy array.
+
+use crate::args::{overrides, scenario};
+use crate::reports::Report;
+use crate::{convert, errors};
+use isac::scenario::Scenario;
+use isac::sensing::csi::Csi;
+use isac::sensing::{EchoScratch, Sensor};
+use numpy::{Complex64, PyArray1, PyReadonlyArray3, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+/// The sensing receiver of every AP of a scenario (its link budget, pilots, estimators).
+#[pyclass(module = "isac._isac", name = "Sensor")]
+pub struct PySensor {
+    sensor: Sensor,
+    scenario: Scenario,
+}
+
+/// The RBs argument: a count of at least 1 whose pilot layout the scenario admits.
+fn rbs_of(py: Python<'_>, scenario: &Scenario, rbs: &Bound<'_, PyAny>) -> PyResult<u32> {
+    let rbs = convert::count_u32(rbs, "rbs").map_err(|b| b.param(py))?;
+    errors::lib(py, scenario.validate_pilots(rbs))?;
+    Ok(rbs)
+}
+
+#[pymethods]
+impl PySensor {
+    #[new]
+    #[pyo3(signature = (scenario=None))]
+    fn new(py: Python<'_>, scenario: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let table = overrides(py, scenario)?;
+        let s = self::scenario(py, &table)?;
+        errors::lib(py, s.validate())?;
+        Ok(PySensor { sensor: Sensor::new(&s), scenario: s })
+    }
+
+    /// (M, n, L): the shape of the CSI of one AP with `rbs` RBs — receive antennas, pilot
+    /// subcarriers, pilot symbols per subcarrier.
+    #[pyo3(signature = (rbs=None))]
+    fn shape(&self, py: Python<'_>, rbs: Option<&Bound<'_, PyAny>>) -> PyResult<(usize, usize, u32)> {
+        let rbs = match rbs {
+            Some(r) => rbs_of(py, &self.scenario, r)?,
+            None => 1,
+        };
+        let layout = errors::lib(py, self.sensor.layout(rbs))?;
+        Ok((self.sensor.antennas as usize, layout.subcarriers as usize, layout.symbols))
+    }
+
+    /// f_k, the pilot subcarriers' offsets from the carrier's centre for `rbs` RBs, Hz (the
+    /// order of the CSI's second axis).
+    #[pyo3(signature = (rbs=None))]
+    fn pilot_frequencies_hz<'py>(
+        &self,
+        py: Python<'py>,
+        rbs: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let rbs = match rbs {
+            Some(r) => rbs_of(py, &self.scenario, r)?,
+            None => 1,
+        };
+        Ok(PyArray1::from_vec(py, errors::lib(py, self.sensor.pilot_frequencies_hz(rbs))?))
+    }
+
+    /// σ², the scenario's noise variance per RE, W (the default of `report`'s `noise_w`).
+    #[getter]
+    fn noise_w(&self) -> f64 {
+        self.sensor.link.noise_w
+    }
+
+    /// The report AP `ap` sends from `csi`, the REs of its pilots with the pilot symbols
+    /// removed: a complex array of shape `shape(rbs)` = (M, n, L), √W; `noise_w` its noise
+    /// variance per RE (W; default the scenario's); `axis_rad` its array's axis (rad).
+    #[pyo3(signature = (csi, *, rbs=None, noise_w=None, ap=None, axis_rad=None))]
+    fn report(
+        &self,
+        py: Python<'_>,
+        csi: &Bound<'_, PyAny>,
+        rbs: Option<&Bound<'_, PyAny>>,
+        noise_w: Option<&Bound<'_, PyAny>>,
+        ap: Option<&Bound<'_, PyAny>>,
+        axis_rad: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Report> {
+        let rbs = match rbs {
+            Some(r) => rbs_of(py, &self.scenario, r)?,
+            None => 1,
+        };
+        let noise_w = match noise_w {
+            Some(n) => convert::real(n, "noise_w").map_err(|b| b.param(py))?,
+            None => self.sensor.link.noise_w,
+        };
+        let ap = match ap {
+            Some(a) => convert::count(a, "ap", u64::from(u32::MAX)).map_err(|b| b.param(py))? as usize,
+            None => 0,
+        };
+        let axis_rad = match axis_rad {
+            Some(a) => convert::real(a, "axis_rad").map_err(|b| b.param(py))?,
+            None => 0.0,
+        };
+        // any array-like of complex numbers, as numpy converts it
+        let array = py.import("numpy")?.call_method1("asarray", (csi, "complex128"));
+        let array = array.map_err(|e| {
+            errors::bad_input(
+                py,
+                &isac_study::err!("invalid parameter `csi`: not an array of complex numbers ({e})"),
+            )
+        })?;
+        let Ok(view) = array.extract::<PyReadonlyArray3<'_, Complex64>>() else {
+            let ndim: usize = array.getattr("ndim")?.extract()?;
+            return Err(errors::bad_input(
+                py,
+                &isac_study::err!(
+                    "invalid parameter `csi`: an array of shape (antennas, pilot subcarriers, symbols) is needed, \
+                     got {ndim} dimension(s)"
+                ),
+            ));
+        };
+        let shape = view.shape();
+        let (m, n, l) = (shape[0], shape[1], shape[2]);
+        let y: Vec<Complex64> = view.as_array().iter().copied().collect();
+        let csi =
+            Csi { y, antennas: m, subcarriers: n, symbols: u32::try_from(l).unwrap_or(u32::MAX), noise_w };
+        let sensor = &self.sensor;
+        let report = py.detach(|| sensor.sense_csi(ap, &csi, rbs, axis_rad, &mut EchoScratch::default()));
+        Ok(Report::from_lib(&errors::lib(py, report)?))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Sensor(ranging={:?}, antennas={}, pilots={:?})",
+            self.scenario.sensing.ranging.name(),
+            self.sensor.antennas,
+            format!("{:?}", self.sensor.pilots).to_lowercase()
+        )
+    }
+}

@@ -1,0 +1,95 @@
+"""isac.Sensor: the AP's sensing on a user's CSI (docs/csi.md). The world's own echoes, handed
+out by World.echo and sensed again, are its reports bit for bit; a hand-made echo on a numpy
+array is ranged where it was put; bad arrays name the parameter."""
+
+from __future__ import annotations
+
+from typing import Any, Dict
+
+import numpy as np
+import pytest
+
+import isac
+
+FIELDS = [
+    "ap", "range_m", "samples", "floored", "toa_range_m", "rms_bandwidth_hz", "bearing_rad", "mirror_rad",
+    "angular_information", "endfire_alias", "first_path_ratio", "delay_spread_s", "multipath_variance_m2",
+    "range_rate_mps", "range_rate_var_m2s2",
+]
+
+
+def fields(r: isac.Report) -> Dict[str, Any]:
+    return {f: getattr(r, f) for f in FIELDS}
+
+
+SCENARIOS = {
+    "toa_aoa": {"sensing": {"sampler": "symbols", "ranging": "toa_aoa"}, "channel": {"antennas": 4}},
+    "hybrid_tdl_features": {
+        "sensing": {"sampler": "symbols", "ranging": "hybrid", "echo_features": True, "toa_estimator": "first_path"},
+        "channel": {"fading": "tdl"},
+    },
+    "doppler": {"sensing": {"ranging": "toa", "doppler": True, "comb_symbols": 4}, "target": {"motion": "constant_velocity"}},
+}
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_the_worlds_echo_sensed_again_is_its_report(name: str) -> None:
+    scenario = SCENARIOS[name]
+    world = isac.World(scenario, seed=3, trial=1)
+    twin = isac.World(scenario, seed=3, trial=1)
+    sensor = isac.Sensor(scenario)
+    for plan in [isac.Plan([0, 1, 2], 2), isac.Plan([5, 7], 1)]:
+        reports, echoes = world.echo(plan)
+        # the world draws what `sense` draws
+        assert [fields(r) for r in twin.sense(plan)] == [fields(r) for r in reports]
+        assert len(echoes) == len(reports)
+        for r, echo in zip(reports, echoes):
+            assert echo.dtype == np.complex128 and echo.shape == sensor.shape(plan.rbs_per_ap)
+            axis = world.axes[r.ap] if world.axes else 0.0
+            again = sensor.report(echo, rbs=plan.rbs_per_ap, ap=r.ap, axis_rad=axis)
+            assert fields(again) == fields(r)
+            # a copy in another memory order is the same array
+            again = sensor.report(np.asfortranarray(echo), rbs=plan.rbs_per_ap, ap=r.ap, axis_rad=axis)
+            assert fields(again) == fields(r)
+
+
+def test_a_hand_made_echo_is_ranged_where_it_was_put() -> None:
+    # a noise-free delay on the pilots: Y[m, k, l] = A e^{-j2π f_k τ}, τ = 2d/c
+    sensor = isac.Sensor({"sensing": {"ranging": "toa", "comb_symbols": 2}})
+    rbs = 4
+    m, n, l = sensor.shape(rbs)
+    f = sensor.pilot_frequencies_hz(rbs)
+    assert f.shape == (n,) and np.all(np.diff(f) > 0)
+    for d in [7.5, 55.0, 130.0]:
+        tau = 2 * d / 299_792_458.0
+        y = 1e-5 * np.exp(-2j * np.pi * f * tau)
+        csi = np.broadcast_to(y[None, :, None], (m, n, l))
+        r = sensor.report(csi, rbs=rbs, noise_w=sensor.noise_w * 1e-6, ap=2)
+        assert r.ap == 2 and r.samples == m * n * l
+        assert r.toa_range_m is not None and abs(r.toa_range_m - d) < 1e-3, (d, r.toa_range_m)
+    # as nested lists too
+    r = sensor.report(csi.tolist(), rbs=rbs)
+    assert r.toa_range_m is not None and abs(r.toa_range_m - 130.0) < 0.05
+
+
+def test_bad_csi_names_the_parameter() -> None:
+    sensor = isac.Sensor({"sensing": {"ranging": "toa"}})
+    shape = sensor.shape()
+    good = np.full(shape, 1e-6 + 0j)
+    assert sensor.report(good).toa_range_m is not None
+    with pytest.raises(isac.InvalidParameterError, match="`csi`"):
+        sensor.report(good[:, :-1, :])
+    with pytest.raises(isac.InvalidParameterError, match="`csi`"):
+        sensor.report(good[0])
+    bad = good.copy()
+    bad[0, 3, 0] = np.nan
+    with pytest.raises(isac.InvalidParameterError, match=r"`csi\[0, 3, 0\]`"):
+        sensor.report(bad)
+    with pytest.raises(isac.InvalidParameterError, match="csi.noise_w"):
+        sensor.report(good, noise_w=-1.0)
+    with pytest.raises(isac.InvalidParameterError, match="`csi`"):
+        sensor.report("not an array")
+    with pytest.raises(isac.InvalidParameterError, match="rbs"):
+        sensor.report(good, rbs=0)
+    with pytest.raises(isac.InvalidParameterError, match="sensing.sampler"):
+        isac.World({"sensing": {"ranging": "toa"}}).echo(isac.Plan([0, 1, 2], 1))

@@ -1,0 +1,219 @@
+//! CSI in (docs/csi.md): the world's own echoes, handed out as CSI and sensed again, give its
+//! reports bit for bit; the symbol-by-symbol sampler draws the same laws as the exact one; a
+//! hand-made noise-free echo is ranged exactly; bad arrays are bad input naming the field.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
+
+use isac::deployment::Deployment;
+use isac::montecarlo::trial_deployment;
+use isac::params::{FadingKind, InfSubscenario, LosMode, PilotKind, Ranging, Sampler, ToaEstimatorKind};
+use isac::report::{RangeReport, RangeSource, SensingPlan};
+use isac::scenario::Scenario;
+use isac::sensing::csi::Csi;
+use isac::sensing::{EchoScratch, Sensor, SimulatedWorld};
+use isac::units::SPEED_OF_LIGHT;
+use rand::SeedableRng;
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rustfft::num_complex::Complex64;
+
+/// The scenarios of the round trip: every ranging, pilot layout, channel and estimator that
+/// reads the echo differently.
+fn scenarios() -> Vec<(&'static str, Scenario)> {
+    let base = || {
+        let mut s = Scenario::default();
+        s.sensing.sampler = Sampler::Symbols;
+        s
+    };
+    let mut out = Vec::new();
+    out.push(("rss awgn", base()));
+    let mut s = base();
+    s.sensing.ranging = Ranging::Toa;
+    s.channel.fading = FadingKind::Rician;
+    out.push(("toa rician comb", s));
+    let mut s = base();
+    s.sensing.ranging = Ranging::Hybrid;
+    s.sensing.pilots = PilotKind::Contiguous;
+    s.channel.fading = FadingKind::Tdl;
+    s.sensing.toa_estimator = ToaEstimatorKind::FirstPath;
+    s.sensing.echo_features = true;
+    out.push(("hybrid tdl first path features", s));
+    let mut s = base();
+    s.sensing.ranging = Ranging::ToaAoa;
+    s.channel.antennas = 4;
+    s.sensing.toa_estimator = ToaEstimatorKind::Music;
+    out.push(("toa_aoa music 4 antennas", s));
+    let mut s = base();
+    s.sensing.ranging = Ranging::Toa;
+    s.sensing.comb_symbols = 4;
+    s.sensing.doppler = true;
+    s.sensing.sampler = Sampler::Exact; // doppler keeps the symbols whatever the sampler
+    out.push(("toa doppler", s));
+    let mut s = base();
+    s.channel.fading = FadingKind::Inf;
+    s.channel.inf_subscenario = InfSubscenario::Sl;
+    s.channel.inf_los = LosMode::Drawn;
+    s.deployment.area_width_m = 120.0;
+    s.deployment.area_height_m = 60.0;
+    s.sensing.ranging = Ranging::Toa;
+    s.sensing.toa_estimator = ToaEstimatorKind::WindowedFirstPath;
+    out.push(("toa inf-sl windowed", s));
+    out
+}
+
+fn occasion(s: &Scenario, d: &Deployment, keep: bool, seed: u64) -> (Vec<RangeReport>, Vec<Csi>) {
+    let sensor = Sensor::new(s);
+    let mut world = SimulatedWorld::new(d, &sensor, Xoshiro256PlusPlus::seed_from_u64(seed));
+    world.set_velocity((2.0, -1.0));
+    world.keep_echoes(keep).unwrap();
+    let plan = SensingPlan { subset: vec![0, 1, 2, 3], rbs_per_ap: 2 };
+    let mut reports = Vec::new();
+    world.sense(&plan, &mut reports).unwrap();
+    // a second occasion, so that the kept echoes follow the world's stream
+    world.sense(&SensingPlan { subset: vec![4, 5, 6], rbs_per_ap: 1 }, &mut reports).unwrap();
+    (reports, world.take_echoes())
+}
+
+#[test]
+fn the_worlds_echo_sensed_again_is_its_report_bit_for_bit() {
+    for (name, s) in scenarios() {
+        s.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
+        let sensor = Sensor::new(&s);
+        for trial in 0..4 {
+            let d = trial_deployment(&s, 11, 0, trial).unwrap();
+            let (reports, echoes) = occasion(&s, &d, true, trial);
+            assert_eq!(echoes.len(), reports.len(), "{name}");
+            // keeping the echoes draws nothing
+            let (plain, none) = occasion(&s, &d, false, trial);
+            assert_eq!(plain, reports, "{name}");
+            assert!(none.is_empty());
+            let mut scratch = EchoScratch::default();
+            for (i, (r, csi)) in reports.iter().zip(&echoes).enumerate() {
+                let rbs = if i < 4 { 2 } else { 1 };
+                let again = sensor.sense_csi(r.ap, csi, rbs, d.axis(r.ap), &mut scratch).unwrap();
+                assert_eq!(&again, r, "{name}, trial {trial}, report {i}");
+                // and the comparison can fail: one RE moved by a part in 10⁶ moves the report
+                let mut moved = csi.clone();
+                moved.y[0] *= 1.0 + 1e-6;
+                let other = sensor.sense_csi(r.ap, &moved, rbs, d.axis(r.ap), &mut scratch).unwrap();
+                assert_ne!(&other, r, "{name}, trial {trial}, report {i}");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_symbol_sampler_draws_the_exact_samplers_laws() {
+    // the RSS and ToA ranges of an AP at 80 m, 3000 occasions each: the two samplers' means and
+    // variances within 4 of their standard errors (a difference of means: SE √(v₁/n + v₂/n))
+    let n = 3000;
+    let draw = |sampler: Sampler, seed: u64| -> (Vec<f64>, Vec<f64>) {
+        let mut s = Scenario::default();
+        s.sensing.ranging = Ranging::Hybrid;
+        s.channel.fading = FadingKind::Rician;
+        s.sensing.sampler = sampler;
+        let sensor = Sensor::new(&s);
+        let mut scratch = EchoScratch::default();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let (mut rss, mut toa) = (Vec::new(), Vec::new());
+        for _ in 0..n {
+            let (r, _) = sensor.measure_echo(0, 80.0, 1, &mut rng, &mut scratch).unwrap();
+            rss.push(r.range_m);
+            toa.push(r.toa.unwrap().range_m);
+        }
+        (rss, toa)
+    };
+    let (a_rss, a_toa) = draw(Sampler::Exact, 1);
+    let (b_rss, b_toa) = draw(Sampler::Symbols, 2);
+    for (what, a, b) in [("rss", a_rss, b_rss), ("toa", a_toa, b_toa)] {
+        let stats = |x: &[f64]| {
+            let m = x.iter().sum::<f64>() / x.len() as f64;
+            let v = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64;
+            let m4 = x.iter().map(|v| (v - m).powi(4)).sum::<f64>() / x.len() as f64;
+            (m, v, m4)
+        };
+        let ((ma, va, ka), (mb, vb, kb)) = (stats(&a), stats(&b));
+        let se_mean = (va / n as f64 + vb / n as f64).sqrt();
+        assert!((ma - mb).abs() < 4.0 * se_mean, "{what}: means {ma} vs {mb} (SE {se_mean})");
+        // Var(s²) ≈ (m₄ − σ⁴)/n
+        let se_var = ((ka - va * va) / n as f64 + (kb - vb * vb) / n as f64).sqrt();
+        assert!((va - vb).abs() < 4.0 * se_var, "{what}: variances {va} vs {vb} (SE {se_var})");
+    }
+}
+
+#[test]
+fn a_noise_free_echo_made_by_hand_is_ranged_where_it_was_put() {
+    // Y[m, k, l] = a·e^{−j2π f_k τ}, τ = 2d/c, with the scenario's link: the RSS range inverts
+    // the radar equation to d, the ToA range finds τ (noise σ² a millionth of the scenario's)
+    let mut s = Scenario::default();
+    s.sensing.ranging = Ranging::Hybrid;
+    s.sensing.comb_symbols = 2;
+    let sensor = Sensor::new(&s);
+    let rbs = 4;
+    let f = sensor.pilot_frequencies_hz(rbs).unwrap();
+    let layout = sensor.layout(rbs).unwrap();
+    for d in [12.5, 61.0, 140.0] {
+        let a = sensor.amplitude(d);
+        let tau = 2.0 * d / SPEED_OF_LIGHT;
+        let mut y = Vec::new();
+        for fk in &f {
+            for _ in 0..layout.symbols {
+                y.push(Complex64::from_polar(a, -std::f64::consts::TAU * fk * tau));
+            }
+        }
+        let noise_w = sensor.link.noise_w * 1e-6;
+        let csi = Csi { y, antennas: 1, subcarriers: f.len(), symbols: layout.symbols, noise_w };
+        let r = sensor.sense_csi(3, &csi, rbs, 0.0, &mut EchoScratch::default()).unwrap();
+        assert_eq!(r.ap, 3);
+        assert_eq!(r.samples, layout.res());
+        // P̂ = a² − σ² exactly: the range is d (1 + σ²/a²)^(-1/4)
+        let expected = d * (1.0 - noise_w / (a * a)).powf(-0.25);
+        assert!((r.range_m / expected - 1.0).abs() < 1e-9, "d = {d}: RSS range {}", r.range_m);
+        let toa = r.toa.unwrap().range_m;
+        assert!((toa - d).abs() < 1e-3, "d = {d}: ToA range {toa}");
+    }
+}
+
+#[test]
+fn bad_csi_is_bad_input_naming_the_field() {
+    let mut s = Scenario::default();
+    s.sensing.ranging = Ranging::Toa;
+    let sensor = Sensor::new(&s);
+    let layout = sensor.layout(1).unwrap();
+    let (n, l) = (layout.subcarriers as usize, layout.symbols);
+    let good = Csi {
+        y: vec![Complex64::new(1e-6, 0.0); n * l as usize],
+        antennas: 1,
+        subcarriers: n,
+        symbols: l,
+        noise_w: sensor.link.noise_w,
+    };
+    let mut scratch = EchoScratch::default();
+    assert!(sensor.sense_csi(0, &good, 1, 0.0, &mut scratch).is_ok());
+    let error = |csi: &Csi, rbs: u32| {
+        sensor.sense_csi(0, csi, rbs, 0.0, &mut EchoScratch::default()).unwrap_err().to_string()
+    };
+    let mut c = good.clone();
+    c.y.pop();
+    assert!(error(&c, 1).contains("`csi.y`"), "{}", error(&c, 1));
+    let mut c = good.clone();
+    let at = (2 * l as usize) + 1; // antenna 0, subcarrier 2, symbol 1
+    c.y[at] = Complex64::new(f64::NAN, 0.0);
+    assert!(error(&c, 1).contains("`csi[0, 2, 1]`"), "{}", error(&c, 1));
+    for bad in [0.0, -1.0, f64::INFINITY] {
+        let mut c = good.clone();
+        c.noise_w = bad;
+        assert!(error(&c, 1).contains("`csi.noise_w`"), "{}", error(&c, 1));
+    }
+    // another layout's shape
+    let e = error(&good, 2);
+    assert!(e.contains("`csi`") && e.contains("2 RB(s)"), "{e}");
+    let mut c = good.clone();
+    c.antennas = 2;
+    c.y.extend(good.y.iter().copied());
+    assert!(error(&c, 1).contains("`csi`"), "{}", error(&c, 1));
+    // a world that does not keep its symbols says what to set
+    let d = trial_deployment(&s, 1, 0, 0).unwrap();
+    let mut world = SimulatedWorld::new(&d, &sensor, Xoshiro256PlusPlus::seed_from_u64(1));
+    let e = world.keep_echoes(true).unwrap_err().to_string();
+    assert!(e.contains("`sensing.sampler`") && e.contains("\"symbols\""), "{e}");
+}
