@@ -61,6 +61,20 @@ enum Command {
         #[arg(long, default_value = "results")]
         out: PathBuf,
     },
+    /// The APs' sensing on CSI from a NumPy .npz archive (docs/csi.md): the reports each AP
+    /// would send, as the JSON input of `isac localize`.
+    Sense {
+        /// The archive: `csi` (complex, reports × antennas × subcarriers × symbols), `ap`, and
+        /// optionally `rbs`, `noise_w`, `axis_rad`, `aps`.
+        file: PathBuf,
+        /// A TOML file of scenario overrides (as an experiment's `[scenario]`): the link budget,
+        /// the pilots, the ranging and the estimators the APs use.
+        #[arg(long, value_name = "FILE")]
+        scenario: Option<PathBuf>,
+        /// Every field of every report instead of `isac localize`'s input.
+        #[arg(long)]
+        full: bool,
+    },
     /// Localize a target from measured range or RSS reports (JSON or CSV): the WLS estimate,
     /// its error ellipse, the per-AP residuals and the next WGDOP-optimal subset.
     Localize {
@@ -306,6 +320,10 @@ fn dispatch(cli: Cli) -> Result<()> {
             for w in track::track(&exp, point, method.as_deref(), seed, trial, &out).bad_input()? {
                 println!("  wrote {}", w.display());
             }
+            Ok(())
+        }
+        Command::Sense { file, scenario, full } => {
+            println!("{}", isac_study::sense::run(&file, scenario.as_deref(), full).bad_input()?);
             Ok(())
         }
         Command::Localize { reports, k, hall_plan, json } => {

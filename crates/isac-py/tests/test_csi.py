@@ -4,12 +4,16 @@ array is ranged where it was put; bad arrays name the parameter."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import Any, Dict
 
 import numpy as np
 import pytest
 
 import isac
+
+from conftest import run_cli
 
 FIELDS = [
     "ap", "range_m", "samples", "floored", "toa_range_m", "rms_bandwidth_hz", "bearing_rad", "mirror_rad",
@@ -93,3 +97,43 @@ def test_bad_csi_names_the_parameter() -> None:
         sensor.report(good, rbs=0)
     with pytest.raises(isac.InvalidParameterError, match="sensing.sampler"):
         isac.World({"sensing": {"ranging": "toa"}}).echo(isac.Plan([0, 1, 2], 1))
+
+
+def test_isac_sense_reads_an_archive_and_isac_localize_its_output(cli: Path, tmp_path: Path) -> None:
+    scenario = {"sensing": {"sampler": "symbols", "ranging": "toa"}}
+    world = isac.World(scenario, seed=5, trial=2)
+    plan = isac.Plan([0, 3, 5, 8], 2)
+    reports, echoes = world.echo(plan)
+    archive = tmp_path / "csi.npz"
+    np.savez_compressed(archive, csi=np.stack(echoes), ap=np.array(plan.subset), rbs=2, aps=world.aps)
+    toml = tmp_path / "scenario.toml"
+    toml.write_text('sensing.sampler = "symbols"\nsensing.ranging = "toa"\n')
+    out = run_cli(cli, ["sense", str(archive), "--scenario", str(toml), "--full"], tmp_path)
+    assert out.returncode == 0, out.stderr
+    full = json.loads(out.stdout)
+    # the CLI's reports are the world's, bit for bit (JSON keeps every double exactly)
+    assert [(f["ap"], f["range_m"], f["samples"], f["toa"]["range_m"]) for f in full] == [
+        (r.ap, r.range_m, r.samples, r.toa_range_m) for r in reports
+    ]
+    out = run_cli(cli, ["sense", str(archive), "--scenario", str(toml)], tmp_path)
+    assert out.returncode == 0, out.stderr
+    (tmp_path / "reports.json").write_text(out.stdout)
+    loc = run_cli(cli, ["localize", str(tmp_path / "reports.json"), "--json"], tmp_path)
+    assert loc.returncode == 0, loc.stderr
+    fix = json.loads(loc.stdout)
+    est = np.array([fix["estimate"]["x"], fix["estimate"]["y"]])
+    # the ToA fix lies within 4σ of its own ellipse's major axis of the truth
+    assert np.linalg.norm(est - np.array(world.target)) < 4 * fix["ellipse"]["major_m"], (est, world.target)
+    # bad archives are bad input naming what is wrong
+    np.savez(tmp_path / "no_aps.npz", csi=np.stack(echoes), ap=np.array(plan.subset), rbs=2)
+    np.savez(tmp_path / "c64.npz", csi=np.stack(echoes).astype(np.complex64), ap=np.array(plan.subset), rbs=2)
+    np.savez(tmp_path / "far.npz", csi=np.stack(echoes), ap=np.array([0, 3, 5, 99]), rbs=2, aps=world.aps)
+    np.savez(tmp_path / "shape.npz", csi=np.stack(echoes), ap=np.array(plan.subset), rbs=1)
+    for name, expected in [
+        ("no_aps.npz", "needs the AP positions"),
+        ("c64.npz", "`csi`"),
+        ("far.npz", "`ap[3]` = 99"),
+        ("shape.npz", "`csi`"),
+    ]:
+        bad = run_cli(cli, ["sense", str(tmp_path / name), "--scenario", str(toml)], tmp_path)
+        assert bad.returncode == 2 and expected in bad.stderr, (name, bad.stderr)

@@ -27,6 +27,7 @@ pub mod plot;
 pub mod region;
 pub mod report;
 pub mod runner;
+pub mod sense;
 pub mod studies;
 pub mod ticks;
 pub mod trace;

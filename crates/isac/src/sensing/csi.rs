@@ -14,7 +14,7 @@
 use super::{EchoScratch, Sensor};
 use crate::error::{Error, Result};
 use crate::report::RangeReport;
-use rustfft::num_complex::Complex64;
+pub use rustfft::num_complex::Complex64;
 
 /// One AP's received pilots in one sensing occasion, the pilot symbols removed.
 #[derive(Debug, Clone, PartialEq)]
