@@ -25,7 +25,7 @@ from __future__ import annotations
 import os as _os
 import tempfile as _tempfile
 import uuid as _uuid
-from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, NamedTuple, Optional, Tuple, Union
 
 try:
     import distributed as _distributed
