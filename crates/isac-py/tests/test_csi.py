@@ -129,7 +129,16 @@ def test_isac_sense_reads_an_archive_and_isac_localize_its_output(cli: Path, tmp
     np.savez(tmp_path / "c64.npz", csi=np.stack(echoes).astype(np.complex64), ap=np.array(plan.subset), rbs=2)
     np.savez(tmp_path / "far.npz", csi=np.stack(echoes), ap=np.array([0, 3, 5, 99]), rbs=2, aps=world.aps)
     np.savez(tmp_path / "shape.npz", csi=np.stack(echoes), ap=np.array(plan.subset), rbs=1)
+    # a header that claims 2^40 elements its entry does not hold: an error, never an abort
+    import zipfile
+
+    header = "{'descr': '<c16', 'fortran_order': False, 'shape': (1048576, 1048576, 1, 1), }"
+    header += " " * ((64 - (10 + len(header) + 1) % 64) % 64) + "\n"
+    npy = b"\x93NUMPY\x01\x00" + len(header).to_bytes(2, "little") + header.encode() + bytes(64)
+    with zipfile.ZipFile(tmp_path / "huge.npz", "w") as z:
+        z.writestr("csi.npy", npy)
     for name, expected in [
+        ("huge.npz", "more than the 192 bytes its entry holds"),
         ("no_aps.npz", "needs the AP positions"),
         ("c64.npz", "`csi`"),
         ("far.npz", "`ap[3]` = 99"),

@@ -35,10 +35,88 @@ pub struct SenseInput {
     pub aps: Option<Vec<Point>>,
 }
 
+/// The shape and element size (bytes) an .npy entry's header declares, read from its first
+/// bytes only (format versions 1 to 3; a header above 1 MiB is refused).
+fn npy_header(mut r: impl std::io::Read) -> std::result::Result<(Vec<u64>, u64), String> {
+    let mut lead = [0u8; 8];
+    r.read_exact(&mut lead).map_err(|e| format!("no .npy header: {e}"))?;
+    if &lead[..6] != b"\x93NUMPY" {
+        return Err("not an .npy array (no magic string)".into());
+    }
+    let len = match lead[6] {
+        1 => {
+            let mut b = [0u8; 2];
+            r.read_exact(&mut b).map_err(|e| e.to_string())?;
+            u64::from(u16::from_le_bytes(b))
+        }
+        2 | 3 => {
+            let mut b = [0u8; 4];
+            r.read_exact(&mut b).map_err(|e| e.to_string())?;
+            u64::from(u32::from_le_bytes(b))
+        }
+        v => return Err(format!(".npy format version {v} unsupported")),
+    };
+    if len > 1 << 20 {
+        return Err(format!("an .npy header of {len} bytes"));
+    }
+    let mut header = vec![0u8; len as usize];
+    r.read_exact(&mut header).map_err(|e| format!("a truncated .npy header: {e}"))?;
+    let header = String::from_utf8_lossy(&header);
+    let field = |key: &str| header.split_once(key).map(|(_, rest)| rest.trim_start_matches([' ', ':']));
+    let descr = field("'descr'").and_then(|v| v.strip_prefix('\'')).and_then(|v| v.split('\'').next());
+    let size = descr
+        .and_then(|d| d.trim_start_matches(|c: char| !c.is_ascii_digit()).parse::<u64>().ok())
+        .ok_or_else(|| format!("no element size in the .npy header {header:?}"))?;
+    let shape = field("'shape'")
+        .and_then(|v| v.strip_prefix('('))
+        .and_then(|v| v.split(')').next())
+        .ok_or_else(|| format!("no shape in the .npy header {header:?}"))?;
+    let dims = shape
+        .split(',')
+        .map(str::trim)
+        .filter(|d| !d.is_empty())
+        .map(|d| d.parse::<u64>().map_err(|_| format!("a shape of ({shape})")))
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    Ok((dims, size))
+}
+
+/// Checks, before anything is allocated for it, that the array `name` of the archive `path`
+/// holds what its header declares and fits in the memory this machine has: a header that
+/// claims more than its entry holds, or more than the machine can hold, is an error naming the
+/// array, never an abort.
+fn check_size(path: &Path, name: &str, file: &str) -> Result<()> {
+    let f = std::fs::File::open(path).with_context(|| format!("reading {file}"))?;
+    let mut zip = zip::ZipArchive::new(f).map_err(|e| err!("{file}: not a NumPy .npz archive: {e}"))?;
+    let entry_name =
+        if zip.index_for_name(name).is_some() { name.to_string() } else { format!("{name}.npy") };
+    let entry = zip.by_name(&entry_name).map_err(|e| err!("{file}: `{name}`: {e}"))?;
+    let declared = entry.size();
+    let (dims, size) = npy_header(entry).map_err(|e| err!("invalid parameter `{name}` in {file}: {e}"))?;
+    let bytes = dims.iter().try_fold(size, |acc, &d| acc.checked_mul(d));
+    let shown = dims.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
+    match bytes {
+        Some(b) if b <= declared => {}
+        _ => bail!(
+            "invalid parameter `{name}` in {file}: its header declares shape ({shown}) of {size}-byte elements, more \
+             than the {declared} bytes its entry holds (a corrupt archive)"
+        ),
+    }
+    if let (Some(b), Some(available)) = (bytes, crate::execute::memory::available_memory())
+        && u128::from(b) > available
+    {
+        bail!(
+            "invalid parameter `{name}` in {file}: shape ({shown}) needs {b} bytes, more than the {available} bytes \
+             of memory this machine has available"
+        );
+    }
+    Ok(())
+}
+
 /// The array `name` of the archive (`None` when absent), of element type `T` (`dtype`, numpy's
 /// name, for the error).
 fn read<T: ndarray_npy::ReadableElement>(
     npz: &mut NpzReader<std::fs::File>,
+    path: &Path,
     names: &[String],
     (name, dtype): (&str, &str),
     file: &str,
@@ -46,6 +124,7 @@ fn read<T: ndarray_npy::ReadableElement>(
     if !names.iter().any(|n| n == name || n == &format!("{name}.npy")) {
         return Ok(None);
     }
+    check_size(path, name, file)?;
     npz.by_name::<ndarray::OwnedRepr<T>, IxDyn>(name)
         .map(Some)
         .map_err(|e| err!("invalid parameter `{name}` in {file}: {e} (it must be {dtype}; docs/csi.md)"))
@@ -57,7 +136,7 @@ pub fn read_npz(path: &Path, noise_w: f64) -> Result<SenseInput> {
     let f = std::fs::File::open(path).with_context(|| format!("reading {file}"))?;
     let mut npz = NpzReader::new(f).map_err(|e| err!("{file}: not a NumPy .npz archive: {e}"))?;
     let names = npz.names().map_err(|e| err!("{file}: {e}"))?;
-    let Some(csi) = read::<Complex64>(&mut npz, &names, ("csi", "complex128"), &file)? else {
+    let Some(csi) = read::<Complex64>(&mut npz, path, &names, ("csi", "complex128"), &file)? else {
         bail!("{file}: needs an array `csi` (complex128, shape (reports, antennas, subcarriers, symbols))");
     };
     let csi = match csi.ndim() {
@@ -71,7 +150,7 @@ pub fn read_npz(path: &Path, noise_w: f64) -> Result<SenseInput> {
     };
     let shape = csi.shape().to_vec();
     let r = shape[0];
-    let Some(ap) = read::<i64>(&mut npz, &names, ("ap", "int64"), &file)? else {
+    let Some(ap) = read::<i64>(&mut npz, path, &names, ("ap", "int64"), &file)? else {
         bail!("{file}: needs an integer array `ap`, the AP of each of the {r} report(s)");
     };
     if ap.len() != r || ap.ndim() > 1 {
@@ -85,7 +164,7 @@ pub fn read_npz(path: &Path, noise_w: f64) -> Result<SenseInput> {
                 .map_err(|_| err!("invalid parameter `ap[{i}]` = {a} in {file}: an AP index >= 0"))
         })
         .collect::<Result<_>>()?;
-    let rbs = match read::<i64>(&mut npz, &names, ("rbs", "int64"), &file)? {
+    let rbs = match read::<i64>(&mut npz, path, &names, ("rbs", "int64"), &file)? {
         None => 1,
         Some(a) if a.len() == 1 => {
             let v = a.iter().next().copied().unwrap_or(0);
@@ -107,10 +186,10 @@ pub fn read_npz(path: &Path, noise_w: f64) -> Result<SenseInput> {
         }
     };
     let noise =
-        per_report(read::<f64>(&mut npz, &names, ("noise_w", "float64"), &file)?, "noise_w", noise_w)?;
+        per_report(read::<f64>(&mut npz, path, &names, ("noise_w", "float64"), &file)?, "noise_w", noise_w)?;
     let axis_rad =
-        per_report(read::<f64>(&mut npz, &names, ("axis_rad", "float64"), &file)?, "axis_rad", 0.0)?;
-    let aps = match read::<f64>(&mut npz, &names, ("aps", "float64"), &file)? {
+        per_report(read::<f64>(&mut npz, path, &names, ("axis_rad", "float64"), &file)?, "axis_rad", 0.0)?;
+    let aps = match read::<f64>(&mut npz, path, &names, ("aps", "float64"), &file)? {
         None => None,
         Some(a) if a.ndim() == 2 && a.shape()[1] == 2 => {
             Some(a.rows().into_iter().map(|row| Point::new(row[0], row[1])).collect::<Vec<_>>())

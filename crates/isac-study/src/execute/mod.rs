@@ -8,7 +8,7 @@
 //! experiment's results and tables, and `report.md` as text. Nothing here prints.
 
 mod checkpoint;
-mod memory;
+pub mod memory;
 mod merge;
 mod output_dir;
 
