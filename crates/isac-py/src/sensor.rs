@@ -4,8 +4,9 @@
 use crate::args::{overrides, scenario};
 use crate::reports::Report;
 use crate::{convert, errors};
+use isac::montecarlo::seeding::{Purpose, TrialRng, trial_rng};
 use isac::scenario::Scenario;
-use isac::sensing::csi::Csi;
+use isac::sensing::csi::{Csi, PropagationPath};
 use isac::sensing::{EchoScratch, Sensor};
 use numpy::{Complex64, PyArray1, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -123,6 +124,85 @@ impl PySensor {
         let sensor = &self.sensor;
         let report = py.detach(|| sensor.sense_csi(ap, &csi, rbs, axis_rad, &mut EchoScratch::default()));
         Ok(Report::from_lib(&errors::lib(py, report)?))
+    }
+
+    /// The CSI of the echo of a point target over given propagation paths (one way, as a ray
+    /// tracer gives them; docs/csi.md): `delay_s` (s), `gain` (complex, at the carrier) and
+    /// `azimuth_rad` (their direction at the AP, rad; read only with an array), one entry per
+    /// path; a complex array of shape `shape(rbs)`. With `seed` the noise CN(0, σ²) is drawn
+    /// from it (the same seed, the same array), without it the echo is noise-free.
+    #[pyo3(signature = (delay_s, gain, azimuth_rad=None, *, rbs=None, axis_rad=None, doppler_hz=None, seed=None))]
+    #[allow(clippy::too_many_arguments)] // the keyword arguments of `Sensor.echo_from_paths`
+    fn echo_from_paths<'py>(
+        &self,
+        py: Python<'py>,
+        delay_s: &Bound<'_, PyAny>,
+        gain: &Bound<'_, PyAny>,
+        azimuth_rad: Option<&Bound<'_, PyAny>>,
+        rbs: Option<&Bound<'_, PyAny>>,
+        axis_rad: Option<&Bound<'_, PyAny>>,
+        doppler_hz: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<Complex64>>> {
+        let rbs = match rbs {
+            Some(r) => rbs_of(py, &self.scenario, r)?,
+            None => 1,
+        };
+        let real = |o: Option<&Bound<'_, PyAny>>, name: &str| -> PyResult<f64> {
+            o.map_or(Ok(0.0), |o| convert::real(o, name).map_err(|b| b.param(py)))
+        };
+        let (axis_rad, doppler_hz) = (real(axis_rad, "axis_rad")?, real(doppler_hz, "doppler_hz")?);
+        let delays = convert::reals(delay_s, "delay_s").map_err(|b| b.param(py))?;
+        let gains = py.import("numpy")?.call_method1("asarray", (gain, "complex128")).map_err(|e| {
+            errors::bad_input(py, &isac_study::err!("invalid parameter `gain`: not complex numbers ({e})"))
+        })?;
+        let gains: Vec<Complex64> =
+            match gains.call_method0("ravel")?.extract::<numpy::PyReadonlyArray1<'_, Complex64>>() {
+                Ok(a) => a.as_array().to_vec(),
+                Err(_) => {
+                    return Err(errors::bad_input(
+                        py,
+                        &isac_study::err!("invalid parameter `gain`: complex numbers"),
+                    ));
+                }
+            };
+        let azimuths = match azimuth_rad {
+            Some(a) => convert::reals(a, "azimuth_rad").map_err(|b| b.param(py))?,
+            None => vec![0.0; delays.len()],
+        };
+        if gains.len() != delays.len() || azimuths.len() != delays.len() {
+            return Err(errors::bad_input(
+                py,
+                &isac_study::err!(
+                    "invalid parameter `gain` / `azimuth_rad`: {} gain(s) and {} azimuth(s) for {} delay(s): one each per path",
+                    gains.len(),
+                    azimuths.len(),
+                    delays.len()
+                ),
+            ));
+        }
+        let paths: Vec<PropagationPath> = delays
+            .iter()
+            .zip(&gains)
+            .zip(&azimuths)
+            .map(|((&delay_s, &gain), &azimuth_rad)| PropagationPath { delay_s, gain, azimuth_rad })
+            .collect();
+        let seed = seed
+            .filter(|o| !o.is_none())
+            .map(|o| convert::count(o, "seed", u64::MAX).map_err(|b| b.param(py)))
+            .transpose()?;
+        let sensor = &self.sensor;
+        let csi = py.detach(|| match seed {
+            Some(seed) => {
+                let mut rng = trial_rng(seed, 0, 0, Purpose::World);
+                sensor.echo_from_paths(&paths, rbs, axis_rad, doppler_hz, Some(&mut rng))
+            }
+            None => sensor.echo_from_paths::<TrialRng>(&paths, rbs, axis_rad, doppler_hz, None),
+        });
+        let csi = errors::lib(py, csi)?;
+        numpy::ndarray::Array3::from_shape_vec((csi.antennas, csi.subcarriers, csi.symbols as usize), csi.y)
+            .map(|a| numpy::PyArray3::from_owned_array(py, a))
+            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
     }
 
     fn __repr__(&self) -> String {

@@ -146,3 +146,32 @@ def test_isac_sense_reads_an_archive_and_isac_localize_its_output(cli: Path, tmp
     ]:
         bad = run_cli(cli, ["sense", str(tmp_path / name), "--scenario", str(toml)], tmp_path)
         assert bad.returncode == 2 and expected in bad.stderr, (name, bad.stderr)
+
+
+def test_an_echo_from_ray_traced_paths() -> None:
+    # a direct path from 30 m at azimuth 1.1 rad and a weaker reflection 12 m longer
+    sensor = isac.Sensor({"sensing": {"ranging": "toa_aoa", "toa_estimator": "first_path"}, "channel": {"antennas": 4}})
+    c = 299_792_458.0
+    delay = np.array([30.0 / c, 42.0 / c])
+    gain = np.array([2e-4 * np.exp(0.3j), 5e-5 * np.exp(-1.0j)])
+    azimuth = np.array([1.1, 2.5])
+    clean = sensor.echo_from_paths(delay, gain, azimuth, rbs=4)
+    assert clean.shape == sensor.shape(4) and clean.dtype == np.complex128
+    assert np.array_equal(clean, sensor.echo_from_paths(delay, gain, azimuth, rbs=4))
+    # the direct path alone is ranged and found where it is (the pilots' 720 kHz cannot resolve
+    # the reflection 12 m behind it: with it, the peak moves towards the reflection's delays)
+    direct = sensor.echo_from_paths(delay[:1], gain[:1], azimuth[:1], rbs=4)
+    r = sensor.report(direct, rbs=4, noise_w=sensor.noise_w * 1e-6)
+    assert r.toa_range_m is not None and abs(r.toa_range_m - 30.0) < 0.01, r.toa_range_m
+    assert r.bearing_rad is not None and min(abs(r.bearing_rad - 1.1), abs((r.mirror_rad or 9.0) - 1.1)) < 0.01
+    both = sensor.report(clean, rbs=4, noise_w=sensor.noise_w * 1e-6)
+    assert both.toa_range_m is not None and 30.0 < both.toa_range_m < 42.0
+    # the noise is drawn from the seed: the same seed, the same array
+    noisy = sensor.echo_from_paths(delay, gain, azimuth, rbs=4, seed=7)
+    assert np.array_equal(noisy, sensor.echo_from_paths(delay, gain, azimuth, rbs=4, seed=7))
+    assert not np.array_equal(noisy, sensor.echo_from_paths(delay, gain, azimuth, rbs=4, seed=8))
+    assert not np.array_equal(noisy, clean)
+    with pytest.raises(isac.InvalidParameterError, match="delay_s"):
+        sensor.echo_from_paths([-1.0], [1e-4])
+    with pytest.raises(isac.InvalidParameterError, match="one each per path"):
+        sensor.echo_from_paths(delay, gain[:1])

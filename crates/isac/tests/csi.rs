@@ -217,3 +217,95 @@ fn bad_csi_is_bad_input_naming_the_field() {
     let e = world.keep_echoes(true).unwrap_err().to_string();
     assert!(e.contains("`sensing.sampler`") && e.contains("\"symbols\""), "{e}");
 }
+
+/// One free-space path of length d: |g| = λ/(4πd), delay d/c, arriving from `azimuth`.
+fn free_space(sensor: &Sensor, d: f64, azimuth: f64) -> isac::sensing::csi::PropagationPath {
+    let g = sensor.wavelength_m / (4.0 * std::f64::consts::PI * d);
+    isac::sensing::csi::PropagationPath {
+        delay_s: d / SPEED_OF_LIGHT,
+        gain: Complex64::from_polar(g, -std::f64::consts::TAU * d / sensor.wavelength_m),
+        azimuth_rad: azimuth,
+    }
+}
+
+#[test]
+fn one_free_space_path_is_the_flat_channels_echo() {
+    // noise-free: every RE has the radar equation's amplitude and the round trip's phase slope
+    let mut s = Scenario::default();
+    s.sensing.ranging = Ranging::Hybrid;
+    s.sensing.sampler = Sampler::Symbols;
+    let sensor = Sensor::new(&s);
+    let f = sensor.pilot_frequencies_hz(1).unwrap();
+    let d = 70.0;
+    let csi = sensor
+        .echo_from_paths::<Xoshiro256PlusPlus>(&[free_space(&sensor, d, 0.0)], 1, 0.0, 0.0, None)
+        .unwrap();
+    let l = csi.symbols as usize;
+    let a = sensor.amplitude(d);
+    for (k, fk) in f.iter().enumerate() {
+        let y = csi.y[k * l];
+        assert!((y.norm() / a - 1.0).abs() < 1e-12, "|Y| = {} against a = {a}", y.norm());
+        let rotated = y * Complex64::from_polar(1.0, std::f64::consts::TAU * fk * 2.0 * d / SPEED_OF_LIGHT);
+        let first =
+            csi.y[0] * Complex64::from_polar(1.0, std::f64::consts::TAU * f[0] * 2.0 * d / SPEED_OF_LIGHT);
+        assert!((rotated - first).norm() < 1e-9 * a, "subcarrier {k}: the phase is not e^(-j2π f 2d/c)");
+    }
+    // with noise: its RSS and ToA ranges have the AWGN echo's mean and variance (4 SE)
+    let n = 3000;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(8);
+    let mut scratch = EchoScratch::default();
+    let (mut a_rss, mut a_toa, mut b_rss, mut b_toa) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..n {
+        let csi =
+            sensor.echo_from_paths(&[free_space(&sensor, d, 0.0)], 1, 0.0, 0.0, Some(&mut rng)).unwrap();
+        let r = sensor.sense_csi(0, &csi, 1, 0.0, &mut scratch).unwrap();
+        a_rss.push(r.range_m);
+        a_toa.push(r.toa.unwrap().range_m);
+        let (w, _) = sensor.measure_echo(0, d, 1, &mut rng, &mut scratch).unwrap();
+        b_rss.push(w.range_m);
+        b_toa.push(w.toa.unwrap().range_m);
+    }
+    for (what, a, b) in [("rss", a_rss, b_rss), ("toa", a_toa, b_toa)] {
+        let stats = |x: &[f64]| {
+            let m = x.iter().sum::<f64>() / x.len() as f64;
+            let v = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64;
+            (m, v, x.iter().map(|v| (v - m).powi(4)).sum::<f64>() / x.len() as f64)
+        };
+        let ((ma, va, ka), (mb, vb, kb)) = (stats(&a), stats(&b));
+        let se = (va / n as f64 + vb / n as f64).sqrt();
+        assert!((ma - mb).abs() < 4.0 * se, "{what}: paths {ma} vs flat {mb} (SE {se})");
+        // Var(s²) ≈ (m₄ − σ⁴)/n
+        let se_var = ((ka - va * va) / n as f64 + (kb - vb * vb) / n as f64).sqrt();
+        assert!((va - vb).abs() < 4.0 * se_var, "{what}: variances {va} vs {vb} (SE {se_var})");
+    }
+}
+
+#[test]
+fn a_path_from_the_side_is_found_there_by_the_array() {
+    let mut s = Scenario::default();
+    s.sensing.ranging = Ranging::ToaAoa;
+    s.channel.antennas = 8;
+    let sensor = Sensor::new(&s);
+    for (axis, azimuth) in [(0.0, 1.2), (0.4, 2.0), (-1.0, -0.2)] {
+        let paths = [free_space(&sensor, 40.0, azimuth)];
+        let csi = sensor.echo_from_paths::<Xoshiro256PlusPlus>(&paths, 2, axis, 0.0, None).unwrap();
+        let r = sensor.sense_csi(0, &csi, 2, axis, &mut EchoScratch::default()).unwrap();
+        let aoa = r.aoa.unwrap();
+        // a ULA sees φ and its mirror about the axis: one of the two is the path's azimuth
+        let wrap =
+            |x: f64| (x + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        let off = wrap(aoa.bearing_rad - azimuth)
+            .abs()
+            .min(aoa.mirror_rad.map_or(f64::INFINITY, |m| wrap(m - azimuth).abs()));
+        assert!(
+            off < 0.02,
+            "axis {axis}, azimuth {azimuth}: bearing {} (mirror {:?})",
+            aoa.bearing_rad,
+            aoa.mirror_rad
+        );
+        assert!((r.toa.unwrap().range_m - 40.0).abs() < 0.01);
+    }
+    let bad = isac::sensing::csi::PropagationPath { delay_s: -1.0, ..free_space(&sensor, 10.0, 0.0) };
+    let e = sensor.echo_from_paths::<Xoshiro256PlusPlus>(&[bad], 1, 0.0, 0.0, None).unwrap_err().to_string();
+    assert!(e.contains("`paths[0].delay_s`"), "{e}");
+}

@@ -336,3 +336,14 @@ class Sensor:
         ap: Optional[Count] = None,
         axis_rad: Optional[Real] = None,
     ) -> Report: ...
+    def echo_from_paths(
+        self,
+        delay_s: npt.ArrayLike,
+        gain: npt.ArrayLike,
+        azimuth_rad: Optional[npt.ArrayLike] = None,
+        *,
+        rbs: Optional[Count] = None,
+        axis_rad: Optional[Real] = None,
+        doppler_hz: Optional[Real] = None,
+        seed: Optional[Count] = None,
+    ) -> npt.NDArray[np.complex128]: ...

@@ -121,3 +121,109 @@ impl Sensor {
         Ok(self.prepared(rbs)?.tables.frequencies_hz.clone())
     }
 }
+
+/// One propagation path between an AP and the target, one way, as a ray tracer gives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PropagationPath {
+    /// τ_p, the one-way delay, s.
+    pub delay_s: f64,
+    /// g_p, the complex amplitude gain at the carrier (its phase included; |g| = λ/(4πd) for a
+    /// free-space path of length d), dimensionless.
+    pub gain: Complex64,
+    /// φ_p, the azimuth of the path's direction at the AP (towards where it arrives from), in
+    /// the plane's frame, rad (read only with an array).
+    pub azimuth_rad: f64,
+}
+
+impl Sensor {
+    /// The CSI of the monostatic echo of a point target reached over `paths` (docs/csi.md):
+    ///
+    /// `Y[m, k, l] = C · H_0(f_k) · H_m(f_k) · e^{j2π f_D l T} + CN(0, σ²)`,
+    /// `H_m(f) = Σ_p g_p e^{−j2π f τ_p} e^{jθ_m(φ_p − ψ)}`, `C = √K_radar · (4π/λ)²`,
+    ///
+    /// with f_k the layout's offsets from the carrier, θ_m the array's steering phase (0
+    /// without angles), ψ = `axis_rad`, K_radar = P G_t G_r σ_rcs λ²/(4π)³ of the link budget
+    /// (so that one free-space path of length d gives the radar equation's amplitude and the
+    /// delay 2d/c), f_D = `doppler_hz` and T the symbols' spacing. The echo goes out from
+    /// antenna 0 and returns over the same paths (reciprocity) to every antenna; the target is
+    /// a point with the scenario's RCS; the AP's static clutter echoes are not in it. With
+    /// `rng` the noise is drawn, else the echo is noise-free.
+    pub fn echo_from_paths<R: rand::Rng + ?Sized>(
+        &self,
+        paths: &[PropagationPath],
+        rbs: u32,
+        axis_rad: f64,
+        doppler_hz: f64,
+        rng: Option<&mut R>,
+    ) -> Result<Csi> {
+        for (i, p) in paths.iter().enumerate() {
+            if !(p.delay_s.is_finite() && p.delay_s >= 0.0) {
+                return Err(Error::invalid(
+                    format!("paths[{i}].delay_s"),
+                    p.delay_s,
+                    "must be finite and >= 0 (s)",
+                ));
+            }
+            if !(p.gain.re.is_finite() && p.gain.im.is_finite()) {
+                return Err(Error::invalid(format!("paths[{i}].gain"), p.gain, "must be finite"));
+            }
+            if !p.azimuth_rad.is_finite() {
+                return Err(Error::invalid(
+                    format!("paths[{i}].azimuth_rad"),
+                    p.azimuth_rad,
+                    "must be finite (rad)",
+                ));
+            }
+        }
+        if !(axis_rad.is_finite() && doppler_hz.is_finite()) {
+            return Err(Error::invalid(
+                "axis_rad, doppler_hz",
+                format!("{axis_rad}, {doppler_hz}"),
+                "must be finite",
+            ));
+        }
+        let f = self.pilot_frequencies_hz(rbs)?;
+        let layout = self.layout(rbs)?;
+        let (m_count, l_count) = (self.antennas as usize, layout.symbols as usize);
+        let lambda = self.wavelength_m;
+        let c = self.link.radar_constant.sqrt() * (4.0 * std::f64::consts::PI / lambda).powi(2);
+        let tau = std::f64::consts::TAU;
+        // H_m(f_k), antenna-major
+        let steer = |m: usize, phi: f64| match self.array() {
+            Some(a) => Complex64::from_polar(1.0, a.phase(m, phi - axis_rad)),
+            None => Complex64::new(1.0, 0.0),
+        };
+        let response = |m: usize, fk: f64| -> Complex64 {
+            paths
+                .iter()
+                .map(|p| p.gain * Complex64::from_polar(1.0, -tau * fk * p.delay_s) * steer(m, p.azimuth_rad))
+                .sum()
+        };
+        let h0: Vec<Complex64> = f.iter().map(|&fk| response(0, fk)).collect();
+        let turn: Vec<Complex64> = (0..l_count)
+            .map(|l| Complex64::from_polar(1.0, tau * doppler_hz * l as f64 * self.symbol_s))
+            .collect();
+        let mut y = Vec::with_capacity(m_count * f.len() * l_count);
+        let mut rng = rng;
+        for m in 0..m_count {
+            for (k, &fk) in f.iter().enumerate() {
+                let s = h0[k] * response(m, fk) * c;
+                for t in &turn {
+                    let mut v = s * t;
+                    if let Some(r) = rng.as_deref_mut() {
+                        let z = crate::channel::complex_gaussian(self.link.noise_w, r);
+                        v += Complex64::new(z.re, z.im);
+                    }
+                    y.push(v);
+                }
+            }
+        }
+        Ok(Csi {
+            y,
+            antennas: m_count,
+            subcarriers: f.len(),
+            symbols: layout.symbols,
+            noise_w: self.link.noise_w,
+        })
+    }
+}
