@@ -65,6 +65,7 @@ csi_shape: Tuple[int, int, int] = sensor.shape(rbs=2)
 freqs: npt.NDArray[np.float64] = sensor.pilot_frequencies_hz(2)
 sensed: isac.Report = sensor.report(np.zeros(csi_shape, dtype=complex), rbs=2, noise_w=1e-12, ap=0, axis_rad=0.0)
 sigma2: float = sensor.noise_w
+paths_csi: npt.NDArray[np.complex128] = sensor.echo_from_paths([1e-7], [1e-4 + 0j], [0.5], rbs=2, axis_rad=0.1, seed=1)
 echo_reports, echo_arrays = world.echo(isac.Plan([0, 1, 2], 1))
 first_echo: npt.NDArray[np.complex128] = echo_arrays[0]
 import isac.dask
