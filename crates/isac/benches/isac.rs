@@ -627,3 +627,58 @@ mod hall {
         bencher.bench_local(|| map.coverage_subset(&aps, 4, false, TOL));
     }
 }
+
+/// CSI in (docs/csi.md): one AP's report from a given echo against the world's own report
+/// (drawing the echo symbol by symbol and estimating from it) in the same run, ToA on the comb
+/// of 168 subcarriers, M = 1 / 8; and the echo of one propagation path built from it.
+mod csi {
+    use super::*;
+    use isac::sensing::csi::{Complex64, PropagationPath};
+
+    fn sensor(antennas: u32) -> Sensor {
+        let mut s = Scenario::default();
+        s.channel.antennas = antennas;
+        s.sensing.ranging = Ranging::Toa;
+        s.sensing.pilots = PilotKind::Comb;
+        s.sensing.comb_symbols = 1;
+        s.sensing.sampler = Sampler::Symbols;
+        Sensor::new(&s)
+    }
+
+    fn path(s: &Sensor) -> [PropagationPath; 1] {
+        let d = 120.0;
+        let g = s.wavelength_m / (4.0 * std::f64::consts::PI * d);
+        [PropagationPath {
+            delay_s: d / isac::units::SPEED_OF_LIGHT,
+            gain: Complex64::new(g, 0.0),
+            azimuth_rad: 0.0,
+        }]
+    }
+
+    /// The baseline: the world's report (the echo drawn, then the estimators).
+    #[divan::bench(args = [1, 8])]
+    fn world_report(bencher: Bencher, antennas: u32) {
+        let s = sensor(antennas);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let mut scratch = EchoScratch::default();
+        bencher.bench_local(|| s.measure_echo(0, 120.0, 1, &mut rng, &mut scratch).unwrap());
+    }
+
+    /// The report from a given echo (loaded, then the same estimators).
+    #[divan::bench(args = [1, 8])]
+    fn sense_csi(bencher: Bencher, antennas: u32) {
+        let s = sensor(antennas);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let csi = s.echo_from_paths(&path(&s), 1, 0.0, 0.0, Some(&mut rng)).unwrap();
+        let mut scratch = EchoScratch::default();
+        bencher.bench_local(|| s.sense_csi(0, &csi, 1, 0.0, &mut scratch).unwrap());
+    }
+
+    /// The echo of one path with its noise drawn.
+    #[divan::bench(args = [1, 8])]
+    fn echo_from_paths(bencher: Bencher, antennas: u32) {
+        let s = sensor(antennas);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        bencher.bench_local(|| s.echo_from_paths(&path(&s), 1, 0.0, 0.0, Some(&mut rng)).unwrap());
+    }
+}

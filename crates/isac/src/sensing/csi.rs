@@ -188,26 +188,36 @@ impl Sensor {
         let lambda = self.wavelength_m;
         let c = self.link.radar_constant.sqrt() * (4.0 * std::f64::consts::PI / lambda).powi(2);
         let tau = std::f64::consts::TAU;
-        // H_m(f_k), antenna-major
-        let steer = |m: usize, phi: f64| match self.array() {
-            Some(a) => Complex64::from_polar(1.0, a.phase(m, phi - axis_rad)),
-            None => Complex64::new(1.0, 0.0),
+        // the paths' phasors once: g_p e^{−j2π f_k τ_p} (subcarrier-major) and e^{jθ_m(φ_p − ψ)}
+        // (antenna-major); H_m(f_k) = Σ_p of their products
+        let np = paths.len();
+        let delayed: Vec<Complex64> = f
+            .iter()
+            .flat_map(|&fk| {
+                paths.iter().map(move |p| p.gain * Complex64::from_polar(1.0, -tau * fk * p.delay_s))
+            })
+            .collect();
+        let steering: Vec<Complex64> = (0..m_count)
+            .flat_map(|m| {
+                paths.iter().map(move |p| match self.array() {
+                    Some(a) => Complex64::from_polar(1.0, a.phase(m, p.azimuth_rad - axis_rad)),
+                    None => Complex64::new(1.0, 0.0),
+                })
+            })
+            .collect();
+        let response = |m: usize, k: usize| -> Complex64 {
+            let (d, e) = (&delayed[k * np..(k + 1) * np], &steering[m * np..(m + 1) * np]);
+            d.iter().zip(e).map(|(d, e)| d * e).sum()
         };
-        let response = |m: usize, fk: f64| -> Complex64 {
-            paths
-                .iter()
-                .map(|p| p.gain * Complex64::from_polar(1.0, -tau * fk * p.delay_s) * steer(m, p.azimuth_rad))
-                .sum()
-        };
-        let h0: Vec<Complex64> = f.iter().map(|&fk| response(0, fk)).collect();
+        let h0: Vec<Complex64> = (0..f.len()).map(|k| response(0, k)).collect();
         let turn: Vec<Complex64> = (0..l_count)
             .map(|l| Complex64::from_polar(1.0, tau * doppler_hz * l as f64 * self.symbol_s))
             .collect();
         let mut y = Vec::with_capacity(m_count * f.len() * l_count);
         let mut rng = rng;
         for m in 0..m_count {
-            for (k, &fk) in f.iter().enumerate() {
-                let s = h0[k] * response(m, fk) * c;
+            for (k, h) in h0.iter().enumerate() {
+                let s = h * response(m, k) * c;
                 for t in &turn {
                     let mut v = s * t;
                     if let Some(r) = rng.as_deref_mut() {
