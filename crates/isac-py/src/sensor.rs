@@ -18,8 +18,9 @@ pub struct PySensor {
     scenario: Scenario,
 }
 
-/// The RBs argument: a count of at least 1 whose pilot layout the scenario admits.
-fn rbs_of(py: Python<'_>, scenario: &Scenario, rbs: &Bound<'_, PyAny>) -> PyResult<u32> {
+/// The RBs argument (default 1): a count of at least 1 whose pilot layout the scenario admits.
+fn rbs_of(py: Python<'_>, scenario: &Scenario, rbs: Option<&Bound<'_, PyAny>>) -> PyResult<u32> {
+    let Some(rbs) = rbs else { return Ok(1) };
     let rbs = convert::count_u32(rbs, "rbs").map_err(|b| b.param(py))?;
     errors::lib(py, scenario.validate_pilots(rbs))?;
     Ok(rbs)
@@ -40,10 +41,7 @@ impl PySensor {
     /// subcarriers, pilot symbols per subcarrier.
     #[pyo3(signature = (rbs=None))]
     fn shape(&self, py: Python<'_>, rbs: Option<&Bound<'_, PyAny>>) -> PyResult<(usize, usize, u32)> {
-        let rbs = match rbs {
-            Some(r) => rbs_of(py, &self.scenario, r)?,
-            None => 1,
-        };
+        let rbs = rbs_of(py, &self.scenario, rbs)?;
         let layout = errors::lib(py, self.sensor.layout(rbs))?;
         Ok((self.sensor.antennas as usize, layout.subcarriers as usize, layout.symbols))
     }
@@ -56,10 +54,7 @@ impl PySensor {
         py: Python<'py>,
         rbs: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let rbs = match rbs {
-            Some(r) => rbs_of(py, &self.scenario, r)?,
-            None => 1,
-        };
+        let rbs = rbs_of(py, &self.scenario, rbs)?;
         Ok(PyArray1::from_vec(py, errors::lib(py, self.sensor.pilot_frequencies_hz(rbs))?))
     }
 
@@ -82,10 +77,7 @@ impl PySensor {
         ap: Option<&Bound<'_, PyAny>>,
         axis_rad: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Report> {
-        let rbs = match rbs {
-            Some(r) => rbs_of(py, &self.scenario, r)?,
-            None => 1,
-        };
+        let rbs = rbs_of(py, &self.scenario, rbs)?;
         let noise_w = match noise_w {
             Some(n) => convert::real(n, "noise_w").map_err(|b| b.param(py))?,
             None => self.sensor.link.noise_w,
@@ -144,10 +136,7 @@ impl PySensor {
         doppler_hz: Option<&Bound<'_, PyAny>>,
         seed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Bound<'py, numpy::PyArray3<Complex64>>> {
-        let rbs = match rbs {
-            Some(r) => rbs_of(py, &self.scenario, r)?,
-            None => 1,
-        };
+        let rbs = rbs_of(py, &self.scenario, rbs)?;
         let real = |o: Option<&Bound<'_, PyAny>>, name: &str| -> PyResult<f64> {
             o.map_or(Ok(0.0), |o| convert::real(o, name).map_err(|b| b.param(py)))
         };

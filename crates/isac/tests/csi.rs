@@ -73,6 +73,23 @@ fn occasion(s: &Scenario, d: &Deployment, keep: bool, seed: u64) -> (Vec<RangeRe
     (reports, world.take_echoes())
 }
 
+/// Two samples of one law: their means within 4 standard errors of their difference, and their
+/// variances too (Var(s²) ≈ (m₄ − σ⁴)/n).
+fn assert_same_law(what: &str, a: &[f64], b: &[f64]) {
+    let stats = |x: &[f64]| {
+        let n = x.len() as f64;
+        let m = x.iter().sum::<f64>() / n;
+        let v = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0);
+        let m4 = x.iter().map(|v| (v - m).powi(4)).sum::<f64>() / n;
+        (m, v, m4, n)
+    };
+    let ((ma, va, ka, na), (mb, vb, kb, nb)) = (stats(a), stats(b));
+    let se_mean = (va / na + vb / nb).sqrt();
+    assert!((ma - mb).abs() < 4.0 * se_mean, "{what}: means {ma} vs {mb} (SE {se_mean})");
+    let se_var = ((ka - va * va) / na + (kb - vb * vb) / nb).sqrt();
+    assert!((va - vb).abs() < 4.0 * se_var, "{what}: variances {va} vs {vb} (SE {se_var})");
+}
+
 #[test]
 fn the_worlds_echo_sensed_again_is_its_report_bit_for_bit() {
     for (name, s) in scenarios() {
@@ -125,18 +142,7 @@ fn the_symbol_sampler_draws_the_exact_samplers_laws() {
     let (a_rss, a_toa) = draw(Sampler::Exact, 1);
     let (b_rss, b_toa) = draw(Sampler::Symbols, 2);
     for (what, a, b) in [("rss", a_rss, b_rss), ("toa", a_toa, b_toa)] {
-        let stats = |x: &[f64]| {
-            let m = x.iter().sum::<f64>() / x.len() as f64;
-            let v = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64;
-            let m4 = x.iter().map(|v| (v - m).powi(4)).sum::<f64>() / x.len() as f64;
-            (m, v, m4)
-        };
-        let ((ma, va, ka), (mb, vb, kb)) = (stats(&a), stats(&b));
-        let se_mean = (va / n as f64 + vb / n as f64).sqrt();
-        assert!((ma - mb).abs() < 4.0 * se_mean, "{what}: means {ma} vs {mb} (SE {se_mean})");
-        // Var(s²) ≈ (m₄ − σ⁴)/n
-        let se_var = ((ka - va * va) / n as f64 + (kb - vb * vb) / n as f64).sqrt();
-        assert!((va - vb).abs() < 4.0 * se_var, "{what}: variances {va} vs {vb} (SE {se_var})");
+        assert_same_law(what, &a, &b);
     }
 }
 
@@ -266,17 +272,7 @@ fn one_free_space_path_is_the_flat_channels_echo() {
         b_toa.push(w.toa.unwrap().range_m);
     }
     for (what, a, b) in [("rss", a_rss, b_rss), ("toa", a_toa, b_toa)] {
-        let stats = |x: &[f64]| {
-            let m = x.iter().sum::<f64>() / x.len() as f64;
-            let v = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64;
-            (m, v, x.iter().map(|v| (v - m).powi(4)).sum::<f64>() / x.len() as f64)
-        };
-        let ((ma, va, ka), (mb, vb, kb)) = (stats(&a), stats(&b));
-        let se = (va / n as f64 + vb / n as f64).sqrt();
-        assert!((ma - mb).abs() < 4.0 * se, "{what}: paths {ma} vs flat {mb} (SE {se})");
-        // Var(s²) ≈ (m₄ − σ⁴)/n
-        let se_var = ((ka - va * va) / n as f64 + (kb - vb * vb) / n as f64).sqrt();
-        assert!((va - vb).abs() < 4.0 * se_var, "{what}: variances {va} vs {vb} (SE {se_var})");
+        assert_same_law(what, &a, &b);
     }
 }
 
